@@ -23,11 +23,11 @@ def tree(folder):
 setup(
     name=PACKAGE,
     version=VERSION,
-    packages=find_packages(exclude=['test', 'test.*']),
+    packages=find_packages(exclude=['test', 'test.*', 'benchmarks', 'benchmarks.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-    ] + tree('config') + tree('bags'),
+    ] + tree('config') + tree('bags') + tree('launch'),
     install_requires=['numpy', 'PyYAML', 'matplotlib', 'mcap>=1.6', 'rosbags'],
     extras_require={'test': ['pytest', 'hypothesis', 'mcap-ros2-support']},
     python_requires='>=3.10',
@@ -39,7 +39,7 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'ripf-nav = ripf_nav.cli:console_main',
+            'ripf-nav = ripf_nav.cli.main:console_main',
             'planner_node = ripf_nav.ros.planner_node:main',
             'sim_robot_node = ripf_nav.ros.sim_node:main',
             'recorder_node = ripf_nav.ros.recorder:main',

@@ -1,10 +1,10 @@
 """``ripf-nav bag info|reindex|play`` on real bags, over real DDS (no mocks).
 
-Bags are written with :class:`ripf_nav.bag.BagWriter` from messages serialised by rclpy, or by
+Bags are written with :class:`ripf_nav.io.bag.BagWriter` from messages serialised by rclpy, or by
 the recorder node as a process (then SIGKILLed). Oracles are independent of the code under test:
 mcap's own ``NonSeekingReader`` for what a damaged file holds, rosbags' ``Reader`` and mcap's
 seeking ``make_reader`` for a repaired bag, rclpy subscribers in their own Context for playback.
-The commands run as ``python -m ripf_nav.bag_cli ...`` (the ``ripf-nav bag`` handlers, before the
+The commands run as ``python -m ripf_nav.cli.bag ...`` (the ``ripf-nav bag`` handlers, before the
 console script is wired).
 """
 
@@ -37,7 +37,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ripf_nav.bag import BagWriter, MessageDefinitions, TopicDefinition
+from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import COMMAND_QOS, POSE_QOS
 from ros_helpers import Peer
 
@@ -140,7 +140,7 @@ def fresh(bags, name, tmp_path):
 
 
 def bag_cli(*args, timeout=60):
-    return subprocess.run([sys.executable, '-m', 'ripf_nav.bag_cli', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'ripf_nav.cli.bag', *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
 
 
@@ -197,7 +197,7 @@ def write_unordered_bag(path, killed_copy):
 
 
 def test_reader_yields_log_time_order_decoded_from_intact_and_damaged_files(tmp_path):
-    from ripf_nav.bag.reader import BagReader
+    from ripf_nav.io.bag.reader import BagReader
     written = write_unordered_bag(tmp_path / 'bag', tmp_path / 'killed')
     expected = sorted(written, key=lambda w: w[0])
     assert expected != written
@@ -311,8 +311,8 @@ def test_info_refuses_unreadable_input_in_one_line(tmp_path, case):
 
 def test_bag_tools_import_no_rclpy():
     code = ('import json, sys\n'
-            'import ripf_nav.bag.reader, ripf_nav.bag.info, ripf_nav.bag.reindex\n'
-            'import ripf_nav.bag_cli\n'
+            'import ripf_nav.io.bag.reader, ripf_nav.io.bag.info, ripf_nav.io.bag.reindex\n'
+            'import ripf_nav.cli.bag\n'
             'print(json.dumps(sorted(sys.modules)))\n')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env=dict(os.environ), check=True).stdout
@@ -460,7 +460,7 @@ def start_play(tmp_path, bag, *args):
     log_path = tmp_path / f'play_{time.monotonic_ns()}.log'
     log = open(log_path, 'w')
     try:
-        process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.bag_cli', 'play', str(bag),
+        process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.cli.bag', 'play', str(bag),
                                     *map(str, args)], env=dict(os.environ), stdout=log,
                                    stderr=subprocess.STDOUT)
     finally:

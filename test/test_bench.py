@@ -15,9 +15,10 @@ import yaml
 
 from helpers import run_cli
 
-from ripf_nav.core import bench
-from ripf_nav.core.config import effective_params
-from ripf_nav.core.scenarios import load_scenario, parse_scenario
+from ripf_nav.core import montecarlo as bench
+from ripf_nav.io.config import effective_params
+from ripf_nav.core.scenarios import parse_scenario
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.core.simulate import COLLISION, SUCCESS, TIMEOUT, simulate
 
 RESULT_FIELDS = {'method', 'success', 'collision', 'timeout', 'path_length_mean_m',
@@ -235,7 +236,7 @@ def test_reproduce_bad_input_exits_2():
 
 def test_sensitivity_scenarios_round_trip(tmp_path):
     """Each modified map is written as a scenario file that parses back to the same maps."""
-    from ripf_nav.reproduce import _variant, scenario_yaml, sensitivity_axes
+    from ripf_nav.report.reproduce import _variant, scenario_yaml, sensitivity_axes
     base = load_scenario('random_dense')
     for axis in sensitivity_axes(base):
         for value, change in axis['values']:
@@ -253,7 +254,7 @@ def test_sensitivity_scenarios_round_trip(tmp_path):
 
 
 def test_table2_figure_and_summary_from_a_small_run(tmp_path):
-    from ripf_nav.reproduce import _public, failure_analysis, plot_table2, seeds_run
+    from ripf_nav.report.reproduce import _public, failure_analysis, plot_table2, seeds_run
     base = load_scenario('random_dense')
     run = seeds_run(base, ('tapf', 'ri-apf'), trials=4, seeds=2, overrides=QUICK)
     assert run['aggregate']['ri-apf']['success_pooled']['trials'] == 8
@@ -266,7 +267,7 @@ def test_table2_figure_and_summary_from_a_small_run(tmp_path):
 
 
 def test_core_bench_imports_no_plotting_or_progress():
-    code = ('import sys, ripf_nav.core.bench, ripf_nav.core.fast_cycle; '
+    code = ('import sys, ripf_nav.core.montecarlo, ripf_nav.core.cycle; '
             'bad = [m for m in sys.modules if m.split(".")[0] in '
             '("matplotlib", "tqdm", "rclpy")]; print(bad); sys.exit(1 if bad else 0)')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,

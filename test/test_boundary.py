@@ -12,7 +12,7 @@ def test_core_imports_no_ros_and_no_plotting():
         'import ripf_nav.core\n'
         'for mod in pkgutil.iter_modules(ripf_nav.core.__path__):\n'
         '    importlib.import_module("ripf_nav.core." + mod.name)\n'
-        'import ripf_nav.cli\n'
+        'import ripf_nav.cli.main\n'
         'print(json.dumps(sorted(sys.modules)))\n')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env=dict(os.environ), check=True).stdout

@@ -1,4 +1,4 @@
-"""The replay's fast paths against independent readers: ``ripf_nav.cdr`` against rosbags'
+"""The replay's fast paths against independent readers: ``ripf_nav.io.cdr`` against rosbags'
 deserialiser, :class:`BagReader`'s chunk walk against mcap's own indexed reader."""
 
 import math
@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from rosbags.typesys import Stores, get_typestore
 
-from ripf_nav import cdr
-from ripf_nav.bag.reader import BagReader
+from ripf_nav.io import cdr
+from ripf_nav.io.bag.reader import BagReader
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))

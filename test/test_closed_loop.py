@@ -6,7 +6,7 @@ import math
 import pytest
 import yaml
 
-from ripf_nav.core.resources import config_path
+from ripf_nav.io.resources import config_path
 from helpers import run_cli
 
 DYNAMICS_FIELDS = {'rms_e1', 'rms_e2', 'max_abs_torque_nm', 'g_hat', 'b_hat',

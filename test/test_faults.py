@@ -10,7 +10,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from visualization_msgs.msg import MarkerArray
 
-from ripf_nav.core.scenarios import load_scenario
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer, start_node, stop_node

@@ -44,7 +44,7 @@ def resolves_shipped_scenario(executable, env, cwd):
                      executable=executable)
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)[0]['outcome'] == 'success'
-    code = 'import ripf_nav.core.resources as r; print(r.config_path("scenarios"))'
+    code = 'import ripf_nav.io.resources as r; print(r.config_path("scenarios"))'
     where = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                            env=dict(os.environ, **env), cwd=cwd, check=True).stdout.strip()
     return Path(where)

@@ -18,8 +18,8 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 
-from ripf_nav.benchmarks import load_1khz, many_obstacles
-from ripf_nav.benchmarks.soak import cpu_seconds, run_soak
+from benchmarks import load_1khz, many_obstacles
+from benchmarks.soak import cpu_seconds, run_soak
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
 from ros_helpers import BIN, Peer, stop_node
@@ -66,12 +66,12 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
                       '-p', 'topics:=' + yaml.safe_dump(topics, default_flow_style=True,
                                                          width=10_000).strip()],
                      tmp_path / 'recorder.log')
-    sims = start([sys.executable, '-m', 'ripf_nav.ros.multi_robot', 'sims', '--count',
+    sims = start([sys.executable, '-m', 'ripf_nav.tools.multi_robot', 'sims', '--count',
                   str(ROBOTS), '--spacing', str(SPACING), '--set', f'mocap_rate={MOCAP_RATE}'],
                  tmp_path / 'sims.log')
     # the default goal_tolerance, 0.05 m: before goal_approach_limit (RELIABILITY.md L3) a
     # robot could orbit its goal here (2 of 90 robot runs), so this ran with 0.1 m
-    planners = start([sys.executable, '-m', 'ripf_nav.ros.multi_robot', 'planners',
+    planners = start([sys.executable, '-m', 'ripf_nav.tools.multi_robot', 'planners',
                       '--count', str(ROBOTS)], tmp_path / 'planners.log')
     peer = Peer('ten_robots_driver')
     states = {n: [] for n in names}          # (stamp [s], planner state) per robot
@@ -198,7 +198,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
     print(f'ten robots: whole test {time.monotonic() - wall_start:.1f} s wall')
 
 def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
-    """Short version of ``python -m ripf_nav.benchmarks.load_1khz`` (60 s there)."""
+    """Short version of ``python -m benchmarks.load_1khz`` (60 s there)."""
     report = load_1khz.measure(rate=1000.0, seconds=LOAD_SECONDS, warmup=1.0, out=tmp_path)
     load_1khz.print_summary(report, sys.stdout)
     assert report['exit_codes'] == {'planner_node': 0}
@@ -222,7 +222,7 @@ def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
 
 
 def test_thousand_obstacles_updated_each_second_with_poses_at_100hz(tmp_path):
-    """Short version of ``python -m ripf_nav.benchmarks.many_obstacles`` (60 s there)."""
+    """Short version of ``python -m benchmarks.many_obstacles`` (60 s there)."""
     report = many_obstacles.run(count=1000, period=1.0, rate=100.0, seconds=OBSTACLE_SECONDS,
                                 out=tmp_path)
     load_1khz.print_summary(report, sys.stdout)
@@ -242,7 +242,7 @@ def test_thousand_obstacles_updated_each_second_with_poses_at_100hz(tmp_path):
 
 
 def test_short_soak_memory_flat_after_warmup():
-    """Short version of ``python -m ripf_nav.benchmarks.soak --minutes 30``: it catches gross
+    """Short version of ``python -m benchmarks.soak --minutes 30``: it catches gross
     leaks only; the 30-minute run (RELIABILITY.md) bounds the slope."""
     report = run_soak(seconds=SOAK_SECONDS, sample_period=1.0, warmup=SOAK_WARMUP)
     print(report['processes'])
@@ -258,7 +258,7 @@ def test_short_soak_memory_flat_after_warmup():
     (('sims', '--count', '2', '--set', 'publish_clock=true'), 'publish_clock'),
 ], ids=['unknown_parameter', 'two_clocks'])
 def test_multi_robot_refuses_bad_input_with_exit_2(args, reason):
-    result = subprocess.run([sys.executable, '-m', 'ripf_nav.ros.multi_robot', *args],
+    result = subprocess.run([sys.executable, '-m', 'ripf_nav.tools.multi_robot', *args],
                             env=dict(os.environ), capture_output=True, text=True, timeout=60)
     assert result.returncode == 2, result.stderr
     assert reason in result.stderr and 'Traceback' not in result.stderr, result.stderr

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ripf_nav.core import fields
-from ripf_nav.core.config import effective_params
-from ripf_nav.core.scenarios import load_scenario
+from ripf_nav.io.config import effective_params
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.core.simulate import COLLISION, SUCCESS, TIMEOUT, simulate
 
 

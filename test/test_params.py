@@ -6,9 +6,9 @@ import math
 import pytest
 import yaml
 
-from ripf_nav.core.config import load_parameter_file, parse_set_options, effective_params
+from ripf_nav.io.config import load_parameter_file, parse_set_options, effective_params
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.resources import config_path
+from ripf_nav.io.resources import config_path
 from ripf_nav.core.schema import ParameterError, as_dict
 
 

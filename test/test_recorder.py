@@ -24,7 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ripf_nav.bag import BagWriter, MessageDefinitions, TopicDefinition
+from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer
 
@@ -349,7 +349,7 @@ def test_refuses_bad_parameters(tmp_path, ros_args, reason):
 
 def test_bag_layer_imports_no_rclpy():
     code = ('import json, sys\n'
-            'import ripf_nav.bag\n'
+            'import ripf_nav.io.bag\n'
             'print(json.dumps(sorted(sys.modules)))\n')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env=dict(os.environ), check=True).stdout

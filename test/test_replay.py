@@ -49,7 +49,7 @@ def test_dropout_bag_holds_a_stale_episode():
     result = run_cli('replay', bag, '--json')
     report = json.loads(result.stdout)
     assert report['ok'] is True
-    from ripf_nav.bag.trajectory import read_topics
+    from ripf_nav.io.bag.trajectory import read_topics
     diagnostics = read_topics(bag, ['/diagnostics'])['/diagnostics']
     states = [s.message for _, m in diagnostics for s in m.status
               if s.name == 'ripf_planner: navigation']
@@ -164,7 +164,7 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
 
 
 def test_live_alignment_skips_losses_but_not_into_a_distant_equal_value():
-    from ripf_nav.ros.live_replay import align, first_unmatched, matched_differences
+    from ripf_nav.tools.live_replay import align, first_unmatched, matched_differences
     recorded = [(0.01 * k, 0.22, 0.001 * k) for k in range(300)]
     recorded += [(3.0 + 0.01 * k, 0.22, 2.84) for k in range(50)]      # saturated, recurring
     live = [(t + 0.003, v, w) for t, v, w in recorded[:100]]             # exact answers

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
-from ripf_nav.core.scenarios import (RandomMapSpec, ScenarioError, load_scenario,
-                                     parse_scenario, random_obstacles, shipped_scenarios)
-from ripf_nav.core.config import effective_params
+from ripf_nav.core.scenarios import (RandomMapSpec, ScenarioError, parse_scenario,
+                                     random_obstacles)
+from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
+from ripf_nav.io.config import effective_params
 from helpers import run_cli
 
 SHIPPED = ('fixed_local_minima', 'random_dense', 'gnron', 'long_range')

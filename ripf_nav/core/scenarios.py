@@ -1,4 +1,4 @@
-"""Scenario files (``config/scenarios/*.yaml``) and seeded random dense maps.
+"""Scenarios: start, goal, obstacles and overrides (validated data) and seeded random dense maps.
 
 Format (INTERFACES.md)::
 
@@ -20,13 +20,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
-import yaml
 
-from ripf_nav.core.resources import config_path
 
 TOP_LEVEL_FIELDS = ('name', 'frame_id', 'start', 'goal', 'obstacles', 'bounds', 'limits',
                     'random', 'params', 'description')
@@ -225,36 +222,3 @@ def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
                     centres=np.array(centres, float).reshape(-1, 2),
                     radii=np.array(radii, float).reshape(-1), bounds=bounds, limits=limits,
                     random=random_spec, params=dict(params), source=source)
-
-
-def shipped_scenarios() -> Tuple[str, ...]:
-    """Names of the scenarios shipped in ``config/scenarios``."""
-    return tuple(sorted(p.stem for p in config_path('scenarios').glob('*.yaml')))
-
-
-def scenario_path(name_or_path: str) -> Path:
-    """Resolve a shipped scenario name or a path to a YAML file."""
-    candidate = Path(name_or_path).expanduser()
-    if candidate.suffix in ('.yaml', '.yml') or candidate.parent != Path('.'):
-        if not candidate.is_file():
-            raise ScenarioError(f'scenario {name_or_path!r}: no such file')
-        return candidate
-    shipped = config_path('scenarios', f'{name_or_path}.yaml')
-    if shipped.is_file():
-        return shipped
-    if candidate.is_file():
-        return candidate
-    raise ScenarioError(f'scenario {name_or_path!r}: not a shipped scenario '
-                        f'({", ".join(shipped_scenarios())}) nor a file')
-
-
-def load_scenario(name_or_path: str) -> Scenario:
-    """Load and validate a scenario by shipped name or path."""
-    path = scenario_path(name_or_path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ScenarioError(f'{path}: not valid YAML: {str(error).splitlines()[0]}') from None
-    except OSError as error:
-        raise ScenarioError(f'{path}: cannot read: {error.strerror}') from None
-    return parse_scenario(data, str(path))

@@ -15,7 +15,7 @@ import numpy as np
 
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.fast_cycle import FastCycle
+from ripf_nav.core.cycle import FastCycle
 from ripf_nav.core.planner import CycleResult, initial_state
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'

@@ -86,7 +86,7 @@ def obstacles_from_msg(msg: MarkerArray) -> Tuple[np.ndarray, np.ndarray, str]:
 
 def obstacles_from_rows(rows) -> Tuple[np.ndarray, np.ndarray, str]:
     """:func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker
-    (:func:`ripf_nav.cdr.decode_marker_array` reads these straight from the CDR bytes).  The
+    (:func:`ripf_nav.io.cdr.decode_marker_array` reads these straight from the CDR bytes).  The
     frame is the first non-empty one among the obstacles."""
     centres, radii, frame = [], [], ''
     for frame_id, kind, action, x, y, scale_x in rows:

@@ -27,9 +27,9 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ripf_nav import cdr
+from ripf_nav.io import cdr
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.scenarios import load_scenario
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.core.schema import ParameterError, as_dict, field_map
 from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession,
                                    STALE_POSE)
@@ -74,10 +74,10 @@ class PlannerNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', COMMAND_QOS)
         self.params_pub = self.create_publisher(String, '~/parameters', LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
-        # raw: CDR bytes decoded by ripf_nav.cdr (~3 us; rclpy's message objects ~100 us)
+        # raw: CDR bytes decoded by ripf_nav.io.cdr (~3 us; rclpy's message objects ~100 us)
         self.create_subscription(PoseStamped, 'pose', self.on_pose, POSE_QOS, raw=True)
         self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, GOAL_QOS)
-        # raw: the CDR bytes, walked by ripf_nav.cdr (rclpy's conversion of a 1,000-marker
+        # raw: the CDR bytes, walked by ripf_nav.io.cdr (rclpy's conversion of a 1,000-marker
         # array takes ~0.1 s, during which poses wait; RELIABILITY.md L2)
         self.create_subscription(MarkerArray, 'obstacles', self.on_obstacles, LATCHED_QOS,
                                  raw=True)

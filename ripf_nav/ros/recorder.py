@@ -1,7 +1,7 @@
 """``recorder_node``: record the navigation loop's topics to a rosbag2 (MCAP) directory.
 
 A minimal ``ros2 bag record`` for machines without rosbag2: raw (CDR) subscriptions, QoS
-matched to the publishers, and a bag written by :class:`ripf_nav.bag.BagWriter`
+matched to the publishers, and a bag written by :class:`ripf_nav.io.bag.BagWriter`
 (``metadata.yaml`` version 9, storage ``mcap``, ``ros2msg`` schemas, offered QoS per topic).
 
 Topics
@@ -25,7 +25,7 @@ Durability
     Messages are buffered in the MCAP chunk in progress; a steady-clock timer writes that chunk,
     flushes and fsyncs the file every ``flush_period`` [s], so a SIGKILL loses at most the last
     ``flush_period`` of data and leaves a footer-less but readable MCAP file (see
-    :mod:`ripf_nav.bag.writer`). The flush and discovery timers run on the steady clock: they
+    :mod:`ripf_nav.io.bag.writer`). The flush and discovery timers run on the steady clock: they
     concern wall-time data loss and graph changes, and must keep running when ``/clock`` stops.
 
 Shutdown
@@ -57,7 +57,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-from ripf_nav.bag import BagExistsError, BagWriter, MessageDefinitions, TopicDefinition
+from ripf_nav.io.bag import BagExistsError, BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.runner import run_node
 
 NODE_NAME = 'ripf_recorder'

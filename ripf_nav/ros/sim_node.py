@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
 from ripf_nav.core.controller import ControllerParams
-from ripf_nav.core.scenarios import load_scenario
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS, POSE_QOS

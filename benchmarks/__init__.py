@@ -1,0 +1,1 @@
+"""Benchmarks (run as modules, not tests): ``python -m benchmarks.<name>``."""

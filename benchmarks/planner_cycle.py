@@ -1,0 +1,186 @@
+"""One robot's planner cycle: :class:`~ripf_nav.core.cycle.FastCycle` vs plain numpy.
+
+    python -m benchmarks.planner_cycle [--calls 10000] [--method ri-apf] [--json]
+
+For 1, 10, 30, 100 and 1,000 obstacles on a Table 1 map (120 m x 120 m, R = 2 m, d* = 20 m,
+the robot at (50, 50) with one obstacle inside d* so the rotation runs, goal (100, 100)), each
+implementation is called ``--calls`` times in this process and every call is timed with
+``perf_counter_ns``; the medians are reported.  Implementations:
+
+* ``cycle``: :class:`~ripf_nav.core.cycle.FastCycle` (obstacles prepared once);
+* ``naive_numpy``: the same equations written directly in numpy, recomputed on every call
+  (:func:`naive_cycle` below, checked against ``plan_cycle`` before timing);
+* ``plan_cycle``: the batched :func:`~ripf_nav.core.planner.plan_cycle` at batch size one.
+
+The calls rotate through 64 positions near (50, 50) so no call repeats the previous one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import statistics
+import sys
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from ripf_nav.core import fields
+from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.io.config import effective_params
+from ripf_nav.core.cycle import FastCycle
+from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.planner import initial_state, plan_cycle
+from ripf_nav.io.scenarios import load_scenario
+
+OBSTACLE_COUNTS = (1, 10, 30, 100, 1000)
+TARGET_US_AT_30 = 10.0
+
+
+def python_speed_ms() -> float:
+    """Best of five timings of an empty 10^6-iteration Python loop [ms]: a yardstick for how
+    fast the (shared, virtual) machine ran during a benchmark; compare runs by it."""
+    import timeit
+    return round(min(timeit.repeat('for _ in range(1_000_000): pass', number=1, repeat=5))
+                 * 1e3, 2)
+
+
+def naive_cycle(position: np.ndarray, heading: float, goal: np.ndarray, centres: np.ndarray,
+                radii: np.ndarray, params: PlannerParams) -> np.ndarray:
+    """Equations (5)-(19) written directly in numpy for one robot; returns [v, omega]."""
+    away = position - centres
+    centre_distance = np.linalg.norm(away, axis=1)
+    gradient = away / centre_distance[:, None]
+    rho = centre_distance - radii if params.distance_mode == 'surface' else centre_distance
+    rho = np.maximum(rho, fields.MIN_OBSTACLE_DISTANCE)
+    in_range = rho <= params.d_safe
+    magnitude = np.where(in_range, params.k_rep / rho ** 2 * (1 / rho - 1 / params.d_safe), 0)
+    repulsive = (magnitude[:, None] * gradient).sum(axis=0)
+    offset = goal - position
+    d = np.linalg.norm(offset)
+    if params.improved_attraction:
+        sigma = fields.SIGMA_FUNCTIONS[params.sigma](d, params.sigma_lambda)
+        attractive = params.k_att * sigma * offset / d
+    else:
+        attractive = params.k_att * offset
+    if params.rotates and in_range.any():
+        cross = attractive[0] * repulsive[1] - attractive[1] * repulsive[0]
+        cos_beta = attractive @ repulsive / (np.linalg.norm(attractive)
+                                              * np.linalg.norm(repulsive))
+        alpha = np.clip((1.0 if cross > 0 else -1.0) * 0.5 * (1 - cos_beta) * np.pi,
+                        -params.alpha_max, params.alpha_max)
+        rotation = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
+        attractive = rotation @ attractive
+    force = attractive + repulsive
+    desired = np.arctan2(force[1], force[0])
+    error = np.mod(heading - desired + np.pi, 2 * np.pi) - np.pi
+    if np.linalg.norm(offset) <= params.goal_tolerance:
+        return np.zeros(2)
+    return np.array([min(params.k_v * np.linalg.norm(force), params.v_max),
+                     np.clip(-params.k_omega * error, -params.omega_max, params.omega_max)])
+
+
+def scene(count: int, seed: int = 0):
+    """``count`` obstacles on the Table 1 map; the first one 9.4 m from the robot (inside d*)."""
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(0.0, 120.0, size=(count, 2))
+    centres[0] = (58.0, 55.0)
+    radii = np.full(count, 2.0)
+    angles = np.linspace(0.0, 2 * math.pi, 64, endpoint=False)
+    positions = [np.array([50.0 + 0.5 * math.cos(a), 50.0 + 0.5 * math.sin(a)]) for a in angles]
+    return centres, radii, positions
+
+
+def _time_calls(call, positions: List[np.ndarray], calls: int) -> List[int]:
+    clock = time.perf_counter_ns
+    for i in range(200):
+        call(positions[i % len(positions)])
+    samples = []
+    for i in range(calls):
+        position = positions[i % len(positions)]
+        t0 = clock()
+        call(position)
+        samples.append(clock() - t0)
+    return samples
+
+
+def measure(calls: int = 10_000, method: str = 'ri-apf',
+            counts=OBSTACLE_COUNTS) -> Dict[str, object]:
+    """Median microseconds per call for each implementation and obstacle count."""
+    scenario = load_scenario('random_dense')
+    params, _ = effective_params(scenario, overrides={'method': method})
+    goal = np.array(scenario.goal)
+    heading = 0.3
+    clock = time.perf_counter_ns
+    overhead = statistics.median(
+        [-(clock() - clock()) for _ in range(10_000)])  # one perf_counter_ns pair
+    rows = []
+    for count in counts:
+        centres, radii, positions = scene(count)
+        state = initial_state(params)
+        fast = FastCycle()
+        _, reference = plan_cycle(state, positions[0], heading, goal, centres, radii, params)
+        _, quick = fast(state, positions[0], heading, goal, centres, radii, params)
+        naive = naive_cycle(positions[0], heading, goal, centres, radii, params)
+        np.testing.assert_allclose(quick.command, reference.command, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(naive, reference.command, rtol=1e-9, atol=1e-12)
+        implementations = {
+            'cycle': lambda p: fast(state, p, heading, goal, centres, radii, params),
+            'naive_numpy': lambda p: naive_cycle(p, heading, goal, centres, radii, params),
+            'plan_cycle': lambda p: plan_cycle(state, p, heading, goal, centres, radii, params),
+        }
+        row: Dict[str, object] = {'obstacles': count,
+                                  'in_range': int(reference.obstacles_in_range),
+                                  'path': ('vector' if count > fast.vector_threshold
+                                           else 'loop')}
+        for name, call in implementations.items():
+            samples = _time_calls(call, positions, calls)
+            samples.sort()
+            row[f'{name}_median_us'] = round(statistics.median(samples) / 1e3, 3)
+            row[f'{name}_p90_us'] = round(samples[int(0.9 * len(samples))] / 1e3, 3)
+        row['speedup_vs_naive'] = round(row['naive_numpy_median_us']
+                                        / row['cycle_median_us'], 2)
+        rows.append(row)
+    at_30 = next((r for r in rows if r['obstacles'] == 30), None)
+    return {'benchmark': 'planner_cycle', 'method': method, 'calls_per_point': calls,
+            'timer_overhead_us': round(overhead / 1e3, 3),
+            'date': datetime.date.today().isoformat(), 'results': rows,
+            'target_us_at_30': TARGET_US_AT_30, 'python_loop_1e6_ms': python_speed_ms(),
+            'target_met': bool(at_30 and at_30['cycle_median_us'] <= TARGET_US_AT_30),
+            'machine': machine_info()}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Command-line entry point; returns the exit code."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--calls', type=int, default=10_000,
+                        help='timed calls per implementation and obstacle count (default 10000)')
+    parser.add_argument('--method', default='ri-apf', choices=('tapf', 'rt-apf', 'ri-apf',
+                                                                'i-apf'))
+    parser.add_argument('--json', action='store_true', help='print one JSON document')
+    args = parser.parse_args(argv)
+    if args.calls < 1:
+        parser.error(f'--calls {args.calls}: must be >= 1')
+    result = measure(args.calls, args.method)
+    if args.json:
+        sys.stdout.write(json.dumps(result, indent=2) + '\n')
+        return 0
+    print(f"planner cycle, {args.method}, median of {args.calls} calls [us] "
+          f"(timer pair {result['timer_overhead_us']} us included)")
+    print(f"{'obstacles':>9} {'in range':>8} {'cycle':>11} {'naive numpy':>12} "
+          f"{'plan_cycle':>11} {'speedup':>8}")
+    for row in result['results']:
+        print(f"{row['obstacles']:>9} {row['in_range']:>8} {row['cycle_median_us']:>11.2f} "
+              f"{row['naive_numpy_median_us']:>12.2f} {row['plan_cycle_median_us']:>11.2f} "
+              f"{row['speedup_vs_naive']:>7.1f}x")
+    print(f"target <= {TARGET_US_AT_30} us at 30 obstacles: "
+          f"{'met' if result['target_met'] else 'NOT met'}; empty 10^6 Python loop "
+          f"{result['python_loop_1e6_ms']} ms (machine speed yardstick)")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Replay speed against real time: recorded seconds replayed per wall second.
+
+``python -m benchmarks.replay_speed [BAG] [--repeat N] [--json]`` (default bag:
+``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read, CDR decoding,
+NavigationSession, comparison) and its parts: the first call in the process (cold: rosbags
+compiles its deserialisers), the median of the later ones, and once the whole
+``ripf-nav replay BAG --check`` command in a fresh process (interpreter and imports included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.tools.replay import read_events, replay
+
+DEFAULT_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'fixed_local_minima_ri_apf'
+
+
+def main(argv=None) -> int:
+    """Time replay of one bag ``repeat`` times; print the median."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('bag', nargs='?', default=str(DEFAULT_BAG))
+    parser.add_argument('--repeat', type=int, default=5)
+    parser.add_argument('--json', action='store_true')
+    args = parser.parse_args(argv)
+    start = time.perf_counter()
+    report = replay(args.bag)
+    cold = time.perf_counter() - start
+    read_times, total_times = [], []
+    for _ in range(args.repeat):
+        start = time.perf_counter()
+        read_events(Path(args.bag))
+        read_times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        report = replay(args.bag)
+        total_times.append(time.perf_counter() - start)
+    wall = float(np.median(total_times))
+    start = time.perf_counter()
+    command = subprocess.run([str(Path(sys.executable).parent / 'ripf-nav'), 'replay', args.bag,
+                              '--check'], env=dict(os.environ), capture_output=True, check=False)
+    cli_wall = time.perf_counter() - start
+    result = {
+        'benchmark': 'replay_speed', 'bag': args.bag, 'recorded_s': report.duration_s,
+        'poses': report.inputs.get('pose', 0), 'commands': report.commands_recorded,
+        'ok': report.ok, 'wall_s': wall, 'read_and_decode_s': float(np.median(read_times)),
+        'speed_vs_real_time': report.duration_s / wall, 'first_call_s': cold,
+        'cli_wall_s': cli_wall, 'cli_exit_code': command.returncode,
+        'cli_speed_vs_real_time': report.duration_s / cli_wall,
+        'machine': machine_info()}
+    sys.stderr.write(f"replay of {result['recorded_s']:.1f} s ({result['poses']} poses): "
+                     f"{wall:.3f} s wall (read+decode {result['read_and_decode_s']:.3f} s) = "
+                     f"{result['speed_vs_real_time']:.0f}x real time; first call "
+                     f"{cold:.3f} s; ripf-nav replay --check in a new process {cli_wall:.2f} s "
+                     f"(exit {command.returncode}) = {result['cli_speed_vs_real_time']:.0f}x\n")
+    if args.json:
+        print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,1 +1,0 @@
-"""Benchmarks (run as modules, not tests): ``python -m ripf_nav.benchmarks.<name>``."""

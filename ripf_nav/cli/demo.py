@@ -1,0 +1,83 @@
+"""``ripf-nav demo``: the ROS loop (sim, planner, recorder processes), recorded and plotted."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ripf_nav.cli.common import UsageError, human_stream, parse_methods
+from ripf_nav.io.config import effective_params, parse_set_options
+from ripf_nav.io.scenarios import load_scenario
+
+
+def command_demo(args: argparse.Namespace) -> int:
+    """Run the ROS loop (sim, planner, recorder processes) and plot the recorded path."""
+    from ripf_nav.tools.demo import DemoError, DemoRunner
+    from ripf_nav.io.bag.trajectory import recorded_trajectory
+    scenario = load_scenario(args.scenario)
+    methods = parse_methods(args.method)
+    if not 0.01 <= args.speed <= 100.0:
+        raise UsageError(f'--speed {args.speed}: must be within [0.01, 100]')
+    out = human_stream(args)
+    results = []
+    for method in methods:
+        folder = Path(args.out) / method if len(methods) > 1 else Path(args.out)
+        sim_parameters = [(name, value if isinstance(value, str) else json.dumps(value))
+                          for name, value in parse_set_options(args.sim_set).items()]
+        topics = [t.strip() for t in args.topics.split(',') if t.strip()] if args.topics else None
+        runner = DemoRunner(scenario, args.scenario, method, folder, args.speed, args.timeout,
+                            log=lambda text: print(f'demo: {text}', file=sys.stderr),
+                            sim_parameters=sim_parameters, topics=topics)
+        try:
+            result = runner.run()
+        except DemoError as error:
+            print(f'ripf-nav demo: error: {error}', file=sys.stderr)
+            return 1
+        from ripf_nav.report.plotting import plot_trajectories
+        centres, radii = scenario.obstacles(1)
+        planner, _ = effective_params(scenario, overrides={'method': method})
+        png = plot_trajectories(folder / 'trajectory.png',
+                                f'{scenario.name}: recorded /pose ({method}, ROS loop)',
+                                scenario.start, scenario.goal, centres[0], radii[0],
+                                np.full(radii[0].shape, planner.d_safe),
+                                {method: recorded_trajectory(Path(result.bag))},
+                                planner.goal_tolerance)
+        row = {'outcome': result.outcome, 'sim_time_s': result.sim_time_s,
+               'wall_time_s': result.wall_time_s, 'path_length_m': result.path_length_m,
+               'bag': result.bag, 'method': method, 'scenario': scenario.name,
+               'plot': str(png), 'exit_codes': result.exit_codes, 'states': result.states}
+        results.append(row)
+        print(f"{scenario.name} {method}: {row['outcome']}  simulated {row['sim_time_s']:.1f} s"
+              f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m\n"
+              f"  bag  {row['bag']}\n  plot {row['plot']}", file=out)
+    if args.json:
+        json.dump(results[0] if len(results) == 1 else results, sys.stdout, indent=2)
+        sys.stdout.write('\n')
+    ok = all(r['outcome'] == 'success' and not any(r['exit_codes'].values()) for r in results)
+    return 0 if ok else 1
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """Add ``demo`` to the ``ripf-nav`` subparsers."""
+    demo = sub.add_parser('demo', help='run the ROS loop (sim robot, planner, recorder) and '
+                          'record it to a bag')
+    demo.add_argument('--scenario', default='fixed_local_minima',
+                      help='shipped scenario name or path (default: fixed_local_minima)')
+    demo.add_argument('--method', default='ri-apf', help='method, list or all (default: ri-apf)')
+    demo.add_argument('--out', default='out/demo', help='output folder: bag/, trajectory.png, '
+                      'node logs (default: out/demo; an existing bag is never overwritten)')
+    demo.add_argument('--speed', type=float, default=2.0,
+                      help='simulated seconds per wall second (default: 2)')
+    demo.add_argument('--timeout', type=float, default=120.0,
+                      help='simulated seconds before the run counts as failed (default: 120)')
+    demo.add_argument('--sim-set', action='append', default=[], metavar='NAME=VALUE',
+                      help='a sim_robot_node parameter, e.g. dropout_start=12.0; repeatable')
+    demo.add_argument('--topics', help='comma-separated topics to record (default: every '
+                      'topic of the loop)')
+    demo.add_argument('--json', action='store_true', help='print one JSON document')
+    demo.set_defaults(handler=command_demo)
+    return demo

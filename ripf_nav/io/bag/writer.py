@@ -1,0 +1,437 @@
+"""Write rosbag2 bag directories: ``metadata.yaml`` version 9 over one MCAP file.
+
+The layout is the one ``ros2 bag record -s mcap`` (Jazzy) produces::
+
+    <bag>/metadata.yaml        rosbag2_bagfile_information, version 9, storage ``mcap``
+    <bag>/<bag>_0.mcap         profile ``ros2``; ``ros2msg`` schemas; ``cdr`` channels whose
+                               metadata carry ``offered_qos_profiles`` and ``topic_type_hash``
+
+Durability (why the ``mcap`` library and not ``rosbags.rosbag2.Writer``)
+-----------------------------------------------------------------------
+rosbags' writer keeps messages in an in-memory chunk that it writes only once it exceeds
+1 MiB or on ``close()``, has no public flush, and stores ``publish_time = log_time``. A process
+killed with SIGKILL would lose everything since the last full MiB. ``mcap.writer.Writer``
+(mcap >= 1.6; older releases lack it) has a public ``flush()`` that closes the chunk in
+progress, writes it with its message indexes and flushes the stream; :meth:`BagWriter.flush`
+adds ``os.fsync`` (which also covers a power cut). That is the simpler of the two options: no
+MCAP records are hand-written here, and chunks stay whole (one per flush, uncompressed).
+
+After a kill the file is a valid MCAP data section without the summary and footer: every
+record written by the last flush is intact (a chunk being written at the instant of the kill
+may be cut short). Streaming readers recover it, e.g.
+``mcap.reader.NonSeekingReader(f).iter_messages(log_time_order=False)`` up to the
+``mcap.exceptions.EndOfFile`` it raises at the tail (``make_reader`` on a seekable file wants
+the footer and fails). ``metadata.yaml`` is written, atomically, by :meth:`BagWriter.close`
+only, so a killed bag has none; rosbags' reader needs both and will not open such a bag.
+
+rosbags is still used for what it does well: message definitions (``ros2msg`` text with its
+dependencies) and RIHS01 type hashes from its Jazzy type store or from installed ``.msg`` files,
+and the :class:`rosbags.interfaces.Qos` record for offered QoS profiles, so that a bag written
+here reads back through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import yaml
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+from rosbags.interfaces import Nodetype, Qos
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from ripf_nav._version import __version__
+
+class BagExistsError(FileExistsError):
+    """The bag directory exists already; bags are never overwritten."""
+
+
+def qos_to_dict(qos: Qos) -> dict:
+    """One offered QoS profile in the rosbag2 version-9 YAML layout.
+
+    Parameters
+    ----------
+    qos : rosbags.interfaces.Qos
+        The profile; enum values are rmw's (``history: unknown`` and ``depth: 0`` are what DDS
+        discovery reports for a remote publisher, and what rosbag2 records too).
+
+    Returns
+    -------
+    dict
+        ``{history, depth, reliability, durability, deadline {sec, nsec}, lifespan,
+        liveliness, liveliness_lease_duration, avoid_ros_namespace_conventions}``.
+    """
+    def duration(value):
+        return {'sec': int(value.sec), 'nsec': int(value.nsec)}
+
+    return {
+        'history': qos.history.name.lower(),
+        'depth': int(qos.depth),
+        'reliability': qos.reliability.name.lower(),
+        'durability': qos.durability.name.lower(),
+        'deadline': duration(qos.deadline),
+        'lifespan': duration(qos.lifespan),
+        'liveliness': qos.liveliness.name.lower(),
+        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
+        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+@dataclass(frozen=True)
+class TopicDefinition:
+    """What a bag stores about one topic.
+
+    Attributes
+    ----------
+    name : str
+        Fully qualified topic name, e.g. ``/pose``.
+    msgtype : str
+        ROS 2 type name, e.g. ``geometry_msgs/msg/PoseStamped``.
+    definition : str
+        Message definition text with its dependencies (``ros2msg`` concatenated format).
+    type_hash : str
+        ``RIHS01_<sha256 hex>``.
+    offered_qos : tuple of rosbags.interfaces.Qos
+        The publishers' offered QoS profiles at subscription time.
+    """
+
+    name: str
+    msgtype: str
+    definition: str
+    type_hash: str
+    offered_qos: tuple = field(default=())
+
+
+class MessageDefinitions:
+    """Message definitions and RIHS01 hashes for message types, by name.
+
+    Types come from the installed interface files (``<prefix>/share/<pkg>/msg/<Name>.msg``, what
+    is actually on the wire, as rosbag2 does) when ``prefixes`` are given and the file exists,
+    else from rosbags' ROS 2 Jazzy type store.
+
+    Parameters
+    ----------
+    prefixes : iterable of str or Path
+        Install prefixes to search (e.g. the entries of ``AMENT_PREFIX_PATH``).
+    """
+
+    def __init__(self, prefixes: Iterable[str | Path] = ()):
+        self._prefixes = [Path(p) for p in prefixes if p]
+        self._known = get_typestore(Stores.ROS2_JAZZY)
+        self._local = None
+        self._cache: dict[str, tuple[str, str]] = {}
+
+    def _find_msg_file(self, msgtype: str) -> Path | None:
+        package, kind, name = msgtype.split('/')
+        for prefix in self._prefixes:
+            candidate = prefix / 'share' / package / kind / f'{name}.msg'
+            if candidate.is_file():
+                return candidate
+        return None
+
+    def _load_local(self, msgtype: str) -> bool:
+        """Register ``msgtype`` and its dependencies from .msg files; False if it has none."""
+        if self._find_msg_file(msgtype) is None:
+            return False
+        if self._local is None:
+            self._local = get_typestore(Stores.EMPTY)
+        pending, types = [msgtype], {}
+        while pending:
+            name = pending.pop()
+            if name in types or name in self._local.fielddefs:
+                continue
+            path = self._find_msg_file(name)
+            if path is not None:
+                types.update(get_types_from_msg(path.read_text(encoding='utf-8'), name))
+            elif name in self._known.fielddefs:
+                types[name] = self._known.fielddefs[name]
+            else:
+                raise KeyError(f'no definition found for message type {name!r}')
+            pending.extend(_dependencies(types[name]))
+        self._local.register(types)
+        return True
+
+    def lookup(self, msgtype: str) -> tuple[str, str]:
+        """Definition text and RIHS01 hash of ``msgtype``.
+
+        Parameters
+        ----------
+        msgtype : str
+            ``pkg/msg/Name``.
+
+        Returns
+        -------
+        tuple of str
+            ``(definition, 'RIHS01_...')``.
+
+        Raises
+        ------
+        KeyError
+            No installed file and no built-in definition for ``msgtype``.
+        """
+        if msgtype not in self._cache:
+            if self._load_local(msgtype):
+                store = self._local
+            elif msgtype in self._known.fielddefs:
+                store = self._known
+            else:
+                raise KeyError(f'no definition found for message type {msgtype!r}')
+            definition, _ = store.generate_msgdef(msgtype, ros_version=2)
+            self._cache[msgtype] = (definition, store.hash_rihs01(msgtype))
+        return self._cache[msgtype]
+
+
+def _dependencies(fielddef) -> list[str]:
+    """Message type names a rosbags field definition ``(consts, fields)`` refers to."""
+    names = []
+    for _, (nodetype, detail) in fielddef[1]:
+        if nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            nodetype, detail = detail[0]
+        if nodetype == Nodetype.NAME:
+            names.append(detail)
+    return names
+
+
+@dataclass
+class _TopicState:
+    definition: TopicDefinition
+    channel_id: int
+    count: int = 0
+
+
+class BagWriter:
+    """A rosbag2 directory being written: MCAP storage, metadata.yaml version 9.
+
+    Use as a context manager or call :meth:`open` / :meth:`close`. Not thread-safe.
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag directory to create; it must not exist.
+    ros_distro : str
+        Written to ``metadata.yaml``.
+    chunk_size : int
+        A chunk is written once it exceeds this many bytes [B], and at every :meth:`flush`.
+
+    Raises
+    ------
+    BagExistsError
+        ``path`` exists (raised by :meth:`open`).
+    """
+
+    def __init__(self, path: str | Path, *, ros_distro: str = 'jazzy',
+                 chunk_size: int = 1024 * 1024):
+        self.path = Path(path)
+        self.mcap_path = self.path / f'{self.path.name}_0.mcap'
+        self.ros_distro = ros_distro
+        self._chunk_size = chunk_size
+        self._file = None
+        self._mcap = None
+        self._schemas: dict[str, int] = {}
+        self._topics: list[_TopicState] = []
+        self._start_ns: int | None = None
+        self._end_ns: int | None = None
+        self._dirty = False
+
+    # lifecycle -------------------------------------------------------------------------------
+    def open(self) -> 'BagWriter':
+        """Create the directory and start the MCAP file.
+
+        Returns
+        -------
+        BagWriter
+            ``self``.
+        """
+        if not hasattr(McapWriter, 'flush'):
+            raise RuntimeError('ripf_nav.io.bag needs mcap >= 1.6 (mcap.writer.Writer.flush)')
+        try:
+            self.path.mkdir(parents=True, exist_ok=False)
+        except FileExistsError:
+            message = f'{str(self.path)!r} exists already; refusing to overwrite it'
+            raise BagExistsError(message) from None
+        self._file = open(self.mcap_path, 'xb')
+        self._mcap = McapWriter(self._file, chunk_size=self._chunk_size,
+                                compression=CompressionType.NONE)
+        self._mcap.start(profile='ros2', library=f'ripf_nav {__version__} (mcap python)')
+        self._durable_flush()
+        return self
+
+    @property
+    def is_open(self) -> bool:
+        """True between :meth:`open` and :meth:`close`."""
+        return self._mcap is not None
+
+    def close(self) -> None:
+        """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; idempotent."""
+        if self._mcap is None:
+            return
+        info = self.metadata()['rosbag2_bagfile_information']
+        self._mcap.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(info)})
+        self._mcap.finish()
+        self._mcap = None
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        self._file = None
+        tmp = self.path / 'metadata.yaml.tmp'
+        with open(tmp, 'w', encoding='utf-8') as stream:
+            stream.write(_dump_yaml(self.metadata()))
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(tmp, self.path / 'metadata.yaml')
+        _fsync_directory(self.path)
+
+    def __enter__(self) -> 'BagWriter':
+        return self.open()
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # writing ---------------------------------------------------------------------------------
+    def add_topic(self, topic: TopicDefinition) -> int:
+        """Register a topic (schema and channel); returns the id to pass to :meth:`write`.
+
+        Parameters
+        ----------
+        topic : TopicDefinition
+            Name, type, definition, hash and offered QoS profiles.
+
+        Returns
+        -------
+        int
+            Topic id.
+        """
+        self._require_open()
+        if any(t.definition.name == topic.name for t in self._topics):
+            raise ValueError(f'topic {topic.name!r} is in the bag already')
+        schema_id = self._schemas.get(topic.msgtype)
+        if schema_id is None:
+            schema_id = self._mcap.register_schema(
+                name=topic.msgtype, encoding='ros2msg', data=topic.definition.encode('utf-8'))
+            self._schemas[topic.msgtype] = schema_id
+        qos_yaml = _dump_yaml([qos_to_dict(q) for q in topic.offered_qos]).strip() \
+            if topic.offered_qos else ''
+        channel_id = self._mcap.register_channel(
+            topic=topic.name, message_encoding='cdr', schema_id=schema_id,
+            metadata={'offered_qos_profiles': qos_yaml, 'topic_type_hash': topic.type_hash})
+        self._topics.append(_TopicState(topic, channel_id))
+        self._dirty = True
+        return len(self._topics) - 1
+
+    def write(self, topic_id: int, data: bytes, log_time: int,
+              publish_time: int | None = None) -> None:
+        """Append one serialised (CDR) message.
+
+        Parameters
+        ----------
+        topic_id : int
+            From :meth:`add_topic`.
+        data : bytes
+            The CDR bytes as received.
+        log_time : int
+            Receipt time [ns] on the recorder's clock.
+        publish_time : int, optional
+            Send time [ns] as the publisher stamped it; ``log_time`` if unknown.
+        """
+        self._require_open()
+        state = self._topics[topic_id]
+        state.count += 1
+        self._mcap.add_message(
+            channel_id=state.channel_id, log_time=int(log_time), data=bytes(data),
+            publish_time=int(log_time if publish_time is None else publish_time),
+            sequence=state.count & 0xFFFFFFFF)
+        self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
+        self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
+        self._dirty = True
+
+    def flush(self) -> bool:
+        """Write the chunk in progress and fsync the file.
+
+        After this returns, everything written so far survives the process being killed.
+
+        Returns
+        -------
+        bool
+            False when nothing had been written since the last flush (no I/O done).
+        """
+        self._require_open()
+        if not self._dirty:
+            return False
+        self._mcap.flush()
+        self._durable_flush()
+        return True
+
+    # bookkeeping -----------------------------------------------------------------------------
+    @property
+    def message_count(self) -> int:
+        """Messages written so far, all topics."""
+        return sum(t.count for t in self._topics)
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, by topic name."""
+        return {t.definition.name: t.count for t in self._topics}
+
+    def metadata(self) -> dict:
+        """The ``metadata.yaml`` document (rosbag2 version 9) for what was written so far."""
+        start = self._start_ns or 0
+        duration = (self._end_ns - self._start_ns) if self._start_ns is not None else 0
+        count = self.message_count
+        return {'rosbag2_bagfile_information': {
+            'version': 9,
+            'storage_identifier': 'mcap',
+            'duration': {'nanoseconds': duration},
+            'starting_time': {'nanoseconds_since_epoch': start},
+            'message_count': count,
+            'topics_with_message_count': [
+                {'topic_metadata': {
+                    'name': t.definition.name,
+                    'type': t.definition.msgtype,
+                    'serialization_format': 'cdr',
+                    'offered_qos_profiles': [qos_to_dict(q) for q in t.definition.offered_qos],
+                    'type_description_hash': t.definition.type_hash,
+                },
+                 'message_count': t.count}
+                for t in self._topics],
+            'compression_format': '',
+            'compression_mode': '',
+            'relative_file_paths': [self.mcap_path.name],
+            'files': [{
+                'path': self.mcap_path.name,
+                'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration},
+                'message_count': count,
+            }],
+            'custom_data': None,
+            'ros_distro': self.ros_distro,
+        }}
+
+    def _require_open(self) -> None:
+        if self._mcap is None:
+            raise RuntimeError(f'bag {str(self.path)!r} is not open')
+
+    def _durable_flush(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._dirty = False
+
+
+def _dump_yaml(document) -> str:
+    return yaml.safe_dump(document, default_flow_style=False, sort_keys=False)
+
+
+def _fsync_directory(path: Path) -> None:
+    """Make a rename inside ``path`` durable (POSIX); a no-op where directories can't be opened."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+

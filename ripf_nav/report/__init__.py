@@ -1,0 +1,1 @@
+"""Reproduction experiments and every figure (the only matplotlib users)."""

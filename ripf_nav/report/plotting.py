@@ -1,0 +1,94 @@
+"""Figures (matplotlib, Agg backend); with ripf_nav/report/reproduce.py the only modules that import
+matplotlib."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+METHOD_COLOURS = {'tapf': 'tab:red', 'rt-apf': 'tab:orange', 'i-apf': 'tab:purple',
+                  'ri-apf': 'tab:blue'}
+
+
+def plot_trajectories(path: str, title: str, start: Sequence[float], goal: Sequence[float],
+                      centres: np.ndarray, radii: np.ndarray, influence: np.ndarray,
+                      trajectories: Mapping[str, np.ndarray],
+                      goal_tolerance: float = 0.0) -> Path:
+    """Fig. 9 style: obstacles, influence circles, start, goal and one trajectory per method.
+
+    ``centres`` ``(N, 2)``, ``radii`` and ``influence`` ``(N,)`` [m]; each trajectory ``(K, 2)``.
+    """
+    fig, ax = plt.subplots(figsize=(8, 6))
+    for centre, radius, reach in zip(centres, radii, influence):
+        ax.add_patch(plt.Circle(centre, radius, color='0.3', zorder=2))
+        ax.add_patch(plt.Circle(centre, reach, fill=False, ls='--', color='0.6', lw=0.8,
+                                zorder=1))
+    for method, points in trajectories.items():
+        ax.plot(points[:, 0], points[:, 1], color=METHOD_COLOURS.get(method), lw=1.6,
+                label=method.upper(), zorder=3)
+        ax.plot(points[-1, 0], points[-1, 1], 'x', color=METHOD_COLOURS.get(method), zorder=4)
+    ax.plot(start[0], start[1], 'o', color='tab:green', ms=9, label='start', zorder=5)
+    ax.plot(goal[0], goal[1], '*', color='gold', mec='k', ms=15, label='goal', zorder=5)
+    if goal_tolerance > 0.0:
+        ax.add_patch(plt.Circle(goal, goal_tolerance, fill=False, color='k', lw=0.6))
+    ax.set_aspect('equal')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_title(title)
+    ax.legend(loc='best', fontsize=8)
+    ax.grid(alpha=0.3)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120, bbox_inches='tight')
+    plt.close(fig)
+    return out
+
+
+def plot_tracking_signals(path, signals, dt: float) -> Path:
+    """Fig. 10 style: per method e(t), g_hat(t), b_hat(t), tau(t), V(t) with its bound, and the
+    attractive and repulsive force magnitudes over time.
+
+    ``signals`` maps method -> (records of DynamicsMotion.arrays(), simulate trace).
+    """
+    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    for method, (rec, trace) in signals.items():
+        colour = METHOD_COLOURS.get(method)
+        t = rec['t']
+        label = method.upper()
+        axes[0, 0].plot(t, rec['e'][:, 0], color=colour, label=f'{label} e1 [m/s]')
+        axes[0, 0].plot(t, rec['e'][:, 1], color=colour, ls='--', label=f'{label} e2 [rad/s]')
+        for i, style in enumerate(('-', '--', ':')):
+            axes[0, 1].plot(t, rec['g_hat'][:, i], color=colour, ls=style,
+                            label=f'{label} g_hat{i + 1}')
+        axes[1, 0].plot(t, rec['b_hat'][:, 0], color=colour, label=f'{label} b_hat1')
+        axes[1, 0].plot(t, rec['b_hat'][:, 1], color=colour, ls='--', label=f'{label} b_hat2')
+        axes[1, 1].plot(t, rec['tau'][:, 0], color=colour, label=f'{label} tau_R')
+        axes[1, 1].plot(t, rec['tau'][:, 1], color=colour, ls='--', label=f'{label} tau_L')
+        axes[2, 0].plot(t, rec['V'], color=colour, label=f'{label} V')
+        axes[2, 0].plot(t, rec['V_bound'], color=colour, ls=':', label=f'{label} bound')
+        cycles = np.arange(1, len(trace['attractive']) + 1) * dt
+        axes[2, 1].plot(cycles, trace['attractive'][:, 0], color=colour,
+                        label=f'{label} |F_att|')
+        axes[2, 1].fill_between(cycles, trace['repulsive'][:, 0], color=colour, alpha=0.25,
+                                label=f'{label} |sum F_rep|')
+    titles = ('tracking error e = u - u_d', 'parameter estimates g_hat',
+              'disturbance-bound estimates b_hat', 'wheel torques [N m]',
+              'Lyapunov function (28) and V(0) + (b1 + b2) int rho', 'force magnitudes')
+    for ax, title in zip(axes.flat, titles):
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, loc='best')
+    for ax in axes[-1]:
+        ax.set_xlabel('t [s]')
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

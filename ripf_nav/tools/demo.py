@@ -1,0 +1,234 @@
+"""``ripf-nav demo``: the whole loop as a user would run it, recorded to a rosbag2 MCAP bag.
+
+Starts ``sim_robot_node`` (publishing ``/clock``), ``planner_node`` and ``recorder_node`` as
+separate processes with ``--ros-args`` (``use_sim_time:=true`` for planner and recorder), waits
+until their subscriptions have matched, sends the scenario's goal (re-sent until the planner
+reports NAVIGATING), waits for GOAL_REACHED or the timeout, stops the nodes with SIGINT
+(planner first, so its last zero command is recorded; recorder last) and reads the bag back.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from ripf_nav.io.bag.trajectory import recorded_trajectory
+from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.scenarios import Scenario
+from ripf_nav.core.schema import field_map
+from ripf_nav.ros import conversions
+from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
+
+#: Where planner and recorder must be subscribed before the goal goes out.
+REQUIRED_SUBSCRIPTIONS = {'/pose': ('ripf_planner', 'ripf_recorder'),
+                          '/goal_pose': ('ripf_planner', 'ripf_recorder'),
+                          '/obstacles': ('ripf_planner', 'ripf_recorder'),
+                          '/cmd_vel': ('ripf_sim_robot', 'ripf_recorder')}
+GOAL_RESEND_PERIOD = 2.0  #: [s] wall
+STOP_TIMEOUT = 15.0       #: [s] wall per process
+
+
+class DemoError(RuntimeError):
+    """The demo could not run (a node failed to start or to match)."""
+
+
+@dataclass
+class DemoResult:
+    """What ``ripf-nav demo`` reports (INTERFACES.md ``demo`` JSON, plus extras)."""
+
+    outcome: str
+    sim_time_s: float
+    wall_time_s: float
+    path_length_m: float
+    bag: str
+    exit_codes: Dict[str, int] = field(default_factory=dict)
+    states: List[str] = field(default_factory=list)
+
+
+def planner_parameter_file(scenario: Scenario, method: str, path: Path) -> Path:
+    """The planner's ros__parameters for ``scenario``: its planner overrides and ``method``.
+
+    The scenario's ``limits`` are for offline models only; the node keeps the Burger's."""
+    planner_fields = field_map(PlannerParams)
+    values = {k: (list(v) if isinstance(v, tuple) else v) for k, v in scenario.params.items()
+              if k in planner_fields and k not in ('v_max', 'omega_max')}
+    values.update(method=method, frame_id=scenario.frame_id, use_sim_time=True)
+    PlannerParams(**{k: v for k, v in values.items() if k != 'use_sim_time'})  # validate now
+    path.write_text(yaml.safe_dump({'ripf_planner': {'ros__parameters': values}}))
+    return path
+
+
+def executable(name: str) -> str:
+    """A console script installed beside this interpreter (pip/editable) or on PATH (colcon)."""
+    candidate = Path(sys.executable).parent / name
+    return str(candidate) if candidate.exists() else name
+
+
+class DemoRunner:
+    """Run one demo; the orchestrating node lives in its own rclpy Context."""
+
+    def __init__(self, scenario: Scenario, scenario_arg: str, method: str, out: Path,
+                 speed: float, timeout: float, log=None, sim_parameters=(),
+                 topics=None) -> None:
+        self.scenario, self.scenario_arg = scenario, scenario_arg
+        self.method, self.out, self.speed, self.timeout = method, out, speed, timeout
+        self.sim_parameters = [f'{name}:={value}' for name, value in sim_parameters]
+        self.topics = topics
+        self.log = log or (lambda text: None)
+        self.processes: Dict[str, subprocess.Popen] = {}
+        self.states: List[str] = []
+
+    def start(self, name: str, *ros_args: str) -> None:
+        """Start one node process with ``--ros-args``; its output goes to ``out/NAME.log``."""
+        log_file = open(self.out / f'{name}.log', 'w')
+        self.processes[name] = subprocess.Popen(
+            [executable(name), '--ros-args', *ros_args], stdout=log_file,
+            stderr=subprocess.STDOUT, env=dict(os.environ))
+        log_file.close()
+
+    def run(self) -> DemoResult:
+        """Start, navigate, stop, and report."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        bag = self.out / 'bag'
+        if bag.exists():
+            raise DemoError(f'{bag} exists: choose another --out (bags are never overwritten)')
+        params = planner_parameter_file(self.scenario, self.method,
+                                        self.out / 'planner_params.yaml')
+        wall_start = time.monotonic()
+        recorder_args = ['-p', 'use_sim_time:=true', '-p', f'output:={bag}']
+        if self.topics:
+            recorder_args += ['-p', f'topics:={yaml.safe_dump(list(self.topics), default_flow_style=True).strip()}']
+        self.start('recorder_node', *recorder_args)
+        sim_args = ['-p', f'scenario:={self.scenario_arg}', '-p', 'publish_clock:=true',
+                    '-p', f'sim_speed:={self.speed}']
+        for assignment in self.sim_parameters:
+            sim_args += ['-p', assignment]
+        self.start('sim_robot_node', *sim_args)
+        self.start('planner_node', '--params-file', str(params))
+        context = rclpy.Context()
+        rclpy.init(context=context, args=[])
+        node = Node('ripf_demo', context=context,
+                    parameter_overrides=[Parameter('use_sim_time', value=True)])
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            outcome, sim_start, sim_end = self.navigate(node, executor)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            codes = self.stop_all()
+        path_length = recorded_path_length(bag)
+        return DemoResult(outcome=outcome, sim_time_s=round(max(sim_end - sim_start, 0.0), 3),
+                          wall_time_s=round(time.monotonic() - wall_start, 3),
+                          path_length_m=round(path_length, 4), bag=str(bag),
+                          exit_codes=codes, states=self.states)
+
+    def navigate(self, node: Node, executor: SingleThreadedExecutor):
+        """Wait for matching, send the goal, wait for GOAL_REACHED; returns (outcome, t0, t1)."""
+        node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diagnostics,
+                                 COMMAND_QOS)
+        goal_pub = node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
+        deadline = time.monotonic() + 60.0
+        while not self.matched(node):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise DemoError('nodes did not match within 60 s: see the logs in '
+                                f'{self.out}')
+            executor.spin_once(timeout_sec=0.05)
+        self.log('nodes matched; sending the goal')
+        goal = conversions.pose_to_msg(self.scenario.goal[0], self.scenario.goal[1], 0.0,
+                                       0.0, self.scenario.frame_id)
+        sim_start = 0.0
+        last_sent = -1e9
+        outcome = 'timeout'
+        wall_deadline = time.monotonic() + self.timeout / self.speed * 3.0 + 60.0
+        while True:
+            if sim_start <= 0.0:
+                sim_start = sim_now(node)
+            self.check_alive()
+            now = time.monotonic()
+            if 'NAVIGATING' not in self.states and now - last_sent > GOAL_RESEND_PERIOD:
+                goal.header.stamp = node.get_clock().now().to_msg()
+                goal_pub.publish(goal)
+                last_sent = now
+            if 'GOAL_REACHED' in self.states:
+                outcome = 'success'
+                break
+            if 'GOAL_REJECTED' in self.states:
+                outcome = 'rejected'
+                break
+            if sim_start > 0.0 and sim_now(node) - sim_start > self.timeout:
+                break
+            if now > wall_deadline:
+                break
+            executor.spin_once(timeout_sec=0.02)
+        return outcome, sim_start, sim_now(node)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Collect the planner's state changes."""
+        for status in msg.status:
+            if status.name == 'ripf_planner: navigation':
+                if not self.states or self.states[-1] != status.message:
+                    self.states.append(status.message)
+                    self.log(f'planner: {status.message}')
+
+    def matched(self, node: Node) -> bool:
+        """True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say
+        and the simulated robot's pose is on the graph."""
+        for topic, nodes in REQUIRED_SUBSCRIPTIONS.items():
+            names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
+            if not set(nodes) <= names:
+                return False
+        return bool(node.get_publishers_info_by_topic('/pose'))
+
+    def check_alive(self) -> None:
+        """Raise when a node process has died."""
+        for name, process in self.processes.items():
+            if process.poll() is not None:
+                raise DemoError(f'{name} exited with code {process.returncode}: see '
+                                f'{self.out / (name + ".log")}')
+
+    def stop_all(self) -> Dict[str, int]:
+        """SIGINT planner, then sim, then recorder; wait for each."""
+        codes = {}
+        for name in ('planner_node', 'sim_robot_node', 'recorder_node'):
+            process = self.processes.get(name)
+            if process is None:
+                continue
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+            try:
+                codes[name] = process.wait(timeout=STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                codes[name] = process.wait()
+        return codes
+
+
+def sim_now(node: Node) -> float:
+    """The demo node's ROS time: the latest /clock (0 before the first one)."""
+    return node.get_clock().now().nanoseconds * 1e-9
+
+
+def recorded_path_length(bag: Path) -> float:
+    """Length of the recorded ``/pose`` trajectory [m] (0 when the bag has no poses)."""
+    points = recorded_trajectory(bag)
+    if len(points) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())

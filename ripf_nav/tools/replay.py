@@ -1,0 +1,255 @@
+"""``ripf-nav replay BAG``: feed a recorded loop's inputs through the planner node's own logic.
+
+Inputs are read from the bag in log-time order (log time = receipt time on the recorder's
+clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``goal_pose``,
+``pose``, the planner's ``~/parameters`` snapshots (the effective parameters, so a replay needs
+nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which mark the ticks of
+the watchdog timer that produced the recorded zero commands.  Each goes through
+:class:`ripf_nav.core.session.NavigationSession` with the same message conversions the node
+uses; commands logged after the last input are the node's shutdown zero.  Produced and
+recorded ``cmd_vel`` are paired in order and compared within ``tolerance``.
+
+Motion capture is best effort: the recorder may have received a pose that the planner never
+saw (its depth-5 queue overflowed under load).  Such a pose would make every later command
+shift by one, so when the command a pose produces does not match the next recorded one, the
+replay takes it as unanswered (the session state is left as it was) and counts it in
+``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
+A real change of behaviour leaves recorded commands unmatched and fails the check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from mcap.exceptions import McapError
+from rosbags.serde import SerdeError
+
+from ripf_nav.io import cdr
+from ripf_nav.io.bag.reader import BagReader, load_yaml
+from ripf_nav.io.config import ros_parameters_block
+from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.schema import ParameterError, field_map, split_by_schema
+from ripf_nav.core.session import STALE_POSE, NavigationSession
+from ripf_nav.ros import conversions
+
+TOLERANCE = 1e-6
+MAX_UNANSWERED_FRACTION = 0.05
+NAVIGATION_STATUS = 'ripf_planner: navigation'
+
+
+class ReplayError(ValueError):
+    """The bag cannot be replayed (missing topics or parameters); the message says why."""
+
+
+@dataclass
+class Mismatch:
+    """One pair of commands that differ (or a command missing on one side)."""
+
+    index: int
+    time_s: float
+    expected: Optional[Tuple[float, float]]
+    got: Optional[Tuple[float, float]]
+
+
+@dataclass
+class ReplayReport:
+    """What ``replay`` reports (INTERFACES.md ``replay`` JSON plus the first mismatches)."""
+
+    bag: str
+    commands_recorded: int
+    commands_produced: int
+    commands_matched: int
+    max_abs_diff: Dict[str, float]
+    mismatches: List[Mismatch] = field(default_factory=list)
+    inputs: Dict[str, int] = field(default_factory=dict)
+    duration_s: float = 0.0
+    poses_unanswered: int = 0
+    parameters_defaulted: List[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """Every recorded command matched, none extra, something to match, and few poses
+        taken as lost on the way to the recorded planner."""
+        poses = self.inputs.get('pose', 0)
+        return (self.commands_matched == self.commands_recorded == self.commands_produced
+                and self.commands_recorded > 0
+                and self.poses_unanswered <= MAX_UNANSWERED_FRACTION * poses)
+
+    def as_json(self) -> dict:
+        """The JSON document of ``replay --json``."""
+        return {'bag': self.bag, 'commands_recorded': self.commands_recorded,
+                'commands_produced': self.commands_produced,
+                'commands_matched': self.commands_matched, 'max_abs_diff': self.max_abs_diff,
+                'ok': self.ok, 'duration_s': self.duration_s, 'inputs': self.inputs,
+                'poses_unanswered': self.poses_unanswered,
+                'parameters_defaulted': self.parameters_defaulted,
+                'first_mismatches': [dataclasses.asdict(m) for m in self.mismatches]}
+
+
+def _topic(namespace: str, name: str) -> str:
+    return '/' + '/'.join(p for p in (namespace.strip('/'), name) if p)
+
+
+def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple]]:
+    """(input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
+
+    Poses come converted, ``value = (Pose2D, frame_id)``, or a
+    :class:`~ripf_nav.ros.conversions.ConversionError` the planner node would have raised;
+    commands as ``(v, omega)``; other kinds as rosbags messages.  Poses and commands are
+    decoded by :mod:`ripf_nav.io.cdr` (rosbags for any other layout)."""
+    names = {_topic(namespace, 'pose'): 'pose', _topic(namespace, 'goal_pose'): 'goal',
+             _topic(namespace, 'obstacles'): 'obstacles',
+             _topic(namespace, 'ripf_planner/parameters'): 'parameters',
+             _topic(namespace, 'diagnostics'): 'diagnostics',
+             _topic(namespace, 'cmd_vel'): 'command'}
+    try:
+        reader = BagReader(bag)
+        messages = reader.messages(names)
+        events, commands = [], []
+        for message in messages:
+            kind = names[message.connection.topic]
+            entry = (message.log_time * 1e-9, kind, _decode(reader, message, kind))
+            (commands if kind == 'command' else events).append(entry)
+    except (McapError, OSError, SerdeError, struct.error, ValueError) as error:   # BagReadError too
+        raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
+    return events, commands
+
+
+def _decode(reader: BagReader, message, kind: str):
+    """The value of one event (see :func:`read_events`)."""
+    msgtype = message.connection.msgtype
+    if kind == 'pose' and msgtype == 'geometry_msgs/msg/PoseStamped':
+        fields = cdr.decode_pose_stamped(message.data)
+        try:
+            if fields is None:                # another layout: rosbags, as the node uses rclpy
+                return conversions.pose_from_msg(reader.deserialize(message))
+            sec, nanosec, frame, (x, y, _, qx, qy, qz, qw) = fields
+            return conversions.pose_from_fields(x, y, qx, qy, qz, qw, sec, nanosec, frame)
+        except conversions.ConversionError as error:
+            return error
+        except SerdeError as error:       # the node rejects such a pose and goes on
+            return conversions.ConversionError(f'pose does not deserialise: {error}')
+    if kind == 'command' and msgtype in _TWIST_DECODERS:
+        values = _TWIST_DECODERS[msgtype](message.data)
+        if values is None:
+            return conversions.command_from_msg(reader.deserialize(message))
+        return values[0], values[5]
+    return reader.deserialize(message)
+
+
+_TWIST_DECODERS = {'geometry_msgs/msg/Twist': cdr.decode_twist,
+                   'geometry_msgs/msg/TwistStamped': cdr.decode_twist_stamped}
+
+
+def parameters_from_snapshot(text: str, overrides: Mapping[str, Any]) -> PlannerParams:
+    """PlannerParams from a ``~/parameters`` YAML snapshot with ``overrides`` on top."""
+    return _parameters(_snapshot_values(text), overrides)
+
+
+def _snapshot_values(text: str) -> Dict[str, Any]:
+    return ros_parameters_block(load_yaml(text), '~/parameters snapshot')
+
+
+def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:
+    (planner_values,) = split_by_schema({**values, **overrides}, (PlannerParams,), '--set')
+    return PlannerParams(**planner_values)
+
+
+def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: str = '',
+           tolerance: float = TOLERANCE, max_mismatches: int = 5) -> ReplayReport:
+    """Replay ``bag`` through :class:`NavigationSession` and compare the commands."""
+    overrides = dict(overrides or {})
+    events, recorded = read_events(Path(bag), namespace)
+    snapshots = [e for e in events if e[1] == 'parameters']
+    if not snapshots:
+        raise ReplayError(f'{bag}: no {_topic(namespace, "ripf_planner/parameters")} snapshot: '
+                          'the planner parameters are unknown')
+    first = _snapshot_values(snapshots[0][2].data)
+    session = NavigationSession(_parameters(first, overrides))
+    defaulted = sorted(set(field_map(PlannerParams)) - set(first) - set(overrides))
+    produced: List[Tuple[float, Tuple[float, float]]] = []
+    counts: Dict[str, int] = {}
+    unanswered: List[Mismatch] = []
+    expected = [command for _, _, command in recorded]
+    for time_s, kind, message in events:
+        counts[kind] = counts.get(kind, 0) + 1
+        command = None
+        if kind == 'parameters':
+            params = parameters_from_snapshot(message.data, overrides)
+            if params != session.params:
+                session.update_params(params)
+        elif kind == 'obstacles':
+            centres, radii, frame = conversions.obstacles_from_msg(message)
+            if not len(radii) or frame == session.params.frame_id:
+                session.set_obstacles(centres, radii)
+        elif kind == 'goal':
+            x, y, frame = conversions.goal_from_msg(message)
+            session.set_goal(x, y, frame, time_s)
+        elif kind == 'pose':
+            if isinstance(message, conversions.ConversionError):
+                continue
+            body, frame = message
+            saved = session.checkpoint()
+            command, _ = session.on_pose(body, frame, time_s)
+            index = len(produced)
+            if command is not None and not (index < len(expected) and _close(
+                    command, expected[index], tolerance)):
+                unanswered.append(Mismatch(index, round(time_s, 6), expected[index]
+                                           if index < len(expected) else None, command))
+                session.restore(saved)
+                continue
+        elif kind == 'diagnostics':
+            status = next((s for s in message.status if s.name == NAVIGATION_STATUS), None)
+            if status is None:
+                continue
+            if any(v.key == 'node' and v.value == 'shutdown' for v in status.values):
+                produced.append((time_s, session.shutdown()))
+                break                    # the recorded planner is gone
+            if status.message == STALE_POSE:
+                command = session.on_watchdog(conversions.time_to_seconds(message.header.stamp))
+        if command is not None:
+            produced.append((time_s, command))
+    report = compare(bag, recorded, produced, tolerance, max_mismatches, counts,
+                     (events[-1][0] - events[0][0]) if events else 0.0)
+    report.poses_unanswered = len(unanswered)
+    report.parameters_defaulted = defaulted
+    if not report.ok:   # a pose's command that matched nothing says where behaviour changed
+        report.mismatches = (unanswered + report.mismatches)[:max_mismatches]
+    return report
+
+
+def _close(a: Tuple[float, float], b: Tuple[float, float], tolerance: float) -> bool:
+    return abs(a[0] - b[0]) <= tolerance and abs(a[1] - b[1]) <= tolerance
+
+
+def compare(bag: str, recorded: List[tuple], produced: List[tuple], tolerance: float,
+            max_mismatches: int, counts: Dict[str, int], duration: float) -> ReplayReport:
+    """Pair recorded and produced commands in order."""
+    matched = 0
+    max_diff = {'linear': 0.0, 'angular': 0.0}
+    mismatches: List[Mismatch] = []
+    for index in range(max(len(recorded), len(produced))):
+        expected = recorded[index][2] if index < len(recorded) else None
+        got = produced[index][1] if index < len(produced) else None
+        time_s = recorded[index][0] if index < len(recorded) else produced[index][0]
+        if expected is not None and got is not None:
+            max_diff['linear'] = max(max_diff['linear'], abs(expected[0] - got[0]))
+            max_diff['angular'] = max(max_diff['angular'], abs(expected[1] - got[1]))
+            if _close(expected, got, tolerance):
+                matched += 1
+                continue
+        if len(mismatches) < max_mismatches:
+            mismatches.append(Mismatch(index, round(time_s, 6),
+                                       None if expected is None else tuple(expected),
+                                       None if got is None else tuple(got)))
+    return ReplayReport(bag=str(bag), commands_recorded=len(recorded),
+                        commands_produced=len(produced), commands_matched=matched,
+                        max_abs_diff=max_diff, mismatches=mismatches, inputs=counts,
+                        duration_s=round(duration, 6))
+
+
+__all__ = ['replay', 'ReplayReport', 'ReplayError', 'ParameterError']
