@@ -4,7 +4,7 @@ Bags are written with :class:`ripf_nav.io.bag.BagWriter` from messages serialise
 the recorder node as a process (then SIGKILLed). Oracles are independent of the code under test:
 mcap's own ``NonSeekingReader`` for what a damaged file holds, rosbags' ``Reader`` and mcap's
 seeking ``make_reader`` for a repaired bag, rclpy subscribers in their own Context for playback.
-The commands run as ``python -m ripf_nav.cli.bag ...`` (the ``ripf-nav bag`` handlers, before the
+The commands run as ``python -m ripf_nav.cli bag ...`` (the ``ripf-nav bag`` handlers, before the
 console script is wired).
 """
 
@@ -140,7 +140,7 @@ def fresh(bags, name, tmp_path):
 
 
 def bag_cli(*args, timeout=60):
-    return subprocess.run([sys.executable, '-m', 'ripf_nav.cli.bag', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'ripf_nav.cli', 'bag', *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
 
 
@@ -460,7 +460,7 @@ def start_play(tmp_path, bag, *args):
     log_path = tmp_path / f'play_{time.monotonic_ns()}.log'
     log = open(log_path, 'w')
     try:
-        process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.cli.bag', 'play', str(bag),
+        process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.cli', 'bag', 'play', str(bag),
                                     *map(str, args)], env=dict(os.environ), stdout=log,
                                    stderr=subprocess.STDOUT)
     finally:
