@@ -22,6 +22,7 @@ ripf_planner:
     max_accel: [0.0, 0.0]
     goal_tolerance: 0.05
     pose_timeout: 0.25
+    pose_restart_threshold: 1.0
     robot_radius: 0.105
     clearance_margin: 0.05
     clearance_guard: true

@@ -60,6 +60,12 @@ class PlannerParams:
     goal_tolerance: float = parameter(0.05, 'Goal reached within this distance', 'm', 1e-6, 1e3)
     pose_timeout: float = parameter(0.25, 'Zero command when the pose is older than this '
                                     '(receipt time)', 's', 1e-3, 60.0)
+    pose_restart_threshold: float = parameter(1.0, 'A pose stamp more than this before the '
+                                              'last one is a restart of the pose source '
+                                              '(mocap driver restart, simulator reset): '
+                                              'logged, accepted, and the stamp order check '
+                                              'starts over; smaller backward steps are '
+                                              'dropped as out of order', 's', 1e-3, 1e9)
     robot_radius: float = parameter(0.105, 'Robot radius for collision checks and the '
                                     'clearance guard', 'm', 0.0, 10.0)
     clearance_margin: float = parameter(0.05, 'Extra margin of the clearance guard', 'm',

@@ -3,6 +3,18 @@
 The planner node converts messages to numbers and calls a :class:`NavigationSession`; bag replay
 feeds the recorded inputs, with their receipt times, through the same class, so both produce the
 same commands (watchdog zeros included).  Times are seconds on the node's clock (ROS time).
+
+Pose stamps must increase; a stamp more than ``pose_restart_threshold`` before the last one is
+a restart of the pose source (counted in :attr:`NavigationSession.pose_restarts`, for the node to
+log) and the order check starts over from it, as it does on a new goal, on cancel and when the
+node's clock jumps (:meth:`NavigationSession.on_time_jump`).
+
+The slew limit ``max_accel`` is applied here, not in the cycle: it starts from the command last
+*returned for publication* (zeros of the watchdog, of cancel and at the goal included), with
+``dt`` the time since that publication, capped at ``pose_timeout`` (a robot that was stopped
+for longer starts again as if from ``pose_timeout`` ago).  The safety caps that follow it (goal
+approach, clearance guard) and ``v_max`` / ``omega_max`` may brake harder than ``max_accel``;
+those and stops to zero are the only faster changes.
 """
 
 from __future__ import annotations
@@ -15,12 +27,15 @@ import numpy as np
 
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.cycle import FastCycle
+from ripf_nav.core.cycle import FastCycle, _limit_slew as limit_slew_floats
 from ripf_nav.core.planner import CycleResult, initial_state
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
 ZERO = (0.0, 0.0)
+#: Command stamps hold whole nanoseconds of a float time: two stamps may be up to this much
+#: closer than the two times they round [s]; the slew limit leaves it out of its dt.
+STAMP_RESOLUTION = 1e-9
 
 
 @dataclass(frozen=True)
@@ -57,8 +72,12 @@ class NavigationSession:
         self.radii = np.zeros(0)
         self.last_pose: Optional[Pose2D] = None
         self.last_pose_receipt: Optional[float] = None
+        self.last_stamp: Optional[float] = None   # the next pose must be later; None: any
+        self.pose_restarts = 0                     # pose source restarts seen
+        self.pose_restart_note = ''                # what the last restart was, for the log
         self.last_cycle: Optional[CycleResult] = None
-        self.last_cycle_time: Optional[float] = None
+        self.last_command: Tuple[float, float] = ZERO   # last returned for publication
+        self.last_command_time: Optional[float] = None
         self.planner_state = initial_state(params)
         self.guard_active = False
         self.cycle = FastCycle()   # plan_cycle's results for one robot, ~20x cheaper
@@ -105,14 +124,26 @@ class NavigationSession:
             return reason
         self.goal = (float(x), float(y))
         self.planner_state = initial_state(params)
+        self.last_stamp = None
         self._enter(NAVIGATING, '')
         return None
 
-    def cancel(self) -> Tuple[float, float]:
-        """Drop the goal; the caller publishes the returned zero command."""
+    def cancel(self, now: Optional[float] = None) -> Tuple[float, float]:
+        """Drop the goal; the caller publishes the returned zero command at ``now`` [s]
+        (None: unknown, the next command's slew ``dt`` is then the cap)."""
         self.goal = None
+        self.last_stamp = None
         self._enter(IDLE, 'cancelled')
-        return ZERO
+        return self._publish(ZERO, now)
+
+    def on_time_jump(self, now: float) -> None:
+        """The node's clock jumped (backwards, or ROS time switched on or off): the pose age
+        and the slew limit's ``dt`` restart from ``now`` [s], and so does the stamp check."""
+        if self.last_pose_receipt is not None:
+            self.last_pose_receipt = now
+        if self.last_command_time is not None:
+            self.last_command_time = now
+        self.last_stamp = None
 
     def on_pose(self, body: Pose2D, frame_id: str, now: float
                 ) -> Tuple[Optional[Tuple[float, float]], Optional[str]]:
@@ -128,32 +159,51 @@ class NavigationSession:
             if self.goal is None:
                 self._enter(INVALID_INPUT, rejection)
             return None, rejection
-        if self.last_pose is not None and body.stamp <= self.last_pose.stamp:
-            return None, (f'pose stamp {body.stamp:.6f} is not after {self.last_pose.stamp:.6f}'
-                          ' (out of order, dropped)')
+        if self.last_stamp is not None and body.stamp <= self.last_stamp:
+            back = self.last_stamp - body.stamp
+            if back <= params.pose_restart_threshold:
+                return None, (f'pose stamp {body.stamp:.6f} is not after {self.last_stamp:.6f}'
+                              ' (out of order, dropped)')
+            self.pose_restarts += 1
+            self.pose_restart_note = (f'pose stamp {body.stamp:.6f} is {back:.3f} s before '
+                                      f'{self.last_stamp:.6f} (more than pose_restart_threshold'
+                                      f' {params.pose_restart_threshold:g} s)')
         self.last_pose = body
+        self.last_stamp = body.stamp
         self.last_pose_receipt = now
         if self.goal is None:
             return None, None
         if self.state == STALE_POSE:
             self._enter(NAVIGATING, 'pose resumed')
         x, y, yaw = axle_pose(body, params.mocap_offset)
-        dt = None if self.last_cycle_time is None else max(now - self.last_cycle_time, 0.0)
+        # dt None: the cycle does not slew; the session does, from what was published
         self.planner_state, cycle = self.cycle(
-            self.planner_state, (x, y), yaw, self.goal, self.centres, self.radii, params, dt=dt)
-        self.last_cycle, self.last_cycle_time = cycle, now
+            self.planner_state, (x, y), yaw, self.goal, self.centres, self.radii, params)
+        self.last_cycle = cycle
         if bool(cycle.at_goal):
             self.goal = None
             self._enter(GOAL_REACHED, '')
-            return ZERO, None
-        command = goal_approach_limit((float(cycle.command[0]), float(cycle.command[1])),
-                                      (x, y), yaw, self.goal, params)
+            return self._publish(ZERO, now), None
+        command = (float(cycle.command[0]), float(cycle.command[1]))
+        if any(params.max_accel):
+            command = limit_slew_floats(self.last_command, command[0], command[1],
+                                        self.slew_dt(now), params.max_accel)
+        command = goal_approach_limit(command, (x, y), yaw, self.goal, params)
         command, self.guard_active = clearance_guard(command, (x, y), yaw, self.centres,
                                                      self.radii, params)
-        if any(params.max_accel):            # the slew limit starts from what was published
-            self.planner_state = self.planner_state._replace(
-                previous_command=np.array(command, float))
-        return command, None
+        # the node clamps to the limits once more; clamped here, what is kept is what it sends
+        command = (min(max(command[0], -params.v_max), params.v_max),
+                   min(max(command[1], -params.omega_max), params.omega_max))
+        return self._publish(command, now), None
+
+    def slew_dt(self, now: float) -> float:
+        """The slew limit's time step at ``now``: seconds since the last command returned for
+        publication less :data:`STAMP_RESOLUTION`, within ``[0, pose_timeout]``
+        (``pose_timeout`` before the first one), so ``max_accel`` holds between the stamps."""
+        cap = self.params.pose_timeout
+        if self.last_command_time is None:
+            return cap
+        return min(max(now - self.last_command_time - STAMP_RESOLUTION, 0.0), cap)
 
     def on_watchdog(self, now: float) -> Optional[Tuple[float, float]]:
         """A zero command when, navigating, the pose becomes older than ``pose_timeout``.
@@ -167,13 +217,12 @@ class NavigationSession:
         age = self.pose_age(now)
         if age is None or age > self.params.pose_timeout:
             self._enter(STALE_POSE, 'no pose' if age is None else f'pose age {age:.3f} s')
-            self.planner_state = replace_previous(self.planner_state)
-            return ZERO
+            return self._publish(ZERO, now)
         return None
 
-    def shutdown(self) -> Tuple[float, float]:
+    def shutdown(self, now: Optional[float] = None) -> Tuple[float, float]:
         """The last command of a node going down: zero."""
-        return ZERO
+        return self._publish(ZERO, now)
 
     # ------------------------------------------------------------------ outputs
 
@@ -207,9 +256,11 @@ class NavigationSession:
     def _enter(self, state: str, reason: str) -> None:
         self.state, self.reason = state, reason
 
-
-def replace_previous(state):
-    """Planner state with a zero previous command (the robot was stopped)."""
-    return state._replace(previous_command=np.zeros_like(state.previous_command))
+    def _publish(self, command: Tuple[float, float], now: Optional[float]
+                 ) -> Tuple[float, float]:
+        """Remember ``command`` as published at ``now`` (the slew limit's start) and return
+        it."""
+        self.last_command, self.last_command_time = command, now
+        return command
 
 

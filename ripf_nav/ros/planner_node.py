@@ -4,6 +4,11 @@ Thin adapter: convert the message, call :class:`ripf_nav.core.session.Navigation
 publish.  A command is computed on every new pose (the motion-capture rate drives the loop);
 a watchdog timer publishes zero when the pose is older than ``pose_timeout`` (receipt time).
 Topics, QoS and diagnostics follow INTERFACES.md.
+
+The node's clock may jump back (``use_sim_time`` with ``bag play --loop --clock`` starting a
+pass again, a simulator reset): a jump handler then restarts the pose age, the slew limit's
+timer, the stamp check and the marker throttle from the new time, so the watchdog keeps its
+``pose_timeout`` and markers keep coming.  Timers follow the jump themselves (rcl resets them).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -91,6 +97,11 @@ class PlannerNode(Node):
         self.warned_type_mismatch = False
         self.rejections_logged: dict = {}     # kind of rejection -> monotonic time logged
         self.last_state = self.session.state
+        # any backward jump (1 ns) and ROS time switching on or off; forward jumps only age
+        # the pose, which the watchdog handles
+        self.jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1),
+                          on_clock_change=True), post_callback=self.on_time_jump)
         self.publish_parameters()
         self.get_logger().info(f'RI-APF planner ready: method {self.params.method}, cmd_vel '
                                f'{self.cmd_type.__name__}, frame {self.params.frame_id}')
@@ -118,7 +129,11 @@ class PlannerNode(Node):
         except Exception as error:          # rclpy raises several types for bad CDR
             self.reject(f'pose rejected: the message does not deserialise ({error})')
             return
+        restarts = self.session.pose_restarts
         command, rejection = self.session.on_pose(body, frame, now)
+        if self.session.pose_restarts != restarts:
+            self.get_logger().warning(f'pose source restarted: {self.session.pose_restart_note};'
+                                      ' the stamp order check starts over')
         if rejection is not None:
             self.reject(f'pose rejected: {rejection}')
         if command is not None:
@@ -163,7 +178,7 @@ class PlannerNode(Node):
         """~/cancel: drop the goal and publish zero."""
         had_goal = self.session.goal is not None
         now = self.now()
-        self.publish_command(self.session.cancel(), now)
+        self.publish_command(self.session.cancel(now), now)
         self.note_state_change(now)
         response.success = True
         response.message = 'goal cancelled' if had_goal else 'no goal'
@@ -176,6 +191,19 @@ class PlannerNode(Node):
         if command is not None:
             self.publish_command(command, now)
         self.note_state_change(now)
+
+    def on_time_jump(self, jump) -> None:
+        """The clock jumped back or changed source: restart what is measured on it."""
+        change = ClockChange(int(jump.clock_change))   # rclpy passes its C enum
+        if change in (ClockChange.ROS_TIME_NO_CHANGE, ClockChange.SYSTEM_TIME_NO_CHANGE) \
+                and jump.delta.nanoseconds >= 0:
+            return
+        now = self.now()
+        self.session.on_time_jump(now)
+        self.last_marker_time = -math.inf
+        self.get_logger().info(f'clock jumped by {jump.delta.nanoseconds * 1e-9:.3f} s '
+                               f'({change.name}): pose age, slew timer, stamp check and marker '
+                               'throttle restart')
 
     def on_set_parameters(self, parameters) -> SetParametersResult:
         """Accept safe run-time changes; reject read-only ones and invalid values with a reason."""
@@ -314,7 +342,8 @@ class PlannerNode(Node):
     def on_shutdown(self) -> None:
         """Last words: a zero command that reaches the subscribers."""
         self.publish_diagnostics(shutting_down=True)
-        self.publish_command(self.session.shutdown(), self.now())
+        now = self.now()
+        self.publish_command(self.session.shutdown(now), now)
         self.diag_pub.wait_for_all_acked(timeout=Duration(seconds=0.5))
         self.cmd_pub.wait_for_all_acked(timeout=Duration(seconds=0.5))
 
