@@ -18,7 +18,7 @@ from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.session import NAVIGATING, NavigationSession, Pose2D
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, POSE_QOS
-from ros_helpers import Peer, start_node, stop_node
+from ros_helpers import BIN, Peer, start_node, stop_node
 
 MARGIN = 0.25   # scheduling slack on a loaded 2-core machine [s]
 
@@ -184,3 +184,65 @@ def test_node_handles_ros_time_jumping_back_as_bag_play_loop_clock_does():
     assert moving[0][0] >= 100.8 and moving[0][1] <= 0.5 * 0.25 + 1e-9, moving[0]
     assert any(100.8 <= stamp(m.markers[0]) < 500.0 for m in markers if m.markers), \
         'no markers after the jump'
+    assert output.count('clock jumped by -90') == 1 and 'Traceback' not in output, output
+
+
+def write_pose_bag(path, seconds=0.8, rate=50.0, t0_ns=1_700_000_000_000_000_000):
+    """A bag of poses along +x, stamped with their log times: shorter than the restart
+    threshold, so only the clock jump tells the planner that a new pass began."""
+    from rclpy.serialization import serialize_message
+    from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
+    definitions = MessageDefinitions()
+    msgtype = 'geometry_msgs/msg/PoseStamped'
+    with BagWriter(path) as writer:
+        topic = writer.add_topic(TopicDefinition('/pose', msgtype,
+                                                 *definitions.lookup(msgtype)))
+        for k in range(int(seconds * rate)):
+            log_time = t0_ns + int(k * 1e9 / rate)
+            msg = conversions.pose_to_msg(0.002 * k, 2.0, 0.0, log_time * 1e-9, 'world')
+            writer.write(topic, serialize_message(msg), log_time, log_time)
+
+
+@pytest.mark.ros
+def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
+    import subprocess
+    bag = tmp_path / 'poses'
+    write_pose_bag(bag)
+    planner = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true',
+                         '-p', 'use_sim_time:=true')
+    peer = Peer('loop_clock_peer')
+    player = None
+    try:
+        passes = {'count': 0, 'last': None}
+        answered = []                     # (pass, v) per command
+
+        def on_clock(msg):
+            t = msg.clock.sec * 10**9 + msg.clock.nanosec
+            if passes['last'] is None or t < passes['last']:
+                passes['count'] += 1
+            passes['last'] = t
+        peer.node.create_subscription(Clock, '/clock', on_clock, CLOCK_QOS)
+        peer.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: answered.append(
+            (passes['count'], m.twist.linear.x)), COMMAND_QOS)
+        goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
+        assert peer.spin_until(lambda: goal_pub.get_subscription_count() > 0
+                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
+                               20.0), stop_node(planner)[1]
+        peer.spin_for(0.3)
+        goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, 0.0, 'world'))
+        peer.spin_for(0.3)
+        player = subprocess.Popen([str(BIN / 'ripf-nav'), 'bag', 'play', str(bag),
+                                   '--loop', '--clock', '100', '--wait-for-subscribers',
+                                   '/pose', '/clock'], stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        assert peer.spin_until(lambda: passes['count'] >= 5, 60.0), stop_node(player)[1]
+    finally:
+        if player is not None:
+            stop_node(player)
+        peer.close()
+        code, output = stop_node(planner)
+    assert code == 0, output
+    moving = [p for p, v in answered if v > 0.0]
+    for later in (2, 3, 4):              # passes after the clock first jumped back
+        assert moving.count(later) >= 10, (later, moving.count(later), output)
+    assert output.count('clock jumped by -0.') >= 3, output

@@ -180,12 +180,13 @@ def test_live_alignment_skips_losses_but_not_into_a_distant_equal_value():
 
 
 def test_a_failing_replay_names_the_parameters_its_bag_lacks():
-    """gnron_ri_apf was recorded before clearance_guard and goal_approach_limit existed: a
-    replay that fails says today's defaults were used for them and how to replay the old
-    behaviour."""
+    """gnron_ri_apf was recorded before clearance_guard, goal_approach_limit and
+    pose_restart_threshold existed: a replay that fails says today's defaults were used for
+    them and how to replay the old behaviour."""
     result = run_cli('replay', REPO / 'bags' / 'gnron_ri_apf', '--check', '--json',
                      '--set', 'k_rep=120.0')
     assert result.returncode == 1
-    assert json.loads(result.stdout)['parameters_defaulted'] == ['clearance_guard',
-                                                                 'goal_approach_limit']
-    assert "lack clearance_guard, goal_approach_limit: today's defaults" in result.stderr
+    assert json.loads(result.stdout)['parameters_defaulted'] == [
+        'clearance_guard', 'goal_approach_limit', 'pose_restart_threshold']
+    assert ("lack clearance_guard, goal_approach_limit, pose_restart_threshold: today's "
+            'defaults') in result.stderr
