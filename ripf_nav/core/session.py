@@ -262,5 +262,3 @@ class NavigationSession:
         it."""
         self.last_command, self.last_command_time = command, now
         return command
-
-
