@@ -15,6 +15,32 @@ os.environ['PYTHONPATH'] = os.pathsep.join(
     [REPO_ROOT] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p])
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+
+
+def _claim_domain_id() -> int:
+    """Claim a ROS domain id no other test run on this machine holds (an flock per id).
+
+    The lock file stays open (and locked) for the life of this pytest process, so concurrent
+    runs never share a domain; the ids 1-100 are tried starting from one derived from the pid.
+    """
+    import fcntl
+    import tempfile
+    folder = Path(tempfile.gettempdir()) / 'ripf_nav_test_domains'
+    folder.mkdir(exist_ok=True)
+    for offset in range(100):
+        domain = 1 + (os.getpid() + offset) % 100
+        handle = open(folder / f'{domain}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _DOMAIN_LOCKS.append(handle)
+        return domain
+    raise RuntimeError(f'every ROS domain id 1-100 is held by another test run ({folder})')
+
+
+_DOMAIN_LOCKS = []
+os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.setdefault('MPLBACKEND', 'Agg')
