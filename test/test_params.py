@@ -1,7 +1,10 @@
 """The parameter schema: shipped YAML equals the defaults; bad values are named."""
 
 import dataclasses
+import itertools
 import math
+import re
+from pathlib import Path
 
 import pytest
 import yaml
@@ -9,6 +12,7 @@ import yaml
 from ripf_nav.io.config import load_parameter_file, parse_set_options, effective_params
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.io.resources import config_path
+from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 from ripf_nav.core.schema import ParameterError, as_dict
 
 
@@ -19,12 +23,107 @@ def test_planner_yaml_is_table_3_and_the_schema_defaults():
     assert values['alpha_max'] == pytest.approx(math.pi / 12)
 
 
+SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set')
+
+
+def validate_sweep(path):
+    """A sweep spec (INTERFACES.md, Files): every grid point and method of it, with its ``set``
+    overrides, through the schema over its scenario's parameters."""
+    data = yaml.safe_load(Path(path).read_text())
+    if not isinstance(data, dict):
+        raise ParameterError(f'{path}: expected a mapping')
+    unknown = sorted(set(data) - set(SWEEP_FIELDS))
+    if unknown:
+        raise ParameterError(f'{path}: unknown field {unknown[0]!r}')
+    scenario = load_scenario(data['scenario'])
+    grid = data.get('grid') or {}
+    fixed = dict(data.get('set') or {}, model=data.get('model', 'point'))
+    for method in data.get('methods') or [PlannerParams().method]:
+        for point in itertools.product(*grid.values()):
+            effective_params(scenario, overrides={**fixed, 'method': method,
+                                                  **dict(zip(grid, point))})
+
+
+def validate_shipped_yaml(path):
+    """Load one file of ``config/`` through the schema, by what it is; return its kind.
+
+    Raises ParameterError or ScenarioError (both ValueError) for an unknown name or a value out
+    of range, and for a file of no known kind (so that a new file cannot skip validation)."""
+    kind = Path(path).parent.name
+    if kind == 'scenarios':                     # limits and params over the defaults
+        effective_params(load_scenario(str(path)))
+    elif kind == 'sweeps':
+        validate_sweep(path)
+    elif kind == 'config':                      # a ros__parameters file (planner.yaml)
+        values = load_parameter_file(str(path))
+        effective_params(None, str(path))       # unknown names raise here
+        PlannerParams(**values)
+    else:
+        raise ParameterError(f'{path}: a YAML file of no known kind')
+    return kind
+
+
+def shipped_yaml():
+    return sorted(config_path().rglob('*.yaml'))
+
+
 def test_every_shipped_yaml_loads_through_the_schema():
-    for path in config_path().rglob('*.yaml'):
+    files = shipped_yaml()
+    kinds = {path.relative_to(config_path()).as_posix(): validate_shipped_yaml(path)
+             for path in files}
+    assert kinds['planner.yaml'] == 'config'
+    assert {Path(name).stem for name, kind in kinds.items() if kind == 'scenarios'} == \
+        set(shipped_scenarios()) and len(shipped_scenarios()) >= 4, kinds
+
+
+@pytest.mark.parametrize('edit,message', [
+    ({'k_att': -3.0}, 'k_att = -3.0: must be within'),
+    ({'k_atr': 3.0}, "unknown parameter 'k_atr'"),
+    ({'max_cycles': 0}, 'max_cycles = 0: must be within'),
+], ids=['out_of_range', 'unknown_name', 'simulation_out_of_range'])
+def test_a_broken_copy_of_each_shipped_yaml_is_rejected(tmp_path, edit, message):
+    """The validator above can fail: every shipped file, with one bad value added (in its
+    ``params`` block for scenarios, its ``set`` for sweeps, its ``ros__parameters`` for
+    parameter files), raises naming the value."""
+    broken_count = 0
+    for path in shipped_yaml():
         data = yaml.safe_load(path.read_text())
-        if 'ros__parameters' in str(data):
-            for node in data.values():
-                PlannerParams(**node['ros__parameters'])
+        kind = path.parent.name
+        if kind == 'config' and 'max_cycles' in edit:
+            continue                            # not a node parameter: no such file field
+        if kind == 'scenarios':
+            data['params'] = {**(data.get('params') or {}), **edit}
+        elif kind == 'sweeps':
+            data['set'] = {**(data.get('set') or {}), **edit}
+        else:
+            for block in data.values():
+                block['ros__parameters'].update(edit)
+        copy = tmp_path / kind / path.name
+        copy.parent.mkdir(exist_ok=True)
+        copy.write_text(yaml.safe_dump(data))
+        with pytest.raises(ValueError, match=re.escape(message)):
+            validate_shipped_yaml(copy)
+        broken_count += 1
+    assert broken_count >= 4
+
+
+def test_a_broken_sweep_spec_is_rejected(tmp_path):
+    """No sweep spec ships yet (config/sweeps/); the validator is exercised on synthetic ones:
+    a grid value out of range, a grid name the schema does not know, an unknown field."""
+    sweeps = tmp_path / 'sweeps'
+    sweeps.mkdir()
+    good = {'scenario': 'random_dense', 'model': 'point', 'methods': ['tapf', 'ri-apf'],
+            'trials': 2, 'seeds': 2, 'grid': {'k_att': [0.3, 0.6], 'alpha_max': [0.1, 0.2]},
+            'set': {'max_cycles': 100}}
+    (sweeps / 'good.yaml').write_text(yaml.safe_dump(good))
+    assert validate_shipped_yaml(sweeps / 'good.yaml') == 'sweeps'
+    for edit, message in (({'grid': {'k_att': [0.3, -1.0]}}, 'k_att = -1.0: must be within'),
+                          ({'grid': {'k_rpe': [1.0]}}, "unknown parameter 'k_rpe'"),
+                          ({'methods': ['apf']}, "method = 'apf': must be one of"),
+                          ({'grids': {}}, "unknown field 'grids'")):
+        (sweeps / 'bad.yaml').write_text(yaml.safe_dump({**good, **edit}))
+        with pytest.raises(ParameterError, match=re.escape(message)):
+            validate_shipped_yaml(sweeps / 'bad.yaml')
 
 
 def test_every_field_has_a_description_and_bounds():
