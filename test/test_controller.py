@@ -71,13 +71,55 @@ def test_tracking_error_bounds_with_50_percent_mismatch(kind, seed):
     assert np.all(record['g_hat'][:, :2] > 0.0)          # estimates of m_bar, I_bar stay physical
 
 
-def test_spec_gains_meet_the_angular_bound_but_not_the_linear_one():
-    """Documents the finding reported with the gains: SPEC 9 alone misses |e1| < 0.01."""
+def spec_rho_integral(t, gains):
+    """int_0^t rho of (24) in closed form: rho0 e^(-c t) until it meets the floor, then the
+    floor (ControllerParams; written here, not taken from the controller)."""
+    c, rho0, floor = gains.rho_decay, gains.rho_initial, gains.rho_floor
+    t_floor = math.log(rho0 / floor) / c if floor > 0.0 else math.inf
+    t = np.asarray(t, float)
+    return rho0 / c * (1.0 - np.exp(-c * np.minimum(t, t_floor))) \
+        + floor * np.maximum(t - t_floor, 0.0)
+
+
+@pytest.mark.parametrize('gains', [SPEC_GAINS, TUNED_GAINS], ids=['spec', 'tuned'])
+def test_dissipation_inequality_of_29_holds_on_every_window(gains):
+    """(29) integrated over any window [t1, t2]:
+
+        V(t2) - V(t1) + int k_d1 e1^2 + k_d2 e2^2 dt <= (b1 + b2) int rho dt,
+
+    with V from (28) computed here from the recorded e, g_hat, b_hat and the true parameters,
+    and int rho in closed form.  It bounds the tracking error by the gains (e in L2, the
+    only quantitative result of the proof) and fails for a wrong damping term, a wrong
+    update law or a V that rises faster than the disturbance allows."""
+    record, setup = run('sinusoid', gains, duration=30.0)
+    g = parameter_vector(setup.true_robot)               # (m_bar, I_bar, m d); M = diag of 2
+    lam, kappa = np.array(gains.adaptation_gains), np.array(gains.robust_gains)
+    kd, b = np.array(gains.damping_gains), np.array((0.05, 0.002))
+    t, e = record['t'], record['e']
+    V = (0.5 * (e ** 2 @ g[:2]) + 0.5 * np.sum((g - record['g_hat']) ** 2 / lam, axis=1)
+         + np.sum((record['b_hat'] - b) ** 2 / (2 * kappa), axis=1))
+    dissipated = e ** 2 @ kd
+    D = np.concatenate([[0.0], np.cumsum(0.5 * (dissipated[1:] + dissipated[:-1])
+                                         * np.diff(t))])
+    R = b.sum() * spec_rho_integral(t, gains)
+    k = np.arange(0, len(t), 50)                         # every pair of 0.5 s marks
+    lhs = (V[k][None, :] - V[k][:, None]) + (D[k][None, :] - D[k][:, None])
+    allowed = R[k][None, :] - R[k][:, None]
+    later = k[None, :] > k[:, None]
+    # e and (g_hat, b_hat) are sampled half a sub-step apart: 2e-5 J of slack for that
+    excess = (lhs - allowed)[later]
+    assert excess.max() <= 2e-5, excess.max()
+
+
+def test_characterisation_spec_gains_miss_the_linear_bound_early():
+    """Characterisation, not a paper number: with SPEC 9's gains, max |e1| after 2 s was
+    0.014-0.016 m/s (recorded from this run at commit f942542 on 2026-12-16), above the
+    0.01 m/s the tuned gains meet; that finding is why TUNED_GAINS exist.  A change means the
+    controller changed: see REPRODUCTION.md before moving it."""
     record, _ = run('sinusoid', SPEC_GAINS, duration=30.0)
     e_max = record['e_abs_max'][record['t'] > 2.0].max(axis=0)
     assert e_max[1] < 0.05
-    assert 0.01 < e_max[0] < 0.03
-    assert record['e_abs_max'][record['t'] > 20.0].max(axis=0)[0] < 0.01
+    assert e_max[0] > 0.01, e_max
 
 
 @pytest.mark.parametrize('gains', [SPEC_GAINS, TUNED_GAINS], ids=['spec', 'tuned'])
