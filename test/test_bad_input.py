@@ -1,16 +1,23 @@
-"""Bad input through the planner node's own path (message -> conversion -> session): no crash,
-no NaN, no command over the limits, a specific rejection.  hypothesis drives it."""
+"""Bad input through the planner node's own path: no crash, no NaN, no command over the limits,
+a specific rejection.  hypothesis drives it at two levels: messages through the conversions and
+the session, and CDR bytes (whole, cut short, corrupted) through ``PlannerNode.on_pose`` itself,
+i.e. ``ripf_nav.io.cdr.decode_pose_stamped`` and rclpy's deserialiser behind it."""
 
 import math
 
 import numpy as np
+import pytest
+import rclpy
 from geometry_msgs.msg import PoseStamped
 from hypothesis import given, settings, strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.session import NavigationSession
+from ripf_nav.io import cdr
 from ripf_nav.ros import conversions
+from ripf_nav.ros.planner_node import PlannerNode
 
 anything = st.floats(allow_nan=True, allow_infinity=True, width=64)
 sane = st.floats(-1e9, 1e9, allow_nan=False)
@@ -90,3 +97,117 @@ def test_ten_thousand_obstacles_and_far_coordinates():
     command, _ = session.on_pose(conversions.pose_from_msg(
         pose_msg(1e9 - 5, -1e9, 0.0, 1.0, 1.0))[0], 'world', 1.0)
     assert all(math.isfinite(c) for c in command) and 0 <= command[0] <= 0.22
+
+
+class RecordingPlannerNode(PlannerNode):
+    """The real planner node; it also keeps what it is about to publish and what it rejects,
+    so that a test can call its pose callback with bytes and look at the outcome."""
+
+    def __init__(self, **kwargs):
+        self.commands, self.rejections = [], []
+        super().__init__(**kwargs)
+
+    def publish_command(self, command, now):
+        self.commands.append(tuple(command))
+        super().publish_command(command, now)
+
+    def reject(self, text):
+        self.rejections.append(text)
+        super().reject(text)
+
+
+@pytest.fixture(scope='module')
+def planner():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = RecordingPlannerNode(context=context)
+    yield node
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def corrupt(raw, how, where, value):
+    """One kind of damage to CDR bytes: cut short, one byte changed, the encapsulation made
+    big-endian, or junk appended."""
+    where = where % (len(raw) + 1)
+    if how == 'truncate':
+        return raw[:where]
+    if how == 'byte':
+        return raw[:where] + bytes([value]) + raw[where + 1:]
+    if how == 'big_endian':
+        return b'\x00\x00' + raw[2:]
+    if how == 'append':
+        return raw + bytes([value]) * (1 + where % 16)
+    return raw
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(anything, sane), st.one_of(anything, sane), anything, anything,
+       st.sampled_from(['world', 'world', 'map', '']),
+       st.sampled_from(['none', 'none', 'truncate', 'byte', 'big_endian', 'append']),
+       st.integers(0, 10_000), st.integers(0, 255))
+def test_pose_bytes_through_the_node_give_a_safe_command_or_a_rejection(
+        planner, x, y, qz, qw, frame, how, where, value):
+    """Bytes as DDS hands them to the node (raw subscription): PlannerNode.on_pose must not
+    raise, and must answer with a finite command within the limits or log a rejection (or
+    stay silent only while it has no goal).  decode_pose_stamped on the same bytes never
+    raises and, where it decodes, agrees with rclpy's deserialiser (the oracle)."""
+    planner.session = NavigationSession(planner.params)
+    planner.session.set_goal(5.0, 2.0, 'world', 0.0)
+    planner.commands.clear()
+    planner.rejections.clear()
+    whole = serialize_message(pose_msg(x, y, qz, qw, 1.0, frame))
+    raw = corrupt(whole, how, where, value)
+
+    fields = cdr.decode_pose_stamped(raw)
+    if fields is not None:
+        sec, nanosec, frame_id, values = fields
+        assert len(values) == 7
+        reference = deserialize_message(raw, PoseStamped)
+        p, q = reference.pose.position, reference.pose.orientation
+        # a frame_id with a NUL inside (a damaged string): rclpy stops at the NUL, the decoder
+        # keeps the bytes; either way it is not the node's frame and the pose is rejected
+        assert (sec, nanosec, frame_id.split('\x00', 1)[0]) == (
+            reference.header.stamp.sec, reference.header.stamp.nanosec,
+            reference.header.frame_id)
+        np.testing.assert_array_equal(values, (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+    if how == 'none':
+        assert fields is not None                # the node's fast path takes what rclpy wrote
+
+    planner.on_pose(raw)
+    assert len(planner.commands) <= 1
+    for v, omega in planner.commands:
+        assert math.isfinite(v) and math.isfinite(omega), (v, omega)
+        assert 0.0 <= v <= planner.params.v_max and abs(omega) <= planner.params.omega_max
+    if not planner.commands:
+        assert planner.rejections and all(r.startswith('pose rejected: ')
+                                          for r in planner.rejections), planner.rejections
+    try:
+        conversions.yaw_from_quaternion(0.0, 0.0, qz, qw)
+    except conversions.ConversionError:
+        quaternion_ok = False
+    else:
+        quaternion_ok = True
+    if how == 'none' and not quaternion_ok:      # the first check: the reason is specific
+        assert planner.rejections == [planner.rejections[0]] and \
+            'quaternion norm' in planner.rejections[0], planner.rejections
+    elif how == 'none' and frame != 'world':
+        assert planner.rejections == [f"pose rejected: pose frame {frame!r} is not 'world'"]
+    elif how == 'none' and not all(map(math.isfinite, (x, y))):
+        assert planner.rejections == ['pose rejected: pose has a non-finite value']
+
+
+@pytest.mark.parametrize('raw', [
+    b'', b'\x00', b'\x00\x01\x00\x00', b'\x00\x01\x00\x00garbage',
+    b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\xff\xff' + b'world\x00',
+], ids=['empty', 'one_byte', 'header_only', 'garbage', 'frame_length_past_the_end'])
+def test_undecodable_pose_bytes_are_rejected_by_the_node(planner, raw):
+    planner.session = NavigationSession(planner.params)
+    planner.session.set_goal(5.0, 2.0, 'world', 0.0)
+    planner.commands.clear()
+    planner.rejections.clear()
+    assert cdr.decode_pose_stamped(raw) is None
+    planner.on_pose(raw)
+    assert planner.commands == []
+    assert len(planner.rejections) == 1
+    assert planner.rejections[0].startswith('pose rejected: the message does not deserialise')
