@@ -8,8 +8,10 @@ import time
 from pathlib import Path
 
 import rclpy
+from rcl_interfaces.msg import Log
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 BIN = Path(sys.executable).parent
 
@@ -39,6 +41,17 @@ class Peer:
 
     def now(self):
         return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def watch_log(self, node_name):
+        """A list that fills, while the peer spins, with the text of every ``/rosout``
+        message of the node named ``node_name`` (to wait on a log line, not on a sleep)."""
+        lines = []
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)   # as rcl's rosout
+        self.node.create_subscription(
+            Log, '/rosout', lambda msg: lines.append(msg.msg) if msg.name == node_name else None,
+            qos)
+        return lines
 
     def close(self):
         self.executor.shutdown()

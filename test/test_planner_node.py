@@ -2,6 +2,7 @@
 
 import math
 import signal
+import time
 
 import pytest
 import yaml
@@ -35,9 +36,12 @@ def drive(peer, process, cmd_type=Twist, pose_topic='pose', poses=60, rate=50.0,
                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
                               20.0)
     assert matched, stop_node(process)[1]
-    peer.spin_for(0.3)
-    goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, peer.now(), 'world'))
-    peer.spin_for(0.2)
+    log = peer.watch_log('ripf_planner')
+    deadline = time.monotonic() + 20.0          # a goal sent right after matching may be lost
+    while not any(line.startswith('goal accepted') for line in log):
+        assert time.monotonic() < deadline, log
+        goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, peer.now(), 'world'))
+        peer.spin_until(lambda: any(line.startswith('goal accepted') for line in log), 1.0)
     sent = []
     for i in range(poses):
         stamp = peer.now()
@@ -50,7 +54,9 @@ def drive(peer, process, cmd_type=Twist, pose_topic='pose', poses=60, rate=50.0,
 def test_commands_toward_the_goal_then_zero_after_poses_stop(peer):
     process = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true')
     commands, sent = drive(peer, process, TwistStamped)
-    peer.spin_for(1.0)
+    assert peer.spin_until(lambda: any(                 # the watchdog's zero
+        c.twist.linear.x == 0.0 and conversions.time_to_seconds(c.header.stamp) > sent[-1]
+        for c in commands), 5.0)
     code, output = stop_node(process)
     assert code == 0, output
     moving = [c for c in commands if c.twist.linear.x > 0.0]
@@ -96,8 +102,9 @@ def test_sigint_sends_a_last_zero_and_exits_0(peer):
     assert commands and commands[-1].linear.x > 0.0
     before = len(commands)
     code, output = stop_node(process, signal.SIGINT)
-    peer.spin_for(0.5)
     assert code == 0, output
+    assert peer.spin_until(lambda: len(commands) > before and commands[-1].linear.x == 0.0,
+                           5.0), commands[-1]
     assert len(commands) > before and commands[-1].linear.x == 0.0
 
 
@@ -165,8 +172,7 @@ def test_runtime_parameter_changes_cancel_and_scenario_obstacles(peer):
         assert commands and commands[-1].linear.x > 0
         response = call(peer, Trigger, '/ripf_planner/cancel', Trigger.Request())
         assert response.success and response.message == 'goal cancelled'
-        peer.spin_for(0.3)
-        assert commands[-1].linear.x == 0.0
+        assert peer.spin_until(lambda: commands[-1].linear.x == 0.0, 5.0)
     finally:
         code, output = stop_node(process)
     assert code == 0, output
@@ -176,7 +182,9 @@ def test_runtime_parameter_changes_cancel_and_scenario_obstacles(peer):
 def test_warns_when_cmd_vel_subscriber_expects_the_other_type(peer):
     process = start_node('planner_node')   # publishes Twist
     peer.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: None, COMMAND_QOS)
-    peer.spin_for(4.5)   # the graph check runs every 2 s
+    log = peer.watch_log('ripf_planner')
+    assert peer.spin_until(lambda: any('geometry_msgs/msg/TwistStamped' in line
+                                       for line in log), 20.0), log   # graph check every 2 s
     code, output = stop_node(process)
     assert code == 0, output
     assert 'geometry_msgs/msg/TwistStamped' in output and 'enable_stamped_cmd_vel:=true' in output
