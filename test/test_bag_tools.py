@@ -409,7 +409,7 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
         cmd_pub = peer.node.create_publisher(Twist, 'cmd_vel', COMMAND_QOS)
         assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
                                and cmd_pub.get_subscription_count() > 0, 20.0)
-        for k in range(60):                                   # 1.2 s at 50 Hz
+        for k in range(60):                                   # 1.2 s at 50 Hz (the stimulus)
             pose = PoseStamped()
             pose.pose.position.x = float(k)
             pose_pub.publish(pose)
@@ -418,7 +418,18 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
                 cmd.linear.x = float(k)
                 cmd_pub.publish(cmd)
             time.sleep(0.02)
-        time.sleep(0.5)                                       # > 2 flush periods
+
+        def flushed():
+            """What a reader of the file sees now (a chunk being written may cut it short)."""
+            try:
+                return counts(streamed(bag / 'rec_0.mcap'))
+            except (OSError, ValueError, EOFError):
+                return {}
+
+        # kill once the file shows every (reliable) command: a flush observed, not slept on
+        assert peer.spin_until(lambda: flushed().get('/cmd_vel') == 12, 20.0), (
+            flushed(), (tmp_path / 'recorder.log').read_text())
+        before_kill = flushed()
         process.kill()
         assert process.wait(timeout=10) == -signal.SIGKILL
     finally:
@@ -427,7 +438,9 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
             process.wait()
     assert not (bag / 'metadata.yaml').exists()
     oracle = streamed(bag / 'rec_0.mcap')
+    # the kill took nothing the file already held
     assert counts(oracle).get('/cmd_vel') == 12, (tmp_path / 'recorder.log').read_text()
+    assert counts(oracle).get('/pose', 0) >= before_kill.get('/pose', 0) > 0, before_kill
 
     info = bag_cli('info', bag, '--json')
     assert info.returncode == 0, info.stderr
