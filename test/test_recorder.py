@@ -26,6 +26,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
+from helpers import count_on_disk, messages_on_disk
 from ros_helpers import Peer
 
 POSE_RATE = 100.0      # [Hz]
@@ -158,7 +159,9 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
     try:
         loop.wait_for_recorder(process)
         loop.publish_loop(POSE_SECONDS)
-        loop.peer.spin_for(0.5)                  # in-flight messages land
+        # in-flight messages land: wait until a flush has put every (reliable) command on disk
+        assert loop.peer.spin_until(lambda: count_on_disk(
+            bag / 'bag_0.mcap', '/cmd_vel') == len(loop.cmds_sent), 20.0)
     finally:
         code = finish(process, sig)
     t_end = time.time_ns()
@@ -225,12 +228,23 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
 
 @pytest.mark.ros
 def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path, loop):
+    """Kill mid-stream once flushes are seen on disk: everything the file held before the kill
+    is still readable after it, nothing that was not sent is there, and the order holds."""
     bag = tmp_path / 'bag'
+    mcap_path = bag / 'bag_0.mcap'
     process = start_recorder(bag, log_path=tmp_path / 'recorder.log')
+
+    def poses_on_disk():
+        return [x for topic, _, x in decoded_on_disk(mcap_path) if topic == '/pose']
+
     try:
         loop.wait_for_recorder(process)
-        loop.publish_loop(5 * FLUSH_PERIOD)       # > 2 flush periods, then kill mid-stream
-        killed_at = time.monotonic()
+        deadline = time.monotonic() + 30.0
+        while len(poses_on_disk()) < 50:         # at least two flushes, observed
+            assert time.monotonic() < deadline and process.poll() is None, poses_on_disk()
+            loop.publish_loop(0.1)
+        seen = poses_on_disk()
+        loop.publish_loop(0.2)                    # ... and kill mid-stream
         process.kill()
         assert process.wait(timeout=10) == -signal.SIGKILL
     finally:
@@ -240,7 +254,7 @@ def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path, loop):
     assert not (bag / 'metadata.yaml').exists()  # never finalised
 
     recovered, truncated = [], False
-    with open(bag / 'bag_0.mcap', 'rb') as stream:
+    with open(mcap_path, 'rb') as stream:
         reader = NonSeekingReader(stream, decoder_factories=[DecoderFactory()])
         try:
             for _, channel, _, msg in reader.iter_decoded_messages(log_time_order=False):
@@ -249,13 +263,20 @@ def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path, loop):
         except EndOfFile:                         # no footer: the stream just ends
             truncated = True
     assert truncated
-    # Everything sent more than a flush period (plus generous scheduling slack) before the kill
-    # was flushed, minus what best effort may drop; nothing after the kill can be there.
-    due = [x for x, sent in loop.poses_sent if sent < killed_at - FLUSH_PERIOD - 0.5]
-    assert len(due) >= 50
+    assert recovered[:len(seen)] == seen, (len(recovered), len(seen))
     assert set(recovered) <= {x for x, _ in loop.poses_sent}
-    assert len(set(due) & set(recovered)) >= 0.9 * len(due), (len(recovered), len(due))
     assert recovered == sorted(recovered)
+
+
+def decoded_on_disk(mcap_path):
+    """``[(topic, log_time, PoseStamped.x or None)]`` of what is on disk now."""
+    out = []
+    for topic, log_time, data in messages_on_disk(mcap_path):
+        x = None
+        if topic == '/pose':
+            x = TYPESTORE.deserialize_cdr(data, 'geometry_msgs/msg/PoseStamped').pose.position.x
+        out.append((topic, log_time, x))
+    return out
 
 
 @pytest.mark.ros
@@ -279,7 +300,7 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
         for k in range(50, 95):                   # then poses, each just after a clock tick
             tick(k)
             loop.publish_loop(1 / POSE_RATE)
-        loop.peer.spin_for(0.3)
+        loop.peer.spin_until(lambda: count_on_disk(bag / 'bag_0.mcap', '/pose') >= 45, 10.0)
     finally:
         code = finish(process, signal.SIGINT)
     assert code == 0, (tmp_path / 'rec.log').read_text()
@@ -309,7 +330,9 @@ def test_a_weaker_late_publisher_is_recorded_too(tmp_path, loop):
                 goal.pose.position.x, goal.pose.position.y = float(k), y
                 publisher.publish(goal)
             time.sleep(0.02)
-        loop.peer.spin_for(0.3)
+        # all 10 reliable and (best effort may drop) up to 10 more, on disk or the deadline
+        loop.peer.spin_until(lambda: count_on_disk(bag / 'bag_0.mcap', '/goal_pose') >= 20,
+                             10.0)
     finally:
         code = finish(process, signal.SIGINT)
     log = (tmp_path / 'rec.log').read_text()
