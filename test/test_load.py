@@ -197,6 +197,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
         assert math.hypot(p.x - 5.0 - SPACING * i, p.y - 2.0) < 0.1, (n, p)   # 0.05 + stopping
     print(f'ten robots: whole test {time.monotonic() - wall_start:.1f} s wall')
 
+
 def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
     """Short version of ``python -m benchmarks.load_1khz`` (60 s there, where the target of
     90 % of the poses answered belongs: met alone on the machine, RELIABILITY.md row 31).
