@@ -1,0 +1,181 @@
+"""Simulated 2-D LiDAR: rays cast against circles and wall segments, LDS-01 or LDS-02 like.
+
+How the sim uses it (one call per scan period, 5 Hz for the LDS-01)::
+
+    scan = simulate_scan(stamp, pose_at, centres_at, radii, walls, LidarParams(), rng)
+
+``pose_at(times) -> (B, 3)`` gives the axle pose and ``centres_at(times) -> (B, N, 2)`` the
+obstacle centres at each beam's time (or pass a fixed ``(3,)`` pose and ``(N, 2)`` centres),
+so a turning robot and moving obstacles are swept as a real scanner sweeps them.  Other
+robots are simply more circles.  Beam i is at angle ``angle_min + i angle_increment`` in the
+LiDAR frame and time ``stamp + i time_increment`` (the stamp is the first beam's time, as in
+sensor_msgs/LaserScan).
+
+Ranges follow REP 117: a beam that hits nothing within ``range_max`` reads +inf, one that hits
+closer than ``range_min`` reads -inf; hits get Gaussian noise of ``noise_sigma`` from the
+injected generator.  ``model = lds-02`` adds what the LDS-02 driver does: a beam count that
+varies from scan to scan (``beam_jitter``), NaN bins (``nan_fraction``) and ``range_max``
+reported as 100 m.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Tuple, Union
+
+import numpy as np
+
+from ripf_nav.core.perception import Scan
+from ripf_nav.core.schema import parameter, validate_fields
+
+LIDAR_MODELS = ('lds-01', 'lds-02')
+PoseSource = Union[np.ndarray, Callable[[np.ndarray], np.ndarray]]
+
+
+@dataclass(frozen=True)
+class LidarParams:
+    """A simulated LiDAR: beams, rate, range limits, noise (defaults: LDS-01)."""
+
+    model: str = parameter('lds-01', 'lds-01 (fixed 360 beams, +inf beyond range) or lds-02 '
+                           '(varying beam count, NaN bins, range_max field 100)',
+                           choices=LIDAR_MODELS)
+    beams: int = parameter(360, 'Beams per turn (lds-02: the mean)', 'beams', 1, 100_000,
+                           integer=True)
+    rate: float = parameter(5.0, 'Turns per second; scan_time = 1 / rate', 'Hz', 0.1, 100.0)
+    angle_min: float = parameter(0.0, 'Angle of the first beam in the LiDAR frame', 'rad',
+                                 -math.pi, math.pi)
+    range_min: float = parameter(0.12, 'Closest reading', 'm', 0.0, 100.0)
+    range_max: float = parameter(3.5, 'Farthest reading', 'm', 0.01, 1000.0)
+    noise_sigma: float = parameter(0.01, 'Standard deviation of the range noise', 'm',
+                                   0.0, 1.0)
+    beam_jitter: int = parameter(5, 'lds-02: the beam count varies by up to this per scan',
+                                 'beams', 0, 1000, integer=True)
+    nan_fraction: float = parameter(0.03, 'lds-02: share of bins reported as NaN', '',
+                                    0.0, 1.0)
+    scan_offset: Tuple[float, ...] = parameter((-0.032, 0.0, 0.0), 'x, y, yaw of the LiDAR '
+                                               'frame in the axle frame (Burger base_scan)',
+                                               'm, m, rad', -100.0, 100.0, length=(3,))
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if self.range_min >= self.range_max:
+            raise ValueError(f'range_min = {self.range_min!r}: must be below range_max = '
+                             f'{self.range_max!r}')
+        if self.model == 'lds-02' and self.beam_jitter >= self.beams:
+            raise ValueError(f'beam_jitter = {self.beam_jitter!r}: must be below beams = '
+                             f'{self.beams!r}')
+
+
+def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
+              radii: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """Return the distance along each ray to the first circle or wall it meets.
+
+    A ray o + t (cos a, sin a), t >= 0, meets circle (c, R) at the smaller root of
+    |o + t d - c| = R (t = 0 when o is inside) and segment p1 p2 where the 2-D cross products
+    give t >= 0 and a segment parameter in [0, 1].  Vectorised over rays x obstacles.
+
+    Parameters
+    ----------
+    origins
+        ``(B, 2)`` ray origins [m].
+    angles
+        ``(B,)`` ray directions in ``world`` [rad].
+    centres
+        ``(N, 2)`` circle centres, or ``(B, N, 2)`` per ray (moving circles) [m].
+    radii
+        ``(N,)`` circle radii [m].
+    walls
+        ``(W, 4)`` segments x1, y1, x2, y2 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(B,)`` distances [m]; +inf where a ray meets nothing.
+    """
+    origins = np.asarray(origins, float).reshape(-1, 2)
+    angles = np.asarray(angles, float).reshape(-1)
+    dx, dy = np.cos(angles), np.sin(angles)
+    best = np.full(len(angles), np.inf)
+    radii = np.asarray(radii, float).reshape(-1)
+    if radii.size:
+        centres = np.asarray(centres, float)
+        fx = origins[:, 0:1] - centres[..., 0]
+        fy = origins[:, 1:2] - centres[..., 1]
+        b = fx * dx[:, None] + fy * dy[:, None]
+        cc = fx * fx + fy * fy - radii * radii
+        disc = b * b - cc
+        root = np.sqrt(np.maximum(disc, 0.0))
+        t = np.where(cc <= 0.0, 0.0, -b - root)
+        t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+        best = np.minimum(best, t.min(axis=1))
+    walls = np.asarray(walls, float).reshape(-1, 4)
+    if len(walls):
+        ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
+        wx = walls[:, 0] - origins[:, 0:1]
+        wy = walls[:, 1] - origins[:, 1:2]
+        denom = dx[:, None] * ey - dy[:, None] * ex
+        safe = np.where(denom != 0.0, denom, 1.0)
+        t = (wx * ey - wy * ex) / safe
+        u = (wx * dy[:, None] - wy * dx[:, None]) / safe
+        hit = (denom != 0.0) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+        best = np.minimum(best, np.where(hit, t, np.inf).min(axis=1))
+    return best
+
+
+def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np.ndarray,
+                  walls: np.ndarray, params: LidarParams, rng: np.random.Generator) -> Scan:
+    """Simulate one LiDAR turn beginning at ``stamp``.
+
+    Parameters
+    ----------
+    stamp
+        Time of the first beam [s] (sim clock).
+    pose
+        Axle pose x, y, yaw ``(3,)``, or a function of ``(B,)`` beam times giving ``(B, 3)``.
+    centres
+        ``(N, 2)`` circle centres, or a function of ``(B,)`` beam times giving ``(B, N, 2)``.
+    radii
+        ``(N,)`` circle radii [m].
+    walls
+        ``(W, 4)`` wall segments x1, y1, x2, y2 [m].
+    params
+        The LiDAR (:class:`LidarParams`).
+    rng
+        Generator of the range noise, the lds-02 beam count and its NaN bins.
+
+    Returns
+    -------
+    Scan
+        Ranges with REP 117 out-of-range values and the LaserScan fields.
+    """
+    count = params.beams
+    if params.model == 'lds-02' and params.beam_jitter:
+        count += int(rng.integers(-params.beam_jitter, params.beam_jitter + 1))
+    increment = 2.0 * math.pi / count
+    scan_time = 1.0 / params.rate
+    time_increment = scan_time / count
+    times = stamp + np.arange(count) * time_increment
+    axle = np.asarray(pose(times) if callable(pose) else
+                      np.broadcast_to(np.asarray(pose, float), (count, 3)), float)
+    radii = np.asarray(radii, float).reshape(-1)
+    circles = (np.asarray(centres(times), float) if callable(centres)
+               else np.asarray(centres, float).reshape(-1, 2))
+    ox, oy, oyaw = params.scan_offset
+    c, s = np.cos(axle[:, 2]), np.sin(axle[:, 2])
+    origins = np.stack([axle[:, 0] + c * ox - s * oy, axle[:, 1] + s * ox + c * oy], axis=1)
+    beam = params.angle_min + np.arange(count) * increment
+    distance = cast_rays(origins, axle[:, 2] + oyaw + beam, circles, radii, walls)
+    hit = np.isfinite(distance)
+    noisy = distance + np.where(hit, rng.normal(0.0, params.noise_sigma, count), 0.0)
+    ranges = np.where(noisy > params.range_max, np.inf, noisy)
+    ranges = np.where(noisy < params.range_min, -np.inf, ranges)
+    intensities = np.where(np.isfinite(ranges), 100.0, 0.0)
+    range_max = params.range_max
+    if params.model == 'lds-02':
+        ranges = np.where(rng.random(count) < params.nan_fraction, np.nan, ranges)
+        range_max = 100.0
+    return Scan(angle_min=params.angle_min, angle_increment=increment,
+                time_increment=time_increment, scan_time=scan_time,
+                range_min=params.range_min, range_max=range_max, ranges=ranges,
+                intensities=intensities, stamp=float(stamp))
