@@ -1,4 +1,5 @@
-"""Simulated 2-D LiDAR: rays cast against circles and wall segments, LDS-01 or LDS-02 like.
+"""
+Simulated 2-D LiDAR: rays cast against circles and wall segments, LDS-01 or LDS-02 like.
 
 How the sim uses it (one call per scan period, 5 Hz for the LDS-01)::
 
@@ -20,9 +21,9 @@ reported as 100 m.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable, Tuple, Union
+import math
+from typing import Callable, Optional, Tuple, Union
 
 import numpy as np
 
@@ -68,8 +69,10 @@ class LidarParams:
 
 
 def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
-              radii: np.ndarray, walls: np.ndarray) -> np.ndarray:
-    """Return the distance along each ray to the first circle or wall it meets.
+              radii: np.ndarray, walls: np.ndarray,
+              max_range: Optional[float] = None) -> np.ndarray:
+    """
+    Return the distance along each ray to the first circle or wall it meets.
 
     A ray o + t (cos a, sin a), t >= 0, meets circle (c, R) at the smaller root of
     |o + t d - c| = R (t = 0 when o is inside) and segment p1 p2 where the 2-D cross products
@@ -87,19 +90,29 @@ def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
         ``(N,)`` circle radii [m].
     walls
         ``(W, 4)`` segments x1, y1, x2, y2 [m].
+    max_range
+        When given, circles out of this reach of every origin are skipped first (hits beyond
+        it may then read +inf).
 
     Returns
     -------
     numpy.ndarray
         ``(B,)`` distances [m]; +inf where a ray meets nothing.
+
     """
     origins = np.asarray(origins, float).reshape(-1, 2)
     angles = np.asarray(angles, float).reshape(-1)
     dx, dy = np.cos(angles), np.sin(angles)
     best = np.full(len(angles), np.inf)
     radii = np.asarray(radii, float).reshape(-1)
+    centres = np.asarray(centres, float)
+    if radii.size and max_range is not None and centres.ndim == 2:
+        # circles out of reach of every origin cannot be hit within max_range
+        middle = origins.mean(axis=0)
+        reach = max_range + np.max(np.hypot(*(origins - middle).T)) + radii
+        near = np.hypot(*(centres - middle).T) <= reach
+        centres, radii = centres[near], radii[near]
     if radii.size:
-        centres = np.asarray(centres, float)
         fx = origins[:, 0:1] - centres[..., 0]
         fy = origins[:, 1:2] - centres[..., 1]
         b = fx * dx[:, None] + fy * dy[:, None]
@@ -125,7 +138,8 @@ def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
 
 def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np.ndarray,
                   walls: np.ndarray, params: LidarParams, rng: np.random.Generator) -> Scan:
-    """Simulate one LiDAR turn beginning at ``stamp``.
+    """
+    Simulate one LiDAR turn beginning at ``stamp``.
 
     Parameters
     ----------
@@ -148,6 +162,7 @@ def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np
     -------
     Scan
         Ranges with REP 117 out-of-range values and the LaserScan fields.
+
     """
     count = params.beams
     if params.model == 'lds-02' and params.beam_jitter:
@@ -165,7 +180,8 @@ def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np
     c, s = np.cos(axle[:, 2]), np.sin(axle[:, 2])
     origins = np.stack([axle[:, 0] + c * ox - s * oy, axle[:, 1] + s * ox + c * oy], axis=1)
     beam = params.angle_min + np.arange(count) * increment
-    distance = cast_rays(origins, axle[:, 2] + oyaw + beam, circles, radii, walls)
+    distance = cast_rays(origins, axle[:, 2] + oyaw + beam, circles, radii, walls,
+                         params.range_max)
     hit = np.isfinite(distance)
     noisy = distance + np.where(hit, rng.normal(0.0, params.noise_sigma, count), 0.0)
     ranges = np.where(noisy > params.range_max, np.inf, noisy)

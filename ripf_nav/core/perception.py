@@ -1,4 +1,5 @@
-"""Scan to circles: a LaserScan's beams as obstacle circles in ``world``, without ROS.
+"""
+Scan to circles: a LaserScan's beams as obstacle circles in ``world``, without ROS.
 
 How the node uses it (one call per received scan)::
 
@@ -39,8 +40,8 @@ after keeping only the nearest circle of each cluster to the robot
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Optional, Tuple
 
 import numpy as np
@@ -52,7 +53,8 @@ TWO_PI = 2.0 * math.pi
 
 @dataclass(frozen=True, eq=False)
 class Scan:
-    """One LaserScan as numpy arrays and floats (units of sensor_msgs/LaserScan).
+    """
+    One LaserScan as numpy arrays and floats (units of sensor_msgs/LaserScan).
 
     ``stamp`` [s] is the time of the first beam on the node's clock; ``ranges`` [m] and
     ``intensities`` are ``(B,)`` (``intensities`` may be empty).  No validation here: a bad
@@ -78,10 +80,10 @@ class ScanParams:
                                1_000_000, integer=True)
     max_range: float = parameter(3.5, 'Readings beyond this are dropped (LDS-02 reports '
                                  'range_max 100)', 'm', 0.0, 1e4)
-    group_distance: float = parameter(0.08, 'Clustering: constant part of the largest gap '
+    group_distance: float = parameter(0.1, 'Clustering: constant part of the largest gap '
                                       'between neighbouring points of one obstacle', 'm',
                                       0.0, 10.0)
-    group_proportion: float = parameter(0.035, 'Clustering: part of the largest gap that '
+    group_proportion: float = parameter(0.05, 'Clustering: part of the largest gap that '
                                         'grows with range (gap <= group_distance + this * '
                                         'range)', 'rad', 0.0, 1.0)
     max_radius: float = parameter(0.25, 'Largest circle; wider clusters become chains', 'm',
@@ -110,7 +112,8 @@ class ScanParams:
 
 @dataclass(frozen=True, eq=False)
 class ScanCircles:
-    """Circles seen in one scan, in ``world``.
+    """
+    Circles seen in one scan, in ``world``.
 
     ``centres`` ``(N, 2)`` [m], ``radii`` ``(N,)`` [m], ``cluster`` ``(N,)`` int: circles with
     the same value come from one surface (see :func:`nearest_in_cluster`).  ``reason`` says
@@ -138,7 +141,8 @@ def _result(accepted: bool, reason: str, stamp: float = math.nan, beams: int = 0
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles to [-pi, pi).
+    """
+    Wrap angles to [-pi, pi).
 
     Parameters
     ----------
@@ -149,13 +153,15 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         The same angles in [-pi, pi) [rad].
+
     """
     return (np.asarray(angle, float) + math.pi) % TWO_PI - math.pi
 
 
 def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
              pose_timeout: float) -> np.ndarray:
-    """Interpolate or extrapolate the pose history at each time.
+    """
+    Interpolate or extrapolate the pose history at each time.
 
     A time bracketed by two poses gets their linear interpolation (yaw along the shorter
     arc); a time after the last pose (before the first) gets the last (first) pose moved on
@@ -176,6 +182,7 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
     -------
     numpy.ndarray
         ``(B, 3)`` poses [m, m, rad].
+
     """
     k = len(pose_times)
     idx = np.searchsorted(pose_times, times, side='right')
@@ -299,7 +306,8 @@ def _cluster_labels(points: np.ndarray, rng: np.ndarray, params: ScanParams,
 
 def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
                     params: ScanParams, now: Optional[float] = None) -> ScanCircles:
-    """Turn one scan into obstacle circles in ``world``.
+    """
+    Turn one scan into obstacle circles in ``world``.
 
     Parameters
     ----------
@@ -319,6 +327,7 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     -------
     ScanCircles
         Accepted circles with their cluster labels, or a rejection with its reason.
+
     """
     ranges, values, reason = _check_scan(scan, params, now)
     if reason:
@@ -335,7 +344,7 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
         counts = (f'{int(nan.sum())} NaN, {posinf} +inf, {n - int(nan.sum()) - posinf} other '
                   f'outside [{values["range_min"]:g}, '
                   f'{min(values["range_max"], params.max_range):g}] m')
-        if posinf + np.count_nonzero(ranges > values['range_max']) == n:
+        if np.count_nonzero(ranges > min(values['range_max'], params.max_range)) == n:
             return _result(True, f'no return within range ({counts})', stamp, n)
         return _result(False, f'no valid reading in {n} beams ({counts})', stamp, n)
     index = np.flatnonzero(in_range)
@@ -362,14 +371,22 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     return _result(True, '', stamp, n, int(index.size), centres, radii, cluster)
 
 
+def _changes(labels: np.ndarray) -> np.ndarray:
+    """Return True where a label differs from the one before (and at the first)."""
+    out = np.empty(len(labels), bool)
+    out[:1] = True
+    np.not_equal(labels[1:], labels[:-1], out=out[1:])
+    return out
+
+
 def _circles(points, sensor, r, labels, inc, params: ScanParams):
     """Fit circles and chains to labelled points; see the module docstring, step 5."""
     m = len(points)
-    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
-    counts = np.diff(np.r_[starts, m])
+    starts = np.flatnonzero(_changes(labels))
+    counts = np.diff(np.append(starts, m))
     ends = starts + counts - 1
     width = np.hypot(*(points[ends] - points[starts]).T)
-    seg = np.r_[0.0, np.hypot(*(points[1:] - points[:-1]).T)]
+    seg = np.concatenate(([0.0], np.hypot(*(points[1:] - points[:-1]).T)))
     arc = np.cumsum(seg)
     arc -= arc[starts][labels]
     length = arc[ends]
@@ -378,9 +395,10 @@ def _circles(points, sensor, r, labels, inc, params: ScanParams):
     pieces = np.maximum(pieces, 1)
     piece_len = np.where(single, np.inf, length / pieces)
     piece = np.minimum(np.floor(arc / piece_len[labels]), pieces[labels] - 1).astype(np.int64)
-    piece_label = np.r_[0, np.cumsum(pieces)][labels] + piece
-    p_starts = np.flatnonzero(np.r_[True, piece_label[1:] != piece_label[:-1]])
-    p_counts = np.diff(np.r_[p_starts, m])
+    offsets = np.concatenate(([0], np.cumsum(pieces)))
+    piece_label = offsets[labels] + piece
+    p_starts = np.flatnonzero(_changes(piece_label))
+    p_counts = np.diff(np.append(p_starts, m))
     owner = labels[p_starts]
     centroid = np.add.reduceat(points, p_starts, axis=0) / p_counts[:, None]
     spread = np.hypot(*(points - centroid[np.repeat(np.arange(len(p_starts)), p_counts)]).T)
@@ -388,10 +406,15 @@ def _circles(points, sensor, r, labels, inc, params: ScanParams):
                     params.max_radius)
     centres = centroid
     # single clusters: a circle behind the visible arc
-    spacing = inc * (np.add.reduceat(r, starts) / counts)
-    radius = np.clip(0.5 * width + 0.5 * spacing, params.min_radius, params.max_radius)
-    near = np.minimum.reduceat(r, starts)
+    # the visible arc spans the tangent bearings +-theta less half a beam at each end, and
+    # sin(theta) = R / (nearest range + R)
     origin = sensor[starts + counts // 2]
+    to_a, to_b = points[starts] - origin, points[ends] - origin
+    seen = np.arctan2(np.abs(to_a[:, 0] * to_b[:, 1] - to_a[:, 1] * to_b[:, 0]),
+                      np.einsum('ij,ij->i', to_a, to_b))
+    sin_half = np.sin(np.minimum(0.5 * (seen + inc), 1.2))
+    near = np.minimum.reduceat(r, starts)
+    radius = np.clip(near * sin_half / (1.0 - sin_half), params.min_radius, params.max_radius)
     middle = 0.5 * (points[starts] + points[ends]) - origin
     u = middle / np.maximum(np.hypot(*middle.T), 1e-12)[:, None]
     v = points - origin[labels]
@@ -402,7 +425,7 @@ def _circles(points, sensor, r, labels, inc, params: ScanParams):
     dist = np.add.reduceat(weight * (along + depth), starts) / np.add.reduceat(weight, starts)
     dist = np.where(np.isfinite(dist), dist, near + radius)
     circle = origin + dist[:, None] * u
-    first_piece = np.r_[0, np.cumsum(pieces)][:-1]
+    first_piece = offsets[:-1]
     centres[first_piece[single]] = circle[single]
     radii[first_piece[single]] = radius[single]
     keep = counts[owner] >= params.min_points
@@ -412,7 +435,8 @@ def _circles(points, sensor, r, labels, inc, params: ScanParams):
 
 def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                        cluster: np.ndarray, distance_mode: str = 'center') -> np.ndarray:
-    """Return the index of each cluster's circle nearest to the robot.
+    """
+    Return the index of each cluster's circle nearest to the robot.
 
     The planner sums eq. (7) over ``centres[i], radii[i]`` for the returned ``i`` only, so a
     chain of circles along a wall repels like the wall's nearest point, not like N points.
@@ -430,6 +454,7 @@ def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndar
     -------
     numpy.ndarray
         ``(C,)`` int indices, one per cluster, in cluster order.
+
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
     if len(centres) == 0:
@@ -439,5 +464,5 @@ def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndar
         rho = rho - np.asarray(radii, float)
     cluster = np.asarray(cluster)
     order = np.lexsort((rho, cluster))
-    first = np.r_[True, cluster[order][1:] != cluster[order][:-1]]
+    first = _changes(cluster[order])
     return order[first]

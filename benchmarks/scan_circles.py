@@ -1,0 +1,168 @@
+"""
+Scan -> circles: accuracy on simulated scans, cost per scan, ray-cast cost.
+
+``python -m benchmarks.scan_circles [--scenes 200] [--repeats 300] [--json]``
+
+Accuracy: ``--scenes`` seeded scenes of k = 1..5 circles (radius 0.1-0.25 m, centres 1-2 m
+from the robot, at least 0.5 m apart, none hiding another) seen by a simulated LDS-01 and an
+LDS-02-like LiDAR (sigma 0.01 m); for each: scenes where the circle count was right, and the
+centre and radius errors over the matched circles [cm].
+
+Cost: :func:`scan_to_circles` on a 360-beam LDS-01 scan and a 2,000-beam scan of the same
+scene (median and p99 over ``--repeats`` calls), beside a plain-numpy yardstick in the same run
+(polar to Cartesian and a gap threshold of the same beams: the least any scan -> points ->
+clusters pass does), and :func:`cast_rays` for 360 beams x 30 and x 1,000 circles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from typing import Callable, List, Optional
+
+import numpy as np
+
+from ripf_nav.core.lidar import cast_rays, LidarParams, simulate_scan
+from ripf_nav.core.perception import scan_to_circles, ScanParams
+
+NO_WALLS = np.zeros((0, 4))
+
+
+def scene(rng: np.random.Generator, k: int):
+    """Return k separated, mutually unoccluded circles 1-2 m from the origin."""
+    while True:
+        bearing = rng.uniform(-math.pi, math.pi, k)
+        dist = rng.uniform(1.0, 2.0, k)
+        centres = np.stack([dist * np.cos(bearing), dist * np.sin(bearing)], 1)
+        radii = rng.uniform(0.1, 0.25, k)
+        gap = np.hypot(*(centres[:, None] - centres[None]).T) - radii - radii[:, None]
+        half = np.arcsin(radii / dist)
+        apart = np.abs((bearing[:, None] - bearing[None] + math.pi) % (2 * math.pi) - math.pi)
+        clear = apart - half[:, None] - half[None] + np.eye(k) * 9
+        if k == 1 or (np.min(gap + np.eye(k) * 9) > 0.5 and np.min(clear) > 0.05):
+            return centres, radii
+
+
+def accuracy(model: str, scenes: int, params: ScanParams) -> dict:
+    """Count and centre accuracy of scan -> circles on seeded scenes."""
+    right, true_total, found_total = 0, 0, 0
+    centre_err: List[float] = []
+    radius_err: List[float] = []
+    for seed in range(scenes):
+        rng = np.random.default_rng(seed)
+        k = 1 + seed % 5
+        centres, radii = scene(rng, k)
+        pose = np.array([0.0, 0.0, rng.uniform(-3, 3)])
+        scan = simulate_scan(10.0, pose, centres, radii, NO_WALLS, LidarParams(model=model),
+                             rng)
+        result = scan_to_circles(scan, np.array([9.9, 10.3]), np.array([pose, pose]), params)
+        true_total += k
+        found_total += len(result.radii)
+        if len(result.radii) != k:
+            continue
+        right += 1
+        distance = np.hypot(*(centres[:, None] - result.centres[None]).T)
+        match = np.argmin(distance, axis=1)
+        centre_err.extend(distance[np.arange(k), match])
+        radius_err.extend(result.radii[match] - radii)
+    err = 100.0 * np.asarray(centre_err)
+    rad = 100.0 * np.asarray(radius_err)
+    return {'model': model, 'scenes': scenes, 'count_right': right,
+            'true_circles': true_total, 'found_circles': found_total,
+            'centre_err_median_cm': float(np.median(err)),
+            'centre_err_p95_cm': float(np.percentile(err, 95)),
+            'centre_err_max_cm': float(err.max()),
+            'radius_err_mean_cm': float(rad.mean()), 'radius_err_sd_cm': float(rad.std())}
+
+
+def timed(call: Callable[[], object], repeats: int) -> dict:
+    """Median and p99 wall time of ``call`` [ms]."""
+    call()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        samples.append(time.perf_counter() - start)
+    ms = 1e3 * np.asarray(samples)
+    return {'median_ms': float(np.median(ms)), 'p99_ms': float(np.percentile(ms, 99))}
+
+
+def yardstick(ranges: np.ndarray, angle_min: float, increment: float) -> np.ndarray:
+    """Plain numpy: valid beams to points and gap breaks (no poses, no circles)."""
+    ok = np.isfinite(ranges)
+    index = np.flatnonzero(ok)
+    angle = angle_min + index * increment
+    x, y = ranges[ok] * np.cos(angle), ranges[ok] * np.sin(angle)
+    gaps = np.hypot(np.diff(x), np.diff(y))
+    return np.cumsum(gaps > 0.1)
+
+
+def costs(repeats: int, params: ScanParams) -> List[dict]:
+    """Time scan -> circles, the yardstick and the ray-cast."""
+    rows = []
+    rng = np.random.default_rng(0)
+    centres, radii = scene(rng, 5)
+    walls = np.array([[-3, -3, 3, -3], [3, -3, 3, 3], [3, 3, -3, 3], [-3, 3, -3, -3]], float)
+    history = (np.arange(9.8, 10.4, 0.01), None)
+    poses = np.stack([0.1 * history[0], np.zeros_like(history[0]), 0.5 * history[0]], 1)
+    for beams in (360, 2000):
+        scan = simulate_scan(10.0, poses[20], centres, radii, walls,
+                             LidarParams(beams=beams), rng)
+        result = scan_to_circles(scan, history[0], poses, params)
+        rows.append({'case': f'scan_to_circles {beams} beams', 'circles': len(result.radii),
+                     **timed(lambda s=scan: scan_to_circles(s, history[0], poses, params),
+                             repeats)})
+        rows.append({'case': f'numpy yardstick {beams} beams', 'circles': None,
+                     **timed(lambda s=scan: yardstick(s.ranges, s.angle_min,
+                                                      s.angle_increment), repeats)})
+    for count in (30, 1000):
+        c = rng.uniform(-10, 10, (count, 2))
+        r = rng.uniform(0.1, 0.3, count)
+        origins = np.zeros((360, 2))
+        angles = np.arange(360) * (2 * math.pi / 360)
+        rows.append({'case': f'cast_rays 360 beams x {count} circles', 'circles': count,
+                     **timed(lambda c=c, r=r: cast_rays(origins, angles, c, r, walls, 3.5),
+                             max(repeats // 5, 20))})
+    return rows
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Print the accuracy and cost tables (or one JSON document)."""
+    parser = argparse.ArgumentParser(prog='python -m benchmarks.scan_circles')
+    parser.add_argument('--scenes', type=int, default=200)
+    parser.add_argument('--repeats', type=int, default=300)
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='ScanParams override, e.g. group_distance=0.1')
+    parser.add_argument('--json', action='store_true')
+    args = parser.parse_args(argv)
+    params = ScanParams()
+    for item in args.set:
+        name, _, value = item.partition('=')
+        params = dataclasses.replace(params, **{name: type(getattr(params, name))(value)})
+    table = [accuracy(model, args.scenes, params) for model in ('lds-01', 'lds-02')]
+    timing = costs(args.repeats, params)
+    if args.json:
+        print(json.dumps({'params': dataclasses.asdict(params), 'accuracy': table,
+                          'timing': timing}, indent=2))
+        return 0
+    out = sys.stdout
+    out.write('| LiDAR | scenes with right count | true -> found circles | centre err median / '
+              'p95 / max [cm] | radius err mean +- sd [cm] |\n|---|---|---|---|---|\n')
+    for row in table:
+        out.write(f'| {row["model"]} | {row["count_right"]}/{row["scenes"]} | '
+                  f'{row["true_circles"]} -> {row["found_circles"]} | '
+                  f'{row["centre_err_median_cm"]:.2f} / {row["centre_err_p95_cm"]:.2f} / '
+                  f'{row["centre_err_max_cm"]:.2f} | {row["radius_err_mean_cm"]:+.2f} +- '
+                  f'{row["radius_err_sd_cm"]:.2f} |\n')
+    out.write('\n| case | median [ms] | p99 [ms] |\n|---|---|---|\n')
+    for row in timing:
+        out.write(f'| {row["case"]} | {row["median_ms"]:.3f} | {row["p99_ms"]:.3f} |\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
