@@ -36,6 +36,9 @@ A chain must repel like one surface, not like N points.  ``ScanCircles.cluster``
 cluster of each circle; the planner sums eq. (7) over circles (``fields.repulsive_forces``)
 after keeping only the nearest circle of each cluster to the robot
 (:func:`nearest_in_cluster`), so a wall pushes like its nearest point.
+
+The module is longer than 400 lines because validation, pose interpolation, clustering and the
+circle fit are one pipeline over shared arrays; about half of it is docstrings and reasons.
 """
 
 from __future__ import annotations
