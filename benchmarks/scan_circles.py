@@ -65,7 +65,7 @@ def accuracy(model: str, scenes: int, params: ScanParams) -> dict:
         if len(result.radii) != k:
             continue
         right += 1
-        distance = np.hypot(*(centres[:, None] - result.centres[None]).T)
+        distance = np.linalg.norm(centres[:, None] - result.centres[None], axis=-1)
         match = np.argmin(distance, axis=1)
         centre_err.extend(distance[np.arange(k), match])
         radius_err.extend(result.radii[match] - radii)

@@ -37,7 +37,7 @@ def _scene(rng, k):
 
 def _match_errors(found, truth):
     """Nearest found centre for every true centre [m]."""
-    return np.min(np.hypot(*(truth[:, None] - found[None]).T), axis=1)
+    return np.min(np.linalg.norm(truth[:, None] - found[None], axis=-1), axis=1)
 
 
 @pytest.mark.parametrize('model', ['lds-01', 'lds-02'])
