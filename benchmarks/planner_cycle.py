@@ -1,17 +1,17 @@
-"""One robot's planner cycle: :class:`~ripf_nav.core.cycle.FastCycle` vs plain numpy.
+"""One robot's planner cycle: the scalar kernel beside its plain-numpy yardstick.
 
     python -m benchmarks.planner_cycle [--calls 10000] [--method ri-apf] [--json]
 
 For 1, 10, 30, 100 and 1,000 obstacles on a Table 1 map (120 m x 120 m, R = 2 m, d* = 20 m,
 the robot at (50, 50) with one obstacle inside d* so the rotation runs, goal (100, 100)), each
-implementation is called ``--calls`` times in this process and every call is timed with
-``perf_counter_ns``; the medians are reported.  Implementations:
+kernel is called ``--calls`` times in this process and every call is timed with
+``perf_counter_ns``; the medians are reported.  The project has two kernels:
 
-* ``cycle``: :class:`~ripf_nav.core.cycle.FastCycle` (obstacles prepared once);
-* ``naive_numpy``: the same equations written directly in numpy, recomputed on every call
-  (:func:`naive_cycle` below, checked against ``plan_cycle`` before timing);
-* ``plan_cycle``: the batched :func:`~ripf_nav.core.planner.plan_cycle` at batch size one.
+* ``cycle``: the scalar kernel :class:`~ripf_nav.core.cycle.FastCycle` (obstacles prepared once);
+* ``plan_cycle``: the batched numpy kernel :func:`~ripf_nav.core.planner.plan_cycle` at batch
+  size one, the plain-numpy yardstick (everything recomputed on every call).
 
+``ratio_vs_yardstick`` is cycle / plan_cycle from the same run, so machine load cancels out.
 The calls rotate through 64 positions near (50, 50) so no call repeats the previous one.
 """
 
@@ -28,11 +28,9 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ripf_nav.core import fields
 from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.io.config import effective_params
 from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.planner import initial_state, plan_cycle
 from ripf_nav.io.scenarios import load_scenario
 
@@ -46,41 +44,6 @@ def python_speed_ms() -> float:
     import timeit
     return round(min(timeit.repeat('for _ in range(1_000_000): pass', number=1, repeat=5))
                  * 1e3, 2)
-
-
-def naive_cycle(position: np.ndarray, heading: float, goal: np.ndarray, centres: np.ndarray,
-                radii: np.ndarray, params: PlannerParams) -> np.ndarray:
-    """Equations (5)-(19) written directly in numpy for one robot; returns [v, omega]."""
-    away = position - centres
-    centre_distance = np.linalg.norm(away, axis=1)
-    gradient = away / centre_distance[:, None]
-    rho = centre_distance - radii if params.distance_mode == 'surface' else centre_distance
-    rho = np.maximum(rho, fields.MIN_OBSTACLE_DISTANCE)
-    in_range = rho <= params.d_safe
-    magnitude = np.where(in_range, params.k_rep / rho ** 2 * (1 / rho - 1 / params.d_safe), 0)
-    repulsive = (magnitude[:, None] * gradient).sum(axis=0)
-    offset = goal - position
-    d = np.linalg.norm(offset)
-    if params.improved_attraction:
-        sigma = fields.SIGMA_FUNCTIONS[params.sigma](d, params.sigma_lambda)
-        attractive = params.k_att * sigma * offset / d
-    else:
-        attractive = params.k_att * offset
-    if params.rotates and in_range.any():
-        cross = attractive[0] * repulsive[1] - attractive[1] * repulsive[0]
-        cos_beta = attractive @ repulsive / (np.linalg.norm(attractive)
-                                              * np.linalg.norm(repulsive))
-        alpha = np.clip((1.0 if cross > 0 else -1.0) * 0.5 * (1 - cos_beta) * np.pi,
-                        -params.alpha_max, params.alpha_max)
-        rotation = np.array([[np.cos(alpha), -np.sin(alpha)], [np.sin(alpha), np.cos(alpha)]])
-        attractive = rotation @ attractive
-    force = attractive + repulsive
-    desired = np.arctan2(force[1], force[0])
-    error = np.mod(heading - desired + np.pi, 2 * np.pi) - np.pi
-    if np.linalg.norm(offset) <= params.goal_tolerance:
-        return np.zeros(2)
-    return np.array([min(params.k_v * np.linalg.norm(force), params.v_max),
-                     np.clip(-params.k_omega * error, -params.omega_max, params.omega_max)])
 
 
 def scene(count: int, seed: int = 0):
@@ -124,12 +87,9 @@ def measure(calls: int = 10_000, method: str = 'ri-apf',
         fast = FastCycle()
         _, reference = plan_cycle(state, positions[0], heading, goal, centres, radii, params)
         _, quick = fast(state, positions[0], heading, goal, centres, radii, params)
-        naive = naive_cycle(positions[0], heading, goal, centres, radii, params)
         np.testing.assert_allclose(quick.command, reference.command, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(naive, reference.command, rtol=1e-9, atol=1e-12)
         implementations = {
             'cycle': lambda p: fast(state, p, heading, goal, centres, radii, params),
-            'naive_numpy': lambda p: naive_cycle(p, heading, goal, centres, radii, params),
             'plan_cycle': lambda p: plan_cycle(state, p, heading, goal, centres, radii, params),
         }
         row: Dict[str, object] = {'obstacles': count,
@@ -141,11 +101,13 @@ def measure(calls: int = 10_000, method: str = 'ri-apf',
             samples.sort()
             row[f'{name}_median_us'] = round(statistics.median(samples) / 1e3, 3)
             row[f'{name}_p90_us'] = round(samples[int(0.9 * len(samples))] / 1e3, 3)
-        row['speedup_vs_naive'] = round(row['naive_numpy_median_us']
-                                        / row['cycle_median_us'], 2)
+        row['ratio_vs_yardstick'] = round(row['cycle_median_us']
+                                          / row['plan_cycle_median_us'], 4)
         rows.append(row)
     at_30 = next((r for r in rows if r['obstacles'] == 30), None)
-    return {'benchmark': 'planner_cycle', 'method': method, 'calls_per_point': calls,
+    return {'benchmark': 'planner_cycle', 'method': method,
+            'yardstick': 'plan_cycle (batched numpy kernel) at batch size 1',
+            'calls_per_point': calls,
             'timer_overhead_us': round(overhead / 1e3, 3),
             'date': datetime.date.today().isoformat(), 'results': rows,
             'target_us_at_30': TARGET_US_AT_30, 'python_loop_1e6_ms': python_speed_ms(),
@@ -170,12 +132,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         return 0
     print(f"planner cycle, {args.method}, median of {args.calls} calls [us] "
           f"(timer pair {result['timer_overhead_us']} us included)")
-    print(f"{'obstacles':>9} {'in range':>8} {'cycle':>11} {'naive numpy':>12} "
-          f"{'plan_cycle':>11} {'speedup':>8}")
+    print(f"{'obstacles':>9} {'in range':>8} {'cycle':>11} {'plan_cycle':>11} {'ratio':>8}")
     for row in result['results']:
         print(f"{row['obstacles']:>9} {row['in_range']:>8} {row['cycle_median_us']:>11.2f} "
-              f"{row['naive_numpy_median_us']:>12.2f} {row['plan_cycle_median_us']:>11.2f} "
-              f"{row['speedup_vs_naive']:>7.1f}x")
+              f"{row['plan_cycle_median_us']:>11.2f} {row['ratio_vs_yardstick']:>8.4f}")
     print(f"target <= {TARGET_US_AT_30} us at 30 obstacles: "
           f"{'met' if result['target_met'] else 'NOT met'}; empty 10^6 Python loop "
           f"{result['python_loop_1e6_ms']} ms (machine speed yardstick)")

@@ -5,8 +5,11 @@
 What ``ripf-nav bench`` computes, timed in this process: the three methods run as one batch of
 300 trials in :func:`ripf_nav.core.montecarlo.run_methods` (maps drawn once with seed 0, outside
 the timing; their cost is reported separately).  Throughput is trial-steps (one control cycle
-of one running trial) per second.  ``--no-reference`` skips the same table through
-:func:`ripf_nav.core.simulate.simulate`, one method at a time (the batched baseline).
+of one running trial) per second.  The yardstick is the same table through
+:func:`ripf_nav.core.simulate.simulate`, one method at a time: the same batched kernel on every
+obstacle of every trial (plain numpy, no candidate list), timed in the same run;
+``yardstick_ratio`` is bench / simulate wall time, so machine load cancels out.
+``--no-reference`` skips it.
 Target: under 1 s on the project's 2-core machine.
 """
 
@@ -73,9 +76,10 @@ def measure(repeats: int = 5, workers=(1, 2), trials: int = 100, seed: int = 0,
             ref_counts[p.method] = int((result.outcome == 0).sum())
         wall = time.perf_counter() - t0
         assert ref_counts == counts, 'simulate() and the bench kernel must agree'
+        best = min(r['wall_s_min'] for r in rows)
         out['simulate_reference'] = {'wall_s': round(wall, 3),
-                                     'speedup_of_bench': round(wall / min(
-                                         r['wall_s_min'] for r in rows), 1)}
+                                     'speedup_of_bench': round(wall / best, 1),
+                                     'yardstick_ratio': round(best / wall, 4)}
     return out
 
 

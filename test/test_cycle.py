@@ -1,5 +1,6 @@
 """FastCycle (one robot, float math) gives plan_cycle's results: hypothesis scenes, all methods,
-sigma kinds and distance modes; the stalled trigger and batched input fall back to plan_cycle."""
+sigma kinds and distance modes; the stalled trigger in float math too; batched input is handed
+to plan_cycle."""
 
 import dataclasses
 import math
@@ -147,16 +148,20 @@ def test_slew_limit_over_many_cycles(method):
 
 
 @pytest.mark.parametrize('method', ['rt-apf', 'ri-apf'])
-def test_stalled_trigger_falls_back_to_plan_cycle(method):
+def test_stalled_trigger_matches_plan_cycle(method):
     params = dataclasses.replace(BASE, method=method, rotation_trigger='stalled',
                                  stall_window=5, stall_distance=0.2)
     reference = _drive(plan_cycle, params)
     ours = _drive(FastCycle(), params)
     for (s_ref, r_ref), (s_fast, r_fast) in zip(reference, ours):
-        for name in r_ref._fields:
+        for name in ('alpha', 'obstacles_in_range', 'at_goal'):
             assert np.array_equal(getattr(r_fast, name), getattr(r_ref, name)), name
+        for name in ('force', 'command'):
+            np.testing.assert_allclose(getattr(r_fast, name), getattr(r_ref, name), rtol=RTOL,
+                                       atol=1e-11, err_msg=name)
         for name in s_ref._fields:
-            assert np.array_equal(getattr(s_fast, name), getattr(s_ref, name)), name
+            np.testing.assert_allclose(getattr(s_fast, name), getattr(s_ref, name), rtol=RTOL,
+                                       atol=1e-11, err_msg=name)
 
 
 def test_batched_input_falls_back_to_plan_cycle():

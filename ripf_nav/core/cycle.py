@@ -1,10 +1,12 @@
-"""One robot's control cycle in plain float math: :func:`~ripf_nav.core.planner.plan_cycle`'s
-contract at a fraction of its cost for a single robot.
+"""The scalar kernel: one robot's control cycle in plain float math (node, replay).
 
-:func:`~ripf_nav.core.planner.plan_cycle` is written for a batch of robots; at batch size one
-its ~100 numpy calls cost ~100 us, almost all call overhead.  :class:`FastCycle` computes the
-same cycle (equations (5)-(19), SPEC 4-5) with Python floats for the 2-vectors and prepares the
-obstacles once per obstacle set:
+One of the project's two kernels; the other is the batched numpy kernel of
+:mod:`ripf_nav.core.planner`, whose :func:`~ripf_nav.core.planner.plan_cycle` contract this
+one keeps at a fraction of its cost for a single robot (at batch size one its numpy calls are
+almost all call overhead).  ``test/test_kernels.py`` holds the two to 1e-12 of each other,
+discontinuities included.  :class:`FastCycle` computes the cycle (equations (5)-(19) and
+Algorithm 1's stall detector, SPEC 4, 5 and 7) with Python floats for the 2-vectors, from the
+constants of :mod:`ripf_nav.core.fields`, and prepares the obstacles once per obstacle set:
 
 * up to :attr:`FastCycle.vector_threshold` obstacles, float loops: with centre distances a
   sweep over the obstacles sorted by x, outwards from the robot, that stops once the x offset
@@ -20,8 +22,8 @@ agree to within a few ulps (relative 1e-12 is tested).  At the paper's discontin
 switch of D in (15), the wrap at +-pi in (17)) a few-ulp difference may pick the other side,
 exactly as two different machines could.
 
-The stalled trigger (Algorithm 1's stall detector) and batched inputs fall back to
-:func:`~ripf_nav.core.planner.plan_cycle`, so every call is answered.
+Batched inputs are handed to :func:`~ripf_nav.core.planner.plan_cycle`, so every call is
+answered.
 """
 
 from __future__ import annotations
@@ -40,7 +42,6 @@ from ripf_nav.core.planner import CycleResult, PlannerState, plan_cycle
 _TWO_PI = 2.0 * math.pi
 _FLOAT64 = np.dtype(np.float64)
 _new_tuple = tuple.__new__
-_FLOAT_MAX_SCALED = float(np.finfo(float).max / 1e6)  # fields.improved_attractive_force
 #: Relative padding of the squared reach used to skip far obstacles (the exact test follows).
 _REACH_PAD = 1e-9
 
@@ -55,16 +56,19 @@ def _power(base: float, exponent: float) -> float:
 
 
 def _sigma_fixed_map(d: float, lam: Tuple[float, float, float]) -> float:
+    """:func:`fields.sigma_fixed_map` for a float (Sec. 4.1, SPEC 3.2)."""
     l1, l2, l3 = lam
     return l1 * _power(d, l2) + l3 / d
 
 
 def _sigma_random_map(d: float, lam: Tuple[float, float, float]) -> float:
+    """:func:`fields.sigma_random_map` for a float (Sec. 4.1, SPEC 3.1)."""
     l1, l2, l3 = lam
     return l1 * math.exp(-1.0 / d) + _power(l2 * d, -l3)
 
 
 def _sigma_random_map_alt(d: float, lam: Tuple[float, float, float]) -> float:
+    """:func:`fields.sigma_random_map_alt` for a float (SPEC 3.1's other reading)."""
     l1, l2, l3 = lam
     return l1 * math.exp(min(1.0 / d, 700.0)) + _power(l2 * d, -l3)
 
@@ -116,6 +120,8 @@ class FastCycle:
         self._rotates = params.rotates
         self._stalled = params.rotates and params.rotation_trigger == 'stalled'
         self._slew = any(params.max_accel)
+        self._window = params.stall_window
+        self._stall_distance = params.stall_distance
         self._constants = (params.k_att, params.alpha_max, params.goal_tolerance, params.k_v,
                            params.v_max, params.k_omega, params.omega_max)
 
@@ -247,15 +253,13 @@ class FastCycle:
             if self._params is None or params != self._params:
                 self._prepare_params(params)
             self._params = params
-        if type(position) is tuple and len(position) == 2 and not self._stalled:
+        if type(position) is tuple and len(position) == 2:
             px, py = float(position[0]), float(position[1])
         elif type(position) is np.ndarray and position.shape == (2,):
             px, py = position.tolist()
-        elif np.shape(position) == (2,) and not self._stalled:
+        elif np.shape(position) == (2,) and np.ndim(state.filled) == 0:
             px, py = float(position[0]), float(position[1])
         else:
-            return plan_cycle(state, position, heading, goal, centres, radii, params, dt)
-        if self._stalled:
             return plan_cycle(state, position, heading, goal, centres, radii, params, dt)
         if type(centres) is not np.ndarray or centres.dtype is not _FLOAT64:
             centres = np.asarray(centres, float)
@@ -290,7 +294,7 @@ class FastCycle:
                 if scale != scale:
                     scale = 0.0
                 elif scale == math.inf:
-                    scale = _FLOAT_MAX_SCALED
+                    scale = fields.MAX_ATTRACTION_SCALE
             else:
                 scale = 0.0
             att_x = scale * off_x
@@ -299,10 +303,16 @@ class FastCycle:
             att_x = k_att * off_x
             att_y = k_att * off_y
 
-        # rotation (11)-(16) with the in_range trigger (Sec. 3.3); R(0) v = v
+        # rotation (11)-(16) where triggered: some rho_j <= d* (Sec. 3.3), or the stall
+        # detector (planner.stall_trigger); R(0) v = v
+        history, filled, remaining = state.history, state.filled, state.rotate_remaining
+        triggered = in_range
+        if self._stalled:
+            history, filled, remaining, triggered = self._stall(history, filled, remaining,
+                                                                px, py)
         alpha = 0.0
         rot_x, rot_y = att_x, att_y
-        if in_range and self._rotates:
+        if triggered and self._rotates:
             na = math.hypot(att_x, att_y)
             nr = math.hypot(rep_x, rep_y)
             if na > 0.0 and nr > 0.0:
@@ -335,11 +345,25 @@ class FastCycle:
                             rep_x, rep_y))
         command = vectors[0:2]
         # tuple.__new__ skips the NamedTuples' Python-level __new__ (same objects)
-        return (_new_tuple(PlannerState, (state.history, state.filled, state.rotate_remaining,
-                                          command)),
+        return (_new_tuple(PlannerState, (history, filled, remaining, command)),
                 _new_tuple(CycleResult, (command, vectors[2:4], vectors[4:6], vectors[6:8],
                                          vectors[8:10], alpha, desired, distance, in_range,
                                          min_rho, distance <= tolerance)))
+
+    def _stall(self, history: np.ndarray, filled, remaining, px: float, py: float):
+        """planner.stall_trigger and plan_cycle's history shift for one robot (Algorithm 1)."""
+        window = self._window
+        filled, remaining = int(filled), int(remaining)
+        if filled >= window and remaining <= 0:
+            back_x = px - float(history[0, 0])
+            back_y = py - float(history[0, 1])
+            if math.sqrt(back_x * back_x + back_y * back_y) < self._stall_distance:
+                remaining = window
+        shifted = np.empty((window, 2))
+        shifted[:-1] = history[1:]
+        shifted[-1] = (px, py)
+        return (shifted, np.int64(min(filled + 1, window)), np.int64(max(remaining - 1, 0)),
+                remaining > 0)
 
 
 def _limit_slew(previous, speed: float, turn: float, dt: float,

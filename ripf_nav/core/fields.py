@@ -16,6 +16,8 @@ import numpy as np
 MIN_OBSTACLE_DISTANCE = 1e-6
 #: Smallest goal distance used in (9); the command is zero inside the goal tolerance anyway.
 MIN_GOAL_DISTANCE = 1e-9
+#: Largest attraction scale k_att sigma(d) / d of (9); an overflowing sigma is capped to it.
+MAX_ATTRACTION_SCALE = float(np.finfo(float).max / 1e6)
 
 SigmaFunction = Callable[[np.ndarray, Tuple[float, float, float]], np.ndarray]
 
@@ -79,7 +81,7 @@ def improved_attractive_force(position: np.ndarray, goal: np.ndarray, k_att: flo
     safe_d = np.maximum(d, MIN_GOAL_DISTANCE)
     with np.errstate(over='ignore', invalid='ignore'):
         scale = np.where(d > 0.0, k_att * sigma(safe_d, lam) / safe_d, 0.0)
-    scale = np.nan_to_num(scale, nan=0.0, posinf=np.finfo(float).max / 1e6)
+    scale = np.nan_to_num(scale, nan=0.0, posinf=MAX_ATTRACTION_SCALE)
     return scale[..., None] * offset
 
 

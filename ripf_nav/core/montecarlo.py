@@ -5,19 +5,23 @@ dense maps and counts successes, collisions and timeouts, with the mean and samp
 deviation (ddof = 1) of the path length of the successful runs.
 
 :func:`run_trials` is the hot path: a point or unicycle model run of ``T`` trials that gives the
-same per-trial results as :func:`ripf_nav.core.simulate.simulate` (it calls the same field
-functions element for element) but only computes what changes the outcome:
+same per-trial results as :func:`ripf_nav.core.simulate.simulate` (both call the batched kernel,
+:func:`ripf_nav.core.planner.batched_forces`) but only computes what changes the outcome:
 
-* one ``(A, N)`` pass per cycle over the ``A`` running trials finds the obstacles within reach
-  (influence range d* or one step from the disc); repulsion (7), the in-range test, and the
-  segment collision test are evaluated on those candidates only and summed per trial in
-  obstacle order (the same order as ``simulate``'s sum, so the floats are identical);
+* a candidate list of the obstacles within reach (influence range d* or one step from the
+  disc), rebuilt every few cycles (:func:`ripf_nav.core.planner.candidate_pairs`), is what the
+  kernel and the segment collision test see; the kernel sums repulsion (7) per trial in
+  obstacle order, the order of ``simulate``'s, so the floats are identical;
 * finished trials leave the batch, so cost follows the trials still running;
 * trials may use different methods (the methods of one benchmark differ only in ``method``),
   so TAPF, RT-APF and RI-APF run as one batch.
 
 Trials are independent, so a batch may be split in any way (worker processes, chunks) and give
 identical results.  Nothing here reads a clock or prints; progress goes to a callback.
+
+The module is over 400 lines because it holds the benchmark's whole pipeline (fast path,
+reference path, statistics, worker split, report) that ``ripf-nav bench`` and ``reproduce``
+share; the planner's equations are not here but in :mod:`ripf_nav.core.planner`.
 """
 
 from __future__ import annotations
@@ -29,9 +33,9 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tu
 
 import numpy as np
 
-from ripf_nav.core import fields
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.planner import limit_slew, velocity_command
+from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
+                                   stall_trigger, velocity_command)
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, SUCCESS, TIMEOUT,
                                     segment_entry, simulate, unicycle_motion)
@@ -90,59 +94,6 @@ def _neighbour_interval(params: PlannerParams, max_step: float) -> int:
     return int(min(50, max(1, 0.1 * params.d_safe / max(max_step, 1e-12))))
 
 
-class _Candidates(NamedTuple):
-    """(trial, obstacle) pairs within reach for the next few cycles (a Verlet list)."""
-
-    trial: np.ndarray       #: (k,) index into the running batch, sorted, obstacles in order
-    cx: np.ndarray          #: (k,) obstacle centre x [m]
-    cy: np.ndarray          #: (k,) obstacle centre y [m]
-    radius: np.ndarray      #: (k,) obstacle radius [m] (surface distance)
-    inflated: np.ndarray    #: (k,) radius + robot radius [m] (collision)
-    centres: np.ndarray     #: (k, 1, 2) centres for segment_entry
-
-
-def _candidates(px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarray,
-                radius: np.ndarray, inflated: np.ndarray, reach2: np.ndarray) -> _Candidates:
-    dx = px[:, None] - cx
-    dy = py[:, None] - cy
-    d2 = dx * dx
-    d2 += dy * dy
-    ti, tj = np.nonzero(d2 <= reach2)
-    pcx, pcy = cx[ti, tj], cy[ti, tj]
-    return _Candidates(ti, pcx, pcy, radius[ti, tj], inflated[ti, tj],
-                       np.stack([pcx, pcy], -1)[:, None, :])
-
-
-def _keep_candidates(cand: _Candidates, keep: np.ndarray) -> _Candidates:
-    new_index = np.cumsum(keep) - 1
-    rows = keep[cand.trial]
-    return _Candidates(new_index[cand.trial[rows]], *(a[rows] for a in cand[1:]))
-
-
-def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.ndarray,
-                        alpha_max: float) -> Tuple[np.ndarray, np.ndarray]:
-    """R(alpha) F_att with alpha from (13)-(16): :func:`fields.rotation_angle` and
-    :func:`fields.rotate` on x and y arrays, the same operations in the same order."""
-    na = np.hypot(ax, ay)
-    nr = np.hypot(rx, ry)
-    active = (na > 0.0) & (nr > 0.0)
-    if active.all():
-        ux, uy, vx, vy = ax / na, ay / na, rx / nr, ry / nr
-    else:
-        sa = np.where(active, na, 1.0)
-        sr = np.where(active, nr, 1.0)
-        ux, uy, vx, vy = ax / sa, ay / sa, rx / sr, ry / sr
-    cross = ux * vy - uy * vx
-    cos_beta = np.minimum(np.maximum(ux * vx + uy * vy, -1.0), 1.0)
-    direction = np.where(cross > 0.0, 1.0, -1.0)
-    smoothing = 0.5 * (1.0 - cos_beta)
-    if not active.all():
-        smoothing = np.where(active, smoothing, 0.0)
-    alpha = np.minimum(np.maximum(direction * smoothing * math.pi, -alpha_max), alpha_max)
-    c, s = np.cos(alpha), np.sin(alpha)
-    return c * ax - s * ay, s * ax + c * ay
-
-
 def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                params: Sequence[PlannerParams], method_index: np.ndarray,
                sim: SimulationParams, progress: Optional[Progress] = None) -> TrialResults:
@@ -193,13 +144,9 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     max_step = _max_step(base, sim)
     surface = base.distance_mode == 'surface'
     point = sim.model == 'point'
-    k_att, k_rep, d_safe = base.k_att, base.k_rep, base.d_safe
-    inv_d_safe = 1.0 / d_safe
-    sigma = fields.SIGMA_FUNCTIONS[base.sigma]
-    lam = base.sigma_lambda
+    d_safe = base.d_safe
     improved = np.array([p.improved_attraction for p in params])[method_index]
     rotates = np.array([p.rotates for p in params])[method_index]
-    any_improved, all_improved = bool(improved.any()), bool(improved.all())
 
     # results (global trial index)
     outcome = np.full(trials, RUNNING)
@@ -233,15 +180,13 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     imp, rot = improved[active], rotates[active]
     run_length = np.zeros(active.size)
     previous = np.zeros((active.size, 2))
-    # Algorithm 1's stall detector (planner._update_stall) as a ring of the last W positions;
-    # every trial starts on cycle 1, so the ring slot and "window full" are shared
     stall = base.rotation_trigger == 'stalled' and bool(rotates.any())
     window = base.stall_window
     ring_x = np.zeros((active.size, window)) if stall else None
     ring_y = np.zeros((active.size, window)) if stall else None
     remaining = np.zeros(active.size, dtype=np.int64)
     slew_dt = None if point else sim.dt
-    cand = None
+    pairs = None
     built = 0
     cycle = 0
     for cycle in range(1, sim.max_cycles + 1):
@@ -249,72 +194,23 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
             cycle -= 1
             break
         size = active.size
-        if cand is None or cycle - built >= interval:
-            cand = _candidates(px, py, cx, cy, rad, infl, r2)
+        if pairs is None or cycle - built >= interval:
+            pairs, flat = candidate_pairs(px, py, cx, cy, rad, r2)
+            pair_inflated = infl.ravel()[flat]
+            pair_centres = np.stack([pairs.cx, pairs.cy], -1)[:, None, :]
             built = cycle
-        ti = cand.trial
-        # repulsion (7) and the in-range test (fields.obstacle_distances, repulsive_forces)
-        rep_x = rep_y = np.zeros(size)
-        in_range = np.zeros(size, bool)
-        cand_px = cand_py = None
-        if ti.size:
-            cand_px, cand_py = px[ti], py[ti]
-            away_x = cand_px - cand.cx
-            away_y = cand_py - cand.cy
-            centre_distance = np.sqrt(away_x * away_x + away_y * away_y)
-            if (centre_distance > 0.0).all():
-                grad_x, grad_y = away_x / centre_distance, away_y / centre_distance
-            else:
-                with np.errstate(invalid='ignore', divide='ignore'):
-                    grad_x = np.where(centre_distance > 0.0, away_x / centre_distance, 0.0)
-                    grad_y = np.where(centre_distance > 0.0, away_y / centre_distance, 0.0)
-            rho = centre_distance - cand.radius if surface else centre_distance
-            safe_rho = np.maximum(rho, fields.MIN_OBSTACLE_DISTANCE)
-            inside = rho <= d_safe
-            magnitude = np.where(inside, k_rep / safe_rho ** 2 * (1.0 / safe_rho - inv_d_safe),
-                                 0.0)
-            rep_x = np.bincount(ti, magnitude * grad_x, size)
-            rep_y = np.bincount(ti, magnitude * grad_y, size)
-            in_range[ti[inside]] = True
-        # attraction: traditional (5) or improved (9) (fields.*_attractive_force)
-        off_x = gx - px
-        off_y = gy - py
-        if any_improved:
-            d = np.sqrt(off_x * off_x + off_y * off_y)
-            safe_d = np.maximum(d, fields.MIN_GOAL_DISTANCE)
-            with np.errstate(over='ignore', invalid='ignore'):
-                scale = np.where(d > 0.0, k_att * sigma(safe_d, lam) / safe_d, 0.0)
-            if not np.isfinite(scale).all():
-                scale = np.nan_to_num(scale, nan=0.0, posinf=np.finfo(float).max / 1e6)
-            att_x, att_y = scale * off_x, scale * off_y
-            if not all_improved:
-                att_x = np.where(imp, att_x, k_att * off_x)
-                att_y = np.where(imp, att_y, k_att * off_y)
-        else:
-            att_x, att_y = k_att * off_x, k_att * off_y
-        # rotation (11)-(16) where some obstacle is in range; R(0) v = v exactly elsewhere
-        force_x, force_y = att_x + rep_x, att_y + rep_y
+        ti = pairs.robot
+        trigger = None
         if stall:
+            # planner.plan_cycle's history as a ring of the last W positions; every trial
+            # starts on cycle 1, so the ring slot and "window full" are shared
             slot = (cycle - 1) % window
-            if cycle - 1 >= window:
-                back_x = px - ring_x[:, slot]
-                back_y = py - ring_y[:, slot]
-                stalled = (np.sqrt(back_x * back_x + back_y * back_y) < base.stall_distance) \
-                    & (remaining <= 0)
-                remaining = np.where(stalled, window, remaining)
-            trigger = remaining > 0
+            trigger, remaining = stall_trigger(px, py, ring_x[:, slot], ring_y[:, slot],
+                                               cycle - 1 >= window, remaining, base)
             ring_x[:, slot] = px
             ring_y[:, slot] = py
-            remaining = np.maximum(remaining - 1, 0)
-        else:
-            trigger = in_range
-        turning = np.flatnonzero(rot & trigger)
-        if turning.size:
-            ax, ay = att_x[turning], att_y[turning]
-            rx, ry = rep_x[turning], rep_y[turning]
-            rot_x, rot_y = _rotated_attraction(ax, ay, rx, ry, base.alpha_max)
-            force_x[turning] = rot_x + rx
-            force_y[turning] = rot_y + ry
+        f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger)
+        force_x, force_y, centre_distance = f.force_x, f.force_y, f.centre_distance
         # motion
         if point:
             # simulate.point_motion: p <- p + s F/|F|
@@ -330,9 +226,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
             new_heading = heading
         else:
             force = np.stack([force_x, force_y], -1)
-            position = np.stack([px, py], -1)
-            at_goal = np.linalg.norm(np.stack([gx, gy], -1) - position, axis=-1) <= tol
-            command = velocity_command(force, heading, at_goal, base)
+            command = velocity_command(force, heading, f.distance <= tol, base)
             command = limit_slew(previous, command, slew_dt, base.max_accel)
             previous = command
             moved = unicycle_motion(np.column_stack([px, py, heading]),
@@ -342,8 +236,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         step_y = new_y - py
         # events on the segment: goal disc (success) or obstacle disc (collision)
         goal_t = None
-        goal_distance = d if any_improved else np.sqrt(off_x * off_x + off_y * off_y)
-        near_goal = np.flatnonzero(goal_distance <= goal_reach)
+        near_goal = np.flatnonzero(f.distance <= goal_reach)
         if near_goal.size:
             goal_t = np.full(size, np.inf)
             goal_t[near_goal] = segment_entry(
@@ -353,13 +246,13 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                 np.full((near_goal.size, 1), tol))[:, 0]
         obstacle_t = None
         if ti.size:
-            close = np.flatnonzero(centre_distance <= (cand.inflated + max_step)
+            close = np.flatnonzero(centre_distance <= (pair_inflated + max_step)
                                    * (1.0 + _REACH_PAD_REL) + _REACH_PAD_ABS)
             if close.size:
                 ci = ti[close]
-                entry = segment_entry(np.stack([cand_px[close], cand_py[close]], -1),
+                entry = segment_entry(np.stack([px[ci], py[ci]], -1),
                                       np.stack([step_x[ci], step_y[ci]], -1),
-                                      cand.centres[close], cand.inflated[close, None])[:, 0]
+                                      pair_centres[close], pair_inflated[close, None])[:, 0]
                 obstacle_t = np.full(size, np.inf)
                 np.minimum.at(obstacle_t, ci, entry)
         step_length = np.sqrt(step_x * step_x + step_y * step_y)
@@ -392,7 +285,8 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]
-        cand = _keep_candidates(cand, keep)
+        pairs, rows = keep_pairs(pairs, keep)
+        pair_inflated, pair_centres = pair_inflated[rows], pair_centres[rows]
     final[active, 0] = px
     final[active, 1] = py
     length[active] = run_length

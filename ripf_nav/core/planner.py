@@ -1,9 +1,20 @@
-"""One RI-APF control cycle: pose, goal, obstacles -> force, heading, velocity command.
+"""The batched numpy kernel of the RI-APF control cycle: many robots (trials) x obstacles.
 
-The same function serves the ROS node (one robot), the offline simulations and the Monte-Carlo
-benchmark (a leading batch axis of trials).  State that persists between cycles (the stall
-detector of Algorithm 1 and the previous command for the optional slew limit) is explicit in
-:class:`PlannerState`; nothing here reads a clock.
+This is one of the project's two kernels; the other, :class:`ripf_nav.core.cycle.FastCycle`,
+is the same cycle in float math for one robot (node, replay), and ``test/test_kernels.py``
+holds them to 1e-12 of each other.  This one serves :func:`plan_cycle` (``ripf-nav plan``,
+:func:`ripf_nav.core.simulate.simulate`) and the Monte-Carlo benchmark
+(:func:`ripf_nav.core.montecarlo.run_trials`) through one function, :func:`batched_forces`:
+
+* obstacles arrive as (robot, obstacle) pairs, :class:`ObstaclePairs`: every pair for
+  :func:`plan_cycle` (:func:`dense_pairs`), or a candidate list of the pairs within reach
+  for the next few cycles (:func:`candidate_pairs`, a Verlet list) for the benchmark;
+* repulsion (7) is summed per robot in obstacle order, so both layouts give the same floats;
+* x and y are separate arrays and the rotation (13)-(16) runs only for the robots it acts on,
+  which keeps the numpy call count low.
+
+State that persists between cycles (the stall detector of Algorithm 1 and the previous command
+for the optional slew limit) is explicit in :class:`PlannerState`; nothing here reads a clock.
 """
 
 from __future__ import annotations
@@ -92,26 +103,208 @@ def limit_slew(previous: np.ndarray, command: np.ndarray, dt: Optional[float],
     return previous + np.clip(command - previous, -limit, limit)
 
 
-def _update_stall(state: PlannerState, position: np.ndarray,
-                  params: PlannerParams) -> Tuple[PlannerState, np.ndarray]:
-    """Algorithm 1's trigger as a stall detector (SPEC 4): rotate W cycles once stalled."""
-    window = params.stall_window
-    full = state.filled >= window
-    displacement = np.linalg.norm(position - state.history[..., 0, :], axis=-1)
-    stalled = full & (displacement < params.stall_distance) & (state.rotate_remaining <= 0)
-    remaining = np.where(stalled, window, state.rotate_remaining)
-    rotating = remaining > 0
-    history = np.concatenate([state.history[..., 1:, :], position[..., None, :]], axis=-2)
-    state = state._replace(history=history, filled=np.minimum(state.filled + 1, window),
-                           rotate_remaining=np.maximum(remaining - 1, 0))
-    return state, rotating
+class ObstaclePairs(NamedTuple):
+    """(robot, obstacle) pairs that :func:`batched_forces` evaluates, ``k`` of them.
+
+    ``robot`` is ascending and, within a robot, the obstacles keep their order (the order of
+    the repulsion sum (7)); pairs left out contribute no force.
+    """
+
+    robot: np.ndarray   #: (k,) int, index of the robot in the batch
+    cx: np.ndarray      #: (k,) obstacle centre x [m]
+    cy: np.ndarray      #: (k,) obstacle centre y [m]
+    radius: np.ndarray  #: (k,) obstacle radius R_j [m] (surface distance)
+
+
+def dense_pairs(centres: np.ndarray, radii: np.ndarray) -> ObstaclePairs:
+    """Every pair of ``(B, N, 2)`` centres and ``(B, N)`` radii, robot-major."""
+    batch, count = radii.shape
+    return ObstaclePairs(np.repeat(np.arange(batch), count), centres[..., 0].ravel(),
+                         centres[..., 1].ravel(), radii.ravel())
+
+
+def candidate_pairs(px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarray,
+                    radius: np.ndarray, reach2: np.ndarray) -> Tuple[ObstaclePairs, np.ndarray]:
+    """The pairs with centre distance^2 <= ``reach2`` (a Verlet list for the next cycles).
+
+    ``px``, ``py`` ``(B,)``; ``cx``, ``cy``, ``radius``, ``reach2`` ``(B, N)``.  Returns the
+    pairs and the ``(k,)`` flat index ``b * N + j`` of each, for per-pair extras of the caller.
+    """
+    dx = px[:, None] - cx
+    dy = py[:, None] - cy
+    d2 = dx * dx
+    d2 += dy * dy
+    ti, tj = np.nonzero(d2 <= reach2)
+    return ObstaclePairs(ti, cx[ti, tj], cy[ti, tj], radius[ti, tj]), ti * cx.shape[1] + tj
+
+
+def keep_pairs(pairs: ObstaclePairs, keep: np.ndarray) -> Tuple[ObstaclePairs, np.ndarray]:
+    """The pairs of the robots with ``keep`` True, renumbered; and the pair mask used."""
+    new_index = np.cumsum(keep) - 1
+    rows = keep[pairs.robot]
+    return ObstaclePairs(new_index[pairs.robot[rows]], *(a[rows] for a in pairs[1:])), rows
+
+
+class Forces(NamedTuple):
+    """What :func:`batched_forces` computes: x and y arrays over ``B`` robots, ``k`` pairs."""
+
+    att_x: np.ndarray       #: (B,) attraction (5) or (9)
+    att_y: np.ndarray
+    rot_x: np.ndarray       #: (B,) R(alpha) F_att, eq. (11)
+    rot_y: np.ndarray
+    rep_x: np.ndarray       #: (B,) sum of (7)
+    rep_y: np.ndarray
+    force_x: np.ndarray     #: (B,) F = F'_att + sum F_rep, eq. (19)
+    force_y: np.ndarray
+    alpha: np.ndarray       #: (B,) applied rotation angle (14) [rad]
+    distance: np.ndarray    #: (B,) d = |p_t - p| [m]
+    in_range: np.ndarray    #: (B,) count of pairs with rho_j <= d*
+    centre_distance: np.ndarray  #: (k,) |p - c_j| [m]
+    rho: np.ndarray         #: (k,) rho_j, centre or surface distance [m]
+
+
+def stall_trigger(px: np.ndarray, py: np.ndarray, oldest_x: np.ndarray, oldest_y: np.ndarray,
+                  full, remaining: np.ndarray, params: PlannerParams
+                  ) -> Tuple[np.ndarray, np.ndarray]:
+    """Algorithm 1's trigger as a stall detector (SPEC 4): rotate W cycles once stalled.
+
+    Stalled: the window of W positions is ``full``, the net displacement from the oldest one is
+    below ``stall_distance``, and no rotation is running.  Returns ``(rotating, remaining)``,
+    the countdown after this cycle.
+    """
+    back_x = px - oldest_x
+    back_y = py - oldest_y
+    stalled = full & (np.sqrt(back_x * back_x + back_y * back_y) < params.stall_distance) \
+        & (remaining <= 0)
+    remaining = np.where(stalled, params.stall_window, remaining)
+    return remaining > 0, np.maximum(remaining - 1, 0)
+
+
+def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.ndarray,
+                        alpha_max: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
+
+    D = +1 if c > 0 else -1, c = (F_att x sum F_rep)_z of the normalised forces (15);
+    r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).  The arithmetic of
+    :func:`fields.rotation_angle` and :func:`fields.rotate`, on x and y arrays.
+    Returns ``(alpha, x, y)``.
+    """
+    na = np.hypot(ax, ay)
+    nr = np.hypot(rx, ry)
+    active = (na > 0.0) & (nr > 0.0)
+    if active.all():
+        ux, uy, vx, vy = ax / na, ay / na, rx / nr, ry / nr
+    else:
+        sa = np.where(active, na, 1.0)
+        sr = np.where(active, nr, 1.0)
+        ux, uy, vx, vy = ax / sa, ay / sa, rx / sr, ry / sr
+    cross = ux * vy - uy * vx
+    cos_beta = np.minimum(np.maximum(ux * vx + uy * vy, -1.0), 1.0)
+    direction = np.where(cross > 0.0, 1.0, -1.0)
+    smoothing = 0.5 * (1.0 - cos_beta)
+    if not active.all():
+        smoothing = np.where(active, smoothing, 0.0)
+    alpha = np.minimum(np.maximum(direction * smoothing * math.pi, -alpha_max), alpha_max)
+    c, s = np.cos(alpha), np.sin(alpha)
+    return alpha, c * ax - s * ay, s * ax + c * ay
+
+
+def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarray,
+                   pairs: ObstaclePairs, params: PlannerParams, improved=None, rotates=None,
+                   trigger: Optional[np.ndarray] = None) -> Forces:
+    """Forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots: (5) or (9), (7), (11)-(19).
+
+    Parameters
+    ----------
+    px, py, gx, gy
+        ``(B,)`` positions and goals [m].
+    pairs
+        :class:`ObstaclePairs`; the influence range d* of every robot's obstacles must be
+        among them (pairs beyond it add nothing).
+    params
+        :class:`PlannerParams`; ``method`` is overridden per robot by ``improved`` and
+        ``rotates`` when given (the benchmark runs the methods as one batch).
+    improved, rotates
+        Bool or ``(B,)`` bool: improved attraction (9), rotation (11)-(16).
+    trigger
+        ``(B,)`` bool, where rotation acts (the stall detector, :func:`stall_trigger`); None is
+        Sec. 3.3's trigger, some rho_j <= d*.
+
+    Returns
+    -------
+    Forces
+    """
+    size = px.shape[0]
+    improved = params.improved_attraction if improved is None else improved
+    rotates = params.rotates if rotates is None else rotates
+    d_safe = params.d_safe
+    # repulsion (7) and the in-range count over the pairs (fields.obstacle_distances,
+    # fields.repulsive_forces on x and y)
+    robot = pairs.robot
+    rep_x = rep_y = np.zeros(size)
+    in_range = np.zeros(size, dtype=np.int64)
+    centre_distance = rho = np.zeros(0)
+    if robot.size:
+        away_x = px[robot] - pairs.cx
+        away_y = py[robot] - pairs.cy
+        centre_distance = np.sqrt(away_x * away_x + away_y * away_y)
+        if (centre_distance > 0.0).all():
+            grad_x, grad_y = away_x / centre_distance, away_y / centre_distance
+        else:
+            with np.errstate(invalid='ignore', divide='ignore'):
+                grad_x = np.where(centre_distance > 0.0, away_x / centre_distance, 0.0)
+                grad_y = np.where(centre_distance > 0.0, away_y / centre_distance, 0.0)
+        rho = centre_distance - pairs.radius if params.distance_mode == 'surface' \
+            else centre_distance
+        safe_rho = np.maximum(rho, fields.MIN_OBSTACLE_DISTANCE)
+        inside = rho <= d_safe
+        magnitude = np.where(inside, params.k_rep / safe_rho ** 2
+                             * (1.0 / safe_rho - 1.0 / d_safe), 0.0)
+        rep_x = np.bincount(robot, magnitude * grad_x, size)   # in pair order
+        rep_y = np.bincount(robot, magnitude * grad_y, size)
+        in_range = np.bincount(robot[inside], minlength=size)
+    # attraction: traditional (5) or improved (9) (fields.*_attractive_force on x and y)
+    off_x = gx - px
+    off_y = gy - py
+    distance = np.sqrt(off_x * off_x + off_y * off_y)
+    k_att = params.k_att
+    if np.any(improved):
+        safe_d = np.maximum(distance, fields.MIN_GOAL_DISTANCE)
+        with np.errstate(over='ignore', invalid='ignore'):
+            scale = np.where(distance > 0.0, k_att * fields.SIGMA_FUNCTIONS[params.sigma](
+                safe_d, params.sigma_lambda) / safe_d, 0.0)
+        if not np.isfinite(scale).all():
+            scale = np.nan_to_num(scale, nan=0.0, posinf=fields.MAX_ATTRACTION_SCALE)
+        att_x, att_y = scale * off_x, scale * off_y
+        if not np.all(improved):
+            att_x = np.where(improved, att_x, k_att * off_x)
+            att_y = np.where(improved, att_y, k_att * off_y)
+    else:
+        att_x, att_y = k_att * off_x, k_att * off_y
+    # rotation (11)-(16) where it is triggered; R(0) v = v exactly elsewhere
+    alpha = np.zeros(size)
+    rot_x, rot_y = att_x, att_y
+    force_x, force_y = att_x + rep_x, att_y + rep_y
+    turning = np.flatnonzero(rotates & ((in_range > 0) if trigger is None else trigger))
+    if turning.size:
+        rx, ry = rep_x[turning], rep_y[turning]
+        angle, tx, ty = _rotated_attraction(att_x[turning], att_y[turning], rx, ry,
+                                            params.alpha_max)
+        alpha[turning] = angle
+        rot_x, rot_y = att_x.copy(), att_y.copy()
+        rot_x[turning] = tx
+        rot_y[turning] = ty
+        force_x[turning] = tx + rx
+        force_y[turning] = ty + ry
+    return Forces(att_x, att_y, rot_x, rot_y, rep_x, rep_y, force_x, force_y, alpha, distance,
+                  in_range, centre_distance, rho)
 
 
 def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
                goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                params: PlannerParams, dt: Optional[float] = None
                ) -> Tuple[PlannerState, CycleResult]:
-    """One control cycle of Algorithm 1 (SPEC 7) for ``(...)`` robots.
+    """One control cycle of Algorithm 1 (SPEC 7) for ``(...)`` robots: eqs. (5)-(19).
 
     Parameters
     ----------
@@ -135,30 +328,51 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     position = np.asarray(position, float)
     goal = np.asarray(goal, float)
     heading = np.asarray(heading, float)
-    rho, gradient = fields.obstacle_distances(position, centres, radii, params.distance_mode)
-    repulsive = fields.repulsive_forces(rho, gradient, params.k_rep, params.d_safe).sum(axis=-2)
-    in_range = np.count_nonzero(rho <= params.d_safe, axis=-1)
-    attraction = attractive_force(position, goal, params)
+    shape = np.broadcast_shapes(position.shape[:-1], goal.shape[:-1], heading.shape,
+                                np.shape(centres)[:-2], np.shape(radii)[:-1])
+    batch = int(np.prod(shape, dtype=np.int64))
+    count = np.shape(radii)[-1]
+    flat = (batch,)
+    position = np.broadcast_to(position, shape + (2,)).reshape(flat + (2,))
+    goal = np.broadcast_to(goal, shape + (2,)).reshape(flat + (2,))
+    centres = np.broadcast_to(np.asarray(centres, float), shape + (count, 2)).reshape(
+        flat + (count, 2))
+    radii = np.broadcast_to(np.asarray(radii, float), shape + (count,)).reshape(flat + (count,))
+    px, py = position[:, 0], position[:, 1]
 
-    alpha = np.zeros(position.shape[:-1])
-    if params.rotates:
-        if params.rotation_trigger == 'stalled':
-            state, rotating = _update_stall(state, position, params)
-        else:
-            rotating = in_range > 0
-        alpha = np.where(rotating,
-                         fields.rotation_angle(attraction, repulsive, params.alpha_max), 0.0)
-    rotated = fields.rotate(attraction, alpha)
-    force = rotated + repulsive
+    trigger = None
+    if params.rotates and params.rotation_trigger == 'stalled':
+        history = np.broadcast_to(state.history, shape + state.history.shape[-2:]).reshape(
+            flat + state.history.shape[-2:])
+        filled = np.broadcast_to(state.filled, shape).reshape(flat)
+        trigger, remaining = stall_trigger(
+            px, py, history[:, 0, 0], history[:, 0, 1], filled >= params.stall_window,
+            np.broadcast_to(state.rotate_remaining, shape).reshape(flat), params)
+        history = np.concatenate([history[:, 1:, :], position[:, None, :]], axis=1)
+        state = state._replace(history=history.reshape(shape + history.shape[-2:]),
+                               filled=np.minimum(filled + 1, params.stall_window).reshape(shape),
+                               rotate_remaining=remaining.reshape(shape))
+    f = batched_forces(px, py, goal[:, 0], goal[:, 1], dense_pairs(centres, radii), params,
+                       trigger=trigger)
 
-    distance = np.linalg.norm(goal - position, axis=-1)
-    at_goal = distance <= params.goal_tolerance
-    command = velocity_command(force, heading, at_goal, params)
-    command = limit_slew(state.previous_command, command, dt, params.max_accel)
+    force = np.stack([f.force_x, f.force_y], -1)
+    at_goal = f.distance <= params.goal_tolerance
+    command = velocity_command(force, np.broadcast_to(heading, shape).reshape(flat), at_goal,
+                               params)
+    command = limit_slew(np.broadcast_to(state.previous_command, shape + (2,)).reshape(
+        flat + (2,)), command, dt, params.max_accel)
+    min_rho = f.rho.reshape(batch, count).min(axis=1) if count else np.full(batch, np.inf)
+
+    def out(values: np.ndarray) -> np.ndarray:
+        return values.reshape(shape + values.shape[1:])
+
+    command = out(command)
     state = state._replace(previous_command=command)
-    min_rho = rho.min(axis=-1) if rho.shape[-1] else np.full(distance.shape, np.inf)
     return state, CycleResult(
-        command=command, force=force, attractive=attraction, rotated_attractive=rotated,
-        repulsive=repulsive, alpha=alpha, heading=np.arctan2(force[..., 1], force[..., 0]),
-        distance_to_goal=distance, obstacles_in_range=in_range,
-        min_obstacle_distance=min_rho, at_goal=at_goal)
+        command=command, force=out(force),
+        attractive=out(np.stack([f.att_x, f.att_y], -1)),
+        rotated_attractive=out(np.stack([f.rot_x, f.rot_y], -1)),
+        repulsive=out(np.stack([f.rep_x, f.rep_y], -1)), alpha=out(f.alpha),
+        heading=out(np.arctan2(f.force_y, f.force_x)), distance_to_goal=out(f.distance),
+        obstacles_in_range=out(f.in_range), min_obstacle_distance=out(min_rho),
+        at_goal=out(at_goal))
