@@ -4,8 +4,8 @@ Bags are written with :class:`ripf_nav.io.bag.BagWriter` from messages serialise
 the recorder node as a process (then SIGKILLed). Oracles are independent of the code under test:
 mcap's own ``NonSeekingReader`` for what a damaged file holds, rosbags' ``Reader`` and mcap's
 seeking ``make_reader`` for a repaired bag, rclpy subscribers in their own Context for playback.
-The commands run as ``python -m ripf_nav.cli.bag ...`` (the ``ripf-nav bag`` handlers, before the
-console script is wired).
+The commands run as ``ripf-nav bag ...`` through :func:`ripf_nav.cli.main.console_main` in a
+fresh interpreter (:data:`CLI`), so the copy of ripf_nav on ``PYTHONPATH`` is the one tested.
 """
 
 import json
@@ -139,8 +139,13 @@ def fresh(bags, name, tmp_path):
     return tmp_path / name
 
 
+#: ``ripf-nav bag``: the console script's entry point in a fresh interpreter.
+CLI = [sys.executable, '-c', 'import sys; from ripf_nav.cli.main import console_main; '
+       'sys.argv[0] = "ripf-nav"; console_main()', 'bag']
+
+
 def bag_cli(*args, timeout=60):
-    return subprocess.run([sys.executable, '-m', 'ripf_nav.cli.bag', *map(str, args)],
+    return subprocess.run([*CLI, *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
 
 
@@ -460,8 +465,8 @@ def start_play(tmp_path, bag, *args):
     log_path = tmp_path / f'play_{time.monotonic_ns()}.log'
     log = open(log_path, 'w')
     try:
-        process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.cli.bag', 'play', str(bag),
-                                    *map(str, args)], env=dict(os.environ), stdout=log,
+        process = subprocess.Popen([*CLI, 'play', str(bag), *map(str, args)],
+                                   env=dict(os.environ), stdout=log,
                                    stderr=subprocess.STDOUT)
     finally:
         log.close()
