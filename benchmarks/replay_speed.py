@@ -1,10 +1,12 @@
 """Replay speed against real time: recorded seconds replayed per wall second.
 
 ``python -m benchmarks.replay_speed [BAG] [--repeat N] [--json]`` (default bag:
-``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read, CDR decoding,
-NavigationSession, comparison) and its parts: the first call in the process (cold: rosbags
-compiles its deserialisers), the median of the later ones, and once the whole
-``ripf-nav replay BAG --check`` command in a fresh process (interpreter and imports included).
+``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read through mcap's
+reader, CDR decoding, NavigationSession, comparison) and its read-and-decode part: the first call
+in the process (cold: rosbags compiles its deserialisers), the median of the later ones in wall
+time and in this process's CPU time (the CPU figure moves less when other work shares the
+machine; the load average is in ``machine``), and once the whole ``ripf-nav replay BAG --check``
+command in a fresh process (interpreter and imports included).
 """
 
 from __future__ import annotations
@@ -22,7 +24,14 @@ import numpy as np
 from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.tools.replay import read_events, replay
 
-DEFAULT_BAG = Path(__file__).resolve().parents[2] / 'bags' / 'fixed_local_minima_ri_apf'
+DEFAULT_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'fixed_local_minima_ri_apf'
+
+
+def _timed(function, *args):
+    """(result, wall [s], CPU [s]) of one call."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = function(*args)
+    return result, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def main(argv=None) -> int:
@@ -32,18 +41,17 @@ def main(argv=None) -> int:
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
-    start = time.perf_counter()
-    report = replay(args.bag)
-    cold = time.perf_counter() - start
-    read_times, total_times = [], []
+    load_before = os.getloadavg()[0] if hasattr(os, 'getloadavg') else None
+    report, cold, _ = _timed(replay, args.bag)
+    read_wall, read_cpu, total_wall, total_cpu = [], [], [], []
     for _ in range(args.repeat):
-        start = time.perf_counter()
-        read_events(Path(args.bag))
-        read_times.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        report = replay(args.bag)
-        total_times.append(time.perf_counter() - start)
-    wall = float(np.median(total_times))
+        _, wall, cpu = _timed(read_events, Path(args.bag))
+        read_wall.append(wall)
+        read_cpu.append(cpu)
+        report, wall, cpu = _timed(replay, args.bag)
+        total_wall.append(wall)
+        total_cpu.append(cpu)
+    wall, cpu = float(np.median(total_wall)), float(np.median(total_cpu))
     start = time.perf_counter()
     command = subprocess.run([str(Path(sys.executable).parent / 'ripf-nav'), 'replay', args.bag,
                               '--check'], env=dict(os.environ), capture_output=True, check=False)
@@ -51,16 +59,23 @@ def main(argv=None) -> int:
     result = {
         'benchmark': 'replay_speed', 'bag': args.bag, 'recorded_s': report.duration_s,
         'poses': report.inputs.get('pose', 0), 'commands': report.commands_recorded,
-        'ok': report.ok, 'wall_s': wall, 'read_and_decode_s': float(np.median(read_times)),
-        'speed_vs_real_time': report.duration_s / wall, 'first_call_s': cold,
-        'cli_wall_s': cli_wall, 'cli_exit_code': command.returncode,
+        'ok': report.ok, 'wall_s': wall, 'cpu_s': cpu,
+        'read_and_decode_s': float(np.median(read_wall)),
+        'read_and_decode_cpu_s': float(np.median(read_cpu)),
+        'speed_vs_real_time': report.duration_s / wall,
+        'speed_vs_real_time_cpu': report.duration_s / cpu,
+        'first_call_s': cold, 'cli_wall_s': cli_wall, 'cli_exit_code': command.returncode,
         'cli_speed_vs_real_time': report.duration_s / cli_wall,
-        'machine': machine_info()}
+        'load_average_1min_before': load_before, 'machine': machine_info()}
     sys.stderr.write(f"replay of {result['recorded_s']:.1f} s ({result['poses']} poses): "
-                     f"{wall:.3f} s wall (read+decode {result['read_and_decode_s']:.3f} s) = "
-                     f"{result['speed_vs_real_time']:.0f}x real time; first call "
+                     f"{wall:.3f} s wall, {cpu:.3f} s CPU (read+decode "
+                     f"{result['read_and_decode_s']:.3f} s wall, "
+                     f"{result['read_and_decode_cpu_s']:.3f} s CPU) = "
+                     f"{result['speed_vs_real_time']:.0f}x real time "
+                     f"({result['speed_vs_real_time_cpu']:.0f}x by CPU time); first call "
                      f"{cold:.3f} s; ripf-nav replay --check in a new process {cli_wall:.2f} s "
-                     f"(exit {command.returncode}) = {result['cli_speed_vs_real_time']:.0f}x\n")
+                     f"(exit {command.returncode}) = {result['cli_speed_vs_real_time']:.0f}x; "
+                     f"load {load_before}\n")
     if args.json:
         print(json.dumps(result, indent=2))
     return 0

@@ -16,6 +16,7 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -41,6 +42,7 @@ from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import COMMAND_QOS, POSE_QOS
 from ros_helpers import Peer
 
+REPO = Path(__file__).resolve().parents[1]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T0 = 1_700_000_000_000_000_000     # first log time of the synthetic bags [ns]
 POSE_COUNT = 50
@@ -286,6 +288,94 @@ def test_info_skips_a_chunk_that_fails_its_crc_and_reads_on(bags, tmp_path):
     lost = FLUSH_EVERY + FLUSH_EVERY // CMD_EVERY       # that chunk's poses and commands
     assert report['messages'] == len(written) - lost
     assert {t['name']: t['count'] for t in report['topics']}['/pose'] == POSE_COUNT - 10
+
+
+def chunk_layout(mcap_path):
+    """[(chunk start offset, [(inner record offset, opcode)], start_ns, end_ns)] of an
+    uncompressed MCAP file, from mcap's summary and the MCAP record layout."""
+    data = mcap_path.read_bytes()
+    with open(mcap_path, 'rb') as stream:
+        indexes = sorted(make_reader(stream).get_summary().chunk_indexes,
+                         key=lambda c: c.chunk_start_offset)
+    out = []
+    for index in indexes:
+        assert index.compression == ''
+        at = index.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8   # head, times, size, crc,
+        end = index.chunk_start_offset + index.chunk_length           # '' , records length
+        inner = []
+        while at < end:
+            inner.append((at, data[at]))
+            at += 9 + int.from_bytes(data[at + 1:at + 9], 'little')
+        out.append((index.chunk_start_offset, inner, index.message_start_time,
+                    index.message_end_time))
+    return out
+
+
+@pytest.mark.parametrize('damage', ['zero_opcode', 'inner_overrun', 'magic_missing'])
+def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, damage):
+    """The scanner's damage kinds beyond a clean cut: a record head zeroed (reading stops
+    there), a message inside a chunk whose length overruns the chunk (the rest of that chunk
+    is lost, later chunks are read), the trailing magic missing (everything is read)."""
+    root, written = bags
+    bag = fresh(bags, 'good', tmp_path)
+    mcap = bag / 'good_0.mcap'
+    data = bytearray(mcap.read_bytes())
+    oracle = streamed(mcap)                               # intact: every message, file order
+    chunks = chunk_layout(mcap)
+    assert len(chunks) == POSE_COUNT // FLUSH_EVERY
+
+    def in_chunk(k, log_time):
+        return chunks[k][2] <= log_time <= chunks[k][3]
+
+    if damage == 'zero_opcode':                           # the third chunk's record head
+        data[chunks[2][0]] = 0
+        expected = [m for m in oracle if in_chunk(0, m[1]) or in_chunk(1, m[1])]
+        detail = f'invalid record (opcode 0x00) at byte {chunks[2][0]}'
+    elif damage == 'inner_overrun':                       # the third record of chunk 2
+        start, inner, *_ = chunks[1]
+        at, opcode = inner[2]
+        assert opcode == 0x05                             # a message
+        data[at + 1:at + 9] = (2**40).to_bytes(8, 'little')
+        data[start + 9 + 24:start + 9 + 28] = bytes(4)    # CRC 0: not checked
+        lost = [m for m in oracle if in_chunk(1, m[1])][2:]
+        expected = [m for m in oracle if m not in lost]
+        detail = f'chunk at byte {start}: a record overruns the chunk'
+    else:
+        del data[-8:]
+        expected = oracle
+        detail = 'the footer is not followed by the MCAP magic'
+    mcap.write_bytes(bytes(data))
+    result = bag_cli('info', bag, '--json')
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    corrupt = [d for d in report['damage'] if d['kind'] == 'corrupt']
+    assert len(corrupt) == 1 and corrupt[0]['detail'].startswith(detail), report['damage']
+    assert report['messages'] == len(expected) < len(written) or damage == 'magic_missing'
+    assert {t['name']: t['count'] for t in report['topics']} == counts(expected)
+
+    from ripf_nav.io.bag.reader import BagReader                  # what replay and play read
+    reader = BagReader(bag)
+    if damage == 'magic_missing':                     # no footer: scanned, as bag info does
+        got = [(m.connection.topic, m.log_time, m.data) for m in reader.messages()]
+        assert got == sorted(expected, key=lambda m: m[1])
+        assert 'corrupt' in {d.kind for d in reader.damage}
+    elif damage == 'zero_opcode':                     # read from the index, which is intact
+        got = [(m.connection.topic, m.log_time, m.data) for m in reader.messages()]
+        assert got == sorted(oracle, key=lambda m: m[1])
+    else:                                             # a chunk without CRC lies: counts tell
+        with pytest.raises(McapError, match='the summary counts'):
+            list(reader.messages())
+
+
+def test_scanner_reads_what_mcaps_stream_reader_reads_from_the_reference_bags():
+    from ripf_nav.io.bag.scan import McapScan
+    for bag in sorted((REPO / 'bags').glob('*/metadata.yaml')):
+        (mcap,) = bag.parent.glob('*.mcap')
+        scan = McapScan(mcap)
+        ours = [(scan.channels[m.channel_id].topic, m.log_time, m.data) for m in scan.messages()]
+        assert ours == streamed(mcap) and len(ours) > 10_000
+        assert scan.damage == [] and scan.footer is not None
+        assert scan.statistics.message_count == len(ours)
 
 
 @pytest.mark.parametrize('case', ['garbage_dir', 'garbage_file', 'magic_then_garbage',

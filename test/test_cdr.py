@@ -1,5 +1,6 @@
-"""The replay's fast paths against independent readers: ``ripf_nav.io.cdr`` against rosbags'
-deserialiser, :class:`BagReader`'s chunk walk against mcap's own indexed reader."""
+"""The node's CDR decoders (``ripf_nav.io.cdr``) against rosbags' deserialiser and rclpy's
+serialisation; :class:`BagReader` (mcap's reader in file order, sorted once) against mcap's own
+log-time-ordered iteration."""
 
 import math
 import struct
@@ -18,8 +19,7 @@ from ripf_nav.io.bag.reader import BagReader
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
 STORE = get_typestore(Stores.ROS2_JAZZY)
-POSE, TWIST, TWIST_STAMPED = ('geometry_msgs/msg/PoseStamped', 'geometry_msgs/msg/Twist',
-                              'geometry_msgs/msg/TwistStamped')
+POSE = 'geometry_msgs/msg/PoseStamped'
 
 
 def same(a, b):
@@ -35,24 +35,14 @@ def rosbags_pose(raw):
             (p.x, p.y, p.z, q.x, q.y, q.z, q.w))
 
 
-def rosbags_twist(raw, msgtype):
-    m = STORE.deserialize_cdr(raw, msgtype)
-    t = getattr(m, 'twist', m)
-    return (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
-
-
 @pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
-def test_decoders_equal_rosbags_on_every_pose_and_command_of_the_reference_bags(bag):
-    reader = BagReader(bag)
-    poses = commands = 0
-    for message in reader.messages(['/pose', '/goal_pose', '/cmd_vel']):
-        if message.connection.msgtype == POSE:
-            assert cdr.decode_pose_stamped(message.data) == rosbags_pose(message.data)
-            poses += 1
-        else:
-            assert cdr.decode_twist(message.data) == rosbags_twist(message.data, TWIST)
-            commands += 1
-    assert poses > 1000 and commands > 1000
+def test_pose_decoder_equals_rosbags_on_every_pose_of_the_reference_bags(bag):
+    poses = 0
+    for message in BagReader(bag).messages(['/pose', '/goal_pose']):
+        assert message.connection.msgtype == POSE
+        assert cdr.decode_pose_stamped(message.data) == rosbags_pose(message.data)
+        poses += 1
+    assert poses > 1000
 
 
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -82,22 +72,6 @@ def test_pose_decoder_equals_rosbags_for_any_frame_and_values(sec, nanosec, fram
     assert cdr.decode_pose_stamped(raw[:max(len(raw) - cut, 0)]) is None   # cut short
 
 
-@settings(max_examples=200, deadline=None)
-@given(values=st.tuples(*[FLOATS] * 6), frame=st.text(max_size=12))
-def test_twist_decoders_equal_rosbags(values, frame):
-    Vector3 = STORE.types['geometry_msgs/msg/Vector3']
-    twist = STORE.types[TWIST](linear=Vector3(x=values[0], y=values[1], z=values[2]),
-                               angular=Vector3(x=values[3], y=values[4], z=values[5]))
-    raw = bytes(STORE.serialize_cdr(twist, TWIST))
-    assert same(cdr.decode_twist(raw), rosbags_twist(raw, TWIST))
-    stamped = STORE.types[TWIST_STAMPED](header=STORE.types['std_msgs/msg/Header'](
-        stamp=STORE.types['builtin_interfaces/msg/Time'](sec=1, nanosec=2), frame_id=frame),
-        twist=twist)
-    raw = bytes(STORE.serialize_cdr(stamped, TWIST_STAMPED))
-    assert same(cdr.decode_twist_stamped(raw), rosbags_twist(raw, TWIST_STAMPED))
-    assert cdr.decode_twist(raw[:20]) is None and cdr.decode_twist_stamped(raw[:-1]) is None
-
-
 def test_pose_decoder_refuses_a_string_without_its_terminator():
     raw = bytearray(STORE.serialize_cdr(pose_msg(1, 2, 'world', (0.0,) * 6 + (1.0,)), POSE))
     length = struct.unpack_from('<I', raw, 12)[0]
@@ -106,7 +80,7 @@ def test_pose_decoder_refuses_a_string_without_its_terminator():
 
 
 @pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
-def test_chunk_walk_yields_what_mcaps_indexed_reader_yields(bag):
+def test_reader_yields_what_mcaps_log_time_ordered_iteration_yields(bag):
     (mcap_file,) = bag.glob('*.mcap')
     with open(mcap_file, 'rb') as stream:
         theirs = [(c.topic, m.log_time, m.publish_time, m.sequence, m.data)
@@ -118,7 +92,7 @@ def test_chunk_walk_yields_what_mcaps_indexed_reader_yields(bag):
     assert only == [t for topic, t, *_ in theirs if topic == '/cmd_vel']
 
 
-def test_chunk_walk_raises_on_a_chunk_that_fails_its_crc(tmp_path):
+def test_reader_raises_on_a_chunk_that_fails_its_crc(tmp_path):
     import shutil
     bag = tmp_path / 'bag'
     shutil.copytree(REFERENCE_BAGS[0], bag)

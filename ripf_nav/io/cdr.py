@@ -1,22 +1,28 @@
-"""Direct CDR decoding of the messages read thousands of times, or in bulk.
+"""Direct CDR decoding of the two messages the planner node reads fastest or biggest.
 
-``geometry_msgs/msg/PoseStamped`` and ``geometry_msgs/msg/Twist`` (and ``TwistStamped``) have a
-fixed layout after their one string, so ``struct`` reads them about 20 times faster than a
-generic deserialiser that builds nested message objects (bag replay).  Layout (little-endian
-CDR, offsets after the 4-byte encapsulation header, primitives aligned to their size)::
+mcap and rosbags are the readers; this module is the small exception STYLE.md allows, because
+benchmarks on the node's path show it matters (``benchmarks/node_latency.py``,
+``benchmarks/load_1khz.py``, ``benchmarks/many_obstacles.py``):
 
-    Header   int32 sec, uint32 nanosec, uint32 n, n bytes of frame_id (NUL included)
-    Pose     pad to 8, float64 position x y z, orientation x y z w
-    Twist    (pad to 8,) float64 linear x y z, angular x y z
+``geometry_msgs/msg/PoseStamped``
+    has a fixed layout after its one string, so ``struct`` reads it in ~3 us where rclpy's
+    deserialisation into message objects takes ~100 us: at a 1 kHz pose stream that is the
+    difference between a node that keeps up and one that does not.  Layout (little-endian CDR,
+    offsets after the 4-byte encapsulation header, primitives aligned to their size)::
 
-``visualization_msgs/msg/MarkerArray`` is walked field by field (Jazzy's Marker, strings and
-sequences skipped over) for the few fields an obstacle list needs: rclpy takes ~0.1 s to
-turn a 1,000-marker array into Python objects, this ~5 ms (the planner node's obstacles).
+        Header   int32 sec, uint32 nanosec, uint32 n, n bytes of frame_id (NUL included)
+        Pose     pad to 8, float64 position x y z, orientation x y z w
+
+``visualization_msgs/msg/MarkerArray``
+    is walked field by field (Jazzy's Marker, strings and sequences skipped over) for the few
+    fields an obstacle list needs: rclpy takes ~80 ms to turn a 1,000-marker array into Python
+    objects, this ~4 ms.
 
 Every function returns None for anything else (big-endian data, a string without its NUL, a
-length that does not fit): the caller then falls back to rosbags' deserialiser, which raises
-where the data is really damaged.  ``test/test_cdr.py`` checks these decoders against
-rosbags on every message of the reference bags and on generated ones.
+length that does not fit): the caller then falls back to a full deserialiser (rclpy in the node,
+rosbags in the offline replay), which raises where the data is really damaged.
+``test/test_cdr.py`` checks these decoders against rosbags on every message of the reference
+bags, on generated ones, and on what rclpy serialises.
 """
 
 from __future__ import annotations
@@ -27,7 +33,6 @@ from typing import List, Optional, Tuple
 CDR_LE = b'\x00\x01'                 #: encapsulation id of little-endian plain CDR
 _HEAD = struct.Struct('<iII')        # sec, nanosec, frame_id length
 _SEVEN = struct.Struct('<7d')
-_SIX = struct.Struct('<6d')
 _ENCAPSULATION = 4
 
 PoseFields = Tuple[int, int, str, Tuple[float, ...]]   # sec, nanosec, frame_id, 7 values
@@ -56,21 +61,6 @@ def decode_pose_stamped(raw: bytes) -> Optional[PoseFields]:
     if head is None or head[3] + _SEVEN.size > len(raw):
         return None
     return head[0], head[1], head[2], _SEVEN.unpack_from(raw, head[3])
-
-
-def decode_twist(raw: bytes) -> Optional[Tuple[float, ...]]:
-    """``(linear x y z, angular x y z)`` of a Twist, or None."""
-    if len(raw) < _ENCAPSULATION + _SIX.size or raw[:2] != CDR_LE:
-        return None
-    return _SIX.unpack_from(raw, _ENCAPSULATION)
-
-
-def decode_twist_stamped(raw: bytes) -> Optional[Tuple[float, ...]]:
-    """``(linear x y z, angular x y z)`` of a TwistStamped (header skipped), or None."""
-    head = _header(raw)
-    if head is None or head[3] + _SIX.size > len(raw):
-        return None
-    return _SIX.unpack_from(raw, head[3])
 
 
 _U32 = struct.Struct('<I')

@@ -6,7 +6,8 @@ clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``go
 nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which mark the ticks of
 the watchdog timer that produced the recorded zero commands.  Each goes through
 :class:`ripf_nav.core.session.NavigationSession` with the same message conversions the node
-uses; commands logged after the last input are the node's shutdown zero.  Produced and
+uses (:mod:`ripf_nav.io.messages`, :mod:`ripf_nav.io.cdr`; no rclpy needed); commands logged
+after the last input are the node's shutdown zero.  Produced and
 recorded ``cmd_vel`` are paired in order and compared within ``tolerance``.
 
 Motion capture is best effort: the recorder may have received a pose that the planner never
@@ -28,13 +29,13 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 from mcap.exceptions import McapError
 from rosbags.serde import SerdeError
 
-from ripf_nav.io import cdr
-from ripf_nav.io.bag.reader import BagReader, load_yaml
-from ripf_nav.io.config import ros_parameters_block
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import ParameterError, field_map, split_by_schema
 from ripf_nav.core.session import STALE_POSE, NavigationSession
-from ripf_nav.ros import conversions
+from ripf_nav.io import cdr
+from ripf_nav.io import messages as conversions
+from ripf_nav.io.bag.reader import BagReader, load_yaml
+from ripf_nav.io.config import ros_parameters_block
 
 TOLERANCE = 1e-6
 MAX_UNANSWERED_FRACTION = 0.05
@@ -98,9 +99,10 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
     """(input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
 
     Poses come converted, ``value = (Pose2D, frame_id)``, or a
-    :class:`~ripf_nav.ros.conversions.ConversionError` the planner node would have raised;
-    commands as ``(v, omega)``; other kinds as rosbags messages.  Poses and commands are
-    decoded by :mod:`ripf_nav.io.cdr` (rosbags for any other layout)."""
+    :class:`~ripf_nav.io.messages.ConversionError` the planner node would have raised;
+    commands as ``(v, omega)``; other kinds as rosbags messages.  Poses are decoded as the
+    node decodes them, by :mod:`ripf_nav.io.cdr` (rosbags for any other layout, as the node
+    falls back to rclpy); everything else by rosbags.  No rclpy needed."""
     names = {_topic(namespace, 'pose'): 'pose', _topic(namespace, 'goal_pose'): 'goal',
              _topic(namespace, 'obstacles'): 'obstacles',
              _topic(namespace, 'ripf_planner/parameters'): 'parameters',
@@ -133,16 +135,9 @@ def _decode(reader: BagReader, message, kind: str):
             return error
         except SerdeError as error:       # the node rejects such a pose and goes on
             return conversions.ConversionError(f'pose does not deserialise: {error}')
-    if kind == 'command' and msgtype in _TWIST_DECODERS:
-        values = _TWIST_DECODERS[msgtype](message.data)
-        if values is None:
-            return conversions.command_from_msg(reader.deserialize(message))
-        return values[0], values[5]
+    if kind == 'command':
+        return conversions.command_from_msg(reader.deserialize(message))
     return reader.deserialize(message)
-
-
-_TWIST_DECODERS = {'geometry_msgs/msg/Twist': cdr.decode_twist,
-                   'geometry_msgs/msg/TwistStamped': cdr.decode_twist_stamped}
 
 
 def parameters_from_snapshot(text: str, overrides: Mapping[str, Any]) -> PlannerParams:

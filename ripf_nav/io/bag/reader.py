@@ -76,6 +76,21 @@ def _log_time(message) -> int:
     return message.log_time
 
 
+def _check_counts(name: str, summary, wanted, counts: dict) -> None:
+    """Raise McapError when the messages read per channel differ from the file's statistics."""
+    statistics = summary.statistics if summary is not None else None
+    if statistics is None or not statistics.channel_message_counts:
+        return
+    for channel_id, channel in summary.channels.items():
+        if wanted is not None and channel.topic not in wanted:
+            continue
+        said = statistics.channel_message_counts.get(channel_id, 0)
+        if counts.get(channel_id, 0) != said:
+            raise McapError(f'{name}: {counts.get(channel_id, 0)} messages read on '
+                            f'{channel.topic}, the summary counts {said}; the file is damaged '
+                            '(ripf-nav bag info names the damage)')
+
+
 # --- deserialisation -----------------------------------------------------------------------------
 @functools.lru_cache(maxsize=1)
 def jazzy_typestore():
@@ -340,18 +355,21 @@ class BagReader:
         return heapq.merge(*iterators, key=lambda m: m.log_time)
 
     def _indexed_messages(self, index: int, path: Path, wanted) -> Iterator[BagMessage]:
-        """An intact file through mcap's indexed reader (chunk CRCs checked), in log-time order.
+        """An intact file through mcap's indexed reader, in log-time order.
 
-        mcap's own log-time order (a heap of Python objects) costs a third more than reading in
-        file order and sorting once, so the file's messages on ``wanted`` topics are read in
-        file order, then sorted by log time (stable: file order among equal times).  That holds
-        one file's wanted messages in memory, as the damaged files are held already."""
+        Chunk CRCs are checked by mcap; a chunk written without one is trusted, so the count of
+        each channel is checked against the summary's statistics (a damaged length inside such
+        a chunk swallows the records after it): a difference raises McapError.  mcap's own
+        log-time order (a heap of Python objects) costs a third more than reading in file
+        order and sorting once, so the file's messages on ``wanted`` topics are read in file
+        order, then sorted by log time (stable: file order among equal times).  That holds one
+        file's wanted messages in memory, as the damaged files are held already."""
+        name = self.relative(path)
         with open(path, 'rb') as stream:
             reader = make_reader(stream, validate_crcs=True)   # a bad chunk raises, not lies
             summary = reader.get_summary()
             topics = None if wanted is None else sorted(wanted)
-            connections = {}
-            messages = []
+            connections, counts, messages = {}, {}, []
             try:
                 for schema, channel, record in reader.iter_messages(topics=topics,
                                                                     log_time_order=False):
@@ -359,12 +377,14 @@ class BagReader:
                     if connection is None:
                         connection = connections[channel.id] = self._connection(
                             index, channel, schema)
+                    counts[channel.id] = counts.get(channel.id, 0) + 1
                     messages.append(BagMessage(connection, record.log_time, record.publish_time,
                                                record.sequence, record.data))
             except _DECOMPRESSION_ERRORS as error:
                 kinds = sorted({c.compression for c in summary.chunk_indexes}) if summary else []
-                raise McapError(f'{self.relative(path)}: {"/".join(kinds) or "a"} chunk does not '
-                                f'decompress: {reason(error)}') from None
+                raise McapError(f'{name}: {"/".join(kinds) or "a"} chunk does not decompress: '
+                                f'{reason(error)}') from None
+        _check_counts(name, summary, wanted, counts)
         messages.sort(key=_log_time)
         yield from messages
 

@@ -1,0 +1,109 @@
+"""Pure message rows: message fields -> core values, for any message object with the fields.
+
+The planner node's conversions (:mod:`ripf_nav.ros.conversions` re-exports these) and the offline
+replay's (rosbags' message classes, :mod:`ripf_nav.tools.replay`) are the same functions, read
+attributes only (``msg.pose.position.x``, ``stamp.sec``), and import no message package: rclpy's
+classes and rosbags' dataclasses both fit.  Builders of messages (``*_to_msg``) need the message
+classes and stay in :mod:`ripf_nav.ros.conversions`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Tuple
+
+import numpy as np
+
+from ripf_nav.core.session import Pose2D
+from ripf_nav.io.cdr import MarkerRow
+
+#: Quaternions with a norm in this range are normalised; others are rejected.
+QUATERNION_NORM_RANGE = (0.5, 2.0)
+
+#: ``visualization_msgs/msg/Marker`` constants an obstacle list uses (checked against the
+#: message package in ``test/test_ros_free.py``).
+MARKER_ADD = 0
+MARKER_SPHERE = 2
+MARKER_CYLINDER = 3
+
+
+class ConversionError(ValueError):
+    """A message cannot be converted; the message says why."""
+
+
+def time_to_seconds(stamp) -> float:
+    """builtin_interfaces/Time (``sec``, ``nanosec``) -> seconds."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_stamp(seconds: float) -> Tuple[int, int]:
+    """Seconds -> ``(sec, nanosec)`` of a builtin_interfaces/Time (nanosec < 1e9)."""
+    sec = math.floor(seconds)
+    return int(sec), min(int(round((seconds - sec) * 1e9)), 999_999_999)
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw [rad] of a quaternion, normalised first.
+
+    Raises
+    ------
+    ConversionError
+        The norm is not finite or outside :data:`QUATERNION_NORM_RANGE`.
+    """
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not math.isfinite(norm) or not QUATERNION_NORM_RANGE[0] <= norm <= QUATERNION_NORM_RANGE[1]:
+        raise ConversionError(f'quaternion norm {norm:.3g} outside {list(QUATERNION_NORM_RANGE)}')
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation about z by ``yaw`` [rad]."""
+    return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def pose_from_msg(msg) -> Tuple[Pose2D, str]:
+    """PoseStamped -> (Pose2D, frame_id); raises ConversionError on a bad quaternion."""
+    q, p, stamp = msg.pose.orientation, msg.pose.position, msg.header.stamp
+    return pose_from_fields(p.x, p.y, q.x, q.y, q.z, q.w, stamp.sec, stamp.nanosec,
+                            msg.header.frame_id)
+
+
+def pose_from_fields(x: float, y: float, qx: float, qy: float, qz: float, qw: float, sec: int,
+                     nanosec: int, frame_id: str) -> Tuple[Pose2D, str]:
+    """A PoseStamped's fields -> (Pose2D, frame_id), as :func:`pose_from_msg`
+    (:func:`ripf_nav.io.cdr.decode_pose_stamped` reads these straight from the CDR bytes)."""
+    return Pose2D(x, y, yaw_from_quaternion(qx, qy, qz, qw), sec + nanosec * 1e-9), frame_id
+
+
+def goal_from_msg(msg) -> Tuple[float, float, str]:
+    """Goal PoseStamped -> (x, y, frame_id) (orientation unused)."""
+    return msg.pose.position.x, msg.pose.position.y, msg.header.frame_id
+
+
+def obstacles_from_msg(msg) -> Tuple[np.ndarray, np.ndarray, str]:
+    """MarkerArray of CYLINDER/SPHERE markers -> ((N, 2) centres [m], (N,) radii [m], frame_id).
+
+    Radius = scale.x / 2; DELETE/DELETEALL markers and other shapes are skipped."""
+    return obstacles_from_rows([(m.header.frame_id, m.type, m.action, m.pose.position.x,
+                                 m.pose.position.y, m.scale.x) for m in msg.markers])
+
+
+def obstacles_from_rows(rows: Iterable[MarkerRow]) -> Tuple[np.ndarray, np.ndarray, str]:
+    """:func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker
+    (:func:`ripf_nav.io.cdr.decode_marker_array` reads these straight from the CDR bytes).  The
+    frame is the first non-empty one among the obstacles."""
+    centres, radii, frame = [], [], ''
+    for frame_id, kind, action, x, y, scale_x in rows:
+        if action != MARKER_ADD or kind not in (MARKER_CYLINDER, MARKER_SPHERE):
+            continue
+        centres.append((x, y))
+        radii.append(scale_x / 2.0)
+        frame = frame or frame_id
+    return np.array(centres, float).reshape(-1, 2), np.array(radii, float), frame
+
+
+def command_from_msg(msg) -> Tuple[float, float]:
+    """Twist or TwistStamped -> (v [m/s], omega [rad/s])."""
+    twist = getattr(msg, 'twist', msg)
+    return twist.linear.x, twist.angular.z
