@@ -116,7 +116,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
             kind = names[message.connection.topic]
             entry = (message.log_time * 1e-9, kind, _decode(reader, message, kind))
             (commands if kind == 'command' else events).append(entry)
-    except (McapError, OSError, SerdeError, struct.error, ValueError) as error:   # BagReadError too
+    except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
     return events, commands
 

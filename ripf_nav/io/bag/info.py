@@ -1,6 +1,6 @@
 """``ripf-nav bag info BAG``: what ``ros2 bag info`` prints, and the damage a crash leaves.
 
-Every MCAP file of the bag is read front to back with :class:`ripf_nav.io.bag.reader.McapScan`
+Every MCAP file of the bag is read front to back with :class:`ripf_nav.io.bag.scan.McapScan`
 (so the counts of a damaged bag are what a streaming reader recovers, and an intact bag is
 verified rather than trusted), then compared with ``metadata.yaml`` and the MCAP statistics.
 
@@ -33,9 +33,10 @@ JSON document (``--json``)::
     }
 
 ``damage`` kinds are those of :mod:`ripf_nav.io.bag.reader` (``missing_metadata``,
-``bad_metadata``, ``missing_file``, ``metadata_mismatch``, ``missing_footer``, ``truncated``,
-``corrupt``, ``crc_mismatch``, ``unknown_channel``). Input with nothing to read raises
-:class:`ripf_nav.io.bag.reader.BagReadError` (the CLI exits 2 with its one-line reason).
+``bad_metadata``, ``missing_file``, ``metadata_mismatch``) and :mod:`ripf_nav.io.bag.scan`
+(``missing_footer``, ``truncated``, ``corrupt``, ``crc_mismatch``, ``unknown_channel``).
+Input with nothing to read raises :class:`ripf_nav.io.bag.model.BagReadError` (the CLI exits 2
+with its one-line reason).
 """
 
 from __future__ import annotations
@@ -46,14 +47,9 @@ from pathlib import Path
 
 from mcap.records import Message
 
-from ripf_nav.io.bag.reader import (
-    BagReader,
-    BagReadError,
-    Connection,
-    Damage,
-    McapScan,
-    qos_summary,
-)
+from ripf_nav.io.bag.model import BagReadError, Connection, Damage, qos_summary
+from ripf_nav.io.bag.reader import BagReader
+from ripf_nav.io.bag.scan import McapScan
 
 
 @dataclass

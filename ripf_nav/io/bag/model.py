@@ -7,7 +7,7 @@ for damaged ones), no rclpy.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import yaml
 
@@ -84,9 +84,9 @@ class Connection:
     offered_qos: tuple = field(default=())
 
 
-@dataclass(frozen=True)
-class BagMessage:
-    """One recorded message.
+class BagMessage(NamedTuple):
+    """One recorded message (immutable; a named tuple: one is made per message read, and a
+    frozen dataclass costs several times more to build).
 
     Attributes
     ----------
@@ -106,7 +106,11 @@ class BagMessage:
     log_time: int
     publish_time: int
     sequence: int
-    data: bytes = field(repr=False)
+    data: bytes
+
+    def __repr__(self) -> str:
+        return (f'BagMessage(topic={self.connection.topic!r}, log_time={self.log_time}, '
+                f'{len(self.data)} bytes)')
 
 
 # --- QoS and channel metadata --------------------------------------------------------------------
