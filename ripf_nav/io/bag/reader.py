@@ -355,38 +355,50 @@ class BagReader:
         return heapq.merge(*iterators, key=lambda m: m.log_time)
 
     def _indexed_messages(self, index: int, path: Path, wanted) -> Iterator[BagMessage]:
-        """An intact file through mcap's indexed reader, in log-time order.
+        """An intact file through mcap's indexed reader, in log-time order, lazily.
+
+        mcap's own log-time order (a heap of Python objects) costs a third more than reading in
+        file order and sorting, so the file is read in time windows, one per distinct chunk
+        start time (``starting_at`` / ``ending_before``: mcap picks the chunks that overlap and
+        filters by time), each window's messages on ``wanted`` topics sorted by log time
+        (stable: file order among equal times).  Chunks that do not overlap in time (what a
+        recorder writes) are each read once and memory holds one chunk's messages; a chunk
+        that overlaps others is read once per window it spans.
 
         Chunk CRCs are checked by mcap; a chunk written without one is trusted, so the count of
-        each channel is checked against the summary's statistics (a damaged length inside such
-        a chunk swallows the records after it): a difference raises McapError.  mcap's own
-        log-time order (a heap of Python objects) costs a third more than reading in file
-        order and sorting once, so the file's messages on ``wanted`` topics are read in file
-        order, then sorted by log time (stable: file order among equal times).  That holds one
-        file's wanted messages in memory, as the damaged files are held already."""
+        each channel is checked against the summary's statistics at the end (a damaged length
+        inside such a chunk swallows the records after it): a difference raises McapError."""
         name = self.relative(path)
         with open(path, 'rb') as stream:
             reader = make_reader(stream, validate_crcs=True)   # a bad chunk raises, not lies
             summary = reader.get_summary()
             topics = None if wanted is None else sorted(wanted)
-            connections, counts, messages = {}, {}, []
-            try:
-                for schema, channel, record in reader.iter_messages(topics=topics,
-                                                                    log_time_order=False):
-                    connection = connections.get(channel.id)
-                    if connection is None:
-                        connection = connections[channel.id] = self._connection(
-                            index, channel, schema)
-                    counts[channel.id] = counts.get(channel.id, 0) + 1
-                    messages.append(BagMessage(connection, record.log_time, record.publish_time,
-                                               record.sequence, record.data))
-            except _DECOMPRESSION_ERRORS as error:
-                kinds = sorted({c.compression for c in summary.chunk_indexes}) if summary else []
-                raise McapError(f'{name}: {"/".join(kinds) or "a"} chunk does not decompress: '
-                                f'{reason(error)}') from None
+            starts = sorted({c.message_start_time for c in summary.chunk_indexes}) \
+                if summary is not None else []
+            windows = list(zip(starts, starts[1:] + [None])) or [(None, None)]
+            connections, counts = {}, {}
+            for start, end in windows:
+                messages = []
+                try:
+                    for schema, channel, record in reader.iter_messages(
+                            topics=topics, log_time_order=False, starting_at=start,
+                            ending_before=end):
+                        connection = connections.get(channel.id)
+                        if connection is None:
+                            connection = connections[channel.id] = self._connection(
+                                index, channel, schema)
+                        counts[channel.id] = counts.get(channel.id, 0) + 1
+                        messages.append(BagMessage(connection, record.log_time,
+                                                   record.publish_time, record.sequence,
+                                                   record.data))
+                except _DECOMPRESSION_ERRORS as error:
+                    kinds = sorted({c.compression for c in summary.chunk_indexes}) \
+                        if summary is not None else []
+                    raise McapError(f'{name}: {"/".join(kinds) or "a"} chunk does not '
+                                    f'decompress: {reason(error)}') from None
+                messages.sort(key=_log_time)
+                yield from messages
         _check_counts(name, summary, wanted, counts)
-        messages.sort(key=_log_time)
-        yield from messages
 
     def deserialize(self, message: BagMessage):
         """``message`` as a rosbags object (Jazzy type store, else the bag's definition)."""
