@@ -15,7 +15,8 @@ REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'
 
 def test_reference_bags_present():
     names = {bag.name for bag in REFERENCE_BAGS}
-    assert {'fixed_local_minima_ri_apf', 'gnron_ri_apf', 'dropout_fixed_ri_apf'} <= names
+    assert {'fixed_local_minima_ri_apf', 'gnron_ri_apf', 'dropout_fixed_ri_apf',
+            'guard_approach_ri_apf'} <= names
     for bag in REFERENCE_BAGS:
         size = sum(f.stat().st_size for f in bag.iterdir())
         assert size < 5 * 1024 * 1024, (bag.name, size)
@@ -37,7 +38,8 @@ def test_changed_gain_fails_the_check_and_says_where(tmp_path):
     assert result.returncode == 1
     report = json.loads(result.stdout)
     assert report['ok'] is False
-    assert report['commands_matched'] < report['commands_recorded']
+    assert report['commands_matched'] < report['commands_recorded'] == recorded_commands(bag)
+    assert max(report['max_abs_diff'].values()) > 1e-3       # over every pair, not the matched
     first = report['first_mismatches'][0]
     assert {'time_s', 'expected', 'got'} <= set(first)
     assert first['expected'] != first['got']
@@ -135,6 +137,25 @@ class ForeignTraffic:
         rclpy.try_shutdown(context=self.context)
 
 
+def recorded_commands(bag, motion_only=False):
+    """The bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``), decoded by mcap's
+    reader and rosbags' deserialiser: an oracle independent of ripf_nav's bag code and CDR."""
+    from rosbags.typesys import Stores, get_typestore
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    (mcap_file,) = list(Path(bag).glob('*.mcap'))
+    count = 0
+    with open(mcap_file, 'rb') as stream:
+        for schema, channel, message in make_reader(stream).iter_messages(topics=['/cmd_vel']):
+            twist = typestore.deserialize_cdr(message.data, schema.name)
+            count += (not motion_only) or twist.linear.x > 0.0
+    return count
+
+
+def live_json(result):
+    assert result.returncode in (0, 1), result.stdout + result.stderr
+    return json.loads(result.stdout)
+
+
 @pytest.mark.ros
 def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     """The bag's pose, goal and obstacles go through ``ripf-nav bag play`` (recorded timing,
@@ -143,8 +164,9 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     namespace of its own and must not hear them.  Tolerance: each reproduced command within
     1e-6 of the recorded one (the command is a function of the inputs and parameters only), and
     at least 90 % of the recorded motion commands reproduced, because best-effort poses may be
-    lost between player and planner on a loaded machine and the watchdog's zeros depend on the
-    live timing."""
+    lost between player and planner on a loaded machine.  Commands are paired by order, so
+    ``max_abs_diff`` covers every pair: a lost pose leaves a recorded command unpaired, it does
+    not shift the pairs after it."""
     bag = REPO / 'bags' / 'gnron_ri_apf'
     foreign = ForeignTraffic()
     try:
@@ -155,37 +177,148 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     assert foreign.ticks > 100                  # the foreign robot was publishing throughout
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads(result.stdout)
+    assert report['ok'] is True
     assert report['exit_codes'] == {'player': 0, 'planner_node': 0}
     assert report['namespace'].startswith('/ripf_replay_')
-    assert report['coverage'] >= 0.9, report['first_unmatched']
-    assert report['commands_matched'] == report['motion_matched']      # INTERFACES' fields
-    assert max(report['max_abs_diff'].values()) <= 1e-6
-    assert report['commands_live'] >= 0.9 * report['commands_recorded']
+    # INTERFACES' counts are over the same set: the recorded motion commands
+    assert report['commands_recorded'] == report['motion_recorded'] == recorded_commands(
+        bag, motion_only=True) > 1000
+    assert report['commands_matched'] == report['motion_matched']
+    assert report['commands_matched'] <= report['commands_paired'] <= report['commands_recorded']
+    assert report['commands_matched'] >= 0.9 * report['commands_recorded'], \
+        report['first_unmatched']
+    assert max(report['max_abs_diff'].values()) <= 1e-6, report['first_unmatched']
+    assert report['commands_live'] >= 0.9 * recorded_commands(bag)
 
 
-def test_live_alignment_skips_losses_but_not_into_a_distant_equal_value():
-    from ripf_nav.tools.live_replay import align, first_unmatched, matched_differences
+@pytest.mark.ros
+def test_live_replay_with_a_changed_gain_reports_the_difference():
+    """``--set`` works live as offline: a planner with a heading gain 3.5 instead of the
+    recorded 3.0 answers every pose with another turn rate from the first one on, and the JSON
+    shows it: pairs of differing commands, a large max_abs_diff, ``ok`` false, exit 1.  Only the
+    first 6 s of the bag are played (``--duration``)."""
+    bag = REPO / 'bags' / 'gnron_ri_apf'
+    result = run_cli('replay', bag, '--live', '--check', '--json', '--duration', '6',
+                     '--set', 'k_omega=3.5', timeout=300)
+    report = live_json(result)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert report['ok'] is False and report['exit_codes'] == {'player': 0, 'planner_node': 0}
+    assert report['overrides'] == {'k_omega': 3.5}
+    assert 400 < report['commands_recorded'] < 700          # 6 s of 100 Hz commands
+    assert report['commands_paired'] >= 0.9 * report['commands_recorded']
+    assert report['commands_matched'] < 0.1 * report['commands_recorded']
+    assert report['max_abs_diff']['angular'] > 1e-3
+    assert report['first_unmatched']['index'] == 0
+    assert 'MISMATCH' in result.stderr
+
+
+def test_live_pairing_is_by_order_and_time_not_by_value():
+    """Pairs follow the order of the two streams within the time window whatever the values;
+    lost commands leave recorded ones unpaired without shifting the rest; a changed value is a
+    pair that differs, counted in max_abs_diff, not a command skipped."""
+    from ripf_nav.tools.live_replay import align, first_unmatched, pair_differences
     recorded = [(0.01 * k, 0.22, 0.001 * k) for k in range(300)]
     recorded += [(3.0 + 0.01 * k, 0.22, 2.84) for k in range(50)]      # saturated, recurring
     live = [(t + 0.003, v, w) for t, v, w in recorded[:100]]             # exact answers
-    live += [(1.0 + 0.01 * k, 0.22, 2.84) for k in range(20)]            # differs (saturated)
+    live += [(t + 0.003, v, w + 0.0505) for t, v, w in recorded[100:120]]  # 20 differ
     live += [(t + 0.003, v, w) for t, v, w in recorded[150:]]            # 30 poses lost
-    matches = align(recorded, live, 1e-6)
-    matched = [m is not None for m in matches]
-    assert matched[:100] == [True] * 100 and not any(matched[100:150])
-    assert all(matched[150:])       # the saturated mismatch at t = 1 s did not jump to t = 3 s
-    assert matched_differences(recorded, matches) == {'linear': 0.0, 'angular': 0.0}
-    first = first_unmatched(recorded, matches, live)
+    pairs = align(recorded, live, 1e-6)
+    paired = [p is not None for p in pairs]
+    assert paired[:120] == [True] * 120 and not any(paired[120:150]) and all(paired[150:])
+    assert [p[0] - 0.003 for p in pairs[150:]] == pytest.approx([r[0] for r in recorded[150:]])
+    assert pair_differences(recorded, pairs)['angular'] == pytest.approx(0.0505)
+    first = first_unmatched(recorded, pairs, live, 1e-6)
     assert first['index'] == 100 and first['recorded'] == [0.22, 0.1]
+    assert first['live'] == [pytest.approx(1.003), 0.22, pytest.approx(0.1505)]
+    # every value changed: still paired one to one, none reproduced
+    changed = [(t + 0.004, v, w + 0.01) for t, v, w in recorded]
+    pairs = align(recorded, changed, 1e-6)
+    assert all(p is not None for p in pairs)
+    assert pair_differences(recorded, pairs)['angular'] == pytest.approx(0.01)
+    # a stream shifted beyond the window pairs with nothing
+    late = [(t + 5.0, v, w) for t, v, w in recorded[:50]]
+    assert all(p is None for p in align(recorded[:50], late, 1e-6))
 
 
-def test_a_failing_replay_names_the_parameters_its_bag_lacks():
-    """gnron_ri_apf was recorded before clearance_guard and goal_approach_limit existed: a
-    replay that fails says today's defaults were used for them and how to replay the old
-    behaviour."""
-    result = run_cli('replay', REPO / 'bags' / 'gnron_ri_apf', '--check', '--json',
-                     '--set', 'k_rep=120.0')
+def without_parameters(bag, names, out):
+    """A copy of ``bag`` whose ``~/parameters`` snapshots lack ``names`` (as a bag recorded
+    before those parameters existed), rewritten record by record with mcap's reader and writer
+    and rosbags' CDR serialiser."""
+    import shutil
+    import yaml
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    out.mkdir()
+    shutil.copy(bag / 'metadata.yaml', out / 'metadata.yaml')
+    (source,) = list(bag.glob('*.mcap'))
+    with open(source, 'rb') as stream, open(out / source.name, 'wb') as sink:
+        reader = make_reader(stream)
+        writer = Writer(sink)
+        writer.start(profile='ros2', library='test_replay')
+        schemas, channels = {}, {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id],
+                    channel.metadata)
+            data = message.data
+            if channel.topic == '/ripf_planner/parameters':
+                text = typestore.deserialize_cdr(data, schema.name).data
+                block = yaml.safe_load(text)
+                for name in names:
+                    del block['ripf_planner']['ros__parameters'][name]
+                msg = typestore.types['std_msgs/msg/String'](data=yaml.safe_dump(block))
+                data = bytes(typestore.serialize_cdr(msg, schema.name))
+            writer.add_message(channels[channel.id], message.log_time, data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    return out
+
+
+def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
+    """A bag recorded before clearance_guard and goal_approach_limit existed: a replay that
+    fails says today's defaults were used for them and how to replay the old behaviour."""
+    bag = without_parameters(REPO / 'bags' / 'fixed_local_minima_ri_apf',
+                             ['clearance_guard', 'goal_approach_limit'], tmp_path / 'old')
+    result = run_cli('replay', bag, '--check', '--json', '--set', 'k_rep=120.0')
     assert result.returncode == 1
     assert json.loads(result.stdout)['parameters_defaulted'] == ['clearance_guard',
                                                                  'goal_approach_limit']
     assert "lack clearance_guard, goal_approach_limit: today's defaults" in result.stderr
+    assert run_cli('replay', bag, '--check').returncode == 0     # same bag, same defaults
+
+
+def test_every_reference_bag_records_both_safety_layers():
+    """Each reference bag was recorded with the clearance guard and the goal-approach limit on
+    (its ~/parameters say so), so a replay runs them as the recorded planner did."""
+    import yaml
+    from ripf_nav.io.bag.trajectory import read_topics
+    for bag in REFERENCE_BAGS:
+        (_, first), *_ = read_topics(bag, ['/ripf_planner/parameters'])[
+            '/ripf_planner/parameters']
+        values = yaml.safe_load(first.data)['ripf_planner']['ros__parameters']
+        assert values['clearance_guard'] is True, bag.name
+        assert values['goal_approach_limit'] is True, bag.name
+
+
+@pytest.mark.parametrize('layer', ['clearance_guard', 'goal_approach_limit'])
+def test_a_reference_bag_exercises_each_safety_layer(layer):
+    """In ``guard_approach_ri_apf`` both layers change commands: the planner's diagnostics show
+    the clearance guard active, and a replay with either layer off fails (the recorded
+    commands are those the layer produced)."""
+    bag = REPO / 'bags' / 'guard_approach_ri_apf'
+    from ripf_nav.io.bag.trajectory import read_topics
+    diagnostics = read_topics(bag, ['/diagnostics'])['/diagnostics']
+    active = [kv.value for _, m in diagnostics for s in m.status
+              if s.name == 'ripf_planner: navigation' for kv in s.values
+              if kv.key == 'guard_active']
+    assert active.count('True') >= 3, active
+    result = run_cli('replay', bag, '--check', '--json', '--set', f'{layer}=false')
+    assert result.returncode == 1, result.stdout + result.stderr
+    report = json.loads(result.stdout)
+    assert report['commands_matched'] < report['commands_recorded'] - 10
+    assert max(report['max_abs_diff'].values()) > 1e-3

@@ -10,15 +10,28 @@ from ripf_nav.cli.common import UsageError, human_stream
 from ripf_nav.io.config import load_parameter_file, parse_set_options
 
 
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not (value > 0.0 and value < float('inf')):
+        raise argparse.ArgumentTypeError(f'{text!r} is not a finite number > 0')
+    return value
+
+
 def command_replay(args: argparse.Namespace) -> int:
     """Replay a bag's inputs through the planner logic; --check fails on any mismatch."""
     from ripf_nav.tools.replay import ReplayError, replay
-    if args.live:
-        return replay_live(args)
     overrides = {}
     if args.params:
         overrides.update(load_parameter_file(args.params))
     overrides.update(parse_set_options(args.set))
+    if args.live:
+        return replay_live(args, overrides)
+    if args.duration is not None:
+        raise UsageError('--duration is for --live (the offline replay takes the whole bag)')
     try:
         report = replay(args.bag, overrides, namespace=args.namespace)
     except ReplayError as error:
@@ -42,21 +55,33 @@ def command_replay(args: argparse.Namespace) -> int:
     return 1 if args.check and not report.ok else 0
 
 
-def replay_live(args: argparse.Namespace) -> int:
+def replay_live(args: argparse.Namespace, overrides: dict) -> int:
     """``replay --live``: the bag's inputs into a real planner node over DDS."""
-    from ripf_nav.tools.live_replay import LIVE_MIN_COVERAGE, live_replay
-    if args.params or args.set:
-        raise UsageError('--live replays the recorded parameters; --params/--set are offline only')
-    report = live_replay(args.bag, rate=args.rate,
-                         log=lambda text: print(f'replay: {text}', file=sys.stderr))
-    ok = report.coverage >= LIVE_MIN_COVERAGE and not any(report.exit_codes.values())
-    print(f'{report.bag} (live): {report.motion_matched}/{report.motion_recorded} recorded '
-          f'motion commands reproduced ({report.coverage:.1%}; {report.commands_live} live '
-          f"commands) -> {'OK' if ok else 'MISMATCH'}", file=human_stream(args))
+    from ripf_nav.tools.live_replay import live_replay
+    from ripf_nav.tools.replay import ReplayError
+    if args.namespace:
+        raise UsageError('--namespace is for the offline replay (--live plays the global names)')
+    try:
+        report = live_replay(args.bag, rate=args.rate, overrides=overrides,
+                             duration=args.duration,
+                             log=lambda text: print(f'replay: {text}', file=sys.stderr))
+    except ReplayError as error:
+        raise UsageError(str(error)) from None
+    print(f'{report.bag} (live): {report.commands_matched}/{report.commands_recorded} recorded '
+          f'motion commands reproduced ({report.coverage:.1%}; {report.commands_paired} paired, '
+          f'{report.commands_live} live commands), max |diff| linear '
+          f"{report.max_abs_diff['linear']:.3g} angular {report.max_abs_diff['angular']:.3g} "
+          f"-> {'OK' if report.ok else 'MISMATCH'}", file=human_stream(args))
+    first = report.first_unmatched
+    if first is not None and not report.ok:
+        print(f"  #{first['index']} at t = {first['time_s']:.3f} s: expected "
+              f"{tuple(first['recorded'])}, got "
+              f"{'nothing' if first['live'] is None else tuple(first['live'][1:])}",
+              file=human_stream(args))
     if args.json:
-        json.dump({**report.as_json(), 'ok': ok}, sys.stdout, indent=2)
+        json.dump(report.as_json(), sys.stdout, indent=2)
         sys.stdout.write('\n')
-    return 1 if args.check and not ok else 0
+    return 1 if args.check and not report.ok else 0
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -68,17 +93,21 @@ def add_parser(sub) -> argparse.ArgumentParser:
     replay_parser.add_argument('--check', action='store_true', help='exit 1 unless every '
                                'recorded command is reproduced within 1e-6')
     replay_parser.add_argument('--params', metavar='FILE', help='parameter file applied over '
-                               'the recorded ~/parameters')
+                               'the recorded ~/parameters (offline and --live)')
     replay_parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                                help='override one planner parameter; repeatable')
     replay_parser.add_argument('--namespace', default='', help='namespace of the recorded '
                                'planner topics (default: none)')
     replay_parser.add_argument('--live', action='store_true', help='play the inputs into a '
                                'real planner_node over DDS (recorded timing and /clock) instead '
-                               'of the offline replay; --check then needs 90 %% of the recorded '
-                               'motion commands reproduced')
-    replay_parser.add_argument('--rate', type=float, default=1.0,
+                               'of the offline replay; commands are paired by order in time, '
+                               'and --check then needs 90 %% of the recorded motion commands '
+                               'reproduced within 1e-6')
+    replay_parser.add_argument('--rate', type=positive_float, default=1.0,
                                help='--live: playback speed factor (default 1)')
+    replay_parser.add_argument('--duration', type=positive_float, default=None,
+                               metavar='SECONDS', help='--live: play only the first SECONDS of '
+                               'the bag and compare the commands recorded in them')
     replay_parser.add_argument('--json', action='store_true', help='print one JSON document')
     replay_parser.set_defaults(handler=command_replay)
     return replay_parser

@@ -10,141 +10,278 @@ Isolation
     poses, goals, obstacles or clock.
 
 Comparison
-    Unlike the offline replay this crosses DDS twice: best-effort poses may be lost on the way,
-    and the watchdog's zero commands depend on the live timing.  Each live command carries its
-    receipt time on the played ``/clock``; it is matched, in order, with the first recorded
-    motion command (v > 0) equal within ``tolerance`` whose log time is within
-    :data:`MATCH_WINDOW` of it.  Lost poses make the live stream a subsequence of the recorded
-    one; the time window keeps a command that differs from falling onto an equal value far
-    ahead (saturated commands such as (0.22, 2.84) recur).  The report gives the fraction of
-    recorded motion commands reproduced and the first recorded one that was not.  Values that
-    are reproduced are reproduced exactly: the planner's commands are a function of pose, goal,
-    obstacles and parameters only.
+    Unlike the offline replay this crosses DDS twice: best-effort poses may be lost on the way
+    (the planner then answers fewer of them), and the watchdog's zero commands depend on the
+    live timing, so the comparison covers the recorded *motion* commands (v > 0).  Each live
+    command carries its receipt time on the played ``/clock``, which replays the bag's log
+    times, so the two streams share a time base.  They are paired by order (:func:`align`): a
+    monotone one-to-one pairing in which a recorded and a live command may pair only when their
+    times are within :data:`MATCH_WINDOW`; it pairs as many commands as the window allows, and
+    with no command lost that is the first with the first, the second with the second, and so
+    on, whatever the values.  A lost pose leaves one recorded command unpaired; where commands
+    are too close in time to tell which one was lost, the pairing that reproduces the most
+    commands decides, so a loss does not shift the pairs after it (it never changes how many
+    commands are paired).  ``commands_recorded`` counts the recorded motion commands,
+    ``commands_paired`` those with a live partner, ``commands_matched`` those whose partner is
+    within ``tolerance``, and ``max_abs_diff`` is taken over every pair, so a changed gain shows
+    as pairs that differ.  ``ok`` (:data:`LIVE_MIN_COVERAGE`): at least 90 % of the recorded
+    motion commands matched, and every process exited 0.
+
+Parameters and duration
+    ``overrides`` (``--params``/``--set``) go over the recorded ``~/parameters``, as in the
+    offline replay, so a replay can show what a changed parameter would have commanded.
+    ``duration`` plays only the first seconds of the bag (the player is stopped with SIGINT)
+    and compares the recorded commands logged in that span.
+
+End of a run
+    After the player is done the planner gets SIGINT; its last words are a zero command that it
+    waits to have acknowledged, so once its process has exited every command it sent is in this
+    node's queue, which is then drained.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import List, Optional, Tuple
+from typing import Any, List, Mapping, Optional, Tuple
 
+import numpy as np
 import rclpy
 import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from ripf_nav.core.schema import as_dict
 from ripf_nav.ros import conversions
 from ripf_nav.tools.demo import executable
 from ripf_nav.ros.qos import COMMAND_QOS
 
 LIVE_MIN_COVERAGE = 0.9  #: --check in live mode: best-effort losses may cost up to 10 %
-MATCH_WINDOW = 1.0       #: [s] largest |receipt time - recorded log time| of a matched command
+MATCH_WINDOW = 0.5       #: [s] largest |receipt time - recorded log time| of a pair
 PLAYED_TOPICS = ('/pose', '/goal_pose', '/obstacles')
 #: [s] from the player seeing the planner's subscriptions to its first message: the planner's
 #: side of DDS discovery may finish later, and best-effort poses sent before it are lost (seen:
 #: the first 2 s of poses with bag play's default 0.5 s)
 START_DELAY = 3.0
+#: [s] the longest wait for the planner to start and, at the end, to exit
+PROCESS_TIMEOUT = 30.0
+#: [s] after the planner exited: the queue counts as drained once this passes without a message
+DRAIN_QUIET = 0.3
 
 Timed = Tuple[float, float, float]   # (time [s], v, omega)
+
+# score of one pair in align(): pairing first, then reproducing, then closeness in time [ms]
+_PAIR_SCORE = 10 ** 11
+_MATCH_SCORE = 10 ** 7
+_IMPOSSIBLE = -(10 ** 17)
 
 
 @dataclass
 class LiveReport:
-    """Outcome of a live replay."""
+    """Outcome of a live replay; the counts are over the recorded motion commands (v > 0)."""
 
     bag: str
     namespace: str
     commands_recorded: int
+    commands_paired: int
+    commands_matched: int
+    max_abs_diff: dict
     commands_live: int
-    motion_recorded: int
-    motion_matched: int
+    recorded_total: int
     first_unmatched: Optional[dict]
     exit_codes: dict
-    max_abs_diff: Optional[dict] = None
+    overrides: dict = field(default_factory=dict)
+    duration_s: Optional[float] = None
 
     @property
     def coverage(self) -> float:
-        """Fraction of recorded motion commands reproduced live."""
-        return self.motion_matched / self.motion_recorded if self.motion_recorded else 0.0
+        """Fraction of recorded motion commands reproduced live within the tolerance."""
+        return self.commands_matched / self.commands_recorded if self.commands_recorded else 0.0
+
+    @property
+    def ok(self) -> bool:
+        """INTERFACES' live rule: >= 90 % reproduced and every process exited 0."""
+        return (self.commands_recorded > 0 and self.coverage >= LIVE_MIN_COVERAGE
+                and bool(self.exit_codes) and not any(self.exit_codes.values()))
 
     def as_json(self) -> dict:
         """JSON of ``replay --live``."""
         return {'bag': self.bag, 'mode': 'live', 'namespace': self.namespace,
                 'commands_recorded': self.commands_recorded,
-                'commands_matched': self.motion_matched,
-                'max_abs_diff': self.max_abs_diff or {'linear': 0.0, 'angular': 0.0},
-                'ok_rule': f'coverage >= {LIVE_MIN_COVERAGE} and every process exited 0',
-                'commands_live': self.commands_live, 'motion_recorded': self.motion_recorded,
-                'motion_matched': self.motion_matched, 'coverage': round(self.coverage, 6),
+                'commands_matched': self.commands_matched,
+                'max_abs_diff': self.max_abs_diff, 'ok': self.ok,
+                'ok_rule': f'commands_matched >= {LIVE_MIN_COVERAGE} commands_recorded > 0 '
+                           'and every process exited 0',
+                'commands_paired': self.commands_paired,
+                'motion_recorded': self.commands_recorded,
+                'motion_matched': self.commands_matched, 'coverage': round(self.coverage, 6),
+                'commands_live': self.commands_live, 'recorded_total': self.recorded_total,
+                'overrides': self.overrides, 'duration_s': self.duration_s,
                 'first_unmatched': self.first_unmatched, 'exit_codes': self.exit_codes}
 
 
 def align(recorded: List[Timed], live: List[Timed], tolerance: float,
           window: float = MATCH_WINDOW) -> List[Optional[Timed]]:
-    """For each recorded motion command, the live one that reproduced it, or None.
+    """For each recorded motion command, the live motion command paired with it, or None.
 
-    ``recorded`` is time-ordered; each live motion command is matched with the first recorded
-    command after the previous match that equals it within ``tolerance`` and whose time is
-    within ``window`` of the live receipt time."""
-    matches: List[Optional[Timed]] = [None] * len(recorded)
-    cursor = 0
-    for command in live:
-        t_live, v, omega = command
-        if v <= 0.0:
-            continue
-        while cursor < len(recorded) and recorded[cursor][0] < t_live - window:
-            cursor += 1
-        for index in range(cursor, len(recorded)):
-            t_rec, rv, romega = recorded[index]
-            if t_rec > t_live + window:
-                break
-            if abs(rv - v) <= tolerance and abs(romega - omega) <= tolerance:
-                matches[index] = command
-                cursor = index + 1
-                break
-    return matches
+    Both lists are time-ordered.  The pairing is monotone and one-to-one, pairs only commands
+    within ``window`` of each other in time, and, lexicographically, pairs as many as possible,
+    then reproduces as many as possible (``tolerance``), then minimises the time differences
+    (see the module docstring).  Dynamic programming over the rows of recorded commands, each
+    row one numpy pass (a running maximum for the skipped live commands)."""
+    moving = [c for c in live if c[1] > 0.0]
+    n, m = len(recorded), len(moving)
+    pairs: List[Optional[Timed]] = [None] * n
+    if not n or not m:
+        return pairs
+    times = np.array([c[0] for c in moving])
+    values = np.array([(c[1], c[2]) for c in moving])
+    score = np.zeros(m + 1, dtype=np.int64)
+    diagonal = np.zeros((n + 1, m + 1), dtype=bool)    # dp[i][j] came from the pair (i-1, j-1)
+    skipped = np.zeros((n + 1, m + 1), dtype=bool)     # dp[i][j] came from dp[i][j-1]
+    for i, (t_rec, v, omega) in enumerate(recorded, start=1):
+        gap = np.abs(times - t_rec)
+        exact = ((np.abs(values[:, 0] - v) <= tolerance)
+                 & (np.abs(values[:, 1] - omega) <= tolerance))
+        gain = np.where(gap <= window, _PAIR_SCORE + _MATCH_SCORE * exact
+                        - np.rint(gap * 1000.0).astype(np.int64), _IMPOSSIBLE)
+        candidate = score.copy()                       # recorded command i-1 left unpaired
+        through = score[:-1] + gain
+        take = through > candidate[1:]
+        candidate[1:] = np.where(take, through, candidate[1:])
+        new = np.maximum.accumulate(candidate)
+        diagonal[i, 1:] = take
+        skipped[i, 1:] = new[1:] > candidate[1:]
+        score = new
+    i, j = n, m
+    while i > 0 and j > 0:
+        if skipped[i, j]:
+            j -= 1
+        elif diagonal[i, j]:
+            pairs[i - 1] = moving[j - 1]
+            i, j = i - 1, j - 1
+        else:
+            i -= 1
+    return pairs
 
 
-def matched_differences(recorded: List[Timed], matches: List[Optional[Timed]]) -> dict:
-    """Largest |recorded - live| over the matched pairs (each within the tolerance)."""
+def pair_differences(recorded: List[Timed], pairs: List[Optional[Timed]]) -> dict:
+    """Largest |recorded - live| over every pair, reproduced or not."""
     worst = {'linear': 0.0, 'angular': 0.0}
-    for (_, v, omega), match in zip(recorded, matches):
-        if match is not None:
-            worst['linear'] = max(worst['linear'], abs(match[1] - v))
-            worst['angular'] = max(worst['angular'], abs(match[2] - omega))
+    for (_, v, omega), pair in zip(recorded, pairs):
+        if pair is not None:
+            worst['linear'] = max(worst['linear'], abs(pair[1] - v))
+            worst['angular'] = max(worst['angular'], abs(pair[2] - omega))
     return worst
 
 
-def first_unmatched(recorded: List[Timed], matches: List[Optional[Timed]], live: List[Timed]
-                    ) -> Optional[dict]:
-    """The first recorded motion command not reproduced, with the live ones nearest in time."""
-    for index, match in enumerate(matches):
-        if match is None:
+def reproduced(recorded: List[Timed], pairs: List[Optional[Timed]], tolerance: float
+               ) -> List[bool]:
+    """For each recorded command: paired with a live one within ``tolerance``."""
+    return [pair is not None and abs(pair[1] - v) <= tolerance
+            and abs(pair[2] - omega) <= tolerance
+            for (_, v, omega), pair in zip(recorded, pairs)]
+
+
+def first_unmatched(recorded: List[Timed], pairs: List[Optional[Timed]], live: List[Timed],
+                    tolerance: float) -> Optional[dict]:
+    """Return the first recorded motion command not reproduced.
+
+    With its partner (``live``, None if unpaired) and the live commands nearest in time.
+    """
+    for index, ok in enumerate(reproduced(recorded, pairs, tolerance)):
+        if not ok:
             t_rec, v, omega = recorded[index]
             near = sorted(live, key=lambda c: abs(c[0] - t_rec))[:3]
+            pair = pairs[index]
             return {'index': index, 'time_s': round(t_rec, 6), 'recorded': [v, omega],
+                    'live': None if pair is None else [round(pair[0], 6), pair[1], pair[2]],
                     'live_nearest': [[round(t, 6), lv, lw] for t, lv, lw in sorted(near)]}
     return None
 
 
+def compare(bag: str, recorded_all: List[Timed], live: List[Timed], tolerance: float,
+            start: float, duration: Optional[float]) -> dict:
+    """The comparison fields of :class:`LiveReport` for the recorded commands in the span."""
+    end = math.inf if duration is None else start + duration
+    motion = [c for c in recorded_all if c[1] > 0.0 and c[0] <= end]
+    pairs = align(motion, live, tolerance)
+    return {'commands_recorded': len(motion),
+            'commands_paired': sum(p is not None for p in pairs),
+            'commands_matched': sum(reproduced(motion, pairs, tolerance)),
+            'max_abs_diff': pair_differences(motion, pairs), 'commands_live': len(live),
+            'recorded_total': sum(c[0] <= end for c in recorded_all),
+            'first_unmatched': first_unmatched(motion, pairs, live, tolerance)}
+
+
+def planner_values(snapshot_text: str, overrides: Mapping[str, Any]) -> dict:
+    """Return the live planner's parameters.
+
+    The recorded snapshot with ``overrides`` on top, checked against the schema as the offline
+    replay does (raises ParameterError).
+    """
+    from ripf_nav.tools.replay import parameters_from_snapshot
+    return dict(as_dict(parameters_from_snapshot(snapshot_text, overrides)),
+                use_sim_time=True)
+
+
 def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
+                overrides: Optional[Mapping[str, Any]] = None, duration: Optional[float] = None,
                 log=lambda text: None) -> LiveReport:
-    """Play ``bag`` into a fresh planner node; see the module docstring."""
+    """Play ``bag`` into a fresh planner node; see the module docstring.
+
+    Parameters
+    ----------
+    bag : str
+        rosbag2 directory with ``pose``, ``goal_pose``, ``obstacles``, ``cmd_vel`` and the
+        planner's ``~/parameters``.
+    rate : float
+        Playback speed factor.
+    tolerance : float
+        Largest |difference| of a reproduced command (v and omega).
+    overrides : mapping, optional
+        Planner parameters over the recorded ones (``--params``/``--set``).
+    duration : float, optional
+        Play only this many seconds of the bag [s, bag time].
+    log : callable
+        Progress lines.
+
+    Returns
+    -------
+    LiveReport
+        Counts over the recorded motion commands of the played span.
+    """
     from ripf_nav.tools.replay import read_events
+    if duration is not None and not duration > 0.0:
+        raise ValueError(f'duration must be > 0, not {duration}')
+    overrides = dict(overrides or {})
     events, recorded_msgs = read_events(Path(bag))
     snapshots = [e for e in events if e[1] == 'parameters']
     if not snapshots:
         raise ValueError(f'{bag}: no ~/parameters snapshot')
+    values = planner_values(snapshots[0][2].data, overrides)
+    played = [e[0] for e in events if e[1] in ('pose', 'goal', 'obstacles')]
+    if not played:
+        raise ValueError(f'{bag}: no pose, goal_pose or obstacles to play')
+    start = min(played)
     namespace = f'/ripf_replay_{os.getpid()}'
-    block = yaml.safe_load(snapshots[0][2].data)
-    values = dict(block['ripf_planner']['ros__parameters'], use_sim_time=True)
     recorded = [(t, *command) for t, _, command in recorded_msgs]
+    live, codes = _run(bag, namespace, values, rate, start, duration, log)
+    return LiveReport(bag=str(bag), namespace=namespace, exit_codes=codes, overrides=overrides,
+                      duration_s=duration,
+                      **compare(bag, recorded, live, tolerance, start, duration))
+
+
+def _run(bag: str, namespace: str, values: dict, rate: float, start: float,
+         duration: Optional[float], log) -> Tuple[List[Timed], dict]:
+    """Start the planner, play the bag into it, collect its commands; (commands, exit codes)."""
     private = ['-r', f'__ns:={namespace}', '-r', f'/clock:={namespace}/clock']
     with tempfile.TemporaryDirectory() as folder:
         params = Path(folder) / 'planner.yaml'
@@ -166,8 +303,9 @@ def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
                 (node.get_clock().now().nanoseconds * 1e-9, *conversions.command_from_msg(m))),
             COMMAND_QOS)
         codes = {}
+        player = None
         try:
-            deadline = time.monotonic() + 30.0
+            deadline = time.monotonic() + PROCESS_TIMEOUT
             while not node.get_publishers_info_by_topic(f'{namespace}/cmd_vel'):
                 if time.monotonic() > deadline or planner.poll() is not None:
                     raise RuntimeError('planner_node did not start')
@@ -181,23 +319,38 @@ def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
                  *[part for topic in PLAYED_TOPICS
                    for part in ('-r', f'{topic}:={namespace}{topic}')]],
                 env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            # the played clock passing the span's end (plus a window for the last answers)
+            stop_at = None if duration is None else start + duration + MATCH_WINDOW
             while player.poll() is None:
                 executor.spin_once(timeout_sec=0.05)
+                if stop_at is not None and node.get_clock().now().nanoseconds * 1e-9 > stop_at:
+                    player.send_signal(signal.SIGINT)
+                    stop_at = None
             codes['player'] = player.returncode
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
         finally:
+            if player is not None and player.poll() is None:
+                player.send_signal(signal.SIGINT)
+                codes['player'] = player.wait(timeout=PROCESS_TIMEOUT)
             if planner.poll() is None:
                 planner.send_signal(signal.SIGINT)
-            codes['planner_node'] = planner.wait(timeout=15)
+            deadline = time.monotonic() + PROCESS_TIMEOUT
+            while planner.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            if planner.poll() is None:
+                planner.kill()
+            codes['planner_node'] = planner.wait(timeout=PROCESS_TIMEOUT)
+            _drain(executor, live)
             executor.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=context)
-    motion = [c for c in recorded if c[1] > 0.0]
-    matches = align(motion, live, tolerance)
-    return LiveReport(bag=str(bag), namespace=namespace, commands_recorded=len(recorded),
-                      commands_live=len(live), motion_recorded=len(motion),
-                      motion_matched=sum(m is not None for m in matches),
-                      first_unmatched=first_unmatched(motion, matches, live),
-                      exit_codes=codes, max_abs_diff=matched_differences(motion, matches))
+    return live, codes
+
+
+def _drain(executor: SingleThreadedExecutor, live: List[Timed]) -> None:
+    """Take what is still queued: spin until :data:`DRAIN_QUIET` passes without a command."""
+    deadline = time.monotonic() + PROCESS_TIMEOUT
+    quiet_since, count = time.monotonic(), len(live)
+    while time.monotonic() - quiet_since < DRAIN_QUIET and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        if len(live) != count:
+            quiet_since, count = time.monotonic(), len(live)
