@@ -72,6 +72,18 @@ def test_reference_bags_read_by_rosbags_and_mcap_alike(bag):
     assert counts == mcap_counts and counts['/pose'] > 1000
 
 
+@pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
+def test_reference_bags_have_no_message_logged_before_the_clock(bag):
+    """Every log time lies in the recorded run: a latched message that the recorder took before
+    its first /clock carries log time 0, and ``bag play`` (so ``replay --live``) would then wait
+    decades for the first pose."""
+    (mcap_file,) = list(Path(bag).glob('*.mcap'))
+    with open(mcap_file, 'rb') as stream:
+        statistics = make_reader(stream).get_summary().statistics
+    span = (statistics.message_end_time - statistics.message_start_time) * 1e-9
+    assert 10.0 < span < 120.0, span
+
+
 def test_replay_of_a_missing_bag_exits_2():
     result = run_cli('replay', '/no/such/bag', '--check')
     assert result.returncode == 2 and 'Traceback' not in result.stderr
