@@ -74,13 +74,15 @@ def test_reference_bags_read_by_rosbags_and_mcap_alike(bag):
 
 @pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
 def test_reference_bags_have_no_message_logged_before_the_clock(bag):
-    """Every log time lies in the recorded run: a latched message that the recorder took before
-    its first /clock carries log time 0, and ``bag play`` (so ``replay --live``) would then wait
-    decades for the first pose."""
+    """The played and compared topics' log times lie in the recorded run: a latched message
+    that the recorder took before its first /clock carries log time 0, and ``bag play`` (so
+    ``replay --live``) would then wait decades for the first pose.  The ~/parameters snapshot is
+    exempt: ``gnron_ri_apf``'s has log time 0 (bags/README.md), which replays take as "first"."""
     (mcap_file,) = list(Path(bag).glob('*.mcap'))
     with open(mcap_file, 'rb') as stream:
-        statistics = make_reader(stream).get_summary().statistics
-    span = (statistics.message_end_time - statistics.message_start_time) * 1e-9
+        times = [message.log_time for _, _, message in make_reader(stream).iter_messages(
+            topics=['/pose', '/goal_pose', '/obstacles', '/cmd_vel'])]
+    span = (max(times) - min(times)) * 1e-9
     assert 10.0 < span < 120.0, span
 
 
