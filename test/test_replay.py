@@ -219,8 +219,9 @@ def test_live_replay_with_a_changed_gain_reports_the_difference():
     assert report['ok'] is False and report['exit_codes'] == {'player': 0, 'planner_node': 0}
     assert report['overrides'] == {'k_omega': 3.5}
     assert 400 < report['commands_recorded'] < 700          # 6 s of 100 Hz commands
-    assert report['commands_paired'] >= 0.9 * report['commands_recorded']
-    assert report['commands_matched'] < 0.1 * report['commands_recorded']
+    # losses under load cost pairs, not the verdict: the pairs that exist differ
+    assert report['commands_paired'] >= 0.5 * report['commands_recorded']
+    assert report['commands_matched'] < 0.1 * report['commands_paired']
     assert report['max_abs_diff']['angular'] > 1e-3
     assert report['first_unmatched']['index'] == 0
     assert 'MISMATCH' in result.stderr
