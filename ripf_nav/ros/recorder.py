@@ -32,7 +32,8 @@ Shutdown
     :func:`ripf_nav.ros.runner.run_node` installs its own SIGINT and SIGTERM handlers (not
     rclpy's, which would shut the context down): a signal ends the spin loop between callbacks,
     ``destroy_node`` finishes the bag (summary, footer, ``metadata.yaml``) and the process exits
-    0. An existing ``output`` directory or an invalid parameter exits 2 with a one-line reason.
+    0. Further signals (launch forwards a second SIGINT; CI may add SIGTERM) are recorded by the
+    same handler while the bag is finished, so they cannot interrupt the close. An existing ``output`` directory or an invalid parameter exits 2 with a one-line reason.
 """
 
 from __future__ import annotations

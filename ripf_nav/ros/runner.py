@@ -64,8 +64,10 @@ def _destroy(nodes: Sequence[Node], executor: Optional[SingleThreadedExecutor]) 
 def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] = None,
               last_words: Callable[[Sequence[Node]], None] = _last_words,
               restore_signals: bool = False) -> int:
-    """Create nodes with ``factory()``, spin them in one executor until SIGINT/SIGTERM, then
-    call ``last_words(nodes)`` while the context is alive (default: each ``on_shutdown()``).
+    """Spin the nodes ``factory()`` makes until SIGINT/SIGTERM, then let them say last words.
+
+    ``last_words(nodes)`` runs while the context is alive (default: each ``on_shutdown()``);
+    then the nodes are destroyed and the context shut down, all under our signal handler.
 
     Parameters
     ----------
