@@ -3,97 +3,89 @@
 Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 ``command_timeout``) and advances the uncertain dynamics (3) under the adaptive controller
 (20)-(25) in 1 ms sub-steps (:func:`ripf_nav.core.tracking.tracking_step`), then publishes the
-pose as a motion-capture system would (frame ``world``, optional noise, latency and dropouts),
-``odom``, and the controller state on ``diagnostics``.  The scenario's obstacles go out once on
-``obstacles`` (transient local).  With ``publish_clock`` the node owns simulated time: each tick
+pose as a motion-capture system would (frame ``world``, optional noise, latency and dropouts:
+:func:`ripf_nav.core.mocap.mocap_step`), ``odom``, and the controller state on ``diagnostics``.
+The scenario's obstacles go out once on ``obstacles`` (transient local); with ``publish_goal``
+its goal goes out on ``goal_pose`` whenever a new subscriber matches.  Parameters come from
+:class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges; all read-only); the
+pose noise and the random disturbance draw from two streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each tick
 advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
 simulated seconds pass per wall second.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from collections import deque
 from typing import List, Optional
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
 from ripf_nav.core.controller import ControllerParams
-from ripf_nav.io.scenarios import load_scenario
+from ripf_nav.core.mocap import mocap_step, MocapState
+from ripf_nav.core.sim_params import sim_streams, SimParams
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
+from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
-from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS, POSE_QOS
+from ripf_nav.ros.parameters import declare_from_schema
+from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ripf_nav.ros.runner import run_node
 
 SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
 
-PARAMETERS = (
-    # name, default, description
-    ('scenario', 'fixed_local_minima', 'Shipped scenario name or path: start pose and obstacles'),
-    ('mocap_rate', 100.0, 'Motion-capture rate = simulation tick rate [Hz]'),
-    ('command_timeout', 0.5, 'Stop (zero command) when no cmd_vel for this long [s]'),
-    ('pose_noise', [0.0, 0.0], 'Std of position [m] and yaw [rad] noise on pose'),
-    ('pose_latency', 0.0, 'Delay between the simulated instant and the pose message [s]'),
-    ('dropout_start', -1.0, 'Simulated time at which poses stop (negative: never) [s]'),
-    ('dropout_duration', 0.0, 'Length of the pose dropout [s]'),
-    ('publish_clock', False, 'Publish /clock and run on simulated time'),
-    ('sim_speed', 1.0, 'Simulated seconds per wall second with publish_clock'),
-    ('seed', 0, 'Seed of the pose noise and the random disturbance'),
-    ('frame_id', 'world', 'Frame of pose, odom and obstacles'),
-    ('enable_stamped_cmd_vel', False, 'Subscribe TwistStamped instead of Twist on cmd_vel'),
-    ('controller_mode', 'adaptive', 'adaptive, fixed or oracle'),
-    ('offset', [0.0, 0.0], 'Shift of the scenario (start and obstacles) in the world frame, '
-     'e.g. to run several robots side by side [m]'),
-)
+#: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
+#: lists, as ROS holds them).
+PARAMETERS = tuple(
+    (f.name, list(f.default) if isinstance(f.default, tuple) else f.default,
+     f.metadata['description']) for f in dataclasses.fields(SimParams))
 
 
 class SimRobotNode(Node):
-    """Uncertain Burger dynamics + adaptive controller, published like motion capture."""
+    """Uncertain Burger dynamics + adaptive controller, published like motion capture.
+
+    Parameters
+    ----------
+    **kwargs
+        Forwarded to :class:`rclpy.node.Node` (``parameter_overrides``, ``context``, ...).
+
+    Raises
+    ------
+    ValueError
+        A parameter is out of its range or the scenario cannot be loaded (the runner turns
+        this into exit code 2).
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__('ripf_sim_robot', **kwargs)
-        for name, default, text in PARAMETERS:
-            self.declare_parameter(name, default, ParameterDescriptor(description=text,
-                                                                      read_only=True))
-        get = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.rate = float(get('mocap_rate'))
-        if not 1.0 <= self.rate <= 2000.0:
-            raise ValueError(f'mocap_rate = {self.rate}: must be within [1, 2000] Hz')
+        self.params = params = SimParams(**declare_from_schema(self, SimParams))
+        self.rate = params.mocap_rate
         self.period = 1.0 / self.rate
-        self.speed = float(get('sim_speed'))
-        if not 0.01 <= self.speed <= 1000.0:
-            raise ValueError(f'sim_speed = {self.speed}: must be within [0.01, 1000]')
-        self.command_timeout = float(get('command_timeout'))
-        self.noise = [float(v) for v in get('pose_noise')]
-        self.latency = float(get('pose_latency'))
-        self.dropout = (float(get('dropout_start')), float(get('dropout_duration')))
-        self.frame_id = get('frame_id')
-        self.publish_clock = bool(get('publish_clock'))
-        self.stamped = bool(get('enable_stamped_cmd_vel'))
-        self.scenario = load_scenario(get('scenario'))   # ScenarioError is a ValueError
-        self.rng = np.random.default_rng(int(get('seed')))
+        self.speed = params.sim_speed
+        self.command_timeout = params.command_timeout
+        self.mocap_params = params.mocap
+        self.frame_id = params.frame_id
+        self.publish_clock = params.publish_clock
+        self.stamped = params.enable_stamped_cmd_vel
+        self.scenario = load_scenario(params.scenario)   # ScenarioError is a ValueError
+        self.rng, disturbance_rng = sim_streams(params.seed)
         self.setup = make_tracking_setup(
-            controller_params=ControllerParams(mode=get('controller_mode')),
-            duration=3600.0, rng=np.random.default_rng(int(get('seed'))))
-        offset = [float(v) for v in get('offset')]
-        if len(offset) != 2 or not all(math.isfinite(v) for v in offset):
-            raise ValueError(f'offset = {offset}: expected [dx, dy]')
-        self.offset = np.array(offset)
+            controller_params=ControllerParams(mode=params.controller_mode),
+            duration=3600.0, rng=disturbance_rng)
+        self.offset = np.array(params.offset)
         start = self.scenario.start
         self.state = initial_tracking_state(
-            self.setup, pose=(start[0] + offset[0], start[1] + offset[1], start[2]))
+            self.setup, pose=(start[0] + self.offset[0], start[1] + self.offset[1], start[2]))
         self.sim_time0 = time.time()
         self.command = (0.0, 0.0)
         self.command_time: Optional[float] = None
-        self.pending: deque = deque()
+        self.mocap = MocapState()
 
         self.pose_pub = self.create_publisher(PoseStamped, 'pose', POSE_QOS)
         self.odom_pub = self.create_publisher(Odometry, 'odom', COMMAND_QOS)
@@ -101,6 +93,9 @@ class SimRobotNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         self.clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
                           if self.publish_clock else None)
+        self.goal_pub = (self.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
+                         if params.publish_goal else None)
+        self.goal_subscribers = 0
         self.create_subscription(conversions.command_type(self.stamped), 'cmd_vel',
                                  self.on_command, COMMAND_QOS)
         centres, radii = self.scenario.obstacles(1)
@@ -111,7 +106,8 @@ class SimRobotNode(Node):
         self.create_timer(wall_period, self.on_tick)
         self.get_logger().info(
             f'simulating {self.scenario.name} at {self.rate:g} Hz'
-            + (f', /clock at {self.speed:g}x' if self.publish_clock else ''))
+            + (f', /clock at {self.speed:g}x' if self.publish_clock else '')
+            + (', publishing its goal on goal_pose' if self.goal_pub is not None else ''))
 
     def sim_now(self) -> float:
         """Simulated time [s]: owned by this node with publish_clock, else the node's clock."""
@@ -139,24 +135,34 @@ class SimRobotNode(Node):
         x, y, theta, v, omega = self.state.robot
         self.publish_mocap(x, y, theta, now)
         self.publish_odom(x, y, theta, v, omega, now)
+        if self.goal_pub is not None:
+            self.publish_goal(now)
         self.ticks += 1
         if self.ticks % max(1, int(self.rate)) == 0:
             self.publish_diagnostics(diag, fresh, now)
 
     def publish_mocap(self, x: float, y: float, theta: float, now: float) -> None:
-        """pose: noise, latency and dropouts as a motion-capture system would add them."""
-        start, length = self.dropout
-        if start >= 0.0 and start <= self.state.time < start + length:
-            return
-        noise_xy, noise_yaw = self.noise
-        if noise_xy > 0.0 or noise_yaw > 0.0:
-            dx, dy = self.rng.normal(0.0, noise_xy, 2) if noise_xy > 0 else (0.0, 0.0)
-            theta += self.rng.normal(0.0, noise_yaw) if noise_yaw > 0 else 0.0
-            x, y = x + dx, y + dy
-        self.pending.append((now + self.latency, conversions.pose_to_msg(x, y, theta, now,
-                                                                         self.frame_id)))
-        while self.pending and self.pending[0][0] <= now + 1e-9:
-            self.pose_pub.publish(self.pending.popleft()[1])
+        """pose: the measurements the mocap model (noise, latency, dropouts) delivers now."""
+        self.mocap, delivered = mocap_step(self.mocap, (x, y, theta), self.state.time, now,
+                                           self.mocap_params, self.rng)
+        for mx, my, myaw, stamp in delivered:
+            self.pose_pub.publish(conversions.pose_to_msg(mx, my, myaw, stamp, self.frame_id))
+
+    def publish_goal(self, now: float) -> None:
+        """goal_pose: the scenario's goal (shifted by ``offset``) when a new subscriber matches.
+
+        Volatile, so a subscriber only sees goals published after it matched; the count is
+        checked every tick and the goal sent again whenever it rises (a planner started late
+        or restarted, RViz, a recorder).
+        """
+        count = self.goal_pub.get_subscription_count()
+        if count > self.goal_subscribers:
+            gx, gy = self.scenario.goal
+            self.goal_pub.publish(conversions.pose_to_msg(
+                gx + self.offset[0], gy + self.offset[1], 0.0, now, self.frame_id))
+            self.get_logger().info(f'goal ({gx + self.offset[0]:.3f}, '
+                                   f'{gy + self.offset[1]:.3f}) sent on goal_pose')
+        self.goal_subscribers = count
 
     def publish_odom(self, x, y, theta, v, omega, now: float) -> None:
         """odom: the true pose and body velocities (frame_id -> base_link)."""

@@ -1,0 +1,90 @@
+"""Parameter schema of the simulated robot (node ``ripf_sim_robot``).
+
+One frozen dataclass, :class:`SimParams`, with the description, unit and range of every
+parameter (see :mod:`ripf_nav.core.schema`); the node declares its ROS parameters from it
+with descriptors and ranges, and ``__post_init__`` refuses bad values with a
+:class:`~ripf_nav.core.schema.ParameterError` naming the parameter.  Names and defaults are
+those ``sim_robot_node`` has always had.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from ripf_nav.core.controller import CONTROLLER_MODES
+from ripf_nav.core.mocap import MocapParams
+from ripf_nav.core.schema import parameter, validate_fields
+
+#: Seeds are stored in ROS integer parameters and fed to numpy's SeedSequence.
+MAX_SEED = 2**63 - 1
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The simulated Burger: tick rate, mocap model, clock, scenario and frames."""
+
+    scenario: str = parameter('fixed_local_minima', 'Shipped scenario name or path: start pose, '
+                              'goal and obstacles', runtime=False)
+    mocap_rate: float = parameter(100.0, 'Motion-capture rate = simulation tick rate', 'Hz',
+                                  1.0, 2000.0, runtime=False)
+    command_timeout: float = parameter(0.5, 'Stop (zero command) when no cmd_vel for this long',
+                                       's', 0.0, 3600.0, runtime=False)
+    pose_noise: Tuple[float, ...] = parameter((0.0, 0.0), 'Std of the position and yaw noise on '
+                                              'pose (Gaussian, per axis)', 'm, rad', 0.0, 10.0,
+                                              length=(2,), runtime=False)
+    pose_latency: float = parameter(0.0, 'Delay between the simulated instant and the pose '
+                                    'message', 's', 0.0, 10.0, runtime=False)
+    dropout_start: float = parameter(-1.0, 'Simulated time at which poses stop (negative: '
+                                     'never)', 's', -1e9, 1e9, runtime=False)
+    dropout_duration: float = parameter(0.0, 'Length of the pose dropout', 's', 0.0, 1e9,
+                                        runtime=False)
+    publish_clock: bool = parameter(False, 'Publish /clock and run on simulated time',
+                                    runtime=False)
+    sim_speed: float = parameter(1.0, 'Simulated seconds per wall second with publish_clock',
+                                 '', 0.01, 1000.0, runtime=False)
+    seed: int = parameter(0, 'Seed of the pose noise and of the random disturbance (two '
+                          'independent streams spawned from it)', '', 0, MAX_SEED,
+                          integer=True, runtime=False)
+    frame_id: str = parameter('world', 'Frame of pose, odom, obstacles and goal', runtime=False)
+    enable_stamped_cmd_vel: bool = parameter(False, 'Subscribe TwistStamped instead of Twist on '
+                                             'cmd_vel', runtime=False)
+    controller_mode: str = parameter('adaptive', 'Tracking controller: adaptive (22)-(25), fixed '
+                                     'or oracle', choices=CONTROLLER_MODES, runtime=False)
+    offset: Tuple[float, ...] = parameter((0.0, 0.0), 'Shift of the scenario (start, goal and '
+                                          'obstacles) in the world frame, e.g. to run several '
+                                          'robots side by side', 'm', -1e6, 1e6, length=(2,),
+                                          runtime=False)
+    publish_goal: bool = parameter(False, "Publish the scenario's goal on goal_pose (reliable, "
+                                   'volatile) each time a new subscriber matches',
+                                   runtime=False)
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+    @property
+    def mocap(self) -> MocapParams:
+        """The motion-capture model's part of the parameters."""
+        return MocapParams(noise_xy=self.pose_noise[0], noise_yaw=self.pose_noise[1],
+                           latency=self.pose_latency, dropout_start=self.dropout_start,
+                           dropout_duration=self.dropout_duration)
+
+
+def sim_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
+    """Independent random streams for the pose noise and the disturbance, from one seed.
+
+    Parameters
+    ----------
+    seed : int
+        ``SimParams.seed``.
+
+    Returns
+    -------
+    (numpy.random.Generator, numpy.random.Generator)
+        ``(noise, disturbance)``: children 0 and 1 of ``SeedSequence(seed)``, so neither
+        stream repeats the other's draws and adding draws to one leaves the other unchanged.
+    """
+    noise, disturbance = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(noise), np.random.default_rng(disturbance)
