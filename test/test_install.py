@@ -14,7 +14,7 @@ import pytest
 from helpers import BIN, REPO, run_cli
 
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'ripf_nav', 'config', 'bags',
-           'README.md', 'LICENSE')
+           'launch', 'README.md', 'LICENSE')
 PY_DIR = f'python{sys.version_info.major}.{sys.version_info.minor}'
 
 
@@ -69,6 +69,8 @@ def test_colcon_build_gives_the_ros_layout(tmp_path):
     assert (share / 'package.xml').read_text() == (REPO / 'package.xml').read_text()
     for config in (REPO / 'config').rglob('*.yaml'):
         assert (share / config.relative_to(REPO)).is_file(), config
+    launch_files = sorted(p.name for p in (share / 'launch').glob('*.launch.py'))
+    assert launch_files == ['planner.launch.py', 'sim_demo.launch.py'], launch_files
 
     site = prefix / 'lib' / PY_DIR / 'site-packages'
     env = {'AMENT_PREFIX_PATH': str(prefix), 'PYTHONPATH': str(site)}

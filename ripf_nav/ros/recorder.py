@@ -176,7 +176,7 @@ class Recorder(Node):
     Raises
     ------
     ValueError
-        ``output`` exists already or is empty; ``topics`` is empty or holds an invalid name
+        ``output`` exists already; ``topics`` is empty or holds an invalid name
         (the runner turns this into exit code 2).
     """
 
@@ -189,11 +189,12 @@ class Recorder(Node):
                             'Default: every topic of the navigation loop (not /rosout).'),
         ).value
         output = self.declare_parameter(
-            'output', default_output(), ParameterDescriptor(
+            'output', '', ParameterDescriptor(
                 type=ParameterType.PARAMETER_STRING, read_only=True,
-                description='Bag directory to create (default bags/ripf_<timestamp>); an '
-                            'existing directory is never overwritten.'),
-        ).value
+                description='Bag directory to create (empty, the default: '
+                            'bags/ripf_<timestamp>); an existing directory is never '
+                            'overwritten.'),
+        ).value or default_output()
         discovery_period = self.declare_parameter(
             'discovery_period', 0.1, ParameterDescriptor(
                 type=ParameterType.PARAMETER_DOUBLE, read_only=True,
@@ -207,8 +208,6 @@ class Recorder(Node):
                             'at most this much data is lost if the recorder is killed.',
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]),
         ).value
-        if not output:
-            raise ValueError('output: the bag directory must not be empty')
         if not topics:
             raise ValueError('topics: nothing to record')
         try:
