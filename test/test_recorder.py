@@ -313,6 +313,36 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
 
 
 @pytest.mark.ros
+def test_latched_message_before_the_first_clock_is_logged_at_the_first_sim_time(tmp_path, loop):
+    """With use_sim_time the node clock reads 0 until /clock starts: a latched obstacle list
+    received before it must not be logged at 0 (it would sort before the whole bag and stall
+    a timed playback) but at the first simulated time."""
+    bag = tmp_path / 'bag'
+    clock_pub = loop.peer.node.create_publisher(Clock, '/clock', CLOCK_QOS)
+    loop.publish_obstacles()                      # latched, before any /clock exists
+    process = start_recorder(bag, '-p', 'use_sim_time:=true', log_path=tmp_path / 'rec.log')
+    try:
+        loop.wait_for_recorder(process)
+        assert loop.peer.spin_until(lambda: clock_pub.get_subscription_count() >= 2, 10.0)
+        for k in range(1, 40):
+            clock = Clock()
+            clock.clock.sec, clock.clock.nanosec = 500, k * 10_000_000
+            clock_pub.publish(clock)
+            loop.publish_loop(1 / POSE_RATE)
+        assert loop.peer.spin_until(
+            lambda: count_on_disk(bag / 'bag_0.mcap', '/obstacles') >= 1
+            and count_on_disk(bag / 'bag_0.mcap', '/pose') >= 20, 10.0)
+    finally:
+        code = finish(process, signal.SIGINT)
+    assert code == 0, (tmp_path / 'rec.log').read_text()
+    messages, _ = read_with_rosbags(bag)
+    obstacle_times = [t for t, _ in messages['/obstacles']]
+    assert len(obstacle_times) == 1
+    assert 500.0e9 <= obstacle_times[0] <= 501.0e9, obstacle_times
+    assert all(t > 0 for topic in messages.values() for t, _ in topic)
+
+
+@pytest.mark.ros
 def test_a_weaker_late_publisher_is_recorded_too(tmp_path, loop):
     """A best-effort publisher joining a reliable topic makes the recorder resubscribe."""
     bag = tmp_path / 'bag'

@@ -73,6 +73,10 @@ LOOP_TOPICS = (
 MIN_DEPTH = 100
 
 
+#: Messages held while ROS time reads 0 (``use_sim_time`` before the first ``/clock``).
+PENDING_LIMIT = 1000
+
+
 def default_output() -> str:
     """``bags/ripf_<YYYY_MM_DD-HH_MM_SS>`` (local time, rosbag2's naming), relative to the cwd.
 
@@ -225,6 +229,7 @@ class Recorder(Node):
             raise ValueError(f'output: bag directory {err}') from None
         self._topics = {}          # resolved name -> {'id', 'type', 'class', 'qos', 'sub'}
         self._skipped = set()      # names already warned about (unknown type etc.)
+        self._pending = []         # (topic id, data, publish time) received before ROS time
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period, self._discover, clock=steady)
         self.create_timer(flush_period, self._flush, clock=steady)
@@ -297,8 +302,7 @@ class Recorder(Node):
         topic_id = entry['id']
 
         def on_message(data, info):
-            log_time = self.get_clock().now().nanoseconds
-            self._writer.write(topic_id, data, log_time, info.get('source_timestamp') or None)
+            self._record(topic_id, data, info.get('source_timestamp') or None)
 
         entry['qos'] = qos
         entry['sub'] = self.create_subscription(
@@ -308,6 +312,28 @@ class Recorder(Node):
             f'({qos.reliability.name.lower()}, {qos.durability.name.lower()}, depth {qos.depth})')
 
     # bag -------------------------------------------------------------------------------------
+    def _record(self, topic_id: int, data: bytes, publish_time) -> None:
+        """Write one message at its receipt time; hold it while ROS time has not started.
+
+        With ``use_sim_time`` the node's clock reads 0 until the first ``/clock`` arrives; a
+        latched message (obstacles, parameters) often arrives earlier. Logged at 0 it would sort
+        before the whole recording and stall a timed playback, so such messages wait and are
+        written at the first valid time, in arrival order (at most ``PENDING_LIMIT``; beyond
+        that, and on close without any clock, they are written at 0).
+        """
+        log_time = self.get_clock().now().nanoseconds
+        if log_time == 0 and len(self._pending) < PENDING_LIMIT:
+            self._pending.append((topic_id, data, publish_time))
+            return
+        if self._pending:
+            self._write_pending(log_time)
+        self._writer.write(topic_id, data, log_time, publish_time)
+
+    def _write_pending(self, log_time: int) -> None:
+        pending, self._pending = self._pending, []
+        for topic_id, data, publish_time in pending:
+            self._writer.write(topic_id, data, log_time, publish_time)
+
     def _flush(self) -> None:
         if self._writer.is_open:
             self._writer.flush()
@@ -325,6 +351,8 @@ class Recorder(Node):
     def close(self) -> None:
         """Finish the bag (summary, footer, metadata.yaml); idempotent."""
         if self._writer.is_open:
+            if self._pending:
+                self._write_pending(self.get_clock().now().nanoseconds)
             self._writer.close()
             counts = self._writer.counts()
             detail = ', '.join(f'{name} {count}' for name, count in counts.items())
