@@ -63,3 +63,16 @@ def test_version_matches_package_xml():
     assert ripf_nav.__version__ == xml_version
     result = run_cli('--version')
     assert result.stdout.strip() == f'ripf-nav {xml_version}'
+
+
+def test_importing_the_report_modules_keeps_the_users_backend():
+    """Importing a figure module neither selects a backend nor loads pyplot."""
+    import os
+    import subprocess
+    import sys
+    code = ('import sys, matplotlib, ripf_nav.report.plotting, ripf_nav.report.reproduce; '
+            'print(matplotlib.rcParams["backend"], "matplotlib.pyplot" in sys.modules)')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            env=dict(os.environ, MPLBACKEND='svg'), timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['svg', 'False'], result.stdout

@@ -1,34 +1,65 @@
-"""Figures (matplotlib, Agg backend); with ripf_nav/report/reproduce.py the only modules that import
-matplotlib."""
+"""
+Draw the planner figures on :class:`matplotlib.figure.Figure` objects.
+
+Every figure is a ``Figure`` saved with ``fig.savefig``; pyplot is never imported, so importing
+this module (or any :mod:`ripf_nav.report` module) leaves the user's matplotlib backend alone.
+With the other :mod:`ripf_nav.report` modules, the only code that imports matplotlib.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import matplotlib
-
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+import numpy as np
 
 METHOD_COLOURS = {'tapf': 'tab:red', 'rt-apf': 'tab:orange', 'i-apf': 'tab:purple',
                   'ri-apf': 'tab:blue'}
+
+
+def save_figure(fig: Figure, path, dpi: int = 120, bbox_inches='tight') -> Path:
+    """
+    Write ``fig`` to ``path`` (its folder created); the format follows the suffix.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to write.
+    path : str or pathlib.Path
+        Output file, e.g. ``out/fig9.png``.
+    dpi : int
+        Resolution [dots per inch].
+    bbox_inches : str or None
+        ``'tight'`` crops the margins; ``None`` keeps the figure size.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, bbox_inches=bbox_inches)
+    return out
 
 
 def plot_trajectories(path: str, title: str, start: Sequence[float], goal: Sequence[float],
                       centres: np.ndarray, radii: np.ndarray, influence: np.ndarray,
                       trajectories: Mapping[str, np.ndarray],
                       goal_tolerance: float = 0.0) -> Path:
-    """Fig. 9 style: obstacles, influence circles, start, goal and one trajectory per method.
+    """
+    Plot obstacles, influence circles, start, goal and one trajectory per method (Fig. 9).
 
     ``centres`` ``(N, 2)``, ``radii`` and ``influence`` ``(N,)`` [m]; each trajectory ``(K, 2)``.
     """
-    fig, ax = plt.subplots(figsize=(8, 6))
+    fig = Figure(figsize=(8, 6))
+    ax = fig.subplots()
     for centre, radius, reach in zip(centres, radii, influence):
-        ax.add_patch(plt.Circle(centre, radius, color='0.3', zorder=2))
-        ax.add_patch(plt.Circle(centre, reach, fill=False, ls='--', color='0.6', lw=0.8,
-                                zorder=1))
+        ax.add_patch(Circle(centre, radius, color='0.3', zorder=2))
+        ax.add_patch(Circle(centre, reach, fill=False, ls='--', color='0.6', lw=0.8, zorder=1))
     for method, points in trajectories.items():
         ax.plot(points[:, 0], points[:, 1], color=METHOD_COLOURS.get(method), lw=1.6,
                 label=method.upper(), zorder=3)
@@ -36,27 +67,26 @@ def plot_trajectories(path: str, title: str, start: Sequence[float], goal: Seque
     ax.plot(start[0], start[1], 'o', color='tab:green', ms=9, label='start', zorder=5)
     ax.plot(goal[0], goal[1], '*', color='gold', mec='k', ms=15, label='goal', zorder=5)
     if goal_tolerance > 0.0:
-        ax.add_patch(plt.Circle(goal, goal_tolerance, fill=False, color='k', lw=0.6))
+        ax.add_patch(Circle(goal, goal_tolerance, fill=False, color='k', lw=0.6))
     ax.set_aspect('equal')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_title(title)
     ax.legend(loc='best', fontsize=8)
     ax.grid(alpha=0.3)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches='tight')
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)
 
 
 def plot_tracking_signals(path, signals, dt: float) -> Path:
-    """Fig. 10 style: per method e(t), g_hat(t), b_hat(t), tau(t), V(t) with its bound, and the
-    attractive and repulsive force magnitudes over time.
-
-    ``signals`` maps method -> (records of DynamicsMotion.arrays(), simulate trace).
     """
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    Plot each method's tracking signals and force magnitudes over time (Fig. 10).
+
+    Per method e(t), g_hat(t), b_hat(t), tau(t), V(t) with its bound (28), and the attractive
+    and repulsive force magnitudes.  ``signals`` maps method -> (records of
+    ``DynamicsMotion.arrays()``, simulate trace); ``dt`` is the control period [s].
+    """
+    fig = Figure(figsize=(11, 9))
+    axes = fig.subplots(3, 2, sharex=True)
     for method, (rec, trace) in signals.items():
         colour = METHOD_COLOURS.get(method)
         t = rec['t']
@@ -86,9 +116,5 @@ def plot_tracking_signals(path, signals, dt: float) -> Path:
         ax.legend(fontsize=6, loc='best')
     for ax in axes[-1]:
         ax.set_xlabel('t [s]')
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110, bbox_inches=None)
