@@ -1,4 +1,5 @@
-"""Real-time factor of the 1 kHz tracking loop (adaptive controller + RK4 dynamics), one robot.
+"""
+Real-time factor of the 1 kHz tracking loop (adaptive controller + RK4 dynamics), one robot.
 
     python -m benchmarks.dynamics_rtf [--seconds S] [--json]
 
@@ -16,10 +17,8 @@ import sys
 import time
 from typing import List, Optional
 
-import numpy as np
-
-from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.core.controller import ControllerParams
+from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
 
 

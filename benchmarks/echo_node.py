@@ -1,5 +1,8 @@
-"""A minimal rclpy ping-pong peer: answers every PoseStamped on ``pose`` with a Twist on
-``cmd_vel`` (same QoS as the planner).  The baseline of the node latency benchmark."""
+"""
+Answer every PoseStamped on ``pose`` with a Twist on ``cmd_vel``: a minimal rclpy peer.
+
+Same QoS as the planner; the ping-pong baseline of the node latency benchmark.
+"""
 
 from geometry_msgs.msg import PoseStamped, Twist
 from rclpy.node import Node

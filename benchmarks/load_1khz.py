@@ -1,4 +1,5 @@
-"""Poses at 1 kHz into ``planner_node`` for a minute: latency, answered fraction, CPU use.
+"""
+Poses at 1 kHz into ``planner_node`` for a minute: latency, answered fraction, CPU use.
 
 ``python -m benchmarks.load_1khz [--rate 1000] [--seconds 60] [--json]``
 
@@ -26,18 +27,18 @@ import argparse
 import json
 import math
 import os
+from pathlib import Path
 import sys
 import tempfile
 import time
-from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
+from benchmarks.soak import (cpu_seconds, executable, load_average, machine, rss_kib,
+                             start_process, stop_process)
 import numpy as np
 
+# Read by the DDS middleware when a context is initialised, not at import (soak sets it too).
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-from benchmarks.soak import (cpu_seconds, executable, load_average,  # noqa: E402
-                                      machine, rss_kib, start_process, stop_process)
 
 K_OMEGA = 3.0              #: heading gain given to the planner (its default)
 STEP = 1e-3                #: yaw per code [rad]
@@ -48,12 +49,12 @@ V_MAX, OMEGA_MAX = 0.22, 2.84
 
 
 def pose_yaw(seq: int) -> float:
-    """The yaw that makes the planner's omega encode ``seq`` (mod CODES)."""
+    """Return the yaw [rad] that makes the planner's omega encode ``seq`` (mod CODES)."""
     return -STEP * (seq % CODES)
 
 
 def decode(omega: float) -> Optional[int]:
-    """``seq mod CODES`` from an answer's angular velocity, or None if it is not a code."""
+    """Decode ``seq mod CODES`` from an answer's angular velocity; None if it is not a code."""
     code = omega / (K_OMEGA * STEP)
     nearest = round(code)
     if abs(code - nearest) > 1e-3 or not 0 <= nearest < CODES:
@@ -62,9 +63,13 @@ def decode(omega: float) -> Optional[int]:
 
 
 def pair_answers(sent: Sequence[float], answers: Sequence[tuple]) -> Dict[int, float]:
-    """``{seq: latency [s]}`` from poses sent at ``sent[seq]`` and answers
-    ``(received, code, poses sent so far)``: each answer belongs to the latest pose sent
-    before it was received that carries its code and follows the previous answer's pose."""
+    """
+    Pair answers with poses; return ``{seq: latency [s]}``.
+
+    Poses were sent at ``sent[seq]``; answers are ``(received, code, poses sent so far)``: each
+    answer belongs to the latest pose sent before it was received that carries its code and
+    follows the previous answer's pose.
+    """
     paired: Dict[int, float] = {}
     previous = -1
     for received, code, sent_count in answers:
@@ -103,7 +108,8 @@ def measure(rate: float = 1000.0, seconds: float = 60.0, warmup: float = 1.0,
             planner_args: Sequence[str] = ('-p', 'scenario:=fixed_local_minima'),
             helpers: Sequence[Sequence[str]] = (), settle: float = 0.5,
             out: Optional[Path] = None, log: Callable[[str], None] = lambda text: None) -> dict:
-    """Start ``planner_node`` (and ``helpers`` processes), publish poses, pair the answers.
+    """
+    Start ``planner_node`` (and ``helpers`` processes), publish poses, pair the answers.
 
     Parameters
     ----------
@@ -130,6 +136,7 @@ def measure(rate: float = 1000.0, seconds: float = 60.0, warmup: float = 1.0,
     dict
         See the module docstring; ``commands_ok`` is True when every command (answers and
         any zeros) was finite and within the Burger's limits.
+
     """
     import rclpy
     from geometry_msgs.msg import PoseStamped, Twist

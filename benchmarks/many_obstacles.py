@@ -1,4 +1,5 @@
-"""1,000 obstacles re-published once a second, poses at 100 Hz, into ``planner_node``.
+"""
+1,000 obstacles re-published once a second, poses at 100 Hz, into ``planner_node``.
 
 ``python -m benchmarks.many_obstacles [--count 1000] [--period 1.0] [--rate 100]
 [--seconds 60] [--json]``
@@ -22,14 +23,13 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 from typing import List, Optional
 
+from benchmarks.load_1khz import measure, print_summary, ROBOT
 import numpy as np
-
-from benchmarks.load_1khz import ROBOT, measure, print_summary
 
 JITTER = 0.1          #: maximum distance of an obstacle from its grid place [m]
 STEP = 0.02           #: random-walk step per update, per axis [m]
@@ -117,10 +117,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 def run(count: int = 1000, period: float = 1.0, rate: float = 100.0, seconds: float = 60.0,
         warmup: float = 1.0, out: Optional[Path] = None, log=lambda text: None) -> dict:
-    """Planner with ``count`` moving obstacles and poses at ``rate``: a :func:`measure` report
-    plus ``obstacles``, ``obstacle_period_s`` and ``obstacle_updates``."""
+    """
+    Measure the planner with ``count`` moving obstacles and poses at ``rate``.
+
+    Returns a :func:`measure` report plus ``obstacles``, ``obstacle_period_s`` and
+    ``obstacle_updates``.
+    """
     if np.linalg.norm(grid(count) - ROBOT, axis=1).min() <= 2.0 + JITTER:
-        raise ValueError('the obstacle grid must stay out of the probe robot\'s range')
+        raise ValueError("the obstacle grid must stay out of the probe robot's range")
     publisher = [sys.executable, '-m', 'benchmarks.many_obstacles', 'publish',
                  '--count', str(count), '--period', str(period)]
     # no scenario: the planner's obstacles are the published ones only

@@ -1,5 +1,7 @@
-"""Pose-to-command latency of ``planner_node`` between processes, beside a minimal rclpy
-ping-pong measured in the same run.
+"""
+Measure the pose-to-command latency of ``planner_node`` between processes.
+
+A minimal rclpy ping-pong (:mod:`benchmarks.echo_node`) is measured in the same run beside it.
 
 ``python -m benchmarks.node_latency [--poses N] [--rate HZ] [--json]``
 
@@ -20,18 +22,17 @@ import subprocess
 import sys
 import time
 
+from geometry_msgs.msg import PoseStamped, Twist
 import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.ros import conversions
+from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, POSE_QOS
 
+# Read by the DDS middleware when rclpy.init() creates the context, not at import.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-import rclpy  # noqa: E402
-from geometry_msgs.msg import PoseStamped, Twist  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-
-from ripf_nav.core.montecarlo import machine_info  # noqa: E402
-from ripf_nav.ros import conversions  # noqa: E402
-from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, POSE_QOS  # noqa: E402
 
 
 def measure(command, poses: int, rate: float, send_goal: bool) -> dict:
@@ -48,8 +49,8 @@ def measure(command, poses: int, rate: float, send_goal: bool) -> dict:
     answers = []
     # (watchdog zeros of the planner carry linear.x = 0 and are not answers to a pose)
     node.create_subscription(
-        Twist, 'cmd_vel', lambda m: answers.append(time.perf_counter()) if m.linear.x > 0 else None,
-        COMMAND_QOS)
+        Twist, 'cmd_vel',
+        lambda m: answers.append(time.perf_counter()) if m.linear.x > 0 else None, COMMAND_QOS)
     pose_pub = node.create_publisher(PoseStamped, 'pose', POSE_QOS)
     goal_pub = node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
     try:

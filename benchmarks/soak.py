@@ -1,4 +1,5 @@
-"""Soak: the whole loop for a long time, resident memory of every process sampled.
+"""
+Soak: the whole loop for a long time, resident memory of every process sampled.
 
 ``python -m benchmarks.soak [--minutes 30] [--sample-period 10] [--warmup 60]
 [--no-recorder] [--out DIR] [--json]``
@@ -26,17 +27,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
-
 from ripf_nav.core.montecarlo import machine_info
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -92,7 +92,7 @@ def rss_slope_kib_per_min(times: Sequence[float], rss: Sequence[float]) -> float
 
 
 def executable(name: str) -> str:
-    """A console script beside this interpreter (pip/editable install) or on PATH (colcon)."""
+    """Return the console script beside this interpreter (pip/editable) or on PATH (colcon)."""
     candidate = Path(sys.executable).parent / name
     return str(candidate) if candidate.exists() else name
 
@@ -157,7 +157,8 @@ class Sampler:
 def run_soak(seconds: float, sample_period: float = 10.0, warmup: float = 60.0,
              record: bool = True, out: Optional[Path] = None, leg_timeout: float = 120.0,
              namespace: str = '', log: Callable[[str], None] = lambda text: None) -> dict:
-    """Run the loop for ``seconds`` (after start-up), sampling every ``sample_period``.
+    """
+    Run the loop for ``seconds`` (after start-up), sampling every ``sample_period``.
 
     Parameters
     ----------
@@ -184,6 +185,7 @@ def run_soak(seconds: float, sample_period: float = 10.0, warmup: float = 60.0,
     dict
         ``processes`` (see :meth:`Sampler.summary`), ``legs_completed``, ``legs_timed_out``,
         ``leg_seconds`` (median), ``exit_codes``, ``alive`` (all ran to the end), ``bag``.
+
     """
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray

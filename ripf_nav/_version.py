@@ -1,5 +1,8 @@
-"""The package version: package.xml holds the one version string; setup.py copies it into the
-installed distribution metadata, which is read here."""
+"""
+Read the package version from the installed distribution metadata.
+
+package.xml holds the one version string; setup.py copies it into the metadata read here.
+"""
 
 from importlib import metadata
 

@@ -1,10 +1,12 @@
-"""Test-wide safety: DDS stays on loopback and each run uses a domain id of its own.
+"""
+Test-wide safety: DDS stays on loopback and each run uses a domain id of its own.
 
-Set here, before any test imports rclpy, so that a bare ``pytest`` is safe."""
+Set here, before any test imports rclpy, so that a bare ``pytest`` is safe.
+"""
 
 import os
-import sys
 from pathlib import Path
+import sys
 
 # benchmarks/ (not installed) holds load and soak drivers that the load tests reuse; subprocesses
 # that run them as modules find them through PYTHONPATH.

@@ -2,9 +2,8 @@
 
 import json
 
-import pytest
-
 from helpers import run_cli
+import pytest
 
 PLAN_FIELDS = {'method', 'model', 'outcome', 'path_length_m', 'cycles', 'final_position',
                'min_clearance_m'}

@@ -3,11 +3,10 @@
 import json
 import math
 
-import pytest
-import yaml
-
-from ripf_nav.io.resources import config_path
 from helpers import run_cli
+import pytest
+from ripf_nav.io.resources import config_path
+import yaml
 
 DYNAMICS_FIELDS = {'rms_e1', 'rms_e2', 'max_abs_torque_nm', 'g_hat', 'b_hat',
                    'lyapunov_bound_held'}

@@ -1,16 +1,18 @@
-"""``ripf-nav demo`` end to end: three node processes over loopback DDS, recorded to MCAP,
-read back by rosbags and, independently, by mcap + mcap-ros2-support."""
+"""
+Test ``ripf-nav demo`` end to end: three node processes over loopback DDS, recorded to MCAP.
+
+The bag is read back by rosbags and, independently, by mcap + mcap-ros2-support.
+"""
 
 import json
 
-import pytest
-import yaml
+from helpers import run_cli
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+import pytest
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-
-from helpers import run_cli
+from rosbags.typesys import get_typestore, Stores
+import yaml
 
 pytestmark = pytest.mark.ros
 LOOP_TOPICS = {'/pose', '/goal_pose', '/obstacles', '/cmd_vel', '/odom', '/diagnostics',
@@ -22,8 +24,8 @@ MOCAP_RATE = 100.0
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp('demo')
-    result = run_cli('demo', '--scenario', 'fixed_local_minima', '--out', out, '--speed', '1', '--json',
-                     timeout=400)
+    result = run_cli('demo', '--scenario', 'fixed_local_minima', '--out', out, '--speed', '1',
+                     '--json', timeout=400)
     assert result.returncode == 0, result.stderr + ''.join(
         p.read_text()[-2000:] for p in out.glob('*.log'))
     return json.loads(result.stdout), out

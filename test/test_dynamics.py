@@ -1,21 +1,22 @@
-"""Tests of the differential-drive model (1)-(3) against closed forms and an independent
-Newton-Euler derivation (not the implementation's own formulas)."""
+"""
+Test the differential-drive model (1)-(3) against closed forms and a Newton-Euler derivation.
+
+The oracles are closed forms and an independent derivation, not the implementation's formulas.
+"""
 
 import dataclasses
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from ripf_nav.core.dynamics import (RobotParams, coriolis_matrix, dynamics_derivative,
-                                    dynamics_step, dynamics_step_floats, input_matrix,
-                                    input_matrix_inverse, mass_matrix, parameter_vector,
-                                    plant_constants, quantise_command, regressor,
-                                    reflected_inertia, reflected_mass, wheel_speeds)
+from ripf_nav.core.dynamics import (coriolis_matrix, dynamics_derivative, dynamics_step,
+                                    dynamics_step_floats, input_matrix, input_matrix_inverse,
+                                    mass_matrix, parameter_vector, plant_constants,
+                                    quantise_command, reflected_inertia, reflected_mass, regressor,
+                                    RobotParams, wheel_speeds)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.tracking import (UncertaintyParams, disturbance, disturbance_table,
-                                    true_robot)
+from ripf_nav.core.tracking import disturbance, disturbance_table, true_robot, UncertaintyParams
 
 BURGER = RobotParams()
 OFFSET = RobotParams(com_offset=-0.01)
@@ -24,7 +25,8 @@ finite = st.floats(-5.0, 5.0, allow_nan=False)
 
 
 def newton_euler_wheel_torques(robot, v, omega, v_dot, omega_dot):
-    """Wheel torques that produce (v_dot, omega_dot), from first principles.
+    """
+    Wheel torques that produce (v_dot, omega_dot), from first principles.
 
     Chassis (with the wheel masses) of mass m, yaw inertia I_c about the CoM at d ahead of
     the axle; ground traction f_R, f_L and a lateral constraint force lam at the axle; each
@@ -116,8 +118,12 @@ def test_pure_spin_from_rest():
 
 
 def test_constant_torques_give_the_fresnel_closed_form():
-    """d = 0, tau_R != tau_L from rest: v = a t, omega = alpha t, theta = alpha t^2 / 2, and
-    x = (a/alpha) sin(theta), y = (a/alpha) (1 - cos(theta))."""
+    """
+    Check constant torques from rest against the closed form (Fresnel-free case d = 0).
+
+    d = 0, tau_R != tau_L from rest: v = a t, omega = alpha t, theta = alpha t^2 / 2, and
+    x = (a/alpha) sin(theta), y = (a/alpha) (1 - cos(theta)).
+    """
     tau_r, tau_l, dt, steps = 3e-3, 1e-3, 1e-3, 2000
     state = (0.0,) * 5
     plant = plant_constants(UNLIMITED)
@@ -136,8 +142,10 @@ def test_constant_torques_give_the_fresnel_closed_form():
 def test_coriolis_terms_do_no_work_energy_is_conserved_with_zero_torque():
     robot = dataclasses.replace(OFFSET, max_wheel_speed=1e5)
     state = np.array([0.0, 0.0, 0.0, 0.15, 1.5])
-    energy = lambda s: 0.5 * (reflected_mass(robot) * s[3] ** 2
-                              + reflected_inertia(robot) * s[4] ** 2)
+
+    def energy(s):
+        return 0.5 * (reflected_mass(robot) * s[3] ** 2 + reflected_inertia(robot) * s[4] ** 2)
+
     e0 = energy(state)
     for _ in range(3000):
         state = dynamics_step(state, [0.0, 0.0], [0.0, 0.0], 1e-3, robot)

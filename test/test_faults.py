@@ -1,19 +1,22 @@
-"""Faults with real processes over loopback DDS: a killed planner, a restarted sim, a goal
-changed and an obstacle added mid-run.  Deadlines come from message timestamps."""
+"""
+Test faults with real processes over loopback DDS.
+
+A killed planner, a restarted sim, a goal changed and an obstacle added mid-run.  Deadlines
+come from message timestamps.
+"""
 
 import math
 import signal
 
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from visualization_msgs.msg import MarkerArray
-
+import pytest
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer, start_node, stop_node
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 COMMAND_TIMEOUT = 0.5      # sim_robot_node default

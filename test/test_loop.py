@@ -2,10 +2,9 @@
 
 import math
 
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
-
+import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, POSE_QOS
 from ros_helpers import Peer, start_node, stop_node

@@ -1,16 +1,11 @@
 """Scenario files: every shipped one loads; bad files are rejected naming field and value."""
 
-import textwrap
-
+from helpers import run_cli
 import numpy as np
 import pytest
-import yaml
-
-from ripf_nav.core.scenarios import (RandomMapSpec, ScenarioError, parse_scenario,
-                                     random_obstacles)
-from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
+from ripf_nav.core.scenarios import parse_scenario, random_obstacles, RandomMapSpec, ScenarioError
 from ripf_nav.io.config import effective_params
-from helpers import run_cli
+from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 
 SHIPPED = ('fixed_local_minima', 'random_dense', 'gnron', 'long_range')
 
@@ -84,7 +79,8 @@ def test_bad_override_in_scenario_params_names_it():
 
 
 @pytest.mark.parametrize('content,message', [
-    ('name: x\nstart: {x: 0, y: 0}\ngoal: {x: 1, y: 1}\nobstacles:\n  - {x: 1, y: 1, radius: -2}\n',
+    ('name: x\nstart: {x: 0, y: 0}\ngoal: {x: 1, y: 1}\n'
+     'obstacles:\n  - {x: 1, y: 1, radius: -2}\n',
      'obstacles[0].radius = -2.0: must be > 0'),
     ('name: x\nstart: [0, 0\n', 'not valid YAML'),
     ('- just\n- a list\n', 'expected a mapping at the top level'),

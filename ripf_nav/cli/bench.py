@@ -1,4 +1,5 @@
-"""``ripf-nav bench`` and ``ripf-nav reproduce``: the paper's Monte-Carlo table and figures.
+"""
+``ripf-nav bench`` and ``ripf-nav reproduce``: the paper's Monte-Carlo table and figures.
 
 ``bench [--scenario random_dense] [--trials 100] [--seed S] [--method ...] [--model M]
 [--workers N] [--params FILE] [--set NAME=VALUE] [--per-trial] [--json] [--out DIR]``
@@ -17,21 +18,21 @@ stderr is a terminal.
 from __future__ import annotations
 
 import argparse
+from contextlib import contextmanager
 import json
+from pathlib import Path
 import sys
 import time
-from contextlib import contextmanager
-from pathlib import Path
 from typing import Any, Dict, Iterator, List
 
-from ripf_nav.cli.common import UsageError, human_stream, parse_methods
+from ripf_nav.cli.common import human_stream, parse_methods, UsageError
 
 PAPER_METHODS = 'tapf,rt-apf,ri-apf'
 
 
 @contextmanager
 def progress_bar(total: int, description: str, unit: str = 'cycle') -> Iterator[Any]:
-    """A tqdm bar on stderr when stderr is a terminal, else a no-op; yields ``update(n)``."""
+    """Draw a tqdm bar on stderr when stderr is a terminal, else nothing; yield ``update(n)``."""
     if not sys.stderr.isatty():
         yield None
         return
@@ -51,7 +52,7 @@ def _positive(name: str, value: int) -> int:
 
 
 def bench_setup(args: argparse.Namespace):
-    """The :class:`~ripf_nav.core.montecarlo.BenchSetup` that ``args`` describe."""
+    """Return the :class:`~ripf_nav.core.montecarlo.BenchSetup` that ``args`` describe."""
     from ripf_nav.core.montecarlo import BenchSetup
     from ripf_nav.io.config import effective_params, parse_set_options
     from ripf_nav.io.scenarios import load_scenario
@@ -75,7 +76,7 @@ def bench_setup(args: argparse.Namespace):
 
 
 def format_table(report: Dict[str, Any]) -> str:
-    """The human table of one ``bench`` report (ours beside the paper's where it has one)."""
+    """Format one ``bench`` report as a table (ours beside the paper's where it has one)."""
     lines = [f"{report['scenario']}: {report['trials']} maps (seed {report['seed']}), "
              f"{report['model']} model, {report.get('wall_time_s', 0.0):.2f} s wall, "
              f"{report.get('workers', 1)} worker(s)",
@@ -103,7 +104,7 @@ def format_table(report: Dict[str, Any]) -> str:
 
 
 def command_bench(args: argparse.Namespace) -> int:
-    """``ripf-nav bench``: Monte-Carlo runs on seeded maps, every method on the same maps."""
+    """Run ``ripf-nav bench``: Monte-Carlo runs on seeded maps, every method on the same maps."""
     from ripf_nav.core.montecarlo import bench_report, machine_info, progress_total, run_methods
     from ripf_nav.core.schema import as_dict
     workers = _positive('--workers', args.workers)
@@ -130,7 +131,8 @@ def command_bench(args: argparse.Namespace) -> int:
         (out / 'bench.txt').write_text(text + '\n')
         from ripf_nav.report.reproduce import plot_bench_table
         figure = plot_bench_table(out / 'bench.png', report)
-        print(f'wrote {out / "bench.json"}, {out / "bench.txt"}, {figure}', file=human_stream(args))
+        print(f'wrote {out / "bench.json"}, {out / "bench.txt"}, {figure}',
+              file=human_stream(args))
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write('\n')
@@ -138,7 +140,7 @@ def command_bench(args: argparse.Namespace) -> int:
 
 
 def command_reproduce(args: argparse.Namespace) -> int:
-    """``ripf-nav reproduce``: every table and figure a simulation can regenerate."""
+    """Run ``ripf-nav reproduce``: every table and figure a simulation can regenerate."""
     from ripf_nav.report.reproduce import run_reproduction
     trials = _positive('--trials', args.trials)
     seeds = _positive('--seeds', args.seeds)
@@ -161,7 +163,8 @@ def command_reproduce(args: argparse.Namespace) -> int:
 
 
 def add_bench_subcommands(subparsers) -> List[argparse.ArgumentParser]:
-    """Register ``bench`` and ``reproduce`` on the ``ripf-nav`` subparsers.
+    """
+    Register ``bench`` and ``reproduce`` on the ``ripf-nav`` subparsers.
 
     Parameters
     ----------
@@ -172,23 +175,24 @@ def add_bench_subcommands(subparsers) -> List[argparse.ArgumentParser]:
     -------
     list of argparse.ArgumentParser
         The ``bench`` and ``reproduce`` parsers; each sets ``handler`` (returns an exit code).
+
     """
     bench = subparsers.add_parser(
         'bench', help='Monte-Carlo runs on seeded random maps (Table 2)',
         description='Every method on the same seeded maps; successes, collisions, timeouts '
-        'and the path length of the successes, beside the paper\'s Table 2 on random_dense.')
+        "and the path length of the successes, beside the paper's Table 2 on random_dense.")
     bench.add_argument('--scenario', default='random_dense',
                        help='shipped scenario name or path (default: random_dense)')
     bench.add_argument('--method', default=PAPER_METHODS,
                        help=f'one method, a comma-separated list, or all (default: '
-                       f'{PAPER_METHODS}, the paper\'s three)')
+                       f"{PAPER_METHODS}, the paper's three)")
     bench.add_argument('--trials', type=int, default=100,
                        help='number of maps (default 100, as the paper)')
     bench.add_argument('--seed', type=int, default=None,
-                       help='seed of numpy default_rng for the maps (default: the scenario\'s '
+                       help="seed of numpy default_rng for the maps (default: the scenario's "
                        'random.seed, 0 for random_dense)')
     bench.add_argument('--model', choices=('point', 'unicycle', 'dynamics'),
-                       help='motion model (default: the scenario\'s, else point); point and '
+                       help="motion model (default: the scenario's, else point); point and "
                        'unicycle run all trials as one batch; dynamics (the adaptive controller '
                        'and uncertain dynamics, a single-robot model) loops over the trials, a '
                        'few seconds each')
@@ -208,7 +212,7 @@ def add_bench_subcommands(subparsers) -> List[argparse.ArgumentParser]:
     bench.set_defaults(handler=command_bench)
 
     reproduce = subparsers.add_parser(
-        'reproduce', help='regenerate the paper\'s simulated tables and figures',
+        'reproduce', help="regenerate the paper's simulated tables and figures",
         description='Table 2 (with seeds for 95 % intervals), Fig. 3, Fig. 9, Fig. 10 and '
         'sensitivity tables, as PNGs and reproduction.json in --out.')
     reproduce.add_argument('--out', default='out/reproduction',

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
+import sys
 
 import numpy as np
-
-from ripf_nav.cli.common import UsageError, human_stream, parse_methods
+from ripf_nav.cli.common import human_stream, parse_methods, UsageError
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 

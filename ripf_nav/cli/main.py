@@ -1,4 +1,5 @@
-"""``ripf-nav``: command-line entry point (subcommands return an exit code).
+"""
+``ripf-nav``: command-line entry point (subcommands return an exit code).
 
 Exit codes: 0 ok; 1 the run failed its check; 2 bad input with a one-line reason.
 With ``--json`` one JSON document goes to stdout and human text to stderr.
@@ -18,7 +19,7 @@ from ripf_nav.core.schema import ParameterError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``ripf-nav`` argument parser."""
+    """Build the ``ripf-nav`` argument parser."""
     parser = argparse.ArgumentParser(prog='ripf-nav', description=__doc__.splitlines()[0])
     parser.add_argument('--version', action='version', version=f'ripf-nav {__version__}')
     sub = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')

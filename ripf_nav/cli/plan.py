@@ -76,7 +76,7 @@ def command_plan(args: argparse.Namespace) -> int:
 
 
 def dynamics_motion(start, planner, controller_mode: str, sim) -> DynamicsMotion:
-    """The dynamics motion model with the planner's speed limits and the chosen controller."""
+    """Build the dynamics motion model with the planner's speed limits and the controller."""
     controller = ControllerParams(mode=controller_mode, v_max=planner.v_max,
                                   omega_max=planner.omega_max)
     duration = sim.max_cycles * sim.dt
@@ -89,7 +89,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     plan = sub.add_parser('plan', help='run the planner offline on a scenario')
     add_common_options(plan, 'fixed_local_minima')
     plan.add_argument('--model', choices=('point', 'unicycle', 'dynamics'),
-                      help='offline motion model (default: the scenario\'s, else point)')
+                      help="offline motion model (default: the scenario's, else point)")
     plan.add_argument('--controller', choices=CONTROLLER_MODES, default='adaptive',
                       help='--model dynamics: adaptive (the paper), fixed (adaptation off) or '
                       'oracle (computed torque with the true parameters)')

@@ -1,4 +1,5 @@
-"""The planner's command through the adaptive controller and the uncertain dynamics.
+"""
+The planner's command through the adaptive controller and the uncertain dynamics.
 
 :class:`DynamicsMotion` is a ``motion(pose, cycle, sim)`` model for
 :func:`ripf_nav.core.simulate.simulate` (one trial): each control cycle of ``sim.dt`` holds the
@@ -12,11 +13,10 @@ from __future__ import annotations
 from typing import Dict, List
 
 import numpy as np
-
 from ripf_nav.core.params import SimulationParams
 from ripf_nav.core.planner import CycleResult
-from ripf_nav.core.tracking import (TrackingSetup, initial_tracking_state, lyapunov_value,
-                                    tracking_step)
+from ripf_nav.core.tracking import (initial_tracking_state, lyapunov_value, tracking_step,
+                                    TrackingSetup)
 
 #: Relative slack on the Lyapunov bound check (floating point only).
 BOUND_TOLERANCE = 1e-9
@@ -56,11 +56,11 @@ class DynamicsMotion:
         return np.array([[x, y, theta]])
 
     def arrays(self) -> Dict[str, np.ndarray]:
-        """The records as arrays over cycles."""
+        """Return the records as arrays over cycles."""
         return {k: np.array(v, float) for k, v in self.records.items()}
 
     def summary(self) -> Dict[str, object]:
-        """JSON fields of ``plan --model dynamics`` (INTERFACES.md)."""
+        """Return the JSON fields of ``plan --model dynamics`` (INTERFACES.md)."""
         data = self.arrays()
         if not len(data['t']):
             return {'rms_e1': 0.0, 'rms_e2': 0.0, 'max_abs_torque_nm': 0.0,

@@ -1,4 +1,5 @@
-"""The paper's adaptive velocity-tracking controller (Sec. 3.4, eq. (20)-(25); SPEC 6).
+"""
+The paper's adaptive velocity-tracking controller (Sec. 3.4, eq. (20)-(25); SPEC 6).
 
 With e = u - u_d (20) and the regressor Y = Y(omega, u_d, u_d_dot) of Property 2 (21),
 
@@ -33,12 +34,12 @@ The state is explicit (:class:`ControllerState`, plain floats) and every functio
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Tuple
 
-from ripf_nav.core.dynamics import (RobotParams, parameter_vector, quantise_command,
-                                    reflected_inertia, reflected_mass)
+from ripf_nav.core.dynamics import (parameter_vector, quantise_command, reflected_inertia,
+                                    reflected_mass, RobotParams)
 from ripf_nav.core.schema import parameter, validate_fields
 
 CONTROLLER_MODES = ('adaptive', 'fixed', 'oracle')
@@ -147,7 +148,7 @@ def _schedule_integral(t: float, exponential: bool, rho0: float, decay: float) -
 
 
 def _floor_crossing(params: ControllerParams) -> Tuple[float, float]:
-    """Time at which the schedule meets ``rho_floor``, and the integral up to then."""
+    """Return the time at which the schedule meets ``rho_floor``, and the integral up to then."""
     floor, rho0 = params.rho_floor, params.rho_initial
     if floor <= 0.0:
         return math.inf, math.inf
@@ -160,7 +161,12 @@ def _floor_crossing(params: ControllerParams) -> Tuple[float, float]:
 
 
 def rho(t: float, params: ControllerParams) -> float:
-    """rho(t) > 0 of (24): rho0 e^(-c t) or rho0/(1+t)^2 (SPEC 6 [OURS]), >= rho_floor."""
+    """
+    Return the schedule value of (24) at time ``t`` [s], > 0.
+
+    rho0 e^(-c t) (exponential) or rho0/(1+t)^2 (inverse_square) (SPEC 6 [OURS]), never below
+    ``rho_floor``.
+    """
     if params.rho_schedule == 'exponential':
         value = params.rho_initial * math.exp(-params.rho_decay * t)
     else:
@@ -169,8 +175,12 @@ def rho(t: float, params: ControllerParams) -> float:
 
 
 def rho_integral(t: float, params: ControllerParams) -> float:
-    """int_0^t rho(s) ds [s]; tends to rho0/c (exponential) or rho0 (inverse_square) when
-    ``rho_floor`` = 0, and grows like ``rho_floor * t`` otherwise."""
+    """
+    Return int_0^t rho(s) ds [s] of the schedule (24).
+
+    It tends to rho0/c (exponential) or rho0 (inverse_square) when ``rho_floor`` = 0, and grows
+    like ``rho_floor * t`` otherwise.
+    """
     t_cross, at_cross = _floor_crossing(params)
     if t <= t_cross:
         return _schedule_integral(t, params.rho_schedule == 'exponential', params.rho_initial,
@@ -191,7 +201,8 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
                        params: ControllerParams,
                        disturbance_bounds: Tuple[float, float] = (0.0, 0.0), *,
                        adaptation_sign: float = -1.0) -> ControllerConstants:
-    """Fold the parameters into :class:`ControllerConstants` (do this once per run).
+    """
+    Fold the parameters into :class:`ControllerConstants` (do this once per run).
 
     Parameters
     ----------
@@ -206,6 +217,7 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
     adaptation_sign
         -1 gives (25).  +1 flips the update law to g_hat_dot = +Lambda Y^T e; for tests that
         show the sign matters.  Not a ROS parameter on purpose.
+
     """
     g_true = tuple(float(x) for x in parameter_vector(true_robot))
     r, b = nominal_robot.wheel_radius, nominal_robot.half_axle
@@ -240,7 +252,8 @@ def lyapunov_function(state: ControllerState, velocity: Tuple[float, float],
 
 def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, cmd_w: float,
                       dt: float, k: ControllerConstants) -> tuple:
-    """The controller on plain floats (the body of :func:`controller_step_prepared`).
+    """
+    Run the controller on plain floats (the body of :func:`controller_step_prepared`).
 
     ``flat_state`` is ``(v_d, omega_d, g1, g2, g3, b1, b2, rho_integral, t)`` (the fields of
     :class:`ControllerState` in order, flattened) and the command is already quantised.
@@ -248,8 +261,8 @@ def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, c
     omega_d_dot)``.  Used directly by the 1 kHz tracking loop to avoid building tuples.
     """
     (mode, (kd1, kd2), (lam1, lam2, lam3), (kap1, kap2), rho_exponential, rho0, rho_decay,
-     rho_floor, (b1_lim, b2_lim), floor_time, floor_integral, tf, v_max, omega_max, half_r, half_r_over_b, b, rim_max, (gt1, gt2, gt3), (fv, fw),
-     (bb1, bb2), adaptation_sign, _) = k
+     rho_floor, (b1_lim, b2_lim), floor_time, floor_integral, tf, v_max, omega_max, half_r,
+     half_r_over_b, b, rim_max, (gt1, gt2, gt3), (fv, fw), (bb1, bb2), adaptation_sign, _) = k
     vd, wd, g1, g2, g3, b1h, b2h, _, t = flat_state
     cmd_v = v_max if cmd_v > v_max else (-v_max if cmd_v < -v_max else cmd_v)
     cmd_w = omega_max if cmd_w > omega_max else (-omega_max if cmd_w < -omega_max else cmd_w)
@@ -314,7 +327,8 @@ def unflatten_state(flat: FlatState) -> ControllerState:
 def controller_step_prepared(state: ControllerState, velocity: Tuple[float, float],
                              u_d_command: Tuple[float, float], dt: float,
                              k: ControllerConstants):
-    """One controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
+    """
+    One controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
 
     Parameters
     ----------
@@ -335,6 +349,7 @@ def controller_step_prepared(state: ControllerState, velocity: Tuple[float, floa
         ``(new_state, (tau_R, tau_L), info)``: the state at ``time + dt``, the wheel torques
         [N m] to hold over the step and a :class:`ControllerInfo`.  The estimates are advanced
         by an explicit Euler step of (25); the filter and int rho exactly.
+
     """
     cmd_v, cmd_w = quantise_command(u_d_command, k.nominal_robot)
     new_flat, tau_r, tau_l, e1, e2, tb1, tb2, V, vd_dot, wd_dot = controller_kernel(
@@ -348,7 +363,8 @@ def controller_step(ctrl_state: ControllerState, velocity: Tuple[float, float],
                     u_d_command: Tuple[float, float], dt: float, nominal_robot: RobotParams,
                     true_robot: RobotParams, params: ControllerParams,
                     disturbance_bounds: Tuple[float, float] = (0.0, 0.0)):
-    """One controller period; :func:`prepare_controller` + :func:`controller_step_prepared`.
+    """
+    One controller period; :func:`prepare_controller` + :func:`controller_step_prepared`.
 
     ``true_robot`` and ``disturbance_bounds`` are used only by the ``oracle`` mode and by the
     diagnostic V (28); the adaptive and fixed laws see the nominal robot only.
@@ -357,6 +373,7 @@ def controller_step(ctrl_state: ControllerState, velocity: Tuple[float, float],
     -------
     tuple
         ``(new_ctrl_state, (tau_R, tau_L), info)``, see :func:`controller_step_prepared`.
+
     """
     constants = prepare_controller(nominal_robot, true_robot, params, disturbance_bounds)
     return controller_step_prepared(ctrl_state, velocity, u_d_command, dt, constants)

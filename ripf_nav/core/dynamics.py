@@ -1,4 +1,5 @@
-"""Uncertain differential-drive dynamics: the paper's model (1)-(3) made concrete (SPEC 1.1).
+"""
+Uncertain differential-drive dynamics: the paper's model (1)-(3) made concrete (SPEC 1.1).
 
 The body velocity ``u = [v, omega]`` obeys (3), ``M u_dot + C(q_dot) u + tau_d = B tau``, with
 
@@ -19,12 +20,11 @@ agrees with the numpy path.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Tuple
 
 import numpy as np
-
 from ripf_nav.core.schema import parameter, validate_fields
 
 FloatTuple5 = Tuple[float, float, float, float, float]
@@ -32,7 +32,8 @@ FloatTuple5 = Tuple[float, float, float, float, float]
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Physical parameters of a differential-drive robot; defaults are a Turtlebot3 Burger.
+    """
+    Physical parameters of a differential-drive robot; defaults are a Turtlebot3 Burger.
 
     Sources of the defaults:
 
@@ -94,7 +95,8 @@ def mass_matrix(robot: RobotParams) -> np.ndarray:
 
 
 def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
-    """Centripetal/Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
+    """
+    Centripetal/Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
 
     Parameters
     ----------
@@ -107,6 +109,7 @@ def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
     -------
     numpy.ndarray
         ``(2, 2)`` or ``(N, 2, 2)``; skew-symmetric, so M_dot - 2C is too (Property 1).
+
     """
     omega = np.asarray(omega, dtype=float)
     k = robot.mass * robot.com_offset * omega
@@ -135,7 +138,8 @@ def parameter_vector(robot: RobotParams) -> np.ndarray:
 
 
 def regressor(omega, xi, xi_dot) -> np.ndarray:
-    """Regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
+    """
+    Regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
 
     Y = [[xi_dot_1, 0, -omega xi_2], [0, xi_dot_2, omega xi_1]].
 
@@ -150,6 +154,7 @@ def regressor(omega, xi, xi_dot) -> np.ndarray:
     -------
     numpy.ndarray
         ``(2, 3)`` or ``(N, 2, 3)``.
+
     """
     omega = np.asarray(omega, dtype=float)
     xi = np.asarray(xi, dtype=float)
@@ -180,7 +185,8 @@ def quantise_command(command: Tuple[float, float], robot: RobotParams) -> Tuple[
 
 
 def dynamics_derivative(state, torques, tau_d, robot: RobotParams) -> np.ndarray:
-    """Time derivative of the state under (1) and (3) (no limits applied here).
+    """
+    Time derivative of the state under (1) and (3) (no limits applied here).
 
     m_bar v_dot = m d omega**2 + (tau_R + tau_L)/r - tau_d1 - f_v v
     I_bar omega_dot = -m d omega v + b (tau_R - tau_L)/r - tau_d2 - f_omega omega
@@ -200,6 +206,7 @@ def dynamics_derivative(state, torques, tau_d, robot: RobotParams) -> np.ndarray
     -------
     numpy.ndarray
         ``(..., 5)`` ``[x_dot, y_dot, theta_dot, v_dot, omega_dot]``.
+
     """
     state = np.asarray(state, dtype=float)
     torques = np.asarray(torques, dtype=float)
@@ -229,7 +236,8 @@ def limit_wheel_speeds(state, robot: RobotParams) -> np.ndarray:
 
 
 def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.ndarray:
-    """Advance the state by ``dt`` [s] with wheel limits; classical RK4 (vectorised).
+    """
+    Advance the state by ``dt`` [s] with wheel limits; classical RK4 (vectorised).
 
     The torques and the disturbance are held constant over the step (zero-order hold, as a
     digital controller does).  The torques are first clipped to +-``max_wheel_torque``; after
@@ -259,6 +267,7 @@ def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.nd
     -------
     numpy.ndarray
         New ``(..., 5)`` state.
+
     """
     state = np.asarray(state, dtype=float)
     torques = np.clip(np.asarray(torques, dtype=float), -robot.max_wheel_torque,
@@ -296,7 +305,8 @@ def plant_constants(robot: RobotParams) -> PlantConstants:
 
 def dynamics_step_floats(state: FloatTuple5, tau_r: float, tau_l: float, tau_d1: float,
                          tau_d2: float, dt: float, plant: PlantConstants) -> FloatTuple5:
-    """Scalar, allocation-free twin of :func:`dynamics_step` for one robot.
+    """
+    Scalar, allocation-free twin of :func:`dynamics_step` for one robot.
 
     Same model, limits and RK4 scheme; ``state`` is a 5-tuple of floats and so is the result.
     About 2 us per call in CPython, against ~125 us for the numpy version at this size.

@@ -1,5 +1,7 @@
-"""Safety layers on the planner's command (both on by default): the clearance guard and the
-goal-approach limit.
+"""
+Limit the planner's command near obstacles and near the goal (both layers on by default).
+
+The two safety layers are the clearance guard and the goal-approach limit.
 
 Goal-approach limit
     Near the goal the improved attraction keeps ``v = min(k_v |F|, v_max)`` at ``v_max`` while
@@ -55,8 +57,11 @@ def goal_approach_limit(command: Tuple[float, float], position: Tuple[float, flo
 def clearance_guard(command: Tuple[float, float], position: Tuple[float, float], heading: float,
                     centres: np.ndarray, radii: np.ndarray,
                     params: PlannerParams) -> Tuple[Tuple[float, float], bool]:
-    """Scale v by ``clip((s - robot_radius) / clearance_margin, 0, 1)`` when heading towards
-    the nearest obstacle surface at distance ``s``.
+    """
+    Scale v by ``clip((s - robot_radius) / clearance_margin, 0, 1)`` towards an obstacle.
+
+    ``s`` is the distance to the nearest obstacle surface; the scaling applies while the robot
+    heads towards it.
 
     Returns the (possibly) reduced command and whether the guard is active (the body within
     the margin of some obstacle, whatever the heading).

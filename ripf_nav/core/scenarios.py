@@ -1,4 +1,5 @@
-"""Scenarios: start, goal, obstacles and overrides (validated data) and seeded random dense maps.
+"""
+Scenarios: start, goal, obstacles and overrides (validated data) and seeded random dense maps.
 
 Format (INTERFACES.md)::
 
@@ -18,8 +19,8 @@ Errors raise :class:`ScenarioError` naming the file, the field and the value.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
@@ -35,8 +36,12 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class RandomMapSpec:
-    """Generator of random circular obstacles (SPEC 9: i.i.d. uniform centres, re-drawn when a
-    disc reaches within ``start_clearance`` of the start; overlap with the goal is allowed)."""
+    """
+    Generator of random circular obstacles (SPEC 9).
+
+    Centres are i.i.d. uniform, re-drawn when a disc reaches within ``start_clearance`` of the
+    start; overlap with the goal is allowed.
+    """
 
     count: int
     radius: Tuple[float, float]   #: (low, high); equal for a fixed radius [m]
@@ -63,7 +68,8 @@ class Scenario:
 
     def obstacles(self, trials: int = 1, seed: Optional[int] = None
                   ) -> Tuple[np.ndarray, np.ndarray]:
-        """Obstacles of ``trials`` maps: ``(T, N, 2)`` centres and ``(T, N)`` radii.
+        """
+        Obstacles of ``trials`` maps: ``(T, N, 2)`` centres and ``(T, N)`` radii.
 
         Fixed obstacles are the same in every map; random ones are drawn from
         ``np.random.default_rng(seed)`` (the spec's seed by default), map after map.
@@ -81,7 +87,8 @@ class Scenario:
 
 def random_obstacles(spec: RandomMapSpec, start: np.ndarray, trials: int,
                      rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
-    """Draw ``trials`` maps of ``spec.count`` discs; returns ``(T, N, 2)`` and ``(T, N)``.
+    """
+    Draw ``trials`` maps of ``spec.count`` discs; returns ``(T, N, 2)`` and ``(T, N)``.
 
     Centres are uniform in ``spec.region`` and radii uniform in ``spec.radius``; a disc whose
     surface comes within ``start_clearance`` of ``start`` is re-drawn (vectorised rounds).
@@ -200,7 +207,8 @@ def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
     for i, item in enumerate(obstacles):
         where = f'{source}: obstacles[{i}]'
         obstacle = _mapping(where, item, ('x', 'y', 'radius'))
-        centres.append((_number(f'{where}.x', obstacle['x']), _number(f'{where}.y', obstacle['y'])))
+        centres.append((_number(f'{where}.x', obstacle['x']),
+                        _number(f'{where}.y', obstacle['y'])))
         radii.append(_number(f'{where}.radius', obstacle['radius'], positive=True))
     bounds: Tuple[float, ...] = ()
     if data.get('bounds') is not None:

@@ -1,4 +1,5 @@
-"""Parameter schema helpers shared by every frozen parameter dataclass.
+"""
+Parameter schema helpers shared by every frozen parameter dataclass.
 
 Each component (planner, offline simulation, robot, controller, ...) has one frozen dataclass
 whose fields are declared with :func:`parameter`.  The field metadata carries the description,
@@ -23,7 +24,8 @@ def parameter(default: Any, description: str, unit: str = '', low: Optional[floa
               high: Optional[float] = None, choices: Optional[Sequence[str]] = None,
               length: Optional[Sequence[int]] = None, runtime: bool = True,
               integer: bool = False) -> Any:
-    """Declare a dataclass field with its schema metadata.
+    """
+    Declare a dataclass field with its schema metadata.
 
     Parameters
     ----------
@@ -43,6 +45,7 @@ def parameter(default: Any, description: str, unit: str = '', low: Optional[floa
         True when changing the value on a running node is safe.
     integer
         True for an integer-valued parameter.
+
     """
     return dataclasses.field(default=default, metadata={
         'description': description, 'unit': unit, 'low': low, 'high': high,
@@ -123,7 +126,7 @@ def from_mapping(cls: Type[T], values: Mapping[str, Any], base: Optional[T] = No
 def split_by_schema(values: Mapping[str, Any],
                     classes: Sequence[Type[Any]], source: str = 'parameters') -> Tuple[dict, ...]:
     """Split one flat mapping into one dict per schema class; unknown names are errors."""
-    parts = [dict() for _ in classes]
+    parts = [{} for _ in classes]
     names = [field_map(c) for c in classes]
     for key, value in values.items():
         for part, fields in zip(parts, names):

@@ -1,4 +1,5 @@
-"""Velocity tracking of the uncertain robot: the adaptive controller (22)-(25) driving (1)-(3).
+"""
+Velocity tracking of the uncertain robot: the adaptive controller (22)-(25) driving (1)-(3).
 
 How the planner side uses it (one call per planner cycle, command held over the call)::
 
@@ -22,17 +23,16 @@ Also here: the uncertainty model (:class:`UncertaintyParams`, :func:`true_robot`
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
+import math
 from typing import Callable, NamedTuple, Optional, Tuple
 
 import numpy as np
-
-from ripf_nav.core.controller import (ControllerConstants, ControllerParams, ControllerState,
-                                      controller_kernel, flatten_state, initial_controller_state,
+from ripf_nav.core.controller import (controller_kernel, ControllerConstants, ControllerParams,
+                                      ControllerState, flatten_state, initial_controller_state,
                                       lyapunov_function, prepare_controller, unflatten_state)
-from ripf_nav.core.dynamics import (PlantConstants, RobotParams, dynamics_step_floats,
-                                    plant_constants, quantise_command)
+from ripf_nav.core.dynamics import (dynamics_step_floats, plant_constants, PlantConstants,
+                                    quantise_command, RobotParams)
 from ripf_nav.core.schema import parameter, validate_fields
 
 DISTURBANCE_KINDS = ('none', 'sinusoid', 'random', 'step')
@@ -70,7 +70,7 @@ class UncertaintyParams:
 
 
 def true_robot(nominal: RobotParams, uncertainty: UncertaintyParams) -> RobotParams:
-    """The simulated ("true") robot: scaled mass and yaw inertia, true d, optional friction."""
+    """Return the simulated ("true") robot: scaled mass and yaw inertia, true d, friction."""
     friction = uncertainty.friction_coefficients if uncertainty.viscous_friction else (0.0, 0.0)
     return dataclasses.replace(
         nominal, mass=nominal.mass * (1.0 + uncertainty.mass_mismatch),
@@ -89,7 +89,8 @@ class DisturbanceTable(NamedTuple):
 
 def disturbance_table(uncertainty: UncertaintyParams, duration: float,
                       rng: Optional[np.random.Generator] = None) -> DisturbanceTable:
-    """Draw the knots of the random disturbance for ``duration`` [s] (it repeats after that).
+    """
+    Draw the knots of the random disturbance for ``duration`` [s] (it repeats after that).
 
     Parameters
     ----------
@@ -99,6 +100,7 @@ def disturbance_table(uncertainty: UncertaintyParams, duration: float,
         Time covered before the table repeats [s].
     rng
         Source of randomness; default ``np.random.default_rng(uncertainty.disturbance_seed)``.
+
     """
     rng = rng if rng is not None else np.random.default_rng(uncertainty.disturbance_seed)
     interval = 1.0 / uncertainty.disturbance_frequency
@@ -110,7 +112,8 @@ def disturbance_table(uncertainty: UncertaintyParams, duration: float,
 
 def disturbance(t: float, uncertainty: UncertaintyParams,
                 table: Optional[DisturbanceTable] = None) -> Tuple[float, float]:
-    """tau_d(t) = (tau_d1 [N], tau_d2 [N m]) with |tau_d_i| <= b_i.
+    """
+    tau_d(t) = (tau_d1 [N], tau_d2 [N m]) with |tau_d_i| <= b_i.
 
     ``sinusoid``: (b1 sin(2 pi f t), b2 cos(2 pi f t)); ``step``: (b1, b2) from
     ``disturbance_step_time`` on; ``random``: linear interpolation between the knots of
@@ -155,7 +158,7 @@ class TrackingState(NamedTuple):
 
     @property
     def time(self) -> float:
-        """Simulated time [s]."""
+        """Return the simulated time [s]."""
         return self.controller.time
 
 
@@ -179,7 +182,8 @@ def make_tracking_setup(nominal_robot: Optional[RobotParams] = None,
                         controller_params: Optional[ControllerParams] = None,
                         duration: float = 600.0, rng: Optional[np.random.Generator] = None, *,
                         adaptation_sign: float = -1.0) -> TrackingSetup:
-    """Build the :class:`TrackingSetup`; defaults: Burger, SPEC 9 gains, 20 % mismatch.
+    """
+    Build the :class:`TrackingSetup`; defaults: Burger, SPEC 9 gains, 20 % mismatch.
 
     ``duration`` [s] and ``rng`` only shape the random disturbance table; ``adaptation_sign``
     is passed to :func:`~ripf_nav.core.controller.prepare_controller` (tests only).
@@ -216,7 +220,8 @@ def lyapunov_value(sim_state: TrackingState, setup: TrackingSetup) -> float:
 
 def tracking_step(sim_state: TrackingState, u_d_command: Tuple[float, float], dt: float,
                   n_substeps: int, setup: TrackingSetup):
-    """Advance ``dt`` [s] in ``n_substeps`` sub-steps of controller (22)-(25) + dynamics (3).
+    """
+    Advance ``dt`` [s] in ``n_substeps`` sub-steps of controller (22)-(25) + dynamics (3).
 
     Parameters
     ----------
@@ -236,6 +241,7 @@ def tracking_step(sim_state: TrackingState, u_d_command: Tuple[float, float], dt
     tuple
         ``(new_state, diagnostics)``: a :class:`TrackingState` at ``time + dt`` and a
         :class:`TrackingDiagnostics`.
+
     """
     if n_substeps < 1:
         raise ValueError(f'n_substeps = {n_substeps!r}: must be >= 1')
@@ -276,7 +282,8 @@ def simulate_tracking(reference_fn: Callable[[float], Tuple[float, float]], dura
                       dt: float = 0.01, setup: Optional[TrackingSetup] = None,
                       substep_dt: float = 0.001,
                       initial_state: Optional[TrackingState] = None) -> dict:
-    """Track ``reference_fn(t) -> (v_d, omega_d)`` for ``duration`` [s]; record every ``dt``.
+    """
+    Track ``reference_fn(t) -> (v_d, omega_d)`` for ``duration`` [s]; record every ``dt``.
 
     The reference is sampled at the start of each ``dt`` and held (as a planner would); each
     ``dt`` is ``round(dt / substep_dt)`` controller/dynamics sub-steps.
@@ -290,6 +297,7 @@ def simulate_tracking(reference_fn: Callable[[float], Tuple[float, float]], dura
         of the last sub-step, ``e_abs_max`` (K, 2) over the call, ``g_hat`` (K, 3), ``b_hat``
         (K, 2), ``V`` (K,) last sub-step, ``V_max`` (K,) over the call, ``V_bound`` (K,)
         V(0) + (b1 + b2) int_0^t rho, ``torque_saturated`` (K,) bool; and ``V0`` (float).
+
     """
     setup = setup if setup is not None else make_tracking_setup(duration=duration)
     state = initial_state if initial_state is not None else initial_tracking_state(setup)

@@ -1,4 +1,5 @@
-"""Parameter files, ``--set NAME=VALUE`` overrides and the effective parameters of a run.
+"""
+Parameter files, ``--set NAME=VALUE`` overrides and the effective parameters of a run.
 
 Precedence (later wins): schema defaults (= ``config/planner.yaml``), the scenario's ``limits``
 and ``params``, a ``--params`` file (``ripf_planner: ros__parameters:`` or ``/**``), then each
@@ -11,11 +12,10 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 
-import yaml
-
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import ParameterError, split_by_schema
+import yaml
 
 NODE_NAME = 'ripf_planner'
 #: ROS-level parameters a node file may carry that the planner schema does not own.
@@ -23,7 +23,7 @@ ROS_ONLY_PARAMETERS = ('use_sim_time',)
 
 
 def ros_parameters_block(data: Any, source: str, node_name: str = NODE_NAME) -> Dict[str, Any]:
-    """The ``ros__parameters`` mapping for ``node_name`` (or ``/**``) in a loaded YAML file."""
+    """Return the ``ros__parameters`` mapping for ``node_name`` (or ``/**``) in loaded YAML."""
     if not isinstance(data, Mapping):
         raise ParameterError(f'{source}: expected "{node_name}: ros__parameters:" at the top')
     for key in (node_name, '/' + node_name, '/**'):
@@ -70,7 +70,7 @@ def _apply(planner: PlannerParams, sim: SimulationParams, values: Mapping[str, A
 def effective_params(scenario: Optional[Scenario] = None, params_file: Optional[str] = None,
                      overrides: Optional[Mapping[str, Any]] = None
                      ) -> Tuple[PlannerParams, SimulationParams]:
-    """The planner and simulation parameters of one offline run (precedence in module doc)."""
+    """Return the planner and simulation parameters of one offline run (precedence above)."""
     planner, sim = PlannerParams(), SimulationParams()
     if scenario is not None:
         planner, sim = _apply(planner, sim, dict(scenario.limits), f'{scenario.source}: limits')

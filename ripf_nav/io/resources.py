@@ -1,4 +1,5 @@
-"""Find the package's shipped data (``config/``) the same way under every install.
+"""
+Find the package's shipped data (``config/``) the same way under every install.
 
 Search order:
 
@@ -34,12 +35,14 @@ def _candidates(module_file: Path, environ: dict) -> Iterator[Path]:
 
 
 def share_directory(environ: Optional[dict] = None) -> Path:
-    """The directory holding ``package.xml`` and ``config/`` for the running code.
+    """
+    Return the directory holding ``package.xml`` and ``config/`` for the running code.
 
     Raises
     ------
     FileNotFoundError
         When no install layout or source tree provides ``config/``.
+
     """
     env = dict(os.environ) if environ is None else environ
     for candidate in _candidates(Path(__file__), env):
@@ -50,5 +53,5 @@ def share_directory(environ: Optional[dict] = None) -> Path:
 
 
 def config_path(*parts: str) -> Path:
-    """A path under the shipped ``config/`` directory."""
+    """Return a path under the shipped ``config/`` directory."""
     return share_directory() / 'config' / Path(*parts)

@@ -1,4 +1,5 @@
-"""Scenario files: shipped names (``config/scenarios/*.yaml``) or paths, read and validated.
+"""
+Scenario files: shipped names (``config/scenarios/*.yaml``) or paths, read and validated.
 
 The YAML is parsed here; :func:`ripf_nav.core.scenarios.parse_scenario` validates the data.
 """
@@ -8,10 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Tuple
 
-import yaml
-
-from ripf_nav.core.scenarios import Scenario, ScenarioError, parse_scenario
+from ripf_nav.core.scenarios import parse_scenario, Scenario, ScenarioError
 from ripf_nav.io.resources import config_path
+import yaml
 
 
 def shipped_scenarios() -> Tuple[str, ...]:

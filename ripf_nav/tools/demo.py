@@ -1,4 +1,5 @@
-"""``ripf-nav demo``: the whole loop as a user would run it, recorded to a rosbag2 MCAP bag.
+"""
+``ripf-nav demo``: the whole loop as a user would run it, recorded to a rosbag2 MCAP bag.
 
 Starts ``sim_robot_node`` (publishing ``/clock``), ``planner_node`` and ``recorder_node`` as
 separate processes with ``--ros-args`` (``use_sim_time:=true`` for planner and recorder), waits
@@ -9,30 +10,29 @@ reports NAVIGATING), waits for GOAL_REACHED or the timeout, stops the nodes with
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List
 
-import numpy as np
-import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+import numpy as np
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from ripf_nav.io.bag.trajectory import recorded_trajectory
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import field_map
+from ripf_nav.io.bag.trajectory import recorded_trajectory
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
+import yaml
 
 #: Where planner and recorder must be subscribed before the goal goes out.
 REQUIRED_SUBSCRIPTIONS = {'/pose': ('ripf_planner', 'ripf_recorder'),
@@ -61,9 +61,11 @@ class DemoResult:
 
 
 def planner_parameter_file(scenario: Scenario, method: str, path: Path) -> Path:
-    """The planner's ros__parameters for ``scenario``: its planner overrides and ``method``.
+    """
+    Return the planner's ros__parameters for ``scenario``: its planner overrides and ``method``.
 
-    The scenario's ``limits`` are for offline models only; the node keeps the Burger's."""
+    The scenario's ``limits`` are for offline models only; the node keeps the Burger's.
+    """
     planner_fields = field_map(PlannerParams)
     values = {k: (list(v) if isinstance(v, tuple) else v) for k, v in scenario.params.items()
               if k in planner_fields and k not in ('v_max', 'omega_max')}
@@ -74,7 +76,7 @@ def planner_parameter_file(scenario: Scenario, method: str, path: Path) -> Path:
 
 
 def executable(name: str) -> str:
-    """A console script installed beside this interpreter (pip/editable) or on PATH (colcon)."""
+    """Return the console script beside this interpreter (pip/editable) or on PATH (colcon)."""
     candidate = Path(sys.executable).parent / name
     return str(candidate) if candidate.exists() else name
 
@@ -112,7 +114,8 @@ class DemoRunner:
         wall_start = time.monotonic()
         recorder_args = ['-p', 'use_sim_time:=true', '-p', f'output:={bag}']
         if self.topics:
-            recorder_args += ['-p', f'topics:={yaml.safe_dump(list(self.topics), default_flow_style=True).strip()}']
+            topics = yaml.safe_dump(list(self.topics), default_flow_style=True).strip()
+            recorder_args += ['-p', f'topics:={topics}']
         self.start('recorder_node', *recorder_args)
         sim_args = ['-p', f'scenario:={self.scenario_arg}', '-p', 'publish_clock:=true',
                     '-p', f'sim_speed:={self.speed}']
@@ -189,8 +192,12 @@ class DemoRunner:
                     self.log(f'planner: {status.message}')
 
     def matched(self, node: Node) -> bool:
-        """True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say
-        and the simulated robot's pose is on the graph."""
+        """
+        Tell whether the nodes are connected.
+
+        True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say and
+        the simulated robot's pose is on the graph.
+        """
         for topic, nodes in REQUIRED_SUBSCRIPTIONS.items():
             names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if not set(nodes) <= names:
@@ -222,12 +229,12 @@ class DemoRunner:
 
 
 def sim_now(node: Node) -> float:
-    """The demo node's ROS time: the latest /clock (0 before the first one)."""
+    """Return the demo node's ROS time [s]: the latest /clock (0 before the first one)."""
     return node.get_clock().now().nanoseconds * 1e-9
 
 
 def recorded_path_length(bag: Path) -> float:
-    """Length of the recorded ``/pose`` trajectory [m] (0 when the bag has no poses)."""
+    """Return the length of the recorded ``/pose`` trajectory [m] (0 without poses)."""
     points = recorded_trajectory(bag)
     if len(points) < 2:
         return 0.0
