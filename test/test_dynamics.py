@@ -119,7 +119,7 @@ def test_pure_spin_from_rest():
 
 def test_constant_torques_give_the_fresnel_closed_form():
     """
-    Check constant torques from rest against the closed form (Fresnel-free case d = 0).
+    Check constant unequal torques from rest against the Fresnel closed form (d = 0).
 
     d = 0, tau_R != tau_L from rest: v = a t, omega = alpha t, theta = alpha t^2 / 2, and
     x = (a/alpha) sin(theta), y = (a/alpha) (1 - cos(theta)).

@@ -21,8 +21,8 @@ wheel of the nominal robot would exceed its speed limit: the Burger's XL430 whee
 b_hat grow without bound (25) and breaks the bound on V.
 [OURS] rho(t) is kept above ``rho_floor`` (default 0.005): once rho0 e^(-c t) is far below
 the per-step velocity change b_hat dt / I_bar, the sampled law (24) acts as b_hat sign(e),
-chatters at the sample rate and, b_hat being non-decreasing, winds itself up (measured: the
-SPEC 9 gains chatter at |e2| ~ 0.03 rad/s after 300 s, faster gains diverge).  V then obeys
+chatters at the sample rate and, b_hat being non-decreasing, winds itself up (on long runs
+the SPEC 9 gains chatter and faster gains diverge; RELIABILITY.md).  V then obeys
 V(t) <= V(0) + (b1 + b2) int rho with int rho growing like rho_floor t.  ``rho_floor = 0``
 gives the paper's law.
 

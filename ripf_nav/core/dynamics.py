@@ -247,8 +247,9 @@ def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.nd
     sin, with no closed form for d != 0 (and Fresnel integrals for x, y even at d = 0); the
     closed loop's fastest mode is k_d2 / I_bar ~ 20-30 1/s, so RK4's relative local error at
     1 kHz is ~(0.03)**5 / 120 ~ 1e-10 and the plant is effectively exact, leaving the
-    controller's zero-order hold as the only discretisation error.  The scalar twin costs
-    ~2 us per step, so a cheaper scheme would buy little.
+    controller's zero-order hold as the only discretisation error.  The scalar twin
+    (:func:`dynamics_step_floats`) keeps an RK4 step cheap, so a cheaper scheme would buy
+    little (BENCHMARKS.md, dynamics real-time factor).
 
     Parameters
     ----------
@@ -309,7 +310,8 @@ def dynamics_step_floats(state: FloatTuple5, tau_r: float, tau_l: float, tau_d1:
     Scalar, allocation-free twin of :func:`dynamics_step` for one robot.
 
     Same model, limits and RK4 scheme; ``state`` is a 5-tuple of floats and so is the result.
-    About 2 us per call in CPython, against ~125 us for the numpy version at this size.
+    It exists because at one robot's size numpy's per-call overhead dominates the arithmetic
+    (BENCHMARKS.md compares the two); the tests check it against :func:`dynamics_step`.
     """
     cos, sin = math.cos, math.sin
     lim = plant.max_torque
