@@ -44,7 +44,7 @@ def measure(seconds: float, tick: float = 0.01, substep: float = 0.001) -> dict:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    """Command-line entry point; returns the exit code."""
+    """Run the command line; return the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0,
                         help='simulated seconds to run (default 60)')

@@ -27,7 +27,7 @@ class EchoNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point."""
+    """Run the echo node until SIGINT/SIGTERM."""
     return run_node(EchoNode, args)
 
 

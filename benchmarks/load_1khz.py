@@ -83,14 +83,14 @@ def pair_answers(sent: Sequence[float], answers: Sequence[tuple]) -> Dict[int, f
 
 
 def per_second_medians(send_times: np.ndarray, latencies: np.ndarray, t0: float) -> List[float]:
-    """Median latency of the poses sent in each whole second after ``t0`` [same unit]."""
+    """Return the median latency of the poses sent in each whole second after ``t0``."""
     seconds = np.floor(send_times - t0).astype(int)
     return [float(np.median(latencies[seconds == s])) for s in range(seconds.max() + 1)
             if np.any(seconds == s)]
 
 
 def unanswered_runs(answered: np.ndarray) -> List[int]:
-    """Lengths of the runs of consecutive unanswered poses."""
+    """Return the lengths of the runs of consecutive unanswered poses."""
     runs, current = [], 0
     for flag in answered:
         if flag:
@@ -273,7 +273,7 @@ def measure(rate: float = 1000.0, seconds: float = 60.0, warmup: float = 1.0,
 
 
 def print_summary(report: dict, stream=sys.stderr) -> None:
-    """One human-readable paragraph of a :func:`measure` report."""
+    """Write one human-readable paragraph of a :func:`measure` report."""
     lat = report['latency_us']
     stream.write(
         f"{report['rate_hz']:g} Hz x {report['seconds']:g} s: answered "

@@ -39,7 +39,7 @@ ORIGIN = (0.0, 4.0)   #: lower-left grid place; the robot at (-5, 2) is > 5 m aw
 
 
 def grid(count: int) -> np.ndarray:
-    """``(count, 2)`` grid places, 40 columns wide, from :data:`ORIGIN`."""
+    """Return ``(count, 2)`` grid places, 40 columns wide, from :data:`ORIGIN`."""
     index = np.arange(count)
     return np.stack([ORIGIN[0] + SPACING * (index % 40),
                      ORIGIN[1] + SPACING * (index // 40)], axis=1).astype(float)
@@ -47,7 +47,7 @@ def grid(count: int) -> np.ndarray:
 
 def step_obstacles(places: np.ndarray, centres: np.ndarray,
                    rng: np.random.Generator) -> np.ndarray:
-    """One random-walk step of every centre, kept within :data:`JITTER` of its place."""
+    """Take one random-walk step of every centre, kept within :data:`JITTER` of its place."""
     moved = centres + rng.uniform(-STEP, STEP, centres.shape)
     offset = moved - places
     norm = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-12)
@@ -55,7 +55,7 @@ def step_obstacles(places: np.ndarray, centres: np.ndarray,
 
 
 def publish_main(argv: Optional[List[str]] = None) -> int:
-    """``publish``: the obstacle publisher node, until SIGINT/SIGTERM."""
+    """Run the ``publish`` mode: the obstacle publisher node, until SIGINT/SIGTERM."""
     parser = argparse.ArgumentParser(prog='many_obstacles publish')
     parser.add_argument('--count', type=int, default=1000)
     parser.add_argument('--period', type=float, default=1.0, help='[s]')

@@ -50,7 +50,7 @@ CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 # ---------------------------------------------------------------------- /proc readers
 
 def rss_kib(pid: int) -> Optional[int]:
-    """Resident set size of ``pid`` [KiB] (``VmRSS`` in ``/proc/<pid>/status``); None if gone."""
+    """Return the RSS of ``pid`` [KiB] (``VmRSS`` in ``/proc/<pid>/status``); None if gone."""
     try:
         with open(f'/proc/{pid}/status') as status:
             for line in status:
@@ -62,7 +62,7 @@ def rss_kib(pid: int) -> Optional[int]:
 
 
 def cpu_seconds(pid: int) -> Optional[float]:
-    """User + system CPU time of ``pid`` so far [s] (``/proc/<pid>/stat`` fields 14, 15)."""
+    """Return the user + system CPU time of ``pid`` [s] (``/proc/<pid>/stat`` fields 14, 15)."""
     try:
         with open(f'/proc/{pid}/stat') as stat:
             text = stat.read()
@@ -73,18 +73,18 @@ def cpu_seconds(pid: int) -> Optional[float]:
 
 
 def load_average() -> List[float]:
-    """1, 5 and 15 minute load averages of the machine."""
+    """Return the 1, 5 and 15 minute load averages of the machine."""
     with open('/proc/loadavg') as loadavg:
         return [float(v) for v in loadavg.read().split()[:3]]
 
 
 def machine() -> dict:
-    """Where a benchmark ran."""
+    """Describe the machine a benchmark ran on."""
     return {**machine_info(), 'date': time.strftime('%Y-%m-%d')}
 
 
 def rss_slope_kib_per_min(times: Sequence[float], rss: Sequence[float]) -> float:
-    """Least-squares slope of RSS [KiB] over time [s], in KiB per minute (0 for < 2 samples)."""
+    """Return the least-squares slope of RSS over time [KiB/min] (0 for < 2 samples)."""
     if len(times) < 2:
         return 0.0
     slope, _ = np.polyfit(np.asarray(times, float), np.asarray(rss, float), 1)
@@ -133,7 +133,7 @@ class Sampler:
                 self.samples[name].append((t, rss, cpu))
 
     def summary(self, warmup: float) -> Dict[str, dict]:
-        """Per process: RSS start (first sample at or after ``warmup``), end, max, slope; CPU."""
+        """Summarise each process: RSS at start (from ``warmup``), end, max, slope, and CPU."""
         report = {}
         for name, rows in self.samples.items():
             after = [row for row in rows if row[0] >= warmup] or rows[-1:]
@@ -303,7 +303,7 @@ def run_soak(seconds: float, sample_period: float = 10.0, warmup: float = 60.0,
 
 
 def bag_summary(bag: Path) -> dict:
-    """Size [bytes] and message count of a finished bag (from its ``metadata.yaml``)."""
+    """Return the size [bytes] and message count of a finished bag (its ``metadata.yaml``)."""
     import yaml
     size = sum(f.stat().st_size for f in bag.glob('*') if f.is_file()) if bag.exists() else 0
     try:

@@ -26,7 +26,7 @@ finite = st.floats(-5.0, 5.0, allow_nan=False)
 
 def newton_euler_wheel_torques(robot, v, omega, v_dot, omega_dot):
     """
-    Wheel torques that produce (v_dot, omega_dot), from first principles.
+    Return the wheel torques that produce (v_dot, omega_dot), from first principles.
 
     Chassis (with the wheel masses) of mass m, yaw inertia I_c about the CoM at d ahead of
     the axle; ground traction f_R, f_L and a lateral constraint force lam at the axle; each

@@ -14,7 +14,7 @@ class UsageError(ValueError):
 
 
 def parse_methods(text: str) -> List[str]:
-    """``ri-apf``, ``tapf,ri-apf`` or ``all`` -> list of method names."""
+    """Parse ``ri-apf``, ``tapf,ri-apf`` or ``all`` into a list of method names."""
     if text.strip() == 'all':
         return list(METHODS)
     methods = [m.strip() for m in text.split(',') if m.strip()]
@@ -27,12 +27,12 @@ def parse_methods(text: str) -> List[str]:
 
 
 def human_stream(args: argparse.Namespace) -> TextIO:
-    """Where human-readable text goes: stderr when ``--json`` is given, else stdout."""
+    """Return where human-readable text goes: stderr when ``--json`` is given, else stdout."""
     return sys.stderr if getattr(args, 'json', False) else sys.stdout
 
 
 def add_common_options(parser: argparse.ArgumentParser, default_scenario: str) -> None:
-    """``--scenario``, ``--method``, ``--params``, ``--set`` and ``--json``."""
+    """Add ``--scenario``, ``--method``, ``--params``, ``--set`` and ``--json``."""
     parser.add_argument('--scenario', default=default_scenario,
                         help='shipped scenario name or path to a scenario YAML '
                         f'(default: {default_scenario})')

@@ -35,7 +35,7 @@ HANDLED_ERRORS = (ScenarioError, ParameterError, UsageError)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of the ``ripf-nav`` console script."""
+    """Run the ``ripf-nav`` console script; return its exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     handler: Callable[[argparse.Namespace], int] = args.handler
@@ -47,5 +47,5 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def console_main() -> None:
-    """``console_scripts`` wrapper: exit with :func:`main`'s code."""
+    """Exit with :func:`main`'s code (the ``console_scripts`` wrapper)."""
     sys.exit(main())

@@ -191,7 +191,7 @@ def rho_integral(t: float, params: ControllerParams) -> float:
 def initial_controller_state(nominal_robot: RobotParams, params: ControllerParams,
                              initial_command: Tuple[float, float] = (0.0, 0.0)
                              ) -> ControllerState:
-    """State at t = 0: u_d = ``initial_command``, g_hat(0) = scale * g_nominal, b_hat(0) = 0."""
+    """Return the state at t = 0: u_d = ``initial_command``, g_hat = scale g_nominal, b_hat = 0."""
     g0 = tuple(float(x) for x in params.initial_estimate_scale * parameter_vector(nominal_robot))
     return ControllerState((float(initial_command[0]), float(initial_command[1])), g0,
                            (0.0, 0.0), 0.0, 0.0)
@@ -238,7 +238,7 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
 def lyapunov_function(state: ControllerState, velocity: Tuple[float, float],
                       true_robot: RobotParams, params: ControllerParams,
                       disturbance_bounds: Tuple[float, float]) -> float:
-    """V of (28) for the error e = velocity - state.u_d, with the true M, g and bounds [J]."""
+    """Return V of (28) [J] for the error e = velocity - state.u_d, with the true M, g, bounds."""
     g = parameter_vector(true_robot)
     e1, e2 = velocity[0] - state.u_d[0], velocity[1] - state.u_d[1]
     kinetic = 0.5 * (reflected_mass(true_robot) * e1 ** 2
@@ -314,12 +314,12 @@ def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, c
 
 
 def flatten_state(state: ControllerState) -> FlatState:
-    """:class:`ControllerState` as the 9 floats :func:`controller_kernel` takes."""
+    """Return a :class:`ControllerState` as the 9 floats :func:`controller_kernel` takes."""
     return (*state.u_d, *state.g_hat, *state.b_hat, state.rho_integral, state.time)
 
 
 def unflatten_state(flat: FlatState) -> ControllerState:
-    """Inverse of :func:`flatten_state`."""
+    """Rebuild the :class:`ControllerState` that :func:`flatten_state` flattened."""
     return ControllerState((flat[0], flat[1]), (flat[2], flat[3], flat[4]), (flat[5], flat[6]),
                            flat[7], flat[8])
 
@@ -328,7 +328,7 @@ def controller_step_prepared(state: ControllerState, velocity: Tuple[float, floa
                              u_d_command: Tuple[float, float], dt: float,
                              k: ControllerConstants):
     """
-    One controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
+    Run one controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
 
     Parameters
     ----------
@@ -364,7 +364,7 @@ def controller_step(ctrl_state: ControllerState, velocity: Tuple[float, float],
                     true_robot: RobotParams, params: ControllerParams,
                     disturbance_bounds: Tuple[float, float] = (0.0, 0.0)):
     """
-    One controller period; :func:`prepare_controller` + :func:`controller_step_prepared`.
+    Run one controller period: :func:`prepare_controller` + :func:`controller_step_prepared`.
 
     ``true_robot`` and ``disturbance_bounds`` are used only by the ``oracle`` mode and by the
     diagnostic V (28); the adaptive and fixed laws see the nominal robot only.

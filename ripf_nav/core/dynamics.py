@@ -90,13 +90,13 @@ def reflected_inertia(robot: RobotParams) -> float:
 
 
 def mass_matrix(robot: RobotParams) -> np.ndarray:
-    """Inertia matrix M = diag(m_bar, I_bar) of (3); constant, ``(2, 2)`` [kg, kg m^2]."""
+    """Return the inertia matrix M = diag(m_bar, I_bar) of (3), ``(2, 2)`` [kg, kg m^2]."""
     return np.diag([reflected_mass(robot), reflected_inertia(robot)])
 
 
 def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
     """
-    Centripetal/Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
+    Return the Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
 
     Parameters
     ----------
@@ -120,26 +120,26 @@ def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
 
 
 def input_matrix(robot: RobotParams) -> np.ndarray:
-    """Input matrix B = (1/r) [[1, 1], [b, -b]] of (3): wheel torques to (force, yaw torque)."""
+    """Return B = (1/r) [[1, 1], [b, -b]] of (3): wheel torques to (force, yaw torque)."""
     r, b = robot.wheel_radius, robot.half_axle
     return np.array([[1.0, 1.0], [b, -b]]) / r
 
 
 def input_matrix_inverse(robot: RobotParams) -> np.ndarray:
-    """Inverse B^-1 = (r/2) [[1, 1/b], [1, -1/b]] used in (22): tau = B^-1 tau_bar."""
+    """Return B^-1 = (r/2) [[1, 1/b], [1, -1/b]] used in (22): tau = B^-1 tau_bar."""
     r, b = robot.wheel_radius, robot.half_axle
     return 0.5 * r * np.array([[1.0, 1.0 / b], [1.0, -1.0 / b]])
 
 
 def parameter_vector(robot: RobotParams) -> np.ndarray:
-    """Inertial parameters g = [m_bar, I_bar, m d] of Property 2, ``(3,)`` [kg, kg m^2, kg m]."""
+    """Return the parameters g = [m_bar, I_bar, m d] of Property 2, ``(3,)`` [kg, kg m^2, kg m]."""
     return np.array([reflected_mass(robot), reflected_inertia(robot),
                      robot.mass * robot.com_offset])
 
 
 def regressor(omega, xi, xi_dot) -> np.ndarray:
     """
-    Regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
+    Return the regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
 
     Y = [[xi_dot_1, 0, -omega xi_2], [0, xi_dot_2, omega xi_1]].
 
@@ -169,7 +169,7 @@ def regressor(omega, xi, xi_dot) -> np.ndarray:
 
 
 def wheel_speeds(velocity, robot: RobotParams) -> np.ndarray:
-    """Wheel spin rates [phi_dot_R, phi_dot_L] = [(v + b omega)/r, (v - b omega)/r] [rad/s]."""
+    """Return wheel rates [phi_dot_R, phi_dot_L] = [(v + b omega)/r, (v - b omega)/r] [rad/s]."""
     velocity = np.asarray(velocity, dtype=float)
     v, w = velocity[..., 0], velocity[..., 1]
     b, r = robot.half_axle, robot.wheel_radius
@@ -186,7 +186,7 @@ def quantise_command(command: Tuple[float, float], robot: RobotParams) -> Tuple[
 
 def dynamics_derivative(state, torques, tau_d, robot: RobotParams) -> np.ndarray:
     """
-    Time derivative of the state under (1) and (3) (no limits applied here).
+    Return the time derivative of the state under (1) and (3) (no limits applied here).
 
     m_bar v_dot = m d omega**2 + (tau_R + tau_L)/r - tau_d1 - f_v v
     I_bar omega_dot = -m d omega v + b (tau_R - tau_L)/r - tau_d2 - f_omega omega
@@ -307,7 +307,7 @@ def plant_constants(robot: RobotParams) -> PlantConstants:
 def dynamics_step_floats(state: FloatTuple5, tau_r: float, tau_l: float, tau_d1: float,
                          tau_d2: float, dt: float, plant: PlantConstants) -> FloatTuple5:
     """
-    Scalar, allocation-free twin of :func:`dynamics_step` for one robot.
+    Advance one robot by ``dt`` [s]: the scalar, allocation-free twin of :func:`dynamics_step`.
 
     Same model, limits and RK4 scheme; ``state`` is a 5-tuple of floats and so is the result.
     It exists because at one robot's size numpy's per-call overhead dominates the arithmetic

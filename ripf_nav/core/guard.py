@@ -41,7 +41,7 @@ LOOP_MAX_OBSTACLES = 32
 def goal_approach_limit(command: Tuple[float, float], position: Tuple[float, float],
                         heading: float, goal: Tuple[float, float],
                         params: PlannerParams) -> Tuple[float, float]:
-    """``v <- min(v, omega_max d / (2 |sin e|))``; omega unchanged (see the module docstring)."""
+    """Cap ``v <- min(v, omega_max d / (2 |sin e|))``; omega unchanged (see the module doc)."""
     v, omega = command
     if not params.goal_approach_limit or v <= 0.0:
         return command

@@ -69,7 +69,7 @@ class Scenario:
     def obstacles(self, trials: int = 1, seed: Optional[int] = None
                   ) -> Tuple[np.ndarray, np.ndarray]:
         """
-        Obstacles of ``trials`` maps: ``(T, N, 2)`` centres and ``(T, N)`` radii.
+        Return the obstacles of ``trials`` maps: ``(T, N, 2)`` centres and ``(T, N)`` radii.
 
         Fixed obstacles are the same in every map; random ones are drawn from
         ``np.random.default_rng(seed)`` (the spec's seed by default), map after map.

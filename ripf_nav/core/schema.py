@@ -139,7 +139,7 @@ def split_by_schema(values: Mapping[str, Any],
 
 
 def as_dict(instance: Any) -> dict:
-    """Plain ``{name: value}`` with lists instead of tuples (YAML and JSON friendly)."""
+    """Return a plain ``{name: value}`` with lists instead of tuples (YAML and JSON friendly)."""
     out = {}
     for fld in dataclasses.fields(instance):
         value = getattr(instance, fld.name)

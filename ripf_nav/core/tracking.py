@@ -113,7 +113,7 @@ def disturbance_table(uncertainty: UncertaintyParams, duration: float,
 def disturbance(t: float, uncertainty: UncertaintyParams,
                 table: Optional[DisturbanceTable] = None) -> Tuple[float, float]:
     """
-    tau_d(t) = (tau_d1 [N], tau_d2 [N m]) with |tau_d_i| <= b_i.
+    Return the disturbance tau_d(t) = (tau_d1 [N], tau_d2 [N m]) of (3), |tau_d_i| <= b_i.
 
     ``sinusoid``: (b1 sin(2 pi f t), b2 cos(2 pi f t)); ``step``: (b1, b2) from
     ``disturbance_step_time`` on; ``random``: linear interpolation between the knots of
@@ -204,7 +204,7 @@ def make_tracking_setup(nominal_robot: Optional[RobotParams] = None,
 def initial_tracking_state(setup: TrackingSetup, pose: Tuple[float, float, float] = (0, 0, 0),
                            velocity: Tuple[float, float] = (0.0, 0.0),
                            initial_command: Tuple[float, float] = (0.0, 0.0)) -> TrackingState:
-    """State at t = 0: robot at ``pose`` [m, m, rad] with ``velocity``; controller reset."""
+    """Return the state at t = 0: robot at ``pose`` [m, m, rad], ``velocity``; controller reset."""
     robot = (float(pose[0]), float(pose[1]), float(pose[2]), float(velocity[0]),
              float(velocity[1]))
     return TrackingState(robot, initial_controller_state(setup.nominal_robot,
@@ -213,7 +213,7 @@ def initial_tracking_state(setup: TrackingSetup, pose: Tuple[float, float, float
 
 
 def lyapunov_value(sim_state: TrackingState, setup: TrackingSetup) -> float:
-    """V of (28) for ``sim_state`` [J]; V(t) <= V(0) + (b1 + b2) * rho_integral (SPEC 6)."""
+    """Return V of (28) for ``sim_state`` [J]; V(t) <= V(0) + (b1 + b2) * rho_integral (SPEC 6)."""
     return lyapunov_function(sim_state.controller, sim_state.robot[3:5], setup.true_robot,
                              setup.controller_params, setup.uncertainty.disturbance_bounds)
 

@@ -46,7 +46,11 @@ def load_parameter_file(path: str, node_name: str = NODE_NAME) -> Dict[str, Any]
 
 
 def parse_set_options(items: Iterable[str]) -> Dict[str, Any]:
-    """``['k_att=2', 'max_accel=[1, 2]']`` -> ``{'k_att': 2, 'max_accel': [1, 2]}`` (YAML)."""
+    """
+    Parse ``['k_att=2', 'max_accel=[1, 2]']`` to ``{'k_att': 2, 'max_accel': [1, 2]}``.
+
+    Each value is read as YAML.
+    """
     values: Dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition('=')

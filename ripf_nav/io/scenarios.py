@@ -15,7 +15,7 @@ import yaml
 
 
 def shipped_scenarios() -> Tuple[str, ...]:
-    """Names of the scenarios shipped in ``config/scenarios``."""
+    """Return the names of the scenarios shipped in ``config/scenarios``."""
     return tuple(sorted(p.stem for p in config_path('scenarios').glob('*.yaml')))
 
 

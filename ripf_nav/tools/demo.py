@@ -212,7 +212,7 @@ class DemoRunner:
                                 f'{self.out / (name + ".log")}')
 
     def stop_all(self) -> Dict[str, int]:
-        """SIGINT planner, then sim, then recorder; wait for each."""
+        """Stop the planner, then the sim, then the recorder with SIGINT; wait for each."""
         codes = {}
         for name in ('planner_node', 'sim_robot_node', 'recorder_node'):
             process = self.processes.get(name)
