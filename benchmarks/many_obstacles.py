@@ -1,4 +1,5 @@
-"""1,000 obstacles re-published once a second, poses at 100 Hz, into ``planner_node``.
+"""
+1,000 obstacles re-published once a second, poses at 100 Hz, into ``planner_node``.
 
 ``python -m benchmarks.many_obstacles [--count 1000] [--period 1.0] [--rate 100]
 [--seconds 60] [--json]``
@@ -22,14 +23,13 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 import re
 import sys
-from pathlib import Path
 from typing import List, Optional
 
+from benchmarks.load_1khz import measure, print_summary, ROBOT
 import numpy as np
-
-from benchmarks.load_1khz import ROBOT, measure, print_summary
 
 JITTER = 0.1          #: maximum distance of an obstacle from its grid place [m]
 STEP = 0.02           #: random-walk step per update, per axis [m]
@@ -39,7 +39,7 @@ ORIGIN = (0.0, 4.0)   #: lower-left grid place; the robot at (-5, 2) is > 5 m aw
 
 
 def grid(count: int) -> np.ndarray:
-    """``(count, 2)`` grid places, 40 columns wide, from :data:`ORIGIN`."""
+    """Return ``(count, 2)`` grid places, 40 columns wide, from :data:`ORIGIN`."""
     index = np.arange(count)
     return np.stack([ORIGIN[0] + SPACING * (index % 40),
                      ORIGIN[1] + SPACING * (index // 40)], axis=1).astype(float)
@@ -47,7 +47,7 @@ def grid(count: int) -> np.ndarray:
 
 def step_obstacles(places: np.ndarray, centres: np.ndarray,
                    rng: np.random.Generator) -> np.ndarray:
-    """One random-walk step of every centre, kept within :data:`JITTER` of its place."""
+    """Take one random-walk step of every centre, kept within :data:`JITTER` of its place."""
     moved = centres + rng.uniform(-STEP, STEP, centres.shape)
     offset = moved - places
     norm = np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-12)
@@ -55,7 +55,7 @@ def step_obstacles(places: np.ndarray, centres: np.ndarray,
 
 
 def publish_main(argv: Optional[List[str]] = None) -> int:
-    """``publish``: the obstacle publisher node, until SIGINT/SIGTERM."""
+    """Run the ``publish`` mode: the obstacle publisher node, until SIGINT/SIGTERM."""
     parser = argparse.ArgumentParser(prog='many_obstacles publish')
     parser.add_argument('--count', type=int, default=1000)
     parser.add_argument('--period', type=float, default=1.0, help='[s]')
@@ -117,10 +117,14 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 def run(count: int = 1000, period: float = 1.0, rate: float = 100.0, seconds: float = 60.0,
         warmup: float = 1.0, out: Optional[Path] = None, log=lambda text: None) -> dict:
-    """Planner with ``count`` moving obstacles and poses at ``rate``: a :func:`measure` report
-    plus ``obstacles``, ``obstacle_period_s`` and ``obstacle_updates``."""
+    """
+    Measure the planner with ``count`` moving obstacles and poses at ``rate``.
+
+    Returns a :func:`measure` report plus ``obstacles``, ``obstacle_period_s`` and
+    ``obstacle_updates``.
+    """
     if np.linalg.norm(grid(count) - ROBOT, axis=1).min() <= 2.0 + JITTER:
-        raise ValueError('the obstacle grid must stay out of the probe robot\'s range')
+        raise ValueError("the obstacle grid must stay out of the probe robot's range")
     publisher = [sys.executable, '-m', 'benchmarks.many_obstacles', 'publish',
                  '--count', str(count), '--period', str(period)]
     # no scenario: the planner's obstacles are the published ones only

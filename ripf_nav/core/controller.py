@@ -1,4 +1,5 @@
-"""The paper's adaptive velocity-tracking controller (Sec. 3.4, eq. (20)-(25); SPEC 6).
+"""
+The paper's adaptive velocity-tracking controller (Sec. 3.4, eq. (20)-(25); SPEC 6).
 
 With e = u - u_d (20) and the regressor Y = Y(omega, u_d, u_d_dot) of Property 2 (21),
 
@@ -20,8 +21,8 @@ wheel of the nominal robot would exceed its speed limit: the Burger's XL430 whee
 b_hat grow without bound (25) and breaks the bound on V.
 [OURS] rho(t) is kept above ``rho_floor`` (default 0.005): once rho0 e^(-c t) is far below
 the per-step velocity change b_hat dt / I_bar, the sampled law (24) acts as b_hat sign(e),
-chatters at the sample rate and, b_hat being non-decreasing, winds itself up (measured: the
-SPEC 9 gains chatter at |e2| ~ 0.03 rad/s after 300 s, faster gains diverge).  V then obeys
+chatters at the sample rate and, b_hat being non-decreasing, winds itself up (on long runs
+the SPEC 9 gains chatter and faster gains diverge; RELIABILITY.md).  V then obeys
 V(t) <= V(0) + (b1 + b2) int rho with int rho growing like rho_floor t.  ``rho_floor = 0``
 gives the paper's law.
 
@@ -33,12 +34,12 @@ The state is explicit (:class:`ControllerState`, plain floats) and every functio
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Tuple
 
-from ripf_nav.core.dynamics import (RobotParams, parameter_vector, quantise_command,
-                                    reflected_inertia, reflected_mass)
+from ripf_nav.core.dynamics import (parameter_vector, quantise_command, reflected_inertia,
+                                    reflected_mass, RobotParams)
 from ripf_nav.core.schema import parameter, validate_fields
 
 CONTROLLER_MODES = ('adaptive', 'fixed', 'oracle')
@@ -147,7 +148,7 @@ def _schedule_integral(t: float, exponential: bool, rho0: float, decay: float) -
 
 
 def _floor_crossing(params: ControllerParams) -> Tuple[float, float]:
-    """Time at which the schedule meets ``rho_floor``, and the integral up to then."""
+    """Return the time at which the schedule meets ``rho_floor``, and the integral up to then."""
     floor, rho0 = params.rho_floor, params.rho_initial
     if floor <= 0.0:
         return math.inf, math.inf
@@ -160,7 +161,12 @@ def _floor_crossing(params: ControllerParams) -> Tuple[float, float]:
 
 
 def rho(t: float, params: ControllerParams) -> float:
-    """rho(t) > 0 of (24): rho0 e^(-c t) or rho0/(1+t)^2 (SPEC 6 [OURS]), >= rho_floor."""
+    """
+    Return the schedule value of (24) at time ``t`` [s], > 0.
+
+    rho0 e^(-c t) (exponential) or rho0/(1+t)^2 (inverse_square) (SPEC 6 [OURS]), never below
+    ``rho_floor``.
+    """
     if params.rho_schedule == 'exponential':
         value = params.rho_initial * math.exp(-params.rho_decay * t)
     else:
@@ -169,8 +175,12 @@ def rho(t: float, params: ControllerParams) -> float:
 
 
 def rho_integral(t: float, params: ControllerParams) -> float:
-    """int_0^t rho(s) ds [s]; tends to rho0/c (exponential) or rho0 (inverse_square) when
-    ``rho_floor`` = 0, and grows like ``rho_floor * t`` otherwise."""
+    """
+    Return int_0^t rho(s) ds [s] of the schedule (24).
+
+    It tends to rho0/c (exponential) or rho0 (inverse_square) when ``rho_floor`` = 0, and grows
+    like ``rho_floor * t`` otherwise.
+    """
     t_cross, at_cross = _floor_crossing(params)
     if t <= t_cross:
         return _schedule_integral(t, params.rho_schedule == 'exponential', params.rho_initial,
@@ -181,7 +191,7 @@ def rho_integral(t: float, params: ControllerParams) -> float:
 def initial_controller_state(nominal_robot: RobotParams, params: ControllerParams,
                              initial_command: Tuple[float, float] = (0.0, 0.0)
                              ) -> ControllerState:
-    """State at t = 0: u_d = ``initial_command``, g_hat(0) = scale * g_nominal, b_hat(0) = 0."""
+    """Return the state at t = 0: u_d = ``initial_command``, g_hat = scale g_nominal, b_hat = 0."""
     g0 = tuple(float(x) for x in params.initial_estimate_scale * parameter_vector(nominal_robot))
     return ControllerState((float(initial_command[0]), float(initial_command[1])), g0,
                            (0.0, 0.0), 0.0, 0.0)
@@ -191,7 +201,8 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
                        params: ControllerParams,
                        disturbance_bounds: Tuple[float, float] = (0.0, 0.0), *,
                        adaptation_sign: float = -1.0) -> ControllerConstants:
-    """Fold the parameters into :class:`ControllerConstants` (do this once per run).
+    """
+    Fold the parameters into :class:`ControllerConstants` (do this once per run).
 
     Parameters
     ----------
@@ -206,6 +217,7 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
     adaptation_sign
         -1 gives (25).  +1 flips the update law to g_hat_dot = +Lambda Y^T e; for tests that
         show the sign matters.  Not a ROS parameter on purpose.
+
     """
     g_true = tuple(float(x) for x in parameter_vector(true_robot))
     r, b = nominal_robot.wheel_radius, nominal_robot.half_axle
@@ -226,7 +238,7 @@ def prepare_controller(nominal_robot: RobotParams, true_robot: RobotParams,
 def lyapunov_function(state: ControllerState, velocity: Tuple[float, float],
                       true_robot: RobotParams, params: ControllerParams,
                       disturbance_bounds: Tuple[float, float]) -> float:
-    """V of (28) for the error e = velocity - state.u_d, with the true M, g and bounds [J]."""
+    """Return V of (28) [J] for the error e = velocity - state.u_d, with the true M, g, bounds."""
     g = parameter_vector(true_robot)
     e1, e2 = velocity[0] - state.u_d[0], velocity[1] - state.u_d[1]
     kinetic = 0.5 * (reflected_mass(true_robot) * e1 ** 2
@@ -240,7 +252,8 @@ def lyapunov_function(state: ControllerState, velocity: Tuple[float, float],
 
 def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, cmd_w: float,
                       dt: float, k: ControllerConstants) -> tuple:
-    """The controller on plain floats (the body of :func:`controller_step_prepared`).
+    """
+    Run the controller on plain floats (the body of :func:`controller_step_prepared`).
 
     ``flat_state`` is ``(v_d, omega_d, g1, g2, g3, b1, b2, rho_integral, t)`` (the fields of
     :class:`ControllerState` in order, flattened) and the command is already quantised.
@@ -248,8 +261,8 @@ def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, c
     omega_d_dot)``.  Used directly by the 1 kHz tracking loop to avoid building tuples.
     """
     (mode, (kd1, kd2), (lam1, lam2, lam3), (kap1, kap2), rho_exponential, rho0, rho_decay,
-     rho_floor, (b1_lim, b2_lim), floor_time, floor_integral, tf, v_max, omega_max, half_r, half_r_over_b, b, rim_max, (gt1, gt2, gt3), (fv, fw),
-     (bb1, bb2), adaptation_sign, _) = k
+     rho_floor, (b1_lim, b2_lim), floor_time, floor_integral, tf, v_max, omega_max, half_r,
+     half_r_over_b, b, rim_max, (gt1, gt2, gt3), (fv, fw), (bb1, bb2), adaptation_sign, _) = k
     vd, wd, g1, g2, g3, b1h, b2h, _, t = flat_state
     cmd_v = v_max if cmd_v > v_max else (-v_max if cmd_v < -v_max else cmd_v)
     cmd_w = omega_max if cmd_w > omega_max else (-omega_max if cmd_w < -omega_max else cmd_w)
@@ -301,12 +314,12 @@ def controller_kernel(flat_state: FlatState, v: float, w: float, cmd_v: float, c
 
 
 def flatten_state(state: ControllerState) -> FlatState:
-    """:class:`ControllerState` as the 9 floats :func:`controller_kernel` takes."""
+    """Return a :class:`ControllerState` as the 9 floats :func:`controller_kernel` takes."""
     return (*state.u_d, *state.g_hat, *state.b_hat, state.rho_integral, state.time)
 
 
 def unflatten_state(flat: FlatState) -> ControllerState:
-    """Inverse of :func:`flatten_state`."""
+    """Rebuild the :class:`ControllerState` that :func:`flatten_state` flattened."""
     return ControllerState((flat[0], flat[1]), (flat[2], flat[3], flat[4]), (flat[5], flat[6]),
                            flat[7], flat[8])
 
@@ -314,7 +327,8 @@ def unflatten_state(flat: FlatState) -> ControllerState:
 def controller_step_prepared(state: ControllerState, velocity: Tuple[float, float],
                              u_d_command: Tuple[float, float], dt: float,
                              k: ControllerConstants):
-    """One controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
+    """
+    Run one controller period of length ``dt`` [s]: (20)-(25), then the filter and the laws.
 
     Parameters
     ----------
@@ -335,6 +349,7 @@ def controller_step_prepared(state: ControllerState, velocity: Tuple[float, floa
         ``(new_state, (tau_R, tau_L), info)``: the state at ``time + dt``, the wheel torques
         [N m] to hold over the step and a :class:`ControllerInfo`.  The estimates are advanced
         by an explicit Euler step of (25); the filter and int rho exactly.
+
     """
     cmd_v, cmd_w = quantise_command(u_d_command, k.nominal_robot)
     new_flat, tau_r, tau_l, e1, e2, tb1, tb2, V, vd_dot, wd_dot = controller_kernel(
@@ -348,7 +363,8 @@ def controller_step(ctrl_state: ControllerState, velocity: Tuple[float, float],
                     u_d_command: Tuple[float, float], dt: float, nominal_robot: RobotParams,
                     true_robot: RobotParams, params: ControllerParams,
                     disturbance_bounds: Tuple[float, float] = (0.0, 0.0)):
-    """One controller period; :func:`prepare_controller` + :func:`controller_step_prepared`.
+    """
+    Run one controller period: :func:`prepare_controller` + :func:`controller_step_prepared`.
 
     ``true_robot`` and ``disturbance_bounds`` are used only by the ``oracle`` mode and by the
     diagnostic V (28); the adaptive and fixed laws see the nominal robot only.
@@ -357,6 +373,7 @@ def controller_step(ctrl_state: ControllerState, velocity: Tuple[float, float],
     -------
     tuple
         ``(new_ctrl_state, (tau_R, tau_L), info)``, see :func:`controller_step_prepared`.
+
     """
     constants = prepare_controller(nominal_robot, true_robot, params, disturbance_bounds)
     return controller_step_prepared(ctrl_state, velocity, u_d_command, dt, constants)

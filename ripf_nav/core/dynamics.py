@@ -1,4 +1,5 @@
-"""Uncertain differential-drive dynamics: the paper's model (1)-(3) made concrete (SPEC 1.1).
+"""
+Uncertain differential-drive dynamics: the paper's model (1)-(3) made concrete (SPEC 1.1).
 
 The body velocity ``u = [v, omega]`` obeys (3), ``M u_dot + C(q_dot) u + tau_d = B tau``, with
 
@@ -19,12 +20,11 @@ agrees with the numpy path.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import NamedTuple, Tuple
 
 import numpy as np
-
 from ripf_nav.core.schema import parameter, validate_fields
 
 FloatTuple5 = Tuple[float, float, float, float, float]
@@ -32,7 +32,8 @@ FloatTuple5 = Tuple[float, float, float, float, float]
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Physical parameters of a differential-drive robot; defaults are a Turtlebot3 Burger.
+    """
+    Physical parameters of a differential-drive robot; defaults are a Turtlebot3 Burger.
 
     Sources of the defaults:
 
@@ -89,12 +90,13 @@ def reflected_inertia(robot: RobotParams) -> float:
 
 
 def mass_matrix(robot: RobotParams) -> np.ndarray:
-    """Inertia matrix M = diag(m_bar, I_bar) of (3); constant, ``(2, 2)`` [kg, kg m^2]."""
+    """Return the inertia matrix M = diag(m_bar, I_bar) of (3), ``(2, 2)`` [kg, kg m^2]."""
     return np.diag([reflected_mass(robot), reflected_inertia(robot)])
 
 
 def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
-    """Centripetal/Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
+    """
+    Return the Coriolis matrix C(q_dot) = [[0, -m d omega], [m d omega, 0]] of (3).
 
     Parameters
     ----------
@@ -107,6 +109,7 @@ def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
     -------
     numpy.ndarray
         ``(2, 2)`` or ``(N, 2, 2)``; skew-symmetric, so M_dot - 2C is too (Property 1).
+
     """
     omega = np.asarray(omega, dtype=float)
     k = robot.mass * robot.com_offset * omega
@@ -117,25 +120,26 @@ def coriolis_matrix(robot: RobotParams, omega) -> np.ndarray:
 
 
 def input_matrix(robot: RobotParams) -> np.ndarray:
-    """Input matrix B = (1/r) [[1, 1], [b, -b]] of (3): wheel torques to (force, yaw torque)."""
+    """Return B = (1/r) [[1, 1], [b, -b]] of (3): wheel torques to (force, yaw torque)."""
     r, b = robot.wheel_radius, robot.half_axle
     return np.array([[1.0, 1.0], [b, -b]]) / r
 
 
 def input_matrix_inverse(robot: RobotParams) -> np.ndarray:
-    """Inverse B^-1 = (r/2) [[1, 1/b], [1, -1/b]] used in (22): tau = B^-1 tau_bar."""
+    """Return B^-1 = (r/2) [[1, 1/b], [1, -1/b]] used in (22): tau = B^-1 tau_bar."""
     r, b = robot.wheel_radius, robot.half_axle
     return 0.5 * r * np.array([[1.0, 1.0 / b], [1.0, -1.0 / b]])
 
 
 def parameter_vector(robot: RobotParams) -> np.ndarray:
-    """Inertial parameters g = [m_bar, I_bar, m d] of Property 2, ``(3,)`` [kg, kg m^2, kg m]."""
+    """Return the parameters g = [m_bar, I_bar, m d] of Property 2, ``(3,)`` [kg, kg m^2, kg m]."""
     return np.array([reflected_mass(robot), reflected_inertia(robot),
                      robot.mass * robot.com_offset])
 
 
 def regressor(omega, xi, xi_dot) -> np.ndarray:
-    """Regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
+    """
+    Return the regressor Y of Property 2: M xi_dot + C(omega) xi = Y g.
 
     Y = [[xi_dot_1, 0, -omega xi_2], [0, xi_dot_2, omega xi_1]].
 
@@ -150,6 +154,7 @@ def regressor(omega, xi, xi_dot) -> np.ndarray:
     -------
     numpy.ndarray
         ``(2, 3)`` or ``(N, 2, 3)``.
+
     """
     omega = np.asarray(omega, dtype=float)
     xi = np.asarray(xi, dtype=float)
@@ -164,7 +169,7 @@ def regressor(omega, xi, xi_dot) -> np.ndarray:
 
 
 def wheel_speeds(velocity, robot: RobotParams) -> np.ndarray:
-    """Wheel spin rates [phi_dot_R, phi_dot_L] = [(v + b omega)/r, (v - b omega)/r] [rad/s]."""
+    """Return wheel rates [phi_dot_R, phi_dot_L] = [(v + b omega)/r, (v - b omega)/r] [rad/s]."""
     velocity = np.asarray(velocity, dtype=float)
     v, w = velocity[..., 0], velocity[..., 1]
     b, r = robot.half_axle, robot.wheel_radius
@@ -180,7 +185,8 @@ def quantise_command(command: Tuple[float, float], robot: RobotParams) -> Tuple[
 
 
 def dynamics_derivative(state, torques, tau_d, robot: RobotParams) -> np.ndarray:
-    """Time derivative of the state under (1) and (3) (no limits applied here).
+    """
+    Return the time derivative of the state under (1) and (3) (no limits applied here).
 
     m_bar v_dot = m d omega**2 + (tau_R + tau_L)/r - tau_d1 - f_v v
     I_bar omega_dot = -m d omega v + b (tau_R - tau_L)/r - tau_d2 - f_omega omega
@@ -200,6 +206,7 @@ def dynamics_derivative(state, torques, tau_d, robot: RobotParams) -> np.ndarray
     -------
     numpy.ndarray
         ``(..., 5)`` ``[x_dot, y_dot, theta_dot, v_dot, omega_dot]``.
+
     """
     state = np.asarray(state, dtype=float)
     torques = np.asarray(torques, dtype=float)
@@ -229,7 +236,8 @@ def limit_wheel_speeds(state, robot: RobotParams) -> np.ndarray:
 
 
 def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.ndarray:
-    """Advance the state by ``dt`` [s] with wheel limits; classical RK4 (vectorised).
+    """
+    Advance the state by ``dt`` [s] with wheel limits; classical RK4 (vectorised).
 
     The torques and the disturbance are held constant over the step (zero-order hold, as a
     digital controller does).  The torques are first clipped to +-``max_wheel_torque``; after
@@ -239,8 +247,9 @@ def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.nd
     sin, with no closed form for d != 0 (and Fresnel integrals for x, y even at d = 0); the
     closed loop's fastest mode is k_d2 / I_bar ~ 20-30 1/s, so RK4's relative local error at
     1 kHz is ~(0.03)**5 / 120 ~ 1e-10 and the plant is effectively exact, leaving the
-    controller's zero-order hold as the only discretisation error.  The scalar twin costs
-    ~2 us per step, so a cheaper scheme would buy little.
+    controller's zero-order hold as the only discretisation error.  The scalar twin
+    (:func:`dynamics_step_floats`) keeps an RK4 step cheap, so a cheaper scheme would buy
+    little (BENCHMARKS.md, dynamics real-time factor).
 
     Parameters
     ----------
@@ -259,6 +268,7 @@ def dynamics_step(state, torques, tau_d, dt: float, robot: RobotParams) -> np.nd
     -------
     numpy.ndarray
         New ``(..., 5)`` state.
+
     """
     state = np.asarray(state, dtype=float)
     torques = np.clip(np.asarray(torques, dtype=float), -robot.max_wheel_torque,
@@ -296,10 +306,12 @@ def plant_constants(robot: RobotParams) -> PlantConstants:
 
 def dynamics_step_floats(state: FloatTuple5, tau_r: float, tau_l: float, tau_d1: float,
                          tau_d2: float, dt: float, plant: PlantConstants) -> FloatTuple5:
-    """Scalar, allocation-free twin of :func:`dynamics_step` for one robot.
+    """
+    Advance one robot by ``dt`` [s]: the scalar, allocation-free twin of :func:`dynamics_step`.
 
     Same model, limits and RK4 scheme; ``state`` is a 5-tuple of floats and so is the result.
-    About 2 us per call in CPython, against ~125 us for the numpy version at this size.
+    It exists because at one robot's size numpy's per-call overhead dominates the arithmetic
+    (BENCHMARKS.md compares the two); the tests check it against :func:`dynamics_step`.
     """
     cos, sin = math.cos, math.sin
     lim = plant.max_torque
