@@ -45,7 +45,7 @@ def measure(seconds: float, tick: float = 0.01, substep: float = 0.001) -> dict:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the command line; return the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--seconds', type=float, default=60.0,
                         help='simulated seconds to run (default 60)')
     parser.add_argument('--json', action='store_true', help='print one JSON document')

@@ -292,7 +292,7 @@ def print_summary(report: dict, stream=sys.stderr) -> None:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the measurement; a summary on stderr and, with --json, JSON on stdout."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--rate', type=float, default=1000.0, help='pose rate [Hz]')
     parser.add_argument('--seconds', type=float, default=60.0, help='measured duration [s]')
     parser.add_argument('--warmup', type=float, default=1.0, help='[s]')

@@ -98,7 +98,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ['publish']:
         return publish_main(argv[1:])
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--count', type=int, default=1000, help='obstacles')
     parser.add_argument('--period', type=float, default=1.0, help='obstacle update period [s]')
     parser.add_argument('--rate', type=float, default=100.0, help='pose rate [Hz]')

@@ -96,7 +96,7 @@ def measure(command, poses: int, rate: float, send_goal: bool) -> dict:
 
 def main(argv=None) -> int:
     """Run both measurements and print a table and, with --json, JSON."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--poses', type=int, default=2000)
     parser.add_argument('--rate', type=float, default=100.0)
     parser.add_argument('--json', action='store_true')

@@ -117,7 +117,7 @@ def measure(calls: int = 10_000, method: str = 'ri-apf',
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Command-line entry point; returns the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--calls', type=int, default=10_000,
                         help='timed calls per implementation and obstacle count (default 10000)')
     parser.add_argument('--method', default='ri-apf', choices=('tapf', 'rt-apf', 'ri-apf',

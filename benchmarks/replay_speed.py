@@ -1,4 +1,5 @@
-"""Replay speed against real time: recorded seconds replayed per wall second.
+"""
+Replay speed against real time: recorded seconds replayed per wall second.
 
 ``python -m benchmarks.replay_speed [BAG] [--repeat N] [--json]`` (default bag:
 ``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read through mcap's
@@ -36,7 +37,7 @@ def _timed(function, *args):
 
 def main(argv=None) -> int:
     """Time replay of one bag ``repeat`` times; print the median."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('bag', nargs='?', default=str(DEFAULT_BAG))
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--json', action='store_true')

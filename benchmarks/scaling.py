@@ -50,7 +50,7 @@ def measure_one(trials: int, obstacles: int, method: str = 'ri-apf',
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Command-line entry point; returns the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--trials', default='100,1000,10000', help='comma-separated')
     parser.add_argument('--obstacles', default='30,300', help='comma-separated')
     parser.add_argument('--method', default='ri-apf',

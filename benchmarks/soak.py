@@ -316,7 +316,7 @@ def bag_summary(bag: Path) -> dict:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the soak; a table on stderr and, with --json, JSON on stdout."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--minutes', type=float, default=30.0)
     parser.add_argument('--sample-period', type=float, default=10.0, help='[s]')
     parser.add_argument('--warmup', type=float, default=60.0, help='[s]')

@@ -85,7 +85,7 @@ def measure(repeats: int = 5, workers=(1, 2), trials: int = 100, seed: int = 0,
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Command-line entry point; returns the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--repeats', type=int, default=5, help='timed runs per worker count')
     parser.add_argument('--workers', default='1,2',
                         help='comma-separated worker counts (default 1,2)')

@@ -1,4 +1,5 @@
-"""``ros2 launch ripf_nav planner.launch.py``: the RI-APF planner for a real Turtlebot3 Burger.
+"""
+``ros2 launch ripf_nav planner.launch.py``: the RI-APF planner for a real Turtlebot3 Burger.
 
 The planner (``planner_node``) takes the robot's pose from motion capture on ``pose_topic``
 (best effort), goals on ``goal_pose`` (RViz's 2D Goal Pose), obstacles on ``obstacles`` (or

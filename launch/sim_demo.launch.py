@@ -1,4 +1,5 @@
-"""``ros2 launch ripf_nav sim_demo.launch.py``: simulated Burger, RI-APF planner and recorder.
+"""
+``ros2 launch ripf_nav sim_demo.launch.py``: simulated Burger, RI-APF planner and recorder.
 
 The sim (``sim_robot_node``) owns simulated time (``/clock``) when ``use_sim_time`` is true,
 publishes the scenario's obstacles and, as soon as the planner subscribes, its goal on

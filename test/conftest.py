@@ -20,7 +20,8 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 def _claim_domain_id() -> int:
-    """Claim a ROS domain id no other test run on this machine holds (an flock per id).
+    """
+    Claim a ROS domain id no other test run on this machine holds (an flock per id).
 
     The lock file stays open (and locked) for the life of this pytest process, so concurrent
     runs never share a domain; the ids 1-100 are tried starting from one derived from the pid.

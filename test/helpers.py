@@ -13,7 +13,8 @@ BIN = Path(sys.executable).parent
 
 
 def run_cli(*args, env=None, cwd=None, executable=None, timeout=300):
-    """Run ``ripf-nav ARGS`` (the console script beside this interpreter) and capture output.
+    """
+    Run ``ripf-nav ARGS`` (the console script beside this interpreter) and capture output.
 
     The environment is passed whole (the ROS wheels need their LD_LIBRARY_PATH)."""
     command = [str(executable or BIN / 'ripf-nav'), *map(str, args)]
@@ -22,7 +23,8 @@ def run_cli(*args, env=None, cwd=None, executable=None, timeout=300):
 
 
 def messages_on_disk(mcap_path):
-    """``[(topic, log_time, data)]`` that mcap's streaming reader finds in a (possibly still
+    """
+    ``[(topic, log_time, data)]`` that mcap's streaming reader finds in a (possibly still
     open) MCAP file, up to its end or the first damage: what a flush has put on disk.  A
     file not there yet reads as empty."""
     out = []

@@ -43,7 +43,8 @@ class Peer:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def watch_log(self, node_name):
-        """A list that fills, while the peer spins, with the text of every ``/rosout``
+        """
+        A list that fills, while the peer spins, with the text of every ``/rosout``
         message of the node named ``node_name`` (to wait on a log line, not on a sleep)."""
         lines = []
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,

@@ -1,4 +1,5 @@
-"""Bad input through the planner node's own path: no crash, no NaN, no command over the limits,
+"""
+Bad input through the planner node's own path: no crash, no NaN, no command over the limits,
 a specific rejection.  hypothesis drives it at two levels: messages through the conversions and
 the session, and CDR bytes (whole, cut short, corrupted) through ``PlannerNode.on_pose`` itself,
 i.e. ``ripf_nav.io.cdr.decode_pose_stamped`` and rclpy's deserialiser behind it."""
@@ -100,7 +101,8 @@ def test_ten_thousand_obstacles_and_far_coordinates():
 
 
 class RecordingPlannerNode(PlannerNode):
-    """The real planner node; it also keeps what it is about to publish and what it rejects,
+    """
+    The real planner node; it also keeps what it is about to publish and what it rejects,
     so that a test can call its pose callback with bytes and look at the outcome."""
 
     def __init__(self, **kwargs):
@@ -127,7 +129,8 @@ def planner():
 
 
 def corrupt(raw, how, where, value):
-    """One kind of damage to CDR bytes: cut short, one byte changed, the encapsulation made
+    """
+    One kind of damage to CDR bytes: cut short, one byte changed, the encapsulation made
     big-endian, or junk appended."""
     where = where % (len(raw) + 1)
     if how == 'truncate':
@@ -148,7 +151,8 @@ def corrupt(raw, how, where, value):
        st.integers(0, 10_000), st.integers(0, 255))
 def test_pose_bytes_through_the_node_give_a_safe_command_or_a_rejection(
         planner, x, y, qz, qw, frame, how, where, value):
-    """Bytes as DDS hands them to the node (raw subscription): PlannerNode.on_pose must not
+    """
+    Bytes as DDS hands them to the node (raw subscription): PlannerNode.on_pose must not
     raise, and must answer with a finite command within the limits or log a rejection (or
     stay silent only while it has no goal).  decode_pose_stamped on the same bytes never
     raises and, where it decodes, agrees with rclpy's deserialiser (the oracle)."""

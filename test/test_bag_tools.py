@@ -1,4 +1,5 @@
-"""``ripf-nav bag info|reindex|play`` on real bags, over real DDS (no mocks).
+"""
+``ripf-nav bag info|reindex|play`` on real bags, over real DDS (no mocks).
 
 Bags are written with :class:`ripf_nav.io.bag.BagWriter` from messages serialised by rclpy, or by
 the recorder node as a process (then SIGKILLed). Oracles are independent of the code under test:
@@ -82,7 +83,8 @@ def obstacles_message():
 
 
 def write_bag(path, killed_copy=None):
-    """The synthetic loop bag; ``killed_copy``: a copy of the directory after KILL_AFTER poses.
+    """
+    The synthetic loop bag; ``killed_copy``: a copy of the directory after KILL_AFTER poses.
 
     Returns the list of (topic, log_time, cdr) written, in write order."""
     definitions = MessageDefinitions()
@@ -119,7 +121,8 @@ def write_bag(path, killed_copy=None):
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    """good: a closed bag; footerless: the copy a SIGKILL after a flush leaves;
+    """
+    good: a closed bag; footerless: the copy a SIGKILL after a flush leaves;
     truncated: the good bag with its MCAP cut in half (metadata.yaml still there)."""
     root = tmp_path_factory.mktemp('bags')
     written = write_bag(root / 'good', killed_copy=root / 'footerless')
@@ -175,7 +178,8 @@ PING_DEFINITION = 'string text\nint32 n\n'
 
 
 def write_unordered_bag(path, killed_copy):
-    """Two topics whose log times interleave across chunks (a late-arriving stream), one of a
+    """
+    Two topics whose log times interleave across chunks (a late-arriving stream), one of a
     type no type store knows; returns [(log_time, topic, text)] as written."""
     store = get_typestore(Stores.EMPTY)
     from rosbags.typesys import get_types_from_msg
@@ -290,7 +294,8 @@ def test_info_skips_a_chunk_that_fails_its_crc_and_reads_on(bags, tmp_path):
 
 
 def chunk_layout(mcap_path):
-    """[(chunk start offset, [(inner record offset, opcode)], start_ns, end_ns)] of an
+    """
+    [(chunk start offset, [(inner record offset, opcode)], start_ns, end_ns)] of an
     uncompressed MCAP file, from mcap's summary and the MCAP record layout."""
     data = mcap_path.read_bytes()
     with open(mcap_path, 'rb') as stream:
@@ -312,7 +317,8 @@ def chunk_layout(mcap_path):
 
 @pytest.mark.parametrize('damage', ['zero_opcode', 'inner_overrun', 'magic_missing'])
 def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, damage):
-    """The scanner's damage kinds beyond a clean cut: a record head zeroed (reading stops
+    """
+    The scanner's damage kinds beyond a clean cut: a record head zeroed (reading stops
     there), a message inside a chunk whose length overruns the chunk (the rest of that chunk
     is lost, later chunks are read), the trailing magic missing (everything is read)."""
     root, written = bags

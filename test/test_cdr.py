@@ -1,4 +1,5 @@
-"""The node's CDR decoders (``ripf_nav.io.cdr``) against rosbags' deserialiser and rclpy's
+"""
+The node's CDR decoders (``ripf_nav.io.cdr``) against rosbags' deserialiser and rclpy's
 serialisation; :class:`BagReader` (mcap's reader in file order, sorted once) against mcap's own
 log-time-ordered iteration."""
 
@@ -181,7 +182,8 @@ def test_marker_array_walk_reads_what_rclpy_serialises_for_a_thousand_obstacles(
 
 
 def test_a_compressed_chunk_that_does_not_decompress_raises_mcap_error(tmp_path):
-    """zstandard and lz4 raise their own exception types; the reader names them McapError, which
+    """
+    zstandard and lz4 raise their own exception types; the reader names them McapError, which
     bag play, replay and info handle."""
     from mcap.exceptions import McapError
     from mcap.writer import CompressionType, Writer

@@ -1,4 +1,5 @@
-"""Tests of the adaptive controller (20)-(25) and the tracking loop: Lyapunov bound (28)-(29),
+"""
+Tests of the adaptive controller (20)-(25) and the tracking loop: Lyapunov bound (28)-(29),
 error bounds under 50 % mismatch and disturbances, baselines, and a sign-flipped law that
 must fail."""
 
@@ -72,7 +73,8 @@ def test_tracking_error_bounds_with_50_percent_mismatch(kind, seed):
 
 
 def spec_rho_integral(t, gains):
-    """int_0^t rho of (24) in closed form: rho0 e^(-c t) until it meets the floor, then the
+    """
+    int_0^t rho of (24) in closed form: rho0 e^(-c t) until it meets the floor, then the
     floor (ControllerParams; written here, not taken from the controller)."""
     c, rho0, floor = gains.rho_decay, gains.rho_initial, gains.rho_floor
     t_floor = math.log(rho0 / floor) / c if floor > 0.0 else math.inf
@@ -83,7 +85,8 @@ def spec_rho_integral(t, gains):
 
 @pytest.mark.parametrize('gains', [SPEC_GAINS, TUNED_GAINS], ids=['spec', 'tuned'])
 def test_dissipation_inequality_of_29_holds_on_every_window(gains):
-    """(29) integrated over any window [t1, t2]:
+    """
+    (29) integrated over any window [t1, t2]:
 
         V(t2) - V(t1) + int k_d1 e1^2 + k_d2 e2^2 dt <= (b1 + b2) int rho dt,
 
@@ -112,7 +115,8 @@ def test_dissipation_inequality_of_29_holds_on_every_window(gains):
 
 
 def test_characterisation_spec_gains_miss_the_linear_bound_early():
-    """Characterisation, not a paper number: with SPEC 9's gains, max |e1| after 2 s was
+    """
+    Characterisation, not a paper number: with SPEC 9's gains, max |e1| after 2 s was
     0.014-0.016 m/s (recorded from this run at commit f942542 on 2026-12-16), above the
     0.01 m/s the tuned gains meet; that finding is why TUNED_GAINS exist.  A change means the
     controller changed: see REPRODUCTION.md before moving it."""
@@ -134,7 +138,8 @@ def test_adaptive_law_beats_the_adaptation_off_baseline(kind, gains):
 
 
 def test_oracle_computed_torque_tracks_up_to_the_zero_order_hold_error():
-    """Exact parameters, no disturbance: what is left is the first-order error of holding
+    """
+    Exact parameters, no disturbance: what is left is the first-order error of holding
     the torque over a sub-step, so it must halve when the sub-step does."""
     _, setup = run('none', TUNED_GAINS, 'oracle', duration=10.0)
     late = []

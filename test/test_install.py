@@ -1,4 +1,5 @@
-"""Install layouts: a colcon workspace (what ``ros2 run`` needs), ``pip install .`` and the
+"""
+Install layouts: a colcon workspace (what ``ros2 run`` needs), ``pip install .`` and the
 editable install; ``--scenario NAME`` resolves to the shipped file in each."""
 
 import configparser

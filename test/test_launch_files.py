@@ -1,4 +1,5 @@
-"""The launch files, checked without ``launch``/``launch_ros`` (not on PyPI, so not in CI).
+"""
+The launch files, checked without ``launch``/``launch_ros`` (not on PyPI, so not in CI).
 
 Each file is compiled and parsed with ``ast``: its ``DeclareLaunchArgument`` names and
 defaults, the ``LaunchConfiguration`` names it reads, and its ``Node(...)`` actions with

@@ -1,4 +1,5 @@
-"""Load over real DDS (issue 7): ten robots in ten namespaces, 1 kHz poses, 1,000 obstacles
+"""
+Load over real DDS (issue 7): ten robots in ten namespaces, 1 kHz poses, 1,000 obstacles
 updated once a second, and a short soak.  Short versions of the benchmarks in
 ``ripf_nav/benchmarks`` (``load_1khz``, ``many_obstacles``, ``soak``); RELIABILITY.md has the
 long runs' numbers.  Deadlines come from message timestamps; margins hold on a loaded 2-core
@@ -199,7 +200,8 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
 
 
 def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
-    """Short version of ``python -m benchmarks.load_1khz`` (60 s there, where the target of
+    """
+    Short version of ``python -m benchmarks.load_1khz`` (60 s there, where the target of
     90 % of the poses answered belongs: met alone on the machine, RELIABILITY.md row 31).
 
     Here the machine is shared, so the answered fraction depends on the CPU the planner gets
@@ -245,7 +247,8 @@ def test_thousand_obstacles_updated_each_second_with_poses_at_100hz(tmp_path):
 
 
 def test_short_soak_memory_flat_after_warmup():
-    """Short version of ``python -m benchmarks.soak --minutes 30``: it catches gross
+    """
+    Short version of ``python -m benchmarks.soak --minutes 30``: it catches gross
     leaks only; the 30-minute run (RELIABILITY.md) bounds the slope."""
     report = run_soak(seconds=SOAK_SECONDS, sample_period=1.0, warmup=SOAK_WARMUP)
     print(report['processes'])

@@ -1,4 +1,5 @@
-"""The paper's qualitative results with SPEC's defaults, point model (SPEC 8 and 9).
+"""
+The paper's qualitative results with SPEC's defaults, point model (SPEC 8 and 9).
 
 Properties, not our own numbers: a stall is at a zero of the total force (7a) computed here
 from SPEC's equations; a success ends inside the goal disc with the body outside every
@@ -25,7 +26,8 @@ def run(scenario_name, method, **overrides):
 
 
 def spec_force(position, scenario, planner):
-    """Oracle: the total force (7a) of the fixed map, written from SPEC (5), (7), (9) with the
+    """
+    Oracle: the total force (7a) of the fixed map, written from SPEC (5), (7), (9) with the
     fixed-map sigma = l1 d^l2 + l3 / d (SPEC 3.2) and centre distances, without the code's
     fields module.  ``position`` (2,); returns (2,)."""
     p = np.asarray(position, float)
@@ -46,7 +48,8 @@ def spec_force(position, scenario, planner):
 
 
 def first_equilibrium_on_the_axis(scenario, planner, x_end):
-    """The first x > start where F_x on the line y = start_y turns from + to -: scanned in
+    """
+    The first x > start where F_x on the line y = start_y turns from + to -: scanned in
     1 cm steps, then bisected.  By the map's symmetry about y = 2, F_y = 0 on that line, so
     this is a zero of the whole force (7a), and stable along x."""
     y = scenario.start[1]
@@ -66,7 +69,8 @@ def first_equilibrium_on_the_axis(scenario, planner, x_end):
 
 
 def body_clearance(positions, centres, radii, robot_radius):
-    """Oracle: the smallest distance from the polyline ``positions`` (K, 2) to any obstacle
+    """
+    Oracle: the smallest distance from the polyline ``positions`` (K, 2) to any obstacle
     disc inflated by the robot radius (negative: the body entered a disc)."""
     a, b = positions[:-1, None, :], positions[1:, None, :]
     seg = b - a
@@ -81,7 +85,8 @@ def body_clearance(positions, centres, radii, robot_radius):
     ('i-apf', 2.9, (2.0, 2.8)),       # after the gap, before the collinear O3 (x = 3)
 ], ids=['tapf_at_the_o1_o2_gap', 'i_apf_before_o3'])
 def test_stalls_are_at_a_zero_of_the_total_force(method, x_end, region):
-    """SPEC 8's intended minima: the robot times out oscillating, within a step or two, about
+    """
+    SPEC 8's intended minima: the robot times out oscillating, within a step or two, about
     the point where the force (7a) of SPEC's equations vanishes (found above without the
     code).  A stall for another reason (a wrong sign, a cap, an early stop) lands elsewhere or
     keeps drifting."""
@@ -120,7 +125,8 @@ def test_ri_apf_reaches_the_goal_on_the_fixed_map_without_touching_an_obstacle()
 
 
 def test_characterisation_ri_apf_path_length_on_the_fixed_map():
-    """Characterisation, not a paper number: 5.78 m recorded from this run (point model,
+    """
+    Characterisation, not a paper number: 5.78 m recorded from this run (point model,
     Table 3 parameters, step 0.01 m) at commit f942542 on 2026-12-16.  A change means the
     planner's behaviour changed: look at why before moving the band (REPRODUCTION.md)."""
     result = run('fixed_local_minima', 'ri-apf')
@@ -164,7 +170,8 @@ def test_long_range_attraction_bounded_while_traditional_grows():
 
 
 def test_long_range_bounded_attraction_keeps_farther_from_the_obstacles_near_the_start():
-    """Sec. 3.2 / Fig. 6: far from the goal the traditional attraction k_att d (42 at the start)
+    """
+    Sec. 3.2 / Fig. 6: far from the goal the traditional attraction k_att d (42 at the start)
     drives the robot closer to the obstacles near the start than the bounded improved one
     (<= k_att l1 = 30).  Every run stays out of the obstacles; RI-APF reaches the goal."""
     scenario = load_scenario('long_range')

@@ -27,7 +27,8 @@ SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set'
 
 
 def validate_sweep(path):
-    """A sweep spec (INTERFACES.md, Files): every grid point and method of it, with its ``set``
+    """
+    A sweep spec (INTERFACES.md, Files): every grid point and method of it, with its ``set``
     overrides, through the schema over its scenario's parameters."""
     data = yaml.safe_load(Path(path).read_text())
     if not isinstance(data, dict):
@@ -45,7 +46,8 @@ def validate_sweep(path):
 
 
 def validate_shipped_yaml(path):
-    """Load one file of ``config/`` through the schema, by what it is; return its kind.
+    """
+    Load one file of ``config/`` through the schema, by what it is; return its kind.
 
     Raises ParameterError or ScenarioError (both ValueError) for an unknown name or a value out
     of range, and for a file of no known kind (so that a new file cannot skip validation)."""
@@ -82,7 +84,8 @@ def test_every_shipped_yaml_loads_through_the_schema():
     ({'max_cycles': 0}, 'max_cycles = 0: must be within'),
 ], ids=['out_of_range', 'unknown_name', 'simulation_out_of_range'])
 def test_a_broken_copy_of_each_shipped_yaml_is_rejected(tmp_path, edit, message):
-    """The validator above can fail: every shipped file, with one bad value added (in its
+    """
+    The validator above can fail: every shipped file, with one bad value added (in its
     ``params`` block for scenarios, its ``set`` for sweeps, its ``ros__parameters`` for
     parameter files), raises naming the value."""
     broken_count = 0
@@ -108,7 +111,8 @@ def test_a_broken_copy_of_each_shipped_yaml_is_rejected(tmp_path, edit, message)
 
 
 def test_a_broken_sweep_spec_is_rejected(tmp_path):
-    """No sweep spec ships yet (config/sweeps/); the validator is exercised on synthetic ones:
+    """
+    No sweep spec ships yet (config/sweeps/); the validator is exercised on synthetic ones:
     a grid value out of range, a grid name the schema does not know, an unknown field."""
     sweeps = tmp_path / 'sweeps'
     sweeps.mkdir()

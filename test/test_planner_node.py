@@ -191,7 +191,8 @@ def test_warns_when_cmd_vel_subscriber_expects_the_other_type(peer):
 
 
 def test_bad_pose_and_obstacle_bytes_are_rejected_with_a_reason_and_the_node_goes_on(peer):
-    """The node reads pose and obstacle CDR bytes itself (ripf_nav.io.cdr): bytes that are not a
+    """
+    The node reads pose and obstacle CDR bytes itself (ripf_nav.io.cdr): bytes that are not a
     message, a zero quaternion and a wrong frame are logged and dropped; a big-endian pose
     (which the fast decoder leaves to rclpy) is taken; a good pose afterwards is answered."""
     from rosbags.typesys import Stores, get_typestore

@@ -1,4 +1,5 @@
-"""A pose source that restarts its clock, and ROS time jumping back (issue 10, bug 1).
+"""
+A pose source that restarts its clock, and ROS time jumping back (issue 10, bug 1).
 
 A pose stamp more than ``pose_restart_threshold`` before the last one is a restart of the pose
 source (mocap driver restart, simulator reset): it is logged once and accepted, and the stamp
@@ -129,7 +130,8 @@ def test_node_takes_poses_again_after_the_source_clock_jumps_back_900_s():
 
 @pytest.mark.ros
 def test_node_handles_ros_time_jumping_back_as_bag_play_loop_clock_does():
-    """/clock 1000 s -> 100 s with no pose after the jump: the watchdog's zero comes
+    """
+    /clock 1000 s -> 100 s with no pose after the jump: the watchdog's zero comes
     pose_timeout after the jump (not 900 s later); poses then drive commands and markers."""
     process = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true',
                          '-p', 'use_sim_time:=true', '-p', 'max_accel:=[0.5, 0.0]')
@@ -188,7 +190,8 @@ def test_node_handles_ros_time_jumping_back_as_bag_play_loop_clock_does():
 
 
 def write_pose_bag(path, seconds=0.8, rate=50.0, t0_ns=1_700_000_000_000_000_000):
-    """A bag of poses along +x, stamped with their log times: shorter than the restart
+    """
+    A bag of poses along +x, stamped with their log times: shorter than the restart
     threshold, so only the clock jump tells the planner that a new pass began."""
     from rclpy.serialization import serialize_message
     from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition

@@ -1,4 +1,5 @@
-"""recorder_node as a process over loopback DDS: what it writes must read back with two libraries.
+"""
+recorder_node as a process over loopback DDS: what it writes must read back with two libraries.
 
 The recorder runs as ``python -m ripf_nav.ros.recorder`` (works before the console script is
 installed); the test publishes from its own rclpy Context. The bag is read with rosbags (reader and
@@ -228,7 +229,8 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
 
 @pytest.mark.ros
 def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path, loop):
-    """Kill mid-stream once flushes are seen on disk: everything the file held before the kill
+    """
+    Kill mid-stream once flushes are seen on disk: everything the file held before the kill
     is still readable after it, nothing that was not sent is there, and the order holds."""
     bag = tmp_path / 'bag'
     mcap_path = bag / 'bag_0.mcap'
@@ -314,7 +316,8 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
 
 @pytest.mark.ros
 def test_latched_message_before_the_first_clock_is_logged_at_the_first_sim_time(tmp_path, loop):
-    """With use_sim_time the node clock reads 0 until /clock starts: a latched obstacle list
+    """
+    With use_sim_time the node clock reads 0 until /clock starts: a latched obstacle list
     received before it must not be logged at 0 (it would sort before the whole bag and stall
     a timed playback) but at the first simulated time."""
     bag = tmp_path / 'bag'

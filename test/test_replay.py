@@ -1,4 +1,5 @@
-"""Bag replay regression: every reference bag in bags/ is reproduced by today's planner code;
+"""
+Bag replay regression: every reference bag in bags/ is reproduced by today's planner code;
 a changed gain is caught and located.  Bags are read by rosbags and, independently, by mcap."""
 
 import json
@@ -74,7 +75,8 @@ def test_reference_bags_read_by_rosbags_and_mcap_alike(bag):
 
 @pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
 def test_reference_bags_have_no_message_logged_before_the_clock(bag):
-    """The played and compared topics' log times lie in the recorded run: a latched message
+    """
+    The played and compared topics' log times lie in the recorded run: a latched message
     that the recorder took before its first /clock carries log time 0, and ``bag play`` (so
     ``replay --live``) would then wait decades for the first pose.  The ~/parameters snapshot is
     exempt: ``gnron_ri_apf``'s has log time 0 (bags/README.md), which replays take as "first"."""
@@ -92,7 +94,8 @@ def test_replay_of_a_missing_bag_exits_2():
 
 
 class ForeignTraffic:
-    """Another robot in the same ROS domain: poses, a goal, obstacles and a clock on the global
+    """
+    Another robot in the same ROS domain: poses, a goal, obstacles and a clock on the global
     names, 50 Hz, from a thread with its own rclpy context."""
 
     def __init__(self):
@@ -152,7 +155,8 @@ class ForeignTraffic:
 
 
 def recorded_commands(bag, motion_only=False):
-    """The bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``), decoded by mcap's
+    """
+    The bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``), decoded by mcap's
     reader and rosbags' deserialiser: an oracle independent of ripf_nav's bag code and CDR."""
     from rosbags.typesys import Stores, get_typestore
     typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -172,7 +176,8 @@ def live_json(result):
 
 @pytest.mark.ros
 def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
-    """The bag's pose, goal and obstacles go through ``ripf-nav bag play`` (recorded timing,
+    """
+    The bag's pose, goal and obstacles go through ``ripf-nav bag play`` (recorded timing,
     /clock) into a fresh ``planner_node`` over DDS, while another "robot" in the same domain
     publishes poses, goals, obstacles and a clock on the global names: the replay runs in a
     namespace of its own and must not hear them.  Tolerance: each reproduced command within
@@ -207,7 +212,8 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
 
 @pytest.mark.ros
 def test_live_replay_with_a_changed_gain_reports_the_difference():
-    """``--set`` works live as offline: a planner with a heading gain 3.5 instead of the
+    """
+    ``--set`` works live as offline: a planner with a heading gain 3.5 instead of the
     recorded 3.0 answers every pose with another turn rate from the first one on, and the JSON
     shows it: pairs of differing commands, a large max_abs_diff, ``ok`` false, exit 1.  Only the
     first 6 s of the bag are played (``--duration``)."""
@@ -228,7 +234,8 @@ def test_live_replay_with_a_changed_gain_reports_the_difference():
 
 
 def test_live_pairing_is_by_order_and_time_not_by_value():
-    """Pairs follow the order of the two streams within the time window whatever the values;
+    """
+    Pairs follow the order of the two streams within the time window whatever the values;
     lost commands leave recorded ones unpaired without shifting the rest; a changed value is a
     pair that differs, counted in max_abs_diff, not a command skipped."""
     from ripf_nav.tools.live_replay import align, first_unmatched, pair_differences
@@ -256,7 +263,8 @@ def test_live_pairing_is_by_order_and_time_not_by_value():
 
 
 def without_parameters(bag, names, out):
-    """A copy of ``bag`` whose ``~/parameters`` snapshots lack ``names`` (as a bag recorded
+    """
+    A copy of ``bag`` whose ``~/parameters`` snapshots lack ``names`` (as a bag recorded
     before those parameters existed), rewritten record by record with mcap's reader and writer
     and rosbags' CDR serialiser."""
     import shutil
@@ -295,7 +303,8 @@ def without_parameters(bag, names, out):
 
 
 def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
-    """A bag recorded before clearance_guard and goal_approach_limit existed: a replay that
+    """
+    A bag recorded before clearance_guard and goal_approach_limit existed: a replay that
     fails says today's defaults were used for them and how to replay the old behaviour."""
     bag = without_parameters(REPO / 'bags' / 'fixed_local_minima_ri_apf',
                              ['clearance_guard', 'goal_approach_limit'], tmp_path / 'old')
@@ -310,7 +319,8 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
 
 
 def test_every_reference_bag_records_both_safety_layers():
-    """Each reference bag was recorded with the clearance guard and the goal-approach limit on
+    """
+    Each reference bag was recorded with the clearance guard and the goal-approach limit on
     (its ~/parameters say so), so a replay runs them as the recorded planner did."""
     import yaml
     from ripf_nav.io.bag.trajectory import read_topics
@@ -324,7 +334,8 @@ def test_every_reference_bag_records_both_safety_layers():
 
 @pytest.mark.parametrize('layer', ['clearance_guard', 'goal_approach_limit'])
 def test_a_reference_bag_exercises_each_safety_layer(layer):
-    """In ``guard_approach_ri_apf`` both layers change commands: the planner's diagnostics show
+    """
+    In ``guard_approach_ri_apf`` both layers change commands: the planner's diagnostics show
     the clearance guard active, and a replay with either layer off fails (the recorded
     commands are those the layer produced)."""
     bag = REPO / 'bags' / 'guard_approach_ri_apf'

@@ -1,4 +1,5 @@
-"""ROS-free below the edge: ``core/`` and ``io/`` import no rclpy or message package, and the
+"""
+ROS-free below the edge: ``core/`` and ``io/`` import no rclpy or message package, and the
 offline tools (``replay``, ``bag info``, ``bag reindex``) run with rclpy absent.
 
 Each check runs in a fresh interpreter whose ``sys.meta_path`` starts with a finder that raises
@@ -84,7 +85,8 @@ print(json.dumps({'refused': refused, 'imported': imported,
 
 
 def test_offline_replay_and_bag_info_reindex_run_without_rclpy(tmp_path):
-    """``ripf-nav replay BAG --check`` on a reference bag, and ``bag info`` / ``bag reindex`` on
+    """
+    ``ripf-nav replay BAG --check`` on a reference bag, and ``bag info`` / ``bag reindex`` on
     the footer-less bag a killed writer leaves (written here with BagWriter and rosbags'
     serialiser, copied after a flush, before close)."""
     out = run_blocked(f'''

@@ -150,7 +150,8 @@ def drive_unicycle(session, x, y, yaw, seconds, dt=0.01):
 
 @pytest.mark.parametrize('limit', [True, False])
 def test_goal_approach_limit_ends_the_orbit_around_the_goal(limit):
-    """A robot 0.07 m from the goal, heading across it: with v held at v_max its tightest
+    """
+    A robot 0.07 m from the goal, heading across it: with v held at v_max its tightest
     circle (v_max / omega_max = 0.077 m) cannot reach the 0.05 m goal disc and it orbits for a
     minute of simulated time; with the limit it spirals in (RELIABILITY.md L3)."""
     s = NavigationSession(PlannerParams(goal_approach_limit=limit))
@@ -184,7 +185,8 @@ def test_goal_approach_limit_binds_only_near_the_goal_and_never_raises_speed(d, 
 
 
 def test_slew_limit_starts_from_the_published_command_after_a_safety_cap():
-    """With max_accel, the command released from the goal-approach cap ramps up from what was
+    """
+    With max_accel, the command released from the goal-approach cap ramps up from what was
     published, not from the uncapped command the planner computed."""
     accel, dt = 0.5, 0.01
     s = NavigationSession(PlannerParams(max_accel=(accel, 0.0)))

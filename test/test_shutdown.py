@@ -1,4 +1,5 @@
-"""Stopping nodes as ``ros2 launch``, scripts and CI do: every node exits 0, no traceback.
+"""
+Stopping nodes as ``ros2 launch``, scripts and CI do: every node exits 0, no traceback.
 
 ``timeout -s INT ros2 launch ...`` and a terminal's Ctrl-C deliver SIGINT to the whole process
 group, and launch forwards another SIGINT to each node; CI runners and ``docker stop`` send

@@ -1,4 +1,5 @@
-"""The slew limit ``max_accel`` is continuous over everything the planner publishes.
+"""
+The slew limit ``max_accel`` is continuous over everything the planner publishes.
 
 Oracle: for every consecutive pair of published commands, ``|dv| <= a_v dt + 1e-9`` and
 ``|dw| <= a_w dt + 1e-9`` with ``dt`` the time between the two publications; a stop to zero
@@ -26,7 +27,8 @@ RATE = 50.0                 # pose rate [Hz]
 
 
 def slew_violations(commands, accel=ACCEL, tolerance=1e-9):
-    """Consecutive pairs ``(t, v, w)`` that change faster than ``accel`` allows (stops to
+    """
+    Consecutive pairs ``(t, v, w)`` that change faster than ``accel`` allows (stops to
     zero excepted); each as ``(t1, c1, t2, c2)``."""
     bad = []
     for (t1, v1, w1), (t2, v2, w2) in zip(commands, commands[1:]):
@@ -111,7 +113,8 @@ def test_session_slew_limit_is_continuous_over_goals_parameters_and_pose_gaps():
 
 
 def test_session_first_command_after_a_long_stop_is_capped():
-    """The first command of a session, and the first after a long stop, move at most
+    """
+    The first command of a session, and the first after a long stop, move at most
     ``max_accel * pose_timeout`` from zero."""
     session = NavigationSession(PlannerParams(max_accel=ACCEL, pose_timeout=POSE_TIMEOUT))
     assert session.set_goal(8.0, 2.0, 'world', 0.0) is None
@@ -123,7 +126,8 @@ def test_session_first_command_after_a_long_stop_is_capped():
 
 
 def test_session_slew_holds_the_command_when_two_poses_share_a_time():
-    """Two poses at the same clock time (simulated time ticking slower than the poses): the
+    """
+    Two poses at the same clock time (simulated time ticking slower than the poses): the
     second command equals the first, dt = 0 allows no change."""
     session = NavigationSession(PlannerParams(max_accel=ACCEL))
     assert session.set_goal(8.0, 2.0, 'world', 0.0) is None

@@ -1,4 +1,5 @@
-"""``ripf-nav bag info|play|reindex``: bag tools for machines without rosbag2.
+"""
+``ripf-nav bag info|play|reindex``: bag tools for machines without rosbag2.
 
 ``info BAG [--json]``
     What ``ros2 bag info`` prints, plus the damage a crash leaves (:mod:`ripf_nav.io.bag.info`);
@@ -115,7 +116,8 @@ def _one_line(err: Exception) -> str:
 
 
 def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
-    """Register ``bag`` with its ``info``, ``play`` and ``reindex`` subcommands.
+    """
+    Register ``bag`` with its ``info``, ``play`` and ``reindex`` subcommands.
 
     Parameters
     ----------
@@ -126,6 +128,7 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     -------
     argparse.ArgumentParser
         The ``bag`` parser. Each leaf sets ``handler`` (returns an exit code).
+
     """
     bag = subparsers.add_parser('bag', help='inspect, play and repair rosbag2 (MCAP) bags',
                                 description='Bag tools for machines without rosbag2: info, '

@@ -20,7 +20,7 @@ from ripf_nav.core.schema import ParameterError
 
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``ripf-nav`` argument parser."""
-    parser = argparse.ArgumentParser(prog='ripf-nav', description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog='ripf-nav', description=__doc__.strip().splitlines()[0])
     parser.add_argument('--version', action='version', version=f'ripf-nav {__version__}')
     sub = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
     plan.add_parser(sub)

@@ -1,4 +1,5 @@
-"""The motion-capture model of the simulated robot: noise, latency and dropouts.
+"""
+The motion-capture model of the simulated robot: noise, latency and dropouts.
 
 A pure step function, :func:`mocap_step`, turns the true pose at one tick into the pose
 messages a motion-capture system would deliver at that tick, testable without DDS.  Time and
@@ -54,7 +55,8 @@ class MocapState:
 def mocap_step(state: MocapState, pose: Tuple[float, float, float], t: float, stamp: float,
                params: MocapParams, rng: np.random.Generator
                ) -> Tuple[MocapState, Tuple[Measurement, ...]]:
-    """Measure the true pose at one tick and deliver what is due.
+    """
+    Measure the true pose at one tick and deliver what is due.
 
     Unless ``t`` is in the dropout, the measurement is the pose plus Gaussian noise,
     ``x + n_x, y + n_y`` with ``n ~ N(0, noise_xy^2)`` (two draws, only when ``noise_xy > 0``)
@@ -81,6 +83,7 @@ def mocap_step(state: MocapState, pose: Tuple[float, float, float], t: float, st
     -------
     (MocapState, tuple of (x, y, yaw, stamp))
         The new pending queue and the measurements delivered at this tick.
+
     """
     pending = state.pending
     if not params.in_dropout(t):

@@ -1,4 +1,5 @@
-"""The planner node's logic without ROS: goal handling, pose validation, watchdog, states.
+"""
+The planner node's logic without ROS: goal handling, pose validation, watchdog, states.
 
 The planner node converts messages to numbers and calls a :class:`NavigationSession`; bag replay
 feeds the recorded inputs, with their receipt times, through the same class, so both produce the
@@ -57,7 +58,8 @@ def axle_pose(body: Pose2D, mocap_offset: Tuple[float, float, float]) -> Tuple[f
 
 
 class NavigationSession:
-    """State machine of one planner: IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE,
+    """
+    State machine of one planner: IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE,
     INVALID_INPUT and GOAL_REJECTED as INTERFACES.md defines them.
 
     Methods return the command to publish, ``(v, omega)``, or None when nothing is due.
@@ -129,7 +131,8 @@ class NavigationSession:
         return None
 
     def cancel(self, now: Optional[float] = None) -> Tuple[float, float]:
-        """Drop the goal; the caller publishes the returned zero command at ``now`` [s]
+        """
+        Drop the goal; the caller publishes the returned zero command at ``now`` [s]
         (None: unknown, the next command's slew ``dt`` is then the cap)."""
         self.goal = None
         self.last_stamp = None
@@ -137,7 +140,8 @@ class NavigationSession:
         return self._publish(ZERO, now)
 
     def on_time_jump(self, now: float) -> None:
-        """The node's clock jumped (backwards, or ROS time switched on or off): the pose age
+        """
+        The node's clock jumped (backwards, or ROS time switched on or off): the pose age
         and the slew limit's ``dt`` restart from ``now`` [s], and so does the stamp check."""
         if self.last_pose_receipt is not None:
             self.last_pose_receipt = now
@@ -197,7 +201,8 @@ class NavigationSession:
         return self._publish(command, now), None
 
     def slew_dt(self, now: float) -> float:
-        """The slew limit's time step at ``now``: seconds since the last command returned for
+        """
+        The slew limit's time step at ``now``: seconds since the last command returned for
         publication less :data:`STAMP_RESOLUTION`, within ``[0, pose_timeout]``
         (``pose_timeout`` before the first one), so ``max_accel`` holds between the stamps."""
         cap = self.params.pose_timeout
@@ -206,7 +211,8 @@ class NavigationSession:
         return min(max(now - self.last_command_time - STAMP_RESOLUTION, 0.0), cap)
 
     def on_watchdog(self, now: float) -> Optional[Tuple[float, float]]:
-        """A zero command when, navigating, the pose becomes older than ``pose_timeout``.
+        """
+        A zero command when, navigating, the pose becomes older than ``pose_timeout``.
 
         The zero goes out once, on entering STALE_POSE (reliable QoS delivers it), so the
         command stream is a function of the inputs and of the transition times, which the
@@ -245,7 +251,8 @@ class NavigationSession:
         }
 
     def checkpoint(self) -> dict:
-        """The session's state, for :meth:`restore` (bag replay tries a pose, then may take
+        """
+        The session's state, for :meth:`restore` (bag replay tries a pose, then may take
         it back); cheap because every method replaces attributes instead of mutating them."""
         return dict(self.__dict__)
 
@@ -258,7 +265,8 @@ class NavigationSession:
 
     def _publish(self, command: Tuple[float, float], now: Optional[float]
                  ) -> Tuple[float, float]:
-        """Remember ``command`` as published at ``now`` (the slew limit's start) and return
+        """
+        Remember ``command`` as published at ``now`` (the slew limit's start) and return
         it."""
         self.last_command, self.last_command_time = command, now
         return command

@@ -1,4 +1,5 @@
-"""Parameter schema of the simulated robot (node ``ripf_sim_robot``).
+"""
+Parameter schema of the simulated robot (node ``ripf_sim_robot``).
 
 One frozen dataclass, :class:`SimParams`, with the description, unit and range of every
 parameter (see :mod:`ripf_nav.core.schema`); the node declares its ROS parameters from it
@@ -73,7 +74,8 @@ class SimParams:
 
 
 def sim_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
-    """Independent random streams for the pose noise and the disturbance, from one seed.
+    """
+    Independent random streams for the pose noise and the disturbance, from one seed.
 
     Parameters
     ----------
@@ -85,6 +87,7 @@ def sim_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
     (numpy.random.Generator, numpy.random.Generator)
         ``(noise, disturbance)``: children 0 and 1 of ``SeedSequence(seed)``, so neither
         stream repeats the other's draws and adding draws to one leaves the other unchanged.
+
     """
     noise, disturbance = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(noise), np.random.default_rng(disturbance)

@@ -1,4 +1,5 @@
-"""Direct CDR decoding of the two messages the planner node reads fastest or biggest.
+"""
+Direct CDR decoding of the two messages the planner node reads fastest or biggest.
 
 mcap and rosbags are the readers; this module is the small exception STYLE.md allows, because
 benchmarks on the node's path show it matters (``benchmarks/node_latency.py``,
@@ -73,7 +74,8 @@ MarkerRow = Tuple[str, int, int, float, float, float]
 
 
 def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
-    """Each marker's ``(frame_id, type, action, pose.position.x, .y, scale.x)``, or None for
+    """
+    Each marker's ``(frame_id, type, action, pose.position.x, .y, scale.x)``, or None for
     data this walk does not take (big-endian, cut short, a bad ``frame_id``): use a full
     deserialiser then.  Strings it does not return (``ns``, ``text``, resources) are skipped by
     their length without checking their content, so it takes a few malformed arrays that a

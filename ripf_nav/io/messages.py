@@ -1,4 +1,5 @@
-"""Pure message rows: message fields -> core values, for any message object with the fields.
+"""
+Pure message rows: message fields -> core values, for any message object with the fields.
 
 The planner node's conversions (:mod:`ripf_nav.ros.conversions` re-exports these) and the offline
 replay's (rosbags' message classes, :mod:`ripf_nav.tools.replay`) are the same functions, read
@@ -43,12 +44,14 @@ def seconds_to_stamp(seconds: float) -> Tuple[int, int]:
 
 
 def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """Yaw [rad] of a quaternion, normalised first.
+    """
+    Yaw [rad] of a quaternion, normalised first.
 
     Raises
     ------
     ConversionError
         The norm is not finite or outside :data:`QUATERNION_NORM_RANGE`.
+
     """
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     if not math.isfinite(norm) or not QUATERNION_NORM_RANGE[0] <= norm <= QUATERNION_NORM_RANGE[1]:
@@ -71,7 +74,8 @@ def pose_from_msg(msg) -> Tuple[Pose2D, str]:
 
 def pose_from_fields(x: float, y: float, qx: float, qy: float, qz: float, qw: float, sec: int,
                      nanosec: int, frame_id: str) -> Tuple[Pose2D, str]:
-    """A PoseStamped's fields -> (Pose2D, frame_id), as :func:`pose_from_msg`
+    """
+    A PoseStamped's fields -> (Pose2D, frame_id), as :func:`pose_from_msg`
     (:func:`ripf_nav.io.cdr.decode_pose_stamped` reads these straight from the CDR bytes)."""
     return Pose2D(x, y, yaw_from_quaternion(qx, qy, qz, qw), sec + nanosec * 1e-9), frame_id
 
@@ -82,7 +86,8 @@ def goal_from_msg(msg) -> Tuple[float, float, str]:
 
 
 def obstacles_from_msg(msg) -> Tuple[np.ndarray, np.ndarray, str]:
-    """MarkerArray of CYLINDER/SPHERE markers -> ((N, 2) centres [m], (N,) radii [m], frame_id).
+    """
+    MarkerArray of CYLINDER/SPHERE markers -> ((N, 2) centres [m], (N,) radii [m], frame_id).
 
     Radius = scale.x / 2; DELETE/DELETEALL markers and other shapes are skipped."""
     return obstacles_from_rows([(m.header.frame_id, m.type, m.action, m.pose.position.x,
@@ -90,7 +95,8 @@ def obstacles_from_msg(msg) -> Tuple[np.ndarray, np.ndarray, str]:
 
 
 def obstacles_from_rows(rows: Iterable[MarkerRow]) -> Tuple[np.ndarray, np.ndarray, str]:
-    """:func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker
+    """
+    :func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker
     (:func:`ripf_nav.io.cdr.decode_marker_array` reads these straight from the CDR bytes).  The
     frame is the first non-empty one among the obstacles."""
     centres, radii, frame = [], [], ''

@@ -1,4 +1,5 @@
-"""Paired message conversions: ``x_from_msg`` / ``x_to_msg``; the only place that builds
+"""
+Paired message conversions: ``x_from_msg`` / ``x_to_msg``; the only place that builds
 message fields.
 
 Reading a message needs no message class: the ``*_from_msg`` functions live in

@@ -47,7 +47,8 @@ def _descriptor(fld: dataclasses.Field, high_cap: Optional[float]) -> ParameterD
 
 def declare_from_schema(node: Node, cls: Type[Any], defaults: Any = None,
                         caps: Optional[Mapping[str, float]] = None) -> Dict[str, Any]:
-    """Declare one ROS parameter per field of ``cls``; returns ``{name: value}`` as set.
+    """
+    Declare one ROS parameter per field of ``cls``; returns ``{name: value}`` as set.
 
     ``caps`` lowers a field's upper bound for this node (e.g. the Burger's speed limits)."""
     defaults = defaults if defaults is not None else cls()

@@ -1,4 +1,5 @@
-"""``planner_node``: the RI-APF planner as a ROS 2 node (node name ``ripf_planner``).
+"""
+``planner_node``: the RI-APF planner as a ROS 2 node (node name ``ripf_planner``).
 
 Thin adapter: convert the message, call :class:`ripf_nav.core.session.NavigationSession`,
 publish.  A command is computed on every new pose (the motion-capture rate drives the loop);
@@ -241,7 +242,8 @@ class PlannerNode(Node):
         self.params_pub.publish(String(data=yaml.safe_dump(block, sort_keys=False)))
 
     def publish_diagnostics(self, shutting_down: bool = False) -> None:
-        """diagnostics: one ``ripf_planner: navigation`` status (with ``node: shutdown`` in
+        """
+        diagnostics: one ``ripf_planner: navigation`` status (with ``node: shutdown`` in
         the last one, which tells a bag replay where the node's final zero comes from)."""
         now = self.now()
         values = self.session.diagnostics(now)
@@ -301,7 +303,8 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ helpers
 
     def reject(self, text: str) -> None:
-        """Log a rejected input, at most once per :data:`REJECTION_LOG_PERIOD` for each kind of
+        """
+        Log a rejected input, at most once per :data:`REJECTION_LOG_PERIOD` for each kind of
         reason (the text without its numbers): a stream of bad poses does not flood the log,
         and one kind of rejection does not hide another."""
         kind = re.sub(r'[-+]?\d[\d.eE+-]*', '#', text)

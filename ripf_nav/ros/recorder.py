@@ -1,4 +1,5 @@
-"""``recorder_node``: record the navigation loop's topics to a rosbag2 (MCAP) directory.
+"""
+``recorder_node``: record the navigation loop's topics to a rosbag2 (MCAP) directory.
 
 A minimal ``ros2 bag record`` for machines without rosbag2: raw (CDR) subscriptions, QoS
 matched to the publishers, and a bag written by :class:`ripf_nav.io.bag.BagWriter`
@@ -78,18 +79,21 @@ PENDING_LIMIT = 1000
 
 
 def default_output() -> str:
-    """``bags/ripf_<YYYY_MM_DD-HH_MM_SS>`` (local time, rosbag2's naming), relative to the cwd.
+    """
+    ``bags/ripf_<YYYY_MM_DD-HH_MM_SS>`` (local time, rosbag2's naming), relative to the cwd.
 
     Returns
     -------
     str
         Bag directory path.
+
     """
     return os.path.join('bags', time.strftime('ripf_%Y_%m_%d-%H_%M_%S'))
 
 
 def qos_from_endpoint(profile: QoSProfile) -> Qos:
-    """An rclpy QoS profile (as discovered on a publisher) as a rosbags ``Qos`` record.
+    """
+    An rclpy QoS profile (as discovered on a publisher) as a rosbags ``Qos`` record.
 
     Parameters
     ----------
@@ -100,6 +104,7 @@ def qos_from_endpoint(profile: QoSProfile) -> Qos:
     -------
     rosbags.interfaces.Qos
         The same profile; durations as ``(sec, nsec)``, infinite = ``(9223372036, 854775807)``.
+
     """
     def duration(value):
         sec, nsec = divmod(int(value.nanoseconds), 10**9)
@@ -119,7 +124,8 @@ def qos_from_endpoint(profile: QoSProfile) -> Qos:
 
 
 def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
-    """The subscription QoS that matches every publisher and loses the least.
+    """
+    The subscription QoS that matches every publisher and loses the least.
 
     Parameters
     ----------
@@ -131,6 +137,7 @@ def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
     rclpy.qos.QoSProfile
         Keep-last, depth ``max(MIN_DEPTH, publisher depths)``; reliable only if every publisher
         is reliable; transient local only if every publisher is.
+
     """
     reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
@@ -144,7 +151,8 @@ def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
 
 
 def message_class(msgtype: str):
-    """The Python message class for ``pkg/msg/Name``.
+    """
+    The Python message class for ``pkg/msg/Name``.
 
     Parameters
     ----------
@@ -160,6 +168,7 @@ def message_class(msgtype: str):
     ------
     ImportError
         The interface package is not installed.
+
     """
     package, kind, name = msgtype.split('/')
     module = importlib.import_module(f'{package}.{kind}')
@@ -170,7 +179,8 @@ def message_class(msgtype: str):
 
 
 class Recorder(Node):
-    """Node ``ripf_recorder``: subscribes to ``topics`` as they appear and writes a bag.
+    """
+    Node ``ripf_recorder``: subscribes to ``topics`` as they appear and writes a bag.
 
     Parameters
     ----------
@@ -182,6 +192,7 @@ class Recorder(Node):
     ValueError
         ``output`` exists already; ``topics`` is empty or holds an invalid name
         (the runner turns this into exit code 2).
+
     """
 
     def __init__(self, **kwargs):
@@ -313,7 +324,8 @@ class Recorder(Node):
 
     # bag -------------------------------------------------------------------------------------
     def _record(self, topic_id: int, data: bytes, publish_time) -> None:
-        """Write one message at its receipt time; hold it while ROS time has not started.
+        """
+        Write one message at its receipt time; hold it while ROS time has not started.
 
         With ``use_sim_time`` the node's clock reads 0 until the first ``/clock`` arrives; a
         latched message (obstacles, parameters) often arrives earlier. Logged at 0 it would sort
@@ -339,12 +351,14 @@ class Recorder(Node):
             self._writer.flush()
 
     def message_counts(self) -> dict:
-        """Messages recorded so far, by topic.
+        """
+        Messages recorded so far, by topic.
 
         Returns
         -------
         dict
             ``{topic name: count}``.
+
         """
         return self._writer.counts()
 
@@ -369,7 +383,8 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    """``ros2 run ripf_nav recorder_node [--ros-args ...]``: record until SIGINT or SIGTERM.
+    """
+    ``ros2 run ripf_nav recorder_node [--ros-args ...]``: record until SIGINT or SIGTERM.
 
     Parameters
     ----------
@@ -380,6 +395,7 @@ def main(args=None) -> int:
     -------
     int
         0 after a clean stop; 2 for bad input (existing ``output``, invalid parameter).
+
     """
     return run_node(Recorder, args)
 

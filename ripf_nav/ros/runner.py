@@ -1,4 +1,5 @@
-"""Run a node with our own SIGINT/SIGTERM handling, so its last messages still go out.
+"""
+Run a node with our own SIGINT/SIGTERM handling, so its last messages still go out.
 
 rclpy's default handler shuts the context down before a ``finally`` block runs, which would
 drop the planner's final zero command.  Here a signal only records that a stop was asked for;
@@ -41,12 +42,14 @@ def _last_words(nodes: Sequence[Node]) -> None:
 
 
 def _destroy(nodes: Sequence[Node], executor: Optional[SingleThreadedExecutor]) -> bool:
-    """Shut the executor down and destroy every node, even if one of them fails.
+    """
+    Shut the executor down and destroy every node, even if one of them fails.
 
     Returns
     -------
     bool
         True when every step succeeded.
+
     """
     logger = rclpy.logging.get_logger('ripf_nav')
     steps = ([executor.shutdown] if executor is not None else []) + [
@@ -64,7 +67,8 @@ def _destroy(nodes: Sequence[Node], executor: Optional[SingleThreadedExecutor]) 
 def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] = None,
               last_words: Callable[[Sequence[Node]], None] = _last_words,
               restore_signals: bool = False) -> int:
-    """Spin the nodes ``factory()`` makes until SIGINT/SIGTERM, then let them say last words.
+    """
+    Spin the nodes ``factory()`` makes until SIGINT/SIGTERM, then let them say last words.
 
     ``last_words(nodes)`` runs while the context is alive (default: each ``on_shutdown()``);
     then the nodes are destroyed and the context shut down, all under our signal handler.
@@ -86,6 +90,7 @@ def run_nodes(factory: Callable[[], Sequence[Node]], args: Optional[List[str]] =
     int
         The process exit code: 0 after a signal, 1 when the teardown failed, 2 when a node
         refused its parameters.
+
     """
     stop: List[int] = []
 

@@ -1,4 +1,5 @@
-"""``sim_robot_node``: the simulated Turtlebot3 Burger (node name ``ripf_sim_robot``).
+"""
+``sim_robot_node``: the simulated Turtlebot3 Burger (node name ``ripf_sim_robot``).
 
 Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 ``command_timeout``) and advances the uncertain dynamics (3) under the adaptive controller
@@ -48,7 +49,8 @@ PARAMETERS = tuple(
 
 
 class SimRobotNode(Node):
-    """Uncertain Burger dynamics + adaptive controller, published like motion capture.
+    """
+    Uncertain Burger dynamics + adaptive controller, published like motion capture.
 
     Parameters
     ----------
@@ -60,6 +62,7 @@ class SimRobotNode(Node):
     ValueError
         A parameter is out of its range or the scenario cannot be loaded (the runner turns
         this into exit code 2).
+
     """
 
     def __init__(self, **kwargs) -> None:
@@ -149,7 +152,8 @@ class SimRobotNode(Node):
             self.pose_pub.publish(conversions.pose_to_msg(mx, my, myaw, stamp, self.frame_id))
 
     def publish_goal(self, now: float) -> None:
-        """goal_pose: the scenario's goal (shifted by ``offset``) when a new subscriber matches.
+        """
+        goal_pose: the scenario's goal (shifted by ``offset``) when a new subscriber matches.
 
         Volatile, so a subscriber only sees goals published after it matched; the count is
         checked every tick and the goal sent again whenever it rises (a planner started late

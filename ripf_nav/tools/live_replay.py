@@ -1,4 +1,5 @@
-"""``ripf-nav replay BAG --live``: play a bag's inputs into a real ``planner_node`` over DDS.
+"""
+``ripf-nav replay BAG --live``: play a bag's inputs into a real ``planner_node`` over DDS.
 
 Starts ``planner_node`` with the bag's recorded ``~/parameters`` (and ``use_sim_time``), plays
 ``pose``, ``goal_pose`` and ``obstacles`` with their recorded timing and ``/clock`` (``ripf-nav
@@ -129,7 +130,8 @@ class LiveReport:
 
 def align(recorded: List[Timed], live: List[Timed], tolerance: float,
           window: float = MATCH_WINDOW) -> List[Optional[Timed]]:
-    """For each recorded motion command, the live motion command paired with it, or None.
+    """
+    For each recorded motion command, the live motion command paired with it, or None.
 
     Both lists are time-ordered.  The pairing is monotone and one-to-one, pairs only commands
     within ``window`` of each other in time, and, lexicographically, pairs as many as possible,
@@ -192,7 +194,8 @@ def reproduced(recorded: List[Timed], pairs: List[Optional[Timed]], tolerance: f
 
 def first_unmatched(recorded: List[Timed], pairs: List[Optional[Timed]], live: List[Timed],
                     tolerance: float) -> Optional[dict]:
-    """Return the first recorded motion command not reproduced.
+    """
+    Return the first recorded motion command not reproduced.
 
     With its partner (``live``, None if unpaired) and the live commands nearest in time.
     """
@@ -222,7 +225,8 @@ def compare(bag: str, recorded_all: List[Timed], live: List[Timed], tolerance: f
 
 
 def planner_values(snapshot_text: str, overrides: Mapping[str, Any]) -> dict:
-    """Return the live planner's parameters.
+    """
+    Return the live planner's parameters.
 
     The recorded snapshot with ``overrides`` on top, checked against the schema as the offline
     replay does (raises ParameterError).
@@ -235,7 +239,8 @@ def planner_values(snapshot_text: str, overrides: Mapping[str, Any]) -> dict:
 def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
                 overrides: Optional[Mapping[str, Any]] = None, duration: Optional[float] = None,
                 log=lambda text: None) -> LiveReport:
-    """Play ``bag`` into a fresh planner node; see the module docstring.
+    """
+    Play ``bag`` into a fresh planner node; see the module docstring.
 
     Parameters
     ----------
@@ -257,6 +262,7 @@ def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
     -------
     LiveReport
         Counts over the recorded motion commands of the played span.
+
     """
     from ripf_nav.tools.replay import read_events
     if duration is not None and not duration > 0.0:

@@ -1,4 +1,5 @@
-"""Several robots in one process: N simulated robots and/or N planners in ``robot0..robotN-1``.
+"""
+Several robots in one process: N simulated robots and/or N planners in ``robot0..robotN-1``.
 
 ``python -m ripf_nav.tools.multi_robot sims --count 10 --spacing 10``
 ``python -m ripf_nav.tools.multi_robot planners --count 10 [--set NAME=VALUE ...]``
@@ -55,7 +56,8 @@ def namespaces(count: int, prefix: str = 'robot', first: int = 0) -> List[str]:
 
 
 def typed_value(value: Any, default: Any) -> Any:
-    """``value`` with the type of ``default``: ints become floats for float parameters and
+    """
+    ``value`` with the type of ``default``: ints become floats for float parameters and
     tuples or lists become lists (of floats where the default's elements are floats)."""
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
@@ -88,7 +90,8 @@ def check_names(values: Dict[str, Any], kind: str) -> None:
 def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robot',
                first: int = 0, values: Optional[Dict[str, Any]] = None,
                context=None) -> List[Node]:
-    """Create the nodes: for each robot its sim (kind ``sims``/``both``) and planner
+    """
+    Create the nodes: for each robot its sim (kind ``sims``/``both``) and planner
     (``planners``/``both``).
 
     Parameters
@@ -116,6 +119,7 @@ def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robo
     ------
     ValueError
         A node refused its parameters (the nodes made so far are destroyed).
+
     """
     values = dict(values or {})
     if kind not in KINDS:
@@ -147,7 +151,8 @@ def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robo
 
 
 def last_words(nodes: Sequence[Node], ack_timeout: float = ACK_TIMEOUT) -> None:
-    """Every planner's last words (final diagnostics, then a zero command), acknowledged
+    """
+    Every planner's last words (final diagnostics, then a zero command), acknowledged
     within one shared ``ack_timeout`` [s].
 
     The messages and their order are :meth:`PlannerNode.on_shutdown`'s; only the waits for
@@ -173,7 +178,7 @@ def last_words(nodes: Sequence[Node], ack_timeout: float = ACK_TIMEOUT) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """The argparse front-end (arguments after ``--ros-args`` are not parsed here)."""
     parser = argparse.ArgumentParser(
-        prog='python -m ripf_nav.tools.multi_robot', description=__doc__.splitlines()[0])
+        prog='python -m ripf_nav.tools.multi_robot', description=__doc__.strip().splitlines()[0])
     parser.add_argument('kind', choices=KINDS, help='what to host for each robot')
     parser.add_argument('--count', type=int, default=10, help='number of robots (default 10)')
     parser.add_argument('--spacing', type=float, default=10.0,

@@ -1,4 +1,5 @@
-"""``ripf-nav bag play BAG``: publish a recorded bag again, with its timing and offered QoS.
+"""
+``ripf-nav bag play BAG``: publish a recorded bag again, with its timing and offered QoS.
 
 A minimal ``ros2 bag play`` for machines without rosbag2 (node ``ripf_player``).
 
@@ -78,7 +79,8 @@ MIN_PERIOD_NS = 50_000
 
 
 def playback_qos(offered: Iterable[dict]) -> QoSProfile:
-    """The publisher QoS replaying a topic recorded with ``offered`` profiles.
+    """
+    The publisher QoS replaying a topic recorded with ``offered`` profiles.
 
     Parameters
     ----------
@@ -90,6 +92,7 @@ def playback_qos(offered: Iterable[dict]) -> QoSProfile:
     rclpy.qos.QoSProfile
         Keep-last; reliable / transient local only if every profile is; depth the largest
         recorded one, else :data:`DEFAULT_DEPTH`.
+
     """
     offered = list(offered)
     reliable = all(p.get('reliability') == 'reliable' for p in offered)
@@ -103,7 +106,8 @@ def playback_qos(offered: Iterable[dict]) -> QoSProfile:
 
 
 class Player(Node):
-    """Node ``ripf_player``: publishes the messages of a bag with their recorded timing.
+    """
+    Node ``ripf_player``: publishes the messages of a bag with their recorded timing.
 
     Parameters
     ----------
@@ -131,6 +135,7 @@ class Player(Node):
     ValueError
         Bad ``rate``, ``clock_hz`` or ``delay``, a requested topic not in the bag, nothing
         playable, or the bag cannot be read (:class:`ripf_nav.io.bag.reader.BagReadError`).
+
     """
 
     def __init__(self, bag, *, rate: float = 1.0, topics: Optional[Iterable[str]] = None,
@@ -323,7 +328,8 @@ class Player(Node):
 
 def play(bag, *, rate: float = 1.0, topics=None, loop: bool = False, clock_hz: float = 0.0,
          delay: float = 0.5, wait_for=None, ros_args=None) -> int:
-    """Run a :class:`Player` until the bag ends (or SIGINT/SIGTERM); the exit code.
+    """
+    Run a :class:`Player` until the bag ends (or SIGINT/SIGTERM); the exit code.
 
     Parameters
     ----------
@@ -338,6 +344,7 @@ def play(bag, *, rate: float = 1.0, topics=None, loop: bool = False, clock_hz: f
     -------
     int
         0 at the end of the bag or after a signal; 2 when the player refused its input.
+
     """
     from ripf_nav.ros.runner import run_node
 

@@ -1,4 +1,5 @@
-"""``ripf-nav replay BAG``: feed a recorded loop's inputs through the planner node's own logic.
+"""
+``ripf-nav replay BAG``: feed a recorded loop's inputs through the planner node's own logic.
 
 Inputs are read from the bag in log-time order (log time = receipt time on the recorder's
 clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``goal_pose``,
@@ -73,7 +74,8 @@ class ReplayReport:
 
     @property
     def ok(self) -> bool:
-        """Every recorded command matched, none extra, something to match, and few poses
+        """
+        Every recorded command matched, none extra, something to match, and few poses
         taken as lost on the way to the recorded planner."""
         poses = self.inputs.get('pose', 0)
         return (self.commands_matched == self.commands_recorded == self.commands_produced
@@ -96,7 +98,8 @@ def _topic(namespace: str, name: str) -> str:
 
 
 def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple]]:
-    """(input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
+    """
+    (input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
 
     Poses come converted, ``value = (Pose2D, frame_id)``, or a
     :class:`~ripf_nav.io.messages.ConversionError` the planner node would have raised;

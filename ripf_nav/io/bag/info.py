@@ -1,4 +1,5 @@
-"""``ripf-nav bag info BAG``: what ``ros2 bag info`` prints, and the damage a crash leaves.
+"""
+``ripf-nav bag info BAG``: what ``ros2 bag info`` prints, and the damage a crash leaves.
 
 Every MCAP file of the bag is read front to back with :class:`ripf_nav.io.bag.scan.McapScan`
 (so the counts of a damaged bag are what a streaming reader recovers, and an intact bag is
@@ -78,7 +79,8 @@ class _FileTally:
 
 
 def bag_info(path: str | Path) -> dict:
-    """Scan a bag and describe it (the JSON document of the module docstring).
+    """
+    Scan a bag and describe it (the JSON document of the module docstring).
 
     Parameters
     ----------
@@ -94,6 +96,7 @@ def bag_info(path: str | Path) -> dict:
     ------
     BagReadError
         Nothing readable: missing path, no MCAP file, no MCAP magic in any file.
+
     """
     reader = BagReader(path)
     tallies: dict[int, _TopicTally] = {}

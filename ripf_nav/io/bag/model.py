@@ -1,4 +1,5 @@
-"""What a bag holds, as the readers hand it out: topics, messages, damage; QoS profiles.
+"""
+What a bag holds, as the readers hand it out: topics, messages, damage; QoS profiles.
 
 No MCAP parsing here (:mod:`ripf_nav.io.bag.reader` for intact files, :mod:`ripf_nav.io.bag.scan`
 for damaged ones), no rclpy.
@@ -29,7 +30,8 @@ class BagReadError(ValueError):
 
 @dataclass(frozen=True)
 class Damage:
-    """One problem found while reading, and what it cost.
+    """
+    One problem found while reading, and what it cost.
 
     Attributes
     ----------
@@ -40,6 +42,7 @@ class Damage:
         The file concerned (relative to the bag directory where it is in one).
     detail : str
         One line for a human.
+
     """
 
     kind: str
@@ -53,7 +56,8 @@ class Damage:
 
 @dataclass(frozen=True)
 class Connection:
-    """One topic of the bag (one MCAP channel, merged across files by name and type).
+    """
+    One topic of the bag (one MCAP channel, merged across files by name and type).
 
     Attributes
     ----------
@@ -73,6 +77,7 @@ class Connection:
         The recorded publishers' offered profiles, rosbag2 version-9 layout
         (:func:`ripf_nav.io.bag.writer.qos_to_dict`): ``history``, ``depth``, ``reliability``,
         ``durability``, ``deadline``, ``lifespan``, ``liveliness``, ...
+
     """
 
     id: int
@@ -85,7 +90,8 @@ class Connection:
 
 
 class BagMessage(NamedTuple):
-    """One recorded message (immutable; a named tuple: one is made per message read, and a
+    """
+    One recorded message (immutable; a named tuple: one is made per message read, and a
     frozen dataclass costs several times more to build).
 
     Attributes
@@ -100,6 +106,7 @@ class BagMessage(NamedTuple):
         Per-channel sequence number as recorded.
     data : bytes
         The serialised (CDR) message.
+
     """
 
     connection: Connection
@@ -115,7 +122,8 @@ class BagMessage(NamedTuple):
 
 # --- QoS and channel metadata --------------------------------------------------------------------
 def normalise_qos(profile: dict) -> dict:
-    """A QoS profile dict with policy names (not numbers) and int depth.
+    """
+    A QoS profile dict with policy names (not numbers) and int depth.
 
     Parameters
     ----------
@@ -126,6 +134,7 @@ def normalise_qos(profile: dict) -> dict:
     -------
     dict
         The same keys, enums as lower-case names.
+
     """
     out = dict(profile)
     for key, names in _QOS_ENUMS.items():
@@ -140,12 +149,14 @@ def normalise_qos(profile: dict) -> dict:
 
 
 def parse_qos_profiles(value) -> tuple:
-    """Offered QoS profiles from a YAML string (channel metadata, rosbag2 < 9) or a list.
+    """
+    Offered QoS profiles from a YAML string (channel metadata, rosbag2 < 9) or a list.
 
     Returns
     -------
     tuple of dict
         :func:`normalise_qos` of each; empty for '' or an unparseable value.
+
     """
     if isinstance(value, str):
         if not value.strip():

@@ -1,4 +1,5 @@
-"""Read rosbag2 directories over MCAP storage, and bare MCAP files, damaged ones included.
+"""
+Read rosbag2 directories over MCAP storage, and bare MCAP files, damaged ones included.
 
 What a bag is (INTERFACES.md, Files: Bags): a directory with ``metadata.yaml`` (rosbag2 version
 9, storage ``mcap``) and the MCAP files it lists; ``ros2msg`` schemas, ``cdr`` messages, and
@@ -27,6 +28,7 @@ path, a directory without MCAP files, a file without the MCAP magic, another sto
 
 No rclpy here: messages are deserialised with rosbags' ROS 2 Jazzy type store, falling back to
 the definition stored in the bag for types the store does not know.
+
 """
 
 from __future__ import annotations
@@ -94,13 +96,15 @@ def _check_counts(name: str, summary, wanted, counts: dict) -> None:
 # --- deserialisation -----------------------------------------------------------------------------
 @functools.lru_cache(maxsize=1)
 def jazzy_typestore():
-    """rosbags' ROS 2 Jazzy type store, one per process: its compiled deserialisers are cached
+    """
+    rosbags' ROS 2 Jazzy type store, one per process: its compiled deserialisers are cached
     in the store, so sharing it saves ~0.1 s per bag opened.  Never registered into."""
     return get_typestore(Stores.ROS2_JAZZY)
 
 
 class Deserializer:
-    """CDR -> rosbags message objects: Jazzy type store, else the bag's own definitions (in a
+    """
+    CDR -> rosbags message objects: Jazzy type store, else the bag's own definitions (in a
     store of this reader's, so bags cannot redefine each other's types)."""
 
     def __init__(self):
@@ -108,12 +112,14 @@ class Deserializer:
         self._own = None
 
     def __call__(self, message: BagMessage):
-        """The message as a rosbags dataclass instance.
+        """
+        The message as a rosbags dataclass instance.
 
         Raises
         ------
         KeyError
             Its type is neither in the store nor defined in the bag.
+
         """
         msgtype = message.connection.msgtype
         if msgtype in self._store.types:
@@ -132,7 +138,8 @@ class Deserializer:
 
 # --- a bag ---------------------------------------------------------------------------------------
 class BagReader:
-    """A rosbag2 directory (or one bare ``.mcap`` file), read as far as it can be.
+    """
+    A rosbag2 directory (or one bare ``.mcap`` file), read as far as it can be.
 
     Parameters
     ----------
@@ -156,6 +163,7 @@ class BagReader:
         The MCAP files, in bag order.
     damage : list of Damage
         Bag-level damage found on opening; file damage is added when a file is scanned.
+
     """
 
     def __init__(self, path: str | Path):
@@ -291,7 +299,8 @@ class BagReader:
         return True
 
     def scan(self, index: int) -> tuple[McapScan, Iterator]:
-        """Stream file ``index`` front to back, whatever its state.
+        """
+        Stream file ``index`` front to back, whatever its state.
 
         Parameters
         ----------
@@ -310,6 +319,7 @@ class BagReader:
         ------
         BagReadError
             When iterated: the file cannot be opened or is not MCAP.
+
         """
         path = self.files[index]
         scan = McapScan(path, self.relative(path))
@@ -336,12 +346,14 @@ class BagReader:
 
     # messages --------------------------------------------------------------------------------
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-        """Every readable message, in log-time order (files merged), optionally some topics.
+        """
+        Every readable message, in log-time order (files merged), optionally some topics.
 
         Parameters
         ----------
         topics : iterable of str, optional
             Topic names to keep; all when None.
+
         """
         self.connections                     # open every file (scan the damaged ones)
         wanted = None if topics is None else set(topics)
@@ -355,7 +367,8 @@ class BagReader:
         return heapq.merge(*iterators, key=lambda m: m.log_time)
 
     def _indexed_messages(self, index: int, path: Path, wanted) -> Iterator[BagMessage]:
-        """An intact file through mcap's indexed reader, in log-time order, lazily.
+        """
+        An intact file through mcap's indexed reader, in log-time order, lazily.
 
         mcap's own log-time order (a heap of Python objects) costs a third more than reading in
         file order and sorting, so the file is read in time windows, one per distinct chunk

@@ -1,4 +1,5 @@
-"""``ripf-nav bag reindex BAG``: repair the bag a crash leaves (footer-less MCAP, no metadata).
+"""
+``ripf-nav bag reindex BAG``: repair the bag a crash leaves (footer-less MCAP, no metadata).
 
 What is done
 ------------
@@ -31,6 +32,7 @@ JSON document (``--json``)::
      "metadata_yaml": "rebuilt" | "kept", "metadata_backup": str | null,
      "messages": int, "topics": [{"name": str, "type": str, "count": int}],
      "damage": [{"kind", "file", "detail"}]}        # as found before the repair
+
 """
 
 from __future__ import annotations
@@ -57,7 +59,8 @@ class ReindexCheckError(RuntimeError):
 
 
 def reindex(path: str | Path) -> dict:
-    """Repair bag directory ``path`` in place (see the module docstring).
+    """
+    Repair bag directory ``path`` in place (see the module docstring).
 
     Parameters
     ----------
@@ -75,6 +78,7 @@ def reindex(path: str | Path) -> dict:
         Not a bag directory, nothing readable, or a backup exists already.
     ReindexCheckError
         A rewritten file failed its read-back check (the original is untouched).
+
     """
     bag = Path(path)
     if bag.is_file() or not bag.exists():

@@ -1,4 +1,5 @@
-"""A damaged MCAP file read front to back: mcap's ``StreamReader`` with its damage named.
+"""
+A damaged MCAP file read front to back: mcap's ``StreamReader`` with its damage named.
 
 mcap's :class:`~mcap.stream_reader.StreamReader` parses every record; what it cannot do is say
 where and why a file stops being readable (it raises ``EndOfFile`` for a clean cut and a torn
@@ -70,7 +71,8 @@ class _Stop(Exception):
 
 
 class _RecordBounds:
-    """A read-only stream for ``StreamReader(skip_magic=True)`` that checks record bounds.
+    """
+    A read-only stream for ``StreamReader(skip_magic=True)`` that checks record bounds.
 
     A read at the start of a record peeks at its head: nothing left raises ``_Stop('')`` (a clean
     end), a record longer than the bytes left raises ``_Stop('truncated')``, a zero or unknown
@@ -123,7 +125,8 @@ class _RecordBounds:
 
 
 class McapScan:
-    """Every record of one MCAP file, read front to back, surviving damage.
+    """
+    Every record of one MCAP file, read front to back, surviving damage.
 
     Iterate :meth:`records` once; afterwards :attr:`damage`, :attr:`header`, :attr:`schemas`,
     :attr:`channels`, :attr:`statistics`, :attr:`footer`, :attr:`data_end` describe the file.
@@ -139,6 +142,7 @@ class McapScan:
     ------
     BagReadError
         From :meth:`records`: the file cannot be opened or does not start with the MCAP magic.
+
     """
 
     def __init__(self, path: str | Path, name: str | None = None):
@@ -158,7 +162,8 @@ class McapScan:
         self.damage.append(Damage(kind, self.name, detail))
 
     def records(self) -> Iterator:
-        """Header, Schema, Channel, Message, Metadata and Attachment records in file order.
+        """
+        Header, Schema, Channel, Message, Metadata and Attachment records in file order.
 
         Messages are taken out of their chunks; summary-section duplicates of schemas and
         channels are not yielded again. Messages on undefined channels are counted in

@@ -11,7 +11,8 @@ from ripf_nav.io.bag.reader import BagReader
 
 
 def read_topics(bag: Path, topics: Sequence[str]) -> Dict[str, List[tuple]]:
-    """``{topic: [(log_time_ns, message), ...]}`` in log-time order for the given topics.
+    """
+    ``{topic: [(log_time_ns, message), ...]}`` in log-time order for the given topics.
 
     Parameters
     ----------
@@ -24,6 +25,7 @@ def read_topics(bag: Path, topics: Sequence[str]) -> Dict[str, List[tuple]]:
     -------
     dict
         Messages as rosbags objects (Jazzy type store, else the bag's own definitions).
+
     """
     reader = BagReader(bag)
     out: Dict[str, List[tuple]] = {topic: [] for topic in topics}

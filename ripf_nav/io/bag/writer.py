@@ -1,4 +1,5 @@
-"""Write rosbag2 bag directories: ``metadata.yaml`` version 9 over one MCAP file.
+"""
+Write rosbag2 bag directories: ``metadata.yaml`` version 9 over one MCAP file.
 
 The layout is the one ``ros2 bag record -s mcap`` (Jazzy) produces::
 
@@ -28,6 +29,7 @@ rosbags is still used for what it does well: message definitions (``ros2msg`` te
 dependencies) and RIHS01 type hashes from its Jazzy type store or from installed ``.msg`` files,
 and the :class:`rosbags.interfaces.Qos` record for offered QoS profiles, so that a bag written
 here reads back through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
+
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ class BagExistsError(FileExistsError):
 
 
 def qos_to_dict(qos: Qos) -> dict:
-    """One offered QoS profile in the rosbag2 version-9 YAML layout.
+    """
+    One offered QoS profile in the rosbag2 version-9 YAML layout.
 
     Parameters
     ----------
@@ -63,6 +66,7 @@ def qos_to_dict(qos: Qos) -> dict:
     dict
         ``{history, depth, reliability, durability, deadline {sec, nsec}, lifespan,
         liveliness, liveliness_lease_duration, avoid_ros_namespace_conventions}``.
+
     """
     def duration(value):
         return {'sec': int(value.sec), 'nsec': int(value.nsec)}
@@ -82,7 +86,8 @@ def qos_to_dict(qos: Qos) -> dict:
 
 @dataclass(frozen=True)
 class TopicDefinition:
-    """What a bag stores about one topic.
+    """
+    What a bag stores about one topic.
 
     Attributes
     ----------
@@ -96,6 +101,7 @@ class TopicDefinition:
         ``RIHS01_<sha256 hex>``.
     offered_qos : tuple of rosbags.interfaces.Qos
         The publishers' offered QoS profiles at subscription time.
+
     """
 
     name: str
@@ -106,7 +112,8 @@ class TopicDefinition:
 
 
 class MessageDefinitions:
-    """Message definitions and RIHS01 hashes for message types, by name.
+    """
+    Message definitions and RIHS01 hashes for message types, by name.
 
     Types come from the installed interface files (``<prefix>/share/<pkg>/msg/<Name>.msg``, what
     is actually on the wire, as rosbag2 does) when ``prefixes`` are given and the file exists,
@@ -116,6 +123,7 @@ class MessageDefinitions:
     ----------
     prefixes : iterable of str or Path
         Install prefixes to search (e.g. the entries of ``AMENT_PREFIX_PATH``).
+
     """
 
     def __init__(self, prefixes: Iterable[str | Path] = ()):
@@ -155,7 +163,8 @@ class MessageDefinitions:
         return True
 
     def lookup(self, msgtype: str) -> tuple[str, str]:
-        """Definition text and RIHS01 hash of ``msgtype``.
+        """
+        Definition text and RIHS01 hash of ``msgtype``.
 
         Parameters
         ----------
@@ -171,6 +180,7 @@ class MessageDefinitions:
         ------
         KeyError
             No installed file and no built-in definition for ``msgtype``.
+
         """
         if msgtype not in self._cache:
             if self._load_local(msgtype):
@@ -203,7 +213,8 @@ class _TopicState:
 
 
 class BagWriter:
-    """A rosbag2 directory being written: MCAP storage, metadata.yaml version 9.
+    """
+    A rosbag2 directory being written: MCAP storage, metadata.yaml version 9.
 
     Use as a context manager or call :meth:`open` / :meth:`close`. Not thread-safe.
 
@@ -220,6 +231,7 @@ class BagWriter:
     ------
     BagExistsError
         ``path`` exists (raised by :meth:`open`).
+
     """
 
     def __init__(self, path: str | Path, *, ros_distro: str = 'jazzy',
@@ -238,12 +250,14 @@ class BagWriter:
 
     # lifecycle -------------------------------------------------------------------------------
     def open(self) -> 'BagWriter':
-        """Create the directory and start the MCAP file.
+        """
+        Create the directory and start the MCAP file.
 
         Returns
         -------
         BagWriter
             ``self``.
+
         """
         if not hasattr(McapWriter, 'flush'):
             raise RuntimeError('ripf_nav.io.bag needs mcap >= 1.6 (mcap.writer.Writer.flush)')
@@ -292,7 +306,8 @@ class BagWriter:
 
     # writing ---------------------------------------------------------------------------------
     def add_topic(self, topic: TopicDefinition) -> int:
-        """Register a topic (schema and channel); returns the id to pass to :meth:`write`.
+        """
+        Register a topic (schema and channel); returns the id to pass to :meth:`write`.
 
         Parameters
         ----------
@@ -303,6 +318,7 @@ class BagWriter:
         -------
         int
             Topic id.
+
         """
         self._require_open()
         if any(t.definition.name == topic.name for t in self._topics):
@@ -323,7 +339,8 @@ class BagWriter:
 
     def write(self, topic_id: int, data: bytes, log_time: int,
               publish_time: int | None = None) -> None:
-        """Append one serialised (CDR) message.
+        """
+        Append one serialised (CDR) message.
 
         Parameters
         ----------
@@ -335,6 +352,7 @@ class BagWriter:
             Receipt time [ns] on the recorder's clock.
         publish_time : int, optional
             Send time [ns] as the publisher stamped it; ``log_time`` if unknown.
+
         """
         self._require_open()
         state = self._topics[topic_id]
@@ -348,7 +366,8 @@ class BagWriter:
         self._dirty = True
 
     def flush(self) -> bool:
-        """Write the chunk in progress and fsync the file.
+        """
+        Write the chunk in progress and fsync the file.
 
         After this returns, everything written so far survives the process being killed.
 
@@ -356,6 +375,7 @@ class BagWriter:
         -------
         bool
             False when nothing had been written since the last flush (no I/O done).
+
         """
         self._require_open()
         if not self._dirty:
