@@ -1,9 +1,9 @@
 """Shared test helpers: run the installed console script the way a user would."""
 
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
@@ -16,7 +16,8 @@ def run_cli(*args, env=None, cwd=None, executable=None, timeout=300):
     """
     Run ``ripf-nav ARGS`` (the console script beside this interpreter) and capture output.
 
-    The environment is passed whole (the ROS wheels need their LD_LIBRARY_PATH)."""
+    The environment is passed whole (the ROS wheels need their LD_LIBRARY_PATH).
+    """
     command = [str(executable or BIN / 'ripf-nav'), *map(str, args)]
     return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
                           env=dict(os.environ, **(env or {})), cwd=cwd)
@@ -24,9 +25,11 @@ def run_cli(*args, env=None, cwd=None, executable=None, timeout=300):
 
 def messages_on_disk(mcap_path):
     """
-    ``[(topic, log_time, data)]`` that mcap's streaming reader finds in a (possibly still
-    open) MCAP file, up to its end or the first damage: what a flush has put on disk.  A
-    file not there yet reads as empty."""
+    Return the ``[(topic, log_time, data)]`` that mcap's streaming reader finds on disk.
+
+    It reads a (possibly still open) MCAP file up to its end or the first damage: what a flush
+    has put on disk.  A file not there yet reads as empty.
+    """
     out = []
     try:
         with open(mcap_path, 'rb') as stream:

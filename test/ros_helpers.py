@@ -1,14 +1,14 @@
 """A test-side ROS peer in its own rclpy Context, and node processes started as a user would."""
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import Log
+import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -44,8 +44,11 @@ class Peer:
 
     def watch_log(self, node_name):
         """
-        A list that fills, while the peer spins, with the text of every ``/rosout``
-        message of the node named ``node_name`` (to wait on a log line, not on a sleep)."""
+        Return a list of the ``/rosout`` text of the node named ``node_name``.
+
+        The list fills, while the peer spins, with the text of every ``/rosout`` message of
+        that node (to wait on a log line, not on a sleep).
+        """
         lines = []
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)   # as rcl's rosout

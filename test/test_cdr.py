@@ -1,21 +1,23 @@
 """
+CDR decoders and :class:`BagReader` against independent readers.
+
 The node's CDR decoders (``ripf_nav.io.cdr``) against rosbags' deserialiser and rclpy's
 serialisation; :class:`BagReader` (mcap's reader in file order, sorted once) against mcap's own
-log-time-ordered iteration."""
+log-time-ordered iteration.
+"""
 
 import math
-import struct
 from pathlib import Path
+import struct
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
-from rosbags.typesys import Stores, get_typestore
-
+import numpy as np
+import pytest
 from ripf_nav.io import cdr
 from ripf_nav.io.bag.reader import BagReader
+from rosbags.typesys import get_typestore, Stores
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
@@ -183,8 +185,11 @@ def test_marker_array_walk_reads_what_rclpy_serialises_for_a_thousand_obstacles(
 
 def test_a_compressed_chunk_that_does_not_decompress_raises_mcap_error(tmp_path):
     """
+    Raise McapError for a compressed chunk that does not decompress.
+
     zstandard and lz4 raise their own exception types; the reader names them McapError, which
-    bag play, replay and info handle."""
+    bag play, replay and info handle.
+    """
     from mcap.exceptions import McapError
     from mcap.writer import CompressionType, Writer
     path = tmp_path / 'zstd.mcap'

@@ -1,18 +1,20 @@
 """
-Install layouts: a colcon workspace (what ``ros2 run`` needs), ``pip install .`` and the
-editable install; ``--scenario NAME`` resolves to the shipped file in each."""
+Install layouts: a colcon workspace, ``pip install .`` and the editable install.
+
+The colcon workspace is what ``ros2 run`` needs; ``--scenario NAME`` resolves to the shipped
+file in each layout.
+"""
 
 import configparser
 import json
 import os
+from pathlib import Path
 import shutil
 import subprocess
 import sys
-from pathlib import Path
-
-import pytest
 
 from helpers import BIN, REPO, run_cli
+import pytest
 
 SOURCES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'ripf_nav', 'config', 'bags',
            'launch', 'README.md', 'LICENSE')
@@ -66,7 +68,8 @@ def test_colcon_build_gives_the_ros_layout(tmp_path):
         path = prefix / 'lib' / 'ripf_nav' / name
         assert path.is_file() and os.access(path, os.X_OK), name
     share = prefix / 'share' / 'ripf_nav'
-    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'ripf_nav').is_file()
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages'
+            / 'ripf_nav').is_file()
     assert (share / 'package.xml').read_text() == (REPO / 'package.xml').read_text()
     for config in (REPO / 'config').rglob('*.yaml'):
         assert (share / config.relative_to(REPO)).is_file(), config
@@ -77,7 +80,8 @@ def test_colcon_build_gives_the_ros_layout(tmp_path):
     env = {'AMENT_PREFIX_PATH': str(prefix), 'PYTHONPATH': str(site)}
     code = ('from ament_index_python.packages import get_package_share_directory, '
             'get_package_prefix\n'
-            'print(get_package_share_directory("ripf_nav")); print(get_package_prefix("ripf_nav"))')
+            'print(get_package_share_directory("ripf_nav")); '
+            'print(get_package_prefix("ripf_nav"))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env=dict(os.environ, **env), check=True).stdout.split()
     assert Path(out[0]) == share and Path(out[1]) == prefix
@@ -91,7 +95,8 @@ def test_pip_install_resolves_shipped_data(tmp_path):
     source = copy_sources(tmp_path / 'src')
     prefix = tmp_path / 'prefix'
     install = subprocess.run([sys.executable, '-m', 'pip', 'install', '--quiet', '--no-deps',
-                              '--no-build-isolation', '--ignore-installed', '--prefix', str(prefix), str(source)],
+                              '--no-build-isolation', '--ignore-installed',
+                              '--prefix', str(prefix), str(source)],
                              capture_output=True, text=True, timeout=600, env=dict(os.environ))
     assert install.returncode == 0, install.stderr
     site = prefix / 'lib' / PY_DIR / 'site-packages'

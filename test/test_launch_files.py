@@ -10,13 +10,12 @@ launch section, which must explain every argument.
 """
 
 import ast
-import re
 from pathlib import Path
+import re
 
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
-
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import coerce_field, field_map
 from ripf_nav.core.sim_params import SimParams
@@ -97,7 +96,7 @@ def console_scripts():
 
 @pytest.fixture(scope='module')
 def declared(tmp_path_factory):
-    """``{executable: {parameter name: value}}`` as each node really declares them."""
+    """Return ``{executable: {parameter name: value}}`` as each node really declares them."""
     from ripf_nav.ros.planner_node import PlannerNode
     from ripf_nav.ros.recorder import Recorder
     from ripf_nav.ros.sim_node import SimRobotNode

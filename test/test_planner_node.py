@@ -1,17 +1,15 @@
 """The planner node over real DDS (loopback, own domain id), started as ``ros2 run`` would."""
 
-import math
 import signal
 import time
 
-import pytest
-import yaml
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from std_msgs.msg import String
-
+import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer, start_node, stop_node
+from std_msgs.msg import String
+import yaml
 
 pytestmark = pytest.mark.ros
 WATCHDOG_PERIOD = 0.05
@@ -69,7 +67,8 @@ def test_commands_toward_the_goal_then_zero_after_poses_stop(peer):
     assert abs(moving[5].twist.angular.z) < 0.05
     last_pose = sent[-1]
     zeros = [conversions.time_to_seconds(c.header.stamp) for c in commands
-             if c.twist.linear.x == 0.0 and conversions.time_to_seconds(c.header.stamp) > last_pose]
+             if c.twist.linear.x == 0.0
+             and conversions.time_to_seconds(c.header.stamp) > last_pose]
     assert zeros, 'no zero command after the poses stopped'
     delay = zeros[0] - last_pose
     assert 0.25 - 0.01 <= delay <= 0.25 + WATCHDOG_PERIOD + MARGIN, delay
@@ -192,9 +191,12 @@ def test_warns_when_cmd_vel_subscriber_expects_the_other_type(peer):
 
 def test_bad_pose_and_obstacle_bytes_are_rejected_with_a_reason_and_the_node_goes_on(peer):
     """
+    Log and drop bad pose and obstacle bytes, and go on answering good poses.
+
     The node reads pose and obstacle CDR bytes itself (ripf_nav.io.cdr): bytes that are not a
     message, a zero quaternion and a wrong frame are logged and dropped; a big-endian pose
-    (which the fast decoder leaves to rclpy) is taken; a good pose afterwards is answered."""
+    (which the fast decoder leaves to rclpy) is taken; a good pose afterwards is answered.
+    """
     from rosbags.typesys import Stores, get_typestore
     from visualization_msgs.msg import MarkerArray
     store = get_typestore(Stores.ROS2_JAZZY)

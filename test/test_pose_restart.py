@@ -9,17 +9,16 @@ back when ``bag play --loop --clock`` starts a pass again: the node then restart
 the slew limit's timer and its marker throttle from the new time.
 """
 
-import pytest
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import MarkerArray
-
+import pytest
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.session import NAVIGATING, NavigationSession, Pose2D
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, POSE_QOS
 from ros_helpers import BIN, Peer, start_node, stop_node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
 
 MARGIN = 0.25   # scheduling slack on a loaded 2-core machine [s]
 
@@ -131,8 +130,11 @@ def test_node_takes_poses_again_after_the_source_clock_jumps_back_900_s():
 @pytest.mark.ros
 def test_node_handles_ros_time_jumping_back_as_bag_play_loop_clock_does():
     """
-    /clock 1000 s -> 100 s with no pose after the jump: the watchdog's zero comes
-    pose_timeout after the jump (not 900 s later); poses then drive commands and markers."""
+    Jump /clock back, 1000 s -> 100 s, with no pose after the jump.
+
+    The watchdog's zero comes pose_timeout after the jump (not 900 s later); poses then drive
+    commands and markers.
+    """
     process = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true',
                          '-p', 'use_sim_time:=true', '-p', 'max_accel:=[0.5, 0.0]')
     peer = Peer('clock_peer')
@@ -191,8 +193,11 @@ def test_node_handles_ros_time_jumping_back_as_bag_play_loop_clock_does():
 
 def write_pose_bag(path, seconds=0.8, rate=50.0, t0_ns=1_700_000_000_000_000_000):
     """
-    A bag of poses along +x, stamped with their log times: shorter than the restart
-    threshold, so only the clock jump tells the planner that a new pass began."""
+    Write a bag of poses along +x, stamped with their log times.
+
+    The bag is shorter than the restart threshold, so only the clock jump tells the planner
+    that a new pass began.
+    """
     from rclpy.serialization import serialize_message
     from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
     definitions = MessageDefinitions()

@@ -14,21 +14,20 @@ import subprocess
 import sys
 import time
 
-import pytest
-import yaml
 from geometry_msgs.msg import PoseStamped, Twist
+from helpers import count_on_disk, messages_on_disk
 from mcap.exceptions import EndOfFile
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader, NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
-from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import Marker, MarkerArray
-
+import pytest
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
-from helpers import count_on_disk, messages_on_disk
 from ros_helpers import Peer
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+import yaml
 
 POSE_RATE = 100.0      # [Hz]
 POSE_SECONDS = 2.0     # [s]
@@ -38,7 +37,7 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
 def start_recorder(output, *ros_args, log_path):
-    """The recorder as a user would start it, output to ``log_path`` (no pipe to fill)."""
+    """Start the recorder as a user would, output to ``log_path`` (no pipe to fill)."""
     log = open(log_path, 'w')
     command = [sys.executable, '-m', 'ripf_nav.ros.recorder', '--ros-args',
                '-p', f'output:={output}', '-p', f'flush_period:={FLUSH_PERIOD}', *ros_args]
@@ -230,8 +229,11 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
 @pytest.mark.ros
 def test_sigkill_keeps_everything_up_to_the_last_flush(tmp_path, loop):
     """
-    Kill mid-stream once flushes are seen on disk: everything the file held before the kill
-    is still readable after it, nothing that was not sent is there, and the order holds."""
+    Kill mid-stream once flushes are seen on disk.
+
+    Everything the file held before the kill is still readable after it, nothing that was not
+    sent is there, and the order holds.
+    """
     bag = tmp_path / 'bag'
     mcap_path = bag / 'bag_0.mcap'
     process = start_recorder(bag, log_path=tmp_path / 'recorder.log')
@@ -317,9 +319,12 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
 @pytest.mark.ros
 def test_latched_message_before_the_first_clock_is_logged_at_the_first_sim_time(tmp_path, loop):
     """
+    Log a latched message that arrives before the first /clock at the first simulated time.
+
     With use_sim_time the node clock reads 0 until /clock starts: a latched obstacle list
     received before it must not be logged at 0 (it would sort before the whole bag and stall
-    a timed playback) but at the first simulated time."""
+    a timed playback) but at the first simulated time.
+    """
     bag = tmp_path / 'bag'
     clock_pub = loop.peer.node.create_publisher(Clock, '/clock', CLOCK_QOS)
     loop.publish_obstacles()                      # latched, before any /clock exists

@@ -1,6 +1,7 @@
 """
-ROS-free below the edge: ``core/`` and ``io/`` import no rclpy or message package, and the
-offline tools (``replay``, ``bag info``, ``bag reindex``) run with rclpy absent.
+ROS-free below the edge: ``core/`` and ``io/`` import no rclpy or message package.
+
+The offline tools (``replay``, ``bag info``, ``bag reindex``) run with rclpy absent too.
 
 Each check runs in a fresh interpreter whose ``sys.meta_path`` starts with a finder that raises
 ImportError for ``rclpy``, ``rclpy.*`` and any module whose name (or top-level package) ends in
@@ -12,16 +13,16 @@ constants for :mod:`ripf_nav.io.messages`.
 
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 from mcap.reader import make_reader
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAG = REPO / 'bags' / 'fixed_local_minima_ri_apf'
 
-BLOCK = '''
+BLOCK = """
 import importlib.abc
 import sys
 
@@ -39,7 +40,7 @@ class NoRos(importlib.abc.MetaPathFinder):
 
 
 sys.meta_path.insert(0, NoRos())
-'''
+"""
 
 
 def run_blocked(body: str, tmp_path: Path) -> dict:
@@ -53,7 +54,7 @@ def run_blocked(body: str, tmp_path: Path) -> dict:
 
 
 def test_core_and_io_import_no_rclpy_or_message_package(tmp_path):
-    out = run_blocked('''
+    out = run_blocked("""
 import importlib
 import json
 import pkgutil
@@ -73,7 +74,7 @@ for package in (ripf_nav.core, ripf_nav.io):
         imported.append(info.name)
 print(json.dumps({'refused': refused, 'imported': imported,
                   'loaded': sorted(m for m in sys.modules if blocked(m))}))
-''', tmp_path)
+""", tmp_path)
     assert out['refused'] == ['rclpy', 'rclpy.node', 'geometry_msgs.msg',
                               'ripf_nav.ros.conversions']
     for module in ('ripf_nav.core.session', 'ripf_nav.core.cycle', 'ripf_nav.io.cdr',
@@ -86,10 +87,13 @@ print(json.dumps({'refused': refused, 'imported': imported,
 
 def test_offline_replay_and_bag_info_reindex_run_without_rclpy(tmp_path):
     """
+    Run ``replay``, ``bag info`` and ``bag reindex`` without rclpy.
+
     ``ripf-nav replay BAG --check`` on a reference bag, and ``bag info`` / ``bag reindex`` on
     the footer-less bag a killed writer leaves (written here with BagWriter and rosbags'
-    serialiser, copied after a flush, before close)."""
-    out = run_blocked(f'''
+    serialiser, copied after a flush, before close).
+    """
+    out = run_blocked(f"""
 import contextlib
 import io
 import json
@@ -130,7 +134,7 @@ results['reindex'] = cli('bag', 'reindex', 'killed', '--json')
 results['info_after'] = cli('bag', 'info', 'killed', '--json')
 results['loaded'] = sorted(m for m in sys.modules if blocked(m))
 print(json.dumps(results))
-''', tmp_path)
+""", tmp_path)
     assert out['loaded'] == []
     code, replayed = out['replay']
     assert code == 0 and replayed['ok'] is True

@@ -2,14 +2,13 @@
 
 import math
 
-import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
+import numpy as np
+import pytest
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.session import (GOAL_REACHED, GOAL_REJECTED, IDLE, INVALID_INPUT,
-                                   NAVIGATING, STALE_POSE, NavigationSession, Pose2D, axle_pose)
+from ripf_nav.core.session import (axle_pose, GOAL_REACHED, GOAL_REJECTED, IDLE, INVALID_INPUT,
+                                   NAVIGATING, NavigationSession, Pose2D, STALE_POSE)
 
 OBSTACLES = (np.array([[1.0, 2.8], [1.0, 1.2], [3.0, 2.0]]), np.full(3, 0.2))
 
@@ -94,8 +93,8 @@ def test_clearance_guard_slows_towards_an_obstacle_but_not_away_or_turning():
     (v, _), active = clearance_guard((0.2, 0.0), (0.5, 0.0), 0.0, centres, radii, params)
     assert not active and v == 0.2                   # outside the margin
     off = PlannerParams(clearance_guard=False)
-    assert clearance_guard((0.2, 0.0), (0.69, 0.0), 0.0, centres, radii, off) == ((0.2, 0.0),
-                                                                                False)
+    assert clearance_guard((0.2, 0.0), (0.69, 0.0), 0.0, centres, radii, off) == (
+        (0.2, 0.0), False)
 
 
 @settings(max_examples=200, deadline=None)
@@ -151,9 +150,12 @@ def drive_unicycle(session, x, y, yaw, seconds, dt=0.01):
 @pytest.mark.parametrize('limit', [True, False])
 def test_goal_approach_limit_ends_the_orbit_around_the_goal(limit):
     """
+    Check that the goal-approach limit ends the orbit of a robot next to the goal.
+
     A robot 0.07 m from the goal, heading across it: with v held at v_max its tightest
     circle (v_max / omega_max = 0.077 m) cannot reach the 0.05 m goal disc and it orbits for a
-    minute of simulated time; with the limit it spirals in (RELIABILITY.md L3)."""
+    minute of simulated time; with the limit it spirals in (RELIABILITY.md L3).
+    """
     s = NavigationSession(PlannerParams(goal_approach_limit=limit))
     assert s.set_goal(5.0, 2.0, 'world', 0.0) is None
     state, distance = drive_unicycle(s, 5.0, 2.0 - 0.07, 0.0, seconds=60.0)
@@ -186,8 +188,11 @@ def test_goal_approach_limit_binds_only_near_the_goal_and_never_raises_speed(d, 
 
 def test_slew_limit_starts_from_the_published_command_after_a_safety_cap():
     """
+    Ramp the command released from the goal-approach cap up from what was published.
+
     With max_accel, the command released from the goal-approach cap ramps up from what was
-    published, not from the uncapped command the planner computed."""
+    published, not from the uncapped command the planner computed.
+    """
     accel, dt = 0.5, 0.01
     s = NavigationSession(PlannerParams(max_accel=(accel, 0.0)))
     assert s.set_goal(5.0, 2.0, 'world', 0.0) is None

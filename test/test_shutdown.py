@@ -21,14 +21,13 @@ import subprocess
 import sys
 import time
 
-import pytest
 from geometry_msgs.msg import PoseStamped, Twist
 from mcap.reader import NonSeekingReader
-from rosbags.highlevel import AnyReader
-
+import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
 from ros_helpers import BIN, Peer
+from rosbags.highlevel import AnyReader
 
 pytestmark = pytest.mark.ros
 

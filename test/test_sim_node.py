@@ -1,14 +1,13 @@
 """The simulated-robot node over real DDS: command timeout, mocap dropouts, obstacles, clock."""
 
-import pytest
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import MarkerArray
-
+import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer, start_node, stop_node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 

@@ -2,10 +2,9 @@
 
 import dataclasses
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
 from ripf_nav.core.mocap import mocap_step, MocapParams, MocapState
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.sim_params import sim_streams, SimParams

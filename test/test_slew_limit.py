@@ -12,9 +12,8 @@ while cruising, a parameter change, and pose gaps of 0.3 s and 2 s (issue 10, bu
 import dataclasses
 import math
 
-import pytest
 from geometry_msgs.msg import PoseStamped, TwistStamped
-
+import pytest
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.session import NavigationSession, Pose2D
 from ripf_nav.ros import conversions
@@ -28,8 +27,10 @@ RATE = 50.0                 # pose rate [Hz]
 
 def slew_violations(commands, accel=ACCEL, tolerance=1e-9):
     """
-    Consecutive pairs ``(t, v, w)`` that change faster than ``accel`` allows (stops to
-    zero excepted); each as ``(t1, c1, t2, c2)``."""
+    Return consecutive pairs ``(t, v, w)`` that change faster than ``accel`` allows.
+
+    Stops to zero are excepted; each pair comes as ``(t1, c1, t2, c2)``.
+    """
     bad = []
     for (t1, v1, w1), (t2, v2, w2) in zip(commands, commands[1:]):
         if v2 == 0.0 and w2 == 0.0:
@@ -41,7 +42,7 @@ def slew_violations(commands, accel=ACCEL, tolerance=1e-9):
 
 
 def first_after_zero(commands, after):
-    """The first non-zero command after the last zero published before ``after``."""
+    """Return the first non-zero command after the last zero published before ``after``."""
     for (_, v1, w1), (t2, v2, w2) in zip(commands, commands[1:]):
         if t2 > after and v1 == 0.0 and w1 == 0.0 and (v2 or w2):
             return t2, v2, w2
@@ -114,8 +115,10 @@ def test_session_slew_limit_is_continuous_over_goals_parameters_and_pose_gaps():
 
 def test_session_first_command_after_a_long_stop_is_capped():
     """
-    The first command of a session, and the first after a long stop, move at most
-    ``max_accel * pose_timeout`` from zero."""
+    Cap the first command of a session, and the first after a long stop.
+
+    Each moves at most ``max_accel * pose_timeout`` from zero.
+    """
     session = NavigationSession(PlannerParams(max_accel=ACCEL, pose_timeout=POSE_TIMEOUT))
     assert session.set_goal(8.0, 2.0, 'world', 0.0) is None
     command, _ = session.on_pose(Pose2D(0.0, 2.0, 0.0, 100.0), 'world', 100.0)
@@ -127,8 +130,11 @@ def test_session_first_command_after_a_long_stop_is_capped():
 
 def test_session_slew_holds_the_command_when_two_poses_share_a_time():
     """
+    Hold the command when two poses share a clock time.
+
     Two poses at the same clock time (simulated time ticking slower than the poses): the
-    second command equals the first, dt = 0 allows no change."""
+    second command equals the first, dt = 0 allows no change.
+    """
     session = NavigationSession(PlannerParams(max_accel=ACCEL))
     assert session.set_goal(8.0, 2.0, 'world', 0.0) is None
     first, _ = session.on_pose(Pose2D(0.0, 2.0, 0.0, 1.0), 'world', 1.0)
