@@ -1,24 +1,26 @@
 """
-Bad input through the planner node's own path: no crash, no NaN, no command over the limits,
-a specific rejection.  hypothesis drives it at two levels: messages through the conversions and
-the session, and CDR bytes (whole, cut short, corrupted) through ``PlannerNode.on_pose`` itself,
-i.e. ``ripf_nav.io.cdr.decode_pose_stamped`` and rclpy's deserialiser behind it."""
+Bad input through the planner node's own path.
+
+No crash, no NaN, no command over the limits, a specific rejection.  hypothesis drives it at
+two levels: messages through the conversions and the session, and CDR bytes (whole, cut short,
+corrupted) through ``PlannerNode.on_pose`` itself, i.e.
+``ripf_nav.io.cdr.decode_pose_stamped`` and rclpy's deserialiser behind it.
+"""
 
 import math
 
+from geometry_msgs.msg import PoseStamped
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 import rclpy
-from geometry_msgs.msg import PoseStamped
-from hypothesis import given, settings, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
-from visualization_msgs.msg import Marker, MarkerArray
-
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.session import NavigationSession
 from ripf_nav.io import cdr
 from ripf_nav.ros import conversions
 from ripf_nav.ros.planner_node import PlannerNode
+from visualization_msgs.msg import Marker, MarkerArray
 
 anything = st.floats(allow_nan=True, allow_infinity=True, width=64)
 sane = st.floats(-1e9, 1e9, allow_nan=False)
@@ -34,7 +36,7 @@ def pose_msg(x, y, qz, qw, stamp, frame='world'):
 
 
 def feed(session, msg, now):
-    """What PlannerNode.on_pose does, without ROS."""
+    """Do what PlannerNode.on_pose does, without ROS."""
     try:
         body, frame = conversions.pose_from_msg(msg)
     except conversions.ConversionError as error:
@@ -102,8 +104,11 @@ def test_ten_thousand_obstacles_and_far_coordinates():
 
 class RecordingPlannerNode(PlannerNode):
     """
-    The real planner node; it also keeps what it is about to publish and what it rejects,
-    so that a test can call its pose callback with bytes and look at the outcome."""
+    The real planner node, keeping what it publishes and what it rejects.
+
+    It keeps what it is about to publish and what it rejects, so that a test can call its
+    pose callback with bytes and look at the outcome.
+    """
 
     def __init__(self, **kwargs):
         self.commands, self.rejections = [], []
@@ -130,8 +135,10 @@ def planner():
 
 def corrupt(raw, how, where, value):
     """
-    One kind of damage to CDR bytes: cut short, one byte changed, the encapsulation made
-    big-endian, or junk appended."""
+    Return ``raw`` with one kind of damage to its CDR bytes.
+
+    Cut short, one byte changed, the encapsulation made big-endian, or junk appended.
+    """
     where = where % (len(raw) + 1)
     if how == 'truncate':
         return raw[:where]
@@ -152,10 +159,13 @@ def corrupt(raw, how, where, value):
 def test_pose_bytes_through_the_node_give_a_safe_command_or_a_rejection(
         planner, x, y, qz, qw, frame, how, where, value):
     """
+    Check that pose bytes through the node give a safe command or a rejection.
+
     Bytes as DDS hands them to the node (raw subscription): PlannerNode.on_pose must not
     raise, and must answer with a finite command within the limits or log a rejection (or
     stay silent only while it has no goal).  decode_pose_stamped on the same bytes never
-    raises and, where it decodes, agrees with rclpy's deserialiser (the oracle)."""
+    raises and, where it decodes, agrees with rclpy's deserialiser (the oracle).
+    """
     planner.session = NavigationSession(planner.params)
     planner.session.set_goal(5.0, 2.0, 'world', 0.0)
     planner.commands.clear()

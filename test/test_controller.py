@@ -1,23 +1,24 @@
 """
-Tests of the adaptive controller (20)-(25) and the tracking loop: Lyapunov bound (28)-(29),
-error bounds under 50 % mismatch and disturbances, baselines, and a sign-flipped law that
-must fail."""
+Tests of the adaptive controller (20)-(25) and the tracking loop.
+
+The Lyapunov bound (28)-(29), error bounds under 50 % mismatch and disturbances, baselines,
+and a sign-flipped law that must fail.
+"""
 
 import dataclasses
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from ripf_nav.core.controller import (ControllerParams, controller_step,
-                                      controller_step_prepared, initial_controller_state,
+from ripf_nav.core.controller import (controller_step, controller_step_prepared,
+                                      ControllerParams, initial_controller_state,
                                       prepare_controller, rho, rho_integral)
-from ripf_nav.core.dynamics import RobotParams, input_matrix, parameter_vector
+from ripf_nav.core.dynamics import input_matrix, parameter_vector, RobotParams
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.tracking import (UncertaintyParams, initial_tracking_state, lyapunov_value,
+from ripf_nav.core.tracking import (initial_tracking_state, lyapunov_value,
                                     make_tracking_setup, simulate_tracking, tracking_step,
-                                    true_robot)
+                                    true_robot, UncertaintyParams)
 
 NOMINAL = RobotParams()
 SPEC_GAINS = ControllerParams()
@@ -74,8 +75,11 @@ def test_tracking_error_bounds_with_50_percent_mismatch(kind, seed):
 
 def spec_rho_integral(t, gains):
     """
-    int_0^t rho of (24) in closed form: rho0 e^(-c t) until it meets the floor, then the
-    floor (ControllerParams; written here, not taken from the controller)."""
+    Return int_0^t rho of (24) in closed form.
+
+    rho0 e^(-c t) until it meets the floor, then the floor (ControllerParams; written here,
+    not taken from the controller).
+    """
     c, rho0, floor = gains.rho_decay, gains.rho_initial, gains.rho_floor
     t_floor = math.log(rho0 / floor) / c if floor > 0.0 else math.inf
     t = np.asarray(t, float)
@@ -86,14 +90,17 @@ def spec_rho_integral(t, gains):
 @pytest.mark.parametrize('gains', [SPEC_GAINS, TUNED_GAINS], ids=['spec', 'tuned'])
 def test_dissipation_inequality_of_29_holds_on_every_window(gains):
     """
-    (29) integrated over any window [t1, t2]:
+    Check the dissipation inequality (29) integrated over any window [t1, t2].
+
+    The inequality is
 
         V(t2) - V(t1) + int k_d1 e1^2 + k_d2 e2^2 dt <= (b1 + b2) int rho dt,
 
     with V from (28) computed here from the recorded e, g_hat, b_hat and the true parameters,
     and int rho in closed form.  It bounds the tracking error by the gains (e in L2, the
     only quantitative result of the proof) and fails for a wrong damping term, a wrong
-    update law or a V that rises faster than the disturbance allows."""
+    update law or a V that rises faster than the disturbance allows.
+    """
     record, setup = run('sinusoid', gains, duration=30.0)
     g = parameter_vector(setup.true_robot)               # (m_bar, I_bar, m d); M = diag of 2
     lam, kappa = np.array(gains.adaptation_gains), np.array(gains.robust_gains)
@@ -116,10 +123,13 @@ def test_dissipation_inequality_of_29_holds_on_every_window(gains):
 
 def test_characterisation_spec_gains_miss_the_linear_bound_early():
     """
+    Check that SPEC 9's gains miss the 0.01 m/s bound on |e1| early: a characterisation.
+
     Characterisation, not a paper number: with SPEC 9's gains, max |e1| after 2 s was
     0.014-0.016 m/s (recorded from this run at commit f942542 on 2026-12-16), above the
     0.01 m/s the tuned gains meet; that finding is why TUNED_GAINS exist.  A change means the
-    controller changed: see REPRODUCTION.md before moving it."""
+    controller changed: see REPRODUCTION.md before moving it.
+    """
     record, _ = run('sinusoid', SPEC_GAINS, duration=30.0)
     e_max = record['e_abs_max'][record['t'] > 2.0].max(axis=0)
     assert e_max[1] < 0.05
@@ -139,8 +149,11 @@ def test_adaptive_law_beats_the_adaptation_off_baseline(kind, gains):
 
 def test_oracle_computed_torque_tracks_up_to_the_zero_order_hold_error():
     """
+    Check that the oracle's error halves with the sub-step (zero-order hold error only).
+
     Exact parameters, no disturbance: what is left is the first-order error of holding
-    the torque over a sub-step, so it must halve when the sub-step does."""
+    the torque over a sub-step, so it must halve when the sub-step does.
+    """
     _, setup = run('none', TUNED_GAINS, 'oracle', duration=10.0)
     late = []
     for substep in (1e-3, 5e-4):
@@ -240,8 +253,8 @@ def test_v_matches_equation_28_at_the_start():
     g = parameter_vector(setup.true_robot)
     g0 = 0.5 * parameter_vector(NOMINAL)
     lam, kappa = np.array(SPEC_GAINS.adaptation_gains), np.array(SPEC_GAINS.robust_gains)
-    expected = 0.5 * np.sum((g - g0) ** 2 / lam) + np.sum(np.array([0.05, 0.002]) ** 2
-                                                         / (2 * kappa))
+    expected = (0.5 * np.sum((g - g0) ** 2 / lam)
+                + np.sum(np.array([0.05, 0.002]) ** 2 / (2 * kappa)))
     assert lyapunov_value(state, setup) == pytest.approx(expected, rel=1e-12)
 
 

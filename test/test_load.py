@@ -1,10 +1,13 @@
 """
-Load over real DDS (issue 7): ten robots in ten namespaces, 1 kHz poses, 1,000 obstacles
-updated once a second, and a short soak.  Short versions of the benchmarks in
+Load over real DDS (issue 7).
+
+Ten robots in ten namespaces, 1 kHz poses, 1,000 obstacles updated once a second, and a
+short soak.  Short versions of the benchmarks in
 ``ripf_nav/benchmarks`` (``load_1khz``, ``many_obstacles``, ``soak``); RELIABILITY.md has the
 long runs' numbers.  Deadlines come from message timestamps; margins hold on a loaded 2-core
 machine.  A target met only on an idle machine (1 kHz: 90 % of the poses answered) belongs to
-the benchmark; the test asserts the properties that hold under load."""
+the benchmark; the test asserts the properties that hold under load.
+"""
 
 import math
 import os
@@ -12,17 +15,16 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import pytest
-import yaml
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
-
 from benchmarks import load_1khz, many_obstacles
 from benchmarks.soak import cpu_seconds, run_soak
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
 from ros_helpers import BIN, Peer, stop_node
+import yaml
 
 pytestmark = pytest.mark.ros
 
@@ -65,7 +67,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
     wall_start = time.monotonic()
     recorder = start([str(BIN / 'recorder_node'), '--ros-args', '-p', f'output:={bag}',
                       '-p', 'topics:=' + yaml.safe_dump(topics, default_flow_style=True,
-                                                         width=10_000).strip()],
+                                                        width=10_000).strip()],
                      tmp_path / 'recorder.log')
     sims = start([sys.executable, '-m', 'ripf_nav.tools.multi_robot', 'sims', '--count',
                   str(ROBOTS), '--spacing', str(SPACING), '--set', f'mocap_rate={MOCAP_RATE}'],
@@ -117,7 +119,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
             return any(s == 'GOAL_REACHED' for _, s in states[n])
 
         def simulated_since_start(n):
-            """Simulated seconds since robot n's planner reported NAVIGATING (0 before)."""
+            """Return simulated seconds since robot n's planner said NAVIGATING (0 before)."""
             starts = [t for t, s in states[n] if s == 'NAVIGATING']
             if not starts or len(sim_times[n]) < 2:
                 return 0.0
@@ -201,6 +203,8 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
 
 def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
     """
+    Check that the planner keeps up with poses at 1 kHz, without a growing backlog.
+
     Short version of ``python -m benchmarks.load_1khz`` (60 s there, where the target of
     90 % of the poses answered belongs: met alone on the machine, RELIABILITY.md row 31).
 
@@ -210,7 +214,8 @@ def test_planner_keeps_up_with_poses_at_1khz(tmp_path):
     per CPU-second of the planner: ~1,150 alone, 400-470 at load 15; a planner that spins,
     blocks or does per-pose work that grows fails the floor of 200); and no growing backlog
     (the per-second median latency does not climb: an unbounded queue at 80 % service adds
-    ~200 ms per second, the keep-last-5 subscription measured -4.6 to +9.5 ms/s at load 15)."""
+    ~200 ms per second, the keep-last-5 subscription measured -4.6 to +9.5 ms/s at load 15).
+    """
     report = load_1khz.measure(rate=1000.0, seconds=LOAD_SECONDS, warmup=1.0, out=tmp_path)
     load_1khz.print_summary(report, sys.stdout)
     assert report['exit_codes'] == {'planner_node': 0}
@@ -248,8 +253,11 @@ def test_thousand_obstacles_updated_each_second_with_poses_at_100hz(tmp_path):
 
 def test_short_soak_memory_flat_after_warmup():
     """
+    Check that no process's memory grows past its limit after the warm-up.
+
     Short version of ``python -m benchmarks.soak --minutes 30``: it catches gross
-    leaks only; the 30-minute run (RELIABILITY.md) bounds the slope."""
+    leaks only; the 30-minute run (RELIABILITY.md) bounds the slope.
+    """
     report = run_soak(seconds=SOAK_SECONDS, sample_period=1.0, warmup=SOAK_WARMUP)
     print(report['processes'])
     assert report['alive'] and all(c == 0 for c in report['exit_codes'].values()), report

@@ -4,17 +4,17 @@ The paper's qualitative results with SPEC's defaults, point model (SPEC 8 and 9)
 Properties, not our own numbers: a stall is at a zero of the total force (7a) computed here
 from SPEC's equations; a success ends inside the goal disc with the body outside every
 obstacle disc (checked on the recorded polyline).  The one number taken from our own output is
-in a test named ``characterisation`` that says where it came from."""
+in a test named ``characterisation`` that says where it came from.
+"""
 
 import math
 
 import numpy as np
 import pytest
-
 from ripf_nav.core import fields
+from ripf_nav.core.simulate import simulate, SUCCESS, TIMEOUT
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
-from ripf_nav.core.simulate import SUCCESS, TIMEOUT, simulate
 
 
 def run(scenario_name, method, **overrides):
@@ -27,9 +27,11 @@ def run(scenario_name, method, **overrides):
 
 def spec_force(position, scenario, planner):
     """
-    Oracle: the total force (7a) of the fixed map, written from SPEC (5), (7), (9) with the
-    fixed-map sigma = l1 d^l2 + l3 / d (SPEC 3.2) and centre distances, without the code's
-    fields module.  ``position`` (2,); returns (2,)."""
+    Return the total force (7a) of the fixed map at ``position``: an oracle.
+
+    Written from SPEC (5), (7), (9) with the fixed-map sigma = l1 d^l2 + l3 / d (SPEC 3.2)
+    and centre distances, without the code's fields module.  ``position`` (2,); returns (2,).
+    """
     p = np.asarray(position, float)
     to_goal = np.asarray(scenario.goal) - p
     d = math.hypot(*to_goal)
@@ -49,9 +51,11 @@ def spec_force(position, scenario, planner):
 
 def first_equilibrium_on_the_axis(scenario, planner, x_end):
     """
-    The first x > start where F_x on the line y = start_y turns from + to -: scanned in
-    1 cm steps, then bisected.  By the map's symmetry about y = 2, F_y = 0 on that line, so
-    this is a zero of the whole force (7a), and stable along x."""
+    Return the first x > start where F_x on the line y = start_y turns from + to -.
+
+    Scanned in 1 cm steps, then bisected.  By the map's symmetry about y = 2, F_y = 0 on that
+    line, so this is a zero of the whole force (7a), and stable along x.
+    """
     y = scenario.start[1]
 
     def fx(x):
@@ -70,8 +74,11 @@ def first_equilibrium_on_the_axis(scenario, planner, x_end):
 
 def body_clearance(positions, centres, radii, robot_radius):
     """
-    Oracle: the smallest distance from the polyline ``positions`` (K, 2) to any obstacle
-    disc inflated by the robot radius (negative: the body entered a disc)."""
+    Return the body's clearance along a polyline: an oracle.
+
+    The smallest distance from the polyline ``positions`` (K, 2) to any obstacle disc
+    inflated by the robot radius (negative: the body entered a disc).
+    """
     a, b = positions[:-1, None, :], positions[1:, None, :]
     seg = b - a
     length2 = np.maximum(np.sum(seg ** 2, axis=-1), 1e-300)
@@ -86,10 +93,12 @@ def body_clearance(positions, centres, radii, robot_radius):
 ], ids=['tapf_at_the_o1_o2_gap', 'i_apf_before_o3'])
 def test_stalls_are_at_a_zero_of_the_total_force(method, x_end, region):
     """
-    SPEC 8's intended minima: the robot times out oscillating, within a step or two, about
-    the point where the force (7a) of SPEC's equations vanishes (found above without the
-    code).  A stall for another reason (a wrong sign, a cap, an early stop) lands elsewhere or
-    keeps drifting."""
+    Check that a stall sits at a zero of the total force (7a): SPEC 8's intended minima.
+
+    The robot times out oscillating, within a step or two, about the point where the force
+    (7a) of SPEC's equations vanishes (found above without the code).  A stall for another
+    reason (a wrong sign, a cap, an early stop) lands elsewhere or keeps drifting.
+    """
     scenario = load_scenario('fixed_local_minima')
     planner, sim = effective_params(scenario, overrides={'method': method})
     result = run('fixed_local_minima', method)
@@ -126,9 +135,12 @@ def test_ri_apf_reaches_the_goal_on_the_fixed_map_without_touching_an_obstacle()
 
 def test_characterisation_ri_apf_path_length_on_the_fixed_map():
     """
+    Check RI-APF's path length on the fixed map against a characterisation band.
+
     Characterisation, not a paper number: 5.78 m recorded from this run (point model,
     Table 3 parameters, step 0.01 m) at commit f942542 on 2026-12-16.  A change means the
-    planner's behaviour changed: look at why before moving the band (REPRODUCTION.md)."""
+    planner's behaviour changed: look at why before moving the band (REPRODUCTION.md).
+    """
     result = run('fixed_local_minima', 'ri-apf')
     assert 5.5 <= result.path_length[0] <= 6.2, result.path_length[0]
 
@@ -171,9 +183,12 @@ def test_long_range_attraction_bounded_while_traditional_grows():
 
 def test_long_range_bounded_attraction_keeps_farther_from_the_obstacles_near_the_start():
     """
-    Sec. 3.2 / Fig. 6: far from the goal the traditional attraction k_att d (42 at the start)
-    drives the robot closer to the obstacles near the start than the bounded improved one
-    (<= k_att l1 = 30).  Every run stays out of the obstacles; RI-APF reaches the goal."""
+    Check that the bounded attraction keeps farther from the obstacles (Sec. 3.2, Fig. 6).
+
+    Far from the goal the traditional attraction k_att d (42 at the start) drives the robot
+    closer to the obstacles near the start than the bounded improved one (<= k_att l1 = 30).
+    Every run stays out of the obstacles; RI-APF reaches the goal.
+    """
     scenario = load_scenario('long_range')
     centres, radii = scenario.obstacles(1)
     clearance = {}

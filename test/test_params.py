@@ -3,17 +3,16 @@
 import dataclasses
 import itertools
 import math
-import re
 from pathlib import Path
+import re
 
 import pytest
-import yaml
-
-from ripf_nav.io.config import load_parameter_file, parse_set_options, effective_params
 from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.schema import as_dict, ParameterError
+from ripf_nav.io.config import effective_params, load_parameter_file, parse_set_options
 from ripf_nav.io.resources import config_path
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
-from ripf_nav.core.schema import ParameterError, as_dict
+import yaml
 
 
 def test_planner_yaml_is_table_3_and_the_schema_defaults():
@@ -28,8 +27,11 @@ SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set'
 
 def validate_sweep(path):
     """
-    A sweep spec (INTERFACES.md, Files): every grid point and method of it, with its ``set``
-    overrides, through the schema over its scenario's parameters."""
+    Validate a sweep spec (INTERFACES.md, Files) through the schema.
+
+    Every grid point and method of it, with its ``set`` overrides, goes through the schema
+    over its scenario's parameters.
+    """
     data = yaml.safe_load(Path(path).read_text())
     if not isinstance(data, dict):
         raise ParameterError(f'{path}: expected a mapping')
@@ -50,7 +52,8 @@ def validate_shipped_yaml(path):
     Load one file of ``config/`` through the schema, by what it is; return its kind.
 
     Raises ParameterError or ScenarioError (both ValueError) for an unknown name or a value out
-    of range, and for a file of no known kind (so that a new file cannot skip validation)."""
+    of range, and for a file of no known kind (so that a new file cannot skip validation).
+    """
     kind = Path(path).parent.name
     if kind == 'scenarios':                     # limits and params over the defaults
         effective_params(load_scenario(str(path)))
@@ -85,9 +88,11 @@ def test_every_shipped_yaml_loads_through_the_schema():
 ], ids=['out_of_range', 'unknown_name', 'simulation_out_of_range'])
 def test_a_broken_copy_of_each_shipped_yaml_is_rejected(tmp_path, edit, message):
     """
-    The validator above can fail: every shipped file, with one bad value added (in its
-    ``params`` block for scenarios, its ``set`` for sweeps, its ``ros__parameters`` for
-    parameter files), raises naming the value."""
+    Check that the validator above can fail on every shipped file.
+
+    Every shipped file, with one bad value added (in its ``params`` block for scenarios, its
+    ``set`` for sweeps, its ``ros__parameters`` for parameter files), raises naming the value.
+    """
     broken_count = 0
     for path in shipped_yaml():
         data = yaml.safe_load(path.read_text())
@@ -112,8 +117,11 @@ def test_a_broken_copy_of_each_shipped_yaml_is_rejected(tmp_path, edit, message)
 
 def test_a_broken_sweep_spec_is_rejected(tmp_path):
     """
+    Check that the validator rejects synthetic broken sweep specs.
+
     No sweep spec ships yet (config/sweeps/); the validator is exercised on synthetic ones:
-    a grid value out of range, a grid name the schema does not know, an unknown field."""
+    a grid value out of range, a grid name the schema does not know, an unknown field.
+    """
     sweeps = tmp_path / 'sweeps'
     sweeps.mkdir()
     good = {'scenario': 'random_dense', 'model': 'point', 'methods': ['tapf', 'ri-apf'],
