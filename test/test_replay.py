@@ -1,15 +1,17 @@
 """
-Bag replay regression: every reference bag in bags/ is reproduced by today's planner code;
-a changed gain is caught and located.  Bags are read by rosbags and, independently, by mcap."""
+Bag replay regression.
+
+Every reference bag in bags/ is reproduced by today's planner code; a changed gain is caught
+and located.  Bags are read by rosbags and, independently, by mcap.
+"""
 
 import json
 from pathlib import Path
 
-import pytest
-from mcap.reader import make_reader
-from rosbags.rosbag2 import Reader
-
 from helpers import REPO, run_cli
+from mcap.reader import make_reader
+import pytest
+from rosbags.rosbag2 import Reader
 
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
 
@@ -76,10 +78,13 @@ def test_reference_bags_read_by_rosbags_and_mcap_alike(bag):
 @pytest.mark.parametrize('bag', REFERENCE_BAGS, ids=lambda p: p.name)
 def test_reference_bags_have_no_message_logged_before_the_clock(bag):
     """
-    The played and compared topics' log times lie in the recorded run: a latched message
-    that the recorder took before its first /clock carries log time 0, and ``bag play`` (so
-    ``replay --live``) would then wait decades for the first pose.  The ~/parameters snapshot is
-    exempt: ``gnron_ri_apf``'s has log time 0 (bags/README.md), which replays take as "first"."""
+    Check that the played and compared topics' log times lie in the recorded run.
+
+    A latched message that the recorder took before its first /clock carries log time 0, and
+    ``bag play`` (so ``replay --live``) would then wait decades for the first pose.  The
+    ~/parameters snapshot is exempt: ``gnron_ri_apf``'s has log time 0 (bags/README.md), which
+    replays take as "first".
+    """
     (mcap_file,) = list(Path(bag).glob('*.mcap'))
     with open(mcap_file, 'rb') as stream:
         times = [message.log_time for _, _, message in make_reader(stream).iter_messages(
@@ -95,8 +100,11 @@ def test_replay_of_a_missing_bag_exits_2():
 
 class ForeignTraffic:
     """
-    Another robot in the same ROS domain: poses, a goal, obstacles and a clock on the global
-    names, 50 Hz, from a thread with its own rclpy context."""
+    Another robot in the same ROS domain.
+
+    Poses, a goal, obstacles and a clock on the global names, 50 Hz, from a thread with its
+    own rclpy context.
+    """
 
     def __init__(self):
         import threading
@@ -156,8 +164,11 @@ class ForeignTraffic:
 
 def recorded_commands(bag, motion_only=False):
     """
-    The bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``), decoded by mcap's
-    reader and rosbags' deserialiser: an oracle independent of ripf_nav's bag code and CDR."""
+    Count the bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``).
+
+    Decoded by mcap's reader and rosbags' deserialiser: an oracle independent of ripf_nav's
+    bag code and CDR.
+    """
     from rosbags.typesys import Stores, get_typestore
     typestore = get_typestore(Stores.ROS2_JAZZY)
     (mcap_file,) = list(Path(bag).glob('*.mcap'))
@@ -177,6 +188,8 @@ def live_json(result):
 @pytest.mark.ros
 def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     """
+    Check that bag play into a live planner reproduces the recorded commands.
+
     The bag's pose, goal and obstacles go through ``ripf-nav bag play`` (recorded timing,
     /clock) into a fresh ``planner_node`` over DDS, while another "robot" in the same domain
     publishes poses, goals, obstacles and a clock on the global names: the replay runs in a
@@ -185,7 +198,8 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     at least 90 % of the recorded motion commands reproduced, because best-effort poses may be
     lost between player and planner on a loaded machine.  Commands are paired by order, so
     ``max_abs_diff`` covers every pair: a lost pose leaves a recorded command unpaired, it does
-    not shift the pairs after it."""
+    not shift the pairs after it.
+    """
     bag = REPO / 'bags' / 'gnron_ri_apf'
     foreign = ForeignTraffic()
     try:
@@ -213,10 +227,13 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
 @pytest.mark.ros
 def test_live_replay_with_a_changed_gain_reports_the_difference():
     """
+    Check that a live replay with a changed gain reports the difference.
+
     ``--set`` works live as offline: a planner with a heading gain 3.5 instead of the
     recorded 3.0 answers every pose with another turn rate from the first one on, and the JSON
     shows it: pairs of differing commands, a large max_abs_diff, ``ok`` false, exit 1.  Only the
-    first 6 s of the bag are played (``--duration``)."""
+    first 6 s of the bag are played (``--duration``).
+    """
     bag = REPO / 'bags' / 'gnron_ri_apf'
     result = run_cli('replay', bag, '--live', '--check', '--json', '--duration', '6',
                      '--set', 'k_omega=3.5', timeout=300)
@@ -235,9 +252,12 @@ def test_live_replay_with_a_changed_gain_reports_the_difference():
 
 def test_live_pairing_is_by_order_and_time_not_by_value():
     """
+    Check that live pairing goes by order and time, not by value.
+
     Pairs follow the order of the two streams within the time window whatever the values;
     lost commands leave recorded ones unpaired without shifting the rest; a changed value is a
-    pair that differs, counted in max_abs_diff, not a command skipped."""
+    pair that differs, counted in max_abs_diff, not a command skipped.
+    """
     from ripf_nav.tools.live_replay import align, first_unmatched, pair_differences
     recorded = [(0.01 * k, 0.22, 0.001 * k) for k in range(300)]
     recorded += [(3.0 + 0.01 * k, 0.22, 2.84) for k in range(50)]      # saturated, recurring
@@ -264,9 +284,11 @@ def test_live_pairing_is_by_order_and_time_not_by_value():
 
 def without_parameters(bag, names, out):
     """
-    A copy of ``bag`` whose ``~/parameters`` snapshots lack ``names`` (as a bag recorded
-    before those parameters existed), rewritten record by record with mcap's reader and writer
-    and rosbags' CDR serialiser."""
+    Write a copy of ``bag`` whose ``~/parameters`` snapshots lack ``names``; return its path.
+
+    As a bag recorded before those parameters existed; rewritten record by record with mcap's
+    reader and writer and rosbags' CDR serialiser.
+    """
     import shutil
     import yaml
     from mcap.writer import Writer
@@ -304,8 +326,11 @@ def without_parameters(bag, names, out):
 
 def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
     """
+    Check that a failing replay names the parameters its bag lacks.
+
     A bag recorded before clearance_guard and goal_approach_limit existed: a replay that
-    fails says today's defaults were used for them and how to replay the old behaviour."""
+    fails says today's defaults were used for them and how to replay the old behaviour.
+    """
     bag = without_parameters(REPO / 'bags' / 'fixed_local_minima_ri_apf',
                              ['clearance_guard', 'goal_approach_limit'], tmp_path / 'old')
     result = run_cli('replay', bag, '--check', '--json', '--set', 'k_rep=120.0')
@@ -320,8 +345,11 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
 
 def test_every_reference_bag_records_both_safety_layers():
     """
+    Check that every reference bag records both safety layers on.
+
     Each reference bag was recorded with the clearance guard and the goal-approach limit on
-    (its ~/parameters say so), so a replay runs them as the recorded planner did."""
+    (its ~/parameters say so), so a replay runs them as the recorded planner did.
+    """
     import yaml
     from ripf_nav.io.bag.trajectory import read_topics
     for bag in REFERENCE_BAGS:
@@ -335,9 +363,12 @@ def test_every_reference_bag_records_both_safety_layers():
 @pytest.mark.parametrize('layer', ['clearance_guard', 'goal_approach_limit'])
 def test_a_reference_bag_exercises_each_safety_layer(layer):
     """
+    Check that a reference bag exercises each safety layer.
+
     In ``guard_approach_ri_apf`` both layers change commands: the planner's diagnostics show
     the clearance guard active, and a replay with either layer off fails (the recorded
-    commands are those the layer produced)."""
+    commands are those the layer produced).
+    """
     bag = REPO / 'bags' / 'guard_approach_ri_apf'
     from ripf_nav.io.bag.trajectory import read_topics
     diagnostics = read_topics(bag, ['/diagnostics'])['/diagnostics']
