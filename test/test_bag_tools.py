@@ -11,21 +11,23 @@ in a fresh interpreter, so the copy of ripf_nav on ``PYTHONPATH`` is the one tes
 
 import json
 import os
+from pathlib import Path
 import shutil
 import signal
 import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-import pytest
-import yaml
 from geometry_msgs.msg import PoseStamped, Twist
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader, NonSeekingReader
+import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
+from ripf_nav.ros.qos import COMMAND_QOS, POSE_QOS
+from ros_helpers import Peer
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -35,13 +37,10 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
-
-from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
-from ripf_nav.ros.qos import COMMAND_QOS, POSE_QOS
-from ros_helpers import Peer
+import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -84,9 +83,10 @@ def obstacles_message():
 
 def write_bag(path, killed_copy=None):
     """
-    The synthetic loop bag; ``killed_copy``: a copy of the directory after KILL_AFTER poses.
+    Write the synthetic loop bag; ``killed_copy``: a copy of it after KILL_AFTER poses.
 
-    Returns the list of (topic, log_time, cdr) written, in write order."""
+    Return the list of (topic, log_time, cdr) written, in write order.
+    """
     definitions = MessageDefinitions()
     written = []
     with BagWriter(path) as writer:
@@ -122,8 +122,11 @@ def write_bag(path, killed_copy=None):
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
     """
+    Write the module's bags: good, footerless and truncated.
+
     good: a closed bag; footerless: the copy a SIGKILL after a flush leaves;
-    truncated: the good bag with its MCAP cut in half (metadata.yaml still there)."""
+    truncated: the good bag with its MCAP cut in half (metadata.yaml still there).
+    """
     root = tmp_path_factory.mktemp('bags')
     written = write_bag(root / 'good', killed_copy=root / 'footerless')
     shutil.copytree(root / 'good', root / 'truncated')
@@ -138,7 +141,7 @@ def bags(tmp_path_factory):
 
 
 def fresh(bags, name, tmp_path):
-    """A private copy of one of the module's bags (reindex changes bags in place)."""
+    """Return a private copy of one of the module's bags (reindex changes bags in place)."""
     root, _ = bags
     shutil.copytree(root / name, tmp_path / name)
     return tmp_path / name
@@ -179,8 +182,11 @@ PING_DEFINITION = 'string text\nint32 n\n'
 
 def write_unordered_bag(path, killed_copy):
     """
-    Two topics whose log times interleave across chunks (a late-arriving stream), one of a
-    type no type store knows; returns [(log_time, topic, text)] as written."""
+    Write a bag of two topics whose log times interleave across chunks.
+
+    The interleaving is that of a late-arriving stream; one topic is of a type no type store
+    knows; returns [(log_time, topic, text)] as written.
+    """
     store = get_typestore(Stores.EMPTY)
     from rosbags.typesys import get_types_from_msg
     store.register(get_types_from_msg(PING_DEFINITION, 'ripf_test_msgs/msg/Ping'))
@@ -295,8 +301,11 @@ def test_info_skips_a_chunk_that_fails_its_crc_and_reads_on(bags, tmp_path):
 
 def chunk_layout(mcap_path):
     """
-    [(chunk start offset, [(inner record offset, opcode)], start_ns, end_ns)] of an
-    uncompressed MCAP file, from mcap's summary and the MCAP record layout."""
+    Return the chunk layout of an uncompressed MCAP file.
+
+    [(chunk start offset, [(inner record offset, opcode)], start_ns, end_ns)], from mcap's
+    summary and the MCAP record layout.
+    """
     data = mcap_path.read_bytes()
     with open(mcap_path, 'rb') as stream:
         indexes = sorted(make_reader(stream).get_summary().chunk_indexes,
@@ -318,9 +327,12 @@ def chunk_layout(mcap_path):
 @pytest.mark.parametrize('damage', ['zero_opcode', 'inner_overrun', 'magic_missing'])
 def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, damage):
     """
+    Check that info names each corruption and recovers the messages before it.
+
     The scanner's damage kinds beyond a clean cut: a record head zeroed (reading stops
     there), a message inside a chunk whose length overruns the chunk (the rest of that chunk
-    is lost, later chunks are read), the trailing magic missing (everything is read)."""
+    is lost, later chunks are read), the trailing magic missing (everything is read).
+    """
     root, written = bags
     bag = fresh(bags, 'good', tmp_path)
     mcap = bag / 'good_0.mcap'
@@ -520,7 +532,7 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
             time.sleep(0.02)
 
         def flushed():
-            """What a reader of the file sees now (a chunk being written may cut it short)."""
+            """Count what a reader of the file sees now (a chunk being written may cut it)."""
             try:
                 return counts(streamed(bag / 'rec_0.mcap'))
             except (OSError, ValueError, EOFError):
