@@ -1,7 +1,7 @@
 """ament_python package ripf_nav; the version lives in package.xml only."""
 
-import re
 from pathlib import Path
+import re
 
 from setuptools import find_packages, setup
 

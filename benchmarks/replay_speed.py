@@ -15,13 +15,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
 from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.tools.replay import read_events, replay
 
@@ -29,7 +28,7 @@ DEFAULT_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'fixed_local_minima
 
 
 def _timed(function, *args):
-    """(result, wall [s], CPU [s]) of one call."""
+    """Call ``function`` once and return (result, wall [s], CPU [s])."""
     wall, cpu = time.perf_counter(), time.process_time()
     result = function(*args)
     return result, time.perf_counter() - wall, time.process_time() - cpu
@@ -69,14 +68,14 @@ def main(argv=None) -> int:
         'cli_speed_vs_real_time': report.duration_s / cli_wall,
         'load_average_1min_before': load_before, 'machine': machine_info()}
     sys.stderr.write(f"replay of {result['recorded_s']:.1f} s ({result['poses']} poses): "
-                     f"{wall:.3f} s wall, {cpu:.3f} s CPU (read+decode "
+                     f'{wall:.3f} s wall, {cpu:.3f} s CPU (read+decode '
                      f"{result['read_and_decode_s']:.3f} s wall, "
                      f"{result['read_and_decode_cpu_s']:.3f} s CPU) = "
                      f"{result['speed_vs_real_time']:.0f}x real time "
                      f"({result['speed_vs_real_time_cpu']:.0f}x by CPU time); first call "
-                     f"{cold:.3f} s; ripf-nav replay --check in a new process {cli_wall:.2f} s "
+                     f'{cold:.3f} s; ripf-nav replay --check in a new process {cli_wall:.2f} s '
                      f"(exit {command.returncode}) = {result['cli_speed_vs_real_time']:.0f}x; "
-                     f"load {load_before}\n")
+                     f'load {load_before}\n')
     if args.json:
         print(json.dumps(result, indent=2))
     return 0

@@ -6,12 +6,12 @@ import argparse
 import json
 import sys
 
-from ripf_nav.cli.common import UsageError, human_stream
+from ripf_nav.cli.common import human_stream, UsageError
 from ripf_nav.io.config import load_parameter_file, parse_set_options
 
 
 def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
+    """Parse a finite number > 0 (an argparse type)."""
     try:
         value = float(text)
     except ValueError:
@@ -86,7 +86,7 @@ def replay_live(args: argparse.Namespace, overrides: dict) -> int:
 
 def add_parser(sub) -> argparse.ArgumentParser:
     """Add ``replay`` to the ``ripf-nav`` subparsers."""
-    replay_parser = sub.add_parser('replay', help='feed a bag\'s recorded inputs through the '
+    replay_parser = sub.add_parser('replay', help="feed a bag's recorded inputs through the "
                                    'planner logic and compare the commands')
     replay_parser.add_argument('bag', help='rosbag2 directory (recorded by ripf-nav demo or '
                                'recorder_node)')

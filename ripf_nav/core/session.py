@@ -20,15 +20,14 @@ those and stops to zero are the only faster changes.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Dict, Optional, Tuple
 
 import numpy as np
-
+from ripf_nav.core.cycle import _limit_slew as limit_slew_floats, FastCycle
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.cycle import FastCycle, _limit_slew as limit_slew_floats
 from ripf_nav.core.planner import CycleResult, initial_state
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
@@ -49,8 +48,8 @@ class Pose2D:
     stamp: float
 
 
-def axle_pose(body: Pose2D, mocap_offset: Tuple[float, float, float]) -> Tuple[float, float,
-                                                                                float]:
+def axle_pose(body: Pose2D,
+              mocap_offset: Tuple[float, float, float]) -> Tuple[float, float, float]:
     """Axle midpoint from the tracked body pose: p = p_body + R(yaw) [ox, oy], yaw + oyaw."""
     ox, oy, oyaw = mocap_offset
     c, s = math.cos(body.yaw), math.sin(body.yaw)
@@ -59,8 +58,9 @@ def axle_pose(body: Pose2D, mocap_offset: Tuple[float, float, float]) -> Tuple[f
 
 class NavigationSession:
     """
-    State machine of one planner: IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE,
-    INVALID_INPUT and GOAL_REJECTED as INTERFACES.md defines them.
+    State machine of one planner, its states as INTERFACES.md defines them.
+
+    IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE, INVALID_INPUT and GOAL_REJECTED.
 
     Methods return the command to publish, ``(v, omega)``, or None when nothing is due.
     """
@@ -82,7 +82,7 @@ class NavigationSession:
         self.last_command_time: Optional[float] = None
         self.planner_state = initial_state(params)
         self.guard_active = False
-        self.cycle = FastCycle()   # plan_cycle's results for one robot, ~20x cheaper
+        self.cycle = FastCycle()   # plan_cycle's results for one robot, cheaper (BENCHMARKS.md)
 
     # ------------------------------------------------------------------ inputs
 
@@ -132,8 +132,10 @@ class NavigationSession:
 
     def cancel(self, now: Optional[float] = None) -> Tuple[float, float]:
         """
-        Drop the goal; the caller publishes the returned zero command at ``now`` [s]
-        (None: unknown, the next command's slew ``dt`` is then the cap)."""
+        Drop the goal and return the zero command the caller publishes at ``now`` [s].
+
+        ``now`` None: unknown, the next command's slew ``dt`` is then the cap.
+        """
         self.goal = None
         self.last_stamp = None
         self._enter(IDLE, 'cancelled')
@@ -141,8 +143,10 @@ class NavigationSession:
 
     def on_time_jump(self, now: float) -> None:
         """
-        The node's clock jumped (backwards, or ROS time switched on or off): the pose age
-        and the slew limit's ``dt`` restart from ``now`` [s], and so does the stamp check."""
+        Restart the pose age, the slew limit's ``dt`` and the stamp check from ``now`` [s].
+
+        Called when the node's clock jumped (backwards, or ROS time switched on or off).
+        """
         if self.last_pose_receipt is not None:
             self.last_pose_receipt = now
         if self.last_command_time is not None:
@@ -202,9 +206,12 @@ class NavigationSession:
 
     def slew_dt(self, now: float) -> float:
         """
-        The slew limit's time step at ``now``: seconds since the last command returned for
-        publication less :data:`STAMP_RESOLUTION`, within ``[0, pose_timeout]``
-        (``pose_timeout`` before the first one), so ``max_accel`` holds between the stamps."""
+        Return the slew limit's time step at ``now`` [s].
+
+        Seconds since the last command returned for publication less
+        :data:`STAMP_RESOLUTION`, within ``[0, pose_timeout]`` (``pose_timeout`` before the
+        first one), so ``max_accel`` holds between the stamps.
+        """
         cap = self.params.pose_timeout
         if self.last_command_time is None:
             return cap
@@ -212,7 +219,7 @@ class NavigationSession:
 
     def on_watchdog(self, now: float) -> Optional[Tuple[float, float]]:
         """
-        A zero command when, navigating, the pose becomes older than ``pose_timeout``.
+        Return a zero command when, navigating, the pose becomes older than ``pose_timeout``.
 
         The zero goes out once, on entering STALE_POSE (reliable QoS delivers it), so the
         command stream is a function of the inputs and of the transition times, which the
@@ -227,7 +234,7 @@ class NavigationSession:
         return None
 
     def shutdown(self, now: Optional[float] = None) -> Tuple[float, float]:
-        """The last command of a node going down: zero."""
+        """Return the last command of a node going down: zero."""
         return self._publish(ZERO, now)
 
     # ------------------------------------------------------------------ outputs
@@ -252,8 +259,11 @@ class NavigationSession:
 
     def checkpoint(self) -> dict:
         """
-        The session's state, for :meth:`restore` (bag replay tries a pose, then may take
-        it back); cheap because every method replaces attributes instead of mutating them."""
+        Return the session's state, for :meth:`restore`.
+
+        Bag replay tries a pose, then may take it back; cheap because every method replaces
+        attributes instead of mutating them.
+        """
         return dict(self.__dict__)
 
     def restore(self, checkpoint: dict) -> None:
@@ -265,8 +275,6 @@ class NavigationSession:
 
     def _publish(self, command: Tuple[float, float], now: Optional[float]
                  ) -> Tuple[float, float]:
-        """
-        Remember ``command`` as published at ``now`` (the slew limit's start) and return
-        it."""
+        """Remember ``command`` as published at ``now`` (the slew limit's start); return it."""
         self.last_command, self.last_command_time = command, now
         return command

@@ -67,7 +67,7 @@ class SimParams:
 
     @property
     def mocap(self) -> MocapParams:
-        """The motion-capture model's part of the parameters."""
+        """Return the motion-capture model's part of the parameters."""
         return MocapParams(noise_xy=self.pose_noise[0], noise_yaw=self.pose_noise[1],
                            latency=self.pose_latency, dropout_start=self.dropout_start,
                            dropout_duration=self.dropout_duration)

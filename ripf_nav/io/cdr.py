@@ -6,9 +6,9 @@ benchmarks on the node's path show it matters (``benchmarks/node_latency.py``,
 ``benchmarks/load_1khz.py``, ``benchmarks/many_obstacles.py``):
 
 ``geometry_msgs/msg/PoseStamped``
-    has a fixed layout after its one string, so ``struct`` reads it in ~3 us where rclpy's
-    deserialisation into message objects takes ~100 us: at a 1 kHz pose stream that is the
-    difference between a node that keeps up and one that does not.  Layout (little-endian CDR,
+    has a fixed layout after its one string, so ``struct`` reads it far faster than rclpy
+    deserialises it into message objects (see BENCHMARKS.md): at a 1 kHz pose stream that is
+    the difference between a node that keeps up and one that does not.  Layout (little-endian CDR,
     offsets after the 4-byte encapsulation header, primitives aligned to their size)::
 
         Header   int32 sec, uint32 nanosec, uint32 n, n bytes of frame_id (NUL included)
@@ -16,8 +16,8 @@ benchmarks on the node's path show it matters (``benchmarks/node_latency.py``,
 
 ``visualization_msgs/msg/MarkerArray``
     is walked field by field (Jazzy's Marker, strings and sequences skipped over) for the few
-    fields an obstacle list needs: rclpy takes ~80 ms to turn a 1,000-marker array into Python
-    objects, this ~4 ms.
+    fields an obstacle list needs, much faster than rclpy turns a 1,000-marker array into
+    Python objects (see BENCHMARKS.md).
 
 Every function returns None for anything else (big-endian data, a string without its NUL, a
 length that does not fit): the caller then falls back to a full deserialiser (rclpy in the node,
@@ -75,14 +75,17 @@ MarkerRow = Tuple[str, int, int, float, float, float]
 
 def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
     """
-    Each marker's ``(frame_id, type, action, pose.position.x, .y, scale.x)``, or None for
-    data this walk does not take (big-endian, cut short, a bad ``frame_id``): use a full
-    deserialiser then.  Strings it does not return (``ns``, ``text``, resources) are skipped by
-    their length without checking their content, so it takes a few malformed arrays that a
-    full deserialiser refuses; the fields it returns are the ones a full deserialiser reads.
+    Return each marker's ``(frame_id, type, action, pose.position.x, .y, scale.x)``.
+
+    None for data this walk does not take (big-endian, cut short, a bad ``frame_id``): use a
+    full deserialiser then.  Strings it does not return (``ns``, ``text``, resources) are
+    skipped by their length without checking their content, so it takes a few malformed arrays
+    that a full deserialiser refuses; the fields it returns are the ones a full deserialiser
+    reads.
 
     Offsets ``at`` are absolute; alignment is relative to the payload start (byte 4).  Every
-    length read is checked against the buffer before it is used."""
+    length read is checked against the buffer before it is used.
+    """
     end = len(raw)
     if end < _ENCAPSULATION + 4 or raw[:2] != CDR_LE:
         return None

@@ -66,7 +66,7 @@ def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
 
 
 def pose_from_msg(msg) -> Tuple[Pose2D, str]:
-    """PoseStamped -> (Pose2D, frame_id); raises ConversionError on a bad quaternion."""
+    """Convert a PoseStamped to (Pose2D, frame_id); raise ConversionError on a bad quaternion."""
     q, p, stamp = msg.pose.orientation, msg.pose.position, msg.header.stamp
     return pose_from_fields(p.x, p.y, q.x, q.y, q.z, q.w, stamp.sec, stamp.nanosec,
                             msg.header.frame_id)
@@ -75,8 +75,10 @@ def pose_from_msg(msg) -> Tuple[Pose2D, str]:
 def pose_from_fields(x: float, y: float, qx: float, qy: float, qz: float, qw: float, sec: int,
                      nanosec: int, frame_id: str) -> Tuple[Pose2D, str]:
     """
-    A PoseStamped's fields -> (Pose2D, frame_id), as :func:`pose_from_msg`
-    (:func:`ripf_nav.io.cdr.decode_pose_stamped` reads these straight from the CDR bytes)."""
+    Convert a PoseStamped's fields to (Pose2D, frame_id), as :func:`pose_from_msg`.
+
+    :func:`ripf_nav.io.cdr.decode_pose_stamped` reads these straight from the CDR bytes.
+    """
     return Pose2D(x, y, yaw_from_quaternion(qx, qy, qz, qw), sec + nanosec * 1e-9), frame_id
 
 
@@ -87,18 +89,22 @@ def goal_from_msg(msg) -> Tuple[float, float, str]:
 
 def obstacles_from_msg(msg) -> Tuple[np.ndarray, np.ndarray, str]:
     """
-    MarkerArray of CYLINDER/SPHERE markers -> ((N, 2) centres [m], (N,) radii [m], frame_id).
+    Convert a MarkerArray of CYLINDER/SPHERE markers to obstacles.
 
-    Radius = scale.x / 2; DELETE/DELETEALL markers and other shapes are skipped."""
+    Returns ((N, 2) centres [m], (N,) radii [m], frame_id).  Radius = scale.x / 2;
+    DELETE/DELETEALL markers and other shapes are skipped.
+    """
     return obstacles_from_rows([(m.header.frame_id, m.type, m.action, m.pose.position.x,
                                  m.pose.position.y, m.scale.x) for m in msg.markers])
 
 
 def obstacles_from_rows(rows: Iterable[MarkerRow]) -> Tuple[np.ndarray, np.ndarray, str]:
     """
-    :func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker
-    (:func:`ripf_nav.io.cdr.decode_marker_array` reads these straight from the CDR bytes).  The
-    frame is the first non-empty one among the obstacles."""
+    Do :func:`obstacles_from_msg` from ``(frame_id, type, action, x, y, scale.x)`` per marker.
+
+    :func:`ripf_nav.io.cdr.decode_marker_array` reads these straight from the CDR bytes.  The
+    frame is the first non-empty one among the obstacles.
+    """
     centres, radii, frame = [], [], ''
     for frame_id, kind, action, x, y, scale_x in rows:
         if action != MARKER_ADD or kind not in (MARKER_CYLINDER, MARKER_SPHERE):

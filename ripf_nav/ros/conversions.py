@@ -1,6 +1,7 @@
 """
-Paired message conversions: ``x_from_msg`` / ``x_to_msg``; the only place that builds
-message fields.
+Paired message conversions: ``x_from_msg`` / ``x_to_msg``.
+
+The only place that builds message fields.
 
 Reading a message needs no message class: the ``*_from_msg`` functions live in
 :mod:`ripf_nav.io.messages` (shared with the offline replay, which has no rclpy) and are
@@ -9,26 +10,25 @@ re-exported here; the builders below need rclpy's message classes.
 
 from __future__ import annotations
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-from std_msgs.msg import Header
-from visualization_msgs.msg import Marker, MarkerArray
-
+import numpy as np
 from ripf_nav.io.messages import (
-    QUATERNION_NORM_RANGE,
-    ConversionError,
     command_from_msg,
+    ConversionError,
     goal_from_msg,
     obstacles_from_msg,
     obstacles_from_rows,
     pose_from_fields,
     pose_from_msg,
     quaternion_from_yaw,
+    QUATERNION_NORM_RANGE,
     seconds_to_stamp,
     time_to_seconds,
     yaw_from_quaternion,
 )
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 __all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'command_to_msg',
            'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
@@ -86,5 +86,5 @@ def command_to_msg(v: float, omega: float, stamped: bool, stamp: float = 0.0,
 
 
 def command_type(stamped: bool):
-    """The cmd_vel message class for ``enable_stamped_cmd_vel``."""
+    """Return the cmd_vel message class for ``enable_stamped_cmd_vel``."""
     return TwistStamped if stamped else Twist

@@ -48,9 +48,10 @@ def _descriptor(fld: dataclasses.Field, high_cap: Optional[float]) -> ParameterD
 def declare_from_schema(node: Node, cls: Type[Any], defaults: Any = None,
                         caps: Optional[Mapping[str, float]] = None) -> Dict[str, Any]:
     """
-    Declare one ROS parameter per field of ``cls``; returns ``{name: value}`` as set.
+    Declare one ROS parameter per field of ``cls``; return ``{name: value}`` as set.
 
-    ``caps`` lowers a field's upper bound for this node (e.g. the Burger's speed limits)."""
+    ``caps`` lowers a field's upper bound for this node (e.g. the Burger's speed limits).
+    """
     defaults = defaults if defaults is not None else cls()
     values = {}
     for fld in dataclasses.fields(cls):
@@ -59,7 +60,8 @@ def declare_from_schema(node: Node, cls: Type[Any], defaults: Any = None,
         if isinstance(default, tuple):
             kind = (Parameter.Type.INTEGER_ARRAY if fld.metadata['integer']
                     else Parameter.Type.DOUBLE_ARRAY)
-            value = [float(v) for v in default] if kind == Parameter.Type.DOUBLE_ARRAY else list(default)
+            value = ([float(v) for v in default] if kind == Parameter.Type.DOUBLE_ARRAY
+                     else list(default))
             param = node.declare_parameter(fld.name, Parameter(fld.name, kind, value).value
                                            if value else kind, descriptor)
         else:
@@ -69,7 +71,7 @@ def declare_from_schema(node: Node, cls: Type[Any], defaults: Any = None,
 
 
 def to_schema_value(value: Any, fld: dataclasses.Field) -> Any:
-    """A ROS parameter value in the schema's Python type (arrays -> tuples, None -> ())."""
+    """Convert a ROS parameter value to the schema's Python type (arrays -> tuples, None -> ())."""
     if isinstance(fld.default, tuple):
         return tuple(value) if value is not None else ()
     return value

@@ -14,14 +14,13 @@ timer, the stamp check and the marker throttle from the new time, so the watchdo
 
 from __future__ import annotations
 
+from collections import deque
 import dataclasses
 import math
 import re
 import time
-from collections import deque
 from typing import List, Optional
 
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
@@ -30,20 +29,24 @@ from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from std_msgs.msg import String
-from std_srvs.srv import Trigger
-from visualization_msgs.msg import Marker, MarkerArray
-
-from ripf_nav.io import cdr
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.schema import as_dict, field_map, ParameterError
+from ripf_nav.core.session import (
+    GOAL_REJECTED,
+    INVALID_INPUT,
+    NavigationSession,
+    STALE_POSE,
+)
+from ripf_nav.io import cdr
 from ripf_nav.io.scenarios import load_scenario
-from ripf_nav.core.schema import ParameterError, as_dict, field_map
-from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession,
-                                   STALE_POSE)
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ripf_nav.ros.runner import run_node
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+import yaml
 
 #: The Burger's limits: the node refuses v_max / omega_max above these.
 BURGER_LIMITS = {'v_max': 0.22, 'omega_max': 2.84}
@@ -81,11 +84,12 @@ class PlannerNode(Node):
         self.path_pub = self.create_publisher(Path, '~/path', COMMAND_QOS)
         self.params_pub = self.create_publisher(String, '~/parameters', LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
-        # raw: CDR bytes decoded by ripf_nav.io.cdr (~3 us; rclpy's message objects ~100 us)
+        # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
+        # (see BENCHMARKS.md)
         self.create_subscription(PoseStamped, 'pose', self.on_pose, POSE_QOS, raw=True)
         self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, GOAL_QOS)
         # raw: the CDR bytes, walked by ripf_nav.io.cdr (rclpy's conversion of a 1,000-marker
-        # array takes ~0.1 s, during which poses wait; RELIABILITY.md L2)
+        # array is slow and poses wait during it; see BENCHMARKS.md and RELIABILITY.md L2)
         self.create_subscription(MarkerArray, 'obstacles', self.on_obstacles, LATCHED_QOS,
                                  raw=True)
         self.create_service(Trigger, '~/cancel', self.on_cancel)
@@ -110,7 +114,7 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ callbacks
 
     def now(self) -> float:
-        """The node's clock (ROS time; simulated with use_sim_time) in seconds."""
+        """Return the node's clock (ROS time; simulated with use_sim_time) in seconds."""
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_pose(self, raw: bytes) -> None:
@@ -194,7 +198,7 @@ class PlannerNode(Node):
         self.note_state_change(now)
 
     def on_time_jump(self, jump) -> None:
-        """The clock jumped back or changed source: restart what is measured on it."""
+        """Restart what is measured on the clock, which jumped back or changed source."""
         change = ClockChange(int(jump.clock_change))   # rclpy passes its C enum
         if change in (ClockChange.ROS_TIME_NO_CHANGE, ClockChange.SYSTEM_TIME_NO_CHANGE) \
                 and jump.delta.nanoseconds >= 0:
@@ -243,8 +247,11 @@ class PlannerNode(Node):
 
     def publish_diagnostics(self, shutting_down: bool = False) -> None:
         """
-        diagnostics: one ``ripf_planner: navigation`` status (with ``node: shutdown`` in
-        the last one, which tells a bag replay where the node's final zero comes from)."""
+        Publish diagnostics: one ``ripf_planner: navigation`` status.
+
+        With ``node: shutdown`` in the last one, which tells a bag replay where the node's final
+        zero comes from.
+        """
         now = self.now()
         values = self.session.diagnostics(now)
         if shutting_down:
@@ -286,7 +293,7 @@ class PlannerNode(Node):
         self.marker_pub.publish(markers)
 
     def arrow(self, index: int, name: str, pose, vector, colour, now: float) -> Marker:
-        """An arrow from the robot along ``vector``, 0.5 m for the largest force shown."""
+        """Return an arrow from the robot along ``vector``, 0.5 m for the largest force shown."""
         marker = Marker(ns=name, id=index, type=Marker.ARROW, action=Marker.ADD)
         marker.header.frame_id = self.params.frame_id
         marker.header.stamp = conversions.seconds_to_time(now)
@@ -304,9 +311,11 @@ class PlannerNode(Node):
 
     def reject(self, text: str) -> None:
         """
-        Log a rejected input, at most once per :data:`REJECTION_LOG_PERIOD` for each kind of
-        reason (the text without its numbers): a stream of bad poses does not flood the log,
-        and one kind of rejection does not hide another."""
+        Log a rejected input, at most once per :data:`REJECTION_LOG_PERIOD` per kind of reason.
+
+        A kind of reason is the text without its numbers: a stream of bad poses does not flood
+        the log, and one kind of rejection does not hide another.
+        """
         kind = re.sub(r'[-+]?\d[\d.eE+-]*', '#', text)
         now = time.monotonic()
         if now - self.rejections_logged.get(kind, -math.inf) >= REJECTION_LOG_PERIOD:

@@ -34,7 +34,8 @@ Shutdown
     rclpy's, which would shut the context down): a signal ends the spin loop between callbacks,
     ``destroy_node`` finishes the bag (summary, footer, ``metadata.yaml``) and the process exits
     0. Further signals (launch forwards a second SIGINT; CI may add SIGTERM) are recorded by the
-    same handler while the bag is finished, so they cannot interrupt the close. An existing ``output`` directory or an invalid parameter exits 2 with a one-line reason.
+    same handler while the bag is finished, so they cannot interrupt the close. An existing
+    ``output`` directory or an invalid parameter exits 2 with a one-line reason.
 """
 
 from __future__ import annotations
@@ -44,12 +45,14 @@ import os
 import sys
 import time
 
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.validate_topic_name import validate_topic_name
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from ripf_nav.io.bag import BagExistsError, BagWriter, MessageDefinitions, TopicDefinition
+from ripf_nav.ros.runner import run_node
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -58,9 +61,6 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-
-from ripf_nav.io.bag import BagExistsError, BagWriter, MessageDefinitions, TopicDefinition
-from ripf_nav.ros.runner import run_node
 
 NODE_NAME = 'ripf_recorder'
 
@@ -93,7 +93,7 @@ def default_output() -> str:
 
 def qos_from_endpoint(profile: QoSProfile) -> Qos:
     """
-    An rclpy QoS profile (as discovered on a publisher) as a rosbags ``Qos`` record.
+    Convert an rclpy QoS profile (as discovered on a publisher) to a rosbags ``Qos`` record.
 
     Parameters
     ----------
@@ -125,7 +125,7 @@ def qos_from_endpoint(profile: QoSProfile) -> Qos:
 
 def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
     """
-    The subscription QoS that matches every publisher and loses the least.
+    Return the subscription QoS that matches every publisher and loses the least.
 
     Parameters
     ----------
@@ -152,7 +152,7 @@ def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
 
 def message_class(msgtype: str):
     """
-    The Python message class for ``pkg/msg/Name``.
+    Return the Python message class for ``pkg/msg/Name``.
 
     Parameters
     ----------

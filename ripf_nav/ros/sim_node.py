@@ -9,9 +9,9 @@ pose as a motion-capture system would (frame ``world``, optional noise, latency 
 The scenario's obstacles go out once on ``obstacles`` (transient local); with ``publish_goal``
 its goal goes out on ``goal_pose`` whenever a new subscriber matches.  Parameters come from
 :class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges; all read-only); the
-pose noise and the random disturbance draw from two streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each tick
-advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
-simulated seconds pass per wall second.
+pose noise and the random disturbance draw from two streams spawned from ``seed``.  With
+``publish_clock`` the node owns simulated time: each tick advances it by 1 / mocap_rate and
+publishes ``/clock``, and ``sim_speed`` sets how many simulated seconds pass per wall second.
 """
 
 from __future__ import annotations
@@ -21,14 +21,11 @@ import math
 import time
 from typing import List, Optional
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import MarkerArray
-
 from ripf_nav.core.controller import ControllerParams
 from ripf_nav.core.mocap import mocap_step, MocapState
 from ripf_nav.core.sim_params import sim_streams, SimParams
@@ -38,6 +35,8 @@ from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ripf_nav.ros.runner import run_node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import MarkerArray
 
 SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
 
@@ -113,7 +112,7 @@ class SimRobotNode(Node):
             + (', publishing its goal on goal_pose' if self.goal_pub is not None else ''))
 
     def sim_now(self) -> float:
-        """Simulated time [s]: owned by this node with publish_clock, else the node's clock."""
+        """Return simulated time [s]: this node's own with publish_clock, else the node's clock."""
         if self.publish_clock:
             return self.sim_time0 + self.state.time
         return self.get_clock().now().nanoseconds * 1e-9

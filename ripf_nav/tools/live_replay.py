@@ -42,27 +42,26 @@ End of a run
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import math
 import os
+from pathlib import Path
 import signal
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, List, Mapping, Optional, Tuple
 
 import numpy as np
 import rclpy
-import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
 from ripf_nav.core.schema import as_dict
 from ripf_nav.ros import conversions
-from ripf_nav.tools.demo import executable
 from ripf_nav.ros.qos import COMMAND_QOS
+from ripf_nav.tools.demo import executable
+import yaml
 
 LIVE_MIN_COVERAGE = 0.9  #: --check in live mode: best-effort losses may cost up to 10 %
 MATCH_WINDOW = 0.5       #: [s] largest |receipt time - recorded log time| of a pair
@@ -131,13 +130,14 @@ class LiveReport:
 def align(recorded: List[Timed], live: List[Timed], tolerance: float,
           window: float = MATCH_WINDOW) -> List[Optional[Timed]]:
     """
-    For each recorded motion command, the live motion command paired with it, or None.
+    Return for each recorded motion command the live motion command paired with it, or None.
 
     Both lists are time-ordered.  The pairing is monotone and one-to-one, pairs only commands
     within ``window`` of each other in time, and, lexicographically, pairs as many as possible,
     then reproduces as many as possible (``tolerance``), then minimises the time differences
     (see the module docstring).  Dynamic programming over the rows of recorded commands, each
-    row one numpy pass (a running maximum for the skipped live commands)."""
+    row one numpy pass (a running maximum for the skipped live commands).
+    """
     moving = [c for c in live if c[1] > 0.0]
     n, m = len(recorded), len(moving)
     pairs: List[Optional[Timed]] = [None] * n
@@ -212,7 +212,7 @@ def first_unmatched(recorded: List[Timed], pairs: List[Optional[Timed]], live: L
 
 def compare(bag: str, recorded_all: List[Timed], live: List[Timed], tolerance: float,
             start: float, duration: Optional[float]) -> dict:
-    """The comparison fields of :class:`LiveReport` for the recorded commands in the span."""
+    """Return the comparison fields of :class:`LiveReport` for the recorded commands in span."""
     end = math.inf if duration is None else start + duration
     motion = [c for c in recorded_all if c[1] > 0.0 and c[0] <= end]
     pairs = align(motion, live, tolerance)

@@ -34,9 +34,8 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from ripf_nav.io.config import parse_set_options
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.io.config import parse_set_options
 from ripf_nav.ros import sim_node
 from ripf_nav.ros.planner_node import PlannerNode
 from ripf_nav.ros.runner import run_nodes
@@ -57,8 +56,11 @@ def namespaces(count: int, prefix: str = 'robot', first: int = 0) -> List[str]:
 
 def typed_value(value: Any, default: Any) -> Any:
     """
-    ``value`` with the type of ``default``: ints become floats for float parameters and
-    tuples or lists become lists (of floats where the default's elements are floats)."""
+    Return ``value`` with the type of ``default``.
+
+    Ints become floats for float parameters and tuples or lists become lists (of floats where
+    the default's elements are floats).
+    """
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(default, (list, tuple)) and isinstance(value, (list, tuple)):
@@ -69,7 +71,7 @@ def typed_value(value: Any, default: Any) -> Any:
 
 
 def overrides_for(values: Dict[str, Any], defaults: Dict[str, Any]) -> List[Parameter]:
-    """The ``--set`` values a node with these parameter ``defaults`` declares, typed."""
+    """Return the ``--set`` values a node with these parameter ``defaults`` declares, typed."""
     known = dict(COMMON_DEFAULTS, **defaults)
     return [Parameter(name, value=typed_value(value, known[name]))
             for name, value in values.items() if name in known]
@@ -91,8 +93,9 @@ def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robo
                first: int = 0, values: Optional[Dict[str, Any]] = None,
                context=None) -> List[Node]:
     """
-    Create the nodes: for each robot its sim (kind ``sims``/``both``) and planner
-    (``planners``/``both``).
+    Create the nodes: for each robot its sim and planner.
+
+    The sim for kind ``sims``/``both``, the planner for ``planners``/``both``.
 
     Parameters
     ----------
@@ -152,8 +155,9 @@ def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robo
 
 def last_words(nodes: Sequence[Node], ack_timeout: float = ACK_TIMEOUT) -> None:
     """
-    Every planner's last words (final diagnostics, then a zero command), acknowledged
-    within one shared ``ack_timeout`` [s].
+    Publish every planner's last words (final diagnostics, then a zero command).
+
+    All acknowledged within one shared ``ack_timeout`` [s].
 
     The messages and their order are :meth:`PlannerNode.on_shutdown`'s; only the waits for
     the subscribers' acknowledgements overlap.  Called one planner after the other,
@@ -176,7 +180,7 @@ def last_words(nodes: Sequence[Node], ack_timeout: float = ACK_TIMEOUT) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argparse front-end (arguments after ``--ros-args`` are not parsed here)."""
+    """Build the argparse front-end (arguments after ``--ros-args`` are not parsed here)."""
     parser = argparse.ArgumentParser(
         prog='python -m ripf_nav.tools.multi_robot', description=__doc__.strip().splitlines()[0])
     parser.add_argument('kind', choices=KINDS, help='what to host for each robot')

@@ -48,18 +48,17 @@ import struct
 import sys
 from typing import Iterable, Optional
 
-import rclpy
 from mcap.exceptions import McapError
+import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock as ClockMsg
-
 from ripf_nav.io.bag.reader import BagReader
 from ripf_nav.io.bag.writer import MessageDefinitions
 from ripf_nav.ros.qos import CLOCK_QOS
 from ripf_nav.ros.recorder import message_class
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 NODE_NAME = 'ripf_player'
 #: Publisher depth where the recorded profile has none (rosbag2's default).
@@ -80,7 +79,7 @@ MIN_PERIOD_NS = 50_000
 
 def playback_qos(offered: Iterable[dict]) -> QoSProfile:
     """
-    The publisher QoS replaying a topic recorded with ``offered`` profiles.
+    Return the publisher QoS replaying a topic recorded with ``offered`` profiles.
 
     Parameters
     ----------
@@ -180,8 +179,8 @@ class Player(Node):
                 f'waiting for subscribers on {", ".join(sorted(self._waiting))}')
         self.get_logger().info(
             f'playing {self._reader.path} at rate {self._rate:g}: {", ".join(self._names)}'
-            + (' (loop)' if self._loop else '') + (f', /clock at {clock_hz:g} Hz'
-                                                     if clock_hz > 0 else ''))
+            + (' (loop)' if self._loop else '')
+            + (f', /clock at {clock_hz:g} Hz' if clock_hz > 0 else ''))
 
     # setup -----------------------------------------------------------------------------------
     def _create_publishers(self, topics, own_clock: bool) -> dict:
@@ -231,7 +230,7 @@ class Player(Node):
                 f'the installed {connection.msgtype} ({local}); subscribers may not match')
 
     def _wait_list(self, wait_for) -> dict:
-        publishers = {name: pub for name, pub in self._playback.values()}
+        publishers = dict(self._playback.values())
         if self._clock_pub is not None:
             publishers['/clock'] = self._clock_pub
         names = [t if t.startswith('/') else '/' + t for t in wait_for] or sorted(
@@ -257,7 +256,7 @@ class Player(Node):
 
     # playback --------------------------------------------------------------------------------
     def _advance(self):
-        """The next message, or None at the end (or where an intact-looking file fails)."""
+        """Return the next message, or None at the end (or where an intact-looking file fails)."""
         try:
             return next(self._messages, None)
         except (McapError, OSError, ValueError, struct.error) as err:
@@ -321,7 +320,7 @@ class Player(Node):
         rclpy.try_shutdown(context=self.context)
 
     def on_shutdown(self) -> None:
-        """Called by the runner after SIGINT/SIGTERM: report how far playback got."""
+        """Report how far playback got (the runner calls this after SIGINT/SIGTERM)."""
         if not self._done:
             self.get_logger().info(f'stopped after {self.played} messages')
 

@@ -22,21 +22,20 @@ A real change of behaviour leaves recorded commands unmatched and fails the chec
 from __future__ import annotations
 
 import dataclasses
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+import struct
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from mcap.exceptions import McapError
-from rosbags.serde import SerdeError
-
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.schema import ParameterError, field_map, split_by_schema
-from ripf_nav.core.session import STALE_POSE, NavigationSession
+from ripf_nav.core.schema import field_map, ParameterError, split_by_schema
+from ripf_nav.core.session import NavigationSession, STALE_POSE
 from ripf_nav.io import cdr
 from ripf_nav.io import messages as conversions
 from ripf_nav.io.bag.reader import BagReader, load_yaml
 from ripf_nav.io.config import ros_parameters_block
+from rosbags.serde import SerdeError
 
 TOLERANCE = 1e-6
 MAX_UNANSWERED_FRACTION = 0.05
@@ -75,15 +74,18 @@ class ReplayReport:
     @property
     def ok(self) -> bool:
         """
-        Every recorded command matched, none extra, something to match, and few poses
-        taken as lost on the way to the recorded planner."""
+        Check the replay reproduced the recording.
+
+        Every recorded command matched, none extra, something to match, and few poses taken as
+        lost on the way to the recorded planner.
+        """
         poses = self.inputs.get('pose', 0)
         return (self.commands_matched == self.commands_recorded == self.commands_produced
                 and self.commands_recorded > 0
                 and self.poses_unanswered <= MAX_UNANSWERED_FRACTION * poses)
 
     def as_json(self) -> dict:
-        """The JSON document of ``replay --json``."""
+        """Return the JSON document of ``replay --json``."""
         return {'bag': self.bag, 'commands_recorded': self.commands_recorded,
                 'commands_produced': self.commands_produced,
                 'commands_matched': self.commands_matched, 'max_abs_diff': self.max_abs_diff,
@@ -99,13 +101,14 @@ def _topic(namespace: str, name: str) -> str:
 
 def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple]]:
     """
-    (input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
+    Return (input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
 
     Poses come converted, ``value = (Pose2D, frame_id)``, or a
     :class:`~ripf_nav.io.messages.ConversionError` the planner node would have raised;
     commands as ``(v, omega)``; other kinds as rosbags messages.  Poses are decoded as the
     node decodes them, by :mod:`ripf_nav.io.cdr` (rosbags for any other layout, as the node
-    falls back to rclpy); everything else by rosbags.  No rclpy needed."""
+    falls back to rclpy); everything else by rosbags.  No rclpy needed.
+    """
     names = {_topic(namespace, 'pose'): 'pose', _topic(namespace, 'goal_pose'): 'goal',
              _topic(namespace, 'obstacles'): 'obstacles',
              _topic(namespace, 'ripf_planner/parameters'): 'parameters',
@@ -125,7 +128,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
 
 
 def _decode(reader: BagReader, message, kind: str):
-    """The value of one event (see :func:`read_events`)."""
+    """Return the value of one event (see :func:`read_events`)."""
     msgtype = message.connection.msgtype
     if kind == 'pose' and msgtype == 'geometry_msgs/msg/PoseStamped':
         fields = cdr.decode_pose_stamped(message.data)
@@ -144,7 +147,7 @@ def _decode(reader: BagReader, message, kind: str):
 
 
 def parameters_from_snapshot(text: str, overrides: Mapping[str, Any]) -> PlannerParams:
-    """PlannerParams from a ``~/parameters`` YAML snapshot with ``overrides`` on top."""
+    """Build PlannerParams from a ``~/parameters`` YAML snapshot with ``overrides`` on top."""
     return _parameters(_snapshot_values(text), overrides)
 
 

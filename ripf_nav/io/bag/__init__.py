@@ -4,8 +4,8 @@ from ripf_nav.io.bag.writer import (
     BagExistsError,
     BagWriter,
     MessageDefinitions,
-    TopicDefinition,
     qos_to_dict,
+    TopicDefinition,
 )
 
 __all__ = [

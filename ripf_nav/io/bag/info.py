@@ -42,12 +42,11 @@ with its one-line reason).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
+import time
 
 from mcap.records import Message
-
 from ripf_nav.io.bag.model import BagReadError, Connection, Damage, qos_summary
 from ripf_nav.io.bag.reader import BagReader
 from ripf_nav.io.bag.scan import McapScan
@@ -208,7 +207,7 @@ def _metadata_mismatch(reader: BagReader, tallies: dict) -> list:
 
 
 def format_info(report: dict) -> str:
-    """The report as ``ros2 bag info`` lays it out, damage last."""
+    """Return the report as ``ros2 bag info`` lays it out, damage last."""
     def when(nanoseconds):
         if nanoseconds is None:
             return 'n/a'

@@ -80,7 +80,7 @@ class Connection:
 
     """
 
-    id: int
+    id: int  # noqa: A003 (the name rosbags' Connection uses; callers read .id)
     topic: str
     msgtype: str
     definition: str = ''
@@ -91,8 +91,10 @@ class Connection:
 
 class BagMessage(NamedTuple):
     """
-    One recorded message (immutable; a named tuple: one is made per message read, and a
-    frozen dataclass costs several times more to build).
+    One recorded message (immutable).
+
+    A named tuple: one is made per message read, and a frozen dataclass is dearer to build
+    (see BENCHMARKS.md).
 
     Attributes
     ----------
@@ -123,7 +125,7 @@ class BagMessage(NamedTuple):
 # --- QoS and channel metadata --------------------------------------------------------------------
 def normalise_qos(profile: dict) -> dict:
     """
-    A QoS profile dict with policy names (not numbers) and int depth.
+    Return a QoS profile dict with policy names (not numbers) and int depth.
 
     Parameters
     ----------
@@ -177,5 +179,5 @@ def qos_summary(profiles: Iterable[dict]) -> str:
 
 
 def load_yaml(text: str):
-    """``yaml.safe_load`` through libyaml when PyYAML has it (about 10x faster)."""
+    """``yaml.safe_load`` through libyaml when PyYAML has it (faster; see BENCHMARKS.md)."""
     return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))

@@ -35,16 +35,13 @@ from __future__ import annotations
 
 import functools
 import heapq
-import struct
 from pathlib import Path
+import struct
 from typing import Iterable, Iterator
 
-import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
 from ripf_nav.io.bag.model import (
     BagMessage,
     BagReadError,
@@ -55,7 +52,9 @@ from ripf_nav.io.bag.model import (
     parse_qos_profiles,
     qos_summary,
 )
-from ripf_nav.io.bag.scan import MCAP_MAGIC, McapScan, has_footer, reason
+from ripf_nav.io.bag.scan import has_footer, MCAP_MAGIC, McapScan, reason
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+import yaml
 
 __all__ = ['BagMessage', 'BagReadError', 'BagReader', 'Connection', 'Damage', 'Deserializer',
            'MCAP_MAGIC', 'McapScan', 'has_footer', 'jazzy_typestore', 'load_yaml',
@@ -63,7 +62,7 @@ __all__ = ['BagMessage', 'BagReadError', 'BagReader', 'Connection', 'Damage', 'D
 
 
 def _decompression_errors() -> tuple:
-    """What zstandard and lz4 raise for data that does not decompress (their own types)."""
+    """Return what zstandard and lz4 raise for data that does not decompress (their types)."""
     try:
         from zstandard import ZstdError
     except ImportError:
@@ -97,15 +96,21 @@ def _check_counts(name: str, summary, wanted, counts: dict) -> None:
 @functools.lru_cache(maxsize=1)
 def jazzy_typestore():
     """
-    rosbags' ROS 2 Jazzy type store, one per process: its compiled deserialisers are cached
-    in the store, so sharing it saves ~0.1 s per bag opened.  Never registered into."""
+    Return rosbags' ROS 2 Jazzy type store, one per process.
+
+    Its compiled deserialisers are cached in the store, so sharing it saves their compilation
+    on every bag opened (see BENCHMARKS.md).  Never registered into.
+    """
     return get_typestore(Stores.ROS2_JAZZY)
 
 
 class Deserializer:
     """
-    CDR -> rosbags message objects: Jazzy type store, else the bag's own definitions (in a
-    store of this reader's, so bags cannot redefine each other's types)."""
+    Decode CDR into rosbags message objects.
+
+    From the Jazzy type store, else from the bag's own definitions (in a store of this reader's,
+    so bags cannot redefine each other's types).
+    """
 
     def __init__(self):
         self._store = jazzy_typestore()
@@ -113,7 +118,7 @@ class Deserializer:
 
     def __call__(self, message: BagMessage):
         """
-        The message as a rosbags dataclass instance.
+        Return the message as a rosbags dataclass instance.
 
         Raises
         ------
@@ -244,7 +249,7 @@ class BagReader:
 
     @property
     def known_connections(self) -> list[Connection]:
-        """The connections met so far (by :meth:`scan` or :attr:`connections`), reading nothing."""
+        """Return the connections met so far (by :meth:`scan` or :attr:`connections`); no I/O."""
         return list(self._connections)
 
     def _connection(self, index: int, channel: Channel, schema: Schema | None) -> Connection:
@@ -284,7 +289,7 @@ class BagReader:
         return str(self._metadata_topic(topic).get('type_description_hash', '') or '')
 
     def _open_indexed(self, index: int, path: Path) -> bool:
-        """Connections from the summary of an intact file; False if it has to be scanned."""
+        """Read connections from the summary of an intact file; False if it has to be scanned."""
         if not has_footer(path):
             return False
         try:
@@ -368,19 +373,20 @@ class BagReader:
 
     def _indexed_messages(self, index: int, path: Path, wanted) -> Iterator[BagMessage]:
         """
-        An intact file through mcap's indexed reader, in log-time order, lazily.
+        Read an intact file through mcap's indexed reader, in log-time order, lazily.
 
-        mcap's own log-time order (a heap of Python objects) costs a third more than reading in
-        file order and sorting, so the file is read in time windows, one per distinct chunk
-        start time (``starting_at`` / ``ending_before``: mcap picks the chunks that overlap and
-        filters by time), each window's messages on ``wanted`` topics sorted by log time
-        (stable: file order among equal times).  Chunks that do not overlap in time (what a
-        recorder writes) are each read once and memory holds one chunk's messages; a chunk
-        that overlaps others is read once per window it spans.
+        mcap's own log-time order (a heap of Python objects) costs more than reading in file
+        order and sorting (see BENCHMARKS.md), so the file is read in time windows, one per
+        distinct chunk start time (``starting_at`` / ``ending_before``: mcap picks the chunks
+        that overlap and filters by time), each window's messages on ``wanted`` topics sorted
+        by log time (stable: file order among equal times).  Chunks that do not overlap in time
+        (what a recorder writes) are each read once and memory holds one chunk's messages; a
+        chunk that overlaps others is read once per window it spans.
 
         Chunk CRCs are checked by mcap; a chunk written without one is trusted, so the count of
         each channel is checked against the summary's statistics at the end (a damaged length
-        inside such a chunk swallows the records after it): a difference raises McapError."""
+        inside such a chunk swallows the records after it): a difference raises McapError.
+        """
         name = self.relative(path)
         with open(path, 'rb') as stream:
             reader = make_reader(stream, validate_crcs=True)   # a bad chunk raises, not lies

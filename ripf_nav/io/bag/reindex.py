@@ -182,7 +182,7 @@ def _rewrite(reader: BagReader, index: int, path: Path, expected: int,
 
 
 def _metadata(report: dict, old: dict) -> dict:
-    """The rosbag2 version-9 ``metadata.yaml`` document for what :func:`bag_info` read."""
+    """Return the rosbag2 version-9 ``metadata.yaml`` document for what :func:`bag_info` read."""
     def nanoseconds(value):
         return {'nanoseconds': int(value)}
 

@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import io
 import os
-import struct
 from pathlib import Path
+import struct
 from typing import Iterator
 
 from mcap.exceptions import EndOfFile, McapError
@@ -49,8 +49,7 @@ from mcap.records import (
     Schema,
     Statistics,
 )
-from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
-
+from mcap.stream_reader import CRCValidationError, get_chunk_data_stream, StreamReader
 from ripf_nav.io.bag.model import BagReadError, Damage
 
 #: The 8-byte MCAP magic (start and end of a file).
@@ -298,12 +297,12 @@ def opcode_name(opcode: int) -> str:
 
 
 def reason(err: Exception) -> str:
-    """The first line of an exception's message (its type when it has none)."""
+    """Return the first line of an exception's message (its type when it has none)."""
     return (str(err).splitlines() or [type(err).__name__])[0] or type(err).__name__
 
 
 def has_footer(path: str | Path) -> bool:
-    """True when the file ends in a Footer record and the MCAP magic (cheap tail check)."""
+    """Check whether the file ends in a Footer record and the MCAP magic (cheap tail check)."""
     try:
         with open(path, 'rb') as stream:
             size = os.fstat(stream.fileno()).st_size

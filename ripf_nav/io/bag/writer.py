@@ -34,18 +34,18 @@ here reads back through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
+import os
 from pathlib import Path
 from typing import Iterable
 
-import yaml
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
-from rosbags.interfaces import Nodetype, Qos
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
 from ripf_nav._version import __version__
+from rosbags.interfaces import Nodetype, Qos
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+import yaml
+
 
 class BagExistsError(FileExistsError):
     """The bag directory exists already; bags are never overwritten."""
@@ -249,7 +249,7 @@ class BagWriter:
         self._dirty = False
 
     # lifecycle -------------------------------------------------------------------------------
-    def open(self) -> 'BagWriter':
+    def open(self) -> 'BagWriter':  # noqa: A003 (rosbags' Writer.open; public API)
         """
         Create the directory and start the MCAP file.
 
@@ -275,7 +275,7 @@ class BagWriter:
 
     @property
     def is_open(self) -> bool:
-        """True between :meth:`open` and :meth:`close`."""
+        """Return True between :meth:`open` and :meth:`close`."""
         return self._mcap is not None
 
     def close(self) -> None:
@@ -395,7 +395,7 @@ class BagWriter:
         return {t.definition.name: t.count for t in self._topics}
 
     def metadata(self) -> dict:
-        """The ``metadata.yaml`` document (rosbag2 version 9) for what was written so far."""
+        """Return the ``metadata.yaml`` document (rosbag2 version 9) for what is written so far."""
         start = self._start_ns or 0
         duration = (self._end_ns - self._start_ns) if self._start_ns is not None else 0
         count = self.message_count
@@ -454,4 +454,3 @@ def _fsync_directory(path: Path) -> None:
         pass
     finally:
         os.close(fd)
-
