@@ -37,7 +37,7 @@ cluster of each circle; the planner sums eq. (7) over circles (``fields.repulsiv
 after keeping only the nearest circle of each cluster to the robot
 (:func:`nearest_in_cluster`), so a wall pushes like its nearest point.
 
-The module is longer than 400 lines because validation, pose interpolation, clustering and the
+The module is over 400 lines because validation, pose interpolation, clustering and the
 circle fit are one pipeline over shared arrays; about half of it is docstrings and reasons.
 """
 

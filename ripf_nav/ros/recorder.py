@@ -36,6 +36,9 @@ Shutdown
     0. Further signals (launch forwards a second SIGINT; CI may add SIGTERM) are recorded by the
     same handler while the bag is finished, so they cannot interrupt the close. An existing
     ``output`` directory or an invalid parameter exits 2 with a one-line reason.
+
+The module is just over 400 lines because the node, its QoS adaptation to late publishers and
+its entry point are one file by the house rule (one node class per file).
 """
 
 from __future__ import annotations

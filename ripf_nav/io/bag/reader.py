@@ -29,6 +29,9 @@ path, a directory without MCAP files, a file without the MCAP magic, another sto
 No rclpy here: messages are deserialised with rosbags' ROS 2 Jazzy type store, falling back to
 the definition stored in the bag for types the store does not know.
 
+The module is over 400 lines because it is the package's one reader: rosbag2 metadata, the
+lazy time-windowed iteration over mcap's indexed reader, the damaged-file fallback and the
+typed decoding belong together, and splitting them would only pass their shared state around.
 """
 
 from __future__ import annotations

@@ -30,6 +30,8 @@ dependencies) and RIHS01 type hashes from its Jazzy type store or from installed
 and the :class:`rosbags.interfaces.Qos` record for offered QoS profiles, so that a bag written
 here reads back through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
 
+The module is over 400 lines because the writer, its crash-safe flush and the
+``metadata.yaml`` it must keep consistent with the MCAP file are one unit of recovery.
 """
 
 from __future__ import annotations
