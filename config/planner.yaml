@@ -15,6 +15,13 @@ ripf_planner:
     rotation_trigger: in_range
     stall_window: 20
     stall_distance: 0.05
+    # ri-apf-plus remedies (ignored by the paper's methods)
+    goal_repulsion_range: 1.0
+    goal_repulsion_exponent: 2.0
+    rotation_hysteresis: 0.1
+    safe_step: true
+    safe_step_clearance: 0.05
+    safe_step_time: 1.0
     k_v: 0.05
     k_omega: 3.0
     v_max: 0.22

@@ -41,11 +41,12 @@ def test_bench_json_shape_and_paper_numbers(bench_json):
     assert {'scenario', 'trials', 'seed', 'model', 'results'} <= set(report)
     assert (report['scenario'], report['trials'], report['seed'], report['model']) == \
         ('random_dense', 10, 3, 'point')
-    assert [row['method'] for row in report['results']] == ['tapf', 'rt-apf', 'ri-apf', 'i-apf']
+    assert [row['method'] for row in report['results']] == ['tapf', 'rt-apf', 'ri-apf', 'i-apf',
+                                                            'ri-apf-plus']
     for row in report['results']:
         assert RESULT_FIELDS <= set(row)
-        if row['method'] == 'i-apf':
-            assert row['paper'] is None          # Table 2 has no I-APF row
+        if row['method'] in ('i-apf', 'ri-apf-plus'):
+            assert row['paper'] is None          # Table 2 has no I-APF or RI-APF+ row
         else:
             assert set(row['paper']) == PAPER_FIELDS
             assert row['paper'] == bench.PAPER_TABLE2[row['method']]
@@ -121,7 +122,7 @@ def test_batched_kernel_equals_simulate(radius, overrides, kinds):
     """run_trials (the bench hot path) gives simulate's per-trial results, bit for bit."""
     scenario = bench.with_random(load_scenario('random_dense'), radius=radius)
     values = {**QUICK, **overrides}
-    methods = ('tapf', 'rt-apf', 'ri-apf', 'i-apf')
+    methods = ('tapf', 'rt-apf', 'ri-apf', 'i-apf', 'ri-apf-plus')
     params = [effective_params(scenario, None, {**values, 'method': m})[0] for m in methods]
     sim = effective_params(scenario, None, values)[1]
     start, goal, centres, radii = bench.bench_maps(scenario, 6, seed=2)

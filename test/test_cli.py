@@ -16,13 +16,15 @@ def test_plan_json_all_methods_on_the_fixed_map(tmp_path):
                      '--plot', plot)
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
-    assert [row['method'] for row in report] == ['tapf', 'rt-apf', 'ri-apf', 'i-apf']
+    assert [row['method'] for row in report] == ['tapf', 'rt-apf', 'ri-apf', 'i-apf',
+                                                 'ri-apf-plus']
     for row in report:
         assert PLAN_FIELDS <= set(row)
         assert row['outcome'] in ('success', 'collision', 'timeout')
     by_method = {row['method']: row for row in report}
     assert by_method['ri-apf']['outcome'] == 'success'
     assert by_method['tapf']['outcome'] == 'timeout'
+    assert by_method['ri-apf-plus']['outcome'] == 'success'
     assert plot.stat().st_size > 10_000 and plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'ri-apf' in result.stderr      # human text goes to stderr with --json
 

@@ -47,7 +47,20 @@ def planner_params(draw, trigger=None):
         k_v=draw(st.floats(0.0, 1.0)), k_omega=draw(st.floats(0.0, 10.0)),
         v_max=draw(st.floats(0.0, 2.0)), omega_max=draw(st.floats(0.0, 5.0)),
         goal_tolerance=draw(st.sampled_from([0.125, 0.5, 1.0])),
-        max_accel=draw(st.sampled_from([(0.0, 0.0), (0.5, 0.0), (0.3, 2.0)])))
+        max_accel=draw(st.sampled_from([(0.0, 0.0), (0.5, 0.0), (0.3, 2.0)])),
+        robot_radius=draw(st.sampled_from([0.0, 0.125])),
+        **draw(remedies()))
+
+
+@st.composite
+def remedies(draw):
+    """Draw the ri-apf-plus remedies, each on or off (used only by ri-apf-plus)."""
+    return {'goal_repulsion_range': draw(st.sampled_from([0.0, 0.5, 1.0, 4.0])),
+            'goal_repulsion_exponent': draw(st.sampled_from([0.5, 1.0, 2.0])),
+            'rotation_hysteresis': draw(st.sampled_from([0.0, 0.125, 0.5, 1.0])),
+            'safe_step': draw(st.booleans()),
+            'safe_step_clearance': draw(st.sampled_from([0.0, 0.125, 0.5])),
+            'safe_step_time': draw(st.sampled_from([0.25, 1.0]))}
 
 
 @st.composite
@@ -139,10 +152,13 @@ def assert_same_cycle(batched, scalar, state_b, state_s, params, heading, licenc
             f'alpha {float(scalar.alpha)!r} vs {float(batched.alpha)!r} off a tie'
         assert float(scalar.alpha) == pytest.approx(-float(batched.alpha), rel=RTOL, abs=RTOL)
         return
+    assert float(state_s.direction) == float(state_b.direction), 'hysteresis D'
     force_scale = scale + np.abs(batched.rotated_attractive).max()
     for name in ('force', 'rotated_attractive'):
         np.testing.assert_allclose(getattr(scalar, name), getattr(batched, name), rtol=RTOL,
                                    atol=RTOL * force_scale, err_msg=name)
+    np.testing.assert_allclose(float(scalar.free_distance), float(batched.free_distance),
+                               rtol=1e-9, atol=1e-9, err_msg='free_distance')
     if np.hypot(*batched.force) <= 1e-8 * force_scale:
         return                                  # heading of a cancelled force: undefined
     error = float(wrap_angle(heading - batched.heading))
@@ -191,6 +207,33 @@ def test_stalled_trigger_over_many_cycles(batch, moves):
             assert_same_cycle(_row(batched, i), scalar, _row(state_b, i), states_s[i], params,
                               heading)
     assert int(state_b.filled[0]) == min(len(moves), params.stall_window)
+
+
+@settings(max_examples=40, deadline=None)
+@given(batch=batches(), moves=st.lists(st.sampled_from([0.0, 0.125, 0.5]), min_size=8,
+                                       max_size=8))
+def test_ri_apf_plus_over_many_cycles(batch, moves):
+    """
+    Run ri-apf-plus with its remedies (each drawn on or off) over many cycles.
+
+    The hysteresis state D, the goal-aware repulsion and the safe step's free distance agree
+    cycle by cycle.
+    """
+    params, robots, radii, dt = batch
+    params = dataclasses.replace(params, method='ri-apf-plus')
+    n = len(robots)
+    state_b = initial_state(params, (n,))
+    states_s = [initial_state(params) for _ in robots]
+    scalars = [FastCycle() for _ in robots]
+    for cycle, move in enumerate(moves):
+        moved = [(r[0] + np.array([move * i * cycle, move * cycle]),) + r[1:] for i, r in
+                 enumerate(robots)]
+        state_b, batched = _batched(params, moved, radii, dt, state_b)
+        for i, (position, heading, goal, centres, _) in enumerate(moved):
+            states_s[i], scalar = scalars[i](states_s[i], position, heading, goal, centres,
+                                             radii, params, dt)
+            assert_same_cycle(_row(batched, i), scalar, _row(state_b, i), states_s[i], params,
+                              heading)
 
 
 # --------------------------------------------------------------------------- hand-built

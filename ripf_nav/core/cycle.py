@@ -122,6 +122,14 @@ class FastCycle:
         self._slew = any(params.max_accel)
         self._window = params.stall_window
         self._stall_distance = params.stall_distance
+        # ri-apf-plus remedies (fields.goal_repulsion_factor, hysteresis_direction, free_run)
+        plus = params.plus
+        self._goal_range = params.goal_repulsion_range * params.d_safe if plus else 0.0
+        self._goal_exponent = params.goal_repulsion_exponent
+        self._hysteresis = params.rotation_hysteresis if plus else 0.0
+        self._safe = plus and params.safe_step
+        self._safe_extra = params.robot_radius + params.safe_step_clearance * params.d_safe
+        self._safe_time = params.safe_step_time
         self._constants = (params.k_att, params.alpha_max, params.goal_tolerance, params.k_v,
                            params.v_max, params.k_omega, params.omega_max)
 
@@ -149,11 +157,14 @@ class FastCycle:
                               for i in order]
                 self._loop_reversed = self._loop[::-1]
                 self._loop_x = [item[0] for item in self._loop]
+                self._loop_radius = [float(r) for r in radii]
                 self._reach2 = float(reach2[0]) if count else 0.0
 
     # ------------------------------------------------------------------ repulsion
 
-    def _repulsion_loop(self, px: float, py: float) -> Tuple[float, float, int, float]:
+    def _repulsion_loop(self, px: float, py: float, hits: Optional[list] = None
+                        ) -> Tuple[float, float, int, float]:
+        """Repulsion (7) summed in obstacle order; ``hits`` gets (ax, ay, R) of those in range."""
         k_rep, d_safe, inv = self._k_rep, self._d_safe, self._inv_d_safe
         floor = fields.MIN_OBSTACLE_DISTANCE
         rep_x = rep_y = 0.0
@@ -170,6 +181,8 @@ class FastCycle:
                     best = rho
                 if rho <= d_safe:
                     in_range += 1
+                    if hits is not None:
+                        hits.append((ax, ay, radius))
                     if cd > 0.0:
                         safe = rho if rho > floor else floor
                         magnitude = k_rep / (safe * safe) * (1.0 / safe - inv)
@@ -205,10 +218,12 @@ class FastCycle:
                 near.append((index, ax, ay, d2))
         if len(near) > 1:
             near.sort()                    # obstacle order, as plan_cycle's sum
-        for _, ax, ay, d2 in near:
+        for index, ax, ay, d2 in near:
             cd = math.sqrt(d2)
             if cd <= d_safe:
                 in_range += 1
+                if hits is not None:
+                    hits.append((ax, ay, self._loop_radius[index]))
                 if cd > 0.0:
                     safe = cd if cd > floor else floor
                     magnitude = k_rep / (safe * safe) * (1.0 / safe - inv)
@@ -216,7 +231,8 @@ class FastCycle:
                     rep_y += magnitude * (ay / cd)
         return rep_x, rep_y, in_range, math.sqrt(best)
 
-    def _repulsion_vector(self, px: float, py: float) -> Tuple[float, float, int, float]:
+    def _repulsion_vector(self, px: float, py: float, hits: Optional[list] = None
+                          ) -> Tuple[float, float, int, float]:
         cx, cy, radii, reach2 = self._arrays
         ax = px - cx
         ay = py - cy
@@ -235,6 +251,8 @@ class FastCycle:
         near, cd, rho = near[inside], cd[inside], rho[inside]
         if not near.size:
             return 0.0, 0.0, 0, best
+        if hits is not None:
+            hits.extend(zip(ax[near].tolist(), ay[near].tolist(), radii[near].tolist()))
         safe = np.maximum(rho, fields.MIN_OBSTACLE_DISTANCE)
         with np.errstate(invalid='ignore', divide='ignore'):
             magnitude = self._k_rep / safe ** 2 * (1.0 / safe - self._inv_d_safe)
@@ -273,10 +291,11 @@ class FastCycle:
             gx, gy = goal.tolist()
         else:
             gx, gy = float(goal[0]), float(goal[1])
+        hits = [] if self._safe else None
         if self._arrays is not None:
-            rep_x, rep_y, in_range, min_rho = self._repulsion_vector(px, py)
+            rep_x, rep_y, in_range, min_rho = self._repulsion_vector(px, py, hits)
         else:
-            rep_x, rep_y, in_range, min_rho = self._repulsion_loop(px, py)
+            rep_x, rep_y, in_range, min_rho = self._repulsion_loop(px, py, hits)
 
         # attraction: traditional (5) or improved (9)
         off_x = gx - px
@@ -302,6 +321,13 @@ class FastCycle:
         else:
             att_x = k_att * off_x
             att_y = k_att * off_y
+        if self._goal_range > 0.0 and self._count:
+            # ri-apf-plus goal-aware repulsion, fields.goal_repulsion_factor
+            ratio = distance / self._goal_range
+            if ratio < 1.0:
+                factor = (ratio if ratio > 0.0 else 0.0) ** self._goal_exponent
+                rep_x *= factor
+                rep_y *= factor
 
         # rotation (11)-(16) where triggered: some rho_j <= d* (Sec. 3.3), or the stall
         # detector (planner.stall_trigger); R(0) v = v
@@ -312,6 +338,9 @@ class FastCycle:
                                                                 px, py)
         alpha = 0.0
         rot_x, rot_y = att_x, att_y
+        direction = state.direction
+        if self._hysteresis > 0.0:
+            last, direction = float(direction), 0.0
         if triggered and self._rotates:
             na = math.hypot(att_x, att_y)
             nr = math.hypot(rep_x, rep_y)
@@ -320,19 +349,30 @@ class FastCycle:
                 cross = ux * vy - uy * vx
                 cos_beta = ux * vx + uy * vy
                 cos_beta = -1.0 if cos_beta < -1.0 else (1.0 if cos_beta > 1.0 else cos_beta)
-                alpha = (1.0 if cross > 0.0 else -1.0) * (0.5 * (1.0 - cos_beta)) * math.pi
+                sign = 1.0 if cross > 0.0 else -1.0
+                if self._hysteresis > 0.0:
+                    # fields.hysteresis_direction: keep the last D while |c| <= margin
+                    if last != 0.0 and abs(cross) <= self._hysteresis:
+                        sign = last
+                    direction = sign
+                alpha = sign * (0.5 * (1.0 - cos_beta)) * math.pi
                 alpha = -alpha_max if alpha < -alpha_max else (
                     alpha_max if alpha > alpha_max else alpha)
                 c, s = math.cos(alpha), math.sin(alpha)
                 rot_x, rot_y = c * att_x - s * att_y, s * att_x + c * att_y
         force_x = rot_x + rep_x
         force_y = rot_y + rep_y
+        free = math.inf
+        if self._safe:
+            free = self._free_run(force_x, force_y, hits)
 
         # kinematic law (17)-(18), saturated, zero at the goal
         desired = math.atan2(force_y, force_x)
         speed = k_v * math.hypot(force_x, force_y)
         if speed > v_max:
             speed = v_max
+        if free < math.inf and free / self._safe_time < speed:
+            speed = free / self._safe_time
         wrapped = (float(heading) - desired + math.pi) % _TWO_PI - math.pi
         turn = -k_omega * (math.pi if wrapped == -math.pi else wrapped)
         turn = -omega_max if turn < -omega_max else (omega_max if turn > omega_max else turn)
@@ -345,10 +385,34 @@ class FastCycle:
                             rep_x, rep_y))
         command = vectors[0:2]
         # tuple.__new__ skips the NamedTuples' Python-level __new__ (same objects)
-        return (_new_tuple(PlannerState, (history, filled, remaining, command)),
+        if type(direction) is float:
+            direction = np.float64(direction)
+        return (_new_tuple(PlannerState, (history, filled, remaining, command, direction)),
                 _new_tuple(CycleResult, (command, vectors[2:4], vectors[4:6], vectors[6:8],
                                          vectors[8:10], alpha, desired, distance, in_range,
-                                         min_rho, distance <= tolerance)))
+                                         min_rho, distance <= tolerance, free)))
+
+    def _free_run(self, force_x: float, force_y: float, hits: list) -> float:
+        """fields.free_run along F/|F| over the in-range obstacles, minimum (safe step)."""
+        norm = math.hypot(force_x, force_y)
+        free = math.inf
+        if not norm > 0.0:
+            return free
+        ux = force_x / norm
+        uy = force_y / norm
+        extra = self._safe_extra
+        for ax, ay, radius in hits:
+            reach = radius + extra
+            b = ax * ux + ay * uy
+            q = ax * ax + ay * ay - reach * reach
+            if q <= 0.0:
+                t = 0.0 if b < 0.0 else math.inf
+            else:
+                disc = b * b - q
+                t = q / (math.sqrt(disc) - b) if b < 0.0 and disc > 0.0 else math.inf
+            if t < free:
+                free = t
+        return free
 
     def _stall(self, history: np.ndarray, filled, remaining, px: float, py: float):
         """planner.stall_trigger and plan_cycle's history shift for one robot (Algorithm 1)."""

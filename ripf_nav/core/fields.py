@@ -171,3 +171,49 @@ def rotation_angle(attractive: np.ndarray, repulsive_sum: np.ndarray,
     direction = np.where(cross > 0.0, 1.0, -1.0)
     smoothing = np.where(active, 0.5 * (1.0 - cos_beta), 0.0)
     return np.clip(direction * smoothing * math.pi, -alpha_max, alpha_max)
+
+
+# --------------------------------------------------------------------------- ri-apf-plus
+
+
+def goal_repulsion_factor(distance: np.ndarray, reach: float, exponent: float) -> np.ndarray:
+    """
+    Return min(1, d / reach)^n: the goal-aware repulsion's scale of the sum (7) (ri-apf-plus).
+
+    Ge and Cui's goal-distance factor normalised to 1 at ``reach`` (a multiple of d*): the
+    repulsion vanishes at the goal, so the goal is the minimum of the field (no GNRON), and is
+    the paper's (7) at ``d >= reach``.  ``distance`` ``(...)`` [m]; ``reach`` > 0 [m].
+    """
+    ratio = np.asarray(distance, float) / reach
+    return np.where(ratio >= 1.0, 1.0, np.maximum(ratio, 0.0) ** exponent)
+
+
+def hysteresis_direction(cross: np.ndarray, previous: np.ndarray, margin: float) -> np.ndarray:
+    """
+    Return D of (15) with hysteresis: the last sign ``previous`` is kept while ``|c| <= margin``.
+
+    ``previous`` = 0 (no last sign) or ``margin`` = 0 gives the paper's D = +1 if c > 0 else -1,
+    so the rotation no longer flips every cycle on a symmetry line (ri-apf-plus).
+    """
+    direction = np.where(cross > 0.0, 1.0, -1.0)
+    hold = (previous != 0.0) & (np.abs(cross) <= margin)
+    return np.where(hold, previous, direction)
+
+
+def free_run(away_x: np.ndarray, away_y: np.ndarray, ux: np.ndarray, uy: np.ndarray,
+             reach: np.ndarray) -> np.ndarray:
+    """
+    Return the run along the unit vector u before p enters |p - c| < reach (safe step).
+
+    ``away`` = p - c.  With b = away . u and q = |away|^2 - reach^2: inside or on the disc
+    (q <= 0) the run is 0 when moving inwards (b < 0) and unbounded otherwise (the distance to
+    c never shrinks); outside it is the first root q / (-b + sqrt(b^2 - q)) of the ray-circle
+    equation when the ray enters (b < 0, b^2 > q), else unbounded.  Returns ``(...)`` [m].
+    """
+    b = away_x * ux + away_y * uy
+    q = away_x * away_x + away_y * away_y - reach * reach
+    disc = b * b - q
+    with np.errstate(invalid='ignore', divide='ignore'):
+        enter = q / (np.sqrt(np.maximum(disc, 0.0)) - b)
+    outside = np.where((b < 0.0) & (disc > 0.0), enter, np.inf)
+    return np.where(q <= 0.0, np.where(b < 0.0, 0.0, np.inf), outside)

@@ -147,6 +147,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     d_safe = base.d_safe
     improved = np.array([p.improved_attraction for p in params])[method_index]
     rotates = np.array([p.rotates for p in params])[method_index]
+    plus = np.array([p.plus for p in params])[method_index]
 
     # results (global trial index)
     outcome = np.full(trials, RUNNING)
@@ -177,7 +178,9 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     cx = np.ascontiguousarray(centres[active, :, 0])
     cy = np.ascontiguousarray(centres[active, :, 1])
     rad, infl, r2 = radii[active], inflated[active], reach2[active]
-    imp, rot = improved[active], rotates[active]
+    imp, rot, plu = improved[active], rotates[active], plus[active]
+    hysteresis = bool(plus.any()) and base.rotation_hysteresis > 0.0
+    direction = np.zeros(active.size)
     run_length = np.zeros(active.size)
     previous = np.zeros((active.size, 2))
     stall = base.rotation_trigger == 'stalled' and bool(rotates.any())
@@ -209,24 +212,28 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                                                cycle - 1 >= window, remaining, base)
             ring_x[:, slot] = px
             ring_y[:, slot] = py
-        f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger)
+        f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
+                           direction if hysteresis else None)
+        if hysteresis:
+            direction = f.direction if f.direction is not None else np.zeros(size)
         force_x, force_y, centre_distance = f.force_x, f.force_y, f.centre_distance
         # motion
         if point:
             # simulate.point_motion: p <- p + s F/|F|
             norm = np.sqrt(force_x * force_x + force_y * force_y)
             moving = (norm > 0.0) & np.isfinite(norm)
+            step = sim.step if f.free is None else np.minimum(sim.step, f.free)
             if moving.all():
-                new_x = px + sim.step * (force_x / norm)
-                new_y = py + sim.step * (force_y / norm)
+                new_x = px + step * (force_x / norm)
+                new_y = py + step * (force_y / norm)
             else:
                 safe = np.where(moving, norm, 1.0)
-                new_x = px + sim.step * np.where(moving, force_x / safe, 0.0)
-                new_y = py + sim.step * np.where(moving, force_y / safe, 0.0)
+                new_x = px + step * np.where(moving, force_x / safe, 0.0)
+                new_y = py + step * np.where(moving, force_y / safe, 0.0)
             new_heading = heading
         else:
             force = np.stack([force_x, force_y], -1)
-            command = velocity_command(force, heading, f.distance <= tol, base)
+            command = velocity_command(force, heading, f.distance <= tol, base, f.free)
             command = limit_slew(previous, command, slew_dt, base.max_accel)
             previous = command
             moved = unicycle_motion(np.column_stack([px, py, heading]),
@@ -282,6 +289,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         px, py, heading = new_x[keep], new_y[keep], new_heading[keep]
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
+        plu, direction = plu[keep], direction[keep]
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]

@@ -13,7 +13,7 @@ from typing import Tuple
 
 from ripf_nav.core.schema import parameter, ParameterError, validate_fields
 
-METHODS = ('tapf', 'rt-apf', 'ri-apf', 'i-apf')
+METHODS = ('tapf', 'rt-apf', 'ri-apf', 'i-apf', 'ri-apf-plus')
 SIGMA_KINDS = ('fixed_map', 'random_map', 'random_map_alt')
 DISTANCE_MODES = ('center', 'surface')
 ROTATION_TRIGGERS = ('in_range', 'stalled')
@@ -24,9 +24,9 @@ MOTION_MODELS = ('point', 'unicycle', 'dynamics')
 class PlannerParams:
     """Everything one RI-APF control cycle needs; one schema for node, CLI and YAML."""
 
-    method: str = parameter('ri-apf', 'Planner: tapf, rt-apf, ri-apf (paper) or i-apf '
-                            '(improved attraction without rotation, diagnostic)',
-                            choices=METHODS)
+    method: str = parameter('ri-apf', 'Planner: tapf, rt-apf, ri-apf (paper), i-apf '
+                            '(improved attraction without rotation, diagnostic) or ri-apf-plus '
+                            '(ri-apf with the remedies below)', choices=METHODS)
     k_att: float = parameter(3.0, 'Attractive gain k_att, eq. (4)-(9)', '', 0.0, 1e6)
     k_rep: float = parameter(100.0, 'Repulsive gain k_rep, eq. (6)-(7)', '', 0.0, 1e9)
     d_safe: float = parameter(1.0, 'Influence range d* of an obstacle, eq. (6)', 'm', 1e-3, 1e4)
@@ -49,6 +49,27 @@ class PlannerParams:
     stall_distance: float = parameter(0.05, 'Stall detector: net displacement over W cycles '
                                       'below this means stalled (SPEC 4: 0.25 W step)', 'm',
                                       0.0, 1e4)
+    goal_repulsion_range: float = parameter(1.0, 'ri-apf-plus goal-aware repulsion: the sum '
+                                            'of (7) is scaled by min(1, d / (this d*))^n, d the '
+                                            'goal distance, so it vanishes at the goal and is '
+                                            "the paper's beyond this many d*; 0 = off",
+                                            'd*', 0.0, 100.0)
+    goal_repulsion_exponent: float = parameter(2.0, 'ri-apf-plus goal-aware repulsion: the '
+                                               'exponent n of the goal-distance factor', '',
+                                               0.1, 10.0)
+    rotation_hysteresis: float = parameter(0.1, 'ri-apf-plus: D of (15) keeps its last sign '
+                                           'while |c| (normalised cross product) is at most '
+                                           "this; 0 = off (the paper's D every cycle)", '',
+                                           0.0, 1.0)
+    safe_step: bool = parameter(True, 'ri-apf-plus safe step: the point model steps at most, '
+                                'and law (17) drives at most safe_step_time times, the free '
+                                'distance along F before the robot body enters an in-range '
+                                'obstacle disc plus safe_step_clearance')
+    safe_step_clearance: float = parameter(0.05, 'ri-apf-plus safe step: clearance beyond '
+                                           'robot_radius, as a fraction of d*', 'd*', 0.0, 1.0)
+    safe_step_time: float = parameter(1.0, 'ri-apf-plus safe step: speed of (17) capped to '
+                                      'free distance / this (stop within this time)', 's',
+                                      1e-3, 1e3)
     k_v: float = parameter(0.05, 'Speed gain k_v of the kinematic law (17)', 's/kg', 0.0, 1e3)
     k_omega: float = parameter(3.0, 'Heading gain k_omega of the kinematic law (17)', '1/s',
                                0.0, 1e3)
@@ -98,12 +119,17 @@ class PlannerParams:
     @property
     def improved_attraction(self) -> bool:
         """True for the methods that use the improved attraction (8)-(9)."""
-        return self.method in ('ri-apf', 'i-apf')
+        return self.method in ('ri-apf', 'i-apf', 'ri-apf-plus')
 
     @property
     def rotates(self) -> bool:
         """True for the methods that rotate the attraction (11)-(16)."""
-        return self.method in ('rt-apf', 'ri-apf')
+        return self.method in ('rt-apf', 'ri-apf', 'ri-apf-plus')
+
+    @property
+    def plus(self) -> bool:
+        """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step)."""
+        return self.method == 'ri-apf-plus'
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ class PlannerState(NamedTuple):
     filled: np.ndarray            #: (...) number of valid history entries
     rotate_remaining: np.ndarray  #: (...) cycles of rotation left (stalled trigger)
     previous_command: np.ndarray  #: (..., 2) last [v, omega] (slew limit)
+    direction: np.ndarray         #: (...) last D of (15) under rotation_hysteresis (0: none)
 
 
 class CycleResult(NamedTuple):
@@ -51,6 +52,7 @@ class CycleResult(NamedTuple):
     obstacles_in_range: np.ndarray  #: (...) count of rho_j <= d*
     min_obstacle_distance: np.ndarray  #: (...) min rho_j (inf without obstacles) [m]
     at_goal: np.ndarray            #: (...) d <= goal_tolerance
+    free_distance: np.ndarray      #: (...) ri-apf-plus safe step: free run along F [m] (inf: off)
 
 
 def initial_state(params: PlannerParams, batch_shape: Tuple[int, ...] = ()) -> PlannerState:
@@ -59,7 +61,8 @@ def initial_state(params: PlannerParams, batch_shape: Tuple[int, ...] = ()) -> P
         history=np.zeros(batch_shape + (params.stall_window, 2)),
         filled=np.zeros(batch_shape, dtype=np.int64),
         rotate_remaining=np.zeros(batch_shape, dtype=np.int64),
-        previous_command=np.zeros(batch_shape + (2,)))
+        previous_command=np.zeros(batch_shape + (2,)),
+        direction=np.zeros(batch_shape))
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -78,15 +81,19 @@ def attractive_force(position: np.ndarray, goal: np.ndarray, params: PlannerPara
 
 
 def velocity_command(force: np.ndarray, heading: np.ndarray, at_goal: np.ndarray,
-                     params: PlannerParams) -> np.ndarray:
+                     params: PlannerParams, free: Optional[np.ndarray] = None) -> np.ndarray:
     """u_d = [k_v |F|, -k_omega wrap(theta - theta_d)], eq. (17), saturated; zero at the goal.
 
     ``force`` is ``(..., 2)``, ``heading`` the robot's theta ``(...)``.  Non-finite input gives a
     zero command, so the result is always finite and within ``v_max`` / ``omega_max``.
+    ``free`` ``(...)``: the safe step's free distance [m]; the speed is then at most
+    ``free / safe_step_time`` (ri-apf-plus).
     """
     desired_heading = np.arctan2(force[..., 1], force[..., 0])
     with np.errstate(over='ignore', invalid='ignore'):
         speed = np.minimum(params.k_v * np.hypot(force[..., 0], force[..., 1]), params.v_max)
+        if free is not None:
+            speed = np.minimum(speed, free / params.safe_step_time)
     turn = np.clip(-params.k_omega * wrap_angle(heading - desired_heading),
                    -params.omega_max, params.omega_max)
     command = np.stack([speed, turn], -1)
@@ -161,6 +168,8 @@ class Forces(NamedTuple):
     in_range: np.ndarray    #: (B,) count of pairs with rho_j <= d*
     centre_distance: np.ndarray  #: (k,) |p - c_j| [m]
     rho: np.ndarray         #: (k,) rho_j, centre or surface distance [m]
+    direction: Optional[np.ndarray]  #: (B,) D of (15) kept for hysteresis (None: not used)
+    free: Optional[np.ndarray]  #: (B,) safe step's free distance along F [m] (None: off)
 
 
 def stall_trigger(px: np.ndarray, py: np.ndarray, oldest_x: np.ndarray, oldest_y: np.ndarray,
@@ -181,13 +190,17 @@ def stall_trigger(px: np.ndarray, py: np.ndarray, oldest_x: np.ndarray, oldest_y
 
 
 def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.ndarray,
-                        alpha_max: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                        alpha_max: float, previous: Optional[np.ndarray] = None,
+                        margin: float = 0.0
+                        ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
 
     D = +1 if c > 0 else -1, c = (F_att x sum F_rep)_z of the normalised forces (15);
     r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).  The arithmetic of
-    :func:`fields.rotation_angle` and :func:`fields.rotate`, on x and y arrays.
-    Returns ``(alpha, x, y)``.
+    :func:`fields.rotation_angle` and :func:`fields.rotate`, on x and y arrays.  With
+    ``previous`` (last D, 0 for none) D keeps its last sign while ``|c| <= margin``
+    (ri-apf-plus hysteresis, :func:`fields.hysteresis_direction`).
+    Returns ``(alpha, x, y, D)``, D = 0 where either force is zero.
     """
     na = np.hypot(ax, ay)
     nr = np.hypot(rx, ry)
@@ -201,17 +214,21 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
     cross = ux * vy - uy * vx
     cos_beta = np.minimum(np.maximum(ux * vx + uy * vy, -1.0), 1.0)
     direction = np.where(cross > 0.0, 1.0, -1.0)
+    if previous is not None:
+        direction = fields.hysteresis_direction(cross, previous, margin)
     smoothing = 0.5 * (1.0 - cos_beta)
     if not active.all():
         smoothing = np.where(active, smoothing, 0.0)
+        direction = np.where(active, direction, 0.0)
     alpha = np.minimum(np.maximum(direction * smoothing * math.pi, -alpha_max), alpha_max)
     c, s = np.cos(alpha), np.sin(alpha)
-    return alpha, c * ax - s * ay, s * ax + c * ay
+    return alpha, c * ax - s * ay, s * ax + c * ay, direction
 
 
 def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarray,
                    pairs: ObstaclePairs, params: PlannerParams, improved=None, rotates=None,
-                   trigger: Optional[np.ndarray] = None) -> Forces:
+                   trigger: Optional[np.ndarray] = None, plus=None,
+                   direction: Optional[np.ndarray] = None) -> Forces:
     """Forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots: (5) or (9), (7), (11)-(19).
 
     Parameters
@@ -229,6 +246,11 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     trigger
         ``(B,)`` bool, where rotation acts (the stall detector, :func:`stall_trigger`); None is
         Sec. 3.3's trigger, some rho_j <= d*.
+    plus
+        Bool or ``(B,)`` bool: the ri-apf-plus remedies act (goal-aware repulsion, rotation
+        hysteresis, safe step); default ``params.plus``.
+    direction
+        ``(B,)`` last D of (15) (0: none), for the hysteresis; None counts as all 0.
 
     Returns
     -------
@@ -237,6 +259,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     size = px.shape[0]
     improved = params.improved_attraction if improved is None else improved
     rotates = params.rotates if rotates is None else rotates
+    plus = params.plus if plus is None else plus
+    any_plus = bool(np.any(plus))
     d_safe = params.d_safe
     # repulsion (7) and the in-range count over the pairs (fields.obstacle_distances,
     # fields.repulsive_forces on x and y)
@@ -281,23 +305,57 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
             att_y = np.where(improved, att_y, k_att * off_y)
     else:
         att_x, att_y = k_att * off_x, k_att * off_y
+    # ri-apf-plus goal-aware repulsion: the sum (7) times the goal-distance factor
+    goal_range = params.goal_repulsion_range * d_safe
+    if any_plus and goal_range > 0.0 and robot.size:
+        factor = fields.goal_repulsion_factor(distance, goal_range,
+                                              params.goal_repulsion_exponent)
+        rep_x = np.where(plus, rep_x * factor, rep_x)
+        rep_y = np.where(plus, rep_y * factor, rep_y)
     # rotation (11)-(16) where it is triggered; R(0) v = v exactly elsewhere
     alpha = np.zeros(size)
     rot_x, rot_y = att_x, att_y
     force_x, force_y = att_x + rep_x, att_y + rep_y
     turning = np.flatnonzero(rotates & ((in_range > 0) if trigger is None else trigger))
+    hysteresis = any_plus and params.rotation_hysteresis > 0.0
+    new_direction = np.zeros(size) if hysteresis else None
     if turning.size:
         rx, ry = rep_x[turning], rep_y[turning]
-        angle, tx, ty = _rotated_attraction(att_x[turning], att_y[turning], rx, ry,
-                                            params.alpha_max)
+        previous = None
+        if hysteresis:
+            previous = np.zeros(turning.size) if direction is None else np.where(
+                np.broadcast_to(plus, (size,))[turning], direction[turning], 0.0)
+        angle, tx, ty, used = _rotated_attraction(att_x[turning], att_y[turning], rx, ry,
+                                                  params.alpha_max, previous,
+                                                  params.rotation_hysteresis)
         alpha[turning] = angle
+        if hysteresis:
+            new_direction[turning] = np.where(np.broadcast_to(plus, (size,))[turning], used,
+                                              0.0)
         rot_x, rot_y = att_x.copy(), att_y.copy()
         rot_x[turning] = tx
         rot_y[turning] = ty
         force_x[turning] = tx + rx
         force_y[turning] = ty + ry
+    free = None
+    if any_plus and params.safe_step:
+        free = np.full(size, np.inf)
+        if robot.size:
+            plus_pair = inside if np.all(plus) else inside & np.broadcast_to(plus, (size,))[robot]
+            sel = np.flatnonzero(plus_pair)
+            if sel.size:
+                owner = robot[sel]
+                fx, fy = force_x[owner], force_y[owner]
+                norm = np.hypot(fx, fy)
+                moving = norm > 0.0
+                with np.errstate(invalid='ignore', divide='ignore'):
+                    t = fields.free_run(away_x[sel], away_y[sel], fx / norm, fy / norm,
+                                        pairs.radius[sel] + (params.robot_radius
+                                                             + params.safe_step_clearance
+                                                             * d_safe))
+                np.minimum.at(free, owner[moving], t[moving])
     return Forces(att_x, att_y, rot_x, rot_y, rep_x, rep_y, force_x, force_y, alpha, distance,
-                  in_range, centre_distance, rho)
+                  in_range, centre_distance, rho, new_direction, free)
 
 
 def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
@@ -352,13 +410,16 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
         state = state._replace(history=history.reshape(shape + history.shape[-2:]),
                                filled=np.minimum(filled + 1, params.stall_window).reshape(shape),
                                rotate_remaining=remaining.reshape(shape))
+    direction = None
+    if params.plus and params.rotation_hysteresis > 0.0:
+        direction = np.broadcast_to(state.direction, shape).reshape(flat)
     f = batched_forces(px, py, goal[:, 0], goal[:, 1], dense_pairs(centres, radii), params,
-                       trigger=trigger)
+                       trigger=trigger, direction=direction)
 
     force = np.stack([f.force_x, f.force_y], -1)
     at_goal = f.distance <= params.goal_tolerance
     command = velocity_command(force, np.broadcast_to(heading, shape).reshape(flat), at_goal,
-                               params)
+                               params, f.free)
     command = limit_slew(np.broadcast_to(state.previous_command, shape + (2,)).reshape(
         flat + (2,)), command, dt, params.max_accel)
     min_rho = f.rho.reshape(batch, count).min(axis=1) if count else np.full(batch, np.inf)
@@ -368,6 +429,9 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
 
     command = out(command)
     state = state._replace(previous_command=command)
+    if f.direction is not None:
+        state = state._replace(direction=out(f.direction))
+    free = f.free if f.free is not None else np.full(batch, np.inf)
     return state, CycleResult(
         command=command, force=out(force),
         attractive=out(np.stack([f.att_x, f.att_y], -1)),
@@ -375,4 +439,4 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
         repulsive=out(np.stack([f.rep_x, f.rep_y], -1)), alpha=out(f.alpha),
         heading=out(np.arctan2(f.force_y, f.force_x)), distance_to_goal=out(f.distance),
         obstacles_in_range=out(f.in_range), min_obstacle_distance=out(min_rho),
-        at_goal=out(at_goal))
+        at_goal=out(at_goal), free_distance=out(free))

@@ -61,12 +61,18 @@ def segment_distance(start: np.ndarray, step: np.ndarray, centres: np.ndarray) -
 
 
 def point_motion(pose: np.ndarray, cycle: CycleResult, sim: SimulationParams) -> np.ndarray:
-    """Point model (SPEC 9): p <- p + s F/|F|; heading follows the step; no move when F = 0."""
+    """
+    Point model (SPEC 9): p <- p + s F/|F|; heading follows the step; no move when F = 0.
+
+    s is ``sim.step``, shortened to the cycle's ``free_distance`` (ri-apf-plus safe step; inf
+    for the other methods).  This is the planner's motion, not the collision judge.
+    """
     norm = np.linalg.norm(cycle.force, axis=-1)
     moving = (norm > 0.0) & np.isfinite(norm)
     unit = np.where(moving[:, None], cycle.force / np.where(moving, norm, 1.0)[:, None], 0.0)
     heading = np.where(moving, np.arctan2(unit[:, 1], unit[:, 0]), pose[:, 2])
-    return np.column_stack([pose[:, :2] + sim.step * unit, heading])
+    step = np.minimum(sim.step, np.reshape(cycle.free_distance, -1))
+    return np.column_stack([pose[:, :2] + step[:, None] * unit, heading])
 
 
 def unicycle_motion(pose: np.ndarray, cycle: CycleResult, sim: SimulationParams) -> np.ndarray:
