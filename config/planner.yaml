@@ -16,8 +16,8 @@ ripf_planner:
     stall_window: 20
     stall_distance: 0.05
     # ri-apf-plus remedies (ignored by the paper's methods)
-    goal_repulsion_range: 1.0
-    goal_repulsion_exponent: 2.0
+    goal_repulsion_range: 2.0
+    goal_repulsion_exponent: 1.0
     rotation_hysteresis: 0.1
     safe_step: true
     safe_step_clearance: 0.05

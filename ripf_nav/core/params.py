@@ -49,12 +49,12 @@ class PlannerParams:
     stall_distance: float = parameter(0.05, 'Stall detector: net displacement over W cycles '
                                       'below this means stalled (SPEC 4: 0.25 W step)', 'm',
                                       0.0, 1e4)
-    goal_repulsion_range: float = parameter(1.0, 'ri-apf-plus goal-aware repulsion: the sum '
+    goal_repulsion_range: float = parameter(2.0, 'ri-apf-plus goal-aware repulsion: the sum '
                                             'of (7) is scaled by min(1, d / (this d*))^n, d the '
                                             'goal distance, so it vanishes at the goal and is '
                                             "the paper's beyond this many d*; 0 = off",
                                             'd*', 0.0, 100.0)
-    goal_repulsion_exponent: float = parameter(2.0, 'ri-apf-plus goal-aware repulsion: the '
+    goal_repulsion_exponent: float = parameter(1.0, 'ri-apf-plus goal-aware repulsion: the '
                                                'exponent n of the goal-distance factor', '',
                                                0.1, 10.0)
     rotation_hysteresis: float = parameter(0.1, 'ri-apf-plus: D of (15) keeps its last sign '
