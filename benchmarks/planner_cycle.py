@@ -1,4 +1,5 @@
-"""One robot's planner cycle: the scalar kernel beside its plain-numpy yardstick.
+"""
+One robot's planner cycle: the scalar kernel beside its plain-numpy yardstick.
 
     python -m benchmarks.planner_cycle [--calls 10000] [--method ri-apf] [--json]
 
@@ -39,7 +40,8 @@ TARGET_US_AT_30 = 10.0
 
 
 def python_speed_ms() -> float:
-    """Best of five timings of an empty 10^6-iteration Python loop [ms]: a yardstick for how
+    """
+    Best of five timings of an empty 10^6-iteration Python loop [ms]: a yardstick for how
     fast the (shared, virtual) machine ran during a benchmark; compare runs by it."""
     import timeit
     return round(min(timeit.repeat('for _ in range(1_000_000): pass', number=1, repeat=5))

@@ -1,4 +1,5 @@
-"""How the batched Monte-Carlo kernel scales with trials and obstacles.
+"""
+How the batched Monte-Carlo kernel scales with trials and obstacles.
 
     python -m benchmarks.scaling [--trials 100,1000,10000] [--obstacles 30,300]
                                           [--method ri-apf] [--workers 1] [--json]

@@ -1,4 +1,5 @@
-"""Wall time of Table 2: TAPF, RT-APF and RI-APF on the 100 random dense maps (point model).
+"""
+Wall time of Table 2: TAPF, RT-APF and RI-APF on the 100 random dense maps (point model).
 
     python -m benchmarks.table2 [--repeats 5] [--workers 1,2] [--no-reference] [--json]
 

@@ -1,4 +1,5 @@
-"""``ripf-nav bench``: JSON shape and consistency, same maps for every method, the batched kernel
+"""
+``ripf-nav bench``: JSON shape and consistency, same maps for every method, the batched kernel
 against ``simulate``, worker processes, statistics, bad input; and reproduce's helpers."""
 
 import dataclasses

@@ -1,4 +1,5 @@
-"""FastCycle (one robot, float math) gives plan_cycle's results: hypothesis scenes, all methods,
+"""
+FastCycle (one robot, float math) gives plan_cycle's results: hypothesis scenes, all methods,
 sigma kinds and distance modes; the stalled trigger in float math too; batched input is handed
 to plan_cycle."""
 

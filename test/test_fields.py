@@ -1,4 +1,5 @@
-"""Potential fields against independent oracles: finite differences, closed forms, the
+"""
+Potential fields against independent oracles: finite differences, closed forms, the
 paper's stated properties of sigma (SPEC 3) and the geometry of the rotation rule."""
 
 import math

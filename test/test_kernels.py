@@ -1,4 +1,5 @@
-"""The two kernels against each other: the batched numpy kernel (``plan_cycle``) at batch size N
+"""
+The two kernels against each other: the batched numpy kernel (``plan_cycle``) at batch size N
 and the scalar kernel (``FastCycle``) called once per robot give the same cycle, to 1e-12.
 
 Hypothesis draws scenes (every method, sigma, distance mode, both rotation triggers, slew limit
@@ -132,7 +133,8 @@ def _cross(att, rep):
 
 
 def assert_same_cycle(batched, scalar, state_b, state_s, params, heading, licence=True):
-    """Every field of the two kernels' results agrees; a flip only within NEAR_SWITCH (and
+    """
+    Every field of the two kernels' results agrees; a flip only within NEAR_SWITCH (and
     only with ``licence``: hand-built ties must land on the same side)."""
     scale = 1.0 + max(np.abs(batched.attractive).max(), np.abs(batched.repulsive).max())
     for name in ('attractive', 'repulsive'):
@@ -265,7 +267,8 @@ def _both(params, positions, headings, goals, centres, radii, dt=None):
 
 @pytest.mark.parametrize('method', ['rt-apf', 'ri-apf'])
 def test_rotation_sign_tie_cross_product_zero(method):
-    """Obstacle on the segment robot-goal: c = 0 exactly, so D = -1 (15), alpha = -alpha_max;
+    """
+    Obstacle on the segment robot-goal: c = 0 exactly, so D = -1 (15), alpha = -alpha_max;
     obstacle behind the robot: c = 0 and cos beta = 1, so r(beta) = 0 and alpha = 0."""
     params = PlannerParams(method=method, d_safe=4.0, alpha_max=math.pi / 12)
     batched, _ = _both(params, [(0.0, 0.0), (6.0, 0.0), (0.0, 1.0)], [0.0, 0.0, 0.0],
@@ -278,7 +281,8 @@ def test_rotation_sign_tie_cross_product_zero(method):
 
 @pytest.mark.parametrize('mode, centre', [('center', (0.0, 2.5)), ('surface', (0.0, 3.0))])
 def test_point_exactly_at_d_safe(mode, centre):
-    """rho = d* exactly: in range (6) with zero force (7), so no rotation (16); 1e-12 m further
+    """
+    rho = d* exactly: in range (6) with zero force (7), so no rotation (16); 1e-12 m further
     out the obstacle is out of range."""
     params = PlannerParams(method='ri-apf', d_safe=2.5, distance_mode=mode)
     beyond = (0.0, -1e-12)

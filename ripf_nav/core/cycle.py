@@ -1,4 +1,5 @@
-"""The scalar kernel: one robot's control cycle in plain float math (node, replay).
+"""
+The scalar kernel: one robot's control cycle in plain float math (node, replay).
 
 One of the project's two kernels; the other is the batched numpy kernel of
 :mod:`ripf_nav.core.planner`, whose :func:`~ripf_nav.core.planner.plan_cycle` contract this
@@ -82,7 +83,8 @@ SCALAR_SIGMA: Dict[str, Callable[[float, Tuple[float, float, float]], float]] = 
 
 
 class FastCycle:
-    """A callable with :func:`~ripf_nav.core.planner.plan_cycle`'s signature for one robot.
+    """
+    A callable with :func:`~ripf_nav.core.planner.plan_cycle`'s signature for one robot.
 
     ``FastCycle()(state, position, heading, goal, centres, radii, params, dt)`` returns what
     ``plan_cycle`` returns.  The instance keeps the obstacles prepared for the last obstacle set
@@ -94,6 +96,7 @@ class FastCycle:
     vector_threshold
         Obstacle count above which the numpy pass replaces the float loop (measured crossover,
         see ``python -m benchmarks.planner_cycle``).
+
     """
 
     def __init__(self, vector_threshold: int = 250) -> None:

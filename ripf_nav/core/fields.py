@@ -1,4 +1,5 @@
-"""Potential fields of the paper: traditional and improved attraction, repulsion, rotation.
+"""
+Potential fields of the paper: traditional and improved attraction, repulsion, rotation.
 
 All functions are pure and broadcast over leading batch axes: a position is ``(..., 2)``,
 obstacle centres are ``(..., N, 2)`` and radii ``(..., N)``.  Equation numbers refer to Li,
@@ -72,7 +73,8 @@ SIGMA_FUNCTIONS: Dict[str, SigmaFunction] = {
 def improved_attractive_force(position: np.ndarray, goal: np.ndarray, k_att: float,
                               sigma: SigmaFunction,
                               lam: Tuple[float, float, float]) -> np.ndarray:
-    """F_att = k_att sigma(d) (p_t - p) / d, eq. (9); magnitude k_att sigma(d).
+    """
+    F_att = k_att sigma(d) (p_t - p) / d, eq. (9); magnitude k_att sigma(d).
 
     Returns ``(..., 2)``; zero where d = 0 (the direction is undefined on the goal).
     """
@@ -88,7 +90,8 @@ def improved_attractive_force(position: np.ndarray, goal: np.ndarray, k_att: flo
 def improved_attractive_potential(position: np.ndarray, goal: np.ndarray, k_att: float,
                                   sigma: SigmaFunction, lam: Tuple[float, float, float],
                                   lower_limit: float = 1.0, nodes: int = 64) -> np.ndarray:
-    """U_att = k_att * integral from d0 to d of sigma(s) ds, eq. (8) with d0 > 0 (SPEC 10.3).
+    """
+    U_att = k_att * integral from d0 to d of sigma(s) ds, eq. (8) with d0 > 0 (SPEC 10.3).
 
     Evaluated by Gauss-Legendre quadrature (independent of the closed-form force (9), so tests
     can differentiate it numerically).  Returns ``(...)``.
@@ -105,7 +108,8 @@ def improved_attractive_potential(position: np.ndarray, goal: np.ndarray, k_att:
 
 def obstacle_distances(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                        distance_mode: str = 'center') -> Tuple[np.ndarray, np.ndarray]:
-    """rho_j and grad rho_j for every obstacle.
+    """
+    rho_j and grad rho_j for every obstacle.
 
     rho_j = |p - c_j| (centre mode) or |p - c_j| - R_j (surface mode); the gradient
     (p - c_j) / |p - c_j| points away from the obstacle in both modes and is zero at the centre.
@@ -129,7 +133,8 @@ def repulsive_potential(rho: np.ndarray, k_rep: float, d_safe: float) -> np.ndar
 
 def repulsive_forces(rho: np.ndarray, gradient: np.ndarray, k_rep: float,
                      d_safe: float) -> np.ndarray:
-    """F_rep,j = (k_rep / rho^2)(1/rho - 1/d*) grad rho for rho <= d*, else 0, eq. (7).
+    """
+    F_rep,j = (k_rep / rho^2)(1/rho - 1/d*) grad rho for rho <= d*, else 0, eq. (7).
 
     ``rho`` is ``(..., N)``, ``gradient`` ``(..., N, 2)``; returns ``(..., N, 2)``.  rho is
     clamped to :data:`MIN_OBSTACLE_DISTANCE`, so the force stays finite on an obstacle centre.
@@ -152,7 +157,8 @@ def rotate(vectors: np.ndarray, alpha: np.ndarray) -> np.ndarray:
 
 def rotation_angle(attractive: np.ndarray, repulsive_sum: np.ndarray,
                    alpha_max: float) -> np.ndarray:
-    """alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16).
+    """
+    alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16).
 
     D = +1 if c > 0 else -1 with c = (F_att x sum F_rep)_z (15, SPEC's reading: rotate away from
     the obstacle); r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).

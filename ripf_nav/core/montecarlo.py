@@ -1,4 +1,5 @@
-"""Monte-Carlo runs of the planner on seeded random maps (the paper's Table 2), batched.
+"""
+Monte-Carlo runs of the planner on seeded random maps (the paper's Table 2), batched.
 
 The paper's benchmark (Sec. 4.1, SPEC 8) runs TAPF, RT-APF and RI-APF on the same 100 random
 dense maps and counts successes, collisions and timeouts, with the mean and sample standard
@@ -97,7 +98,8 @@ def _neighbour_interval(params: PlannerParams, max_step: float) -> int:
 def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                params: Sequence[PlannerParams], method_index: np.ndarray,
                sim: SimulationParams, progress: Optional[Progress] = None) -> TrialResults:
-    """Run ``T`` trials of Algorithm 1 (SPEC 7) with the point or unicycle model.
+    """
+    Run ``T`` trials of Algorithm 1 (SPEC 7) with the point or unicycle model.
 
     Same results as :func:`ripf_nav.core.simulate.simulate` trial by trial, bit for bit
     (tested), for both rotation triggers.  The per-trial arithmetic is that of
@@ -126,6 +128,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     Returns
     -------
     TrialResults
+
     """
     params = list(params)
     _check_same_except_method(params)
@@ -311,7 +314,8 @@ def run_trials_reference(start: np.ndarray, goal: np.ndarray, centres: np.ndarra
                          method_index: np.ndarray, sim: SimulationParams,
                          progress: Optional[Progress] = None, motion_factory=None
                          ) -> TrialResults:
-    """Same contract as :func:`run_trials` through :func:`simulate` (any trigger or model).
+    """
+    Same contract as :func:`run_trials` through :func:`simulate` (any trigger or model).
 
     Trials of one method run as one batch; ``motion_factory(start_pose, params, sim)`` builds a
     per-trial motion model (the dynamics model is single-robot, so trials then run one by one).
@@ -386,7 +390,8 @@ def t_interval(values: Sequence[float]) -> Dict[str, Optional[float]]:
 
 
 def summarize(results: TrialResults, goal: np.ndarray, near_goal: float) -> Dict[str, Any]:
-    """Counts and path-length statistics of one method's trials (successes only, ddof = 1).
+    """
+    Counts and path-length statistics of one method's trials (successes only, ddof = 1).
 
     ``near_goal`` [m]: timeouts that end within this distance of the goal are counted in
     ``timeout_near_goal`` (the GNRON signature, SPEC 10.7); the rest stalled elsewhere.
@@ -460,7 +465,8 @@ def bench_maps(scenario: Scenario, trials: int, seed: int
 
 def dynamics_motion_factory(start_pose: np.ndarray, params: PlannerParams,
                             sim: SimulationParams):
-    """Per-trial dynamics (3) with the adaptive controller (20)-(25), as ``plan --model dynamics``.
+    """
+    Per-trial dynamics (3) with the adaptive controller (20)-(25), as ``plan --model dynamics``.
     """
     from ripf_nav.core.closed_loop import DynamicsMotion
     from ripf_nav.core.controller import ControllerParams
@@ -504,7 +510,8 @@ def run_batch(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: n
               params: Sequence[PlannerParams], method_index: np.ndarray,
               sim: SimulationParams, workers: int = 1, progress: Optional[Progress] = None,
               ) -> TrialResults:
-    """Run a batch, optionally split into ``workers`` processes; results do not depend on it.
+    """
+    Run a batch, optionally split into ``workers`` processes; results do not depend on it.
 
     ``progress`` receives cycles advanced, ``sim.max_cycles`` per chunk in total for the batched
     models and per trial for the dynamics model; :func:`progress_total` gives the total.
@@ -548,7 +555,8 @@ def progress_total(sim: SimulationParams, trials: int, workers: int) -> int:
 
 
 def interleaved(trials: int, methods: int) -> Tuple[np.ndarray, np.ndarray]:
-    """Map-major order of a (map, method) batch: map index and method index per row.
+    """
+    Map-major order of a (map, method) batch: map index and method index per row.
 
     Map-major keeps the chunks of a split batch alike (each gets every method).
     """
@@ -558,7 +566,8 @@ def interleaved(trials: int, methods: int) -> Tuple[np.ndarray, np.ndarray]:
 def run_methods(setup: BenchSetup, workers: int = 1, progress: Optional[Progress] = None,
                 maps: Optional[Tuple[np.ndarray, ...]] = None
                 ) -> Tuple[Dict[str, TrialResults], Dict[str, str], Tuple[np.ndarray, ...]]:
-    """Every method on the same ``setup.trials`` maps (drawn with ``setup.seed``).
+    """
+    Every method on the same ``setup.trials`` maps (drawn with ``setup.seed``).
 
     Returns per-method :class:`TrialResults` (trials in map order), per-method digests of the
     maps each method actually ran on, and the maps ``(start, goal, centres, radii)``.

@@ -1,4 +1,5 @@
-"""Parameter schemas of the planner and of the offline simulations.
+"""
+Parameter schemas of the planner and of the offline simulations.
 
 Names, defaults and meanings follow ``INTERFACES.md``; defaults are ``config/planner.yaml``
 (the paper's Table 3, fixed local-minima map) and SPEC.md sections 5 and 9 where the paper is

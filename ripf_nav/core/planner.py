@@ -1,4 +1,5 @@
-"""The batched numpy kernel of the RI-APF control cycle: many robots (trials) x obstacles.
+"""
+The batched numpy kernel of the RI-APF control cycle: many robots (trials) x obstacles.
 
 This is one of the project's two kernels; the other, :class:`ripf_nav.core.cycle.FastCycle`,
 is the same cycle in float math for one robot (node, replay), and ``test/test_kernels.py``
@@ -82,7 +83,8 @@ def attractive_force(position: np.ndarray, goal: np.ndarray, params: PlannerPara
 
 def velocity_command(force: np.ndarray, heading: np.ndarray, at_goal: np.ndarray,
                      params: PlannerParams, free: Optional[np.ndarray] = None) -> np.ndarray:
-    """u_d = [k_v |F|, -k_omega wrap(theta - theta_d)], eq. (17), saturated; zero at the goal.
+    """
+    u_d = [k_v |F|, -k_omega wrap(theta - theta_d)], eq. (17), saturated; zero at the goal.
 
     ``force`` is ``(..., 2)``, ``heading`` the robot's theta ``(...)``.  Non-finite input gives a
     zero command, so the result is always finite and within ``v_max`` / ``omega_max``.
@@ -111,7 +113,8 @@ def limit_slew(previous: np.ndarray, command: np.ndarray, dt: Optional[float],
 
 
 class ObstaclePairs(NamedTuple):
-    """(robot, obstacle) pairs that :func:`batched_forces` evaluates, ``k`` of them.
+    """
+    (robot, obstacle) pairs that :func:`batched_forces` evaluates, ``k`` of them.
 
     ``robot`` is ascending and, within a robot, the obstacles keep their order (the order of
     the repulsion sum (7)); pairs left out contribute no force.
@@ -132,7 +135,8 @@ def dense_pairs(centres: np.ndarray, radii: np.ndarray) -> ObstaclePairs:
 
 def candidate_pairs(px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarray,
                     radius: np.ndarray, reach2: np.ndarray) -> Tuple[ObstaclePairs, np.ndarray]:
-    """The pairs with centre distance^2 <= ``reach2`` (a Verlet list for the next cycles).
+    """
+    The pairs with centre distance^2 <= ``reach2`` (a Verlet list for the next cycles).
 
     ``px``, ``py`` ``(B,)``; ``cx``, ``cy``, ``radius``, ``reach2`` ``(B, N)``.  Returns the
     pairs and the ``(k,)`` flat index ``b * N + j`` of each, for per-pair extras of the caller.
@@ -175,7 +179,8 @@ class Forces(NamedTuple):
 def stall_trigger(px: np.ndarray, py: np.ndarray, oldest_x: np.ndarray, oldest_y: np.ndarray,
                   full, remaining: np.ndarray, params: PlannerParams
                   ) -> Tuple[np.ndarray, np.ndarray]:
-    """Algorithm 1's trigger as a stall detector (SPEC 4): rotate W cycles once stalled.
+    """
+    Algorithm 1's trigger as a stall detector (SPEC 4): rotate W cycles once stalled.
 
     Stalled: the window of W positions is ``full``, the net displacement from the oldest one is
     below ``stall_distance``, and no rotation is running.  Returns ``(rotating, remaining)``,
@@ -193,7 +198,8 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
                         alpha_max: float, previous: Optional[np.ndarray] = None,
                         margin: float = 0.0
                         ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
+    """
+    alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
 
     D = +1 if c > 0 else -1, c = (F_att x sum F_rep)_z of the normalised forces (15);
     r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).  The arithmetic of
@@ -229,7 +235,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                    pairs: ObstaclePairs, params: PlannerParams, improved=None, rotates=None,
                    trigger: Optional[np.ndarray] = None, plus=None,
                    direction: Optional[np.ndarray] = None) -> Forces:
-    """Forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots: (5) or (9), (7), (11)-(19).
+    """
+    Forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots: (5) or (9), (7), (11)-(19).
 
     Parameters
     ----------
@@ -255,6 +262,7 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     Returns
     -------
     Forces
+
     """
     size = px.shape[0]
     improved = params.improved_attraction if improved is None else improved
@@ -362,7 +370,8 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
                goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                params: PlannerParams, dt: Optional[float] = None
                ) -> Tuple[PlannerState, CycleResult]:
-    """One control cycle of Algorithm 1 (SPEC 7) for ``(...)`` robots: eqs. (5)-(19).
+    """
+    One control cycle of Algorithm 1 (SPEC 7) for ``(...)`` robots: eqs. (5)-(19).
 
     Parameters
     ----------
@@ -382,6 +391,7 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     Returns
     -------
     (PlannerState, CycleResult)
+
     """
     position = np.asarray(position, float)
     goal = np.asarray(goal, float)

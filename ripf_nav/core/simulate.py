@@ -1,4 +1,5 @@
-"""Offline closed-loop runs of the planner (Algorithm 1, SPEC 7), batched over trials.
+"""
+Offline closed-loop runs of the planner (Algorithm 1, SPEC 7), batched over trials.
 
 Motion models: ``point`` moves a fixed step along F/|F| each cycle (SPEC 9); ``unicycle``
 integrates (1) exactly over ``dt`` under the saturated command (17).  Each cycle's segment is
@@ -33,7 +34,8 @@ class RunResult(NamedTuple):
 
 def segment_entry(start: np.ndarray, step: np.ndarray, centres: np.ndarray,
                   radius: np.ndarray) -> np.ndarray:
-    """Fraction t in [0, 1] at which ``start + t step`` first enters each disc, else inf.
+    """
+    Fraction t in [0, 1] at which ``start + t step`` first enters each disc, else inf.
 
     ``start``, ``step`` ``(T, 2)``; ``centres`` ``(T, N, 2)``; ``radius`` ``(T, N)``.
     A start already inside a disc enters at t = 0.  Returns ``(T, N)``.
@@ -100,7 +102,8 @@ MotionFunction = Callable[[np.ndarray, CycleResult, SimulationParams], np.ndarra
 def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
              params: PlannerParams, sim: SimulationParams, record: bool = False,
              motion: Optional[MotionFunction] = None) -> RunResult:
-    """Run ``T`` independent trials of planner + motion model until each has an event.
+    """
+    Run ``T`` independent trials of planner + motion model until each has an event.
 
     Parameters
     ----------
@@ -117,6 +120,7 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
         Keep per-cycle positions, commands and force magnitudes in ``RunResult.trace``.
     motion
         A ``motion(pose, cycle, sim) -> new_pose`` function (e.g. the dynamics model).
+
     """
     pose = np.array(start, dtype=float, copy=True)
     goal = np.asarray(goal, float)
