@@ -29,10 +29,10 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ripf_nav.core.montecarlo import machine_info
-from ripf_nav.io.config import effective_params
 from ripf_nav.core.cycle import FastCycle
+from ripf_nav.core.montecarlo import machine_info
 from ripf_nav.core.planner import initial_state, plan_cycle
+from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
 OBSTACLE_COUNTS = (1, 10, 30, 100, 1000)
@@ -41,8 +41,11 @@ TARGET_US_AT_30 = 10.0
 
 def python_speed_ms() -> float:
     """
-    Best of five timings of an empty 10^6-iteration Python loop [ms]: a yardstick for how
-    fast the (shared, virtual) machine ran during a benchmark; compare runs by it."""
+    Time an empty 10^6-iteration Python loop, best of five [ms].
+
+    A yardstick for how fast the (shared, virtual) machine ran during a benchmark; compare runs
+    by it.
+    """
     import timeit
     return round(min(timeit.repeat('for _ in range(1_000_000): pass', number=1, repeat=5))
                  * 1e3, 2)
@@ -123,7 +126,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--calls', type=int, default=10_000,
                         help='timed calls per implementation and obstacle count (default 10000)')
     parser.add_argument('--method', default='ri-apf', choices=('tapf', 'rt-apf', 'ri-apf',
-                                                                'i-apf'))
+                                                               'i-apf'))
     parser.add_argument('--json', action='store_true', help='print one JSON document')
     args = parser.parse_args(argv)
     if args.calls < 1:
@@ -132,13 +135,13 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.json:
         sys.stdout.write(json.dumps(result, indent=2) + '\n')
         return 0
-    print(f"planner cycle, {args.method}, median of {args.calls} calls [us] "
+    print(f'planner cycle, {args.method}, median of {args.calls} calls [us] '
           f"(timer pair {result['timer_overhead_us']} us included)")
     print(f"{'obstacles':>9} {'in range':>8} {'cycle':>11} {'plan_cycle':>11} {'ratio':>8}")
     for row in result['results']:
         print(f"{row['obstacles']:>9} {row['in_range']:>8} {row['cycle_median_us']:>11.2f} "
               f"{row['plan_cycle_median_us']:>11.2f} {row['ratio_vs_yardstick']:>8.4f}")
-    print(f"target <= {TARGET_US_AT_30} us at 30 obstacles: "
+    print(f'target <= {TARGET_US_AT_30} us at 30 obstacles: '
           f"{'met' if result['target_met'] else 'NOT met'}; empty 10^6 Python loop "
           f"{result['python_loop_1e6_ms']} ms (machine speed yardstick)")
     return 0

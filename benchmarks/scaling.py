@@ -20,8 +20,8 @@ import time
 from typing import Dict, List, Optional
 
 from benchmarks.planner_cycle import python_speed_ms
-from ripf_nav.core.montecarlo import (BenchSetup, bench_maps, machine_info, run_methods,
-                                 with_random)
+from ripf_nav.core.montecarlo import (bench_maps, BenchSetup, machine_info, run_methods,
+                                      with_random)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

@@ -25,10 +25,10 @@ import time
 from typing import Dict, List, Optional
 
 from benchmarks.planner_cycle import python_speed_ms
-from ripf_nav.core.montecarlo import BenchSetup, bench_maps, machine_info, run_methods
+from ripf_nav.core.montecarlo import bench_maps, BenchSetup, machine_info, run_methods
+from ripf_nav.core.simulate import simulate
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
-from ripf_nav.core.simulate import simulate
 
 METHODS = ('tapf', 'rt-apf', 'ri-apf')
 TARGET_S = 1.0
@@ -36,7 +36,7 @@ TARGET_S = 1.0
 
 def measure(repeats: int = 5, workers=(1, 2), trials: int = 100, seed: int = 0,
             reference: bool = True) -> Dict[str, object]:
-    """Timings of the Table 2 batch (and optionally of simulate()) as a dict."""
+    """Time the Table 2 batch (and optionally simulate()); return the timings as a dict."""
     scenario = load_scenario('random_dense')
     params = tuple(effective_params(scenario, None, {'method': m})[0] for m in METHODS)
     sim = effective_params(scenario, None, {})[1]

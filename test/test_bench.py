@@ -1,6 +1,9 @@
 """
+Tests of ``ripf-nav bench`` and of reproduce's helpers.
+
 ``ripf-nav bench``: JSON shape and consistency, same maps for every method, the batched kernel
-against ``simulate``, worker processes, statistics, bad input; and reproduce's helpers."""
+against ``simulate``, worker processes, statistics, bad input; and reproduce's helpers.
+"""
 
 import dataclasses
 import json
@@ -10,17 +13,15 @@ import statistics
 import subprocess
 import sys
 
+from helpers import run_cli
 import numpy as np
 import pytest
-import yaml
-
-from helpers import run_cli
-
 from ripf_nav.core import montecarlo as bench
-from ripf_nav.io.config import effective_params
 from ripf_nav.core.scenarios import parse_scenario
+from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS, TIMEOUT
+from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
-from ripf_nav.core.simulate import COLLISION, SUCCESS, TIMEOUT, simulate
+import yaml
 
 RESULT_FIELDS = {'method', 'success', 'collision', 'timeout', 'path_length_mean_m',
                  'path_length_std_m', 'paper'}

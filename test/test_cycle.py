@@ -1,27 +1,29 @@
 """
-FastCycle (one robot, float math) gives plan_cycle's results: hypothesis scenes, all methods,
-sigma kinds and distance modes; the stalled trigger in float math too; batched input is handed
-to plan_cycle."""
+FastCycle (one robot, float math) gives plan_cycle's results.
+
+Hypothesis scenes, all methods, sigma kinds and distance modes; the stalled trigger in float
+math too; batched input is handed to plan_cycle.
+"""
 
 import dataclasses
 import math
 
+from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
 
 from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.params import DISTANCE_MODES, METHODS, SIGMA_KINDS, PlannerParams
+from ripf_nav.core.params import DISTANCE_MODES, METHODS, PlannerParams, SIGMA_KINDS
 from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
 
 RTOL = 1e-12
 
-finite = dict(allow_nan=False, allow_infinity=False)
+finite = {'allow_nan': False, 'allow_infinity': False}
 
 
 @st.composite
 def scenes(draw):
-    """A robot, a goal, 0-40 obstacles around them and a full parameter set."""
+    """Draw a robot, a goal, 0-40 obstacles around them and a full parameter set."""
     method = draw(st.sampled_from(METHODS))
     sigma = draw(st.sampled_from(SIGMA_KINDS))
     params = PlannerParams(

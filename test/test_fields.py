@@ -1,12 +1,15 @@
 """
-Potential fields against independent oracles: finite differences, closed forms, the
-paper's stated properties of sigma (SPEC 3) and the geometry of the rotation rule."""
+Potential fields against independent oracles.
+
+Finite differences, closed forms, the paper's stated properties of sigma (SPEC 3) and the
+geometry of the rotation rule.
+"""
 
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
 from ripf_nav.core import fields
 
@@ -90,8 +93,8 @@ def test_random_map_sigma_meets_properties_i_to_iv():
     assert fields.sigma_random_map(np.array(1e6), lam) == pytest.approx(100.0, rel=1e-5)  # (iv)
     # SPEC 3.1's table of |F_att| = 0.3 sigma
     for dist, expected in [(0.3, 124.5), (1.0, 11.3), (2.0, 18.2), (10.0, 27.1), (141.4, 29.8)]:
-        assert 0.3 * fields.sigma_random_map(np.array(dist), lam) == pytest.approx(expected,
-                                                                                  abs=0.06)
+        assert 0.3 * fields.sigma_random_map(np.array(dist), lam) == pytest.approx(
+            expected, abs=0.06)
 
 
 def test_fixed_map_sigma_documented_violations():

@@ -1,6 +1,8 @@
 """
-The two kernels against each other: the batched numpy kernel (``plan_cycle``) at batch size N
-and the scalar kernel (``FastCycle``) called once per robot give the same cycle, to 1e-12.
+The two kernels against each other: ``plan_cycle`` and ``FastCycle`` agree to 1e-12.
+
+The batched numpy kernel (``plan_cycle``) at batch size N and the scalar kernel
+(``FastCycle``) called once per robot give the same cycle, to 1e-12.
 
 Hypothesis draws scenes (every method, sigma, distance mode, both rotation triggers, slew limit
 on and off) that are biased towards the paper's discontinuities; hand-built cases pin them
@@ -17,12 +19,12 @@ test checks that the other side was taken consistently (D flipped, or the wrap f
 import dataclasses
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
 from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.params import DISTANCE_MODES, METHODS, SIGMA_KINDS, PlannerParams
+from ripf_nav.core.params import DISTANCE_MODES, METHODS, PlannerParams, SIGMA_KINDS
 from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
 
 RTOL = 1e-12
@@ -134,8 +136,11 @@ def _cross(att, rep):
 
 def assert_same_cycle(batched, scalar, state_b, state_s, params, heading, licence=True):
     """
-    Every field of the two kernels' results agrees; a flip only within NEAR_SWITCH (and
-    only with ``licence``: hand-built ties must land on the same side)."""
+    Assert that every field of the two kernels' results agrees.
+
+    A flip is allowed only within NEAR_SWITCH (and only with ``licence``: hand-built ties must
+    land on the same side).
+    """
     scale = 1.0 + max(np.abs(batched.attractive).max(), np.abs(batched.repulsive).max())
     for name in ('attractive', 'repulsive'):
         np.testing.assert_allclose(getattr(scalar, name), getattr(batched, name), rtol=RTOL,
@@ -189,7 +194,7 @@ def test_batched_at_batch_size_n_equals_scalar_per_robot(batch):
 
 @settings(max_examples=30, deadline=None)
 @given(batch=batches(trigger='stalled'), moves=st.lists(st.sampled_from([0.0, 0.125, 1.0]),
-                                                         min_size=12, max_size=12))
+                                                        min_size=12, max_size=12))
 def test_stalled_trigger_over_many_cycles(batch, moves):
     """Algorithm 1's stall detector: window, trigger and countdown agree cycle by cycle."""
     params, robots, radii, dt = batch
@@ -268,8 +273,11 @@ def _both(params, positions, headings, goals, centres, radii, dt=None):
 @pytest.mark.parametrize('method', ['rt-apf', 'ri-apf'])
 def test_rotation_sign_tie_cross_product_zero(method):
     """
+    Pin the rotation sign where the cross product c of (15) is exactly 0.
+
     Obstacle on the segment robot-goal: c = 0 exactly, so D = -1 (15), alpha = -alpha_max;
-    obstacle behind the robot: c = 0 and cos beta = 1, so r(beta) = 0 and alpha = 0."""
+    obstacle behind the robot: c = 0 and cos beta = 1, so r(beta) = 0 and alpha = 0.
+    """
     params = PlannerParams(method=method, d_safe=4.0, alpha_max=math.pi / 12)
     batched, _ = _both(params, [(0.0, 0.0), (6.0, 0.0), (0.0, 1.0)], [0.0, 0.0, 0.0],
                        [(8.0, 0.0), (8.0, 0.0), (8.0, 1.0)], [(3.0, 0.0)], [0.5])
@@ -282,8 +290,11 @@ def test_rotation_sign_tie_cross_product_zero(method):
 @pytest.mark.parametrize('mode, centre', [('center', (0.0, 2.5)), ('surface', (0.0, 3.0))])
 def test_point_exactly_at_d_safe(mode, centre):
     """
+    Pin the influence boundary: a point at rho = d* exactly is in range.
+
     rho = d* exactly: in range (6) with zero force (7), so no rotation (16); 1e-12 m further
-    out the obstacle is out of range."""
+    out the obstacle is out of range.
+    """
     params = PlannerParams(method='ri-apf', d_safe=2.5, distance_mode=mode)
     beyond = (0.0, -1e-12)
     batched, _ = _both(params, [(0.0, 0.0), beyond], [0.0, 0.0], [(5.0, 0.0), (5.0, 0.0)],
@@ -293,7 +304,7 @@ def test_point_exactly_at_d_safe(mode, centre):
 
 
 def test_exactly_at_goal_tolerance():
-    """d = goal_tolerance is at the goal (zero command); 1e-12 m further is not."""
+    """Check that d = goal_tolerance is at the goal (zero command); 1e-12 m further is not."""
     params = PlannerParams(method='ri-apf', goal_tolerance=0.125)
     tol = params.goal_tolerance
     batched, _ = _both(params, [(1.0, 1.0), (1.0, 1.0)], [0.3, 0.3],
@@ -304,7 +315,7 @@ def test_exactly_at_goal_tolerance():
 
 
 def test_heading_exactly_opposite_the_force():
-    """theta - theta_d = pi: wrap to +pi (17), so omega = -k_omega pi, saturated."""
+    """Wrap theta - theta_d = pi to +pi (17), so omega = -k_omega pi, saturated."""
     params = PlannerParams(method='tapf', k_omega=0.5, omega_max=2.84)
     batched, _ = _both(params, [(0.0, 0.0), (0.0, 0.0)], [math.pi, -math.pi],
                        [(3.0, 0.0), (3.0, 0.0)], np.zeros((0, 2)), np.zeros(0))

@@ -2,11 +2,11 @@
 
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
-from ripf_nav.core.params import PlannerParams, METHODS
+from ripf_nav.core.params import METHODS, PlannerParams
 from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)

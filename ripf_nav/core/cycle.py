@@ -29,16 +29,16 @@ answered.
 
 from __future__ import annotations
 
-import math
 from bisect import bisect_left
 from itertools import islice
+import math
 from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from ripf_nav.core import fields
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.planner import CycleResult, PlannerState, plan_cycle
+from ripf_nav.core.planner import CycleResult, plan_cycle, PlannerState
 
 _TWO_PI = 2.0 * math.pi
 _FLOAT64 = np.dtype(np.float64)

@@ -158,7 +158,7 @@ def rotate(vectors: np.ndarray, alpha: np.ndarray) -> np.ndarray:
 def rotation_angle(attractive: np.ndarray, repulsive_sum: np.ndarray,
                    alpha_max: float) -> np.ndarray:
     """
-    alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16).
+    Compute the rotation angle alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16).
 
     D = +1 if c > 0 else -1 with c = (F_att x sum F_rep)_z (15, SPEC's reading: rotate away from
     the obstacle); r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).

@@ -38,8 +38,8 @@ from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
                                    stall_trigger, velocity_command)
 from ripf_nav.core.scenarios import Scenario
-from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, SUCCESS, TIMEOUT,
-                                    segment_entry, simulate, unicycle_motion)
+from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, segment_entry, simulate,
+                                    SUCCESS, TIMEOUT, unicycle_motion)
 
 #: Progress callback: called with the number of control cycles just advanced (per batch).
 Progress = Callable[[int], None]
@@ -69,7 +69,7 @@ class TrialResults(NamedTuple):
 
 
 def fast_path_supported(params: PlannerParams, sim: SimulationParams) -> bool:
-    """True when :func:`run_trials` reproduces ``simulate`` (the point and unicycle models)."""
+    """Tell whether :func:`run_trials` reproduces ``simulate`` (the point and unicycle models)."""
     return sim.model in ('point', 'unicycle')
 
 
@@ -315,7 +315,7 @@ def run_trials_reference(start: np.ndarray, goal: np.ndarray, centres: np.ndarra
                          progress: Optional[Progress] = None, motion_factory=None
                          ) -> TrialResults:
     """
-    Same contract as :func:`run_trials` through :func:`simulate` (any trigger or model).
+    Keep the contract of :func:`run_trials`, through :func:`simulate` (any trigger or model).
 
     Trials of one method run as one batch; ``motion_factory(start_pose, params, sim)`` builds a
     per-trial motion model (the dynamics model is single-robot, so trials then run one by one).
@@ -391,7 +391,7 @@ def t_interval(values: Sequence[float]) -> Dict[str, Optional[float]]:
 
 def summarize(results: TrialResults, goal: np.ndarray, near_goal: float) -> Dict[str, Any]:
     """
-    Counts and path-length statistics of one method's trials (successes only, ddof = 1).
+    Return the counts and path-length statistics of one method's trials (successes only, ddof = 1).
 
     ``near_goal`` [m]: timeouts that end within this distance of the goal are counted in
     ``timeout_near_goal`` (the GNRON signature, SPEC 10.7); the rest stalled elsewhere.
@@ -448,7 +448,11 @@ class BenchSetup:
 
 
 def with_random(scenario: Scenario, **changes: Any) -> Scenario:
-    """A copy of ``scenario`` whose random generator has ``changes`` (e.g. radius, region)."""
+    """
+    Return a copy of ``scenario`` whose random generator has ``changes``.
+
+    ``changes`` are fields of the random generator (e.g. radius, region).
+    """
     if scenario.random is None:
         raise ValueError(f'scenario {scenario.name!r} has no random generator')
     return dataclasses.replace(scenario, random=dataclasses.replace(scenario.random, **changes))
@@ -466,7 +470,9 @@ def bench_maps(scenario: Scenario, trials: int, seed: int
 def dynamics_motion_factory(start_pose: np.ndarray, params: PlannerParams,
                             sim: SimulationParams):
     """
-    Per-trial dynamics (3) with the adaptive controller (20)-(25), as ``plan --model dynamics``.
+    Build the per-trial dynamics (3) with the adaptive controller (20)-(25).
+
+    The same closed loop as ``plan --model dynamics``.
     """
     from ripf_nav.core.closed_loop import DynamicsMotion
     from ripf_nav.core.controller import ControllerParams
@@ -590,7 +596,7 @@ def run_methods(setup: BenchSetup, workers: int = 1, progress: Optional[Progress
 
 def bench_report(setup: BenchSetup, results: Dict[str, TrialResults], digests: Dict[str, str],
                  per_trial: bool = False) -> Dict[str, Any]:
-    """The ``bench`` JSON document (INTERFACES.md), with extra fields."""
+    """Build the ``bench`` JSON document (INTERFACES.md), with extra fields."""
     goal = np.asarray(setup.scenario.goal, float)
     rows: List[Dict[str, Any]] = []
     for method, params in zip(setup.methods, setup.params):

@@ -8,8 +8,8 @@ silent ([OURS] choices).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Tuple
 
 from ripf_nav.core.schema import parameter, ParameterError, validate_fields
@@ -119,12 +119,12 @@ class PlannerParams:
 
     @property
     def improved_attraction(self) -> bool:
-        """True for the methods that use the improved attraction (8)-(9)."""
+        """Whether the method is one that uses the improved attraction (8)-(9)."""
         return self.method in ('ri-apf', 'i-apf', 'ri-apf-plus')
 
     @property
     def rotates(self) -> bool:
-        """True for the methods that rotate the attraction (11)-(16)."""
+        """Whether the method is one that rotates the attraction (11)-(16)."""
         return self.method in ('rt-apf', 'ri-apf', 'ri-apf-plus')
 
     @property

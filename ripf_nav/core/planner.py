@@ -57,7 +57,7 @@ class CycleResult(NamedTuple):
 
 
 def initial_state(params: PlannerParams, batch_shape: Tuple[int, ...] = ()) -> PlannerState:
-    """A fresh :class:`PlannerState` for ``batch_shape`` robots."""
+    """Return a fresh :class:`PlannerState` for ``batch_shape`` robots."""
     return PlannerState(
         history=np.zeros(batch_shape + (params.stall_window, 2)),
         filled=np.zeros(batch_shape, dtype=np.int64),
@@ -73,7 +73,7 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 
 
 def attractive_force(position: np.ndarray, goal: np.ndarray, params: PlannerParams) -> np.ndarray:
-    """The method's attraction: traditional (5) for tapf/rt-apf, improved (9) otherwise."""
+    """Compute the method's attraction: traditional (5) for tapf/rt-apf, improved (9) otherwise."""
     if params.improved_attraction:
         return fields.improved_attractive_force(position, goal, params.k_att,
                                                 fields.SIGMA_FUNCTIONS[params.sigma],
@@ -136,7 +136,7 @@ def dense_pairs(centres: np.ndarray, radii: np.ndarray) -> ObstaclePairs:
 def candidate_pairs(px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarray,
                     radius: np.ndarray, reach2: np.ndarray) -> Tuple[ObstaclePairs, np.ndarray]:
     """
-    The pairs with centre distance^2 <= ``reach2`` (a Verlet list for the next cycles).
+    Select the pairs with centre distance^2 <= ``reach2`` (a Verlet list for the next cycles).
 
     ``px``, ``py`` ``(B,)``; ``cx``, ``cy``, ``radius``, ``reach2`` ``(B, N)``.  Returns the
     pairs and the ``(k,)`` flat index ``b * N + j`` of each, for per-pair extras of the caller.
@@ -150,7 +150,7 @@ def candidate_pairs(px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarr
 
 
 def keep_pairs(pairs: ObstaclePairs, keep: np.ndarray) -> Tuple[ObstaclePairs, np.ndarray]:
-    """The pairs of the robots with ``keep`` True, renumbered; and the pair mask used."""
+    """Return the pairs of the robots with ``keep`` True, renumbered; and the pair mask used."""
     new_index = np.cumsum(keep) - 1
     rows = keep[pairs.robot]
     return ObstaclePairs(new_index[pairs.robot[rows]], *(a[rows] for a in pairs[1:])), rows
@@ -199,7 +199,7 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
                         margin: float = 0.0
                         ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
-    alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
+    Compute alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
 
     D = +1 if c > 0 else -1, c = (F_att x sum F_rep)_z of the normalised forces (15);
     r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).  The arithmetic of
@@ -236,7 +236,9 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                    trigger: Optional[np.ndarray] = None, plus=None,
                    direction: Optional[np.ndarray] = None) -> Forces:
     """
-    Forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots: (5) or (9), (7), (11)-(19).
+    Compute the forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots.
+
+    Equations (5) or (9), (7), (11)-(19).
 
     Parameters
     ----------

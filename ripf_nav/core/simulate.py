@@ -10,7 +10,7 @@ timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
 
