@@ -25,6 +25,9 @@ exactly as two different machines could.
 
 Batched inputs are handed to :func:`~ripf_nav.core.planner.plan_cycle`, so every call is
 answered.
+
+The module is over 400 lines because it is the one scalar kernel, the float twin of every
+equation of :mod:`ripf_nav.core.planner` (ri-apf-plus remedies included), kept side by side.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ holds them to 1e-12 of each other.  This one serves :func:`plan_cycle` (``ripf-n
 
 State that persists between cycles (the stall detector of Algorithm 1 and the previous command
 for the optional slew limit) is explicit in :class:`PlannerState`; nothing here reads a clock.
+
+The module is over 400 lines because it is the one batched kernel: every method's equations,
+the pair layouts and the ri-apf-plus remedies live together so that no second copy exists.
 """
 
 from __future__ import annotations
