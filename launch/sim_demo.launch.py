@@ -39,7 +39,7 @@ def generate_launch_description():
                         'obstacles'),
         DeclareLaunchArgument(
             'method', default_value='ri-apf',
-            description='Planner method: tapf, rt-apf, ri-apf, i-apf'),
+            description='Planner method: tapf, rt-apf, ri-apf, i-apf, ri-apf-plus'),
         DeclareLaunchArgument(
             'record', default_value='true', choices=['true', 'false'],
             description='Record the loop to a rosbag2 (MCAP) directory'),
