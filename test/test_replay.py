@@ -12,6 +12,7 @@ from helpers import REPO, run_cli
 from mcap.reader import make_reader
 import pytest
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
 
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
 
@@ -335,11 +336,21 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
                              ['clearance_guard', 'goal_approach_limit'], tmp_path / 'old')
     result = run_cli('replay', bag, '--check', '--json', '--set', 'k_rep=120.0')
     assert result.returncode == 1
-    # fixed_local_minima_ri_apf also predates pose_restart_threshold
-    assert json.loads(result.stdout)['parameters_defaulted'] == [
-        'clearance_guard', 'goal_approach_limit', 'pose_restart_threshold']
-    assert ("lack clearance_guard, goal_approach_limit, pose_restart_threshold: today's "
-            'defaults') in result.stderr
+    # expected: every parameter config/planner.yaml lists (test_params: all of them) that the
+    # bag's snapshot lacks; the reference bag also predates parameters added after it
+    import yaml
+    listed = yaml.safe_load((REPO / 'config' / 'planner.yaml').read_text())
+    listed = set(listed['ripf_planner']['ros__parameters'])
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        (connection,) = [c for c in reader.connections
+                         if c.topic == '/ripf_planner/parameters']
+        _, _, raw = next(reader.messages(connections=[connection]))
+    snapshot = yaml.safe_load(typestore.deserialize_cdr(raw, connection.msgtype).data)
+    expected = sorted(listed - set(snapshot['ripf_planner']['ros__parameters']))
+    assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
+    assert json.loads(result.stdout)['parameters_defaulted'] == expected
+    assert f"lack {', '.join(expected)}: today's defaults" in result.stderr
     assert run_cli('replay', bag, '--check').returncode == 0     # same bag, same defaults
 
 
