@@ -200,28 +200,20 @@ class FastCycle:
         reach2 = self._reach2
         start = bisect_left(self._loop_x, px)
         near = []
-        for cx, cy, index in islice(self._loop, start, None):
-            ax = px - cx
-            ax2 = ax * ax
-            if ax2 > best and ax2 > reach2:
-                break
-            ay = py - cy
-            d2 = ax2 + ay * ay
-            if d2 < best:
-                best = d2
-            if d2 <= reach2:
-                near.append((index, ax, ay, d2))
-        for cx, cy, index in islice(self._loop_reversed, len(self._loop) - start, None):
-            ax = px - cx
-            ax2 = ax * ax
-            if ax2 > best and ax2 > reach2:
-                break
-            ay = py - cy
-            d2 = ax2 + ay * ay
-            if d2 < best:
-                best = d2
-            if d2 <= reach2:
-                near.append((index, ax, ay, d2))
+        rightwards = islice(self._loop, start, None)
+        leftwards = islice(self._loop_reversed, len(self._loop) - start, None)
+        for side in (rightwards, leftwards):
+            for cx, cy, index in side:
+                ax = px - cx
+                ax2 = ax * ax
+                if ax2 > best and ax2 > reach2:
+                    break
+                ay = py - cy
+                d2 = ax2 + ay * ay
+                if d2 < best:
+                    best = d2
+                if d2 <= reach2:
+                    near.append((index, ax, ay, d2))
         if len(near) > 1:
             near.sort()                    # obstacle order, as plan_cycle's sum
         for index, ax, ay, d2 in near:
