@@ -3,6 +3,7 @@
 import dataclasses
 import math
 
+from benchmarks.scan_circles import scene
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
@@ -20,21 +21,6 @@ def _static_history(pose, stamp):
     return np.array([stamp - 0.1, stamp + 0.3]), np.array([pose, pose])
 
 
-def _scene(rng, k):
-    """K circles of radius 0.1-0.25 m, centres 1-2 m away, 0.5 m apart, none hiding another."""
-    while True:
-        bearing = rng.uniform(-math.pi, math.pi, k)
-        dist = rng.uniform(1.0, 2.0, k)
-        centres = np.stack([dist * np.cos(bearing), dist * np.sin(bearing)], 1)
-        radii = rng.uniform(0.1, 0.25, k)
-        gap = np.hypot(*(centres[:, None] - centres[None]).T) - radii - radii[:, None]
-        half = np.arcsin(radii / dist)
-        apart = np.abs((bearing[:, None] - bearing[None] + math.pi) % (2 * math.pi) - math.pi)
-        clear = apart - half[:, None] - half[None] + np.eye(k) * 9
-        if k == 1 or (np.min(gap + np.eye(k) * 9) > 0.5 and np.min(clear) > 0.05):
-            return centres, radii
-
-
 def _match_errors(found, truth):
     """Nearest found centre for every true centre [m]."""
     return np.min(np.linalg.norm(truth[:, None] - found[None], axis=-1), axis=1)
@@ -45,7 +31,7 @@ def _match_errors(found, truth):
 def test_k_separated_circles_become_k_circles_within_3_cm(model, seed):
     rng = np.random.default_rng(seed)
     k = 1 + seed % 5
-    centres, radii = _scene(rng, k)
+    centres, radii = scene(rng, k)
     pose = np.array([0.0, 0.0, rng.uniform(-3, 3)])
     scan = simulate_scan(10.0, pose, centres, radii, NO_WALLS, LidarParams(model=model), rng)
     result = scan_to_circles(scan, *_static_history(pose, 10.0), PARAMS, now=10.2)
@@ -66,7 +52,7 @@ def _reverse(scan):
 
 def test_negative_increment_gives_the_same_world_circles_as_the_reversed_scan():
     rng = np.random.default_rng(4)
-    centres, radii = _scene(rng, 4)
+    centres, radii = scene(rng, 4)
     centres = np.vstack([centres, [[1.7, 0.0]]])     # one straddles beam 0 / beam 359
     radii = np.r_[radii, 0.15]
     pose = np.array([0.3, -0.2, 0.7])
