@@ -81,17 +81,24 @@ def test_reference_bags_have_no_message_logged_before_the_clock(bag):
     """
     Check that the played and compared topics' log times lie in the recorded run.
 
-    A latched message that the recorder took before its first /clock carries log time 0, and
-    ``bag play`` (so ``replay --live``) would then wait decades for the first pose.  The
-    ~/parameters snapshot is exempt: ``gnron_ri_apf``'s has log time 0 (bags/README.md), which
-    replays take as "first".
+    A latched message that the recorder took before its first /clock carried log time 0, and
+    ``bag play`` (so ``replay --live``) would then wait decades for the first pose. The goal
+    must also come after the obstacles and the first poses: logged at one instant with them,
+    a live replay's planner may take its first pose and goal before the obstacles (different
+    topics, different QoS) and its first command then differs from the recorded one.
     """
     (mcap_file,) = list(Path(bag).glob('*.mcap'))
+    first = {}
     with open(mcap_file, 'rb') as stream:
-        times = [message.log_time for _, _, message in make_reader(stream).iter_messages(
-            topics=['/pose', '/goal_pose', '/obstacles', '/cmd_vel'])]
+        times = []
+        for _, channel, message in make_reader(stream).iter_messages(
+                topics=['/pose', '/goal_pose', '/obstacles', '/cmd_vel']):
+            times.append(message.log_time)
+            first.setdefault(channel.topic, message.log_time)
     span = (max(times) - min(times)) * 1e-9
     assert 10.0 < span < 120.0, span
+    lead = (first['/goal_pose'] - max(first['/obstacles'], first['/pose'])) * 1e-9
+    assert lead > 0.5, f'goal logged {lead:.3f} s after the obstacles and the first pose'
 
 
 def test_replay_of_a_missing_bag_exits_2():
@@ -233,16 +240,16 @@ def test_live_replay_with_a_changed_gain_reports_the_difference():
     ``--set`` works live as offline: a planner with a heading gain 3.5 instead of the
     recorded 3.0 answers every pose with another turn rate from the first one on, and the JSON
     shows it: pairs of differing commands, a large max_abs_diff, ``ok`` false, exit 1.  Only the
-    first 6 s of the bag are played (``--duration``).
+    first 8 s of the bag are played (``--duration``; the goal comes about 2 s in).
     """
     bag = REPO / 'bags' / 'gnron_ri_apf'
-    result = run_cli('replay', bag, '--live', '--check', '--json', '--duration', '6',
+    result = run_cli('replay', bag, '--live', '--check', '--json', '--duration', '8',
                      '--set', 'k_omega=3.5', timeout=300)
     report = live_json(result)
     assert result.returncode == 1, result.stdout + result.stderr
     assert report['ok'] is False and report['exit_codes'] == {'player': 0, 'planner_node': 0}
     assert report['overrides'] == {'k_omega': 3.5}
-    assert 400 < report['commands_recorded'] < 700          # 6 s of 100 Hz commands
+    assert 400 < report['commands_recorded'] < 800          # 4-8 s of 100 Hz commands
     # losses under load cost pairs, not the verdict: the pairs that exist differ
     assert report['commands_paired'] >= 0.5 * report['commands_recorded']
     assert report['commands_matched'] < 0.1 * report['commands_paired']
