@@ -10,6 +10,7 @@ from pathlib import Path
 
 from helpers import REPO, run_cli
 from mcap.reader import make_reader
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
@@ -260,13 +261,14 @@ def test_live_replay_with_a_changed_gain_reports_the_difference():
 
 def test_live_pairing_is_by_order_and_time_not_by_value():
     """
-    Check that live pairing goes by order and time, not by value.
+    Check that live pairing goes by order and time, and reproduces what it can.
 
-    Pairs follow the order of the two streams within the time window whatever the values;
-    lost commands leave recorded ones unpaired without shifting the rest; a changed value is a
-    pair that differs, counted in max_abs_diff, not a command skipped.
+    Pairs follow the order of the two streams within the time window; lost commands leave
+    recorded ones unpaired without shifting the rest; a changed value is a pair that differs,
+    counted in max_abs_diff, not a command skipped; a stream that repeats the recording later
+    (within the window) reproduces it.
     """
-    from ripf_nav.tools.live_replay import align, first_unmatched, pair_differences
+    from ripf_nav.tools.live_replay import align, first_unmatched, pair_differences, reproduced
     recorded = [(0.01 * k, 0.22, 0.001 * k) for k in range(300)]
     recorded += [(3.0 + 0.01 * k, 0.22, 2.84) for k in range(50)]      # saturated, recurring
     live = [(t + 0.003, v, w) for t, v, w in recorded[:100]]             # exact answers
@@ -280,14 +282,36 @@ def test_live_pairing_is_by_order_and_time_not_by_value():
     first = first_unmatched(recorded, pairs, live, 1e-6)
     assert first['index'] == 100 and first['recorded'] == [0.22, 0.1]
     assert first['live'] == [pytest.approx(1.003), 0.22, pytest.approx(0.1505)]
-    # every value changed: still paired one to one, none reproduced
-    changed = [(t + 0.004, v, w + 0.01) for t, v, w in recorded]
+    # every value changed (a gain): still paired one to one, none reproduced
+    changed = [(t + 0.004, v, 1.5 * w + 0.0123) for t, v, w in recorded]
     pairs = align(recorded, changed, 1e-6)
-    assert all(p is not None for p in pairs)
-    assert pair_differences(recorded, pairs)['angular'] == pytest.approx(0.01)
+    assert [p[0] - 0.004 for p in pairs] == pytest.approx([r[0] for r in recorded])
+    assert not any(reproduced(recorded, pairs, 1e-6))
+    assert pair_differences(recorded, pairs)['angular'] == pytest.approx(0.5 * 2.84 + 0.0123)
+    # the recorded commands 0.1 s late (inside the window) reproduce all but the first ten
+    late = [(t + 0.1, v, w) for t, v, w in recorded[10:]]
+    assert sum(reproduced(recorded, align(recorded, late, 1e-6), 1e-6)) == len(late)
     # a stream shifted beyond the window pairs with nothing
-    late = [(t + 5.0, v, w) for t, v, w in recorded[:50]]
-    assert all(p is None for p in align(recorded[:50], late, 1e-6))
+    beyond = [(t + 5.0, v, w) for t, v, w in recorded[:50]]
+    assert all(p is None for p in align(recorded[:50], beyond, 1e-6))
+
+
+def test_live_pairing_leaves_an_extra_first_answer_unpaired():
+    """
+    Check that a live command the recording lacks does not shift every pair after it.
+
+    CI saw it: the goal reached the live planner one pose earlier than the recorded one, so the
+    live stream starts with one extra answer, and the recording ends one command later.  Both
+    streams have the same length; pairing them first with first (the most pairs) reproduced
+    45 % of the commands, pairing each with its own answer reproduces all but the last.
+    """
+    from ripf_nav.tools.live_replay import align, reproduced
+    angular = np.random.default_rng(0).uniform(0.0, 0.1, 201)
+    recorded = [(1.011 + 0.01 * k, 0.22, angular[k + 1]) for k in range(200)]
+    live = [(1.001 + 0.01 * k, 0.22, angular[k]) for k in range(200)]
+    pairs = align(recorded, live, 1e-9)
+    assert reproduced(recorded, pairs, 1e-9) == [True] * 199 + [False]
+    assert pairs[-1] is None and live[0] not in pairs
 
 
 def without_parameters(bag, names, out):

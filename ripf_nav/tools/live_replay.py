@@ -17,15 +17,16 @@ Comparison
     command carries its receipt time on the played ``/clock``, which replays the bag's log
     times, so the two streams share a time base.  They are paired by order (:func:`align`): a
     monotone one-to-one pairing in which a recorded and a live command may pair only when their
-    times are within :data:`MATCH_WINDOW`; it pairs as many commands as the window allows, and
-    with no command lost that is the first with the first, the second with the second, and so
-    on, whatever the values.  A lost pose leaves one recorded command unpaired; where commands
-    are too close in time to tell which one was lost, the pairing that reproduces the most
-    commands decides, so a loss does not shift the pairs after it (it never changes how many
-    commands are paired).  ``commands_recorded`` counts the recorded motion commands,
-    ``commands_paired`` those with a live partner, ``commands_matched`` those whose partner is
-    within ``tolerance``, and ``max_abs_diff`` is taken over every pair, so a changed gain shows
-    as pairs that differ.  ``ok`` (:data:`LIVE_MIN_COVERAGE`): at least 90 % of the recorded
+    times are within :data:`MATCH_WINDOW`.  Among those it takes the one that reproduces the
+    most commands, then the one that pairs the most, then the closest in time.  A lost pose
+    leaves one recorded command unpaired, and a pose the live planner answered but the recorded
+    one did not (a goal that won the race to the planner by one pose) leaves one live command
+    unpaired; neither shifts the pairs after it.  Where no value is reproduced (a changed gain)
+    the most pairs decide, and with no command lost or added that is the first with the first,
+    the second with the second, and so on.  ``commands_recorded`` counts the recorded motion
+    commands, ``commands_paired`` those with a live partner, ``commands_matched`` those whose
+    partner is within ``tolerance``, and ``max_abs_diff`` is taken over every pair, so a changed
+    gain shows as pairs that differ.  ``ok`` (:data:`LIVE_MIN_COVERAGE`): at least 90 % of the recorded
     motion commands matched, and every process exited 0.
 
 Parameters and duration
@@ -61,6 +62,7 @@ from ripf_nav.core.schema import as_dict
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS
 from ripf_nav.tools.demo import executable
+from ripf_nav.tools.replay import parameters_from_snapshot, read_events, ReplayError
 import yaml
 
 LIVE_MIN_COVERAGE = 0.9  #: --check in live mode: best-effort losses may cost up to 10 %
@@ -77,10 +79,16 @@ DRAIN_QUIET = 0.3
 
 Timed = Tuple[float, float, float]   # (time [s], v, omega)
 
-# score of one pair in align(): pairing first, then reproducing, then closeness in time [ms]
-_PAIR_SCORE = 10 ** 11
-_MATCH_SCORE = 10 ** 7
-_IMPOSSIBLE = -(10 ** 17)
+#: most motion commands a side align() compares: its two traceback tables take
+#: 2 (n + 1)(m + 1) bytes, 200 MB at 10^4 (100 s of commands at 100 Hz)
+ALIGN_LIMIT = 10 ** 4
+# score of one pair in align(): reproducing first, then pairing, then closeness in time [ms,
+# at most 500 a pair].  Lexicographic while each level's total stays below one unit of the
+# level above, which holds up to 10^5 commands (10^5 * 500 < 10^8, 10^5 * 10^8 < 10^13, and
+# the total 10^5 * (10^13 + 10^8) stays far below int64's 9.2e18).
+_MATCH_SCORE = 10 ** 13
+_PAIR_SCORE = 10 ** 8
+_IMPOSSIBLE = -(4 * 10 ** 18)
 
 
 @dataclass
@@ -133,13 +141,23 @@ def align(recorded: List[Timed], live: List[Timed], tolerance: float,
     Return for each recorded motion command the live motion command paired with it, or None.
 
     Both lists are time-ordered.  The pairing is monotone and one-to-one, pairs only commands
-    within ``window`` of each other in time, and, lexicographically, pairs as many as possible,
-    then reproduces as many as possible (``tolerance``), then minimises the time differences
+    within ``window`` of each other in time, and, lexicographically, reproduces as many as
+    possible (``tolerance``), then pairs as many as possible, then minimises the time differences
     (see the module docstring).  Dynamic programming over the rows of recorded commands, each
     row one numpy pass (a running maximum for the skipped live commands).
+
+    Raises
+    ------
+    ReplayError
+        With more than :data:`ALIGN_LIMIT` commands on either side; replay the start of such a
+        bag with ``--duration``.
+
     """
     moving = [c for c in live if c[1] > 0.0]
     n, m = len(recorded), len(moving)
+    if max(n, m) > ALIGN_LIMIT:
+        raise ReplayError(f'live replay compares at most {ALIGN_LIMIT} motion commands a side '
+                          f'(got {n} recorded, {m} live): replay the start with --duration')
     pairs: List[Optional[Timed]] = [None] * n
     if not n or not m:
         return pairs
@@ -231,7 +249,6 @@ def planner_values(snapshot_text: str, overrides: Mapping[str, Any]) -> dict:
     The recorded snapshot with ``overrides`` on top, checked against the schema as the offline
     replay does (raises ParameterError).
     """
-    from ripf_nav.tools.replay import parameters_from_snapshot
     return dict(as_dict(parameters_from_snapshot(snapshot_text, overrides)),
                 use_sim_time=True)
 
@@ -264,7 +281,6 @@ def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
         Counts over the recorded motion commands of the played span.
 
     """
-    from ripf_nav.tools.replay import read_events
     if duration is not None and not duration > 0.0:
         raise ValueError(f'duration must be > 0, not {duration}')
     overrides = dict(overrides or {})
@@ -279,6 +295,11 @@ def live_replay(bag: str, rate: float = 1.0, tolerance: float = 1e-6,
     start = min(played)
     namespace = f'/ripf_replay_{os.getpid()}'
     recorded = [(t, *command) for t, _, command in recorded_msgs]
+    end = math.inf if duration is None else start + duration
+    motion = sum(c[1] > 0.0 and c[0] <= end for c in recorded)
+    if motion > ALIGN_LIMIT:
+        raise ReplayError(f'{bag}: {motion} recorded motion commands; live replay compares at '
+                          f'most {ALIGN_LIMIT}: replay the start with --duration')
     live, codes = _run(bag, namespace, values, rate, start, duration, log)
     return LiveReport(bag=str(bag), namespace=namespace, exit_codes=codes, overrides=overrides,
                       duration_s=duration,
