@@ -26,8 +26,8 @@ Comparison
     the second with the second, and so on.  ``commands_recorded`` counts the recorded motion
     commands, ``commands_paired`` those with a live partner, ``commands_matched`` those whose
     partner is within ``tolerance``, and ``max_abs_diff`` is taken over every pair, so a changed
-    gain shows as pairs that differ.  ``ok`` (:data:`LIVE_MIN_COVERAGE`): at least 90 % of the recorded
-    motion commands matched, and every process exited 0.
+    gain shows as pairs that differ.  ``ok`` (:data:`LIVE_MIN_COVERAGE`): at least 90 % of the
+    recorded motion commands matched, and every process exited 0.
 
 Parameters and duration
     ``overrides`` (``--params``/``--set``) go over the recorded ``~/parameters``, as in the
