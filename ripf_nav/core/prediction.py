@@ -1,0 +1,98 @@
+"""
+Velocity-aware obstacle placement: repel from the predicted point of closest approach.
+
+In the spirit of Ge and Cui's potentials on relative position and velocity, ``moving_obstacles:
+predict`` moves each obstacle to where it will be when it is closest to the robot within a
+horizon, assuming both keep their velocities; the planner's repulsion (eq. (7)) then acts on
+that point instead of the obstacle's last seen position.  ``static`` keeps the last seen
+position (a zero velocity gives the same).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Tuple
+
+import numpy as np
+
+#: Relative speeds [m/s] below this count as zero (t* = 0): avoids 0 / 0.
+MIN_RELATIVE_SPEED = 1e-6
+
+
+def _finite(name: str, value, shape) -> np.ndarray:
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} is not an array of numbers') from None
+    if shape[0] == 0 and array.size == 0:
+        array = array.reshape(shape)
+    if array.shape != tuple(shape):
+        raise ValueError(f'{name} has shape {array.shape}, expected {tuple(shape)}')
+    if not np.isfinite(array).all():
+        raise ValueError(f'{name} is not finite: {array.tolist()}' if array.size <= 4 else
+                         f'{name}[{int(np.argwhere(~np.isfinite(array))[0][0])}] is not finite')
+    return array
+
+
+def closest_approach(robot_position: np.ndarray, robot_velocity: np.ndarray,
+                     centres: np.ndarray, velocities: np.ndarray,
+                     horizon: float) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return each obstacle's position at its time of closest approach to the robot.
+
+    With relative position ``r = c - p`` and relative velocity ``w = v_obstacle - v_robot``,
+    the separation ``|r + w t|`` is smallest at ``t = -(r . w) / |w|^2``; clipped to the
+    horizon::
+
+        t* = clip(-(r . w) / |w|^2, 0, horizon),     placed = c + v_obstacle t*,
+
+    and ``t* = 0`` (the current position) when ``|w| < MIN_RELATIVE_SPEED`` or the obstacle
+    is moving away.  The robot at ``p + v_robot t*`` then sees the obstacle at its smallest
+    separation ``r + w t*``; the relative point ``p + r + w t*`` is
+    ``placed - v_robot t*``.
+
+    Parameters
+    ----------
+    robot_position
+        ``(2,)`` [m].
+    robot_velocity
+        ``(2,)`` [m/s] (e.g. ``v (cos theta, sin theta)`` of the last command).
+    centres
+        ``(N, 2)`` obstacle centres [m] at the same time as the robot position.
+    velocities
+        ``(N, 2)`` obstacle velocities [m/s] (:func:`ripf_nav.core.tracks.update_tracks`).
+    horizon
+        Largest look-ahead [s], finite and >= 0.
+
+    Returns
+    -------
+    placed : numpy.ndarray
+        ``(N, 2)`` obstacle positions at ``t*`` [m].
+    t_star : numpy.ndarray
+        ``(N,)`` times of closest approach [s] in ``[0, horizon]``.
+
+    Raises
+    ------
+    ValueError
+        An input is not finite or has the wrong shape (the message names it).
+
+    """
+    try:
+        horizon = float(horizon)
+    except (TypeError, ValueError):
+        raise ValueError(f'horizon = {horizon!r} is not a number') from None
+    if not math.isfinite(horizon) or horizon < 0.0:
+        raise ValueError(f'horizon = {horizon!r} must be finite and >= 0')
+    position = _finite('robot_position', robot_position, (2,))
+    own = _finite('robot_velocity', robot_velocity, (2,))
+    n = len(np.asarray(centres, dtype=float).reshape(-1, 2))
+    centres = _finite('centres', centres, (n, 2))
+    velocities = _finite('velocities', velocities, (n, 2))
+    r = centres - position
+    w = velocities - own
+    ww = np.einsum('ij,ij->i', w, w)
+    rw = np.einsum('ij,ij->i', r, w)
+    moving = ww >= MIN_RELATIVE_SPEED ** 2
+    t_star = np.clip(-rw / np.where(moving, ww, 1.0), 0.0, horizon)
+    t_star = np.where(moving, t_star, 0.0)
+    return centres + velocities * t_star[:, None], t_star

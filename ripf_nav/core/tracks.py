@@ -1,0 +1,402 @@
+"""
+Obstacle tracks: velocities of moving obstacles from successive obstacle lists, without ROS.
+
+An ``obstacles`` message (a MarkerArray) is the whole current list; a marker's ``ns`` and
+``id`` name its track, as the key ``f'{ns}/{id}'`` (:func:`ripf_nav.io.messages.marker_key`).
+Scan clusters have no names: :func:`track_circles` names them between scans where the
+association is unambiguous (:func:`associate`), then runs the same :func:`update_tracks`.
+
+How the node uses it (one call per received list, time from the header stamps)::
+
+    table = TrackTable.empty()
+    table, velocities, events = update_tracks(table, stamps, keys, centres, TrackParams())
+    for event in events:
+        log(event)                     # a restarted track, a key used twice
+
+Per track, with ``dt`` the stamp difference to the track's previous message (never receipt
+time) and ``a`` the track's *anchor*, its position when it last moved:
+
+1. ``dt <= 0`` (a repeated or older stamp): nothing changes; older than ``track_timeout``
+   (a clock that went back, a restarted simulation) starts the track over.
+2. Implied speed ``max(0, |c - p| - still_distance) / dt`` above ``max_track_speed`` (``p``
+   the previous position): the id was reused elsewhere; the track starts over at zero
+   velocity and an event says so.
+3. Moved (``|c - a| > still_distance``): the finite difference ``u = (c - a) / T`` over the
+   time ``T`` since the anchor, its speed clipped to ``max_track_speed``, feeds a first-order
+   filter of time constant ``tau = velocity_filter``::
+
+       v <- v_d + (1 - exp(-T / tau)) (u - v_d),      a <- c,
+
+   with ``v_d`` the decayed velocity of step 4 at this stamp.  For an obstacle at constant
+   velocity ``u`` seen from stamp ``t0`` on, every step moves, and the filter's error is
+   exactly ``|u| exp(-(t - t0) / tau)`` whatever the stamps' jitter.
+4. Not moved: the anchor stays (a slow obstacle's displacement accumulates until it counts),
+   and the velocity decays with the time since the anchor, after a hold of ``track_hold``::
+
+       v(t) = v exp(-max(0, t - t_anchor - track_hold) / track_decay),
+
+   so a person who stops is not predicted to walk on.  :func:`velocities_at` evaluates the
+   same decay at any time, for a list that stopped coming.
+
+A new key starts at zero velocity; a track not seen for ``track_timeout`` is forgotten.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+import math
+from typing import List, Sequence, Tuple
+
+import numpy as np
+
+from ripf_nav.core.schema import parameter, validate_fields
+
+
+@dataclass(frozen=True)
+class TrackParams:
+    """
+    Track filter and gates (defaults for marker lists at 10 Hz; reasons beside each).
+
+    People walk at 0.5-1.5 m/s; marker lists arrive at 10 Hz (0.1 s, jittered).
+    ``velocity_filter`` 0.3 s averages about three finite differences (motion-capture noise of
+    1 mm gives 0.014 m/s per difference) and reaches 95 % of a step in velocity in 0.9 s
+    (9 lists).  ``track_hold`` 0.2 s is two list periods, so a list that comes late does not
+    decay a walker; with ``track_decay`` 0.3 s a stopped walker's 1 m/s is below 0.05 m/s
+    1.1 s after its last step.  ``still_distance`` 5 mm is above motion-capture noise, below
+    a walker's 50 mm per list.  ``max_track_speed`` 3 m/s is twice a brisk walk, while an id
+    reused a metre away in one list implies 10 m/s.  ``association_gate`` 0.4 m: a walker at
+    1.5 m/s moves 0.3 m between 5 Hz scans, plus a few cm of cluster-centre noise.
+    ``track_timeout`` 1 s is ten lists.  Scan tracks need a larger ``still_distance``
+    (cluster centres move by centimetres between scans).
+    """
+
+    velocity_filter: float = parameter(0.3, 'Time constant of the first-order filter of each '
+                                       'track\'s finite-difference velocity (0: unfiltered)',
+                                       's', 0.0, 60.0)
+    track_hold: float = parameter(0.2, 'A track that stopped moving keeps its velocity this '
+                                  'long, then it decays', 's', 0.0, 60.0)
+    track_decay: float = parameter(0.3, 'Time constant of the decay to zero of a stopped '
+                                   'track\'s velocity', 's', 1e-3, 600.0)
+    still_distance: float = parameter(0.005, 'A track moved when it is further than this from '
+                                      'where it last moved (above position noise)', 'm',
+                                      0.0, 10.0)
+    max_track_speed: float = parameter(3.0, 'An implied speed above this means the id was '
+                                       'reused elsewhere: the track starts over', 'm/s',
+                                       0.01, 1e4)
+    association_gate: float = parameter(0.4, 'Scan clusters: largest distance between a '
+                                        'cluster and its match in the previous scan', 'm',
+                                        0.0, 100.0)
+    track_timeout: float = parameter(1.0, 'Tracks not seen for this long are forgotten', 's',
+                                     1e-3, 3600.0)
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+
+@dataclass(frozen=True, eq=False)
+class TrackTable:
+    """
+    Tracks, one row each; immutable (every update returns a new table).
+
+    ``keys`` names each row; ``positions`` ``(N, 2)`` [m] and ``stamps`` ``(N,)`` [s] are the
+    last message's; ``anchors`` ``(N, 2)`` [m] and ``last_change`` ``(N,)`` [s] where and when
+    the track last moved; ``velocities`` ``(N, 2)`` [m/s] the filtered velocity at
+    ``last_change`` (before decay: :func:`velocities_at`); ``serial`` counts the names
+    :func:`track_circles` has given.
+    """
+
+    keys: Tuple[str, ...]
+    positions: np.ndarray
+    stamps: np.ndarray
+    anchors: np.ndarray
+    last_change: np.ndarray
+    velocities: np.ndarray
+    serial: int = 0
+
+    @staticmethod
+    def empty() -> 'TrackTable':
+        """Return a table without tracks."""
+        return TrackTable((), np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), np.zeros(0),
+                          np.zeros((0, 2)))
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+
+def _decay(elapsed: np.ndarray, params: TrackParams) -> np.ndarray:
+    """Decay factor of a velocity ``elapsed`` seconds after its track last moved (step 4)."""
+    late = np.maximum(np.asarray(elapsed, float) - params.track_hold, 0.0)
+    return np.exp(-late / params.track_decay)
+
+
+def velocities_at(table: TrackTable, now: float, params: TrackParams) -> np.ndarray:
+    """
+    Return each track's velocity at time ``now``, decayed as in step 4 of the module docstring.
+
+    Parameters
+    ----------
+    table
+        The tracks.
+    now
+        Time [s] on the stamps' clock.
+    params
+        ``track_hold`` and ``track_decay``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N, 2)`` [m/s] in the table's order.
+
+    """
+    now = _finite('now', now)
+    return table.velocities * _decay(now - table.last_change, params)[:, None]
+
+
+def _finite(name: str, value) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} = {value!r} is not a number') from None
+    if not math.isfinite(number):
+        raise ValueError(f'{name} = {number!r} is not finite')
+    return number
+
+
+def _finite_array(name: str, value, shape: Tuple[int, ...]) -> np.ndarray:
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} is not an array of numbers') from None
+    if array.size == 0 and shape[0] == 0:
+        array = array.reshape(shape)
+    if array.shape != shape:
+        raise ValueError(f'{name} has shape {array.shape}, expected {shape}')
+    bad = ~np.isfinite(array)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0])
+        raise ValueError(f'{name}[{row}] = {array[row].tolist()} is not finite')
+    return array
+
+
+def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.ndarray,
+                  params: TrackParams) -> Tuple[TrackTable, np.ndarray, Tuple[str, ...]]:
+    """
+    Update the tracks with one obstacle list (the module docstring's steps 1-4).
+
+    Parameters
+    ----------
+    table
+        Tracks so far (:meth:`TrackTable.empty` at first).
+    stamp
+        Header stamp [s] of the list, a float, or ``(N,)`` one per obstacle.
+    keys
+        ``N`` track names (``f'{ns}/{id}'``); a key used more than once in one list is not
+        tracked (zero velocity, an event).
+    centres
+        ``(N, 2)`` obstacle centres [m].
+    params
+        The filter and its gates.
+
+    Returns
+    -------
+    table : TrackTable
+        The new tracks: this list's obstacles, then the others seen within ``track_timeout``.
+    velocities : numpy.ndarray
+        ``(N, 2)`` [m/s] in the order of ``keys``: finite, speeds at most ``max_track_speed``.
+    events : tuple of str
+        One line per restarted track or repeated key, for the log.
+
+    Raises
+    ------
+    ValueError
+        A stamp or centre is not finite, or the sizes differ; the message names the field.
+
+    """
+    keys = tuple(keys)
+    if not all(isinstance(key, str) for key in keys):
+        raise ValueError('keys must be strings')
+    n = len(keys)
+    centres = _finite_array('centres', centres, (n, 2))
+    stamps = np.asarray(stamp, dtype=float) if not np.isscalar(stamp) else None
+    if stamps is None or stamps.ndim == 0:
+        stamps = np.full(n, _finite('stamp', stamp))
+    else:
+        stamps = _finite_array('stamp', stamps, (n,))
+    events: List[str] = []
+    counts = Counter(keys)
+    repeated = np.array([counts[key] > 1 for key in keys], bool)
+    for key in sorted(key for key, count in counts.items() if count > 1):
+        events.append(f'track {key} not tracked: the key appears {counts[key]} times in one list')
+    index = {key: i for i, key in enumerate(table.keys)}
+    row = np.array([index.get(key, -1) for key in keys], np.int64)
+    known = (row >= 0) & ~repeated
+    old = np.where(known, row, 0)
+
+    t_prev = np.where(known, table.stamps[old] if len(table) else 0.0, 0.0)
+    dt = stamps - t_prev
+    keep = known & (dt <= 0.0) & (dt >= -params.track_timeout)      # step 1: nothing changes
+    back = known & (dt < -params.track_timeout)
+    fresh = known & (dt > 0.0) & (dt <= params.track_timeout)
+    jump = np.hypot(*(centres - table.positions[old]).T) if len(table) else np.zeros(n)
+    implied = np.maximum(jump - params.still_distance, 0.0) / np.where(fresh, dt, 1.0)
+    reused = fresh & (implied > params.max_track_speed)               # step 2
+    for i in np.flatnonzero(reused):
+        events.append(f'track {keys[i]} restarted: implied speed {implied[i]:.1f} m/s > '
+                      f'{params.max_track_speed!r}')
+    for i in np.flatnonzero(back):
+        events.append(f'track {keys[i]} restarted: stamp {-dt[i]:.3f} s older than its last')
+    going = fresh & ~reused
+
+    anchors = np.where(going[:, None], table.anchors[old] if len(table) else 0.0, centres)
+    changed = np.where(going, table.last_change[old] if len(table) else 0.0, stamps)
+    velocity = np.where(going[:, None], table.velocities[old] if len(table) else 0.0, 0.0)
+    since = stamps - changed
+    decayed = velocity * _decay(since, params)[:, None]
+    step = centres - anchors
+    moved = going & (np.hypot(*step.T) > params.still_distance)      # step 3
+    span = np.where(moved, since, 1.0)
+    measured = step / span[:, None]
+    speed = np.hypot(*measured.T)
+    measured *= np.minimum(1.0, params.max_track_speed / np.maximum(speed, 1e-300))[:, None]
+    if params.velocity_filter > 0.0:
+        gain = -np.expm1(-span / params.velocity_filter)
+    else:
+        gain = np.ones(n)
+    filtered = decayed + gain[:, None] * (measured - decayed)
+    velocity = np.where(moved[:, None], filtered, velocity)
+    anchors = np.where(moved[:, None], centres, anchors)
+    changed = np.where(moved, stamps, changed)
+    positions = centres.copy()
+    if keep.any():                                                    # step 1 rows: as they were
+        k = old[keep]
+        positions[keep], stamps = table.positions[k], stamps.copy()
+        stamps[keep], anchors[keep] = table.stamps[k], table.anchors[k]
+        changed[keep], velocity[keep] = table.last_change[k], table.velocities[k]
+    out = velocity * _decay(stamps - changed, params)[:, None]
+    out[repeated] = 0.0
+
+    now = float(stamps.max()) if n else -math.inf
+    listed = set(keys)
+    rest = [i for i, key in enumerate(table.keys) if key not in listed
+            and (n == 0 or abs(now - table.stamps[i]) <= params.track_timeout)]
+    mine = np.flatnonzero(~repeated)
+    new_table = TrackTable(
+        tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
+        np.concatenate([positions[mine], table.positions[rest]]).reshape(-1, 2),
+        np.concatenate([stamps[mine], table.stamps[rest]]),
+        np.concatenate([anchors[mine], table.anchors[rest]]).reshape(-1, 2),
+        np.concatenate([changed[mine], table.last_change[rest]]),
+        np.concatenate([velocity[mine], table.velocities[rest]]).reshape(-1, 2),
+        table.serial)
+    return new_table, out, tuple(events)
+
+
+def associate(previous_centres: np.ndarray, centres: np.ndarray, gate: float) -> np.ndarray:
+    """
+    Match each cluster to one of the previous scan's, only where that is unambiguous.
+
+    With ``d(i, j) = |centres[i] - previous_centres[j]|``, cluster ``i`` is matched to ``j``
+    exactly when ``j`` is the only previous cluster with ``d(i, j) <= gate`` and ``i`` is the
+    only cluster with ``d(i, j) <= gate``.  Then ``j`` is also the nearest neighbour of ``i``
+    and ``i`` of ``j`` (mutual nearest neighbours), with no second candidate within the gate
+    on either side; a tie is two candidates.  Every other cluster is unmatched (``-1``) and
+    starts a new track.  To follow moving clusters pass the previous centres moved on by their
+    velocities to this scan's time (:func:`track_circles` does).
+
+    Parameters
+    ----------
+    previous_centres
+        ``(M, 2)`` [m].
+    centres
+        ``(N, 2)`` [m].
+    gate
+        Largest matching distance [m], finite and >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N,)`` int64: the index into ``previous_centres`` of each cluster's match, or -1.
+
+    Raises
+    ------
+    ValueError
+        A centre or the gate is not finite (the message names it).
+
+    """
+    gate = _finite('gate', gate)
+    if gate < 0.0:
+        raise ValueError(f'gate = {gate!r} must be >= 0')
+    previous = _finite_array('previous_centres', previous_centres,
+                             (len(np.asarray(previous_centres).reshape(-1, 2)), 2))
+    current = _finite_array('centres', centres, (len(np.asarray(centres).reshape(-1, 2)), 2))
+    match = np.full(len(current), -1, np.int64)
+    if len(previous) == 0 or len(current) == 0:
+        return match
+    near = np.hypot(*(current[:, None, :] - previous[None, :, :]).transpose(2, 0, 1)) <= gate
+    only = (near.sum(axis=1) == 1)[:, None] & (near.sum(axis=0) == 1)[None, :] & near
+    rows, cols = np.nonzero(only)
+    match[rows] = cols
+    return match
+
+
+def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: TrackParams,
+                  prefix: str = 'scan'
+                  ) -> Tuple[TrackTable, Tuple[str, ...], np.ndarray, Tuple[str, ...]]:
+    """
+    Name one scan's clusters by association with the previous scan's, then update the tracks.
+
+    The previous scan's tracks (keys ``prefix/<n>``) are moved on to ``stamp`` with their
+    velocities (:func:`velocities_at`) and matched by :func:`associate` within
+    ``params.association_gate``; a matched cluster keeps its track's key, the others get new
+    keys ``prefix/<serial>``.  Unmatched tracks of the previous scan are dropped (a scan's
+    clusters replace the previous scan's); tracks with other keys are left to
+    :func:`update_tracks`.
+
+    Parameters
+    ----------
+    table
+        Tracks so far (marker tracks may share it).
+    stamp
+        Scan stamp [s].
+    centres
+        ``(N, 2)`` cluster centres [m] (e.g. one circle per cluster).
+    params
+        Filter and gates; see :class:`TrackParams` for scan values.
+    prefix
+        Key prefix of scan tracks.
+
+    Returns
+    -------
+    table : TrackTable
+        The new tracks.
+    keys : tuple of str
+        The key of each cluster.
+    velocities : numpy.ndarray
+        ``(N, 2)`` [m/s].
+    events : tuple of str
+        As :func:`update_tracks`.
+
+    """
+    stamp = _finite('stamp', stamp)
+    current = _finite_array('centres', centres, (len(np.asarray(centres).reshape(-1, 2)), 2))
+    mine = np.array([key.startswith(prefix + '/') for key in table.keys], bool)
+    lead = np.clip(stamp - table.stamps, 0.0, None)[:, None]
+    predicted = table.positions + velocities_at(table, stamp, params) * lead
+    prior = np.flatnonzero(mine)
+    match = associate(predicted[prior], current, params.association_gate)
+    serial = table.serial
+    keys = []
+    for j in match:
+        if j >= 0:
+            keys.append(table.keys[prior[j]])
+        else:
+            keys.append(f'{prefix}/{serial}')
+            serial += 1
+    kept = set(keys)
+    stay = np.array([not m or key in kept for m, key in zip(mine, table.keys)], bool)
+    base = TrackTable(tuple(k for k, s in zip(table.keys, stay) if s), table.positions[stay],
+                      table.stamps[stay], table.anchors[stay], table.last_change[stay],
+                      table.velocities[stay], serial)
+    new_table, velocities, events = update_tracks(base, stamp, keys, current, params)
+    return new_table, tuple(keys), velocities, events
