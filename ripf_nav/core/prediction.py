@@ -94,5 +94,5 @@ def closest_approach(robot_position: np.ndarray, robot_velocity: np.ndarray,
     rw = np.einsum('ij,ij->i', r, w)
     moving = ww >= MIN_RELATIVE_SPEED ** 2
     t_star = np.clip(-rw / np.where(moving, ww, 1.0), 0.0, horizon)
-    t_star = np.where(moving, t_star, 0.0)
+    t_star = np.where(moving & np.isfinite(t_star), t_star, 0.0)   # inf / inf past 1e154 m
     return centres + velocities * t_star[:, None], t_star

@@ -72,6 +72,12 @@ _SCALE_X = struct.Struct('<d')
 #: One marker as an obstacle list needs it: (frame_id, type, action, x, y, scale.x).
 MarkerRow = Tuple[str, int, int, float, float, float]
 
+#: A :data:`MarkerRow` with the marker's track and time after it: (frame_id, type, action, x, y,
+#: scale.x, ns, id, header.stamp.sec, header.stamp.nanosec).
+MarkerTrackRow = Tuple[str, int, int, float, float, float, str, int, int, int]
+
+_STAMP_ID = struct.Struct('<iI')
+
 
 def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
     """
@@ -82,6 +88,24 @@ def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
     skipped by their length without checking their content, so it takes a few malformed arrays
     that a full deserialiser refuses; the fields it returns are the ones a full deserialiser
     reads.
+    """
+    return _walk_markers(raw, False)
+
+
+def decode_marker_tracks(raw: bytes) -> Optional[List[MarkerTrackRow]]:
+    """
+    Return each marker's :data:`MarkerTrackRow`: the obstacle row, then ``ns``, ``id`` and stamp.
+
+    As :func:`decode_marker_array` (the same walk), and ``ns`` must also carry its NUL and be
+    UTF-8, else None.  ``f'{ns}/{id}'`` names the marker's track
+    (:func:`ripf_nav.io.messages.tracked_obstacles_from_rows`).
+    """
+    return _walk_markers(raw, True)
+
+
+def _walk_markers(raw: bytes, keyed: bool) -> Optional[list]:
+    """
+    Walk a MarkerArray's CDR for the fields of :data:`MarkerRow` (and more when ``keyed``).
 
     Offsets ``at`` are absolute; alignment is relative to the payload start (byte 4).  Every
     length read is checked against the buffer before it is used.
@@ -108,19 +132,27 @@ def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
                 raise IndexError('sequence past the end')
         return at
 
-    rows: List[MarkerRow] = []
+    rows: list = []
     try:
         count = u32(raw, _ENCAPSULATION)[0]
         at = _ENCAPSULATION + 4
         for _ in range(count):
             at = (at + 3) & -4                  # offsets from 4 align like offsets from 0
+            head = at
             start = at + 12                     # stamp 8, frame_id length 4
             at = after_string(at + 8)
             if at == start or raw[at - 1] != 0:
                 return None                     # a string without its terminator
             frame_id = raw[start:at - 1].decode('utf-8')
-            at = after_string((at + 3) & -4)    # ns
+            ns_at = (at + 3) & -4
+            at = after_string(ns_at)            # ns
+            if keyed:
+                if at == ns_at + 4 or raw[at - 1] != 0:
+                    return None
+                ns = raw[ns_at + 4:at - 1].decode('utf-8')
             at = (at + 3) & -4
+            if keyed:
+                marker_id = _TYPE_ACTION.unpack_from(raw, at)[0]
             kind, action = _TYPE_ACTION.unpack_from(raw, at + 4)
             at = _ENCAPSULATION + ((at + 12 - _ENCAPSULATION + 7) & -8)
             if at + 80 > end:
@@ -142,7 +174,12 @@ def decode_marker_array(raw: bytes) -> Optional[List[MarkerRow]]:
             at += 1                             # mesh_use_embedded_materials
             if at > end:
                 return None
-            rows.append((frame_id, kind, action, x, y, scale_x))
+            if keyed:
+                sec, nanosec = _STAMP_ID.unpack_from(raw, head)
+                rows.append((frame_id, kind, action, x, y, scale_x, ns, marker_id, sec,
+                             nanosec))
+            else:
+                rows.append((frame_id, kind, action, x, y, scale_x))
     except (IndexError, UnicodeDecodeError, struct.error):
         return None
     return rows

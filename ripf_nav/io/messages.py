@@ -16,7 +16,7 @@ from typing import Iterable, Tuple
 import numpy as np
 
 from ripf_nav.core.session import Pose2D
-from ripf_nav.io.cdr import MarkerRow
+from ripf_nav.io.cdr import MarkerRow, MarkerTrackRow
 
 #: Quaternions with a norm in this range are normalised; others are rejected.
 QUATERNION_NORM_RANGE = (0.5, 2.0)
@@ -113,6 +113,54 @@ def obstacles_from_rows(rows: Iterable[MarkerRow]) -> Tuple[np.ndarray, np.ndarr
         radii.append(scale_x / 2.0)
         frame = frame or frame_id
     return np.array(centres, float).reshape(-1, 2), np.array(radii, float), frame
+
+
+def marker_key(ns: str, marker_id: int) -> str:
+    """Return the track name ``f'{ns}/{id}'`` of a marker (same ns and id: same obstacle)."""
+    return f'{ns}/{marker_id}'
+
+
+def tracked_obstacles_from_msg(msg) -> Tuple[np.ndarray, np.ndarray, str, Tuple[str, ...],
+                                             np.ndarray]:
+    """
+    Do :func:`tracked_obstacles_from_rows` for a MarkerArray message object (rclpy or rosbags).
+
+    The full deserialiser's path, when :func:`ripf_nav.io.cdr.decode_marker_tracks` returns
+    None.
+    """
+    return tracked_obstacles_from_rows([
+        (m.header.frame_id, m.type, m.action, m.pose.position.x, m.pose.position.y, m.scale.x,
+         m.ns, m.id, m.header.stamp.sec, m.header.stamp.nanosec) for m in msg.markers])
+
+
+def tracked_obstacles_from_rows(rows: Iterable[MarkerTrackRow]
+                                ) -> Tuple[np.ndarray, np.ndarray, str, Tuple[str, ...],
+                                           np.ndarray]:
+    """
+    Do :func:`obstacles_from_rows` and also name each obstacle's track and time.
+
+    Parameters
+    ----------
+    rows
+        :data:`ripf_nav.io.cdr.MarkerTrackRow` per marker
+        (:func:`ripf_nav.io.cdr.decode_marker_tracks`).
+
+    Returns
+    -------
+    centres, radii, frame_id
+        As :func:`obstacles_from_rows` (the same obstacles, in the same order).
+    keys : tuple of str
+        :func:`marker_key` of each obstacle, for :func:`ripf_nav.core.tracks.update_tracks`.
+    stamps : numpy.ndarray
+        ``(N,)`` header stamp of each obstacle's marker [s].
+
+    """
+    rows = [row for row in rows
+            if row[2] == MARKER_ADD and row[1] in (MARKER_CYLINDER, MARKER_SPHERE)]
+    centres, radii, frame = obstacles_from_rows(row[:6] for row in rows)
+    keys = tuple(marker_key(row[6], row[7]) for row in rows)
+    stamps = np.array([row[8] + row[9] * 1e-9 for row in rows], float)
+    return centres, radii, frame, keys, stamps
 
 
 def command_from_msg(msg) -> Tuple[float, float]:
