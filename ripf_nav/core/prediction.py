@@ -28,9 +28,12 @@ def _finite(name: str, value, shape) -> np.ndarray:
         array = array.reshape(shape)
     if array.shape != tuple(shape):
         raise ValueError(f'{name} has shape {array.shape}, expected {tuple(shape)}')
-    if not np.isfinite(array).all():
-        raise ValueError(f'{name} is not finite: {array.tolist()}' if array.size <= 4 else
-                         f'{name}[{int(np.argwhere(~np.isfinite(array))[0][0])}] is not finite')
+    bad = ~np.isfinite(array)
+    if bad.any():
+        if array.ndim == 1:
+            raise ValueError(f'{name} = {array.tolist()} is not finite')
+        row = int(np.argwhere(bad)[0][0])
+        raise ValueError(f'{name}[{row}] = {array[row].tolist()} is not finite')
     return array
 
 
