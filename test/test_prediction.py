@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.prediction import closest_approach
+from ripf_nav.core.prediction import closest_approach, MIN_RELATIVE_SPEED
 
 
 def test_a_person_crossing_in_front_is_placed_where_it_crosses():
@@ -48,7 +48,7 @@ def test_closest_approach_is_no_worse_than_a_fine_time_grid(p, vr, c, vo, horizo
     grid = np.linspace(0.0, horizon, 20001)
     separation = np.hypot(*((c - p)[None, :] + grid[:, None] * (vo - vr)[None, :]).T)
     at_star = math.hypot(*((c - p) + t_star[0] * (vo - vr)))
-    assert at_star <= separation.min() + 1e-9
+    assert at_star <= separation.min() + 1e-9 + MIN_RELATIVE_SPEED * horizon
 
 
 def test_vectorised_over_obstacles_equals_one_at_a_time_and_n_zero_works():

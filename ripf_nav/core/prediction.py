@@ -15,8 +15,9 @@ from typing import Tuple
 
 import numpy as np
 
-#: Relative speeds [m/s] below this count as zero (t* = 0): avoids 0 / 0.
-MIN_RELATIVE_SPEED = 1e-6
+#: Relative speeds [m/s] below this count as zero (t* = 0): avoids 0 / 0, and the separation
+#: at t* is then within ``MIN_RELATIVE_SPEED * horizon`` of the smallest.
+MIN_RELATIVE_SPEED = 1e-9
 
 
 def _finite(name: str, value, shape) -> np.ndarray:
