@@ -28,9 +28,8 @@ def same(a, b):
                for x, y in zip(a, b, strict=True))
 
 
-def marker(draw_or_values):
-    """A rosbags Marker from a dict of the fields that vary."""
-    v = draw_or_values
+def marker(v):
+    """Return a rosbags Marker from a dict of the fields that vary."""
     time = T['builtin_interfaces/msg/Time']
     return T['visualization_msgs/msg/Marker'](
         header=T['std_msgs/msg/Header'](stamp=time(sec=v['sec'], nanosec=v['nanosec']),
@@ -85,8 +84,8 @@ def test_keyed_walk_equals_rosbags_and_the_plain_walk(values, cut):
 
 
 def test_an_ns_without_its_terminator_is_left_to_the_full_deserialiser():
-    values = dict(sec=1, nanosec=2, frame='world', ns='people', id=3, type=3, action=0,
-                  x=1.0, y=2.0, scale=0.5, points=0, text='')
+    values = {'sec': 1, 'nanosec': 2, 'frame': 'world', 'ns': 'people', 'id': 3, 'type': 3,
+              'action': 0, 'x': 1.0, 'y': 2.0, 'scale': 0.5, 'points': 0, 'text': ''}
     raw = bytearray(STORE.serialize_cdr(T[MARKER](markers=[marker(values)]), MARKER))
     at = 4 + 4 + 8                                   # count, stamp
     at += 4 + struct.unpack_from('<I', raw, at)[0]   # frame_id

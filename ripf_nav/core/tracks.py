@@ -71,13 +71,13 @@ class TrackParams:
     (cluster centres move by centimetres between scans).
     """
 
-    velocity_filter: float = parameter(0.3, 'Time constant of the first-order filter of each '
-                                       'track\'s finite-difference velocity (0: unfiltered)',
-                                       's', 0.0, 60.0)
+    velocity_filter: float = parameter(0.3, 'Time constant of the first-order filter of the '
+                                       'finite-difference velocity (0: unfiltered)', 's', 0.0,
+                                       60.0)
     track_hold: float = parameter(0.2, 'A track that stopped moving keeps its velocity this '
                                   'long, then it decays', 's', 0.0, 60.0)
-    track_decay: float = parameter(0.3, 'Time constant of the decay to zero of a stopped '
-                                   'track\'s velocity', 's', 1e-3, 600.0)
+    track_decay: float = parameter(0.3, 'Time constant of the decay to zero of the velocity '
+                                   'of a stopped track', 's', 1e-3, 600.0)
     still_distance: float = parameter(0.005, 'A track moved when it is further than this from '
                                       'where it last moved (above position noise)', 'm',
                                       0.0, 10.0)
@@ -218,11 +218,8 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
         raise ValueError('keys must be strings')
     n = len(keys)
     centres = _finite_array('centres', centres, (n, 2))
-    stamps = np.asarray(stamp, dtype=float) if not np.isscalar(stamp) else None
-    if stamps is None or stamps.ndim == 0:
-        stamps = np.full(n, _finite('stamp', stamp))
-    else:
-        stamps = _finite_array('stamp', stamps, (n,))
+    scalar = np.isscalar(stamp) or np.ndim(stamp) == 0
+    stamps = np.full(n, _finite('stamp', stamp)) if scalar else _finite_array('stamp', stamp, (n,))
     events: List[str] = []
     counts = Counter(keys)
     repeated = np.array([counts[key] > 1 for key in keys], bool)
