@@ -275,8 +275,9 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
 
     now = float(stamps.max()) if n else -math.inf
     listed = set(keys)
-    rest = [i for i, key in enumerate(table.keys) if key not in listed
-            and (n == 0 or abs(now - table.stamps[i]) <= params.track_timeout)]
+    absent = np.array([key not in listed for key in table.keys], bool).reshape(-1)
+    rest = np.flatnonzero(absent & ((n == 0) | (np.abs(now - table.stamps)
+                                                <= params.track_timeout)))
     mine = np.flatnonzero(~repeated)
     new_table = TrackTable(
         tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
