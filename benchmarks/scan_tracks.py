@@ -33,7 +33,7 @@ CHOICES = {
     'default (still 5 mm, filter 0.3 s)': TrackParams(),
     'still 2 cm': TrackParams(still_distance=0.02),
     'still 3 cm, filter 0.5 s': TrackParams(still_distance=0.03, velocity_filter=0.5),
-    'still 5 cm, filter 0.5 s': TrackParams(still_distance=0.05, velocity_filter=0.5),
+    'for_scans(): still 5 cm, filter 0.5 s': TrackParams.for_scans(),
 }
 
 

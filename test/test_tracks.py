@@ -8,10 +8,12 @@ obstacles, and a loop-by-loop reading of :func:`associate`'s definition.
 
 import math
 
+from benchmarks.scan_tracks import run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
+from ripf_nav.core.lidar import LidarParams
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.tracks import (associate, track_circles, TrackParams, TrackTable,
                                   update_tracks, velocities_at)
@@ -230,6 +232,8 @@ def test_associate_matches_only_unambiguous_pairs():
     assert associate([[0, 0]], np.zeros((0, 2)), gate).shape == (0,)
     with pytest.raises(ValueError, match=r'previous_centres\[0\]'):
         associate([[math.nan, 0]], [[0, 0]], gate)
+    with pytest.raises(ValueError, match=r'centres has shape \(3,\), expected \(-1, 2\)'):
+        associate([[0, 0]], [1.0, 2.0, 3.0], gate)
     with pytest.raises(ValueError, match='gate'):
         associate([[0, 0]], [[0, 0]], -1.0)
 
@@ -271,3 +275,12 @@ def test_scan_clusters_that_come_too_close_start_new_tracks():
     table, keys2, v, _ = track_circles(table, 0.4, [[0.25, 0.0], [0.35, 0.0]], PARAMS)
     assert set(keys2).isdisjoint(keys0) and np.array_equal(v, np.zeros((2, 2)))
     assert set(table.keys) == set(keys2)                         # the unmatched ones dropped
+
+
+@pytest.mark.parametrize('model', ['lds-01', 'lds-02'])
+def test_simulated_scans_give_still_posts_no_speed_and_the_person_its_velocity(model):
+    """End to end: simulated LiDAR, scan_to_circles, track_circles with for_scans()."""
+    results = [run(seed, LidarParams(model=model), TrackParams.for_scans()) for seed in range(3)]
+    assert all(r['post_speed'] == 0.0 for r in results), [r['post_speed'] for r in results]
+    errors = np.concatenate([r['person_err'] for r in results])
+    assert len(errors) > 20 and np.median(errors) < 0.1 and errors.max() < 0.35, errors

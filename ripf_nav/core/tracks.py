@@ -67,13 +67,11 @@ class TrackParams:
     a walker's 50 mm per list.  ``max_track_speed`` 3 m/s is twice a brisk walk, while an id
     reused a metre away in one list implies 10 m/s.  ``association_gate`` 0.4 m: a walker at
     1.5 m/s moves 0.3 m between 5 Hz scans, plus a few cm of cluster-centre noise.
-    ``track_timeout`` 1 s is ten lists.  Scan tracks need a larger ``still_distance``
-    (cluster centres move by centimetres between scans).
+    ``track_timeout`` 1 s is ten lists.  Scan tracks: :meth:`for_scans`.
     """
 
-    velocity_filter: float = parameter(0.3, 'Time constant of the first-order filter of the '
-                                       'finite-difference velocity (0: unfiltered)', 's', 0.0,
-                                       60.0)
+    velocity_filter: float = parameter(0.3, 'Time constant of the filter of the finite-'
+                                       'difference velocity (0: unfiltered)', 's', 0.0, 60.0)
     track_hold: float = parameter(0.2, 'A track that stopped moving keeps its velocity this '
                                   'long, then it decays', 's', 0.0, 60.0)
     track_decay: float = parameter(0.3, 'Time constant of the decay to zero of the velocity '
@@ -92,6 +90,16 @@ class TrackParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+
+    @staticmethod
+    def for_scans() -> 'TrackParams':
+        """
+        Return the parameters chosen for scan clusters by ``benchmarks/scan_tracks.py``.
+
+        Cluster centres move by centimetres between scans: with ``still_distance`` 5 cm and
+        ``velocity_filter`` 0.5 s static posts read no speed (the defaults: 0.07 m/s).
+        """
+        return TrackParams(still_distance=0.05, velocity_filter=0.5)
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,30 +161,25 @@ def velocities_at(table: TrackTable, now: float, params: TrackParams) -> np.ndar
     return table.velocities * _decay(now - table.last_change, params)[:, None]
 
 
-def _finite(name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} = {value!r} is not a number') from None
-    if not math.isfinite(number):
-        raise ValueError(f'{name} = {number!r} is not finite')
-    return number
-
-
-def _finite_array(name: str, value, shape: Tuple[int, ...]) -> np.ndarray:
+def _finite(name: str, value, shape: tuple = ()):
+    """Return a finite float (``shape`` ``()``) or array (``(None, 2)``: any row count)."""
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f'{name} is not an array of numbers') from None
-    if array.size == 0 and shape[0] == 0:
+        raise ValueError(f'{name} = {value!r} is not a number') from None
+    if shape and shape[0] is None:
+        shape = (len(array) if array.ndim == 2 else 0 if array.size == 0 else -1,) + shape[1:]
+    if array.size == 0 and shape and shape[0] == 0:
         array = array.reshape(shape)
     if array.shape != shape:
         raise ValueError(f'{name} has shape {array.shape}, expected {shape}')
     bad = ~np.isfinite(array)
+    if bad.any() and not shape:
+        raise ValueError(f'{name} = {float(array)!r} is not finite')
     if bad.any():
         row = int(np.argwhere(bad)[0][0])
         raise ValueError(f'{name}[{row}] = {array[row].tolist()} is not finite')
-    return array
+    return array if shape else float(array)
 
 
 def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.ndarray,
@@ -217,14 +220,13 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
     if not all(isinstance(key, str) for key in keys):
         raise ValueError('keys must be strings')
     n = len(keys)
-    centres = _finite_array('centres', centres, (n, 2))
-    scalar = np.isscalar(stamp) or np.ndim(stamp) == 0
-    stamps = np.full(n, _finite('stamp', stamp)) if scalar else _finite_array('stamp', stamp, (n,))
-    events: List[str] = []
+    centres = _finite('centres', centres, (n, 2))
+    scalar = np.isscalar(stamp) or np.ndim(stamp) == 0       # one stamp, or one per obstacle
+    stamps = np.full(n, _finite('stamp', stamp)) if scalar else _finite('stamp', stamp, (n,))
     counts = Counter(keys)
     repeated = np.array([counts[key] > 1 for key in keys], bool)
-    for key in sorted(key for key, count in counts.items() if count > 1):
-        events.append(f'track {key} not tracked: the key appears {counts[key]} times in one list')
+    events: List[str] = [f'track {key} not tracked: the key appears {count} times in one list'
+                         for key, count in sorted(counts.items()) if count > 1]
     index = {key: i for i, key in enumerate(table.keys)}
     row = np.array([index.get(key, -1) for key in keys], np.int64)
     known = (row >= 0) & ~repeated
@@ -238,11 +240,10 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
     jump = np.hypot(*(centres - table.positions[old]).T) if len(table) else np.zeros(n)
     implied = np.maximum(jump - params.still_distance, 0.0) / np.where(fresh, dt, 1.0)
     reused = fresh & (implied > params.max_track_speed)               # step 2
-    for i in np.flatnonzero(reused):
-        events.append(f'track {keys[i]} restarted: implied speed {implied[i]:.1f} m/s > '
-                      f'{params.max_track_speed!r}')
-    for i in np.flatnonzero(back):
-        events.append(f'track {keys[i]} restarted: stamp {-dt[i]:.3f} s older than its last')
+    events += [f'track {keys[i]} restarted: implied speed {implied[i]:.1f} m/s > '
+               f'{params.max_track_speed!r}' for i in np.flatnonzero(reused)]
+    events += [f'track {keys[i]} restarted: stamp {-dt[i]:.3f} s older than its last'
+               for i in np.flatnonzero(back)]
     going = fresh & ~reused
 
     anchors = np.where(going[:, None], table.anchors[old] if len(table) else 0.0, centres)
@@ -325,9 +326,8 @@ def associate(previous_centres: np.ndarray, centres: np.ndarray, gate: float) ->
     gate = _finite('gate', gate)
     if gate < 0.0:
         raise ValueError(f'gate = {gate!r} must be >= 0')
-    previous = _finite_array('previous_centres', previous_centres,
-                             (len(np.asarray(previous_centres).reshape(-1, 2)), 2))
-    current = _finite_array('centres', centres, (len(np.asarray(centres).reshape(-1, 2)), 2))
+    previous = _finite('previous_centres', previous_centres, (None, 2))
+    current = _finite('centres', centres, (None, 2))
     match = np.full(len(current), -1, np.int64)
     if len(previous) == 0 or len(current) == 0:
         return match
@@ -377,7 +377,7 @@ def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: 
 
     """
     stamp = _finite('stamp', stamp)
-    current = _finite_array('centres', centres, (len(np.asarray(centres).reshape(-1, 2)), 2))
+    current = _finite('centres', centres, (None, 2))
     mine = np.array([key.startswith(prefix + '/') for key in table.keys], bool)
     lead = np.clip(stamp - table.stamps, 0.0, None)[:, None]
     predicted = table.positions + velocities_at(table, stamp, params) * lead
