@@ -87,6 +87,9 @@ def test_a_list_that_stops_coming_decays_only_after_the_hold():
     assert np.hypot(*velocities_at(table, last + 1.1, PARAMS)[0]) < 0.05
     with pytest.raises(ValueError, match='now'):
         velocities_at(table, math.nan, PARAMS)
+    other, _, _ = update_tracks(table, last, ['b/1'], [[5.0, 5.0]], PARAMS)
+    ordered = velocities_at(other, last + 0.1, PARAMS, keys=['b/1', 'gone/0', 'obstacles/3'])
+    assert np.array_equal(ordered, [[0.0, 0.0], [0.0, 0.0], table.velocities[0]])
 
 
 def test_a_slow_obstacle_is_not_mistaken_for_a_stopped_one():

@@ -39,6 +39,9 @@ time) and ``a`` the track's *anchor*, its position when it last moved:
    same decay at any time, for a list that stopped coming.
 
 A new key starts at zero velocity; a track not seen for ``track_timeout`` is forgotten.
+
+The module is over 400 lines because the filter, the association of scan clusters and their
+naming share one table and one set of input checks; about half of it is docstrings.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 import math
-from typing import List, Sequence, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -138,9 +141,10 @@ def _decay(elapsed: np.ndarray, params: TrackParams) -> np.ndarray:
     return np.exp(-late / params.track_decay)
 
 
-def velocities_at(table: TrackTable, now: float, params: TrackParams) -> np.ndarray:
+def velocities_at(table: TrackTable, now: float, params: TrackParams,
+                  keys: Optional[Sequence[str]] = None) -> np.ndarray:
     """
-    Return each track's velocity at time ``now``, decayed as in step 4 of the module docstring.
+    Return track velocities at time ``now``, decayed as in step 4 of the module docstring.
 
     Parameters
     ----------
@@ -150,15 +154,24 @@ def velocities_at(table: TrackTable, now: float, params: TrackParams) -> np.ndar
         Time [s] on the stamps' clock.
     params
         ``track_hold`` and ``track_decay``.
+    keys
+        Tracks to return, in this order (an unknown key: zero); None: every track.
 
     Returns
     -------
     numpy.ndarray
-        ``(N, 2)`` [m/s] in the table's order.
+        ``(N, 2)`` [m/s] in the order of ``keys`` (None: the table's).
 
     """
     now = _finite('now', now)
-    return table.velocities * _decay(now - table.last_change, params)[:, None]
+    velocities = table.velocities * _decay(now - table.last_change, params)[:, None]
+    if keys is None:
+        return velocities
+    index = {key: i for i, key in enumerate(table.keys)}
+    rows = np.array([index.get(key, -1) for key in keys], np.int64)
+    out = np.zeros((len(rows), 2))
+    out[rows >= 0] = velocities[rows[rows >= 0]]
+    return out
 
 
 def _finite(name: str, value, shape: tuple = ()):
