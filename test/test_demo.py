@@ -15,9 +15,9 @@ from rosbags.typesys import get_typestore, Stores
 import yaml
 
 pytestmark = pytest.mark.ros
-LOOP_TOPICS = {'/pose', '/goal_pose', '/obstacles', '/cmd_vel', '/odom', '/diagnostics',
-               '/ripf_planner/markers', '/ripf_planner/path', '/ripf_planner/parameters',
-               '/clock'}
+LOOP_TOPICS = {'/pose', '/goal_pose', '/obstacles', '/scan', '/cmd_vel', '/odom',
+               '/diagnostics', '/ripf_planner/markers', '/ripf_planner/path',
+               '/ripf_planner/parameters', '/clock'}
 MOCAP_RATE = 100.0
 
 

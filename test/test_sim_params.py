@@ -104,15 +104,21 @@ def test_no_draws_without_noise_so_the_stream_is_untouched():
 
 
 def test_noise_and_disturbance_streams_are_independent_and_reproducible():
-    noise, disturbance = sim_streams(0)
-    a, b = noise.normal(size=1000), disturbance.normal(size=1000)
-    assert not np.allclose(a, b)
+    noise, disturbance, scan = sim_streams(0)
+    a, b, c = noise.normal(size=1000), disturbance.normal(size=1000), scan.normal(size=1000)
+    assert not np.allclose(a, b) and not np.allclose(b, c)
     assert abs(np.corrcoef(a, b)[0, 1]) < 0.15       # 1000 independent pairs: |r| ~ 0.03
-    noise2, disturbance2 = sim_streams(0)
+    assert abs(np.corrcoef(b, c)[0, 1]) < 0.15 and abs(np.corrcoef(a, c)[0, 1]) < 0.15
+    noise2, disturbance2, scan2 = sim_streams(0)
     assert np.array_equal(noise2.normal(size=1000), a)
-    # drawing noise does not shift the disturbance stream
+    # drawing noise does not shift the disturbance or scan stream
     assert np.array_equal(disturbance2.normal(size=1000), b)
+    assert np.array_equal(scan2.normal(size=1000), c)
     assert not np.array_equal(sim_streams(1)[0].normal(size=10), a[:10])
+    # the scan's stream left the two older ones as they were (recorded runs stay reproducible)
+    old_noise, old_disturbance = np.random.SeedSequence(0).spawn(2)
+    assert np.array_equal(np.random.default_rng(old_noise).normal(size=1000), a)
+    assert np.array_equal(np.random.default_rng(old_disturbance).normal(size=1000), b)
 
 
 @settings(max_examples=60, deadline=None)

@@ -16,11 +16,15 @@ from typing import Tuple
 import numpy as np
 
 from ripf_nav.core.controller import CONTROLLER_MODES
+from ripf_nav.core.lidar import LIDAR_MODELS, LidarParams
 from ripf_nav.core.mocap import MocapParams
 from ripf_nav.core.schema import parameter, validate_fields
 
 #: Seeds are stored in ROS integer parameters and fed to numpy's SeedSequence.
 MAX_SEED = 2**63 - 1
+#: [m] radius of the circle another simulated robot presents to a LiDAR (the Burger's
+#: footprint, the planner's default ``robot_radius``)
+ROBOT_RADIUS = 0.105
 
 
 @dataclass(frozen=True)
@@ -62,8 +66,27 @@ class SimParams:
                                    'volatile) each time a new subscriber matches',
                                    runtime=False)
 
+    publish_scan: bool = parameter(True, 'Publish a simulated LiDAR scan on scan (360 degrees, '
+                                   'ray-cast against the obstacles, walls and other robots at '
+                                   "each beam's time)", runtime=False)
+    lidar_model: str = parameter('lds-01', 'Simulated LiDAR: lds-01 (5 Hz, 360 beams, '
+                                 '0.12-3.5 m, +inf beyond range) or lds-02 (varying beam count, '
+                                 'NaN bins, range_max field 100)', choices=LIDAR_MODELS,
+                                 runtime=False)
+    scan_frame_id: str = parameter('base_scan', 'Frame of the scan (tb3_0/base_scan for a '
+                                   'namespaced robot)', runtime=False)
+    scan_offset: Tuple[float, ...] = parameter((-0.032, 0.0, 0.0), 'x, y, yaw of the LiDAR '
+                                               'frame in the axle frame (Burger base_scan)',
+                                               'm, m, rad', -100.0, 100.0, length=(3,),
+                                               runtime=False)
+
     def __post_init__(self) -> None:
         validate_fields(self)
+
+    @property
+    def lidar(self) -> LidarParams:
+        """Return the simulated LiDAR's part of the parameters."""
+        return LidarParams(model=self.lidar_model, scan_offset=self.scan_offset)
 
     @property
     def mocap(self) -> MocapParams:
@@ -73,9 +96,9 @@ class SimParams:
                            dropout_duration=self.dropout_duration)
 
 
-def sim_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
+def sim_streams(seed: int) -> Tuple[np.random.Generator, ...]:
     """
-    Independent random streams for the pose noise and the disturbance, from one seed.
+    Independent random streams for the pose noise, the disturbance and the scan, from one seed.
 
     Parameters
     ----------
@@ -84,10 +107,12 @@ def sim_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
 
     Returns
     -------
-    (numpy.random.Generator, numpy.random.Generator)
-        ``(noise, disturbance)``: children 0 and 1 of ``SeedSequence(seed)``, so neither
-        stream repeats the other's draws and adding draws to one leaves the other unchanged.
+    (numpy.random.Generator, numpy.random.Generator, numpy.random.Generator)
+        ``(noise, disturbance, scan)``: children 0, 1 and 2 of ``SeedSequence(seed)``, so no
+        stream repeats another's draws and adding draws to one leaves the others unchanged
+        (children 0 and 1 are those ``spawn(2)`` gave before the scan existed).
 
     """
-    noise, disturbance = np.random.SeedSequence(seed).spawn(2)
-    return np.random.default_rng(noise), np.random.default_rng(disturbance)
+    noise, disturbance, scan = np.random.SeedSequence(seed).spawn(3)
+    return (np.random.default_rng(noise), np.random.default_rng(disturbance),
+            np.random.default_rng(scan))

@@ -27,14 +27,15 @@ from ripf_nav.io.messages import (
     time_to_seconds,
     yaw_from_quaternion,
 )
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 __all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'command_to_msg',
            'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
            'obstacles_to_msg', 'pose_from_fields', 'pose_from_msg', 'pose_to_msg',
-           'quaternion_from_yaw', 'seconds_to_stamp', 'seconds_to_time', 'time_to_seconds',
-           'yaw_from_quaternion']
+           'quaternion_from_yaw', 'scan_to_msg', 'seconds_to_stamp', 'seconds_to_time',
+           'time_to_seconds', 'yaw_from_quaternion']
 
 
 def seconds_to_time(seconds: float) -> Time:
@@ -70,6 +71,26 @@ def obstacles_to_msg(centres: np.ndarray, radii: np.ndarray, frame_id: str, stam
         marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.4, 0.4, 0.4, 1.0
         array.markers.append(marker)
     return array
+
+
+def scan_to_msg(scan, frame_id: str) -> LaserScan:
+    """
+    Return a core :class:`~ripf_nav.core.perception.Scan` as sensor_msgs/LaserScan.
+
+    ``angle_max`` is the last beam's angle; ``header.stamp`` the first beam's time.
+    """
+    ranges = np.asarray(scan.ranges, np.float32)
+    msg = LaserScan()
+    msg.header = Header(stamp=seconds_to_time(scan.stamp), frame_id=frame_id)
+    msg.angle_min = float(scan.angle_min)
+    msg.angle_increment = float(scan.angle_increment)
+    msg.angle_max = float(scan.angle_min + (len(ranges) - 1) * scan.angle_increment)
+    msg.time_increment = float(scan.time_increment)
+    msg.scan_time = float(scan.scan_time)
+    msg.range_min, msg.range_max = float(scan.range_min), float(scan.range_max)
+    msg.ranges = ranges
+    msg.intensities = np.asarray(scan.intensities, np.float32)
+    return msg
 
 
 def command_to_msg(v: float, omega: float, stamped: bool, stamp: float = 0.0,

@@ -6,6 +6,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                       reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
+#: LaserScan: sensor data, as POSE_QOS (rclpy's qos_profile_sensor_data).
+SCAN_QOS = POSE_QOS
 #: Goals: reliable, volatile, depth 5 (as RViz publishes them).
 GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                       reliability=ReliabilityPolicy.RELIABLE,

@@ -69,7 +69,7 @@ NODE_NAME = 'ripf_recorder'
 
 #: Every topic of the navigation loop (relative names; ``/clock`` is global). Not ``/rosout``.
 LOOP_TOPICS = (
-    'pose', 'goal_pose', 'obstacles', 'cmd_vel', 'odom', 'diagnostics',
+    'pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'odom', 'diagnostics',
     'ripf_planner/markers', 'ripf_planner/path', 'ripf_planner/parameters', '/clock',
 )
 

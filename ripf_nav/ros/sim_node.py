@@ -7,7 +7,14 @@ Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 pose as a motion-capture system would (frame ``world``, optional noise, latency and dropouts:
 :func:`ripf_nav.core.mocap.mocap_step`), ``odom``, and the controller state on ``diagnostics``.
 The scenario's obstacles go out once on ``obstacles`` (transient local); with ``publish_goal``
-its goal goes out on ``goal_pose`` whenever a new subscriber matches.  Parameters come from
+its goal goes out on ``goal_pose`` whenever a new subscriber matches.  With ``publish_scan``
+(default) a simulated LiDAR (:func:`ripf_nav.core.lidar.simulate_scan`, LDS-01 or LDS-02 like)
+turns at its rate on the node's time: once a turn has ended, its scan is ray-cast from the
+true poses of the ticks the turn spanned (interpolated at each beam's time, so a turning robot
+smears the scan as a real one does) against the obstacles and the other robots of this
+process (:attr:`SimRobotNode.peers`, circles of :data:`~ripf_nav.core.sim_params.ROBOT_RADIUS`
+where they are at that tick) and published on ``scan`` in ``scan_frame_id``, stamped with its
+first beam's time.  Parameters come from
 :class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges; all read-only); the
 pose noise and the random disturbance draw from two streams spawned from ``seed``.  With
 ``publish_clock`` the node owns simulated time: each tick advances it by 1 / mocap_rate and
@@ -16,10 +23,11 @@ publishes ``/clock``, and ``sim_speed`` sets how many simulated seconds pass per
 
 from __future__ import annotations
 
+from collections import deque
 import dataclasses
 import math
 import time
-from typing import List, Optional
+from typing import Deque, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -27,18 +35,22 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
 from ripf_nav.core.controller import ControllerParams
+from ripf_nav.core.lidar import simulate_scan
 from ripf_nav.core.mocap import mocap_step, MocapState
-from ripf_nav.core.sim_params import sim_streams, SimParams
+from ripf_nav.core.perception import poses_at
+from ripf_nav.core.sim_params import ROBOT_RADIUS, sim_streams, SimParams
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema
-from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
+from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS, SCAN_QOS
 from ripf_nav.ros.runner import run_node
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from visualization_msgs.msg import MarkerArray
 
 SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
+HISTORY = 2.0   #: [s] of true poses kept for the LiDAR's beams (a turn lasts 1 / rate)
 
 #: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
 #: lists, as ROS holds them).
@@ -76,7 +88,7 @@ class SimRobotNode(Node):
         self.publish_clock = params.publish_clock
         self.stamped = params.enable_stamped_cmd_vel
         self.scenario = load_scenario(params.scenario)   # ScenarioError is a ValueError
-        self.rng, disturbance_rng = sim_streams(params.seed)
+        self.rng, disturbance_rng, self.scan_rng = sim_streams(params.seed)
         self.setup = make_tracking_setup(
             controller_params=ControllerParams(mode=params.controller_mode),
             duration=3600.0, rng=disturbance_rng)
@@ -101,8 +113,18 @@ class SimRobotNode(Node):
         self.create_subscription(conversions.command_type(self.stamped), 'cmd_vel',
                                  self.on_command, COMMAND_QOS)
         centres, radii = self.scenario.obstacles(1)
+        self.centres, self.radii = centres[0] + self.offset, radii[0]
         self.obstacle_pub.publish(conversions.obstacles_to_msg(
-            centres[0] + self.offset, radii[0], self.frame_id, self.sim_now()))
+            self.centres, self.radii, self.frame_id, self.sim_now()))
+        #: other simulated robots this one's LiDAR sees (set by the multi-robot launcher)
+        self.peers: List['SimRobotNode'] = []
+        self.lidar = params.lidar if params.publish_scan else None
+        self.scan_pub = (self.create_publisher(LaserScan, 'scan', SCAN_QOS)
+                         if self.lidar is not None else None)
+        self.scan_start: Optional[float] = None
+        #: (node time, x, y, yaw) of the true pose at each tick, for the LiDAR's beams
+        self.history: Deque[Tuple[float, float, float, float]] = deque(
+            maxlen=max(2, int(HISTORY * self.rate) + 1))
         self.ticks = 0
         wall_period = self.period / self.speed if self.publish_clock else self.period
         self.create_timer(wall_period, self.on_tick)
@@ -137,6 +159,9 @@ class SimRobotNode(Node):
         x, y, theta, v, omega = self.state.robot
         self.publish_mocap(x, y, theta, now)
         self.publish_odom(x, y, theta, v, omega, now)
+        if self.scan_pub is not None:
+            self.history.append((now, x, y, theta))
+            self.publish_scan(now)
         if self.goal_pub is not None:
             self.publish_goal(now)
         self.ticks += 1
@@ -149,6 +174,33 @@ class SimRobotNode(Node):
                                            self.mocap_params, self.rng)
         for mx, my, myaw, stamp in delivered:
             self.pose_pub.publish(conversions.pose_to_msg(mx, my, myaw, stamp, self.frame_id))
+
+    @property
+    def position(self) -> Tuple[float, float]:
+        """Return the true axle x, y: what another robot's LiDAR sees."""
+        return float(self.state.robot[0]), float(self.state.robot[1])
+
+    def publish_scan(self, now: float) -> None:
+        """
+        scan: the LiDAR turn that began at ``scan_start``, once it has ended.
+
+        Turns follow each other without gaps; after a stall longer than the pose history the
+        next turn starts now.
+        """
+        turn = 1.0 / self.lidar.rate
+        if self.scan_start is None or now - self.scan_start > HISTORY - turn:
+            self.scan_start = now
+        if now < self.scan_start + turn:
+            return
+        track = np.array(self.history)
+        peers = np.array([peer.position for peer in self.peers], float).reshape(-1, 2)
+        scan = simulate_scan(
+            self.scan_start, lambda times: poses_at(times, track[:, 0], track[:, 1:], turn),
+            np.concatenate([self.centres, peers]),
+            np.concatenate([self.radii, np.full(len(peers), ROBOT_RADIUS)]),
+            np.zeros((0, 4)), self.lidar, self.scan_rng)
+        self.scan_pub.publish(conversions.scan_to_msg(scan, self.params.scan_frame_id))
+        self.scan_start += turn
 
     def publish_goal(self, now: float) -> None:
         """

@@ -9,7 +9,8 @@ Each robot is an unchanged :class:`~ripf_nav.ros.sim_node.SimRobotNode` and/or
 :class:`~ripf_nav.ros.planner_node.PlannerNode` in namespace ``<prefix><i>`` (so its topics are
 ``/robot3/pose``, ``/robot3/cmd_vel``, ...); robot ``i``'s sim has ``offset`` =
 ``(spacing * i, 0)``, which shifts the scenario's start and obstacles, and its planner takes
-the shifted obstacles from ``/robot<i>/obstacles``.  All nodes share one rclpy context and one
+the shifted obstacles from ``/robot<i>/obstacles``.  Each sim's LiDAR sees the other robots
+(``peers``).  All nodes share one rclpy context and one
 ``SingleThreadedExecutor``; they run on wall time (one ``/clock`` cannot serve several sims, so
 ``publish_clock`` is refused with more than one sim).
 
@@ -141,6 +142,9 @@ def make_nodes(kind: str, count: int, spacing: float = 10.0, prefix: str = 'robo
                 nodes.append(SimRobotNode(
                     namespace=namespace,
                     parameter_overrides=overrides_for(sim_values, SIM_DEFAULTS), **extra))
+        sims = [node for node in nodes if isinstance(node, SimRobotNode)]
+        for sim in sims:     # each robot's LiDAR sees the others
+            sim.peers = [other for other in sims if other is not sim]
         if kind in ('planners', 'both'):
             for namespace in namespaces(count, prefix, first):
                 nodes.append(PlannerNode(

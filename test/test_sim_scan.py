@@ -1,0 +1,141 @@
+"""
+The simulated robot's LiDAR on ``scan`` (issue 11, item 5).
+
+A real ``sim_robot_node`` process publishes LaserScan messages; the test reads them over DDS
+and checks them against the geometry of the scenario, computed here ray by ray in plain Python
+(an oracle independent of :func:`ripf_nav.core.lidar.cast_rays`).
+"""
+
+import bisect
+import math
+
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from ripf_nav.core.lidar import LidarParams
+from ripf_nav.core.perception import Scan, scan_to_circles, ScanParams
+from ripf_nav.io.scenarios import load_scenario
+from ripf_nav.ros import conversions
+from ripf_nav.ros.qos import POSE_QOS, SCAN_QOS
+from ros_helpers import Peer, start_node, stop_node
+from sensor_msgs.msg import LaserScan
+
+SCANS = 6           # scans collected per run
+TIMEOUT = 30.0      # [s] to collect them on a loaded machine
+NOISE_BOUND = 0.05  # [m] 5 sigma of the LDS-01 range noise
+GRAZE = 0.01        # [rad] beams whose range changes by NOISE_BOUND within this are not judged
+
+
+def ray_distance(x, y, angle, circles):
+    """Distance from (x, y) along ``angle`` to the nearest circle, or inf (plain Python)."""
+    best = math.inf
+    dx, dy = math.cos(angle), math.sin(angle)
+    for cx, cy, radius in circles:
+        fx, fy = x - cx, y - cy
+        b = fx * dx + fy * dy
+        c = fx * fx + fy * fy - radius * radius
+        disc = b * b - c
+        if disc >= 0.0:
+            t = -b - math.sqrt(disc)
+            if t >= 0.0:
+                best = min(best, t)
+    return best
+
+
+def collect(*ros_args, scans=SCANS):
+    """Start a sim with ``ros_args``; return its first ``scans`` scans and poses received."""
+    peer = Peer('scan_listener')
+    received, poses = [], []
+    peer.node.create_subscription(LaserScan, 'scan', received.append, SCAN_QOS)
+    peer.node.create_subscription(PoseStamped, 'pose', poses.append, POSE_QOS)
+    process = start_node('sim_robot_node', *ros_args)
+    try:
+        assert peer.spin_until(lambda: len(received) >= scans, TIMEOUT), (
+            f'{len(received)} scans in {TIMEOUT} s')
+        publishers = peer.node.count_publishers('/scan')
+    finally:
+        code, output = stop_node(process)
+        peer.close()
+    assert code == 0, output
+    return received[:scans], poses, publishers
+
+
+def test_lds01_scan_matches_the_scene_geometry_at_5_hz():
+    scans, poses, _ = collect('-p', 'publish_clock:=true', '-p', 'seed:=3')
+    scenario = load_scenario('fixed_local_minima')
+    circles = [(cx, cy, r) for (cx, cy), r in zip(scenario.centres, scenario.radii)]
+    lidar = LidarParams()
+    stamps = [conversions.time_to_seconds(s.header.stamp) for s in scans]
+    assert np.allclose(np.diff(stamps), 0.2, atol=1e-6)            # back to back turns, 5 Hz
+    # the robot holds still up to the disturbance (about 1 cm and 0.01 rad): each beam is
+    # judged from the pose nearest its time
+    track = [conversions.pose_from_msg(p)[0] for p in poses]
+    pose_times = [b.stamp for b in track]
+    checked = 0
+    for msg in scans:
+        assert msg.header.frame_id == 'base_scan' and len(msg.ranges) == 360
+        assert msg.angle_increment == np.float32(2 * math.pi / 360)
+        assert msg.range_min == np.float32(0.12) and msg.range_max == np.float32(3.5)
+        assert abs(msg.time_increment * 360 - 0.2) < 1e-6 and abs(msg.scan_time - 0.2) < 1e-6
+        ranges = np.array(msg.ranges, float)
+        assert not np.isnan(ranges).any()
+        stamp = conversions.time_to_seconds(msg.header.stamp)
+        for i, reading in enumerate(ranges):
+            at = bisect.bisect_left(pose_times, stamp + i * msg.time_increment)
+            body = min(track[max(at - 1, 0):at + 1],
+                       key=lambda b: abs(b.stamp - stamp - i * msg.time_increment))
+            ox = body.x + math.cos(body.yaw) * lidar.scan_offset[0]
+            oy = body.y + math.sin(body.yaw) * lidar.scan_offset[0]
+            angle = body.yaw + msg.angle_min + i * msg.angle_increment
+            expected = ray_distance(ox, oy, angle, circles)
+            nearby = [ray_distance(ox, oy, angle + d, circles) for d in (-GRAZE, GRAZE)]
+            if any(not abs(e - expected) < NOISE_BOUND for e in nearby):
+                continue                 # a grazing beam: a hair of yaw decides the hit
+            if expected > msg.range_max + NOISE_BOUND:
+                assert reading == math.inf, (i, reading, expected)
+            elif expected < msg.range_max - NOISE_BOUND:
+                assert abs(reading - expected) < NOISE_BOUND, (i, reading, expected)
+                checked += 1
+    assert checked >= 6 * 20        # O1, O2 and O3 are in reach: dozens of hits per scan
+
+
+def test_the_simulated_scan_gives_the_planner_the_scene_obstacles():
+    """Scan -> circles on the sim's own scans finds the three obstacles in LiDAR reach."""
+    scans, poses, _ = collect('-p', 'publish_clock:=true', scans=2)
+    pose_times = np.array([conversions.time_to_seconds(p.header.stamp) for p in poses])
+    bodies = [conversions.pose_from_msg(p)[0] for p in poses]
+    axle = np.array([(b.x, b.y, b.yaw) for b in bodies])
+    msg = scans[-1]
+    scan = Scan(angle_min=msg.angle_min, angle_increment=msg.angle_increment,
+                time_increment=msg.time_increment, scan_time=msg.scan_time,
+                range_min=msg.range_min, range_max=msg.range_max,
+                ranges=np.array(msg.ranges, float), intensities=np.array(msg.intensities),
+                stamp=conversions.time_to_seconds(msg.header.stamp))
+    found = scan_to_circles(scan, pose_times, axle, ScanParams(), None)
+    assert found.accepted, found.reason
+    scenario = load_scenario('fixed_local_minima')
+    for centre, radius in zip(scenario.centres[:3], scenario.radii[:3]):     # O1, O2, O3
+        gap = np.hypot(*(found.centres - centre).T) + found.radii - radius
+        assert gap.min() < 0.1, (centre, found.centres)
+
+
+def test_lds02_mode_varies_the_beam_count_and_reports_nan_bins():
+    scans, _, _ = collect('-p', 'lidar_model:=lds-02', '-p', 'publish_clock:=true')
+    counts = {len(s.ranges) for s in scans}
+    assert all(355 <= c <= 365 for c in counts) and len(counts) > 1
+    assert all(s.range_max == 100.0 for s in scans)
+    assert any(np.isnan(np.array(s.ranges, float)).any() for s in scans)
+
+
+def test_publish_scan_false_publishes_no_scan():
+    peer = Peer('no_scan_listener')
+    poses = []
+    peer.node.create_subscription(PoseStamped, 'pose', poses.append, POSE_QOS)
+    process = start_node('sim_robot_node', '-p', 'publish_scan:=false')
+    try:
+        assert peer.spin_until(lambda: len(poses) >= 50, TIMEOUT)
+        assert peer.node.count_publishers('/scan') == 0
+        assert peer.node.count_publishers('/pose') == 1
+    finally:
+        code, output = stop_node(process)
+        peer.close()
+    assert code == 0, output
