@@ -168,7 +168,9 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
 
     A time bracketed by two poses gets their linear interpolation (yaw along the shorter
     arc); a time after the last pose (before the first) gets the last (first) pose moved on
-    with the velocity of the last (first) two poses for at most ``pose_timeout``.
+    with the velocity of the last (first) two poses for at most ``pose_timeout``.  Each time
+    is one lookup: the pose at the start of its interval plus the interval's rate times the
+    time since (clamped to ``pose_timeout`` beyond the ends).
 
     Parameters
     ----------
@@ -188,27 +190,18 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
 
     """
     k = len(pose_times)
-    idx = np.searchsorted(pose_times, times, side='right')
-    lo = np.clip(idx - 1, 0, k - 1)
-    hi = np.clip(idx, 0, k - 1)
-    gap = pose_times[hi] - pose_times[lo]
-    inside = (idx > 0) & (idx < k) & (gap > 0.0)
-    frac = np.where(inside, (times - pose_times[lo]) / np.where(gap > 0.0, gap, 1.0), 0.0)
-    delta = poses[hi] - poses[lo]
+    gap = pose_times[1:] - pose_times[:-1]
+    delta = poses[1:] - poses[:-1]
     delta[:, 2] = wrap_angle(delta[:, 2])
-    out = poses[lo] + frac[:, None] * delta
-    if k >= 2:
-        for end, sign in ((-1, 1.0), (0, -1.0)):
-            a, b = (k - 2, k - 1) if end == -1 else (0, 1)
-            span = pose_times[b] - pose_times[a]
-            if span <= 0.0:
-                continue
-            rate = (poses[b] - poses[a]) / span
-            rate[2] = wrap_angle(poses[b, 2] - poses[a, 2]) / span
-            mask = (idx == k) if end == -1 else (idx == 0)
-            ahead = np.minimum(sign * (times[mask] - pose_times[end]), pose_timeout)
-            out[mask] = poses[end] + sign * np.maximum(ahead, 0.0)[:, None] * rate
-    return out
+    # rate[i]: velocity from pose i on (the last pose carries on with the last interval's);
+    # a repeated pose time has no velocity
+    rate = np.zeros((k, 3))
+    np.divide(delta, gap[:, None], out=rate[:-1], where=gap[:, None] > 0.0)
+    rate[-1] = rate[-2] if k >= 2 else 0.0
+    clamped = np.minimum(np.maximum(times, pose_times[0] - pose_timeout),
+                         pose_times[-1] + pose_timeout)
+    start = np.maximum(np.searchsorted(pose_times, clamped, side='right') - 1, 0)
+    return poses[start] + (clamped - pose_times[start])[:, None] * rate[start]
 
 
 def _finite_float(name: str, value) -> Tuple[Optional[float], str]:
@@ -271,15 +264,16 @@ def _check_poses(pose_times, poses, stamp: float, timeout: float):
         return None, None, f'pose history is not numbers: {error}'
     if len(times) != len(poses):
         return None, None, f'{len(times)} pose times but {len(poses)} poses'
-    finite = np.isfinite(times) & np.isfinite(poses).all(axis=1)
-    times, poses = times[finite], poses[finite]
+    if np.count_nonzero(np.isfinite(poses)) + np.count_nonzero(np.isfinite(times)) < 4 * len(times):
+        finite = np.isfinite(times) & np.isfinite(poses).all(axis=1)
+        times, poses = times[finite], poses[finite]
     if times.size == 0:
         return None, None, 'no pose received yet'
-    if np.any(np.diff(times) < 0.0):
+    if np.count_nonzero(times[1:] < times[:-1]):
         order = np.argsort(times, kind='stable')
         times, poses = times[order], poses[order]
     offset = times - stamp
-    nearest = offset[np.argmin(np.abs(offset))]
+    nearest = offset[np.abs(offset).argmin()]
     if abs(nearest) > timeout:
         return None, None, (f'no pose within pose_timeout = {timeout:g} s of the scan stamp '
                             f'{stamp:.3f} s: the nearest pose is {abs(nearest):.3f} s '
@@ -288,23 +282,53 @@ def _check_poses(pose_times, poses, stamp: float, timeout: float):
     return times, poses, ''
 
 
-def _cluster_labels(points: np.ndarray, rng: np.ndarray, params: ScanParams,
-                    full_turn: bool) -> Tuple[np.ndarray, np.ndarray]:
-    """Return the point order (rolled on a full turn) and the cluster label of each point."""
-    m = len(points)
-    order = np.arange(m)
+def _unit(angle: np.ndarray) -> np.ndarray:
+    """Return cos(angle) + i sin(angle) (a unit complex number per angle)."""
+    out = np.empty(np.shape(angle), complex)
+    np.cos(angle, out=out.real)
+    np.sin(angle, out=out.imag)
+    return out
 
-    def breaks_of(pts, r):
-        gaps = np.hypot(*(pts[1:] - pts[:-1]).T)
-        return gaps > params.group_distance + params.group_proportion * r[:-1]
 
-    breaks = breaks_of(points, rng)
-    if full_turn and m > 2 and breaks.any():
-        closing = np.hypot(*(points[0] - points[-1]))
-        if closing <= params.group_distance + params.group_proportion * rng[-1]:
-            order = np.roll(order, -(int(np.argmax(breaks)) + 1))
-            breaks = breaks_of(points[order], rng[order])
-    return order, np.concatenate([[0], np.cumsum(breaks)])
+def _cluster(z: np.ndarray, r: np.ndarray, params: ScanParams, full_turn: bool):
+    """
+    Cluster consecutive points by the obstacle_detector rule (module docstring, step 4).
+
+    Parameters
+    ----------
+    z
+        ``(M,)`` points as x + iy [m], in beam order.
+    r
+        ``(M,)`` their ranges [m].
+    params
+        Thresholds (:class:`ScanParams`).
+    full_turn
+        True when the beams cover a whole turn (the last point neighbours the first).
+
+    Returns
+    -------
+    tuple
+        ``order`` (the point order, rolled on a full turn when the last and first clusters
+        touch; None when unchanged), ``gaps`` ``(M-1,)`` between consecutive points in that
+        order [m] and ``starts`` ``(C,)`` the first point of each cluster.
+
+    """
+    m = len(z)
+    gaps = np.abs(z[1:] - z[:-1])
+    limit = params.group_distance + params.group_proportion * r
+    breaks = gaps > limit[:-1]
+    order = None
+    if full_turn and m > 2 and np.count_nonzero(breaks):
+        closing = abs(z[0] - z[-1])
+        if closing <= limit[-1]:
+            # start after the first break: the closing gap joins the last and first points
+            first = int(np.argmax(breaks)) + 1
+            order = np.concatenate((np.arange(first, m), np.arange(first)))
+            gaps = np.concatenate((gaps[first:], [closing], gaps[:first - 1]))
+            breaks = np.concatenate((breaks[first:], [False], breaks[:first - 1]))
+    starts = breaks.nonzero()[0]
+    starts += 1
+    return order, gaps, np.concatenate(([0], starts))
 
 
 def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
@@ -339,38 +363,41 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     times_ok, hist, reason = _check_poses(pose_times, poses, stamp, params.pose_timeout)
     if reason:
         return _result(False, reason, stamp, n)
-    nan = np.isnan(ranges)
-    in_range = ((ranges >= values['range_min']) & (ranges <= values['range_max'])
-                & (ranges <= params.max_range))
-    if not in_range.any():
+    top = min(values['range_max'], params.max_range)
+    in_range = (ranges >= values['range_min']) & (ranges <= top)
+    if not np.count_nonzero(in_range):
+        nan = int(np.count_nonzero(np.isnan(ranges)))
         posinf = int(np.count_nonzero(ranges == np.inf))
-        counts = (f'{int(nan.sum())} NaN, {posinf} +inf, {n - int(nan.sum()) - posinf} other '
-                  f'outside [{values["range_min"]:g}, '
-                  f'{min(values["range_max"], params.max_range):g}] m')
-        if np.count_nonzero(ranges > min(values['range_max'], params.max_range)) == n:
+        counts = (f'{nan} NaN, {posinf} +inf, {n - nan - posinf} other '
+                  f'outside [{values["range_min"]:g}, {top:g}] m')
+        if np.count_nonzero(ranges > top) == n:
             return _result(True, f'no return within range ({counts})', stamp, n)
         return _result(False, f'no valid reading in {n} beams ({counts})', stamp, n)
-    index = np.flatnonzero(in_range)
+    index = in_range.nonzero()[0]
     r = ranges[index]
     inc = values['angle_increment']
-    angle = values['angle_min'] + index * inc
     ox, oy, oyaw = params.scan_offset
+    lidar = complex(ox, oy)
     # in the axle frame: drop the robot's own body
-    lx = ox + r * np.cos(oyaw + angle)
-    ly = oy + r * np.sin(oyaw + angle)
-    outside = np.hypot(lx, ly) >= params.footprint_radius
-    index, r, angle, lx, ly = (a[outside] for a in (index, r, angle, lx, ly))
-    if index.size == 0:
-        return _result(True, 'every return is inside the robot footprint', stamp, n)
+    local = lidar + r * _unit(oyaw + (values['angle_min'] + index * inc))
+    outside = np.abs(local) >= params.footprint_radius
+    if np.count_nonzero(outside) < index.size:
+        index, r, local = index[outside], r[outside], local[outside]
+        if index.size == 0:
+            return _result(True, 'every return is inside the robot footprint', stamp, n)
     step = values['time_increment'] if params.deskew else 0.0
-    pose = poses_at(stamp + index * step, times_ok, hist, params.pose_timeout)
-    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    points = np.stack([pose[:, 0] + c * lx - s * ly, pose[:, 1] + s * lx + c * ly], axis=1)
-    sensor = np.stack([pose[:, 0] + c * ox - s * oy, pose[:, 1] + s * ox + c * oy], axis=1)
+    # each beam with the axle pose at its own time (one pose for all without de-skew)
+    times = stamp + index * step if step != 0.0 else np.array([stamp])
+    pose = poses_at(times, times_ok, hist, params.pose_timeout)
+    turn = _unit(pose[:, 2])
+    axle = pose[:, 0] + 1j * pose[:, 1]
+    z = axle + turn * local
+    sensor = np.broadcast_to(axle + turn * lidar, z.shape)
     full_turn = abs(inc) * n >= TWO_PI - 1.5 * abs(inc)
-    order, labels = _cluster_labels(points, r, params, full_turn)
-    points, sensor, r = points[order], sensor[order], r[order]
-    centres, radii, cluster = _circles(points, sensor, r, labels, abs(inc), params)
+    order, gaps, starts = _cluster(z, r, params, full_turn)
+    if order is not None:
+        z, sensor, r = z[order], sensor[order], r[order]
+    centres, radii, cluster = _circles(z, sensor, r, gaps, starts, abs(inc), params)
     return _result(True, '', stamp, n, int(index.size), centres, radii, cluster)
 
 
@@ -382,58 +409,100 @@ def _changes(labels: np.ndarray) -> np.ndarray:
     return out
 
 
-def _circles(points, sensor, r, labels, inc, params: ScanParams):
-    """Fit circles and chains to labelled points; see the module docstring, step 5."""
-    m = len(points)
-    starts = np.flatnonzero(_changes(labels))
-    counts = np.diff(np.append(starts, m))
-    ends = starts + counts - 1
-    width = np.hypot(*(points[ends] - points[starts]).T)
-    seg = np.concatenate(([0.0], np.hypot(*(points[1:] - points[:-1]).T)))
-    arc = np.cumsum(seg)
+def _clip(value: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Return ``value`` limited to [low, high] (np.clip's result, without its overhead)."""
+    return np.minimum(np.maximum(value, low), high)
+
+
+def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
+    """
+    Fit circles and chains to clustered points; see the module docstring, step 5.
+
+    Points are complex numbers x + iy: for two vectors a and b, conj(a) b has the dot
+    product as its real part and the cross product as its imaginary part.
+
+    Parameters
+    ----------
+    z
+        ``(M,)`` points in ``world`` as x + iy [m], clusters contiguous.
+    sensor
+        ``(M,)`` the LiDAR's position when each point was measured [m].
+    r
+        ``(M,)`` ranges [m].
+    gaps
+        ``(M-1,)`` distances between consecutive points [m].
+    starts
+        ``(C,)`` first point of each cluster.
+    inc
+        Beam spacing [rad].
+    params
+        Thresholds (:class:`ScanParams`).
+
+    Returns
+    -------
+    tuple
+        ``(N, 2)`` centres, ``(N,)`` radii and ``(N,)`` cluster labels.
+
+    """
+    m = len(z)
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:] - 1
+    ends[-1] = m - 1
+    counts = ends - starts + 1
+    labels = np.repeat(np.arange(len(starts)), counts)
+    first_z, last_z = z[starts], z[ends]
+    # a chain: pieces of equal arc length, each at most 2 max_radius long
+    arc = np.concatenate(([0.0], gaps)).cumsum()
     arc -= arc[starts][labels]
     length = arc[ends]
-    single = width <= 2.0 * params.max_radius
-    pieces = np.where(single, 1, np.ceil(length / (2.0 * params.max_radius))).astype(np.int64)
-    pieces = np.maximum(pieces, 1)
-    piece_len = np.where(single, np.inf, length / pieces)
-    piece = np.minimum(np.floor(arc / piece_len[labels]), pieces[labels] - 1).astype(np.int64)
-    offsets = np.concatenate(([0], np.cumsum(pieces)))
-    piece_label = offsets[labels] + piece
-    p_starts = np.flatnonzero(_changes(piece_label))
-    p_counts = np.diff(np.append(p_starts, m))
-    owner = labels[p_starts]
-    centroid = np.add.reduceat(points, p_starts, axis=0) / p_counts[:, None]
-    spread = np.hypot(*(points - centroid[np.repeat(np.arange(len(p_starts)), p_counts)]).T)
-    radii = np.clip(np.maximum.reduceat(spread, p_starts), params.min_radius,
-                    params.max_radius)
-    centres = centroid
+    single = np.abs(last_z - first_z) <= 2.0 * params.max_radius
+    if np.count_nonzero(single) == len(starts):
+        p_starts, p_counts, owner = starts, counts, np.arange(len(starts))
+        first_piece = owner
+    else:
+        # whole numbers as floats: piece counts, each point's piece, each cluster's first
+        pieces = np.maximum(np.ceil(length / (2.0 * params.max_radius)), 1.0)
+        pieces[single] = 1.0
+        piece_len = length / pieces
+        piece_len[single] = np.inf
+        piece = np.minimum(np.floor(arc / piece_len[labels]), (pieces - 1.0)[labels])
+        offsets = pieces.cumsum() - pieces
+        p_starts = _changes(offsets[labels] + piece).nonzero()[0]
+        p_counts = np.append(p_starts[1:], m) - p_starts
+        owner = labels[p_starts]
+        first_piece = _changes(owner).nonzero()[0]
+    centres = np.add.reduceat(z, p_starts) / p_counts
+    spread = np.abs(z - np.repeat(centres, p_counts))
+    radii = _clip(np.maximum.reduceat(spread, p_starts), params.min_radius, params.max_radius)
     # single clusters: a circle behind the visible arc
     # the visible arc spans the tangent bearings +-theta less half a beam at each end, and
     # sin(theta) = R / (nearest range + R)
     origin = sensor[starts + counts // 2]
-    to_a, to_b = points[starts] - origin, points[ends] - origin
-    seen = np.arctan2(np.abs(to_a[:, 0] * to_b[:, 1] - to_a[:, 1] * to_b[:, 0]),
-                      np.einsum('ij,ij->i', to_a, to_b))
+    ends_seen = (first_z - origin).conj() * (last_z - origin)
+    seen = np.arctan2(np.abs(ends_seen.imag), ends_seen.real)
     sin_half = np.sin(np.minimum(0.5 * (seen + inc), 1.2))
     near = np.minimum.reduceat(r, starts)
-    radius = np.clip(near * sin_half / (1.0 - sin_half), params.min_radius, params.max_radius)
-    middle = 0.5 * (points[starts] + points[ends]) - origin
-    u = middle / np.maximum(np.hypot(*middle.T), 1e-12)[:, None]
-    v = points - origin[labels]
-    along = np.einsum('ij,ij->i', v, u[labels])
-    perp = np.minimum(np.abs(v[:, 0] * u[labels, 1] - v[:, 1] * u[labels, 0]), radius[labels])
-    depth = np.sqrt(radius[labels] ** 2 - perp ** 2)
-    weight = depth / radius[labels] + 1e-3
-    dist = np.add.reduceat(weight * (along + depth), starts) / np.add.reduceat(weight, starts)
+    radius = _clip(near * sin_half / (1.0 - sin_half), params.min_radius, params.max_radius)
+    middle = 0.5 * (first_z + last_z) - origin
+    u = middle / np.maximum(np.abs(middle), 1e-12)
+    # each point in its cluster's frame: real part along the middle bearing, imaginary across
+    rel = (z - origin[labels]) * u.conj()[labels]
+    radius_l = radius[labels]
+    perp = np.minimum(np.abs(rel.imag), radius_l)
+    depth = np.sqrt(radius_l ** 2 - perp ** 2)
+    weight = depth / radius_l + 1e-3
+    dist = np.add.reduceat(weight * (rel.real + depth), starts) / np.add.reduceat(weight,
+                                                                                   starts)
     dist = np.where(np.isfinite(dist), dist, near + radius)
-    circle = origin + dist[:, None] * u
-    first_piece = offsets[:-1]
-    centres[first_piece[single]] = circle[single]
-    radii[first_piece[single]] = radius[single]
+    first = first_piece[single]
+    centres[first] = (origin + dist * u)[single]
+    radii[first] = radius[single]
+    centres = centres.view(np.float64).reshape(-1, 2)          # x + iy as (x, y) rows
+    if params.min_points <= 1:
+        return centres, radii, owner
     keep = counts[owner] >= params.min_points
-    _, cluster = np.unique(owner[keep], return_inverse=True)
-    return centres[keep], radii[keep], cluster.astype(np.int64)
+    kept = owner[keep]
+    return centres[keep], radii[keep], _changes(kept).cumsum() - 1
 
 
 def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
