@@ -238,3 +238,174 @@ def test_garbage_scans_never_raise_and_never_give_nan(ranges, angle_min, angle_i
     assert len(result.centres) == len(result.radii) == len(result.cluster)
     if not result.accepted:
         assert result.reason
+
+
+# --- an independent oracle: the module docstring's steps, one beam and one point at a time
+
+
+def _oracle_pose(t, pose_times, poses, timeout):
+    """Pose at time t: bracketing poses interpolated, else the end one moved on (plain loop)."""
+    k = len(pose_times)
+
+    def short(a, b):
+        return math.atan2(math.sin(b - a), math.cos(b - a))
+
+    for j in range(k - 1):
+        t0, t1 = pose_times[j], pose_times[j + 1]
+        if t0 <= t < t1:
+            f = (t - t0) / (t1 - t0)
+            p0, p1 = poses[j], poses[j + 1]
+            return (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1]),
+                    p0[2] + f * short(p0[2], p1[2]))
+    if t >= pose_times[-1]:
+        end, a, b, ahead = k - 1, k - 2, k - 1, min(t - pose_times[-1], timeout)
+    else:
+        end, a, b, ahead = 0, 0, 1, max(t - pose_times[0], -timeout)
+    p = poses[end]
+    if k < 2 or pose_times[b] <= pose_times[a]:
+        return tuple(p)
+    span = pose_times[b] - pose_times[a]
+    pa, pb = poses[a], poses[b]
+    return (p[0] + ahead * (pb[0] - pa[0]) / span, p[1] + ahead * (pb[1] - pa[1]) / span,
+            p[2] + ahead * short(pa[2], pb[2]) / span)
+
+
+def _oracle_points(scan, pose_times, poses, params):
+    """Valid beams as (world point, LiDAR position, range), in beam order."""
+    ox, oy, oyaw = params.scan_offset
+    top = min(scan.range_max, params.max_range)
+    step = scan.time_increment if params.deskew else 0.0
+    out = []
+    for i, r in enumerate(scan.ranges):
+        r = float(r)
+        if not scan.range_min <= r <= top:
+            continue
+        bearing = oyaw + scan.angle_min + i * scan.angle_increment
+        lx, ly = ox + r * math.cos(bearing), oy + r * math.sin(bearing)
+        if math.hypot(lx, ly) < params.footprint_radius:
+            continue
+        px, py, yaw = _oracle_pose(scan.stamp + i * step, pose_times, poses,
+                                   params.pose_timeout)
+        c, s = math.cos(yaw), math.sin(yaw)
+        out.append(((px + c * lx - s * ly, py + s * lx + c * ly),
+                    (px + c * ox - s * oy, py + s * ox + c * oy), r))
+    return out
+
+
+def _oracle_clusters(points, params, full_turn):
+    """Split the points where a gap exceeds group_distance + group_proportion * range."""
+    def joined(a, b):
+        return (math.dist(a[0], b[0]) <=
+                params.group_distance + params.group_proportion * a[2])
+
+    m = len(points)
+    cut = [i for i in range(m - 1) if not joined(points[i], points[i + 1])]
+    if full_turn and m > 2 and cut and joined(points[-1], points[0]):
+        points = points[cut[0] + 1:] + points[:cut[0] + 1]
+    clusters = [[points[0]]]
+    for a, b in zip(points, points[1:]):
+        if joined(a, b):
+            clusters[-1].append(b)
+        else:
+            clusters.append([b])
+    return clusters
+
+
+def _oracle_circle(cluster, inc, params):
+    """One circle behind the visible arc of a short cluster (module docstring, step 5)."""
+    lo, hi = params.min_radius, params.max_radius
+    (ax, ay), (bx, by) = cluster[0][0], cluster[-1][0]
+    sx, sy = cluster[len(cluster) // 2][1]
+    a, b = (ax - sx, ay - sy), (bx - sx, by - sy)
+    seen = math.atan2(abs(a[0] * b[1] - a[1] * b[0]), a[0] * b[0] + a[1] * b[1])
+    sin_half = math.sin(min(0.5 * (seen + inc), 1.2))
+    near = min(p[2] for p in cluster)
+    radius = min(max(near * sin_half / (1.0 - sin_half), lo), hi)
+    mx, my = 0.5 * (ax + bx) - sx, 0.5 * (ay + by) - sy
+    norm = max(math.hypot(mx, my), 1e-12)
+    ux, uy = mx / norm, my / norm
+    top = bottom = 0.0
+    for (px, py), _, _ in cluster:
+        vx, vy = px - sx, py - sy
+        perp = min(abs(vx * uy - vy * ux), radius)
+        depth = math.sqrt(radius * radius - perp * perp)
+        weight = depth / radius + 1e-3
+        top += weight * (vx * ux + vy * uy + depth)
+        bottom += weight
+    dist = top / bottom if math.isfinite(top / bottom) else near + radius
+    return (sx + dist * ux, sy + dist * uy), radius
+
+
+def _oracle_chain(cluster, params):
+    """Pieces of equal arc length along a long cluster, one circle each."""
+    arc = [0.0]
+    for a, b in zip(cluster, cluster[1:]):
+        arc.append(arc[-1] + math.dist(a[0], b[0]))
+    pieces = max(math.ceil(arc[-1] / (2.0 * params.max_radius)), 1)
+    groups = {}
+    for point, s in zip(cluster, arc):
+        groups.setdefault(min(math.floor(s / (arc[-1] / pieces)), pieces - 1), []).append(point)
+    out = []
+    for group in (groups[key] for key in sorted(groups)):
+        cx = sum(p[0][0] for p in group) / len(group)
+        cy = sum(p[0][1] for p in group) / len(group)
+        spread = max(math.hypot(p[0][0] - cx, p[0][1] - cy) for p in group)
+        out.append(((cx, cy), min(max(spread, params.min_radius), params.max_radius)))
+    return out
+
+
+def _oracle(scan, pose_times, poses, params):
+    points = _oracle_points(scan, pose_times, poses, params)
+    n, inc = len(scan.ranges), abs(scan.angle_increment)
+    full_turn = inc * n >= 2 * math.pi - 1.5 * inc
+    centres, radii, labels = [], [], []
+    for cluster in (_oracle_clusters(points, params, full_turn) if points else []):
+        if len(cluster) < params.min_points:
+            continue
+        if math.dist(cluster[0][0], cluster[-1][0]) <= 2.0 * params.max_radius:
+            circles = [_oracle_circle(cluster, inc, params)]
+        else:
+            circles = _oracle_chain(cluster, params)
+        label = labels[-1] + 1 if labels else 0
+        for centre, radius in circles:
+            centres.append(centre)
+            radii.append(radius)
+            labels.append(label)
+    return np.reshape(centres, (-1, 2)), np.array(radii), np.array(labels, np.int64)
+
+
+ROOM = np.array([[-3, -3, 3, -3], [3, -3, 3, 3], [3, 3, -3, 3], [-3, 3, -3, -3]], float)
+ORACLE_PARAMS = [{}, {'deskew': False}, {'min_points': 3}, {'max_radius': 0.1},
+                 {'group_distance': 0.05, 'group_proportion': 0.02}]
+
+
+@pytest.mark.parametrize('seed', [*range(24), 32])
+def test_circles_equal_a_plain_python_oracle_to_1e_12(seed):
+    # LDS-01 and LDS-02 (NaN bins, varying beam count), 90/360/2,000 beams, negative
+    # increments, a robot driving and turning during the sweep (de-skew), a walled room (chains);
+    # seed 32 (90 beams, max_radius 0.1) has a chain piece that no point falls in
+    rng = np.random.default_rng(seed)
+    centres, radii = scene(rng, 1 + seed % 5)
+    omega = rng.uniform(-2.84, 2.84)
+
+    def pose_at(t):
+        t = np.asarray(t, float)
+        return np.stack([0.1 * t, -0.05 * t, omega * t], -1)
+
+    lidar = LidarParams(model=('lds-01', 'lds-02')[seed % 2], beams=(360, 2000, 90)[seed % 3])
+    scan = simulate_scan(10.0, pose_at, centres, radii, ROOM if seed % 4 == 0 else NO_WALLS,
+                         lidar, rng)
+    if seed % 5 == 1:
+        scan = _reverse(scan)
+    pose_times = np.arange(9.8, 10.4, 0.01) if seed % 3 else np.arange(9.8, 10.05, 0.01)
+    poses = pose_at(pose_times)
+    for changes in ORACLE_PARAMS:
+        params = dataclasses.replace(PARAMS, **changes)
+        got = scan_to_circles(scan, pose_times, poses, params)
+        want = _oracle(scan, pose_times, poses, params)
+        assert got.accepted, got.reason
+        assert got.centres.shape == want[0].shape, (changes, got.centres.shape, want[0].shape)
+        np.testing.assert_array_equal(got.cluster, want[2], err_msg=str(changes))
+        np.testing.assert_allclose(got.centres, want[0], rtol=0, atol=1e-12,
+                                   err_msg=str(changes))
+        np.testing.assert_allclose(got.radii, want[1], rtol=0, atol=1e-12, err_msg=str(changes))

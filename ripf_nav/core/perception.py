@@ -168,16 +168,15 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
 
     A time bracketed by two poses gets their linear interpolation (yaw along the shorter
     arc); a time after the last pose (before the first) gets the last (first) pose moved on
-    with the velocity of the last (first) two poses for at most ``pose_timeout``.  Each time
-    is one lookup: the pose at the start of its interval plus the interval's rate times the
-    time since (clamped to ``pose_timeout`` beyond the ends).
+    with the velocity of the last (first) two poses for at most ``pose_timeout``.  The yaw
+    is continuous: unwrapped from the first pose's along the shorter arc of each step.
 
     Parameters
     ----------
     times
         ``(B,)`` query times [s].
     pose_times
-        ``(K,)`` increasing pose times [s], K >= 1.
+        ``(K,)`` increasing pose times [s], K >= 1 (a repeated time: the later pose).
     poses
         ``(K, 3)`` poses x, y, yaw [m, m, rad].
     pose_timeout
@@ -190,18 +189,24 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
 
     """
     k = len(pose_times)
-    gap = pose_times[1:] - pose_times[:-1]
-    delta = poses[1:] - poses[:-1]
-    delta[:, 2] = wrap_angle(delta[:, 2])
-    # rate[i]: velocity from pose i on (the last pose carries on with the last interval's);
-    # a repeated pose time has no velocity
-    rate = np.zeros((k, 3))
-    np.divide(delta, gap[:, None], out=rate[:-1], where=gap[:, None] > 0.0)
-    rate[-1] = rate[-2] if k >= 2 else 0.0
-    clamped = np.minimum(np.maximum(times, pose_times[0] - pose_timeout),
-                         pose_times[-1] + pose_timeout)
-    start = np.maximum(np.searchsorted(pose_times, clamped, side='right') - 1, 0)
-    return poses[start] + (clamped - pose_times[start])[:, None] * rate[start]
+    step = wrap_angle(poses[1:, 2] - poses[:-1, 2])
+    yaw = np.concatenate(([0.0], step.cumsum()))
+    yaw += poses[0, 2]
+    first, last = pose_times[0], pose_times[-1]
+    clamped = np.minimum(np.maximum(times, first - pose_timeout), last + pose_timeout)
+    out = np.empty((len(clamped), 3))
+    for column, values in enumerate((poses[:, 0], poses[:, 1], yaw)):
+        out[:, column] = np.interp(clamped, pose_times, values)
+    # beyond the ends np.interp holds the end pose: move it on with the end velocity
+    for end, (a, b) in ((last, (k - 2, k - 1)), (first, (0, 1))):
+        away = clamped > last if end == last else clamped < first
+        if k < 2 or pose_times[b] <= pose_times[a] or not np.count_nonzero(away):
+            continue
+        span = pose_times[b] - pose_times[a]
+        rate = np.array([poses[b, 0] - poses[a, 0], poses[b, 1] - poses[a, 1],
+                         step[a]]) / span
+        out[away] += (clamped[away] - end)[:, None] * rate
+    return out
 
 
 def _finite_float(name: str, value) -> Tuple[Optional[float], str]:
