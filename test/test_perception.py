@@ -409,3 +409,58 @@ def test_circles_equal_a_plain_python_oracle_to_1e_12(seed):
         np.testing.assert_allclose(got.centres, want[0], rtol=0, atol=1e-12,
                                    err_msg=str(changes))
         np.testing.assert_allclose(got.radii, want[1], rtol=0, atol=1e-12, err_msg=str(changes))
+
+
+# --- bad input (issue 11): each kind has a clear reason; none raises or gives a NaN
+
+
+@pytest.mark.parametrize('scan, words', [
+    (_scan(np.ones(360), angle_increment=float('inf')), 'angle_increment = inf is not finite'),
+    (_scan(np.ones(360), angle_increment=-0.0), 'angle_increment is 0'),
+    (_scan(np.ones(8193)), '8193 beams exceed max_beams = 8192 (a Turtlebot3 LDS-01 sends 360'),
+    (_scan(np.ones(360), stamp=6.5), 'stamp 6.500 s is +5.500 s from now, beyond max_stamp_skew'),
+    (_scan(np.ones(360), stamp=-4.5), 'stamp -4.500 s is -5.500 s from now'),
+    (_scan(np.r_[np.full(180, np.nan), np.full(180, -np.inf)]),
+     'no valid reading in 360 beams (180 NaN, 0 +inf, 180 other outside [0.12, 3.5] m)'),
+    (_scan(np.full(360, np.nan), range_max=100.0), 'no valid reading in 360 beams (360 NaN'),
+    (_scan(np.ones(360), intensities=np.ones(361)), 'ranges has 360 values but intensities 361'),
+    (_scan(np.ones(360), time_increment=float('nan')), 'time_increment = nan is not finite'),
+    (_scan(np.ones(360), range_min=-1.0), 'need 0 <= range_min < range_max'),
+])
+def test_more_bad_scans_are_rejected_with_a_specific_reason(scan, words):
+    result = scan_to_circles(scan, *HISTORY, PARAMS, now=1.0)
+    assert not result.accepted
+    assert words in result.reason, result.reason
+    assert result.centres.shape == (0, 2) and result.radii.shape == (0,)
+
+
+def test_non_numeric_ranges_are_a_rejection_not_an_exception():
+    scan = dataclasses.replace(_scan(np.ones(3)), ranges=np.array(['a', 'b', 'c']))
+    result = scan_to_circles(scan, *HISTORY, PARAMS)
+    assert not result.accepted and 'ranges or intensities are not numbers' in result.reason
+
+
+def test_the_beam_cap_and_the_stamp_skew_are_inclusive_limits():
+    ranges = np.full(8192, np.inf)
+    ranges[::512] = 1.0
+    at_cap = scan_to_circles(_scan(ranges), *HISTORY, PARAMS, now=1.0)
+    assert at_cap.accepted and at_cap.beams == 8192 and len(at_cap.radii) == 16
+    for stamp in (-3.9, 5.9):           # 4.9 s either side of now = 1.0
+        result = scan_to_circles(_scan(np.ones(360), stamp=stamp),
+                                 *_static_history(np.zeros(3), stamp), PARAMS, now=1.0)
+        assert result.accepted, result.reason
+
+
+def test_non_finite_poses_in_the_history_are_ignored():
+    rng = np.random.default_rng(3)
+    pose = np.array([0.2, 0.1, 0.4])
+    scan = simulate_scan(1.0, pose, np.array([[1.5, 0.5]]), np.array([0.2]), NO_WALLS,
+                         LidarParams(), rng)
+    times, poses = _static_history(pose, 1.0)
+    clean = scan_to_circles(scan, times, poses, PARAMS)
+    dirty = scan_to_circles(scan, np.r_[times, 1.1, np.nan],
+                            np.vstack([poses, [np.nan, 0.0, 0.0], pose]), PARAMS)
+    assert clean.accepted and dirty.accepted
+    np.testing.assert_array_equal(dirty.centres, clean.centres)
+    only_bad = scan_to_circles(scan, np.array([1.0]), np.array([[np.inf, 0.0, 0.0]]), PARAMS)
+    assert not only_bad.accepted and only_bad.reason == 'no pose received yet'

@@ -230,7 +230,9 @@ def _check_scan(scan: Scan, params: ScanParams, now: Optional[float]):
     if n == 0:
         return None, None, 'empty scan: no beams'
     if n > params.max_beams:
-        return None, None, f'{n} beams exceed max_beams = {params.max_beams}'
+        return None, None, (f'{n} beams exceed max_beams = {params.max_beams} (a Turtlebot3 '
+                            'LDS-01 sends 360 a turn, an LDS-02 about 450: a longer scan is '
+                            'not one of theirs, and clustering it would hold up the planner)')
     if intensities.size not in (0, n):
         return None, None, (f'ranges has {n} values but intensities {intensities.size} '
                             '(must be equal or empty)')
