@@ -1,12 +1,16 @@
 """
 Scan -> circles: accuracy on simulated scans, cost per scan, ray-cast cost.
 
-``python -m benchmarks.scan_circles [--scenes 200] [--repeats 300] [--json]``
+``python -m benchmarks.scan_circles [--accuracy | --timing] [--scenes 200] [--repeats 300]
+[--set NAME=VALUE] [--json]`` (both parts without ``--accuracy`` or ``--timing``)
 
-Accuracy: ``--scenes`` seeded scenes of k = 1..5 circles (radius 0.1-0.25 m, centres 1-2 m
-from the robot, at least 0.5 m apart, none hiding another) seen by a simulated LDS-01 and an
-LDS-02-like LiDAR (sigma 0.01 m); for each: scenes where the circle count was right, and the
-centre and radius errors over the matched circles [cm].
+Accuracy: ``--scenes`` seeded scenes of k = 1..5 circles (radius 0.1-0.25 m, none hiding
+another) in two sets: ``separated`` (centres 1-2 m from the robot, surfaces at least 0.5 m
+apart) and ``close`` (1-3 m, surfaces at least 0.1 m apart: people side by side, a bed and a
+cart), seen by a simulated LDS-01 and an LDS-02-like LiDAR (sigma 0.01 m; NaN bins and a
+varying beam count), for the default thresholds and the alternatives in ``VARIANTS``.  For
+each: scenes where the circle count was right, true -> found circles over all scenes, and the
+centre and radius errors over the matched circles of the right-count scenes [cm].
 
 Cost: :func:`scan_to_circles` on a 360-beam LDS-01 scan and a 2,000-beam scan of the same
 scene (median and p99 over ``--repeats`` calls), beside a plain-numpy yardstick in the same run
@@ -32,30 +36,39 @@ from ripf_nav.core.perception import scan_to_circles, ScanParams
 NO_WALLS = np.zeros((0, 4))
 
 
-def scene(rng: np.random.Generator, k: int):
-    """Return k separated, mutually unoccluded circles 1-2 m from the origin."""
+# threshold alternatives measured beside the defaults (ScanParams field overrides)
+VARIANTS = (('default', {}),
+            ('tight', {'group_distance': 0.05, 'group_proportion': 0.02}),
+            ('loose', {'group_distance': 0.2, 'group_proportion': 0.1}),
+            ('small circles', {'max_radius': 0.15}))
+SCENE_SETS = (('separated', {}), ('close', {'far': 3.0, 'min_gap': 0.1}))
+
+
+def scene(rng: np.random.Generator, k: int, near: float = 1.0, far: float = 2.0,
+          min_gap: float = 0.5):
+    """Return k mutually unoccluded circles near-far m from the origin, min_gap apart."""
     while True:
         bearing = rng.uniform(-math.pi, math.pi, k)
-        dist = rng.uniform(1.0, 2.0, k)
+        dist = rng.uniform(near, far, k)
         centres = np.stack([dist * np.cos(bearing), dist * np.sin(bearing)], 1)
         radii = rng.uniform(0.1, 0.25, k)
         gap = np.hypot(*(centres[:, None] - centres[None]).T) - radii - radii[:, None]
         half = np.arcsin(radii / dist)
         apart = np.abs((bearing[:, None] - bearing[None] + math.pi) % (2 * math.pi) - math.pi)
         clear = apart - half[:, None] - half[None] + np.eye(k) * 9
-        if k == 1 or (np.min(gap + np.eye(k) * 9) > 0.5 and np.min(clear) > 0.05):
+        if k == 1 or (np.min(gap + np.eye(k) * 9) > min_gap and np.min(clear) > 0.05):
             return centres, radii
 
 
-def accuracy(model: str, scenes: int, params: ScanParams) -> dict:
-    """Count and centre accuracy of scan -> circles on seeded scenes."""
+def accuracy(model: str, scenes: int, params: ScanParams, **scene_set) -> dict:
+    """Count and centre accuracy of scan -> circles on seeded scenes (``scene`` keywords)."""
     right, true_total, found_total = 0, 0, 0
     centre_err: List[float] = []
     radius_err: List[float] = []
     for seed in range(scenes):
         rng = np.random.default_rng(seed)
         k = 1 + seed % 5
-        centres, radii = scene(rng, k)
+        centres, radii = scene(rng, k, **scene_set)
         pose = np.array([0.0, 0.0, rng.uniform(-3, 3)])
         scan = simulate_scan(10.0, pose, centres, radii, NO_WALLS, LidarParams(model=model),
                              rng)
@@ -69,8 +82,8 @@ def accuracy(model: str, scenes: int, params: ScanParams) -> dict:
         match = np.argmin(distance, axis=1)
         centre_err.extend(distance[np.arange(k), match])
         radius_err.extend(result.radii[match] - radii)
-    err = 100.0 * np.asarray(centre_err)
-    rad = 100.0 * np.asarray(radius_err)
+    err = 100.0 * np.asarray(centre_err + [math.nan] * (not centre_err))
+    rad = 100.0 * np.asarray(radius_err + [math.nan] * (not radius_err))
     return {'model': model, 'scenes': scenes, 'count_right': right,
             'true_circles': true_total, 'found_circles': found_total,
             'centre_err_median_cm': float(np.median(err)),
@@ -119,6 +132,7 @@ def costs(repeats: int, params: ScanParams) -> List[dict]:
         rows.append({'case': f'numpy yardstick {beams} beams', 'circles': None,
                      **timed(lambda s=scan: yardstick(s.ranges, s.angle_min,
                                                       s.angle_increment), repeats)})
+        rows[-2]['yardstick_ratio'] = rows[-2]['median_ms'] / rows[-1]['median_ms']
     for count in (30, 1000):
         c = rng.uniform(-10, 10, (count, 2))
         r = rng.uniform(0.1, 0.3, count)
@@ -130,9 +144,57 @@ def costs(repeats: int, params: ScanParams) -> List[dict]:
     return rows
 
 
+def _override(params: ScanParams, item: str) -> ScanParams:
+    """Apply one ``NAME=VALUE`` to ``params`` (numbers and true/false)."""
+    name, _, value = item.partition('=')
+    current = getattr(params, name)
+    if isinstance(current, bool):
+        parsed = value.strip().lower() in ('1', 'true', 'yes', 'on')
+    else:
+        parsed = type(current)(value)
+    return dataclasses.replace(params, **{name: parsed})
+
+
+def accuracy_table(scenes: int, base: ScanParams) -> List[dict]:
+    """Accuracy rows for every scene set, LiDAR model and threshold variant."""
+    rows = []
+    for set_name, scene_set in SCENE_SETS:
+        for variant, changes in VARIANTS:
+            params = dataclasses.replace(base, **changes)
+            for model in ('lds-01', 'lds-02'):
+                rows.append({'scenes_set': set_name, 'variant': variant, 'changes': changes,
+                             **accuracy(model, scenes, params, **scene_set)})
+    return rows
+
+
+def _write_tables(out, table: List[dict], timing: List[dict]) -> None:
+    if table:
+        out.write('| scenes | thresholds | LiDAR | scenes with right count | true -> found '
+                  'circles | centre err median / p95 / max [cm] | radius err mean +- sd '
+                  '[cm] |\n|---|---|---|---|---|---|---|\n')
+    for row in table:
+        changes = ', '.join(f'{k} {v:g}' for k, v in row['changes'].items())
+        out.write(f'| {row["scenes_set"]} | {row["variant"]}{" (" + changes + ")" if changes else ""}'
+                  f' | {row["model"]} | {row["count_right"]}/{row["scenes"]} | '
+                  f'{row["true_circles"]} -> {row["found_circles"]} | '
+                  f'{row["centre_err_median_cm"]:.2f} / {row["centre_err_p95_cm"]:.2f} / '
+                  f'{row["centre_err_max_cm"]:.2f} | {row["radius_err_mean_cm"]:+.2f} +- '
+                  f'{row["radius_err_sd_cm"]:.2f} |\n')
+    if timing:
+        out.write('\n| case | median [ms] | p99 [ms] | median / yardstick |\n'
+                  '|---|---|---|---|\n')
+    for row in timing:
+        ratio = row.get('yardstick_ratio')
+        out.write(f'| {row["case"]} | {row["median_ms"]:.3f} | {row["p99_ms"]:.3f} | '
+                  f'{"" if ratio is None else f"{ratio:.1f}"} |\n')
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """Print the accuracy and cost tables (or one JSON document)."""
     parser = argparse.ArgumentParser(prog='python -m benchmarks.scan_circles')
+    part = parser.add_mutually_exclusive_group()
+    part.add_argument('--accuracy', action='store_true', help='only the accuracy table')
+    part.add_argument('--timing', action='store_true', help='only the cost table')
     parser.add_argument('--scenes', type=int, default=200)
     parser.add_argument('--repeats', type=int, default=300)
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
@@ -141,26 +203,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     args = parser.parse_args(argv)
     params = ScanParams()
     for item in args.set:
-        name, _, value = item.partition('=')
-        params = dataclasses.replace(params, **{name: type(getattr(params, name))(value)})
-    table = [accuracy(model, args.scenes, params) for model in ('lds-01', 'lds-02')]
-    timing = costs(args.repeats, params)
+        params = _override(params, item)
+    table = [] if args.timing else accuracy_table(args.scenes, params)
+    timing = [] if args.accuracy else costs(args.repeats, params)
     if args.json:
         print(json.dumps({'params': dataclasses.asdict(params), 'accuracy': table,
                           'timing': timing}, indent=2))
         return 0
-    out = sys.stdout
-    out.write('| LiDAR | scenes with right count | true -> found circles | centre err median / '
-              'p95 / max [cm] | radius err mean +- sd [cm] |\n|---|---|---|---|---|\n')
-    for row in table:
-        out.write(f'| {row["model"]} | {row["count_right"]}/{row["scenes"]} | '
-                  f'{row["true_circles"]} -> {row["found_circles"]} | '
-                  f'{row["centre_err_median_cm"]:.2f} / {row["centre_err_p95_cm"]:.2f} / '
-                  f'{row["centre_err_max_cm"]:.2f} | {row["radius_err_mean_cm"]:+.2f} +- '
-                  f'{row["radius_err_sd_cm"]:.2f} |\n')
-    out.write('\n| case | median [ms] | p99 [ms] |\n|---|---|---|\n')
-    for row in timing:
-        out.write(f'| {row["case"]} | {row["median_ms"]:.3f} | {row["p99_ms"]:.3f} |\n')
+    _write_tables(sys.stdout, table, timing)
     return 0
 
 
