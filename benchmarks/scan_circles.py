@@ -174,8 +174,9 @@ def _write_tables(out, table: List[dict], timing: List[dict]) -> None:
                   '[cm] |\n|---|---|---|---|---|---|---|\n')
     for row in table:
         changes = ', '.join(f'{k} {v:g}' for k, v in row['changes'].items())
-        out.write(f'| {row["scenes_set"]} | {row["variant"]}{" (" + changes + ")" if changes else ""}'
-                  f' | {row["model"]} | {row["count_right"]}/{row["scenes"]} | '
+        label = f'{row["variant"]} ({changes})' if changes else row['variant']
+        out.write(f'| {row["scenes_set"]} | {label} | {row["model"]} | '
+                  f'{row["count_right"]}/{row["scenes"]} | '
                   f'{row["true_circles"]} -> {row["found_circles"]} | '
                   f'{row["centre_err_median_cm"]:.2f} / {row["centre_err_p95_cm"]:.2f} / '
                   f'{row["centre_err_max_cm"]:.2f} | {row["radius_err_mean_cm"]:+.2f} +- '

@@ -271,7 +271,7 @@ def _oracle_pose(t, pose_times, poses, timeout):
 
 
 def _oracle_points(scan, pose_times, poses, params):
-    """Valid beams as (world point, LiDAR position, range), in beam order."""
+    """Return the valid beams as (world point, LiDAR position, range), in beam order."""
     ox, oy, oyaw = params.scan_offset
     top = min(scan.range_max, params.max_range)
     step = scan.time_increment if params.deskew else 0.0

@@ -271,7 +271,9 @@ def _check_poses(pose_times, poses, stamp: float, timeout: float):
         return None, None, f'pose history is not numbers: {error}'
     if len(times) != len(poses):
         return None, None, f'{len(times)} pose times but {len(poses)} poses'
-    if np.count_nonzero(np.isfinite(poses)) + np.count_nonzero(np.isfinite(times)) < 4 * len(times):
+    numbers = np.count_nonzero(np.isfinite(poses)) + np.count_nonzero(np.isfinite(times))
+    if numbers < 4 * len(times):
+        # drop the incomplete poses
         finite = np.isfinite(times) & np.isfinite(poses).all(axis=1)
         times, poses = times[finite], poses[finite]
     if times.size == 0:
@@ -498,8 +500,8 @@ def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
     perp = np.minimum(np.abs(rel.imag), radius_l)
     depth = np.sqrt(radius_l ** 2 - perp ** 2)
     weight = depth / radius_l + 1e-3
-    dist = np.add.reduceat(weight * (rel.real + depth), starts) / np.add.reduceat(weight,
-                                                                                   starts)
+    dist = np.add.reduceat(weight * (rel.real + depth), starts)
+    dist /= np.add.reduceat(weight, starts)
     dist = np.where(np.isfinite(dist), dist, near + radius)
     first = first_piece[single]
     centres[first] = (origin + dist * u)[single]
