@@ -13,9 +13,10 @@ each: scenes where the circle count was right, true -> found circles over all sc
 centre and radius errors over the matched circles of the right-count scenes [cm].
 
 Cost: :func:`scan_to_circles` on a 360-beam LDS-01 scan and a 2,000-beam scan of the same
-scene (median and p99 over ``--repeats`` calls), beside a plain-numpy yardstick in the same run
-(polar to Cartesian and a gap threshold of the same beams: the least any scan -> points ->
-clusters pass does), and :func:`cast_rays` for 360 beams x 30 and x 1,000 circles.
+scene in a walled room (median and p99 over ``--repeats`` calls), beside a plain-numpy
+yardstick timed in turn with it (polar to Cartesian and a gap threshold of the same beams: the
+least any scan -> points -> clusters pass does), and :func:`cast_rays` for 360 beams x 30 and
+x 1,000 circles.
 """
 
 from __future__ import annotations
@@ -94,14 +95,27 @@ def accuracy(model: str, scenes: int, params: ScanParams, **scene_set) -> dict:
 
 def timed(call: Callable[[], object], repeats: int) -> dict:
     """Median and p99 wall time of ``call`` [ms]."""
-    call()
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
+    return timed_together([call], repeats)[0]
+
+
+def timed_together(calls: List[Callable[[], object]], repeats: int) -> List[dict]:
+    """
+    Median and p99 wall time of each call [ms], the calls taking turns.
+
+    Taking turns, every call sees the same load of a shared machine, so their ratio holds
+    even when the absolute times do not.
+    """
+    for call in calls:
         call()
-        samples.append(time.perf_counter() - start)
-    ms = 1e3 * np.asarray(samples)
-    return {'median_ms': float(np.median(ms)), 'p99_ms': float(np.percentile(ms, 99))}
+    samples = np.zeros((repeats, len(calls)))
+    for i in range(repeats):
+        for j, call in enumerate(calls):
+            start = time.perf_counter()
+            call()
+            samples[i, j] = time.perf_counter() - start
+    ms = 1e3 * samples
+    return [{'median_ms': float(np.median(column)), 'p99_ms': float(np.percentile(column, 99))}
+            for column in ms.T]
 
 
 def yardstick(ranges: np.ndarray, angle_min: float, increment: float) -> np.ndarray:
@@ -126,13 +140,14 @@ def costs(repeats: int, params: ScanParams) -> List[dict]:
         scan = simulate_scan(10.0, poses[20], centres, radii, walls,
                              LidarParams(beams=beams), rng)
         result = scan_to_circles(scan, history[0], poses, params)
+        ours, plain = timed_together(
+            [lambda s=scan: scan_to_circles(s, history[0], poses, params),
+             lambda s=scan: yardstick(s.ranges, s.angle_min, s.angle_increment)], repeats)
         rows.append({'case': f'scan_to_circles {beams} beams', 'circles': len(result.radii),
-                     **timed(lambda s=scan: scan_to_circles(s, history[0], poses, params),
-                             repeats)})
+                     'beams': beams, **ours,
+                     'yardstick_ratio': ours['median_ms'] / plain['median_ms']})
         rows.append({'case': f'numpy yardstick {beams} beams', 'circles': None,
-                     **timed(lambda s=scan: yardstick(s.ranges, s.angle_min,
-                                                      s.angle_increment), repeats)})
-        rows[-2]['yardstick_ratio'] = rows[-2]['median_ms'] / rows[-1]['median_ms']
+                     'beams': beams, **plain})
     for count in (30, 1000):
         c = rng.uniform(-10, 10, (count, 2))
         r = rng.uniform(0.1, 0.3, count)

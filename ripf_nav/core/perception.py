@@ -194,9 +194,11 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
     yaw += poses[0, 2]
     first, last = pose_times[0], pose_times[-1]
     clamped = np.minimum(np.maximum(times, first - pose_timeout), last + pose_timeout)
-    out = np.empty((len(clamped), 3))
-    for column, values in enumerate((poses[:, 0], poses[:, 1], yaw)):
-        out[:, column] = np.interp(clamped, pose_times, values)
+    # one contiguous row per coordinate, returned as (B, 3) columns
+    out = np.empty((3, len(clamped)))
+    for row, values in enumerate((poses[:, 0], poses[:, 1], yaw)):
+        out[row] = np.interp(clamped, pose_times, values)
+    out = out.T
     # beyond the ends np.interp holds the end pose: move it on with the end velocity
     for end, (a, b) in ((last, (k - 2, k - 1)), (first, (0, 1))):
         away = clamped > last if end == last else clamped < first
@@ -461,7 +463,9 @@ def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
     labels = np.repeat(np.arange(len(starts)), counts)
     first_z, last_z = z[starts], z[ends]
     # a chain: pieces of equal arc length, each at most 2 max_radius long
-    arc = np.concatenate(([0.0], gaps)).cumsum()
+    arc = np.empty(m)
+    arc[0] = 0.0
+    gaps.cumsum(out=arc[1:])
     arc -= arc[starts][labels]
     length = arc[ends]
     single = np.abs(last_z - first_z) <= 2.0 * params.max_radius
@@ -477,7 +481,9 @@ def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
         piece = np.minimum(np.floor(arc / piece_len[labels]), (pieces - 1.0)[labels])
         offsets = pieces.cumsum() - pieces
         p_starts = _changes(offsets[labels] + piece).nonzero()[0]
-        p_counts = np.append(p_starts[1:], m) - p_starts
+        p_counts = np.empty_like(p_starts)
+        np.subtract(p_starts[1:], p_starts[:-1], out=p_counts[:-1])
+        p_counts[-1] = m - p_starts[-1]
         owner = labels[p_starts]
         first_piece = _changes(owner).nonzero()[0]
     centres = np.add.reduceat(z, p_starts) / p_counts
