@@ -37,6 +37,10 @@ cluster of each circle; the planner sums eq. (7) over circles (``fields.repulsiv
 after keeping only the nearest circle of each cluster to the robot
 (:func:`nearest_in_cluster`), so a wall pushes like its nearest point.
 
+Inside the pipeline points are complex numbers x + iy: a rotation is one product, and
+conj(a) b holds the dot (real) and cross (imaginary) products of two vectors, so one scan costs
+a fixed few dozen numpy calls whatever its beam count (``python -m benchmarks.scan_circles``).
+
 The module is over 400 lines because validation, pose interpolation, clustering and the
 circle fit are one pipeline over shared arrays; about half of it is docstrings and reasons.
 """
@@ -403,7 +407,9 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     turn = _unit(pose[:, 2])
     axle = pose[:, 0] + 1j * pose[:, 1]
     z = axle + turn * local
-    sensor = np.broadcast_to(axle + turn * lidar, z.shape)
+    sensor = axle + turn * lidar
+    if sensor.size < z.size:
+        sensor = np.repeat(sensor, z.size)
     full_turn = abs(inc) * n >= TWO_PI - 1.5 * abs(inc)
     order, gaps, starts = _cluster(z, r, params, full_turn)
     if order is not None:
