@@ -300,8 +300,8 @@ def _check_poses(pose_times, poses, stamp: float, timeout: float):
 def _unit(angle: np.ndarray) -> np.ndarray:
     """Return cos(angle) + i sin(angle) (a unit complex number per angle)."""
     out = np.empty(np.shape(angle), complex)
-    np.cos(angle, out=out.real)
-    np.sin(angle, out=out.imag)
+    out.real = np.cos(angle)          # contiguous first: faster than strided out=
+    out.imag = np.sin(angle)
     return out
 
 
