@@ -13,6 +13,7 @@ from ripf_nav.core.closed_loop import DynamicsMotion
 from ripf_nav.core.controller import CONTROLLER_MODES, ControllerParams
 from ripf_nav.core.simulate import OUTCOME_NAMES, simulate
 from ripf_nav.core.tracking import make_tracking_setup
+from ripf_nav.core.world import WorldBatch
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 
@@ -26,6 +27,7 @@ def command_plan(args: argparse.Namespace) -> int:
     centres, radii = scenario.obstacles(1)
     start = np.array([scenario.start])
     goal = np.array([scenario.goal])
+    world = WorldBatch([scenario.world]) if scenario.dynamic else None
     report, trajectories, signals = [], {}, {}
     planner = None
     for method in parse_methods(args.method):
@@ -34,7 +36,7 @@ def command_plan(args: argparse.Namespace) -> int:
         if sim.model == 'dynamics':
             motion = dynamics_motion(scenario.start, planner, args.controller, sim)
         result = simulate(start, goal, centres, radii, planner, sim, record=bool(args.plot),
-                          motion=motion)
+                          motion=motion, world=world)
         row = {
             'method': method, 'model': sim.model,
             'outcome': OUTCOME_NAMES[int(result.outcome[0])],
@@ -44,6 +46,8 @@ def command_plan(args: argparse.Namespace) -> int:
             'min_clearance_m': (round(float(result.min_clearance[0]), 6)
                                 if np.isfinite(result.min_clearance[0]) else None),
         }
+        if world is not None:
+            row['time_s'] = round(int(result.cycles[0]) * sim.dt, 6)
         if motion is not None:
             row.update(controller=args.controller, **motion.summary())
             signals[method] = (motion.arrays(), result.trace)

@@ -8,26 +8,35 @@ Format (INTERFACES.md)::
     start: {x: 0.0, y: 2.0, yaw: 0.0}
     goal: {x: 5.0, y: 2.0}
     obstacles: [{x: 1.0, y: 2.8, radius: 0.2}, ...]
+    # a moving obstacle: velocity [vx, vy] or path + speed + after, start_time, jitter
+    #   {x: 1, y: 0, radius: 0.25, velocity: [0, 0.5], start_time: 2.0,
+    #    jitter: {start_time: 0.5, speed: 0.1}}
+    #   {x: 1, y: 0, radius: 0.25, path: [[1, 3], [2, 3]], speed: 0.8, after: reverse}
+    walls: [[x1, y1, x2, y2], ...]            # optional segments
     bounds: [xmin, xmax, ymin, ymax]          # optional
     limits: {v_max: 0.22, omega_max: 2.84}    # optional, offline models only
     random: {size: [120, 120], count: 30, radius: 2.0, region: [0, 120, 0, 120],
              start_clearance: 1.0, seed: 0}   # optional; radius may be [low, high]
     params: {k_att: 0.3, ...}                 # planner and simulation overrides
 
-Errors raise :class:`ScenarioError` naming the file, the field and the value.
+Errors raise :class:`ScenarioError` naming the file, the field and the value.  Motion and
+walls are described in :mod:`ripf_nav.core.world`; :attr:`Scenario.world` builds the world.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
+from ripf_nav.core.world import AFTER_MODES, ObstacleMotion, World
+
 
 TOP_LEVEL_FIELDS = ('name', 'frame_id', 'start', 'goal', 'obstacles', 'bounds', 'limits',
-                    'random', 'params', 'description')
+                    'random', 'params', 'description', 'walls')
+OBSTACLE_MOTION_FIELDS = ('velocity', 'path', 'speed', 'after', 'start_time', 'jitter')
 
 
 class ScenarioError(ValueError):
@@ -65,6 +74,19 @@ class Scenario:
     random: Optional[RandomMapSpec] = None
     params: Mapping[str, Any] = field(default_factory=dict)
     source: str = ''
+    #: one :class:`ObstacleMotion` or None (static) per fixed obstacle; () when all static
+    motions: Tuple[Optional[ObstacleMotion], ...] = ()
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False)  #: (W, 4)
+
+    @property
+    def world(self) -> World:
+        """The fixed obstacles (static or moving) and the walls as a :class:`World`."""
+        return World.build(self.centres, self.radii, self.motions or None, self.walls)
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether any obstacle moves or there are walls (runs need the world's geometry)."""
+        return bool(len(self.walls)) or any(m is not None for m in self.motions)
 
     def obstacles(self, trials: int = 1, seed: Optional[int] = None
                   ) -> Tuple[np.ndarray, np.ndarray]:
@@ -204,12 +226,15 @@ def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
     if not isinstance(obstacles, list):
         raise ScenarioError(f'{source}: obstacles = {obstacles!r}: expected a list')
     centres, radii = [], []
+    motions: List[Optional[ObstacleMotion]] = []
     for i, item in enumerate(obstacles):
         where = f'{source}: obstacles[{i}]'
-        obstacle = _mapping(where, item, ('x', 'y', 'radius'))
+        obstacle = _mapping(where, item, ('x', 'y', 'radius'), OBSTACLE_MOTION_FIELDS)
         centres.append((_number(f'{where}.x', obstacle['x']),
                         _number(f'{where}.y', obstacle['y'])))
         radii.append(_number(f'{where}.radius', obstacle['radius'], positive=True))
+        motions.append(_parse_motion(where, obstacle, centres[-1]))
+    walls = _parse_walls(f'{source}: walls', data.get('walls'))
     bounds: Tuple[float, ...] = ()
     if data.get('bounds') is not None:
         bounds = _number_list(f'{source}: bounds', data['bounds'], (4,))
@@ -229,4 +254,65 @@ def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
     return Scenario(name=name, frame_id=frame_id, start=start_pose, goal=goal_xy,
                     centres=np.array(centres, float).reshape(-1, 2),
                     radii=np.array(radii, float).reshape(-1), bounds=bounds, limits=limits,
-                    random=random_spec, params=dict(params), source=source)
+                    random=random_spec, params=dict(params), source=source,
+                    motions=tuple(motions) if any(m is not None for m in motions) else (),
+                    walls=walls)
+
+
+def _parse_motion(where: str, obstacle: Mapping[str, Any], centre: Tuple[float, float]
+                  ) -> Optional[ObstacleMotion]:
+    """Validate an obstacle's motion fields (``velocity`` or ``path`` + ``speed``)."""
+    present = [k for k in OBSTACLE_MOTION_FIELDS if k in obstacle]
+    if not present:
+        return None
+    if 'velocity' in obstacle and 'path' in obstacle:
+        raise ScenarioError(f'{where}: velocity and path: give one of them')
+    if 'velocity' not in obstacle and 'path' not in obstacle:
+        raise ScenarioError(f'{where}.{present[0]} = {obstacle[present[0]]!r}: needs velocity '
+                            'or path')
+    start_time = _number(f'{where}.start_time', obstacle.get('start_time', 0.0), nonneg=True)
+    jitter = obstacle.get('jitter') or {}
+    jitter = _mapping(f'{where}.jitter', jitter, (), ('start_time', 'speed'))
+    jitter_start = _number(f'{where}.jitter.start_time', jitter.get('start_time', 0.0),
+                           nonneg=True)
+    jitter_speed = _number(f'{where}.jitter.speed', jitter.get('speed', 0.0), nonneg=True)
+    if jitter_speed >= 1.0:
+        raise ScenarioError(f'{where}.jitter.speed = {jitter_speed!r}: must be < 1 (relative)')
+    common = dict(start_time=start_time, jitter_start_time=jitter_start,
+                  jitter_speed=jitter_speed)
+    if 'velocity' in obstacle:
+        for key in ('speed', 'after'):
+            if key in obstacle:
+                raise ScenarioError(f'{where}.{key} = {obstacle[key]!r}: only with path '
+                                    '(velocity sets the speed)')
+        velocity = _number_list(f'{where}.velocity', obstacle['velocity'], (2,))
+        return ObstacleMotion(velocity=velocity, **common)
+    path = obstacle['path']
+    if not isinstance(path, (list, tuple)) or not path:
+        raise ScenarioError(f'{where}.path = {path!r}: expected a list of [x, y] points')
+    points = tuple(_number_list(f'{where}.path[{j}]', p, (2,)) for j, p in enumerate(path))
+    if 'speed' not in obstacle:
+        raise ScenarioError(f'{where}.speed: missing (a path needs a speed in m/s)')
+    speed = _number(f'{where}.speed', obstacle['speed'], positive=True)
+    after = obstacle.get('after', 'stop')
+    if after not in AFTER_MODES:
+        raise ScenarioError(f'{where}.after = {after!r}: expected one of '
+                            f'{", ".join(AFTER_MODES)}')
+    route = np.array((centre,) + points)
+    if not np.any(np.hypot(*np.diff(route, axis=0).T) > 0.0):
+        raise ScenarioError(f'{where}.path = {[list(p) for p in points]!r}: has zero length '
+                            '(every point is the start)')
+    return ObstacleMotion(path=points, speed=speed, after=after, **common)
+
+
+def _parse_walls(where: str, value: Any) -> np.ndarray:
+    """Validate ``walls: [[x1, y1, x2, y2], ...]`` (segments of positive length)."""
+    if value is None:
+        return np.zeros((0, 4))
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(f'{where} = {value!r}: expected a list of [x1, y1, x2, y2]')
+    walls = [_number_list(f'{where}[{i}]', w, (4,)) for i, w in enumerate(value)]
+    for i, (x1, y1, x2, y2) in enumerate(walls):
+        if x1 == x2 and y1 == y2:
+            raise ScenarioError(f'{where}[{i}] = {[x1, y1, x2, y2]!r}: has zero length')
+    return np.array(walls, float).reshape(-1, 4)

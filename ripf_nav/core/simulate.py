@@ -6,6 +6,12 @@ integrates (1) exactly over ``dt`` under the saturated command (17).  Each cycle
 checked for events: entering the goal disc (success) or an obstacle disc inflated by the robot
 radius (collision), whichever comes first along the segment; no event within ``max_cycles`` is a
 timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
+
+A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
+cycle k runs at time k dt (every model, the point model too); the planner sees each disc where
+it is at that time and the walls as chains of circles; a collision is the robot body touching a
+true disc (both moving linearly over the cycle) or a wall segment, and the clearance is measured
+at each cycle's end against each disc where it is then.  Without a world nothing changes.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import numpy as np
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
+from ripf_nav.core.world import WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
@@ -101,7 +108,8 @@ MotionFunction = Callable[[np.ndarray, CycleResult, SimulationParams], np.ndarra
 
 def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
              params: PlannerParams, sim: SimulationParams, record: bool = False,
-             motion: Optional[MotionFunction] = None) -> RunResult:
+             motion: Optional[MotionFunction] = None,
+             world: Optional[WorldBatch] = None) -> RunResult:
     """
     Run ``T`` independent trials of planner + motion model until each has an event.
 
@@ -120,8 +128,12 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
         Keep per-cycle positions, commands and force magnitudes in ``RunResult.trace``.
     motion
         A ``motion(pose, cycle, sim) -> new_pose`` function (e.g. the dynamics model).
+    world
+        Moving obstacles and walls of each trial; ``centres`` and ``radii`` are then unused.
 
     """
+    if world is not None:
+        return _simulate_world(start, goal, world, params, sim, record, motion)
     pose = np.array(start, dtype=float, copy=True)
     goal = np.asarray(goal, float)
     centres = np.asarray(centres, float)
@@ -182,6 +194,73 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
             trace['attractive'].append(np.linalg.norm(cycle.rotated_attractive, axis=-1))
             trace['repulsive'].append(np.linalg.norm(cycle.repulsive, axis=-1))
             trace['alpha'].append(cycle.alpha)
+    outcome = np.where(outcome == RUNNING, TIMEOUT, outcome)
+    return RunResult(outcome=outcome, path_length=length, cycles=cycles,
+                     final_position=pose[:, :2].copy(), min_clearance=clearance,
+                     trace={k: np.array(v) for k, v in trace.items()} if record else None)
+
+
+def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
+                    params: PlannerParams, sim: SimulationParams, record: bool,
+                    motion: Optional[MotionFunction]) -> RunResult:
+    """:func:`simulate` in a moving world (cycle k at time k dt); see the module docstring."""
+    pose = np.array(start, dtype=float, copy=True)
+    goal = np.asarray(goal, float)
+    trials = pose.shape[0]
+    move = motion if motion is not None else MOTION_MODELS[sim.model]
+    robot = params.robot_radius
+    outcome = np.full(trials, RUNNING)
+    length = np.zeros(trials)
+    cycles = np.zeros(trials, dtype=np.int64)
+    now = world.centres_at(0.0)
+    clearance = world.clearance(pose[:, :2], now, robot)
+    start_collides = clearance <= 0.0
+    start_at_goal = np.linalg.norm(goal - pose[:, :2], axis=-1) <= params.goal_tolerance
+    outcome[start_collides] = COLLISION
+    outcome[start_at_goal & ~start_collides] = SUCCESS
+    state = initial_state(params, (trials,))
+    trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
+                                          'command': [], 'attractive': [], 'repulsive': [],
+                                          'alpha': [], 'obstacles': [now]}
+    for k in range(sim.max_cycles):
+        running = outcome == RUNNING
+        if not running.any():
+            break
+        centres, radii = world.planner_obstacles(now)
+        state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
+                                  params, dt=sim.dt if sim.model != 'point' else None)
+        new_pose = move(pose, cycle, sim)
+        step = new_pose[:, :2] - pose[:, :2]
+        after = world.centres_at((k + 1) * sim.dt)
+        goal_t = segment_entry(pose[:, :2], step, goal[:, None, :],
+                               np.full((trials, 1), params.goal_tolerance))[:, 0]
+        obstacle_t = world.entry(pose[:, :2], step, now, after, robot)
+        event_t = np.minimum(goal_t, obstacle_t)
+        travelled = np.minimum(event_t, 1.0)
+        length = np.where(running, length + travelled * np.linalg.norm(step, axis=-1), length)
+        event_pose = pose.copy()
+        event_pose[:, :2] = pose[:, :2] + travelled[:, None] * step
+        event_pose[:, 2] = new_pose[:, 2]
+        at_event = now + travelled[:, None, None] * (after - now)
+        measured = world.clearance(event_pose[:, :2], at_event, robot)
+        # the contact itself is clearance 0 (the sample may straddle it by rounding)
+        contact = np.isfinite(obstacle_t) & (obstacle_t <= goal_t)
+        measured = np.where(contact, np.minimum(measured, 0.0), measured)
+        clearance = np.where(running, np.minimum(clearance, measured), clearance)
+        cycles = np.where(running, cycles + 1, cycles)
+        hit = running & np.isfinite(event_t)
+        outcome = np.where(hit & (obstacle_t <= goal_t), COLLISION,
+                           np.where(hit, SUCCESS, outcome))
+        pose = np.where(running[:, None], np.where(hit[:, None], event_pose, new_pose), pose)
+        now = after
+        if record:
+            trace['position'].append(pose[:, :2].copy())
+            trace['yaw'].append(pose[:, 2].copy())
+            trace['command'].append(cycle.command)
+            trace['attractive'].append(np.linalg.norm(cycle.rotated_attractive, axis=-1))
+            trace['repulsive'].append(np.linalg.norm(cycle.repulsive, axis=-1))
+            trace['alpha'].append(cycle.alpha)
+            trace['obstacles'].append(now)
     outcome = np.where(outcome == RUNNING, TIMEOUT, outcome)
     return RunResult(outcome=outcome, path_length=length, cycles=cycles,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
