@@ -1,11 +1,12 @@
 # A health-monitoring room (the paper's application, Sec. 1): 8 m x 6 m, six beds (0.9 m x
 # 2.0 m, drawn as their outlines) head to the walls on both sides of a 2 m aisle (y 2 - 4),
 # a cart parked by the right wall, and three people: a nurse crossing the aisle between the
-# beds at x = 3.2 and back (after: reverse), a visitor walking round the right bay (loop) and
-# a carer walking the aisle's upper half slowly (reverse).  The robot enters at the door
+# beds at x = 3.2 and back (after: reverse), a visitor walking
+# from the lower right bay into the aisle and back (loop) and
+# a carer walking the aisle's lower half slowly (reverse).  The robot enters at the door
 # (0.4, 3.0) and goes to the bedside of the upper middle bed (5.4, 4.6).  No person's route
-# comes within reach of the start, the goal or of a robot waiting by the aisle's lower edge
-# at (2.4, 2.35), (4.4, 2.35) or (5.2, 2.35) (test/test_world.py).
+# comes within reach of the start, the goal or of a robot waiting by the aisle's upper edge
+# at (2.7, 3.6), (4.4, 3.6) or (5.4, 3.6) (test/test_world.py).
 name: ward
 description: health-monitoring room with beds, a cart and three walking people (issue 11)
 frame_id: world
@@ -15,9 +16,9 @@ obstacles:
   - {x: 7.5, y: 2.4, radius: 0.3}                        # cart
   - {x: 3.2, y: 1.0, radius: 0.25, path: [[3.2, 5.0]], speed: 0.5, after: reverse,
      start_time: 6.0, jitter: {start_time: 3.0, speed: 0.2}}             # nurse
-  - {x: 6.1, y: 1.2, radius: 0.25, path: [[6.1, 5.1], [7.7, 5.1], [7.7, 3.6], [6.1, 3.6]],
+  - {x: 5.75, y: 0.6, radius: 0.25, path: [[5.75, 2.7], [6.9, 3.0], [5.9, 2.9]],
      speed: 0.4, after: loop, jitter: {start_time: 2.0, speed: 0.2}}     # visitor
-  - {x: 7.0, y: 3.55, radius: 0.25, path: [[1.4, 3.55]], speed: 0.3, after: reverse,
+  - {x: 6.8, y: 2.5, radius: 0.25, path: [[1.0, 2.5]], speed: 0.3, after: reverse,
      start_time: 2.0, jitter: {start_time: 2.0, speed: 0.2}}             # carer
 walls:
   # room

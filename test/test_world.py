@@ -1,0 +1,305 @@
+"""The moving world: closed-form motion, wall chains, clearances and the scenario fields."""
+
+import math
+
+from helpers import run_cli
+import numpy as np
+import pytest
+from ripf_nav.core.params import SimulationParams
+from ripf_nav.core.scenarios import parse_scenario, ScenarioError
+from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
+from ripf_nav.core.world import (capsule_entry, moving_disc_entry, ObstacleMotion,
+                                 point_segment_distance, World, WorldBatch)
+from ripf_nav.io.config import effective_params
+from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
+
+MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
+ROBOT_RADIUS = 0.105
+
+# an L-shaped route: (0, 0) -> (3, 0) -> (3, 4), length 7, at 0.5 m/s from t = 2 s
+L_PATH = ((3.0, 0.0), (3.0, 4.0))
+
+
+def l_world(after):
+    return World.build([[0.0, 0.0]], [0.2], [ObstacleMotion(path=L_PATH, speed=0.5,
+                                                            after=after, start_time=2.0)])
+
+
+def test_velocity_obstacle_closed_form():
+    world = World.build([[1.0, 2.0], [5.0, 5.0]], [0.3, 0.1],
+                        [ObstacleMotion(velocity=(0.4, -0.3), start_time=1.5), None])
+    times = np.array([0.0, 1.0, 1.5, 2.5, 11.5])
+    centres = world.centres_at(times)
+    tau = np.maximum(times - 1.5, 0.0)
+    np.testing.assert_allclose(centres[:, 0], np.column_stack([1.0 + 0.4 * tau,
+                                                               2.0 - 0.3 * tau]))
+    np.testing.assert_array_equal(centres[:, 1], np.tile([5.0, 5.0], (5, 1)))
+    velocities = world.velocities_at(times)
+    np.testing.assert_allclose(velocities[:, 0], [[0, 0], [0, 0], [0.4, -0.3], [0.4, -0.3],
+                                                  [0.4, -0.3]])
+    assert world.moving and not World.build([[0, 0]], [1.0]).moving
+
+
+@pytest.mark.parametrize('after,expected', [
+    # times 0, 2 (start), 8 (corner: 3 m walked), 16 (end: 7 m), 20 (9 m), 30 (14 m), 31 (14.5)
+    ('stop', [(0, 0), (0, 0), (3, 0), (3, 4), (3, 4), (3, 4), (3, 4)]),
+    # loop route adds the leg back (3, 4) -> (0, 0) of 5 m: length 12; 14 m = 2 m into lap 2
+    ('loop', [(0, 0), (0, 0), (3, 0), (3, 4), (3 - 0.6 * 2, 4 - 0.8 * 2), (2, 0), (2.5, 0)]),
+    # reverse: 9 m walked = 2 m back from the end; 14 m = back at the start; then forwards
+    ('reverse', [(0, 0), (0, 0), (3, 0), (3, 4), (3, 2), (0, 0), (0.5, 0)]),
+])
+def test_path_obstacle_corners_and_after(after, expected):
+    world = l_world(after)
+    centres = world.centres_at([0.0, 2.0, 8.0, 16.0, 20.0, 30.0, 31.0])[:, 0]
+    np.testing.assert_allclose(centres, np.array(expected, float), atol=1e-12)
+
+
+@pytest.mark.parametrize('after', ['stop', 'loop', 'reverse'])
+def test_path_speed_equals_speed_and_matches_the_positions(after):
+    world = l_world(after)
+    times = np.linspace(2.01, 60.0, 997)   # avoids the corners
+    velocity = world.velocities_at(times)[:, 0]
+    speed = np.linalg.norm(velocity, axis=-1)
+    moving = ~((after == 'stop') & (times > 16.0))
+    np.testing.assert_allclose(speed[moving], 0.5, rtol=1e-12)
+    assert np.all(speed[~moving] == 0.0)
+    h = 1e-6
+    numeric = (world.centres_at(times + h) - world.centres_at(times - h))[:, 0] / (2 * h)
+    np.testing.assert_allclose(velocity, numeric, atol=1e-6)
+    assert np.all(world.velocities_at([0.0, 1.9])[:, 0] == 0.0)
+
+
+def test_wall_circles_cover_each_segment_within_max_radius():
+    rng = np.random.default_rng(3)
+    walls = np.concatenate([rng.uniform(-5, 5, (40, 4)), [[0, 0, 0.05, 0], [0, 0, 0, 9.3]]])
+    world = World.build(np.zeros((0, 2)), np.zeros(0), walls=walls)
+    for max_radius in (0.05, 0.15, 0.4):
+        centres, radii = world.wall_circles(max_radius)
+        assert np.all(radii <= max_radius + 1e-15) and np.all(radii > 0)
+        s = np.linspace(0.0, 1.0, 501)
+        points = (walls[:, None, :2] + s[None, :, None] * (walls[:, None, 2:]
+                                                            - walls[:, None, :2])).reshape(-1, 2)
+        gap = np.linalg.norm(points[:, None, :] - centres, axis=-1) - radii
+        assert gap.min(axis=1).max() <= 1e-12
+
+
+def brute_clearance(world, positions, times, radius):
+    """Oracle: closed-form positions of velocity discs, walls sampled at 20,001 points."""
+    best = []
+    s = np.linspace(0, 1, 20001)[:, None]
+    for p, t in zip(positions, times):
+        values = []
+        for c, r, v, t0 in zip(world.centres, world.radii, world.velocity, world.start_time):
+            centre = c + max(t - t0, 0.0) * v
+            values.append(math.hypot(*(p - centre)) - r - radius)
+        for x1, y1, x2, y2 in world.walls:
+            samples = np.array([x1, y1]) + s * np.array([x2 - x1, y2 - y1])
+            values.append(np.min(np.hypot(*(samples - p).T)) - radius)
+        best.append(min(values))
+    return np.array(best)
+
+
+def test_min_clearance_against_a_brute_force_oracle():
+    rng = np.random.default_rng(11)
+    world = World.build(rng.uniform(0, 4, (6, 2)), rng.uniform(0.1, 0.4, 6),
+                        [ObstacleMotion(velocity=tuple(rng.uniform(-1, 1, 2)),
+                                        start_time=float(rng.uniform(0, 3))) for _ in range(6)],
+                        walls=rng.uniform(0, 4, (5, 4)))
+    positions = rng.uniform(-1, 5, (200, 2))
+    times = rng.uniform(0, 6, 200)
+    ours = world.min_clearance(positions, times, ROBOT_RADIUS)
+    np.testing.assert_allclose(ours, brute_clearance(world, positions, times, ROBOT_RADIUS),
+                               atol=5e-4)
+    assert np.all(World.build(np.zeros((0, 2)), np.zeros(0)).min_clearance(
+        positions, times, 0.1) == np.inf)
+
+
+def test_swept_entries_against_sampling():
+    rng = np.random.default_rng(5)
+    trials = 1000
+    start = rng.uniform(0, 2, (trials, 2))
+    step = rng.uniform(-0.6, 0.6, (trials, 2))
+    c0 = rng.uniform(0, 2, (trials, 1, 2))
+    c1 = c0 + rng.uniform(-0.6, 0.6, (trials, 1, 2))
+    radius = np.full((trials, 1), 0.3)
+    s = np.linspace(0, 1, 2001)
+    robot = start[:, None, :] + s[None, :, None] * step[:, None, :]
+    disc = c0 + s[None, :, None] * (c1 - c0)
+    touching = np.linalg.norm(robot - disc, axis=-1) <= 0.3
+    first = np.where(touching.any(1), s[np.argmax(touching, axis=1)], np.inf)
+    ours = moving_disc_entry(start, step, c0, c1, radius)[:, 0]
+    # sampling may miss a graze shorter than one sample: allow a few disagreements
+    assert np.mean(np.isfinite(ours) == np.isfinite(first)) > 0.99
+    assert ((first > 0) & np.isfinite(first)).sum() > 30   # contacts within the cycle
+    both = np.isfinite(ours) & np.isfinite(first)
+    np.testing.assert_allclose(ours[both], first[both], atol=1e-3)
+    walls = rng.uniform(0, 2, (3, 4))
+    distance = np.stack([point_segment_distance(robot[:, j], walls) for j in range(s.size)], 1)
+    touch = distance <= 0.2
+    first_wall = np.where(touch.any(1), s[np.argmax(touch, axis=1)], np.inf)
+    ours_wall = capsule_entry(start, step, walls, 0.2)
+    both = np.isfinite(ours_wall) & np.isfinite(first_wall)
+    assert np.mean(np.isfinite(ours_wall) == np.isfinite(first_wall)) > 0.99
+    np.testing.assert_allclose(ours_wall[both], first_wall[both], atol=1e-3)
+
+
+def test_jittered_is_seeded_bounded_and_leaves_static_obstacles():
+    world = World.build([[0, 0], [1, 1], [2, 2]], [0.2, 0.2, 0.2], [
+        ObstacleMotion(path=((3, 0),), speed=0.8, start_time=1.0, jitter_start_time=2.0,
+                       jitter_speed=0.25),
+        ObstacleMotion(velocity=(0.0, 0.5), start_time=4.0, jitter_start_time=0.5,
+                       jitter_speed=0.1),
+        None])
+    a = [world.jittered(np.random.default_rng(9)) for _ in range(2)]
+    np.testing.assert_array_equal(a[0].start_time, a[1].start_time)
+    rng = np.random.default_rng(1)
+    draws = [world.jittered(rng) for _ in range(300)]
+    start = np.array([w.start_time for w in draws])
+    speed = np.array([w.speed[0] for w in draws])
+    vy = np.array([w.velocity[1, 1] for w in draws])
+    assert start[:, 0].min() == 0.0 and start[:, 0].max() <= 3.0   # 1 +- 2, clipped at 0
+    assert 3.5 <= start[:, 1].min() and start[:, 1].max() <= 4.5
+    assert 0.6 <= speed.min() and speed.max() <= 1.0 and speed.std() > 0.05
+    assert 0.45 <= vy.min() and vy.max() <= 0.55
+    assert np.all(start[:, 2] == 0.0) and all(w.velocity[2].tolist() == [0, 0] for w in draws)
+
+
+BASE = {'name': 'x', 'start': {'x': 0, 'y': 0}, 'goal': {'x': 1, 'y': 1}}
+
+
+def obstacle(**fields):
+    return {'obstacles': [{'x': 1, 'y': 1, 'radius': 0.2, **fields}]}
+
+
+@pytest.mark.parametrize('patch,message', [
+    (obstacle(path=[[2, 2]], speed=-0.5), 'obstacles[0].speed = -0.5: must be > 0'),
+    (obstacle(path=[[2, 2]]), 'obstacles[0].speed: missing'),
+    (obstacle(path=[[2, 2]], speed=0.5, after='bounce'), "obstacles[0].after = 'bounce'"),
+    (obstacle(velocity=[float('nan'), 0]), 'obstacles[0].velocity[0] = nan: must be finite'),
+    (obstacle(velocity=[0.1]), 'obstacles[0].velocity = [0.1]'),
+    (obstacle(velocity=[0.1, 0], path=[[2, 2]]), 'velocity and path'),
+    (obstacle(velocity=[0.1, 0], speed=1.0), 'obstacles[0].speed = 1.0: only with path'),
+    (obstacle(speed=1.0), 'obstacles[0].speed = 1.0: needs velocity or path'),
+    (obstacle(path=[[1, 1]], speed=0.5), 'obstacles[0].path = [[1.0, 1.0]]: has zero length'),
+    (obstacle(path=[], speed=0.5), 'obstacles[0].path = []'),
+    (obstacle(velocity=[0, 1], start_time=-1), 'obstacles[0].start_time = -1.0: must be >= 0'),
+    (obstacle(velocity=[0, 1], jitter={'speed': 1.5}), 'obstacles[0].jitter.speed = 1.5'),
+    (obstacle(velocity=[0, 1], jitter={'start': 1}), 'obstacles[0].jitter.start: unknown'),
+    (obstacle(velocity=[0, 1], jitter={'start_time': -2}),
+     'obstacles[0].jitter.start_time = -2.0: must be >= 0'),
+    ({'walls': [[0, 0, 0, 0]]}, 'walls[0] = [0.0, 0.0, 0.0, 0.0]: has zero length'),
+    ({'walls': [[0, 0, 1]]}, 'walls[0] = [0, 0, 1]: expected a list of 4 numbers'),
+    ({'walls': [[0, 0, 1, float('inf')]]}, 'walls[0][3] = inf: must be finite'),
+    ({'walls': 'north'}, "walls = 'north'"),
+])
+def test_bad_moving_fields_name_file_field_and_value(patch, message):
+    with pytest.raises(ScenarioError) as error:
+        parse_scenario({**BASE, **patch}, 'ward.yaml')
+    assert message in str(error.value) and str(error.value).startswith('ward.yaml: ')
+
+
+def test_static_scenarios_have_no_motion():
+    for name in ('fixed_local_minima', 'random_dense', 'gnron', 'long_range'):
+        scenario = load_scenario(name)
+        assert not scenario.dynamic and not scenario.world.moving
+
+
+def robot_spots(scenario):
+    """Start, goal and the waiting spots its file names (the ward's aisle edge)."""
+    spots = [scenario.start[:2], scenario.goal]
+    if scenario.name == 'ward':
+        spots += [(2.7, 3.6), (4.4, 3.6), (5.4, 3.6)]
+    return np.array(spots, float)
+
+
+@pytest.mark.parametrize('name', MOVING)
+def test_shipped_moving_scenario_never_walks_into_a_standing_robot(name):
+    """Each person's route, nominal and jittered, over the run's whole horizon (150 s)."""
+    scenario = load_scenario(name)
+    assert name in shipped_scenarios() and scenario.dynamic and scenario.world.moving
+    effective_params(scenario)
+    _, sim = effective_params(scenario, overrides={'model': 'unicycle'})
+    times = np.arange(0.0, sim.max_cycles * sim.dt, 0.05)
+    rng = np.random.default_rng(0)
+    worlds = [scenario.world] + [scenario.world.jittered(rng) for _ in range(10)]
+    for spot in robot_spots(scenario):
+        positions = np.tile(spot, (times.size, 1))
+        for world in worlds:
+            clearance = world.min_clearance(positions, times, ROBOT_RADIUS)
+            assert clearance.min() > 0.0, (name, spot, float(clearance.min()))
+    assert np.any(scenario.world.jitter > 0.0)
+
+
+def test_ward_people_keep_off_beds_and_walls():
+    """The ward's people keep off the beds and walls (their routes clear every segment)."""
+    scenario = load_scenario('ward')
+    world = scenario.world
+    times = np.arange(0.0, 150.0, 0.05)
+    centres = world.centres_at(times)
+    for i in np.flatnonzero(world.kind != 0):
+        gap = point_segment_distance(centres[:, i], world.walls) - world.radii[i]
+        assert gap.min() >= 0.0, (i, float(gap.min()))
+
+
+def standing_still(pose, cycle, sim):
+    return pose.copy()
+
+
+def test_a_person_walking_into_a_standing_robot_is_a_collision_at_the_closed_form_time():
+    """Robot stands at the origin; a disc of 0.25 m walks at it at 0.5 m/s from x = 2."""
+    scenario = parse_scenario({**BASE, 'goal': {'x': 5, 'y': 5}, 'obstacles': [
+        {'x': 2.0, 'y': 0.0, 'radius': 0.25, 'velocity': [-0.5, 0.0], 'start_time': 1.0}]})
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle', 'dt': 0.05})
+    world = WorldBatch([scenario.world])
+    result = simulate(np.zeros((1, 3)), np.array([[5.0, 5.0]]), None, None, planner, sim,
+                      motion=standing_still, world=world)
+    assert result.outcome[0] == COLLISION
+    contact = 1.0 + (2.0 - 0.25 - planner.robot_radius) / 0.5
+    assert result.cycles[0] == math.ceil(contact / sim.dt - 1e-9)
+    assert result.min_clearance[0] == pytest.approx(0.0, abs=1e-12)
+    assert result.path_length[0] == 0.0
+
+
+def test_a_static_world_runs_like_the_static_simulation():
+    """fixed_local_minima through the world path: same outcome, path and cycles."""
+    scenario = load_scenario('fixed_local_minima')
+    centres, radii = scenario.obstacles(1)
+    for model in ('point', 'unicycle'):
+        planner, sim = effective_params(scenario, overrides={'model': model,
+                                                             'method': 'ri-apf'})
+        start, goal = np.array([scenario.start]), np.array([scenario.goal])
+        plain = simulate(start, goal, centres, radii, planner, sim)
+        worldly = simulate(start, goal, None, None, planner, sim,
+                           world=WorldBatch([scenario.world]))
+        assert plain.outcome[0] == worldly.outcome[0] == SUCCESS
+        assert plain.cycles[0] == worldly.cycles[0]
+        assert plain.path_length[0] == pytest.approx(worldly.path_length[0], abs=1e-9)
+        # cycle-end samples can only see more clearance than the swept segments
+        assert worldly.min_clearance[0] >= plain.min_clearance[0] - 1e-12
+
+
+def test_walls_stop_the_robot_and_are_seen_by_the_planner():
+    """A wall across the way: the planner repels from its chain; no run goes through it."""
+    scenario = parse_scenario({**BASE, 'goal': {'x': 4, 'y': 0}, 'walls': [[2, -0.6, 2, 0.6]],
+                               'limits': {'v_max': 0.22, 'omega_max': 2.84}})
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle',
+                                                         'method': 'ri-apf'})
+    result = simulate(np.zeros((1, 3)), np.array([[4.0, 0.0]]), None, None, planner, sim,
+                      world=WorldBatch([scenario.world]), record=True)
+    crossed = result.trace['position'][:, 0, 0] > 2.0
+    if result.outcome[0] == SUCCESS:
+        k = int(np.argmax(crossed))
+        y = result.trace['position'][k - 1:k + 1, 0, 1]
+        assert np.all(np.abs(y) > 0.6 + planner.robot_radius - 0.05)
+    assert result.min_clearance[0] > 0.0 or result.outcome[0] == COLLISION
+
+
+@pytest.mark.parametrize('name', ['crossing', 'stopped_person'])
+def test_plan_cli_runs_moving_scenarios(name):
+    import json
+    result = run_cli('plan', '--scenario', name, '--model', 'unicycle', '--json',
+                     '--method', 'ri-apf')
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    assert row['outcome'] in ('success', 'collision', 'timeout')
+    assert row['time_s'] == pytest.approx(row['cycles'] * 0.05)
