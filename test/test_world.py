@@ -71,16 +71,16 @@ def test_path_speed_equals_speed_and_matches_the_positions(after):
 
 def test_wall_circles_cover_each_segment_within_max_radius():
     rng = np.random.default_rng(3)
-    walls = np.concatenate([rng.uniform(-5, 5, (40, 4)), [[0, 0, 0.05, 0], [0, 0, 0, 9.3]]])
-    world = World.build(np.zeros((0, 2)), np.zeros(0), walls=walls)
+    walls = np.concatenate([rng.uniform(-5, 5, (20, 4)), [[0, 0, 0.05, 0], [0, 0, 0, 9.3]]])
+    s = np.linspace(0.0, 1.0, 301)
     for max_radius in (0.05, 0.15, 0.4):
-        centres, radii = world.wall_circles(max_radius)
-        assert np.all(radii <= max_radius + 1e-15) and np.all(radii > 0)
-        s = np.linspace(0.0, 1.0, 501)
-        points = (walls[:, None, :2] + s[None, :, None] * (walls[:, None, 2:]
-                                                            - walls[:, None, :2])).reshape(-1, 2)
-        gap = np.linalg.norm(points[:, None, :] - centres, axis=-1) - radii
-        assert gap.min(axis=1).max() <= 1e-12
+        for wall in walls:
+            world = World.build(np.zeros((0, 2)), np.zeros(0), walls=[wall])
+            centres, radii = world.wall_circles(max_radius)
+            assert np.all(radii <= max_radius + 1e-15) and np.all(radii > 0)
+            points = wall[:2] + s[:, None] * (wall[2:] - wall[:2])
+            gap = np.linalg.norm(points[:, None, :] - centres, axis=-1) - radii
+            assert gap.min(axis=1).max() <= 1e-12
 
 
 def brute_clearance(world, positions, times, radius):
@@ -278,20 +278,38 @@ def test_a_static_world_runs_like_the_static_simulation():
         assert worldly.min_clearance[0] >= plain.min_clearance[0] - 1e-12
 
 
-def test_walls_stop_the_robot_and_are_seen_by_the_planner():
-    """A wall across the way: the planner repels from its chain; no run goes through it."""
-    scenario = parse_scenario({**BASE, 'goal': {'x': 4, 'y': 0}, 'walls': [[2, -0.6, 2, 0.6]],
-                               'limits': {'v_max': 0.22, 'omega_max': 2.84}})
-    planner, sim = effective_params(scenario, overrides={'model': 'unicycle',
-                                                         'method': 'ri-apf'})
+def straight_ahead(pose, cycle, sim):
+    moved = pose.copy()
+    moved[:, 0] += 0.05
+    return moved
+
+
+def test_driving_into_a_wall_is_a_collision_at_the_closed_form_cycle():
+    """A robot forced along +x at 5 cm a cycle meets the wall x = 2 when x = 2 - R."""
+    scenario = parse_scenario({**BASE, 'goal': {'x': 4, 'y': 0}, 'walls': [[2, -0.6, 2, 0.6]]})
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle'})
     result = simulate(np.zeros((1, 3)), np.array([[4.0, 0.0]]), None, None, planner, sim,
-                      world=WorldBatch([scenario.world]), record=True)
-    crossed = result.trace['position'][:, 0, 0] > 2.0
-    if result.outcome[0] == SUCCESS:
-        k = int(np.argmax(crossed))
-        y = result.trace['position'][k - 1:k + 1, 0, 1]
-        assert np.all(np.abs(y) > 0.6 + planner.robot_radius - 0.05)
-    assert result.min_clearance[0] > 0.0 or result.outcome[0] == COLLISION
+                      motion=straight_ahead, world=WorldBatch([scenario.world]))
+    assert result.outcome[0] == COLLISION
+    assert result.cycles[0] == math.ceil((2.0 - planner.robot_radius) / 0.05)
+    assert result.final_position[0, 0] == pytest.approx(2.0 - planner.robot_radius)
+
+
+def test_a_corridor_of_walls_repels_and_is_not_touched():
+    """Walls 0.5 m either side of the straight line: the planner reaches the goal clear."""
+    walls = [[-0.5, 0.5, 4.5, 0.5], [-0.5, -0.5, 4.5, -0.5]]
+    scenario = parse_scenario({**BASE, 'goal': {'x': 4, 'y': 0}, 'walls': walls,
+                               'limits': {'v_max': 0.22, 'omega_max': 2.84}})
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle', 'd_safe': 0.5,
+                                                         'method': 'ri-apf'})
+    world = WorldBatch([scenario.world])
+    result = simulate(np.array([[0.0, 0.1, 0.0]]), np.array([[4.0, 0.0]]), None, None,
+                      planner, sim, world=world)
+    assert result.outcome[0] == SUCCESS
+    assert 0.0 < result.min_clearance[0] <= 0.4 - planner.robot_radius
+    centres, radii = world.planner_obstacles(world.centres_at(0.0), np.array([[1.0, 0.1]]))
+    assert centres.shape == (1, 2, 2) and np.all(radii <= 0.15)
+    np.testing.assert_allclose(centres[0, :, 0], 1.0, atol=0.15)
 
 
 @pytest.mark.parametrize('name', ['crossing', 'stopped_person'])

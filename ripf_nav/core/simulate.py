@@ -9,7 +9,7 @@ timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
 
 A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
 cycle k runs at time k dt (every model, the point model too); the planner sees each disc where
-it is at that time and the walls as chains of circles; a collision is the robot body touching a
+it is at that time and each wall as the nearest circle of its chain; a collision is the robot body touching a
 true disc (both moving linearly over the cycle) or a wall segment, and the clearance is measured
 at each cycle's end against each disc where it is then.  Without a world nothing changes.
 """
@@ -226,7 +226,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         running = outcome == RUNNING
         if not running.any():
             break
-        centres, radii = world.planner_obstacles(now)
+        centres, radii = world.planner_obstacles(now, pose[:, :2])
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
                                   params, dt=sim.dt if sim.model != 'point' else None)
         new_pose = move(pose, cycle, sim)

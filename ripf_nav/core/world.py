@@ -420,9 +420,11 @@ class WorldBatch:
     """
     ``T`` worlds of the same shape (one per trial) for the offline models, stacked once.
 
-    The planner sees the moving discs where they are at each cycle's time and the walls as
-    their circle chains (:meth:`planner_obstacles`); collisions (:meth:`entry`) and
-    clearances (:meth:`clearance`) are judged against the true discs and segments.
+    The planner sees the moving discs where they are at each cycle's time and each wall as
+    the circle of its chain nearest to the robot (:meth:`planner_obstacles`: a chain repels
+    like one surface, as :func:`ripf_nav.core.perception.nearest_in_cluster` makes scan chains
+    do); collisions (:meth:`entry`) and clearances (:meth:`clearance`) are judged against the
+    true discs and segments.
     """
 
     def __init__(self, worlds: Sequence[World], wall_radius: float = 0.15) -> None:
@@ -431,18 +433,48 @@ class WorldBatch:
         self.stacked = stack_worlds(worlds)
         self.radii = self.stacked.radii.reshape(self.trials, self.per_trial)
         self.walls = self.stacked.walls
-        wall_centres, wall_radii = self.stacked.wall_circles(wall_radius)
-        self.wall_centres = np.broadcast_to(wall_centres, (self.trials,) + wall_centres.shape)
-        self.wall_radii = np.broadcast_to(wall_radii, (self.trials,) + wall_radii.shape)
-        self.planner_radii = np.concatenate([self.radii, self.wall_radii], axis=1)
+        self.wall_centres, self.wall_radii = self.stacked.wall_circles(wall_radius)
+        edge = self.walls[:, 2:] - self.walls[:, :2]
+        length = np.hypot(*edge.T)
+        self._pieces = np.maximum(1, np.ceil(length / (2.0 * wall_radius) - 1e-9)
+                                  ).astype(np.int64)
+        self._first = np.cumsum(self._pieces) - self._pieces
 
     def centres_at(self, time: float) -> np.ndarray:
         """Return each trial's disc centres at ``time`` [s]: ``(T, N, 2)``."""
         return self.stacked.centres_at([time]).reshape(self.trials, self.per_trial, 2)
 
-    def planner_obstacles(self, centres: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return what the planner repels from: the discs ``centres`` then the wall chains."""
-        return (np.concatenate([centres, self.wall_centres], axis=1), self.planner_radii)
+    def planner_obstacles(self, centres: np.ndarray, positions: np.ndarray
+                          ) -> Tuple[np.ndarray, np.ndarray]:
+        """
+        Return what the planner repels from: the discs, then one chain circle per wall.
+
+        The chain's circles are equal and evenly spaced along the wall, so the one nearest to
+        the robot is the one whose piece holds the robot's projection onto the segment.
+
+        Parameters
+        ----------
+        centres
+            ``(T, N, 2)`` disc centres now [m].
+        positions
+            ``(T, 2)`` robot positions [m].
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(T, N + W, 2)`` centres and ``(T, N + W)`` radii [m].
+
+        """
+        if not len(self.walls):
+            return centres, self.radii
+        a = self.walls[:, :2]
+        edge = self.walls[:, 2:] - a
+        square = np.einsum('wi,wi->w', edge, edge)
+        u = np.clip(np.einsum('twi,wi->tw', positions[:, None, :] - a, edge) / square, 0.0, 1.0)
+        piece = np.minimum(np.floor(u * self._pieces), self._pieces - 1).astype(np.int64)
+        index = self._first + piece
+        return (np.concatenate([centres, self.wall_centres[index]], axis=1),
+                np.concatenate([self.radii, self.wall_radii[index]], axis=1))
 
     def entry(self, start: np.ndarray, step: np.ndarray, centres0: np.ndarray,
               centres1: np.ndarray, robot_radius: float) -> np.ndarray:
