@@ -109,6 +109,8 @@ def command_bench(args: argparse.Namespace) -> int:
     from ripf_nav.core.schema import as_dict
     workers = _positive('--workers', args.workers)
     setup = bench_setup(args)
+    if setup.scenario.dynamic:
+        return command_bench_world(args, setup)
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
@@ -133,6 +135,50 @@ def command_bench(args: argparse.Namespace) -> int:
         figure = plot_bench_table(out / 'bench.png', report)
         print(f'wrote {out / "bench.json"}, {out / "bench.txt"}, {figure}',
               file=human_stream(args))
+    if args.json:
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write('\n')
+    return 0
+
+
+def command_bench_world(args: argparse.Namespace, setup) -> int:
+    """
+    Run ``bench`` on a scenario with moving obstacles or walls: seeded jittered variations.
+
+    Trial i runs on the i-th ``world.jittered(rng)`` of ``numpy.random.default_rng(seed)``;
+    every method sees the same variations.
+    """
+    from ripf_nav.core.montecarlo import machine_info, run_world_methods, world_bench_report
+    from ripf_nav.core.schema import as_dict
+    if setup.scenario.random is not None:
+        raise UsageError(f'--scenario {args.scenario}: moving obstacles with a random block are '
+                         'not supported by bench')
+    if args.workers != 1:
+        raise UsageError(f'--workers {args.workers}: moving scenarios run in one process')
+    if args.out:
+        raise UsageError('--out: not supported for moving scenarios (use --json)')
+    total = setup.sim.max_cycles * len(setup.methods) * (
+        setup.trials if setup.sim.model == 'dynamics' else 1)
+    started = time.perf_counter()
+    with progress_bar(total, f'bench {setup.scenario.name}') as update:
+        results, digest = run_world_methods(setup, progress=update)
+    wall = time.perf_counter() - started
+    report = world_bench_report(setup, results, digest, per_trial=args.per_trial)
+    parameters = as_dict(setup.params[0])
+    parameters.pop('method')
+    report.update(wall_time_s=round(wall, 3), workers=1,
+                  parameters={**parameters, **as_dict(setup.sim)},
+                  overrides=list(args.set), machine=machine_info())
+    out = human_stream(args)
+    print(f"{report['scenario']}: {report['trials']} jittered variations (seed "
+          f"{report['seed']}), {report['model']} model, {wall:.2f} s wall", file=out)
+    print(f"{'method':<12}{'success':>8}{'collision':>10}{'(standing)':>11}{'timeout':>8}"
+          f"{'clearance median / p5 [m]':>28}{'time to goal median [s]':>25}", file=out)
+    for row in report['results']:
+        clearance = (f"{row['min_clearance_median_m']} / {row['min_clearance_p5_m']}")
+        print(f"{row['method']:<12}{row['success']:>8}{row['collision']:>10}"
+              f"{row['collision_stationary']:>11}{row['timeout']:>8}{clearance:>28}"
+              f"{str(row['time_to_goal_median_s']):>25}", file=out)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write('\n')

@@ -626,3 +626,96 @@ def machine_info() -> Dict[str, Any]:
     if hasattr(os, 'getloadavg'):
         info['load_average_1_5_15min'] = [round(v, 2) for v in os.getloadavg()]
     return info
+
+
+# --------------------------------------------------------------------------- moving scenarios
+
+
+def world_variations(scenario: Scenario, trials: int, seed: int) -> List[Any]:
+    """The ``trials`` seeded Monte-Carlo variations of a moving scenario's world (jitter)."""
+    rng = np.random.default_rng(seed)
+    base = scenario.world
+    return [base.jittered(rng) for _ in range(trials)]
+
+
+def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None
+                      ) -> Tuple[Dict[str, Any], str]:
+    """
+    Every method on the same jittered variations of a moving scenario (one per trial).
+
+    Point and unicycle models run each method's trials as one batch of
+    :func:`ripf_nav.core.simulate.simulate` in a moving world; the dynamics model runs them one
+    by one.  Returns per-method :class:`ripf_nav.core.simulate.RunResult` and a digest of the
+    variations (start times and speeds of every trial's obstacles).
+    """
+    from ripf_nav.core.world import WorldBatch
+    worlds = world_variations(setup.scenario, setup.trials, setup.seed)
+    digest = hashlib.sha256()
+    for world in worlds:
+        digest.update(np.ascontiguousarray(world.start_time).tobytes())
+        digest.update(np.ascontiguousarray(world.speed).tobytes())
+        digest.update(np.ascontiguousarray(world.velocity).tobytes())
+    start = np.tile(np.asarray(setup.scenario.start, float), (setup.trials, 1))
+    goal = np.tile(np.asarray(setup.scenario.goal, float), (setup.trials, 1))
+    results: Dict[str, Any] = {}
+    for method, params in zip(setup.methods, setup.params):
+        if setup.sim.model != 'dynamics':
+            results[method] = simulate(start, goal, None, None, params, setup.sim,
+                                       world=WorldBatch(worlds))
+            if progress is not None:
+                progress(setup.sim.max_cycles)
+            continue
+        parts = []
+        for i, world in enumerate(worlds):
+            motion = dynamics_motion_factory(start[i], params, setup.sim)
+            parts.append(simulate(start[i:i + 1], goal[i:i + 1], None, None, params, setup.sim,
+                                  motion=motion, world=WorldBatch([world])))
+            if progress is not None:
+                progress(setup.sim.max_cycles)
+        results[method] = parts[0]._replace(**{
+            name: np.concatenate([getattr(p, name) for p in parts])
+            for name in ('outcome', 'path_length', 'cycles', 'final_position', 'min_clearance',
+                         'stationary')})
+    return results, digest.hexdigest()[:16]
+
+
+def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
+                       per_trial: bool = False) -> Dict[str, Any]:
+    """
+    Build the ``bench`` JSON of a moving scenario: the bench fields plus the moving ones.
+
+    Extra per method: ``collision_moving`` / ``collision_stationary`` (the robot was hit
+    standing, < 0.02 m/s), ``min_clearance_median_m`` / ``min_clearance_p5_m`` (robot body to
+    the nearest true disc or wall, over the trials), ``time_to_goal_median_s`` /
+    ``time_to_goal_mean_s`` (successes, cycles x dt).
+    """
+    goal = np.asarray(setup.scenario.goal, float)
+    rows: List[Dict[str, Any]] = []
+    for method, params in zip(setup.methods, setup.params):
+        run = results[method]
+        row: Dict[str, Any] = {'method': method}
+        row.update(summarize(TrialResults(run.outcome, run.path_length, run.cycles,
+                                          run.final_position), goal, params.d_safe))
+        collided = run.outcome == COLLISION
+        row['collision_stationary'] = int((collided & run.stationary).sum())
+        row['collision_moving'] = int((collided & ~run.stationary).sum())
+        clearance = run.min_clearance[np.isfinite(run.min_clearance)]
+        row['min_clearance_median_m'] = (round(float(np.median(clearance)), 6)
+                                         if clearance.size else None)
+        row['min_clearance_p5_m'] = (round(float(np.percentile(clearance, 5)), 6)
+                                     if clearance.size else None)
+        times = run.cycles[run.outcome == SUCCESS] * setup.sim.dt
+        row['time_to_goal_median_s'] = round(float(np.median(times)), 6) if times.size else None
+        row['time_to_goal_mean_s'] = round(float(times.mean()), 6) if times.size else None
+        row['paper'] = None
+        row['variations_sha256'] = digest
+        if per_trial:
+            row['per_trial'] = [
+                {'variation': i, 'outcome': OUTCOME_NAMES[int(o)], 'path_length_m': float(n),
+                 'cycles': int(c), 'min_clearance_m': float(m), 'stationary': bool(s)}
+                for i, (o, n, c, m, s) in enumerate(zip(run.outcome, run.path_length,
+                                                        run.cycles, run.min_clearance,
+                                                        run.stationary))]
+        rows.append(row)
+    return {'scenario': setup.scenario.name, 'trials': setup.trials, 'seed': setup.seed,
+            'model': setup.sim.model, 'variations': 'jitter', 'results': rows}

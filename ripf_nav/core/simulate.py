@@ -37,6 +37,8 @@ class RunResult(NamedTuple):
     final_position: np.ndarray  #: (T, 2) position at the event or at the timeout [m]
     min_clearance: np.ndarray  #: (T,) min distance robot body - obstacle surface [m]
     trace: Optional[Dict[str, np.ndarray]]  #: per-cycle records (``record=True``), time first
+    #: (T,) in a moving world: the collision happened while the robot stood (< 0.02 m/s)
+    stationary: Optional[np.ndarray] = None
 
 
 def segment_entry(start: np.ndarray, step: np.ndarray, centres: np.ndarray,
@@ -200,6 +202,10 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
                      trace={k: np.array(v) for k, v in trace.items()} if record else None)
 
 
+#: Below this speed over its last cycle [m/s] a robot that is hit was standing (issue 11).
+STATIONARY_SPEED = 0.02
+
+
 def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                     params: PlannerParams, sim: SimulationParams, record: bool,
                     motion: Optional[MotionFunction]) -> RunResult:
@@ -212,6 +218,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     outcome = np.full(trials, RUNNING)
     length = np.zeros(trials)
     cycles = np.zeros(trials, dtype=np.int64)
+    stationary = np.zeros(trials, bool)
     now = world.centres_at(0.0)
     clearance = world.clearance(pose[:, :2], now, robot)
     start_collides = clearance <= 0.0
@@ -249,6 +256,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         clearance = np.where(running, np.minimum(clearance, measured), clearance)
         cycles = np.where(running, cycles + 1, cycles)
         hit = running & np.isfinite(event_t)
+        stationary |= (hit & contact
+                       & (np.linalg.norm(step, axis=-1) < STATIONARY_SPEED * sim.dt))
         outcome = np.where(hit & (obstacle_t <= goal_t), COLLISION,
                            np.where(hit, SUCCESS, outcome))
         pose = np.where(running[:, None], np.where(hit[:, None], event_pose, new_pose), pose)
@@ -264,4 +273,5 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     outcome = np.where(outcome == RUNNING, TIMEOUT, outcome)
     return RunResult(outcome=outcome, path_length=length, cycles=cycles,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
-                     trace={k: np.array(v) for k, v in trace.items()} if record else None)
+                     trace={k: np.array(v) for k, v in trace.items()} if record else None,
+                     stationary=stationary)

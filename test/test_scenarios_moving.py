@@ -1,0 +1,52 @@
+"""``ripf-nav bench`` on moving scenarios: seeded jittered variations, the moving fields."""
+
+import json
+
+from helpers import run_cli
+import numpy as np
+import pytest
+from ripf_nav.core.montecarlo import world_variations
+from ripf_nav.core.simulate import OUTCOME_NAMES, simulate
+from ripf_nav.core.world import WorldBatch
+from ripf_nav.io.config import effective_params
+from ripf_nav.io.scenarios import load_scenario
+
+
+def bench(*extra):
+    result = run_cli('bench', '--scenario', 'crossing', '--model', 'unicycle', '--trials', '6',
+                     '--method', 'ri-apf,tapf', '--set', 'max_cycles=500', '--json',
+                     '--per-trial', *extra)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+def test_bench_on_a_moving_scenario_runs_seeded_variations():
+    first, again, other = bench('--seed', '4'), bench('--seed', '4'), bench('--seed', '5')
+    assert first['trials'] == 6 and first['variations'] == 'jitter'
+    assert first['results'] == again['results']
+    assert first['results'][0]['variations_sha256'] != other['results'][0]['variations_sha256']
+    for row in first['results']:
+        assert row['success'] + row['collision'] + row['timeout'] == 6
+        assert row['collision'] == row['collision_moving'] + row['collision_stationary']
+        for key in ('min_clearance_median_m', 'min_clearance_p5_m'):
+            assert row[key] is None or np.isfinite(row[key])
+    # trial i is the i-th jittered variation run on its own (independent of the batch)
+    scenario = load_scenario('crossing')
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle',
+                                                         'method': 'ri-apf',
+                                                         'max_cycles': 500})
+    worlds = world_variations(scenario, 6, 4)
+    assert len({float(w.start_time[0]) for w in worlds}) == 6
+    for i in (0, 5):
+        alone = simulate(np.array([scenario.start]), np.array([scenario.goal]), None, None,
+                         planner, sim, world=WorldBatch([worlds[i]]))
+        record = first['results'][0]['per_trial'][i]
+        assert record['outcome'] == OUTCOME_NAMES[int(alone.outcome[0])]
+        assert record['cycles'] == int(alone.cycles[0])
+        assert record['min_clearance_m'] == pytest.approx(float(alone.min_clearance[0]),
+                                                          abs=1e-12)
+
+
+def test_bench_moving_rejects_workers():
+    result = run_cli('bench', '--scenario', 'crossing', '--trials', '2', '--workers', '2')
+    assert result.returncode == 2 and '--workers 2' in result.stderr
