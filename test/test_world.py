@@ -5,7 +5,6 @@ import math
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.params import SimulationParams
 from ripf_nav.core.scenarios import parse_scenario, ScenarioError
 from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
 from ripf_nav.core.world import (capsule_entry, moving_disc_entry, ObstacleMotion,

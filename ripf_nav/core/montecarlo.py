@@ -632,7 +632,7 @@ def machine_info() -> Dict[str, Any]:
 
 
 def world_variations(scenario: Scenario, trials: int, seed: int) -> List[Any]:
-    """The ``trials`` seeded Monte-Carlo variations of a moving scenario's world (jitter)."""
+    """Return the ``trials`` seeded variations (jitter) of a moving scenario's world."""
     rng = np.random.default_rng(seed)
     base = scenario.world
     return [base.jittered(rng) for _ in range(trials)]

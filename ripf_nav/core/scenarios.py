@@ -80,7 +80,7 @@ class Scenario:
 
     @property
     def world(self) -> World:
-        """The fixed obstacles (static or moving) and the walls as a :class:`World`."""
+        """Return the fixed obstacles (static or moving) and the walls as a :class:`World`."""
         return World.build(self.centres, self.radii, self.motions or None, self.walls)
 
     @property
@@ -278,8 +278,8 @@ def _parse_motion(where: str, obstacle: Mapping[str, Any], centre: Tuple[float, 
     jitter_speed = _number(f'{where}.jitter.speed', jitter.get('speed', 0.0), nonneg=True)
     if jitter_speed >= 1.0:
         raise ScenarioError(f'{where}.jitter.speed = {jitter_speed!r}: must be < 1 (relative)')
-    common = dict(start_time=start_time, jitter_start_time=jitter_start,
-                  jitter_speed=jitter_speed)
+    common = {'start_time': start_time, 'jitter_start_time': jitter_start,
+              'jitter_speed': jitter_speed}
     if 'velocity' in obstacle:
         for key in ('speed', 'after'):
             if key in obstacle:

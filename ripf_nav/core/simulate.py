@@ -9,9 +9,11 @@ timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
 
 A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
 cycle k runs at time k dt (every model, the point model too); the planner sees each disc where
-it is at that time and each wall as the nearest circle of its chain; a collision is the robot body touching a
-true disc (both moving linearly over the cycle) or a wall segment, and the clearance is measured
-at each cycle's end against each disc where it is then.  Without a world nothing changes.
+it is at that time and each wall as the nearest circle of its chain; a collision is the robot
+body touching a true disc (both moving linearly over the cycle) or a wall segment, and the
+clearance is measured at each cycle's end against each disc where it is then.  Without a world
+nothing changes: the static loop below is kept as it was (the benchmarks' numbers), and the
+moving loop, :func:`_simulate_world`, is its sibling rather than a branch inside it.
 """
 
 from __future__ import annotations

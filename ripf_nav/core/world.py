@@ -22,6 +22,10 @@ and the true moving discs (:meth:`World.min_clearance`, :func:`moving_disc_entry
 Monte-Carlo variations (:meth:`World.jittered`): an obstacle's ``jitter: {start_time: a,
 speed: r}`` draws start_time + U(-a, a) (clipped at 0) and speed x (1 + U(-r, r)) (a velocity
 obstacle's vector is scaled by the same factor), from an injected generator.
+
+The module is over 400 lines because it holds the world's motion and, beside it, the collision
+judge the offline models use against that motion (swept disc and capsule contacts,
+:class:`WorldBatch`): one place where the true geometry is defined.
 """
 
 from __future__ import annotations
@@ -142,7 +146,7 @@ class World:
 
     @property
     def count(self) -> int:
-        """Number of circular obstacles ``N``."""
+        """Return the number of circular obstacles ``N``."""
         return int(self.radii.size)
 
     @property
