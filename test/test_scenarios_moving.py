@@ -50,3 +50,16 @@ def test_bench_on_a_moving_scenario_runs_seeded_variations():
 def test_bench_moving_rejects_workers():
     result = run_cli('bench', '--scenario', 'crossing', '--trials', '2', '--workers', '2')
     assert result.returncode == 2 and '--workers 2' in result.stderr
+
+
+def test_plan_from_the_simulated_scan_only():
+    """fixed_local_minima seen only through the LDS-01: reached, no collision, scans used."""
+    result = run_cli('plan', '--scenario', 'fixed_local_minima', '--model', 'unicycle',
+                     '--method', 'ri-apf', '--obstacles', 'scan', '--json')
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    assert row['outcome'] == 'success' and row['obstacles'] == 'scan'
+    assert row['min_clearance_m'] > 0.0
+    assert row['scans'] == row['cycles'] // 4 and row['scans_rejected'] == 0
+    point = run_cli('plan', '--scenario', 'crossing', '--model', 'point', '--obstacles', 'scan')
+    assert point.returncode == 2 and '--obstacles scan' in point.stderr

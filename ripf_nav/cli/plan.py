@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 
-from ripf_nav.cli.common import add_common_options, human_stream, parse_methods
+from ripf_nav.cli.common import add_common_options, human_stream, parse_methods, UsageError
 from ripf_nav.core.closed_loop import DynamicsMotion
 from ripf_nav.core.controller import CONTROLLER_MODES, ControllerParams
-from ripf_nav.core.simulate import OUTCOME_NAMES, simulate
+from ripf_nav.core.simulate import OUTCOME_NAMES, ScanSensor, simulate
 from ripf_nav.core.tracking import make_tracking_setup
 from ripf_nav.core.world import WorldBatch
 from ripf_nav.io.config import effective_params, parse_set_options
@@ -27,7 +27,9 @@ def command_plan(args: argparse.Namespace) -> int:
     centres, radii = scenario.obstacles(1)
     start = np.array([scenario.start])
     goal = np.array([scenario.goal])
-    world = WorldBatch([scenario.world]) if scenario.dynamic else None
+    world = None
+    if scenario.dynamic or args.obstacles == 'scan':
+        world = WorldBatch([scenario.world])
     report, trajectories, signals = [], {}, {}
     planner = None
     for method in parse_methods(args.method):
@@ -35,8 +37,13 @@ def command_plan(args: argparse.Namespace) -> int:
         motion = None
         if sim.model == 'dynamics':
             motion = dynamics_motion(scenario.start, planner, args.controller, sim)
+        sensor = None
+        if args.obstacles == 'scan':
+            if sim.model == 'point':
+                raise UsageError('--obstacles scan: needs --model unicycle or dynamics')
+            sensor = ScanSensor(scenario.world, seed=0)
         result = simulate(start, goal, centres, radii, planner, sim, record=bool(args.plot),
-                          motion=motion, world=world)
+                          motion=motion, world=world, sensor=sensor)
         row = {
             'method': method, 'model': sim.model,
             'outcome': OUTCOME_NAMES[int(result.outcome[0])],
@@ -48,6 +55,9 @@ def command_plan(args: argparse.Namespace) -> int:
         }
         if world is not None:
             row['time_s'] = round(int(result.cycles[0]) * sim.dt, 6)
+            row['obstacles'] = args.obstacles
+        if sensor is not None:
+            row.update(scans=sensor.scans, scans_rejected=sensor.rejected)
         if motion is not None:
             row.update(controller=args.controller, **motion.summary())
             signals[method] = (motion.arrays(), result.trace)
@@ -97,6 +107,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     plan.add_argument('--controller', choices=CONTROLLER_MODES, default='adaptive',
                       help='--model dynamics: adaptive (the paper), fixed (adaptation off) or '
                       'oracle (computed torque with the true parameters)')
+    plan.add_argument('--obstacles', choices=('markers', 'scan'), default='markers',
+                      help="markers (default): the planner knows the scenario's obstacles; "
+                      'scan: it sees only a simulated LDS-01 (5 Hz, 360 beams) turned into '
+                      'circles (unicycle and dynamics models)')
     plan.add_argument('--plot', metavar='FILE.png', help='write a Fig. 9 style plot (with '
                       '--model dynamics also FILE-signals.png: e, estimates, torques, V, forces)')
     plan.set_defaults(handler=command_plan)

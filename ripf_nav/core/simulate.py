@@ -24,7 +24,7 @@ import numpy as np
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
-from ripf_nav.core.world import WorldBatch
+from ripf_nav.core.world import World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
@@ -113,7 +113,8 @@ MotionFunction = Callable[[np.ndarray, CycleResult, SimulationParams], np.ndarra
 def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
              params: PlannerParams, sim: SimulationParams, record: bool = False,
              motion: Optional[MotionFunction] = None,
-             world: Optional[WorldBatch] = None) -> RunResult:
+             world: Optional[WorldBatch] = None,
+             sensor: Optional['ScanSensor'] = None) -> RunResult:
     """
     Run ``T`` independent trials of planner + motion model until each has an event.
 
@@ -134,10 +135,13 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
         A ``motion(pose, cycle, sim) -> new_pose`` function (e.g. the dynamics model).
     world
         Moving obstacles and walls of each trial; ``centres`` and ``radii`` are then unused.
+    sensor
+        With ``world`` (one trial): the planner sees only what this :class:`ScanSensor`
+        reports, not the world's obstacles (collisions are still judged against the world).
 
     """
     if world is not None:
-        return _simulate_world(start, goal, world, params, sim, record, motion)
+        return _simulate_world(start, goal, world, params, sim, record, motion, sensor)
     pose = np.array(start, dtype=float, copy=True)
     goal = np.asarray(goal, float)
     centres = np.asarray(centres, float)
@@ -210,7 +214,8 @@ STATIONARY_SPEED = 0.02
 
 def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                     params: PlannerParams, sim: SimulationParams, record: bool,
-                    motion: Optional[MotionFunction]) -> RunResult:
+                    motion: Optional[MotionFunction], sensor: Optional['ScanSensor'] = None
+                    ) -> RunResult:
     """:func:`simulate` in a moving world (cycle k at time k dt); see the module docstring."""
     pose = np.array(start, dtype=float, copy=True)
     goal = np.asarray(goal, float)
@@ -235,7 +240,10 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         running = outcome == RUNNING
         if not running.any():
             break
-        centres, radii = world.planner_obstacles(now, pose[:, :2])
+        if sensor is None:
+            centres, radii = world.planner_obstacles(now, pose[:, :2])
+        else:
+            centres, radii = sensor(k * sim.dt, pose[0], params.distance_mode)
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
                                   params, dt=sim.dt if sim.model != 'point' else None)
         new_pose = move(pose, cycle, sim)
@@ -277,3 +285,62 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
                      trace={k: np.array(v) for k, v in trace.items()} if record else None,
                      stationary=stationary)
+
+
+class ScanSensor:
+    """
+    The planner's obstacles from a simulated LiDAR only (``plan --obstacles scan``, one robot).
+
+    Every ``1 / rate`` s the sweep that has just ended is simulated
+    (:func:`ripf_nav.core.lidar.simulate_scan`, beams at their own times against the world's
+    discs where they were then and its walls, the robot's pose interpolated from the poses of
+    the cycles so far) and turned into circles (:func:`ripf_nav.core.perception.scan_to_circles`
+    with those poses); until the next scan the planner repels from the nearest circle of each
+    cluster (:func:`ripf_nav.core.perception.nearest_in_cluster`).  No scan before the first
+    sweep has ended: no obstacles.
+    """
+
+    def __init__(self, world: World, seed: int = 0, lidar=None, scan_params=None) -> None:
+        from ripf_nav.core.lidar import LidarParams
+        from ripf_nav.core.perception import ScanParams
+        self.world = world
+        self.lidar = lidar if lidar is not None else LidarParams()
+        self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.rng = np.random.default_rng(seed)
+        self.period = 1.0 / self.lidar.rate
+        self.times: List[float] = []
+        self.poses: List[np.ndarray] = []
+        self.next_scan = self.period
+        self.circles = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
+        self.scans = 0
+        self.rejected = 0
+
+    def _pose_at(self, times: np.ndarray) -> np.ndarray:
+        t = np.asarray(self.times)
+        poses = np.asarray(self.poses)
+        yaw = np.unwrap(poses[:, 2])
+        return np.stack([np.interp(times, t, poses[:, 0]), np.interp(times, t, poses[:, 1]),
+                         np.interp(times, t, yaw)], axis=1)
+
+    def __call__(self, time: float, pose: np.ndarray, distance_mode: str = 'center'):
+        """Record the pose at ``time`` [s]; return ``(1, M, 2)`` centres, ``(1, M)`` radii."""
+        from ripf_nav.core.lidar import simulate_scan
+        from ripf_nav.core.perception import nearest_in_cluster, scan_to_circles
+        self.times.append(float(time))
+        self.poses.append(np.asarray(pose, float)[:3].copy())
+        if time >= self.next_scan - 1e-9:
+            stamp = time - self.period
+            scan = simulate_scan(stamp, self._pose_at, self.world.centres_at, self.world.radii,
+                                 self.world.walls, self.lidar, self.rng)
+            seen = scan_to_circles(scan, np.asarray(self.times), np.asarray(self.poses),
+                                   self.scan_params)
+            self.scans += 1
+            if seen.accepted:
+                self.circles = (seen.centres, seen.radii, seen.cluster)
+            else:
+                self.rejected += 1
+            self.next_scan += self.period
+        centres, radii, cluster = self.circles
+        keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
+                                  distance_mode)
+        return centres[keep][None], radii[keep][None]
