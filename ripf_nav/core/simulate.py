@@ -6,6 +6,14 @@ integrates (1) exactly over ``dt`` under the saturated command (17).  Each cycle
 checked for events: entering the goal disc (success) or an obstacle disc inflated by the robot
 radius (collision), whichever comes first along the segment; no event within ``max_cycles`` is a
 timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
+
+A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
+cycle k runs at time k dt (every model, the point model too); the planner sees each disc where
+it is at that time and each wall as the nearest circle of its chain; a collision is the robot
+body touching a true disc (both moving linearly over the cycle) or a wall segment, and the
+clearance is measured at each cycle's end against each disc where it is then.  Without a world
+nothing changes: the static loop below is kept as it was (the benchmarks' numbers), and the
+moving loop, :func:`_simulate_world`, is its sibling rather than a branch inside it.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import numpy as np
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
+from ripf_nav.core.world import World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
@@ -30,6 +39,8 @@ class RunResult(NamedTuple):
     final_position: np.ndarray  #: (T, 2) position at the event or at the timeout [m]
     min_clearance: np.ndarray  #: (T,) min distance robot body - obstacle surface [m]
     trace: Optional[Dict[str, np.ndarray]]  #: per-cycle records (``record=True``), time first
+    #: (T,) in a moving world: the collision happened while the robot stood (< 0.02 m/s)
+    stationary: Optional[np.ndarray] = None
 
 
 def segment_entry(start: np.ndarray, step: np.ndarray, centres: np.ndarray,
@@ -101,7 +112,9 @@ MotionFunction = Callable[[np.ndarray, CycleResult, SimulationParams], np.ndarra
 
 def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
              params: PlannerParams, sim: SimulationParams, record: bool = False,
-             motion: Optional[MotionFunction] = None) -> RunResult:
+             motion: Optional[MotionFunction] = None,
+             world: Optional[WorldBatch] = None,
+             sensor: Optional['ScanSensor'] = None) -> RunResult:
     """
     Run ``T`` independent trials of planner + motion model until each has an event.
 
@@ -120,8 +133,15 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
         Keep per-cycle positions, commands and force magnitudes in ``RunResult.trace``.
     motion
         A ``motion(pose, cycle, sim) -> new_pose`` function (e.g. the dynamics model).
+    world
+        Moving obstacles and walls of each trial; ``centres`` and ``radii`` are then unused.
+    sensor
+        With ``world`` (one trial): the planner sees only what this :class:`ScanSensor`
+        reports, not the world's obstacles (collisions are still judged against the world).
 
     """
+    if world is not None:
+        return _simulate_world(start, goal, world, params, sim, record, motion, sensor)
     pose = np.array(start, dtype=float, copy=True)
     goal = np.asarray(goal, float)
     centres = np.asarray(centres, float)
@@ -186,3 +206,141 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
     return RunResult(outcome=outcome, path_length=length, cycles=cycles,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
                      trace={k: np.array(v) for k, v in trace.items()} if record else None)
+
+
+#: Below this speed over its last cycle [m/s] a robot that is hit was standing (issue 11).
+STATIONARY_SPEED = 0.02
+
+
+def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
+                    params: PlannerParams, sim: SimulationParams, record: bool,
+                    motion: Optional[MotionFunction], sensor: Optional['ScanSensor'] = None
+                    ) -> RunResult:
+    """:func:`simulate` in a moving world (cycle k at time k dt); see the module docstring."""
+    pose = np.array(start, dtype=float, copy=True)
+    goal = np.asarray(goal, float)
+    trials = pose.shape[0]
+    move = motion if motion is not None else MOTION_MODELS[sim.model]
+    robot = params.robot_radius
+    outcome = np.full(trials, RUNNING)
+    length = np.zeros(trials)
+    cycles = np.zeros(trials, dtype=np.int64)
+    stationary = np.zeros(trials, bool)
+    now = world.centres_at(0.0)
+    clearance = world.clearance(pose[:, :2], now, robot)
+    start_collides = clearance <= 0.0
+    start_at_goal = np.linalg.norm(goal - pose[:, :2], axis=-1) <= params.goal_tolerance
+    outcome[start_collides] = COLLISION
+    outcome[start_at_goal & ~start_collides] = SUCCESS
+    state = initial_state(params, (trials,))
+    trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
+                                          'command': [], 'attractive': [], 'repulsive': [],
+                                          'alpha': [], 'obstacles': [now]}
+    for k in range(sim.max_cycles):
+        running = outcome == RUNNING
+        if not running.any():
+            break
+        if sensor is None:
+            centres, radii = world.planner_obstacles(now, pose[:, :2])
+        else:
+            centres, radii = sensor(k * sim.dt, pose[0], params.distance_mode)
+        state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
+                                  params, dt=sim.dt if sim.model != 'point' else None)
+        new_pose = move(pose, cycle, sim)
+        step = new_pose[:, :2] - pose[:, :2]
+        after = world.centres_at((k + 1) * sim.dt)
+        goal_t = segment_entry(pose[:, :2], step, goal[:, None, :],
+                               np.full((trials, 1), params.goal_tolerance))[:, 0]
+        obstacle_t = world.entry(pose[:, :2], step, now, after, robot)
+        event_t = np.minimum(goal_t, obstacle_t)
+        travelled = np.minimum(event_t, 1.0)
+        length = np.where(running, length + travelled * np.linalg.norm(step, axis=-1), length)
+        event_pose = pose.copy()
+        event_pose[:, :2] = pose[:, :2] + travelled[:, None] * step
+        event_pose[:, 2] = new_pose[:, 2]
+        at_event = now + travelled[:, None, None] * (after - now)
+        measured = world.clearance(event_pose[:, :2], at_event, robot)
+        # the contact itself is clearance 0 (the sample may straddle it by rounding)
+        contact = np.isfinite(obstacle_t) & (obstacle_t <= goal_t)
+        measured = np.where(contact, np.minimum(measured, 0.0), measured)
+        clearance = np.where(running, np.minimum(clearance, measured), clearance)
+        cycles = np.where(running, cycles + 1, cycles)
+        hit = running & np.isfinite(event_t)
+        stationary |= (hit & contact
+                       & (np.linalg.norm(step, axis=-1) < STATIONARY_SPEED * sim.dt))
+        outcome = np.where(hit & (obstacle_t <= goal_t), COLLISION,
+                           np.where(hit, SUCCESS, outcome))
+        pose = np.where(running[:, None], np.where(hit[:, None], event_pose, new_pose), pose)
+        now = after
+        if record:
+            trace['position'].append(pose[:, :2].copy())
+            trace['yaw'].append(pose[:, 2].copy())
+            trace['command'].append(cycle.command)
+            trace['attractive'].append(np.linalg.norm(cycle.rotated_attractive, axis=-1))
+            trace['repulsive'].append(np.linalg.norm(cycle.repulsive, axis=-1))
+            trace['alpha'].append(cycle.alpha)
+            trace['obstacles'].append(now)
+    outcome = np.where(outcome == RUNNING, TIMEOUT, outcome)
+    return RunResult(outcome=outcome, path_length=length, cycles=cycles,
+                     final_position=pose[:, :2].copy(), min_clearance=clearance,
+                     trace={k: np.array(v) for k, v in trace.items()} if record else None,
+                     stationary=stationary)
+
+
+class ScanSensor:
+    """
+    The planner's obstacles from a simulated LiDAR only (``plan --obstacles scan``, one robot).
+
+    Every ``1 / rate`` s the sweep that has just ended is simulated
+    (:func:`ripf_nav.core.lidar.simulate_scan`, beams at their own times against the world's
+    discs where they were then and its walls, the robot's pose interpolated from the poses of
+    the cycles so far) and turned into circles (:func:`ripf_nav.core.perception.scan_to_circles`
+    with those poses); until the next scan the planner repels from the nearest circle of each
+    cluster (:func:`ripf_nav.core.perception.nearest_in_cluster`).  No scan before the first
+    sweep has ended: no obstacles.
+    """
+
+    def __init__(self, world: World, seed: int = 0, lidar=None, scan_params=None) -> None:
+        from ripf_nav.core.lidar import LidarParams
+        from ripf_nav.core.perception import ScanParams
+        self.world = world
+        self.lidar = lidar if lidar is not None else LidarParams()
+        self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.rng = np.random.default_rng(seed)
+        self.period = 1.0 / self.lidar.rate
+        self.times: List[float] = []
+        self.poses: List[np.ndarray] = []
+        self.next_scan = self.period
+        self.circles = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
+        self.scans = 0
+        self.rejected = 0
+
+    def _pose_at(self, times: np.ndarray) -> np.ndarray:
+        t = np.asarray(self.times)
+        poses = np.asarray(self.poses)
+        yaw = np.unwrap(poses[:, 2])
+        return np.stack([np.interp(times, t, poses[:, 0]), np.interp(times, t, poses[:, 1]),
+                         np.interp(times, t, yaw)], axis=1)
+
+    def __call__(self, time: float, pose: np.ndarray, distance_mode: str = 'center'):
+        """Record the pose at ``time`` [s]; return ``(1, M, 2)`` centres, ``(1, M)`` radii."""
+        from ripf_nav.core.lidar import simulate_scan
+        from ripf_nav.core.perception import nearest_in_cluster, scan_to_circles
+        self.times.append(float(time))
+        self.poses.append(np.asarray(pose, float)[:3].copy())
+        if time >= self.next_scan - 1e-9:
+            stamp = time - self.period
+            scan = simulate_scan(stamp, self._pose_at, self.world.centres_at, self.world.radii,
+                                 self.world.walls, self.lidar, self.rng)
+            seen = scan_to_circles(scan, np.asarray(self.times), np.asarray(self.poses),
+                                   self.scan_params)
+            self.scans += 1
+            if seen.accepted:
+                self.circles = (seen.centres, seen.radii, seen.cluster)
+            else:
+                self.rejected += 1
+            self.next_scan += self.period
+        centres, radii, cluster = self.circles
+        keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
+                                  distance_mode)
+        return centres[keep][None], radii[keep][None]
