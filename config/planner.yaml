@@ -38,3 +38,17 @@ ripf_planner:
     mocap_offset: [0.0, 0.0, 0.0]
     frame_id: world
     enable_stamped_cmd_vel: false
+    # obstacles from the LiDAR (scan) besides the obstacles topic; off reproduces the paper
+    use_scan: false
+    scan_offset: [-0.032, 0.0, 0.0]   # Burger's base_scan in the axle frame
+    scan_frame_id: base_scan
+    scan_timeout: 1.0
+    scan_known_margin: 0.1
+    scan_group_distance: 0.1
+    scan_group_proportion: 0.05
+    scan_max_radius: 0.25
+    scan_max_range: 3.5
+    # progress monitor: state STUCK
+    progress_timeout: 10.0
+    progress_distance: 0.1
+    stuck_action: report

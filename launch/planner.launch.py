@@ -9,8 +9,8 @@ Turtlebot3 bringup expects).  Its parameters come from ``params_file`` (default:
 block, since a ``ripf_planner:`` block only matches the node in the root namespace.
 
 Arguments: ``pose_topic``, ``stamped``, ``params_file``, ``scenario``, ``use_scan``,
-``use_sim_time``, ``namespace``, ``log_level``.  ``use_scan`` is declared for the planner's
-LaserScan input; it is passed on once the planner declares that parameter.
+``use_sim_time``, ``namespace``, ``log_level``.  ``use_scan`` switches on the planner's
+LaserScan input (``scan``, frame ``scan_frame_id`` of the params file).
 """
 
 from launch import LaunchDescription
@@ -67,6 +67,7 @@ def generate_launch_description():
                     'enable_stamped_cmd_vel': ParameterValue(
                         LaunchConfiguration('stamped'), value_type=bool),
                     'scenario': ParameterValue(LaunchConfiguration('scenario'), value_type=str),
+                    'use_scan': ParameterValue(LaunchConfiguration('use_scan'), value_type=bool),
                     'use_sim_time': ParameterValue(
                         LaunchConfiguration('use_sim_time'), value_type=bool),
                 },

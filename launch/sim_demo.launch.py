@@ -8,9 +8,8 @@ publishes the scenario's obstacles and, as soon as the planner subscribes, its g
 
 Arguments: ``scenario``, ``method``, ``record``, ``bag``, ``use_scan``, ``use_sim_time``,
 ``namespace``, ``log_level`` (``ros2 launch ripf_nav sim_demo.launch.py --show-args``).
-``use_scan`` is declared for the planner's LaserScan input; it is passed on once the
-planner declares that parameter.  A scenario's ``params`` (planner overrides) are not
-applied here: ``ripf-nav demo`` applies them.
+``use_scan`` switches on the planner's LaserScan input (``scan``).  A scenario's ``params``
+(planner overrides) are not applied here: ``ripf-nav demo`` applies them.
 """
 
 from launch import LaunchDescription
@@ -73,6 +72,7 @@ def generate_launch_description():
             namespace=namespace, output='screen', ros_arguments=ros_arguments,
             parameters=[{
                 'method': ParameterValue(method, value_type=str),
+                'use_scan': ParameterValue(LaunchConfiguration('use_scan'), value_type=bool),
                 'use_sim_time': ParameterValue(use_sim_time, value_type=bool),
             }]),
         Node(

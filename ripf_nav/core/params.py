@@ -8,17 +8,32 @@ silent ([OURS] choices).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Tuple
+from typing import Any, Tuple
 
-from ripf_nav.core.schema import parameter, ParameterError, validate_fields
+from ripf_nav.core.perception import ScanParams
+from ripf_nav.core.schema import field_map, parameter, ParameterError, validate_fields
 
 METHODS = ('tapf', 'rt-apf', 'ri-apf', 'i-apf', 'ri-apf-plus')
 SIGMA_KINDS = ('fixed_map', 'random_map', 'random_map_alt')
 DISTANCE_MODES = ('center', 'surface')
 ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
+STUCK_ACTIONS = ('report', 'stop')
+#: PlannerParams field -> the ScanParams field it sets (see :func:`scan_params`).
+SCAN_THRESHOLDS = {'scan_group_distance': 'group_distance',
+                   'scan_group_proportion': 'group_proportion',
+                   'scan_max_radius': 'max_radius', 'scan_max_range': 'max_range'}
+
+
+def _scan_threshold(name: str) -> Any:
+    """Declare a planner field for ScanParams' ``name``: its default, unit and range, once."""
+    source = field_map(ScanParams)[name]
+    meta = source.metadata
+    return parameter(source.default, f'use_scan: {meta["description"]}', meta['unit'],
+                     meta['low'], meta['high'])
 
 
 @dataclass(frozen=True)
@@ -109,6 +124,29 @@ class PlannerParams:
                               runtime=False)
     enable_stamped_cmd_vel: bool = parameter(False, 'Publish TwistStamped (real Jazzy Turtlebot3 '
                                              'bringup) instead of Twist', runtime=False)
+    use_scan: bool = parameter(False, 'Obstacles also from scan (sensor_msgs/LaserScan), fused '
+                               'with the obstacles topic; never used to reject a goal')
+    scan_offset: Tuple[float, ...] = parameter((-0.032, 0.0, 0.0), 'x, y, yaw of the LiDAR '
+                                               'frame in the axle frame (Burger base_scan)',
+                                               'm, m, rad', -100.0, 100.0, length=(3,))
+    scan_frame_id: str = parameter('base_scan', 'Frame of the scans; others are rejected '
+                                   '(tb3_0/base_scan for a namespaced robot)')
+    scan_timeout: float = parameter(1.0, "A scan's obstacles are dropped this long after its "
+                                    'stamp', 's', 1e-3, 60.0)
+    scan_known_margin: float = parameter(0.1, 'A scan circle whose centre lies within a known '
+                                         'obstacle (obstacles topic) radius plus this is that '
+                                         'obstacle, already known, and dropped', 'm',
+                                         0.0, 10.0)
+    scan_group_distance: float = _scan_threshold('group_distance')
+    scan_group_proportion: float = _scan_threshold('group_proportion')
+    scan_max_radius: float = _scan_threshold('max_radius')
+    scan_max_range: float = _scan_threshold('max_range')
+    progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
+                                        'in this long: state STUCK', 's', 1e-3, 1e6)
+    progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '
+                                         'progress_timeout', 'm', 0.0, 1e3)
+    stuck_action: str = parameter('report', 'On STUCK: report (keep driving, WARN) or stop '
+                                  '(zero command, goal dropped)', choices=STUCK_ACTIONS)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -131,6 +169,30 @@ class PlannerParams:
     def plus(self) -> bool:
         """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step)."""
         return self.method == 'ri-apf-plus'
+
+
+def scan_params(params: PlannerParams) -> ScanParams:
+    """
+    Return the scan-to-circles thresholds the planner's parameters define.
+
+    The one place ScanParams is built for the planner: ``pose_timeout``, ``scan_offset`` and
+    the footprint (``robot_radius``) are the planner's own, so no value has two defaults.
+
+    Parameters
+    ----------
+    params
+        The planner's parameters.
+
+    Returns
+    -------
+    ScanParams
+        Thresholds for :func:`ripf_nav.core.perception.scan_to_circles`.
+
+    """
+    values = {target: getattr(params, name) for name, target in SCAN_THRESHOLDS.items()}
+    return dataclasses.replace(ScanParams(), pose_timeout=params.pose_timeout,
+                               scan_offset=params.scan_offset,
+                               footprint_radius=params.robot_radius, **values)
 
 
 @dataclass(frozen=True)

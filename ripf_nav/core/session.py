@@ -16,10 +16,20 @@ The slew limit ``max_accel`` is applied here, not in the cycle: it starts from t
 for longer starts again as if from ``pose_timeout`` ago).  The safety caps that follow it (goal
 approach, clearance guard) and ``v_max`` / ``omega_max`` may brake harder than ``max_accel``;
 those and stops to zero are the only faster changes.
+
+With ``use_scan`` the session also takes scans (:meth:`NavigationSession.on_scan`): each is
+turned into circles with the axle poses received so far (their header stamps, a bounded
+history), circles within ``scan_known_margin`` of a known obstacle are dropped, and the rest
+replace the previous scan's until ``scan_timeout`` after the scan's stamp.  The cycle repels
+from the nearest circle of each cluster (a wall pushes like its nearest point); the clearance
+guard sees every circle; goals are only checked against the known obstacles.  Progress
+(:mod:`ripf_nav.core.progress`) is measured on every pose while navigating: state STUCK, and
+with ``stuck_action: stop`` a zero command and the goal dropped.
 """
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 import math
 from typing import Dict, Optional, Tuple
@@ -27,11 +37,20 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 from ripf_nav.core.cycle import _limit_slew as limit_slew_floats, FastCycle
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
-from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.params import PlannerParams, scan_params
+from ripf_nav.core.perception import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planner import CycleResult, initial_state
+from ripf_nav.core.progress import Progress, start_progress, update_progress
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
+STUCK = 'STUCK'
+#: Kinds of rejected scan, each counted in diagnostics as ``scan_rejected_<kind>``.
+SCAN_REJECTION_KINDS = ('frame', 'pose', 'fields')
+#: Pose history kept for placing scans: poses this much older than the newest are dropped [s]
+POSE_HISTORY_SECONDS = 2.0
+#: ... and at most this many (a 1 kHz source for 2 s)
+POSE_HISTORY_LENGTH = 2048
 ZERO = (0.0, 0.0)
 #: Command stamps hold whole nanoseconds of a float time: two stamps may be up to this much
 #: closer than the two times they round [s]; the slew limit leaves it out of its dt.
@@ -60,7 +79,8 @@ class NavigationSession:
     """
     State machine of one planner, its states as INTERFACES.md defines them.
 
-    IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE, INVALID_INPUT and GOAL_REJECTED.
+    IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE, INVALID_INPUT, GOAL_REJECTED and
+    STUCK.
 
     Methods return the command to publish, ``(v, omega)``, or None when nothing is due.
     """
@@ -83,6 +103,16 @@ class NavigationSession:
         self.planner_state = initial_state(params)
         self.guard_active = False
         self.cycle = FastCycle()   # plan_cycle's results for one robot, cheaper (BENCHMARKS.md)
+        self.progress: Optional[Progress] = None   # None: starts at the next pose
+        self.scan_settings = scan_params(params)
+        # axle poses by header stamp, for scans (tuples: checkpoint() copies no arrays)
+        self.pose_times: Tuple[float, ...] = ()
+        self.pose_history: Tuple[Tuple[float, float, float], ...] = ()
+        self.scan_centres = np.zeros((0, 2))
+        self.scan_radii = np.zeros(0)
+        self.scan_cluster = np.zeros(0, np.int64)
+        self.scan_stamp: Optional[float] = None    # of the scan whose circles are kept
+        self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
 
     # ------------------------------------------------------------------ inputs
 
@@ -90,6 +120,7 @@ class NavigationSession:
         """Use new parameters from the next cycle on (the planner state restarts)."""
         self.params = params
         self.planner_state = initial_state(params)
+        self.scan_settings = scan_params(params)
 
     def set_obstacles(self, centres: np.ndarray, radii: np.ndarray) -> Optional[str]:
         """Replace the obstacle list; returns a rejection reason or None."""
@@ -127,6 +158,7 @@ class NavigationSession:
         self.goal = (float(x), float(y))
         self.planner_state = initial_state(params)
         self.last_stamp = None
+        self.progress = None
         self._enter(NAVIGATING, '')
         return None
 
@@ -152,6 +184,7 @@ class NavigationSession:
         if self.last_command_time is not None:
             self.last_command_time = now
         self.last_stamp = None
+        self.progress = None
 
     def on_pose(self, body: Pose2D, frame_id: str, now: float
                 ) -> Tuple[Optional[Tuple[float, float]], Optional[str]]:
@@ -179,30 +212,79 @@ class NavigationSession:
         self.last_pose = body
         self.last_stamp = body.stamp
         self.last_pose_receipt = now
+        x, y, yaw = axle_pose(body, params.mocap_offset)
+        if params.use_scan:
+            self._remember_pose(body.stamp, (x, y, yaw))
         if self.goal is None:
             return None, None
         if self.state == STALE_POSE:
             self._enter(NAVIGATING, 'pose resumed')
-        x, y, yaw = axle_pose(body, params.mocap_offset)
+            self.progress = None                  # no command while stale: measure anew
+        centres, radii, guard_centres, guard_radii = self._obstacles((x, y), now)
         # dt None: the cycle does not slew; the session does, from what was published
         self.planner_state, cycle = self.cycle(
-            self.planner_state, (x, y), yaw, self.goal, self.centres, self.radii, params)
+            self.planner_state, (x, y), yaw, self.goal, centres, radii, params)
         self.last_cycle = cycle
         if bool(cycle.at_goal):
             self.goal = None
             self._enter(GOAL_REACHED, '')
+            return self._publish(ZERO, now), None
+        if self._check_progress((x, y), now):
+            self.goal = None                      # stuck_action stop
             return self._publish(ZERO, now), None
         command = (float(cycle.command[0]), float(cycle.command[1]))
         if any(params.max_accel):
             command = limit_slew_floats(self.last_command, command[0], command[1],
                                         self.slew_dt(now), params.max_accel)
         command = goal_approach_limit(command, (x, y), yaw, self.goal, params)
-        command, self.guard_active = clearance_guard(command, (x, y), yaw, self.centres,
-                                                     self.radii, params)
+        command, self.guard_active = clearance_guard(command, (x, y), yaw, guard_centres,
+                                                     guard_radii, params)
         # the node clamps to the limits once more; clamped here, what is kept is what it sends
         command = (min(max(command[0], -params.v_max), params.v_max),
                    min(max(command[1], -params.omega_max), params.omega_max))
         return self._publish(command, now), None
+
+    def on_scan(self, scan: Scan, frame_id: str, now: float
+                ) -> Optional[Tuple[str, str]]:
+        """
+        Take one scan received at ``now`` [s]; return None or ``(kind, reason)`` of a rejection.
+
+        ``kind`` is one of :data:`SCAN_REJECTION_KINDS` (counted in diagnostics).  A rejected
+        scan leaves the previous scan's circles in use until they expire.  Ignored (None)
+        without ``use_scan``.
+        """
+        params = self.params
+        if not params.use_scan:
+            return None
+        if frame_id != params.scan_frame_id:
+            return self._reject_scan('frame', f'scan frame {frame_id!r} is not '
+                                     f'{params.scan_frame_id!r} (scan_frame_id)')
+        seen = scan_to_circles(scan, np.asarray(self.pose_times, float),
+                               np.asarray(self.pose_history, float).reshape(-1, 3),
+                               self.scan_settings, now)
+        if not seen.accepted:
+            kind = 'pose' if seen.reason.startswith('no pose') else 'fields'
+            return self._reject_scan(kind, seen.reason)
+        centres, radii, cluster = seen.centres, seen.radii, seen.cluster
+        if len(radii) and len(self.radii):
+            gap = np.linalg.norm(centres[:, None, :] - self.centres[None, :, :], axis=-1)
+            new = ~np.any(gap <= self.radii[None, :] + params.scan_known_margin, axis=1)
+            centres, radii, cluster = centres[new], radii[new], cluster[new]
+        self.scan_centres, self.scan_radii, self.scan_cluster = centres, radii, cluster
+        self.scan_stamp = seen.stamp
+        return None
+
+    def scan_circles(self, now: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return the scan circles in use at ``now`` [s]: centres, radii, cluster labels.
+
+        Empty without ``use_scan`` and from ``scan_timeout`` after the scan's stamp on.
+        """
+        stamp = self.scan_stamp
+        if (not self.params.use_scan or stamp is None
+                or now - stamp > self.params.scan_timeout):
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64)
+        return self.scan_centres, self.scan_radii, self.scan_cluster
 
     def slew_dt(self, now: float) -> float:
         """
@@ -255,6 +337,11 @@ class NavigationSession:
             'obstacles_in_range': int(cycle.obstacles_in_range) if cycle is not None else 0,
             'pose_age_s': float('inf') if age is None else float(age),
             'guard_active': self.guard_active,
+            'scan_obstacles': len(self.scan_circles(now)[1]),
+            'scan_age_s': float('inf') if self.scan_stamp is None else
+            float(now - self.scan_stamp),
+            'tracked_obstacles': 0,
+            **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
         }
 
     def checkpoint(self) -> dict:
@@ -269,6 +356,54 @@ class NavigationSession:
     def restore(self, checkpoint: dict) -> None:
         """Go back to a :meth:`checkpoint`."""
         self.__dict__.update(checkpoint)
+
+    def _remember_pose(self, stamp: float, pose: Tuple[float, float, float]) -> None:
+        """Append an axle pose to the bounded history (replacing the tuples, see checkpoint)."""
+        times, history = self.pose_times, self.pose_history
+        start = max(bisect.bisect_left(times, stamp - POSE_HISTORY_SECONDS),
+                    len(times) + 1 - POSE_HISTORY_LENGTH, 0)
+        if times and stamp < times[-1]:            # a restarted source: its old poses go
+            start = len(times)
+        self.pose_times = times[start:] + (stamp,)
+        self.pose_history = history[start:] + (pose,)
+
+    def _reject_scan(self, kind: str, reason: str) -> Tuple[str, str]:
+        self.scan_rejections = {**self.scan_rejections, kind: self.scan_rejections[kind] + 1}
+        return kind, reason
+
+    def _obstacles(self, position: Tuple[float, float], now: float):
+        """
+        Return the cycle's obstacles and the clearance guard's: known plus scan circles.
+
+        The cycle takes the nearest circle of each scan cluster (a chain repels like one
+        surface); the guard takes every circle.
+        """
+        centres, radii, cluster = self.scan_circles(now)
+        if not len(radii):
+            return self.centres, self.radii, self.centres, self.radii
+        nearest = nearest_in_cluster(np.asarray(position, float), centres, radii, cluster,
+                                     self.params.distance_mode)
+        guard_centres = np.concatenate([self.centres, centres])
+        guard_radii = np.concatenate([self.radii, radii])
+        return (np.concatenate([self.centres, centres[nearest]]),
+                np.concatenate([self.radii, radii[nearest]]), guard_centres, guard_radii)
+
+    def _check_progress(self, position: Tuple[float, float], now: float) -> bool:
+        """Update the progress monitor; enter or leave STUCK; True when the goal must go."""
+        params = self.params
+        if self.progress is None:
+            self.progress = start_progress(position, now)
+            return False
+        self.progress = update_progress(self.progress, position, now,
+                                        params.progress_distance, params.progress_timeout)
+        if not self.progress.stuck:
+            if self.state == STUCK:
+                self._enter(NAVIGATING, 'progress resumed')
+            return False
+        if self.state != STUCK:
+            self._enter(STUCK, f'moved less than progress_distance {params.progress_distance:g}'
+                        f' m in progress_timeout {params.progress_timeout:g} s')
+        return params.stuck_action == 'stop'
 
     def _enter(self, state: str, reason: str) -> None:
         self.state, self.reason = state, reason

@@ -15,6 +15,7 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
+from ripf_nav.core.perception import Scan
 from ripf_nav.core.session import Pose2D
 from ripf_nav.io.cdr import MarkerRow
 
@@ -119,3 +120,28 @@ def command_from_msg(msg) -> Tuple[float, float]:
     """Twist or TwistStamped -> (v [m/s], omega [rad/s])."""
     twist = getattr(msg, 'twist', msg)
     return twist.linear.x, twist.angular.z
+
+
+def scan_from_msg(msg) -> Tuple[Scan, str]:
+    """
+    Convert a sensor_msgs/LaserScan to a core :class:`~ripf_nav.core.perception.Scan`.
+
+    Parameters
+    ----------
+    msg
+        A LaserScan (rclpy's or rosbags'); ``ranges`` and ``intensities`` as sequences or
+        arrays of float32.
+
+    Returns
+    -------
+    tuple
+        ``(Scan, frame_id)``; the stamp is the header's [s].  Nothing is checked here:
+        :func:`~ripf_nav.core.perception.scan_to_circles` rejects a bad scan with a reason.
+
+    """
+    return Scan(angle_min=float(msg.angle_min), angle_increment=float(msg.angle_increment),
+                time_increment=float(msg.time_increment), scan_time=float(msg.scan_time),
+                range_min=float(msg.range_min), range_max=float(msg.range_max),
+                ranges=np.asarray(msg.ranges, float), intensities=np.asarray(
+                    msg.intensities, float), stamp=time_to_seconds(msg.header.stamp)), \
+        msg.header.frame_id

@@ -23,18 +23,20 @@ from ripf_nav.io.messages import (
     pose_from_msg,
     quaternion_from_yaw,
     QUATERNION_NORM_RANGE,
+    scan_from_msg,
     seconds_to_stamp,
     time_to_seconds,
     yaw_from_quaternion,
 )
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 __all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'command_to_msg',
            'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
            'obstacles_to_msg', 'pose_from_fields', 'pose_from_msg', 'pose_to_msg',
-           'quaternion_from_yaw', 'seconds_to_stamp', 'seconds_to_time', 'time_to_seconds',
-           'yaw_from_quaternion']
+           'quaternion_from_yaw', 'scan_from_msg', 'scan_to_msg', 'seconds_to_stamp',
+           'seconds_to_time', 'time_to_seconds', 'yaw_from_quaternion']
 
 
 def seconds_to_time(seconds: float) -> Time:
@@ -70,6 +72,22 @@ def obstacles_to_msg(centres: np.ndarray, radii: np.ndarray, frame_id: str, stam
         marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.4, 0.4, 0.4, 1.0
         array.markers.append(marker)
     return array
+
+
+def scan_to_msg(scan, frame_id: str) -> LaserScan:
+    """Core :class:`~ripf_nav.core.perception.Scan` -> sensor_msgs/LaserScan (float32 ranges)."""
+    msg = LaserScan()
+    msg.header = Header(stamp=seconds_to_time(scan.stamp), frame_id=frame_id)
+    msg.angle_min = float(scan.angle_min)
+    msg.angle_increment = float(scan.angle_increment)
+    count = len(scan.ranges)
+    msg.angle_max = float(scan.angle_min + (count - 1) * scan.angle_increment)
+    msg.time_increment = float(scan.time_increment)
+    msg.scan_time = float(scan.scan_time)
+    msg.range_min, msg.range_max = float(scan.range_min), float(scan.range_max)
+    msg.ranges = np.asarray(scan.ranges, np.float32)
+    msg.intensities = np.asarray(scan.intensities, np.float32)
+    return msg
 
 
 def command_to_msg(v: float, omega: float, stamped: bool, stamp: float = 0.0,

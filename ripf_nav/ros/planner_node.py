@@ -10,6 +10,11 @@ The node's clock may jump back (``use_sim_time`` with ``bag play --loop --clock`
 pass again, a simulator reset): a jump handler then restarts the pose age, the slew limit's
 timer, the stamp check and the marker throttle from the new time, so the watchdog keeps its
 ``pose_timeout`` and markers keep coming.  Timers follow the jump themselves (rcl resets them).
+
+With ``use_scan`` (settable at run time: the subscription is created or destroyed) the node
+subscribes ``scan`` (sensor data QoS) and hands each LaserScan to the session; rejected scans
+are logged at most once a second per kind (frame, pose, fields) and counted in diagnostics,
+and ``~/markers`` draws the scan circles in ``world`` (namespace ``scan``).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
 from ripf_nav.core.session import (
@@ -36,13 +42,15 @@ from ripf_nav.core.session import (
     INVALID_INPUT,
     NavigationSession,
     STALE_POSE,
+    STUCK,
 )
 from ripf_nav.io import cdr
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
-from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
+from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS, SCAN_QOS
 from ripf_nav.ros.runner import run_node
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
@@ -59,7 +67,9 @@ PATH_SPACING = 0.01        #: a pose joins ~/path after the robot moved this far
 REJECTION_LOG_PERIOD = 1.0  #: each kind of rejected input is logged at most this often [s]
 REJECTION_KINDS_KEPT = 64   #: kinds remembered for that; more start the memory over
 LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WARN,
-          INVALID_INPUT: DiagnosticStatus.ERROR}
+          STUCK: DiagnosticStatus.WARN, INVALID_INPUT: DiagnosticStatus.ERROR}
+SCAN_MARKER_NAMESPACE = 'scan'   #: ~/markers namespace of the scan circles
+SCAN_MARKER_HEIGHT = 0.2         #: [m]
 
 
 class PlannerNode(Node):
@@ -92,6 +102,8 @@ class PlannerNode(Node):
         # array is slow and poses wait during it; see BENCHMARKS.md and RELIABILITY.md L2)
         self.create_subscription(MarkerArray, 'obstacles', self.on_obstacles, LATCHED_QOS,
                                  raw=True)
+        self.scan_sub: Optional[Subscription] = None
+        self.update_scan_subscription()
         self.create_service(Trigger, '~/cancel', self.on_cancel)
         self.create_timer(WATCHDOG_PERIOD, self.on_watchdog)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
@@ -179,6 +191,23 @@ class PlannerNode(Node):
         else:
             self.get_logger().info(f'{len(radii)} obstacles')
 
+    def on_scan(self, msg: LaserScan) -> None:
+        """Hand a scan to the session; log (throttled per kind) why one is rejected."""
+        now = self.now()
+        scan, frame = conversions.scan_from_msg(msg)
+        rejection = self.session.on_scan(scan, frame, now)
+        if rejection is not None:
+            kind, reason = rejection
+            self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')
+
+    def update_scan_subscription(self) -> None:
+        """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""
+        if self.params.use_scan and self.scan_sub is None:
+            self.scan_sub = self.create_subscription(LaserScan, 'scan', self.on_scan, SCAN_QOS)
+        elif not self.params.use_scan and self.scan_sub is not None:
+            self.destroy_subscription(self.scan_sub)
+            self.scan_sub = None
+
     def on_cancel(self, _request, response):
         """~/cancel: drop the goal and publish zero."""
         had_goal = self.session.goal is not None
@@ -228,6 +257,7 @@ class PlannerNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         self.params = params
         self.session.update_params(params)
+        self.update_scan_subscription()
         self.publish_parameters()
         return SetParametersResult(successful=True)
 
@@ -290,7 +320,35 @@ class PlannerNode(Node):
                 ('repulsion', cycle.repulsive, (0.0, 0.8, 0.0)),
                 ('total', cycle.force, (0.0, 0.3, 1.0)))):
             markers.markers.append(self.arrow(index, name, pose, vector, colour, now))
+        if self.params.use_scan:
+            # RViz's DELETEALL clears every namespace: first, so the arrows stay
+            clear = Marker(ns=SCAN_MARKER_NAMESPACE, id=0, action=Marker.DELETEALL)
+            clear.header.frame_id = self.params.frame_id
+            markers.markers.insert(0, clear)
+            markers.markers.extend(self.scan_markers(now))
         self.marker_pub.publish(markers)
+
+    def scan_markers(self, now: float) -> List[Marker]:
+        """
+        Return the scan circles in use as cylinders in the planner's frame (namespace ``scan``).
+
+        The caller clears older ones (DELETEALL) before these.
+        """
+        centres, radii, _ = self.session.scan_circles(now)
+        out = []
+        for index, (centre, radius) in enumerate(zip(centres, radii)):
+            marker = Marker(ns=SCAN_MARKER_NAMESPACE, id=index, type=Marker.CYLINDER,
+                            action=Marker.ADD)
+            marker.header.frame_id = self.params.frame_id
+            marker.header.stamp = conversions.seconds_to_time(now)
+            marker.pose.position.x, marker.pose.position.y = float(centre[0]), float(centre[1])
+            marker.pose.position.z = SCAN_MARKER_HEIGHT / 2.0
+            marker.pose.orientation.w = 1.0
+            marker.scale.x = marker.scale.y = 2.0 * float(radius)
+            marker.scale.z = SCAN_MARKER_HEIGHT
+            marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.6, 0.0, 0.6
+            out.append(marker)
+        return out
 
     def arrow(self, index: int, name: str, pose, vector, colour, now: float) -> Marker:
         """Return an arrow from the robot along ``vector``, 0.5 m for the largest force shown."""
@@ -309,14 +367,14 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ helpers
 
-    def reject(self, text: str) -> None:
+    def reject(self, text: str, kind: Optional[str] = None) -> None:
         """
         Log a rejected input, at most once per :data:`REJECTION_LOG_PERIOD` per kind of reason.
 
-        A kind of reason is the text without its numbers: a stream of bad poses does not flood
-        the log, and one kind of rejection does not hide another.
+        A kind of reason is ``kind``, or the text without its numbers: a stream of bad poses
+        does not flood the log, and one kind of rejection does not hide another.
         """
-        kind = re.sub(r'[-+]?\d[\d.eE+-]*', '#', text)
+        kind = kind if kind is not None else re.sub(r'[-+]?\d[\d.eE+-]*', '#', text)
         now = time.monotonic()
         if now - self.rejections_logged.get(kind, -math.inf) >= REJECTION_LOG_PERIOD:
             if len(self.rejections_logged) >= REJECTION_KINDS_KEPT:   # e.g. ever-new frame ids

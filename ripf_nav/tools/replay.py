@@ -3,7 +3,8 @@
 
 Inputs are read from the bag in log-time order (log time = receipt time on the recorder's
 clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``goal_pose``,
-``pose``, the planner's ``~/parameters`` snapshots (the effective parameters, so a replay needs
+``pose``, ``scan`` (placed with the poses fed before it, as the node places it with the poses
+it received before it), the planner's ``~/parameters`` snapshots (the effective parameters, so a replay needs
 nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which mark the ticks of
 the watchdog timer that produced the recorded zero commands.  Each goes through
 :class:`ripf_nav.core.session.NavigationSession` with the same message conversions the node
@@ -111,6 +112,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
     """
     names = {_topic(namespace, 'pose'): 'pose', _topic(namespace, 'goal_pose'): 'goal',
              _topic(namespace, 'obstacles'): 'obstacles',
+             _topic(namespace, 'scan'): 'scan',
              _topic(namespace, 'ripf_planner/parameters'): 'parameters',
              _topic(namespace, 'diagnostics'): 'diagnostics',
              _topic(namespace, 'cmd_vel'): 'command'}
@@ -190,6 +192,9 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
         elif kind == 'goal':
             x, y, frame = conversions.goal_from_msg(message)
             session.set_goal(x, y, frame, time_s)
+        elif kind == 'scan':
+            scan, frame = conversions.scan_from_msg(message)
+            session.on_scan(scan, frame, time_s)
         elif kind == 'pose':
             if isinstance(message, conversions.ConversionError):
                 continue
