@@ -46,7 +46,7 @@ IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
 STUCK = 'STUCK'
 #: Kinds of rejected scan, each counted in diagnostics as ``scan_rejected_<kind>``.
-SCAN_REJECTION_KINDS = ('frame', 'pose', 'fields')
+SCAN_REJECTION_KINDS = ('frame', 'pose', 'stamp', 'fields')
 #: Pose history kept for placing scans: poses this much older than the newest are dropped [s]
 POSE_HISTORY_SECONDS = 2.0
 #: ... and at most this many (a 1 kHz source for 2 s)
@@ -263,7 +263,8 @@ class NavigationSession:
                                np.asarray(self.pose_history, float).reshape(-1, 3),
                                self.scan_settings, now)
         if not seen.accepted:
-            kind = 'pose' if seen.reason.startswith('no pose') else 'fields'
+            kind = ('pose' if seen.reason.startswith('no pose') else
+                    'stamp' if seen.reason.startswith('stamp') else 'fields')
             return self._reject_scan(kind, seen.reason)
         centres, radii, cluster = seen.centres, seen.radii, seen.cluster
         if len(radii) and len(self.radii):
