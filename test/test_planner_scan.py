@@ -65,7 +65,7 @@ def feed_still(session, t0, t1, pose=(0.0, 0.0, 0.0)):
 
 
 def scanned_session(t_scan=10.0, centres=(OBSTACLE[0],), radii=(OBSTACLE[1],), **params):
-    """A session that has a goal and took one scan of the obstacle, stamped ``t_scan``."""
+    """Return a session that has a goal and took one scan of the obstacle, at ``t_scan``."""
     session = session_with(use_scan=True, **params)
     assert session.set_goal(*GOAL, 'world', t_scan - 1.0) is None
     feed_still(session, t_scan - 0.5, t_scan + 0.22)

@@ -25,6 +25,10 @@ from the nearest circle of each cluster (a wall pushes like its nearest point); 
 guard sees every circle; goals are only checked against the known obstacles.  Progress
 (:mod:`ripf_nav.core.progress`) is measured on every pose while navigating: state STUCK, and
 with ``stuck_action: stop`` a zero command and the goal dropped.
+
+The module is over 400 lines because the states, the safety layers, the scan input and the
+progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint` copies
+whole for bag replay; the math they call lives in guard, perception and progress.
 """
 
 from __future__ import annotations

@@ -15,6 +15,9 @@ With ``use_scan`` (settable at run time: the subscription is created or destroye
 subscribes ``scan`` (sensor data QoS) and hands each LaserScan to the session; rejected scans
 are logged at most once a second per kind (frame, pose, fields) and counted in diagnostics,
 and ``~/markers`` draws the scan circles in ``world`` (namespace ``scan``).
+
+The module is over 400 lines because one node owns five inputs (pose, goal, obstacles, scan,
+parameters), the watchdog, the clock-jump handling and the visuals; each callback stays short.
 """
 
 from __future__ import annotations
@@ -329,26 +332,11 @@ class PlannerNode(Node):
         self.marker_pub.publish(markers)
 
     def scan_markers(self, now: float) -> List[Marker]:
-        """
-        Return the scan circles in use as cylinders in the planner's frame (namespace ``scan``).
-
-        The caller clears older ones (DELETEALL) before these.
-        """
+        """Return the scan circles in use as cylinders in ``frame_id`` (namespace ``scan``)."""
         centres, radii, _ = self.session.scan_circles(now)
-        out = []
-        for index, (centre, radius) in enumerate(zip(centres, radii)):
-            marker = Marker(ns=SCAN_MARKER_NAMESPACE, id=index, type=Marker.CYLINDER,
-                            action=Marker.ADD)
-            marker.header.frame_id = self.params.frame_id
-            marker.header.stamp = conversions.seconds_to_time(now)
-            marker.pose.position.x, marker.pose.position.y = float(centre[0]), float(centre[1])
-            marker.pose.position.z = SCAN_MARKER_HEIGHT / 2.0
-            marker.pose.orientation.w = 1.0
-            marker.scale.x = marker.scale.y = 2.0 * float(radius)
-            marker.scale.z = SCAN_MARKER_HEIGHT
-            marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.6, 0.0, 0.6
-            out.append(marker)
-        return out
+        markers = conversions.obstacles_to_msg(centres, radii, self.params.frame_id, now,
+                                               SCAN_MARKER_NAMESPACE, SCAN_MARKER_HEIGHT)
+        return markers.markers
 
     def arrow(self, index: int, name: str, pose, vector, colour, now: float) -> Marker:
         """Return an arrow from the robot along ``vector``, 0.5 m for the largest force shown."""

@@ -4,9 +4,9 @@
 Inputs are read from the bag in log-time order (log time = receipt time on the recorder's
 clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``goal_pose``,
 ``pose``, ``scan`` (placed with the poses fed before it, as the node places it with the poses
-it received before it), the planner's ``~/parameters`` snapshots (the effective parameters, so a replay needs
-nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which mark the ticks of
-the watchdog timer that produced the recorded zero commands.  Each goes through
+it received before it), the planner's ``~/parameters`` snapshots (the effective parameters, so
+a replay needs nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which
+mark the ticks of the watchdog timer that produced the recorded zero commands.  Each goes through
 :class:`ripf_nav.core.session.NavigationSession` with the same message conversions the node
 uses (:mod:`ripf_nav.io.messages`, :mod:`ripf_nav.io.cdr`; no rclpy needed); commands logged
 after the last input are the node's shutdown zero.  Produced and
