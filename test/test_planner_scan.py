@@ -9,11 +9,12 @@ a second), never reject a goal for a scan circle, and let the clearance guard se
 """
 
 import dataclasses
+import json
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from helpers import REPO
+from helpers import REPO, run_cli
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
@@ -409,3 +410,60 @@ def test_node_takes_use_scan_at_run_time_rejects_other_frames_and_keeps_goals_on
     assert 'goal accepted' in output and 'goal rejected' not in output, output
     assert all(c.twist.linear.x >= 0.0 for c in loop.commands)
     assert sum("scan frame 'laser'" in line for line in log) == 1, log
+
+
+@pytest.mark.ros
+def test_a_recorded_run_with_scans_replays_exactly(tmp_path):
+    """
+    Record planner inputs and commands with scans, then replay the bag offline.
+
+    The robot stands still, so a scan's circles do not depend on which poses bracket its
+    beams; the goal and the first scan, which turns the commands, are each sent between two
+    poses 0.1 s apart, so the planner and the recorder receive them between the same poses.
+    """
+    bag = tmp_path / 'scan_run'
+    topics = '[pose, goal_pose, scan, cmd_vel, diagnostics, ripf_planner/parameters]'
+    planner = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true',
+                         '-p', 'use_scan:=true')
+    recorder = start_node('recorder_node', '-p', f'output:={bag}', '-p', f'topics:={topics}')
+    peer = Peer('scan_record_peer')
+    try:
+        loop = Loop(peer)
+        node = peer.node
+        loop.connected(planner)
+
+        def recording():
+            loop.tick()
+            return (node.count_subscribers('/pose') >= 2 and node.count_subscribers('/scan') >= 2
+                    and node.count_subscribers('/goal_pose') >= 2
+                    and node.count_subscribers('/cmd_vel') >= 2
+                    and node.count_subscribers('/ripf_planner/parameters') >= 1
+                    and node.count_subscribers('/diagnostics') >= 1)
+        assert peer.spin_until(recording, 30.0), stop_node(recorder)[1]
+        for _ in range(15):              # poses right up to the goal: no watchdog zero
+            loop.tick()
+        peer.spin_for(0.05)              # the goal too between two poses 0.1 s apart
+        loop.goal_pub.publish(conversions.pose_to_msg(*GOAL, 0.0, peer.now(), 'world'))
+        peer.spin_for(0.05)
+        assert loop.ticks_until(lambda: len(loop.commands) >= 20, 10.0)
+        peer.spin_for(0.05)
+        loop.publish_scan([OBSTACLE[0]], [OBSTACLE[1]])
+        peer.spin_for(0.05)
+        sent = len(loop.scans_sent)
+        assert loop.ticks_until(lambda: len(loop.scans_sent) >= sent + 8, 10.0,
+                                scan=([OBSTACLE[0]], [OBSTACLE[1]]))
+        peer.spin_for(0.3)
+    finally:
+        peer.close()
+        planner_code, planner_output = stop_node(planner)
+        recorder_code, recorder_output = stop_node(recorder)
+    assert planner_code == 0 and recorder_code == 0, planner_output + recorder_output
+    steered = [c for c in loop.commands if c.twist.angular.z < -0.1]
+    assert len(steered) >= 20, planner_output
+    result = run_cli('replay', bag, '--check', '--json')
+    report = json.loads(result.stdout)
+    assert result.returncode == 0 and report['ok'] is True, (report, result.stderr)
+    assert report['inputs']['scan'] >= 9 and report['commands_matched'] >= 60, report
+    assert report['poses_unanswered'] == 0, report
+    blind = run_cli('replay', bag, '--check', '--json', '--set', 'use_scan=false')
+    assert blind.returncode == 1 and json.loads(blind.stdout)['ok'] is False
