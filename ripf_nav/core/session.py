@@ -383,6 +383,8 @@ class NavigationSession:
         The cycle takes the nearest circle of each scan cluster (a chain repels like one
         surface); the guard takes every circle.
         """
+        if self.scan_stamp is None or not self.params.use_scan:     # the paper's path
+            return self.centres, self.radii, self.centres, self.radii
         centres, radii, cluster = self.scan_circles(now)
         if not len(radii):
             return self.centres, self.radii, self.centres, self.radii

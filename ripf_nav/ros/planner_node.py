@@ -207,9 +207,12 @@ class PlannerNode(Node):
         """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""
         if self.params.use_scan and self.scan_sub is None:
             self.scan_sub = self.create_subscription(LaserScan, 'scan', self.on_scan, SCAN_QOS)
+            self.get_logger().info(f'use_scan: obstacles also from {self.scan_sub.topic_name} '
+                                   f'(frame {self.params.scan_frame_id})')
         elif not self.params.use_scan and self.scan_sub is not None:
             self.destroy_subscription(self.scan_sub)
             self.scan_sub = None
+            self.get_logger().info('use_scan off: scan unsubscribed')
 
     def on_cancel(self, _request, response):
         """~/cancel: drop the goal and publish zero."""
