@@ -6,19 +6,30 @@ Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 (20)-(25) in 1 ms sub-steps (:func:`ripf_nav.core.tracking.tracking_step`), then publishes the
 pose as a motion-capture system would (frame ``world``, optional noise, latency and dropouts:
 :func:`ripf_nav.core.mocap.mocap_step`), ``odom``, and the controller state on ``diagnostics``.
-The scenario's obstacles go out once on ``obstacles`` (transient local); with ``publish_goal``
-its goal goes out on ``goal_pose`` whenever a new subscriber matches.  With ``publish_scan``
-(default) a simulated LiDAR (:func:`ripf_nav.core.lidar.simulate_scan`, LDS-01 or LDS-02 like)
-turns at its rate on the node's time: once a turn has ended, its scan is ray-cast from the
-true poses of the ticks the turn spanned (interpolated at each beam's time, so a turning robot
-smears the scan as a real one does) against the obstacles and the other robots of this
-process (:attr:`SimRobotNode.peers`, circles of :data:`~ripf_nav.core.sim_params.ROBOT_RADIUS`
-where they are at that tick) and published on ``scan`` in ``scan_frame_id``, stamped with its
-first beam's time.  Parameters come from
-:class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges; all read-only); the
-pose noise and the random disturbance draw from two streams spawned from ``seed``.  With
-``publish_clock`` the node owns simulated time: each tick advances it by 1 / mocap_rate and
-publishes ``/clock``, and ``sim_speed`` sets how many simulated seconds pass per wall second.
+
+World
+    The scenario's obstacles and walls (each wall a chain of circles in its own marker
+    namespace) go out on ``obstacles`` (transient local): once for a static scenario, at 10 Hz
+    while an obstacle moves.  The scenario's clock (:class:`ripf_nav.core.world.World`) starts
+    at the first moving command, so a person timed to meet the robot meets it however long the
+    planner took to start; before it the obstacles stand at their start.  With
+    ``publish_goal`` the goal goes out on ``goal_pose`` whenever a new subscriber matches.
+
+LiDAR
+    With ``publish_scan`` (default) a simulated LiDAR (:func:`ripf_nav.core.lidar.simulate_scan`,
+    LDS-01 or LDS-02 like) turns at its rate on the node's time: once a turn has ended, its scan
+    is ray-cast from the true poses of the ticks the turn spanned (interpolated at each beam's
+    time, so a turning robot smears the scan as a real one does) against the obstacles where
+    they were at each beam's time, the walls, and the other robots of this process
+    (:attr:`SimRobotNode.peers`, circles of :data:`~ripf_nav.core.sim_params.ROBOT_RADIUS` where
+    they are at that tick), and published on ``scan`` in ``scan_frame_id``, stamped with its
+    first beam's time.
+
+Parameters come from :class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges;
+all read-only); the pose noise, the random disturbance and the scan noise draw from three
+streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each tick
+advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
+simulated seconds pass per wall second.
 """
 
 from __future__ import annotations
@@ -39,6 +50,7 @@ from ripf_nav.core.lidar import simulate_scan
 from ripf_nav.core.mocap import mocap_step, MocapState
 from ripf_nav.core.perception import poses_at
 from ripf_nav.core.sim_params import ROBOT_RADIUS, sim_streams, SimParams
+from ripf_nav.core.world import point_segment_distance
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
@@ -51,6 +63,8 @@ from visualization_msgs.msg import MarkerArray
 
 SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
 HISTORY = 2.0   #: [s] of true poses kept for the LiDAR's beams (a turn lasts 1 / rate)
+OBSTACLE_PERIOD = 0.1     #: [s] between obstacles messages while an obstacle moves (10 Hz)
+WALL_CIRCLE_RADIUS = 0.15  #: [m] largest circle of a wall's chain on obstacles
 
 #: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
 #: lists, as ROS holds them).
@@ -114,10 +128,18 @@ class SimRobotNode(Node):
                                  self.on_command, COMMAND_QOS)
         centres, radii = self.scenario.obstacles(1)
         self.centres, self.radii = centres[0] + self.offset, radii[0]
-        self.obstacle_pub.publish(conversions.obstacles_to_msg(
-            self.centres, self.radii, self.frame_id, self.sim_now()))
+        self.world = self.scenario.world
+        self.walls = self.world.walls + np.tile(self.offset, 2)
+        wall_centres, self.wall_radii = self.world.wall_circles(WALL_CIRCLE_RADIUS)
+        self.wall_centres = wall_centres + self.offset
+        #: the wall each circle covers (its marker namespace is ``wall_<index>``)
+        self.wall_owner = (point_segment_distance(self.wall_centres, self.walls).argmin(axis=1)
+                           if len(self.walls) else np.zeros(0, int))
+        #: sim time at which the scenario's clock started: the first moving command
+        self.world_start: Optional[float] = None
         #: other simulated robots this one's LiDAR sees (set by the multi-robot launcher)
         self.peers: List['SimRobotNode'] = []
+        self.publish_obstacles(self.sim_now())
         self.lidar = params.lidar if params.publish_scan else None
         self.scan_pub = (self.create_publisher(LaserScan, 'scan', SCAN_QOS)
                          if self.lidar is not None else None)
@@ -140,11 +162,52 @@ class SimRobotNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def on_command(self, msg) -> None:
-        """Hold the latest velocity command."""
+        """Hold the latest velocity command; the first moving one starts the scenario clock."""
         v, omega = conversions.command_from_msg(msg)
         if math.isfinite(v) and math.isfinite(omega):
             self.command = (v, omega)
             self.command_time = self.sim_now()
+            if self.world_start is None and (v, omega) != (0.0, 0.0):
+                self.world_start = self.command_time
+                self.get_logger().info('first moving command: the scenario clock starts')
+
+    def world_time(self, times: np.ndarray) -> np.ndarray:
+        """Return the scenario's time at node times: 0 until the first moving command."""
+        if self.world_start is None:
+            return np.zeros_like(np.asarray(times, float))
+        return np.maximum(np.asarray(times, float) - self.world_start, 0.0)
+
+    def centres_at(self, times: np.ndarray) -> np.ndarray:
+        """
+        Return every circle a LiDAR sees at node times ``(B,)``: ``(B, N + P, 2)``.
+
+        The scenario's obstacles where they are then (random ones stand still), then the
+        other robots of this process where they are now.
+        """
+        times = np.asarray(times, float).reshape(-1)
+        fixed = len(self.scenario.radii)
+        moving = self.world.centres_at(self.world_time(times)) + self.offset
+        others = np.broadcast_to(self.centres[fixed:], (len(times),) + self.centres[fixed:].shape)
+        peers = np.array([peer.position for peer in self.peers], float).reshape(-1, 2)
+        return np.concatenate(
+            [moving, others, np.broadcast_to(peers, (len(times),) + peers.shape)], axis=1)
+
+    def publish_obstacles(self, now: float) -> None:
+        """
+        obstacles: every obstacle where it is now (ns ``obstacles``) and the walls' chains.
+
+        An obstacle keeps its marker ``id`` in every message (its track); wall ``k``'s circles
+        go in namespace ``wall_<k>``, one chain per namespace.
+        """
+        centres = self.centres_at(np.array([now]))[0, :len(self.radii)]
+        array = conversions.obstacles_to_msg(centres, self.radii, self.frame_id, now)
+        for wall in range(len(self.walls)):
+            mine = self.wall_owner == wall
+            array.markers.extend(conversions.obstacles_to_msg(
+                self.wall_centres[mine], self.wall_radii[mine], self.frame_id, now,
+                namespace=f'wall_{wall}').markers)
+        self.obstacle_pub.publish(array)
+        self.next_obstacles = now + OBSTACLE_PERIOD if self.world.moving else math.inf
 
     def on_tick(self) -> None:
         """Advance one mocap period and publish."""
@@ -159,6 +222,8 @@ class SimRobotNode(Node):
         x, y, theta, v, omega = self.state.robot
         self.publish_mocap(x, y, theta, now)
         self.publish_odom(x, y, theta, v, omega, now)
+        if now >= self.next_obstacles:
+            self.publish_obstacles(now)
         if self.scan_pub is not None:
             self.history.append((now, x, y, theta))
             self.publish_scan(now)
@@ -193,12 +258,10 @@ class SimRobotNode(Node):
         if now < self.scan_start + turn:
             return
         track = np.array(self.history)
-        peers = np.array([peer.position for peer in self.peers], float).reshape(-1, 2)
         scan = simulate_scan(
             self.scan_start, lambda times: poses_at(times, track[:, 0], track[:, 1:], turn),
-            np.concatenate([self.centres, peers]),
-            np.concatenate([self.radii, np.full(len(peers), ROBOT_RADIUS)]),
-            np.zeros((0, 4)), self.lidar, self.scan_rng)
+            self.centres_at, np.concatenate([self.radii, np.full(len(self.peers), ROBOT_RADIUS)]),
+            self.walls, self.lidar, self.scan_rng)
         self.scan_pub.publish(conversions.scan_to_msg(scan, self.params.scan_frame_id))
         self.scan_start += turn
 
