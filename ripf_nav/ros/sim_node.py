@@ -50,8 +50,8 @@ from ripf_nav.core.lidar import simulate_scan
 from ripf_nav.core.mocap import mocap_step, MocapState
 from ripf_nav.core.perception import poses_at
 from ripf_nav.core.sim_params import ROBOT_RADIUS, sim_streams, SimParams
-from ripf_nav.core.world import point_segment_distance
 from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
+from ripf_nav.core.world import point_segment_distance
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema
