@@ -52,3 +52,6 @@ ripf_planner:
     progress_timeout: 10.0
     progress_distance: 0.1
     stuck_action: report
+    # moving obstacles: velocities from the obstacles markers' ns/id tracks
+    moving_obstacles: static
+    prediction_horizon: 2.0

@@ -21,6 +21,7 @@ SIGMA_KINDS = ('fixed_map', 'random_map', 'random_map_alt')
 DISTANCE_MODES = ('center', 'surface')
 ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
+MOVING_OBSTACLE_MODES = ('static', 'predict')
 STUCK_ACTIONS = ('report', 'stop')
 #: PlannerParams field -> the ScanParams field it sets (see :func:`scan_params`).
 SCAN_THRESHOLDS = {'scan_group_distance': 'group_distance',
@@ -147,6 +148,13 @@ class PlannerParams:
                                          'progress_timeout', 'm', 0.0, 1e3)
     stuck_action: str = parameter('report', 'On STUCK: report (keep driving, WARN) or stop '
                                   '(zero command, goal dropped)', choices=STUCK_ACTIONS)
+    # moving obstacles (issue 11)
+    moving_obstacles: str = parameter('static', 'static (each obstacle where it was last seen) '
+                                      'or predict (repel from the predicted point of closest '
+                                      'approach within prediction_horizon, velocities from the '
+                                      "markers' ns/id tracks)", choices=MOVING_OBSTACLE_MODES)
+    prediction_horizon: float = parameter(2.0, 'How far ahead predict looks for the closest '
+                                          'approach', 's', 0.0, 30.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)

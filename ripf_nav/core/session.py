@@ -36,11 +36,12 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 import math
-from typing import Dict, Optional, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.cycle import _limit_slew as limit_slew_floats, FastCycle
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
+from ripf_nav.core.obstacles import KnownObstacles, obstacle_view, update_known
 from ripf_nav.core.params import PlannerParams, scan_params
 from ripf_nav.core.perception import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planner import CycleResult, initial_state
@@ -96,6 +97,8 @@ class NavigationSession:
         self.goal: Optional[Tuple[float, float]] = None
         self.centres = np.zeros((0, 2))
         self.radii = np.zeros(0)
+        self.known = KnownObstacles()             # the same, with tracks and chains
+        self.track_events: Tuple[str, ...] = ()    # of the last obstacles list
         self.last_pose: Optional[Pose2D] = None
         self.last_pose_receipt: Optional[float] = None
         self.last_stamp: Optional[float] = None   # the next pose must be later; None: any
@@ -126,14 +129,27 @@ class NavigationSession:
         self.planner_state = initial_state(params)
         self.scan_settings = scan_params(params)
 
-    def set_obstacles(self, centres: np.ndarray, radii: np.ndarray) -> Optional[str]:
-        """Replace the obstacle list; returns a rejection reason or None."""
+    def set_obstacles(self, centres: np.ndarray, radii: np.ndarray,
+                      keys: Optional[Sequence[str]] = None,
+                      stamps: Optional[np.ndarray] = None) -> Optional[str]:
+        """
+        Replace the obstacle list; returns a rejection reason or None.
+
+        ``keys`` (marker ``ns/id``) and ``stamps`` (header stamps) track the obstacles
+        (:mod:`ripf_nav.core.obstacles`); the tracks' events are left in
+        :attr:`track_events` for the node to log.
+        """
         centres = np.asarray(centres, float).reshape(-1, 2)
         radii = np.asarray(radii, float).reshape(-1)
         if not (np.all(np.isfinite(centres)) and np.all(np.isfinite(radii))):
             return 'obstacles: non-finite centre or radius'
         if np.any(radii <= 0.0):
             return f'obstacles: radius {float(radii[radii <= 0.0][0])!r} must be > 0'
+        try:
+            self.known, self.track_events = update_known(self.known, centres, radii, keys,
+                                                         stamps)
+        except ValueError as error:
+            return f'obstacles: {error}'
         self.centres, self.radii = centres, radii
         return None
 
@@ -224,7 +240,7 @@ class NavigationSession:
         if self.state == STALE_POSE:
             self._enter(NAVIGATING, 'pose resumed')
             self.progress = None                  # no command while stale: measure anew
-        centres, radii, guard_centres, guard_radii = self._obstacles((x, y), now)
+        centres, radii, guard_centres, guard_radii = self._obstacles((x, y), yaw, now)
         # dt None: the cycle does not slew; the session does, from what was published
         self.planner_state, cycle = self.cycle(
             self.planner_state, (x, y), yaw, self.goal, centres, radii, params)
@@ -345,7 +361,7 @@ class NavigationSession:
             'scan_obstacles': len(self.scan_circles(now)[1]),
             'scan_age_s': float('inf') if self.scan_stamp is None else
             float(now - self.scan_stamp),
-            'tracked_obstacles': 0,
+            'tracked_obstacles': len(self.known.tracks),
             **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
         }
 
@@ -376,24 +392,27 @@ class NavigationSession:
         self.scan_rejections = {**self.scan_rejections, kind: self.scan_rejections[kind] + 1}
         return kind, reason
 
-    def _obstacles(self, position: Tuple[float, float], now: float):
+    def _obstacles(self, position: Tuple[float, float], yaw: float, now: float):
         """
         Return the cycle's obstacles and the clearance guard's: known plus scan circles.
 
-        The cycle takes the nearest circle of each scan cluster (a chain repels like one
-        surface); the guard takes every circle.
+        The known ones as :func:`ripf_nav.core.obstacles.obstacle_view` places them
+        (``moving_obstacles``, wall chains); the cycle takes the nearest circle of each scan
+        cluster (a chain repels like one surface); the guard takes every circle.
         """
+        speed = self.last_command[0]
+        known = obstacle_view(self.known, position, (speed * math.cos(yaw), speed * math.sin(yaw)),
+                              now, self.params)
         if self.scan_stamp is None or not self.params.use_scan:     # the paper's path
-            return self.centres, self.radii, self.centres, self.radii
+            return known
         centres, radii, cluster = self.scan_circles(now)
         if not len(radii):
-            return self.centres, self.radii, self.centres, self.radii
+            return known
         nearest = nearest_in_cluster(np.asarray(position, float), centres, radii, cluster,
                                      self.params.distance_mode)
-        guard_centres = np.concatenate([self.centres, centres])
-        guard_radii = np.concatenate([self.radii, radii])
-        return (np.concatenate([self.centres, centres[nearest]]),
-                np.concatenate([self.radii, radii[nearest]]), guard_centres, guard_radii)
+        return (np.concatenate([known[0], centres[nearest]]),
+                np.concatenate([known[1], radii[nearest]]),
+                np.concatenate([known[2], centres]), np.concatenate([known[3], radii]))
 
     def _check_progress(self, position: Tuple[float, float], now: float) -> bool:
         """Update the progress monitor; enter or leave STUCK; True when the goal must go."""

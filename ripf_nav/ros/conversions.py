@@ -26,6 +26,8 @@ from ripf_nav.io.messages import (
     scan_from_msg,
     seconds_to_stamp,
     time_to_seconds,
+    tracked_obstacles_from_msg,
+    tracked_obstacles_from_rows,
     yaw_from_quaternion,
 )
 from sensor_msgs.msg import LaserScan
@@ -36,7 +38,8 @@ __all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'comm
            'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
            'obstacles_to_msg', 'pose_from_fields', 'pose_from_msg', 'pose_to_msg',
            'quaternion_from_yaw', 'scan_from_msg', 'scan_to_msg', 'seconds_to_stamp',
-           'seconds_to_time', 'time_to_seconds', 'yaw_from_quaternion']
+           'seconds_to_time', 'time_to_seconds', 'tracked_obstacles_from_msg',
+           'tracked_obstacles_from_rows', 'yaw_from_quaternion']
 
 
 def seconds_to_time(seconds: float) -> Time:

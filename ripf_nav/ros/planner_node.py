@@ -116,6 +116,7 @@ class PlannerNode(Node):
         self.last_marker_time = -1e9
         self.warned_type_mismatch = False
         self.rejections_logged: dict = {}     # kind of rejection -> monotonic time logged
+        self.obstacles_logged = False          # the first obstacles list is logged
         self.last_state = self.session.state
         # any backward jump (1 ns) and ROS time switching on or off; forward jumps only age
         # the pose, which the watchdog handles
@@ -175,23 +176,28 @@ class PlannerNode(Node):
 
     def on_obstacles(self, raw: bytes) -> None:
         """Replace the obstacle list (transient local: the latest list)."""
-        rows = cdr.decode_marker_array(raw)
+        rows = cdr.decode_marker_tracks(raw)
         if rows is None:                     # a layout the walk does not take: rclpy's way
             try:
-                centres, radii, frame = conversions.obstacles_from_msg(
+                centres, radii, frame, keys, stamps = conversions.tracked_obstacles_from_msg(
                     deserialize_message(raw, MarkerArray))
             except Exception as error:      # rclpy raises several types for bad CDR
                 self.reject(f'obstacles rejected: the message does not deserialise ({error})')
                 return
         else:
-            centres, radii, frame = conversions.obstacles_from_rows(rows)
+            centres, radii, frame, keys, stamps = conversions.tracked_obstacles_from_rows(rows)
         if len(radii) and frame != self.params.frame_id:
             self.reject(f'obstacles rejected: frame {frame!r} is not {self.params.frame_id!r}')
             return
-        reason = self.session.set_obstacles(centres, radii)
+        count = len(self.session.radii)
+        reason = self.session.set_obstacles(centres, radii, keys, stamps)
         if reason is not None:
             self.reject(f'obstacles rejected: {reason}')
-        else:
+            return
+        for event in self.session.track_events:
+            self.reject(f'obstacles: {event}', kind='track event')
+        if len(radii) != count or not self.obstacles_logged:    # not every 10 Hz update
+            self.obstacles_logged = True
             self.get_logger().info(f'{len(radii)} obstacles')
 
     def on_scan(self, msg: LaserScan) -> None:

@@ -186,9 +186,9 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
             if params != session.params:
                 session.update_params(params)
         elif kind == 'obstacles':
-            centres, radii, frame = conversions.obstacles_from_msg(message)
+            centres, radii, frame, keys, stamps = conversions.tracked_obstacles_from_msg(message)
             if not len(radii) or frame == session.params.frame_id:
-                session.set_obstacles(centres, radii)
+                session.set_obstacles(centres, radii, keys, stamps)
         elif kind == 'goal':
             x, y, frame = conversions.goal_from_msg(message)
             session.set_goal(x, y, frame, time_s)

@@ -1,0 +1,130 @@
+"""
+The known obstacles as the planner uses them: tracks, wall chains and velocity-aware placement.
+
+An ``obstacles`` message is the whole current list; each marker's ``ns``/``id`` names its
+track (:func:`ripf_nav.io.messages.marker_key`) and its header stamp times it.  From successive
+lists :func:`ripf_nav.core.tracks.update_tracks` estimates each obstacle's velocity.  Markers
+in a namespace that starts with :data:`CHAIN_PREFIX` (the simulated robot puts wall ``k``'s
+circles in ``wall_<k>``) are one chain per namespace: the cycle repels from the chain's circle
+nearest the robot, so a wall pushes like one surface, not like its N circles
+(:func:`ripf_nav.core.perception.nearest_in_cluster`, as for the scan's chains).
+
+``moving_obstacles``:
+
+``static``
+    Each obstacle where it was last seen (the paper's model).
+``predict``
+    Each obstacle is first moved on to ``now`` with its estimated velocity (at most
+    ``prediction_horizon`` past its stamp), then the cycle repels from its predicted point of
+    closest approach to the robot within ``prediction_horizon``
+    (:func:`ripf_nav.core.prediction.closest_approach`, the robot moving with its last
+    command); the clearance guard sees the obstacles where they are now.  With every velocity
+    zero this is ``static``, bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.perception import nearest_in_cluster
+from ripf_nav.core.prediction import closest_approach
+from ripf_nav.core.tracks import TrackParams, TrackTable, update_tracks, velocities_at
+
+#: Marker namespaces starting with this are chains (one per namespace): a wall's circles.
+CHAIN_PREFIX = 'wall'
+#: Track filter of the known obstacles (markers at 10 Hz; see ripf_nav.core.tracks).
+MARKER_TRACKS = TrackParams()
+
+
+@dataclass(frozen=True)
+class KnownObstacles:
+    """The latest ``obstacles`` list: circles, their track keys and stamps, chains, tracks."""
+
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))   #: (N, 2) [m]
+    radii: np.ndarray = field(default_factory=lambda: np.zeros(0))          #: (N,) [m]
+    keys: Tuple[str, ...] = ()            #: track key of each circle; () when not given
+    stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))         #: (N,) [s]
+    cluster: Optional[np.ndarray] = None  #: chain label per circle; None: no chains
+    tracks: TrackTable = field(default_factory=TrackTable.empty)
+
+
+def chain_labels(keys: Sequence[str]) -> Optional[np.ndarray]:
+    """
+    Return a label per key, equal within one chain namespace, or None when there is no chain.
+
+    A key is ``ns/id``; keys whose ``ns`` starts with :data:`CHAIN_PREFIX` share their
+    namespace's label, every other key has a label of its own.
+    """
+    labels, seen = [], {}
+    chained = False
+    for index, key in enumerate(keys):
+        namespace = key.rsplit('/', 1)[0]
+        if namespace.startswith(CHAIN_PREFIX):
+            chained = chained or namespace in seen
+            labels.append(seen.setdefault(namespace, index))
+        else:
+            labels.append(index)
+    return np.array(labels, np.int64) if chained else None
+
+
+def update_known(previous: KnownObstacles, centres: np.ndarray, radii: np.ndarray,
+                 keys: Optional[Sequence[str]] = None,
+                 stamps: Optional[np.ndarray] = None
+                 ) -> Tuple[KnownObstacles, Tuple[str, ...]]:
+    """
+    Take a new ``obstacles`` list; return the new known obstacles and the tracks' events.
+
+    Without ``keys`` and ``stamps`` (a scenario's obstacles, an old bag) there are no tracks.
+
+    Raises
+    ------
+    ValueError
+        A non-finite stamp or centre, or keys/stamps not one per circle (the message is
+        rejected with this reason).
+
+    """
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    radii = np.asarray(radii, float).reshape(-1)
+    if keys is None or stamps is None:
+        return KnownObstacles(centres, radii), ()
+    keys = tuple(keys)
+    stamps = np.asarray(stamps, float).reshape(-1)
+    if len(keys) != len(radii) or len(stamps) != len(radii):
+        raise ValueError(f'{len(keys)} keys and {len(stamps)} stamps for {len(radii)} circles')
+    tracks, _, events = update_tracks(previous.tracks, stamps, keys, centres, MARKER_TRACKS)
+    return KnownObstacles(centres, radii, keys, stamps, chain_labels(keys), tracks), events
+
+
+def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
+                  robot_velocity: Tuple[float, float], now: float, params: PlannerParams
+                  ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the known obstacles for the cycle and for the clearance guard at ``now``.
+
+    See the module docstring (``moving_obstacles``, chains).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(cycle_centres, cycle_radii, guard_centres, guard_radii)``.
+
+    """
+    centres, radii = known.centres, known.radii
+    cycle_centres = guard_centres = centres
+    if params.moving_obstacles == 'predict' and known.keys and len(radii):
+        velocity = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
+        if np.any(velocity):
+            ahead = np.clip(now - known.stamps, 0.0, params.prediction_horizon)
+            guard_centres = centres + velocity * ahead[:, None]
+            cycle_centres, _ = closest_approach(np.asarray(position, float),
+                                                np.asarray(robot_velocity, float),
+                                                guard_centres, velocity,
+                                                params.prediction_horizon)
+    if known.cluster is not None:
+        nearest = nearest_in_cluster(np.asarray(position, float), cycle_centres, radii,
+                                     known.cluster, params.distance_mode)
+        return cycle_centres[nearest], radii[nearest], guard_centres, radii
+    return cycle_centres, radii, guard_centres, radii
