@@ -9,6 +9,8 @@ import sys
 
 import numpy as np
 from ripf_nav.cli.common import human_stream, parse_methods, UsageError
+from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.schema import field_map
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 
@@ -28,9 +30,20 @@ def command_demo(args: argparse.Namespace) -> int:
         sim_parameters = [(name, value if isinstance(value, str) else json.dumps(value))
                           for name, value in parse_set_options(args.sim_set).items()]
         topics = [t.strip() for t in args.topics.split(',') if t.strip()] if args.topics else None
-        runner = DemoRunner(scenario, args.scenario, method, folder, args.speed, args.timeout,
-                            log=lambda text: print(f'demo: {text}', file=sys.stderr),
-                            sim_parameters=sim_parameters, topics=topics)
+        overrides = dict(parse_set_options(args.set))
+        unknown = sorted(set(overrides) - set(field_map(PlannerParams)))
+        if unknown:
+            raise UsageError(f'--set {unknown[0]}: not a planner parameter')
+        if args.use_scan:
+            overrides['use_scan'] = True
+        try:
+            runner = DemoRunner(scenario, args.scenario, method, folder, args.speed,
+                                args.timeout,
+                                log=lambda text: print(f'demo: {text}', file=sys.stderr),
+                                sim_parameters=sim_parameters, topics=topics,
+                                planner_overrides=overrides, obstacles=args.obstacles)
+        except DemoError as error:
+            raise UsageError(str(error)) from None
         try:
             result = runner.run()
         except DemoError as error:
@@ -77,6 +90,13 @@ def add_parser(sub) -> argparse.ArgumentParser:
                       help='a sim_robot_node parameter, e.g. dropout_start=12.0; repeatable')
     demo.add_argument('--topics', help='comma-separated topics to record (default: every '
                       'topic of the loop)')
+    demo.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                      help='planner parameter override (YAML value; repeatable)')
+    demo.add_argument('--use-scan', action='store_true',
+                      help='the planner also takes obstacles from the simulated LiDAR (scan)')
+    demo.add_argument('--obstacles', choices=('markers', 'scan'), default='markers',
+                      help='scan: the planner sees only the LiDAR (use_scan, its obstacles '
+                      'topic unconnected); default markers')
     demo.add_argument('--json', action='store_true', help='print one JSON document')
     demo.set_defaults(handler=command_demo)
     return demo

@@ -17,7 +17,7 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -39,6 +39,10 @@ REQUIRED_SUBSCRIPTIONS = {'/pose': ('ripf_planner', 'ripf_recorder'),
                           '/goal_pose': ('ripf_planner', 'ripf_recorder'),
                           '/obstacles': ('ripf_planner', 'ripf_recorder'),
                           '/cmd_vel': ('ripf_sim_robot', 'ripf_recorder')}
+#: ``markers``: the planner subscribes ``obstacles``; ``scan``: it sees only the LiDAR
+#: (``use_scan`` and its ``obstacles`` remapped to :data:`UNCONNECTED_OBSTACLES`).
+OBSTACLE_SOURCES = ('markers', 'scan')
+UNCONNECTED_OBSTACLES = 'unconnected_obstacles'
 GOAL_RESEND_PERIOD = 2.0  #: [s] wall
 STOP_TIMEOUT = 15.0       #: [s] wall per process
 
@@ -60,16 +64,20 @@ class DemoResult:
     states: List[str] = field(default_factory=list)
 
 
-def planner_parameter_file(scenario: Scenario, method: str, path: Path) -> Path:
+def planner_parameter_file(scenario: Scenario, method: str, path: Path,
+                           overrides: Optional[Dict[str, object]] = None) -> Path:
     """
     Return the planner's ros__parameters for ``scenario``: its planner overrides and ``method``.
 
     The scenario's ``limits`` are for offline models only; the node keeps the Burger's.
+    ``overrides`` (``demo --set``) go on top.
     """
     planner_fields = field_map(PlannerParams)
     values = {k: (list(v) if isinstance(v, tuple) else v) for k, v in scenario.params.items()
               if k in planner_fields and k not in ('v_max', 'omega_max')}
     values.update(method=method, frame_id=scenario.frame_id, use_sim_time=True)
+    values.update({k: (list(v) if isinstance(v, tuple) else v)
+                   for k, v in (overrides or {}).items()})
     PlannerParams(**{k: v for k, v in values.items() if k != 'use_sim_time'})  # validate now
     path.write_text(yaml.safe_dump({'ripf_planner': {'ros__parameters': values}}))
     return path
@@ -86,7 +94,14 @@ class DemoRunner:
 
     def __init__(self, scenario: Scenario, scenario_arg: str, method: str, out: Path,
                  speed: float, timeout: float, log=None, sim_parameters=(),
-                 topics=None) -> None:
+                 topics=None, planner_overrides=None, obstacles: str = 'markers') -> None:
+        if obstacles not in OBSTACLE_SOURCES:
+            raise DemoError(f'obstacles {obstacles!r}: must be one of '
+                            f'{", ".join(OBSTACLE_SOURCES)}')
+        self.planner_overrides = dict(planner_overrides or {})
+        if obstacles == 'scan':
+            self.planner_overrides['use_scan'] = True
+        self.obstacles = obstacles
         self.scenario, self.scenario_arg = scenario, scenario_arg
         self.method, self.out, self.speed, self.timeout = method, out, speed, timeout
         self.sim_parameters = [f'{name}:={value}' for name, value in sim_parameters]
@@ -110,7 +125,7 @@ class DemoRunner:
         if bag.exists():
             raise DemoError(f'{bag} exists: choose another --out (bags are never overwritten)')
         params = planner_parameter_file(self.scenario, self.method,
-                                        self.out / 'planner_params.yaml')
+                                        self.out / 'planner_params.yaml', self.planner_overrides)
         wall_start = time.monotonic()
         recorder_args = ['-p', 'use_sim_time:=true', '-p', f'output:={bag}']
         if self.topics:
@@ -122,7 +137,10 @@ class DemoRunner:
         for assignment in self.sim_parameters:
             sim_args += ['-p', assignment]
         self.start('sim_robot_node', *sim_args)
-        self.start('planner_node', '--params-file', str(params))
+        planner_args = ['--params-file', str(params)]
+        if self.obstacles == 'scan':      # the planner sees the LiDAR only
+            planner_args += ['-r', f'obstacles:={UNCONNECTED_OBSTACLES}']
+        self.start('planner_node', *planner_args)
         context = rclpy.Context()
         rclpy.init(context=context, args=[])
         node = Node('ripf_demo', context=context,
@@ -198,7 +216,12 @@ class DemoRunner:
         True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say and
         the simulated robot's pose is on the graph.
         """
-        for topic, nodes in REQUIRED_SUBSCRIPTIONS.items():
+        required = dict(REQUIRED_SUBSCRIPTIONS)
+        if self.planner_overrides.get('use_scan'):
+            required['/scan'] = ('ripf_planner', 'ripf_recorder')
+        if self.obstacles == 'scan':
+            required['/obstacles'] = ('ripf_recorder',)
+        for topic, nodes in required.items():
             names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if not set(nodes) <= names:
                 return False
