@@ -21,7 +21,7 @@ REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'
 def test_reference_bags_present():
     names = {bag.name for bag in REFERENCE_BAGS}
     assert {'fixed_local_minima_ri_apf', 'gnron_ri_apf', 'dropout_fixed_ri_apf',
-            'guard_approach_ri_apf'} <= names
+            'guard_approach_ri_apf', 'crossing_scan_ri_apf'} <= names
     for bag in REFERENCE_BAGS:
         size = sum(f.stat().st_size for f in bag.iterdir())
         assert size < 5 * 1024 * 1024, (bag.name, size)
@@ -98,7 +98,7 @@ def test_reference_bags_have_no_message_logged_before_the_clock(bag):
             first.setdefault(channel.topic, message.log_time)
     span = (max(times) - min(times)) * 1e-9
     assert 10.0 < span < 120.0, span
-    lead = (first['/goal_pose'] - max(first['/obstacles'], first['/pose'])) * 1e-9
+    lead = (first['/goal_pose'] - max(first.get('/obstacles', 0), first['/pose'])) * 1e-9
     assert lead > 0.5, f'goal logged {lead:.3f} s after the obstacles and the first pose'
 
 
@@ -383,6 +383,26 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
     assert json.loads(result.stdout)['parameters_defaulted'] == expected
     assert f"lack {', '.join(expected)}: today's defaults" in result.stderr
     assert run_cli('replay', bag, '--check').returncode == 0     # same bag, same defaults
+
+
+def test_the_crossing_bag_is_planned_from_the_scan():
+    """
+    Check that the scan-only crossing bag depends on its scans.
+
+    The planner saw only the LiDAR (demo --obstacles scan: no obstacles topic): its
+    diagnostics count scan circles, and a replay without the scans fails.
+    """
+    bag = REPO / 'bags' / 'crossing_scan_ri_apf'
+    from ripf_nav.io.bag.trajectory import read_topics
+    topics = read_topics(bag, ['/diagnostics', '/scan', '/obstacles'])
+    counts = [int(kv.value) for _, m in topics['/diagnostics'] for s in m.status
+              if s.name == 'ripf_planner: navigation' for kv in s.values
+              if kv.key == 'scan_obstacles']
+    assert max(counts) >= 1 and len(topics['/scan']) > 100 and not topics.get('/obstacles')
+    result = run_cli('replay', bag, '--check', '--json', '--set', 'use_scan=false')
+    assert result.returncode == 1
+    report = json.loads(result.stdout)
+    assert report['commands_matched'] < 0.5 * report['commands_recorded']
 
 
 def test_every_reference_bag_records_both_safety_layers():

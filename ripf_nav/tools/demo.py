@@ -44,6 +44,9 @@ REQUIRED_SUBSCRIPTIONS = {'/pose': ('ripf_planner', 'ripf_recorder'),
 OBSTACLE_SOURCES = ('markers', 'scan')
 UNCONNECTED_OBSTACLES = 'unconnected_obstacles'
 GOAL_RESEND_PERIOD = 2.0  #: [s] wall
+#: [s] simulated, from matching to the first goal: the recorder's queues drain first, so the
+#: bag logs every input in the order the planner saw it (replayable)
+GOAL_DELAY = 2.0
 STOP_TIMEOUT = 15.0       #: [s] wall per process
 
 
@@ -172,7 +175,14 @@ class DemoRunner:
                 raise DemoError('nodes did not match within 60 s: see the logs in '
                                 f'{self.out}')
             executor.spin_once(timeout_sec=0.05)
-        self.log('nodes matched; sending the goal')
+        self.log(f'nodes matched; sending the goal in {GOAL_DELAY:g} s (simulated)')
+        matched_at = sim_now(node)
+        while sim_now(node) <= 0.0 or sim_now(node) - matched_at < GOAL_DELAY:
+            self.check_alive()
+            if time.monotonic() > deadline + GOAL_DELAY / self.speed * 3.0 + 30.0:
+                raise DemoError('no /clock from the sim: see the logs in ' f'{self.out}')
+            executor.spin_once(timeout_sec=0.05)
+            matched_at = matched_at if matched_at > 0.0 else sim_now(node)
         goal = conversions.pose_to_msg(self.scenario.goal[0], self.scenario.goal[1], 0.0,
                                        0.0, self.scenario.frame_id)
         sim_start = 0.0
@@ -221,7 +231,11 @@ class DemoRunner:
             required['/scan'] = ('ripf_planner', 'ripf_recorder')
         if self.obstacles == 'scan':
             required['/obstacles'] = ('ripf_recorder',)
+        recorded = (None if not self.topics else
+                    {'/' + t.lstrip('/') for t in self.topics})
         for topic, nodes in required.items():
+            if recorded is not None and topic not in recorded:
+                nodes = tuple(n for n in nodes if n != 'ripf_recorder')
             names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if not set(nodes) <= names:
                 return False

@@ -18,6 +18,13 @@ shift by one, so when the command a pose produces does not match the next record
 replay takes it as unanswered (the session state is left as it was) and counts it in
 ``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
 A real change of behaviour leaves recorded commands unmatched and fails the check.
+
+The recorder logs on ``/clock`` ticks, so an ``obstacles`` list or a scan logged within
+:data:`REORDER_WINDOW` of a pose may have reached the planner on the other side of it (moving
+obstacles at 10 Hz make that order matter).  Before a pose counts as unanswered the replay
+tries those inputs on its other side; a pose answered that way counts in ``inputs_reordered``
+(the decision then depended on arrival order only, which the bag cannot settle closer than a
+tick).
 """
 
 from __future__ import annotations
@@ -39,6 +46,11 @@ from ripf_nav.io.config import ros_parameters_block
 from rosbags.serde import SerdeError
 
 TOLERANCE = 1e-6
+#: [s] inputs logged this close to a pose may have reached the planner on either side of it
+#: (the recorder's log times move in /clock ticks of 10 ms; two and a half of them)
+REORDER_WINDOW = 0.025
+#: inputs whose order with respect to poses the replay may swap (see _reordered)
+REORDERABLE = ('obstacles', 'scan')
 MAX_UNANSWERED_FRACTION = 0.05
 NAVIGATION_STATUS = 'ripf_planner: navigation'
 
@@ -71,6 +83,7 @@ class ReplayReport:
     duration_s: float = 0.0
     poses_unanswered: int = 0
     parameters_defaulted: List[str] = field(default_factory=list)
+    inputs_reordered: int = 0
 
     @property
     def ok(self) -> bool:
@@ -92,6 +105,7 @@ class ReplayReport:
                 'commands_matched': self.commands_matched, 'max_abs_diff': self.max_abs_diff,
                 'ok': self.ok, 'duration_s': self.duration_s, 'inputs': self.inputs,
                 'poses_unanswered': self.poses_unanswered,
+                'inputs_reordered': self.inputs_reordered,
                 'parameters_defaulted': self.parameters_defaulted,
                 'first_mismatches': [dataclasses.asdict(m) for m in self.mismatches]}
 
@@ -178,36 +192,41 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     counts: Dict[str, int] = {}
     unanswered: List[Mismatch] = []
     expected = [command for _, _, command in recorded]
-    for time_s, kind, message in events:
+    consumed = set()            # inputs already fed out of log order
+    before_input: Optional[Tuple[dict, int]] = None   # (state, event) before the last input
+    reordered = 0
+    for position, (time_s, kind, message) in enumerate(events):
+        if position in consumed:
+            continue
         counts[kind] = counts.get(kind, 0) + 1
         command = None
-        if kind == 'parameters':
-            params = parameters_from_snapshot(message.data, overrides)
-            if params != session.params:
-                session.update_params(params)
-        elif kind == 'obstacles':
-            centres, radii, frame, keys, stamps = conversions.tracked_obstacles_from_msg(message)
-            if not len(radii) or frame == session.params.frame_id:
-                session.set_obstacles(centres, radii, keys, stamps)
-        elif kind == 'goal':
-            x, y, frame = conversions.goal_from_msg(message)
-            session.set_goal(x, y, frame, time_s)
-        elif kind == 'scan':
-            scan, frame = conversions.scan_from_msg(message)
-            session.on_scan(scan, frame, time_s)
+        if kind in REORDERABLE:
+            before_input = (session.checkpoint(), position)
+            _feed(session, kind, message, time_s)
+        elif kind in ('parameters', 'goal'):
+            _feed(session, kind, message, time_s, overrides)
         elif kind == 'pose':
             if isinstance(message, conversions.ConversionError):
                 continue
             body, frame = message
             saved = session.checkpoint()
             command, _ = session.on_pose(body, frame, time_s)
-            index = len(produced)
-            if command is not None and not (index < len(expected) and _close(
-                    command, expected[index], tolerance)):
-                unanswered.append(Mismatch(index, round(time_s, 6), expected[index]
-                                           if index < len(expected) else None, command))
-                session.restore(saved)
-                continue
+            index, first = len(produced), command
+
+            def answers(candidate) -> bool:
+                return candidate is None or (index < len(expected) and _close(
+                    candidate, expected[index], tolerance))
+
+            if not answers(command):
+                command = _reordered(session, events, position, consumed, before_input,
+                                     saved, body, frame, time_s, answers)
+                if command is None:
+                    unanswered.append(Mismatch(index, round(time_s, 6), expected[index]
+                                               if index < len(expected) else None, first))
+                    session.restore(saved)
+                    continue
+                reordered += 1
+            before_input = None
         elif kind == 'diagnostics':
             status = next((s for s in message.status if s.name == NAVIGATION_STATUS), None)
             if status is None:
@@ -222,10 +241,65 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     report = compare(bag, recorded, produced, tolerance, max_mismatches, counts,
                      (events[-1][0] - events[0][0]) if events else 0.0)
     report.poses_unanswered = len(unanswered)
+    report.inputs_reordered = reordered
     report.parameters_defaulted = defaulted
     if not report.ok:   # a pose's command that matched nothing says where behaviour changed
         report.mismatches = (unanswered + report.mismatches)[:max_mismatches]
     return report
+
+
+def _feed(session: NavigationSession, kind: str, message, time_s: float,
+          overrides: Optional[Mapping[str, Any]] = None) -> None:
+    """Feed one recorded input (not a pose) to the session, as the node does."""
+    if kind == 'parameters':
+        params = parameters_from_snapshot(message.data, overrides or {})
+        if params != session.params:
+            session.update_params(params)
+    elif kind == 'obstacles':
+        centres, radii, frame, keys, stamps = conversions.tracked_obstacles_from_msg(message)
+        if not len(radii) or frame == session.params.frame_id:
+            session.set_obstacles(centres, radii, keys, stamps)
+    elif kind == 'goal':
+        x, y, frame = conversions.goal_from_msg(message)
+        session.set_goal(x, y, frame, time_s)
+    elif kind == 'scan':
+        scan, frame = conversions.scan_from_msg(message)
+        session.on_scan(scan, frame, time_s)
+
+
+def _reordered(session, events, position, consumed, before_input, saved, body, frame,
+               time_s, answers):
+    """
+    Return the recorded command of a pose fed on the other side of a nearby input, or None.
+
+    The recorder logs on the ticks of ``/clock``, so an ``obstacles`` list or a scan logged
+    within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other side of
+    it.  Tried in turn: each such input logged after the pose fed first (it is then skipped
+    where it was logged), and the input fed just before the pose (no pose between them) fed
+    after it.  The session is left as the matching order leaves it.
+    """
+    for later in range(position + 1, len(events)):
+        other_time, other_kind, other = events[later]
+        if other_time > time_s + REORDER_WINDOW:
+            break
+        if other_kind not in REORDERABLE or later in consumed:
+            continue
+        session.restore(saved)
+        _feed(session, other_kind, other, other_time)
+        command, _ = session.on_pose(body, frame, time_s)
+        if answers(command):
+            consumed.add(later)
+            return command
+    if before_input is not None:
+        state, earlier = before_input
+        other_time, other_kind, other = events[earlier]
+        if time_s - other_time <= REORDER_WINDOW:
+            session.restore(state)
+            command, _ = session.on_pose(body, frame, time_s)
+            if answers(command):
+                _feed(session, other_kind, other, other_time)
+                return command
+    return None
 
 
 def _close(a: Tuple[float, float], b: Tuple[float, float], tolerance: float) -> bool:
