@@ -139,3 +139,28 @@ def test_publish_scan_false_publishes_no_scan():
         code, output = stop_node(process)
         peer.close()
     assert code == 0, output
+
+
+def test_in_a_multi_robot_process_each_lidar_sees_the_other_robots():
+    """Two sims 1 m apart on fixed_local_minima: robot0's LiDAR sees robot1 straight ahead."""
+    import os
+    import subprocess
+    import sys
+    peer = Peer('multi_scan_listener')
+    scans = []
+    peer.node.create_subscription(LaserScan, '/robot0/scan', scans.append, SCAN_QOS)
+    process = subprocess.Popen([sys.executable, '-m', 'ripf_nav.tools.multi_robot', 'sims',
+                                '--count', '2', '--spacing', '1.0'], env=dict(os.environ),
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert peer.spin_until(lambda: len(scans) >= 2, TIMEOUT), len(scans)
+    finally:
+        code, output = stop_node(process)
+        peer.close()
+    assert code == 0, output
+    ranges = np.array(scans[-1].ranges, float)
+    # robot1's axle is 1 m ahead (+x); robot0's LiDAR sits 0.032 m behind its axle
+    expected = 1.0 + 0.032 - 0.105
+    assert abs(ranges[0] - expected) < NOISE_BOUND, ranges[:3]
+    # without the other robot the beam ahead would see O3 (2.8 m further)
+    assert ranges[0] < 1.5
