@@ -18,7 +18,6 @@ from ripf_nav.io.scenarios import load_scenario
 def command_demo(args: argparse.Namespace) -> int:
     """Run the ROS loop (sim, planner, recorder processes) and plot the recorded path."""
     from ripf_nav.tools.demo import DemoError, DemoRunner
-    from ripf_nav.io.bag.trajectory import recorded_trajectory
     scenario = load_scenario(args.scenario)
     methods = parse_methods(args.method)
     if not 0.01 <= args.speed <= 100.0:
@@ -49,28 +48,73 @@ def command_demo(args: argparse.Namespace) -> int:
         except DemoError as error:
             print(f'ripf-nav demo: error: {error}', file=sys.stderr)
             return 1
-        from ripf_nav.report.plotting import plot_trajectories
-        centres, radii = scenario.obstacles(1)
-        planner, _ = effective_params(scenario, overrides={'method': method})
-        png = plot_trajectories(folder / 'trajectory.png',
-                                f'{scenario.name}: recorded /pose ({method}, ROS loop)',
-                                scenario.start, scenario.goal, centres[0], radii[0],
-                                np.full(radii[0].shape, planner.d_safe),
-                                {method: recorded_trajectory(Path(result.bag))},
-                                planner.goal_tolerance)
+        png, gif = plot_run(scenario, method, folder, Path(result.bag), args.gif)
         row = {'outcome': result.outcome, 'sim_time_s': result.sim_time_s,
                'wall_time_s': result.wall_time_s, 'path_length_m': result.path_length_m,
                'bag': result.bag, 'method': method, 'scenario': scenario.name,
-               'plot': str(png), 'exit_codes': result.exit_codes, 'states': result.states}
+               'plot': str(png), 'animation': gif, 'exit_codes': result.exit_codes,
+               'states': result.states}
         results.append(row)
         print(f"{scenario.name} {method}: {row['outcome']}  simulated {row['sim_time_s']:.1f} s"
               f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m\n"
-              f"  bag  {row['bag']}\n  plot {row['plot']}", file=out)
+              f"  bag  {row['bag']}\n  plot {row['plot']}"
+              + (f"\n  gif  {gif}" if gif else ''), file=out)
     if args.json:
         json.dump(results[0] if len(results) == 1 else results, sys.stdout, indent=2)
         sys.stdout.write('\n')
     ok = all(r['outcome'] == 'success' and not any(r['exit_codes'].values()) for r in results)
     return 0 if ok else 1
+
+
+def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
+    """
+    Draw the recorded run: ``trajectory.png`` and, with ``gif``, ``trajectory.gif``.
+
+    Parameters
+    ----------
+    scenario : ripf_nav.core.scenarios.Scenario
+        The scenario run (its walls, static obstacles, start and goal).
+    method : str
+        The planner's method.
+    folder : pathlib.Path
+        Output folder.
+    bag : pathlib.Path
+        The run's bag (``/pose`` and ``/obstacles`` are read back).
+    gif : bool
+        Also write the animation (skipped with a note when Pillow is missing).
+
+    Returns
+    -------
+    tuple
+        The PNG's path and the GIF's path as str, or None.
+
+    """
+    from ripf_nav.io.bag.trajectory import recorded_obstacles, recorded_poses
+    from ripf_nav.report.run_animation import animate_recorded_run, gif_available
+    from ripf_nav.report.run_plot import plot_recorded_run
+    centres, radii = scenario.obstacles(1)
+    moves = [m is not None for m in scenario.motions]
+    still = ~np.array(moves + [False] * (radii.shape[1] - len(moves)), bool)
+    planner, _ = effective_params(scenario, overrides={'method': method})
+    times, positions = recorded_poses(bag)
+    obstacles = recorded_obstacles(bag)
+    title = f'{scenario.name}: recorded /pose ({method}, ROS loop)'
+    drawing = dict(centres=centres[0][still], radii=radii[0][still], walls=scenario.walls,
+                   method=method)
+    png = plot_recorded_run(folder / 'trajectory.png', title, scenario.start, scenario.goal,
+                            times, positions, obstacles, influence=planner.d_safe,
+                            goal_tolerance=planner.goal_tolerance, **drawing).path
+    if not gif:
+        return png, None
+    if not gif_available():
+        print('demo: --gif: Pillow is not importable; no animation written', file=sys.stderr)
+        return png, None
+    if len(times) == 0:
+        print('demo: --gif: the bag has no /pose; no animation written', file=sys.stderr)
+        return png, None
+    animation = animate_recorded_run(folder / 'trajectory.gif', scenario.name, scenario.start,
+                                     scenario.goal, times, positions, obstacles, **drawing)
+    return png, str(animation.path)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -80,7 +124,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     demo.add_argument('--scenario', default='fixed_local_minima',
                       help='shipped scenario name or path (default: fixed_local_minima)')
     demo.add_argument('--method', default='ri-apf', help='method, list or all (default: ri-apf)')
-    demo.add_argument('--out', default='out/demo', help='output folder: bag/, trajectory.png, '
+    demo.add_argument('--out', default='out/demo', help='output folder: bag/, trajectory.png (.gif), '
                       'node logs (default: out/demo; an existing bag is never overwritten)')
     demo.add_argument('--speed', type=float, default=2.0,
                       help='simulated seconds per wall second (default: 2)')
@@ -97,6 +141,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     demo.add_argument('--obstacles', choices=('markers', 'scan'), default='markers',
                       help='scan: the planner sees only the LiDAR (use_scan, its obstacles '
                       'topic unconnected); default markers')
+    demo.add_argument('--gif', action='store_true',
+                      help='also write trajectory.gif, the run animated (matplotlib + Pillow; '
+                      'about 10-25 s more)')
     demo.add_argument('--json', action='store_true', help='print one JSON document')
     demo.set_defaults(handler=command_demo)
     return demo
