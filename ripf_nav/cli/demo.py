@@ -58,7 +58,7 @@ def command_demo(args: argparse.Namespace) -> int:
         print(f"{scenario.name} {method}: {row['outcome']}  simulated {row['sim_time_s']:.1f} s"
               f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m\n"
               f"  bag  {row['bag']}\n  plot {row['plot']}"
-              + (f"\n  gif  {gif}" if gif else ''), file=out)
+              + (f'\n  gif  {gif}' if gif else ''), file=out)
     if args.json:
         json.dump(results[0] if len(results) == 1 else results, sys.stdout, indent=2)
         sys.stdout.write('\n')
@@ -99,8 +99,8 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
     times, positions = recorded_poses(bag)
     obstacles = recorded_obstacles(bag)
     title = f'{scenario.name}: recorded /pose ({method}, ROS loop)'
-    drawing = dict(centres=centres[0][still], radii=radii[0][still], walls=scenario.walls,
-                   method=method)
+    drawing = {'centres': centres[0][still], 'radii': radii[0][still], 'walls': scenario.walls,
+               'method': method}
     png = plot_recorded_run(folder / 'trajectory.png', title, scenario.start, scenario.goal,
                             times, positions, obstacles, influence=planner.d_safe,
                             goal_tolerance=planner.goal_tolerance, **drawing).path
@@ -124,8 +124,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     demo.add_argument('--scenario', default='fixed_local_minima',
                       help='shipped scenario name or path (default: fixed_local_minima)')
     demo.add_argument('--method', default='ri-apf', help='method, list or all (default: ri-apf)')
-    demo.add_argument('--out', default='out/demo', help='output folder: bag/, trajectory.png (.gif), '
-                      'node logs (default: out/demo; an existing bag is never overwritten)')
+    demo.add_argument('--out', default='out/demo', help='output folder: bag/, trajectory.png '
+                      '(and .gif), node logs (default: out/demo; an existing bag is never '
+                      'overwritten)')
     demo.add_argument('--speed', type=float, default=2.0,
                       help='simulated seconds per wall second (default: 2)')
     demo.add_argument('--timeout', type=float, default=120.0,

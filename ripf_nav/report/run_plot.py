@@ -105,7 +105,7 @@ def chain_segment(centres: np.ndarray) -> np.ndarray:
 
 
 def _run_start(robot_times: np.ndarray, obstacles: RecordedObstacles) -> float:
-    """The earliest stamp of the run (poses and obstacle tracks) [s]; 0 for an empty run."""
+    """Return the earliest stamp of the run (poses, obstacle tracks) [s]; 0 for an empty run."""
     firsts = [t.times[0] for t in obstacles.tracks.values() if len(t.times)]
     if len(robot_times):
         firsts.append(robot_times[0])
@@ -122,7 +122,7 @@ def _mark(ax, mark_times, mark_points, colours, span, text_colour):
 
 
 def _wall_segments(walls: Optional[np.ndarray], obstacles: RecordedObstacles) -> np.ndarray:
-    """The scenario's wall segments, else one segment per recorded chain, ``(W, 4)``."""
+    """Return the scenario's wall segments, else one per recorded chain, ``(W, 4)``."""
     if walls is not None and len(walls):
         return np.asarray(walls, float).reshape(-1, 4)
     return np.array([chain_segment(c) for c, _ in obstacles.chains.values()],

@@ -128,10 +128,10 @@ def recorded_obstacles(bag: Path, topic: str = '/obstacles') -> RecordedObstacle
 
     Each ADD CYLINDER/SPHERE marker's ``ns``/``id`` names its track and its header stamp
     times the point (the planner's reading: :func:`ripf_nav.io.cdr.decode_marker_tracks`
-    straight from the CDR bytes, else the full deserialiser); a point whose stamp is not later than its track's last one (a latched list
-    delivered again) is dropped.  Markers whose namespace starts with
-    :data:`ripf_nav.core.obstacles.CHAIN_PREFIX` are a wall's circles: not tracks, the chain
-    as last published.
+    straight from the CDR bytes, else the full deserialiser); a point whose stamp is not
+    later than its track's last one (a latched list delivered again) is dropped.  Markers
+    whose namespace starts with :data:`ripf_nav.core.obstacles.CHAIN_PREFIX` are a wall's
+    circles: not tracks, the chain as last published.
 
     Parameters
     ----------
