@@ -163,6 +163,10 @@ def test_time_marks_lie_within_the_span_and_interpolate():
     marks, points = time_marks(times, positions, t0=100.0, every=5.0)
     np.testing.assert_allclose(marks, [5.0, 10.0])
     np.testing.assert_allclose(points, [[3.0, 1.0], [3.0, 6.0]])
+    marks, points = time_marks(times, positions, t0=100.0, every=5.0, hold=1.0)
+    np.testing.assert_allclose(marks, [0.0, 5.0, 10.0])         # 0 s: 1 s before the first
+    np.testing.assert_allclose(points, [[0.0, 0.0], [3.0, 1.0], [3.0, 6.0]])
+    assert time_marks(times, positions, t0=100.0, every=5.0, hold=0.99)[0][0] == 5.0
     assert time_marks(np.zeros(0), np.zeros((0, 2)), 0.0, 5.0)[0].shape == (0,)
     with pytest.raises(ValueError, match='mark_every'):
         plot_recorded_run('unused.png', '', (0, 0), (1, 0), times, positions,

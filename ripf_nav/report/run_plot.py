@@ -31,6 +31,10 @@ TRACK_COLOURS = ('tab:brown', 'tab:pink', 'tab:olive', 'tab:cyan', 'tab:gray', '
 #: Size [in] and resolution [dots per inch] of the figure (the legend sits right of the axes).
 FIGURE_SIZE = (9.5, 6.0)
 FIGURE_DPI = 120
+#: Marks closer than this share one label [m].
+SAME_PLACE = 0.05
+#: A mark this close outside a track's span takes its end's position [s] (see time_marks).
+MARK_HOLD = 0.5
 #: A time mark counts as inside a track's time span within this much of its ends [s].
 SPAN_TOLERANCE = 1e-6
 
@@ -57,10 +61,10 @@ class RunPlot:
     t0: float                      #: the stamp of run time 0 [s]
 
 
-def time_marks(times: np.ndarray, positions: np.ndarray, t0: float, every: float
-               ) -> Tuple[np.ndarray, np.ndarray]:
+def time_marks(times: np.ndarray, positions: np.ndarray, t0: float, every: float,
+               hold: float = 0.0) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Positions at run times 0, ``every``, 2 ``every``, ... that lie within the samples' span.
+    Positions at run times 0, ``every``, 2 ``every``, ... within the samples' span.
 
     Parameters
     ----------
@@ -72,6 +76,9 @@ def time_marks(times: np.ndarray, positions: np.ndarray, t0: float, every: float
         The stamp of run time 0 [s].
     every : float
         Interval of the marks [s], > 0.
+    hold : float
+        A mark up to this long before the first sample or after the last gets the end's
+        position [s] (an obstacle list first recorded a few ticks after the first pose).
 
     Returns
     -------
@@ -84,8 +91,8 @@ def time_marks(times: np.ndarray, positions: np.ndarray, t0: float, every: float
     times = np.asarray(times, float)
     if len(times) == 0:
         return np.zeros(0), np.zeros((0, 2))
-    first = np.ceil((times[0] - t0 - SPAN_TOLERANCE) / every)
-    last = np.floor((times[-1] - t0 + SPAN_TOLERANCE) / every)
+    first = np.ceil((times[0] - hold - t0 - SPAN_TOLERANCE) / every)
+    last = np.floor((times[-1] + hold - t0 + SPAN_TOLERANCE) / every)
     marks = np.arange(max(first, 0.0), last + 1.0) * every + 0.0   # + 0.0: no '-0 s'
     stamps = np.clip(marks + t0, times[0], times[-1])
     points = np.column_stack([np.interp(stamps, times, positions[:, 0]),
@@ -113,12 +120,22 @@ def _run_start(robot_times: np.ndarray, obstacles: RecordedObstacles) -> float:
 
 
 def _mark(ax, mark_times, mark_points, colours, span, text_colour):
-    """Draw time marks: a dot coloured by time and a ``'5 s'`` label beside it."""
-    for t, (x, y) in zip(mark_times, mark_points):
-        colour = colours(t / span)
-        ax.plot(x, y, 'o', color=colour, mec='k', mew=0.5, ms=5, zorder=6)
-        ax.annotate(f'{t:g} s', (x, y), xytext=(3, 3), textcoords='offset points', fontsize=6,
-                    color=text_colour, zorder=7)
+    """
+    Draw time marks: a dot coloured by time and a ``'5 s'`` label beside it.
+
+    Successive marks at one place (a person standing) share one label, ``'20, 25, 30 s'``.
+    """
+    groups = []
+    for t, point in zip(mark_times, mark_points):
+        if groups and np.hypot(*(point - groups[-1][1])) <= SAME_PLACE:
+            groups[-1][0].append(t)
+        else:
+            groups.append(([t], point))
+    for group, (x, y) in groups:
+        for t in group:
+            ax.plot(x, y, 'o', color=colours(t / span), mec='k', mew=0.5, ms=5, zorder=6)
+        ax.annotate(', '.join(f'{t:g}' for t in group) + ' s', (x, y), xytext=(3, 3),
+                    textcoords='offset points', fontsize=6, color=text_colour, zorder=7)
 
 
 def _wall_segments(walls: Optional[np.ndarray], obstacles: RecordedObstacles) -> np.ndarray:
@@ -203,7 +220,7 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
                 alpha=0.8, label=f'{key} (r {track.radius:g} m)', zorder=3)
         ax.add_patch(Circle(track.centres[-1], track.radius, fill=False, color=colour,
                             lw=1.0, zorder=3))
-        marks, points = time_marks(track.times, track.centres, t0, mark_every)
+        marks, points = time_marks(track.times, track.centres, t0, mark_every, MARK_HOLD)
         _mark(ax, marks, points, colours, span, colour)
         drawn[key] = DrawnTrack(key, len(track.times), marks, points)
     robot_colour = METHOD_COLOURS.get(method, 'tab:blue')
@@ -212,7 +229,7 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
                 label=f'{method.upper()} /pose', zorder=4)
         ax.plot(robot_positions[-1, 0], robot_positions[-1, 1], 'x', color=robot_colour,
                 zorder=5)
-    marks, points = time_marks(robot_times, robot_positions, t0, mark_every)
+    marks, points = time_marks(robot_times, robot_positions, t0, mark_every, MARK_HOLD)
     _mark(ax, marks, points, colours, span, robot_colour)
     robot = DrawnTrack('robot', len(robot_positions), marks, points)
     ax.plot(start[0], start[1], 'o', color='tab:green', ms=9, label='start', zorder=5)
