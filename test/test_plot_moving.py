@@ -189,3 +189,22 @@ def test_gif_has_the_frames_and_shows_the_motion(run, tmp_path):
         gif.seek(gif.n_frames - 1)
         last = np.asarray(gif.convert('RGB'), int)
     assert (np.abs(first - last).max(axis=2) > 30).sum() > 50   # the robot and person moved
+
+
+def test_demo_plots_a_scenario_run_with_its_walls_and_only_its_static_obstacles(run, tmp_path):
+    from ripf_nav.cli.demo import plot_run
+    from ripf_nav.core.scenarios import parse_scenario
+    bag, _, _ = run
+    scenario = parse_scenario({
+        'name': 'walk', 'frame_id': 'world', 'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 2.4, 'y': 0.0},
+        'obstacles': [{'x': CART[0], 'y': CART[1], 'radius': CART_RADIUS},
+                      {'x': PERSON_START[0], 'y': PERSON_START[1], 'radius': PERSON_RADIUS,
+                       'path': [[PERSON_START[0], 0.0]], 'speed': PERSON_SPEED}],
+        'walls': [[0.0, 4.0, 5.0, 4.0], [5.0, 4.0, 5.0, -1.0]]})
+    png, gif = plot_run(scenario, 'ri-apf', tmp_path, bag, gif=False)
+    assert gif is None and not (tmp_path / 'trajectory.gif').exists()
+    assert png == tmp_path / 'trajectory.png'
+    assert Image.open(png).size == (round(FIGURE_SIZE[0] * FIGURE_DPI),
+                                    round(FIGURE_SIZE[1] * FIGURE_DPI))
+    assert brown_pixels(png) > 100          # the person's recorded track, not a static disc
