@@ -25,7 +25,7 @@ import numpy as np
 from ripf_nav.core.sim_params import ROBOT_RADIUS
 from ripf_nav.io.bag.trajectory import RecordedObstacles
 from ripf_nav.report.plotting import METHOD_COLOURS
-from ripf_nav.report.run_plot import _run_start, _wall_segments, TRACK_COLOURS
+from ripf_nav.report.run_plot import run_start, wall_segments, TRACK_COLOURS
 
 
 @dataclass(frozen=True)
@@ -95,14 +95,14 @@ def animate_recorded_run(path, title: str, start: Sequence[float], goal: Sequenc
     robot_positions = np.asarray(robot_positions, float).reshape(-1, 2)
     if len(robot_times) == 0:
         raise ValueError('no robot poses to animate')
-    t0 = _run_start(robot_times, obstacles)
+    t0 = run_start(robot_times, obstacles)
     moving = [t for t in obstacles.tracks.values() if t.moving()]
     end = max([t.times[-1] for t in moving] + [robot_times[-1]])
     frames = int(min(max_frames, max(2, np.ceil((end - t0) * fps) + 1)))
     stamps = np.linspace(t0, end, frames)
     fig = Figure(figsize=(6.4, 4.8))
     ax = fig.subplots()
-    for x1, y1, x2, y2 in _wall_segments(walls, obstacles):
+    for x1, y1, x2, y2 in wall_segments(walls, obstacles):
         ax.plot([x1, x2], [y1, y2], color='0.15', lw=2.5, solid_capstyle='round')
     if centres is None:
         still = [t for t in obstacles.tracks.values() if not t.moving()]

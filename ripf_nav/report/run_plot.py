@@ -111,7 +111,7 @@ def chain_segment(centres: np.ndarray) -> np.ndarray:
     return np.concatenate([centres[along.argmin()], centres[along.argmax()]])
 
 
-def _run_start(robot_times: np.ndarray, obstacles: RecordedObstacles) -> float:
+def run_start(robot_times: np.ndarray, obstacles: RecordedObstacles) -> float:
     """Return the earliest stamp of the run (poses, obstacle tracks) [s]; 0 for an empty run."""
     firsts = [t.times[0] for t in obstacles.tracks.values() if len(t.times)]
     if len(robot_times):
@@ -138,7 +138,7 @@ def _mark(ax, mark_times, mark_points, colours, span, text_colour):
                     textcoords='offset points', fontsize=6, color=text_colour, zorder=7)
 
 
-def _wall_segments(walls: Optional[np.ndarray], obstacles: RecordedObstacles) -> np.ndarray:
+def wall_segments(walls: Optional[np.ndarray], obstacles: RecordedObstacles) -> np.ndarray:
     """Return the scenario's wall segments, else one per recorded chain, ``(W, 4)``."""
     if walls is not None and len(walls):
         return np.asarray(walls, float).reshape(-1, 4)
@@ -193,14 +193,14 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
         raise ValueError(f'mark_every {mark_every}: must be > 0')
     robot_times = np.asarray(robot_times, float)
     robot_positions = np.asarray(robot_positions, float).reshape(-1, 2)
-    t0 = _run_start(robot_times, obstacles)
+    t0 = run_start(robot_times, obstacles)
     moving = {k: t for k, t in obstacles.tracks.items() if t.moving()}
     ends = [t.times[-1] for t in moving.values()] + list(robot_times[-1:])
     span = max(max(ends, default=t0) - t0, mark_every)
     colours = colormaps['viridis']
     fig = Figure(figsize=FIGURE_SIZE, layout='constrained')
     ax = fig.subplots()
-    segments = _wall_segments(walls, obstacles)
+    segments = wall_segments(walls, obstacles)
     for k, (x1, y1, x2, y2) in enumerate(segments):
         ax.plot([x1, x2], [y1, y2], color='0.15', lw=2.5, solid_capstyle='round', zorder=2,
                 label='wall' if k == 0 else None)
