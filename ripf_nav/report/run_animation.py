@@ -25,7 +25,7 @@ import numpy as np
 from ripf_nav.core.sim_params import ROBOT_RADIUS
 from ripf_nav.io.bag.trajectory import RecordedObstacles
 from ripf_nav.report.plotting import METHOD_COLOURS
-from ripf_nav.report.run_plot import run_start, wall_segments, TRACK_COLOURS
+from ripf_nav.report.run_plot import run_start, TRACK_COLOURS, wall_segments
 
 
 @dataclass(frozen=True)
