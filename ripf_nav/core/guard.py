@@ -96,3 +96,85 @@ def clearance_guard(command: Tuple[float, float], position: Tuple[float, float],
             if params.clearance_margin > 0.0 else 0.0
         v = v * scale
     return (v, omega), True
+
+
+def goal_approach_limit_batch(command: np.ndarray, position: np.ndarray, heading: np.ndarray,
+                              goal: np.ndarray, params: PlannerParams) -> np.ndarray:
+    """
+    Apply :func:`goal_approach_limit` to ``T`` robots at once (the offline models' trials).
+
+    Parameters
+    ----------
+    command
+        ``(T, 2)`` v [m/s], omega [rad/s].
+    position, heading, goal
+        ``(T, 2)`` [m], ``(T,)`` [rad], ``(T, 2)`` [m].
+    params
+        ``goal_approach_limit`` and ``omega_max``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(T, 2)`` the limited commands (a new array).
+
+    """
+    command = np.array(command, float, copy=True)
+    if not params.goal_approach_limit:
+        return command
+    v = command[:, 0]
+    dx, dy = goal[:, 0] - position[:, 0], goal[:, 1] - position[:, 1]
+    distance = np.sqrt(dx * dx + dy * dy)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        sin_error = np.where(distance > 0.0, np.abs(np.cos(heading) * dy - np.sin(heading) * dx)
+                             / distance, 0.0)
+        capped = params.omega_max * distance / (2.0 * sin_error)
+    bind = (v > 0.0) & (2.0 * sin_error * v > params.omega_max * distance)
+    command[:, 0] = np.where(bind, capped, v)
+    return command
+
+
+def clearance_guard_batch(command: np.ndarray, position: np.ndarray, heading: np.ndarray,
+                          centres: np.ndarray, radii: np.ndarray,
+                          params: PlannerParams) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Apply :func:`clearance_guard` to ``T`` robots at once (the offline models' trials).
+
+    Parameters
+    ----------
+    command
+        ``(T, 2)`` v [m/s], omega [rad/s].
+    position, heading
+        ``(T, 2)`` [m] and ``(T,)`` [rad].
+    centres, radii
+        ``(T, N, 2)`` and ``(T, N)`` obstacles the guard sees [m].
+    params
+        ``clearance_guard``, ``clearance_margin`` and ``robot_radius``.
+
+    Returns
+    -------
+    command : numpy.ndarray
+        ``(T, 2)`` the guarded commands (a new array).
+    active : numpy.ndarray
+        ``(T,)`` bool: the body is within the margin of some obstacle.
+
+    """
+    command = np.array(command, float, copy=True)
+    trials = len(command)
+    if not params.clearance_guard or np.shape(radii)[-1] == 0:
+        return command, np.zeros(trials, bool)
+    offsets = np.asarray(centres, float) - position[:, None, :]
+    surfaces = np.sqrt(offsets[..., 0] * offsets[..., 0] + offsets[..., 1] * offsets[..., 1]) \
+        - np.asarray(radii, float)
+    nearest = np.argmin(surfaces, axis=1)
+    rows = np.arange(trials)
+    clearance = surfaces[rows, nearest] - params.robot_radius
+    active = clearance < params.clearance_margin
+    towards = (np.cos(heading) * offsets[rows, nearest, 0]
+               + np.sin(heading) * offsets[rows, nearest, 1]) > 0.0
+    v = command[:, 0]
+    if params.clearance_margin > 0.0:
+        scale = np.clip(clearance / params.clearance_margin, 0.0, 1.0)
+    else:
+        scale = np.zeros(trials)
+    command[:, 0] = np.where(active & towards & (v > 0.0), v * scale, v)
+    return command, active

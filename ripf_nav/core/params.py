@@ -19,6 +19,7 @@ SIGMA_KINDS = ('fixed_map', 'random_map', 'random_map_alt')
 DISTANCE_MODES = ('center', 'surface')
 ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
+MOVING_OBSTACLE_MODES = ('static', 'predict')
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,15 @@ class PlannerParams:
                               runtime=False)
     enable_stamped_cmd_vel: bool = parameter(False, 'Publish TwistStamped (real Jazzy Turtlebot3 '
                                              'bringup) instead of Twist', runtime=False)
+    # moving obstacles (issue 11)
+    moving_obstacles: str = parameter('predict', 'How moving obstacles repel: static (where '
+                                      'each was last seen) or predict (from its predicted '
+                                      'point of closest approach to the robot within '
+                                      'prediction_horizon, both keeping their velocities; '
+                                      'the same as static for obstacles that stand still)',
+                                      choices=MOVING_OBSTACLE_MODES)
+    prediction_horizon: float = parameter(2.0, 'moving_obstacles=predict: largest look-ahead '
+                                          'of the closest approach', 's', 0.0, 60.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)

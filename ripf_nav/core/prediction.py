@@ -92,11 +92,53 @@ def closest_approach(robot_position: np.ndarray, robot_velocity: np.ndarray,
     n = len(np.asarray(centres, dtype=float).reshape(-1, 2))
     centres = _finite('centres', centres, (n, 2))
     velocities = _finite('velocities', velocities, (n, 2))
-    r = centres - position
-    w = velocities - own
-    ww = np.einsum('ij,ij->i', w, w)
-    rw = np.einsum('ij,ij->i', r, w)
+    return _placed(position, own, centres, velocities, horizon)
+
+
+def _placed(position: np.ndarray, own: np.ndarray, centres: np.ndarray,
+            velocities: np.ndarray, horizon: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Return ``(placed, t_star)`` of :func:`closest_approach` over any leading axes."""
+    r = centres - position[..., None, :]
+    w = velocities - own[..., None, :]
+    ww = np.einsum('...i,...i->...', w, w)
+    rw = np.einsum('...i,...i->...', r, w)
     moving = ww >= MIN_RELATIVE_SPEED ** 2
-    t_star = np.clip(-rw / np.where(moving, ww, 1.0), 0.0, horizon)
+    with np.errstate(invalid='ignore', over='ignore'):
+        t_star = np.clip(-rw / np.where(moving, ww, 1.0), 0.0, horizon)
     t_star = np.where(moving & np.isfinite(t_star), t_star, 0.0)   # inf / inf past 1e154 m
-    return centres + velocities * t_star[:, None], t_star
+    return centres + velocities * t_star[..., None], t_star
+
+
+def predicted_obstacles(positions: np.ndarray, robot_velocities: np.ndarray,
+                        centres: np.ndarray, velocities: np.ndarray,
+                        horizon: float) -> np.ndarray:
+    """
+    Return the centres the planner repels from under ``moving_obstacles: predict``, batched.
+
+    The obstacles of :func:`closest_approach` placed at ``t*`` for ``T`` robots at once (the
+    offline models' trials); an obstacle with zero velocity stays exactly where it is
+    (``c + 0 t* = c``), so on a static map the planner's input, and its output, are bitwise
+    those of ``static``.
+
+    Parameters
+    ----------
+    positions
+        ``(T, 2)`` robot positions [m].
+    robot_velocities
+        ``(T, 2)`` [m/s]: ``v (cos yaw, sin yaw)`` of each robot's last command.
+    centres
+        ``(T, N, 2)`` obstacle centres at the robots' time [m].
+    velocities
+        ``(T, N, 2)`` estimated obstacle velocities [m/s].
+    horizon
+        ``prediction_horizon`` [s], finite and >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(T, N, 2)`` placed centres [m].
+
+    """
+    return _placed(np.asarray(positions, float), np.asarray(robot_velocities, float),
+                   np.asarray(centres, float), np.asarray(velocities, float),
+                   float(horizon))[0]

@@ -18,12 +18,17 @@ moving loop, :func:`_simulate_world`, is its sibling rather than a branch inside
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, NamedTuple, Optional
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from ripf_nav.core.guard import clearance_guard_batch, goal_approach_limit_batch
 from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.perception import nearest_in_cluster
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
+from ripf_nav.core.prediction import predicted_obstacles
+from ripf_nav.core.tracks import (track_circles, TrackParams, TrackTable, update_tracks,
+                                  velocities_at)
 from ripf_nav.core.world import World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
@@ -211,6 +216,9 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
 #: Below this speed over its last cycle [m/s] a robot that is hit was standing (issue 11).
 STATIONARY_SPEED = 0.02
 
+#: Rate [Hz] of the ``obstacles`` lists the simulated robot publishes for a moving world.
+OBSTACLE_RATE = 10.0
+
 
 def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                     params: PlannerParams, sim: SimulationParams, record: bool,
@@ -236,16 +244,38 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
                                           'command': [], 'attractive': [], 'repulsive': [],
                                           'alpha': [], 'obstacles': [now]}
+    observer = MarkerObserver(world) if sensor is None else None
+    speed = np.zeros(trials)            # the last command's v, for the robot's velocity
     for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
             break
+        time = k * sim.dt
         if sensor is None:
-            centres, radii = world.planner_obstacles(now, pose[:, :2])
+            seen, velocities = observer(time, params.moving_obstacles == 'predict')
         else:
-            centres, radii = sensor(k * sim.dt, pose[0], params.distance_mode)
+            seen, radii, velocities = sensor.observe(time, pose[0], params.distance_mode,
+                                                     params.moving_obstacles == 'predict')
+        discs = seen
+        if params.moving_obstacles == 'predict':
+            own = speed[:, None] * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+            discs = predicted_obstacles(pose[:, :2], own, seen, velocities,
+                                        params.prediction_horizon)
+        if sensor is None:
+            centres, radii = world.planner_obstacles(discs, pose[:, :2])
+        else:
+            centres = discs
+        guard_centres, guard_radii = centres, radii
+        if discs is not seen:
+            guard_centres, guard_radii = (world.planner_obstacles(seen, pose[:, :2])
+                                          if sensor is None else (seen, radii))
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
                                   params, dt=sim.dt if sim.model != 'point' else None)
+        if sim.model != 'point':
+            cycle = _guarded(cycle, pose, goal, centres, radii, guard_centres, guard_radii,
+                             params)
+            state = state._replace(previous_command=cycle.command)
+            speed = cycle.command[:, 0]
         new_pose = move(pose, cycle, sim)
         step = new_pose[:, :2] - pose[:, :2]
         after = world.centres_at((k + 1) * sim.dt)
@@ -312,6 +342,10 @@ class ScanSensor:
         self.poses: List[np.ndarray] = []
         self.next_scan = self.period
         self.circles = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
+        self.keys: Tuple[str, ...] = ()         # the track of each circle's cluster
+        self.seen_at = 0.0                      # the circles' time: mid-sweep [s]
+        self.tracks = TrackTable.empty()
+        self.track_params = TrackParams.for_scans()
         self.scans = 0
         self.rejected = 0
 
@@ -337,6 +371,8 @@ class ScanSensor:
             self.scans += 1
             if seen.accepted:
                 self.circles = (seen.centres, seen.radii, seen.cluster)
+                self.seen_at = stamp + 0.5 * self.period
+                self._track(seen.centres, seen.cluster)
             else:
                 self.rejected += 1
             self.next_scan += self.period
@@ -344,3 +380,90 @@ class ScanSensor:
         keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
                                   distance_mode)
         return centres[keep][None], radii[keep][None]
+
+    def _track(self, centres: np.ndarray, cluster: np.ndarray) -> None:
+        """Track one scan's clusters (their mean centres) and name each circle's track."""
+        names, first, inverse = np.unique(cluster, return_index=True, return_inverse=True)
+        means = np.zeros((len(names), 2))
+        np.add.at(means, inverse, centres)
+        means /= np.bincount(inverse, minlength=len(names))[:, None]
+        self.tracks, keys, _, _ = track_circles(self.tracks, self.seen_at, means,
+                                                self.track_params)
+        self.keys = tuple(keys[i] for i in inverse)
+
+    def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
+                extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return what the planner knows at ``time``: the circles, radii and velocities.
+
+        As :meth:`__call__`, with each circle's velocity that of its cluster's track
+        (:func:`ripf_nav.core.tracks.track_circles` with :meth:`TrackParams.for_scans`,
+        decayed to ``time``); ``extrapolate`` moves the circles on from the scan's mid-sweep
+        time to ``time`` with those velocities (``predict``).  Shapes ``(1, M, 2)``,
+        ``(1, M)``, ``(1, M, 2)``.
+        """
+        centres, radii = self(time, pose, distance_mode)
+        keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode)
+        keys = [self.keys[int(i)] for i in keep]
+        velocities = velocities_at(self.tracks, time, self.track_params, keys=keys)[None]
+        if extrapolate:
+            centres = centres + velocities * max(time - self.seen_at, 0.0)
+        return centres, radii, velocities
+
+
+class MarkerObserver:
+    """
+    The planner's view of a moving world through ``obstacles`` lists at ``OBSTACLE_RATE``.
+
+    As the simulated robot publishes them: every ``1 / OBSTACLE_RATE`` s of simulated time a
+    list of every disc where it is then, stamped then, one key per disc (``trial/index``);
+    the velocities are estimated from those lists alone
+    (:func:`ripf_nav.core.tracks.update_tracks`, default :class:`TrackParams`), never read
+    from the world.  Between lists the planner has the last list's positions: as they were
+    (``static``) or moved on to the cycle's time with the estimated velocities (``predict``).
+    """
+
+    def __init__(self, world: WorldBatch, rate: float = None) -> None:
+        self.world = world
+        self.period = 1.0 / (rate if rate is not None else OBSTACLE_RATE)
+        self.params = TrackParams()
+        self.tracks = TrackTable.empty()
+        self.keys = tuple(f'{t}/{i}' for t in range(world.trials)
+                          for i in range(world.per_trial))
+        self.next_list = 0.0
+        self.stamp = 0.0
+        self.positions = world.centres_at(0.0)
+
+    def __call__(self, time: float, extrapolate: bool) -> Tuple[np.ndarray, np.ndarray]:
+        """Return ``(T, N, 2)`` centres and velocities the planner has at ``time`` [s]."""
+        shape = (self.world.trials, self.world.per_trial, 2)
+        if time >= self.next_list - 1e-9:
+            self.stamp = time
+            self.positions = self.world.centres_at(time)
+            self.tracks, _, _ = update_tracks(self.tracks, time, self.keys,
+                                              self.positions.reshape(-1, 2), self.params)
+            self.next_list += self.period
+        velocities = velocities_at(self.tracks, time, self.params, keys=self.keys)
+        velocities = velocities.reshape(shape)
+        if extrapolate and time > self.stamp:
+            return self.positions + velocities * (time - self.stamp), velocities
+        return self.positions, velocities
+
+
+def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np.ndarray,
+             radii: np.ndarray, guard_centres: np.ndarray, guard_radii: np.ndarray,
+             params: PlannerParams) -> CycleResult:
+    """
+    Apply the node's safety layers to a batch of commands (``NavigationSession.on_pose``).
+
+    The goal-approach limit, then the clearance guard (:mod:`ripf_nav.core.guard`), which sees
+    the planner's obstacles and, under ``predict``, also where they were seen: a person next
+    to the robot stops it even when predicted to have walked on.
+    """
+    command = goal_approach_limit_batch(cycle.command, pose[:, :2], pose[:, 2], goal, params)
+    if guard_centres is not centres:
+        guard_centres = np.concatenate([centres, guard_centres], axis=1)
+        guard_radii = np.concatenate([radii, guard_radii], axis=1)
+    command, _ = clearance_guard_batch(command, pose[:, :2], pose[:, 2], guard_centres,
+                                       guard_radii, params)
+    return cycle._replace(command=command)
