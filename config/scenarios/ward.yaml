@@ -49,4 +49,6 @@ walls:
   - [7.5, 4.0, 7.5, 6.0]
 bounds: [0.0, 8.0, 0.0, 6.0]
 limits: {v_max: 0.22, omega_max: 2.84}
-params: {d_safe: 0.6}
+# d_safe 0.8 m rather than 0.6 m: a person stepping into the aisle repels early enough for the
+# robot to give way (chosen by benchmarks/moving_scenarios.py)
+params: {d_safe: 0.8}
