@@ -460,8 +460,8 @@ def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np
     the planner's obstacles and, under ``predict``, also where they were seen: a person next
     to the robot stops it even when predicted to have walked on.
     """
+    command = goal_approach_limit_batch(cycle.command, pose[:, :2], pose[:, 2], goal, params)
     if guard_centres is not centres:
-    if guard_centres is not centres and os.environ.get("GUARD", "both") == "both":
         guard_centres = np.concatenate([centres, guard_centres], axis=1)
         guard_radii = np.concatenate([radii, guard_radii], axis=1)
     command, _ = clearance_guard_batch(command, pose[:, :2], pose[:, 2], guard_centres,
