@@ -383,7 +383,7 @@ class ScanSensor:
 
     def _track(self, centres: np.ndarray, cluster: np.ndarray) -> None:
         """Track one scan's clusters (their mean centres) and name each circle's track."""
-        names, first, inverse = np.unique(cluster, return_index=True, return_inverse=True)
+        names, inverse = np.unique(cluster, return_inverse=True)
         means = np.zeros((len(names), 2))
         np.add.at(means, inverse, centres)
         means /= np.bincount(inverse, minlength=len(names))[:, None]
