@@ -8,12 +8,25 @@ radius (collision), whichever comes first along the segment; no event within ``m
 timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
 
 A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
-cycle k runs at time k dt (every model, the point model too); the planner sees each disc where
-it is at that time and each wall as the nearest circle of its chain; a collision is the robot
-body touching a true disc (both moving linearly over the cycle) or a wall segment, and the
-clearance is measured at each cycle's end against each disc where it is then.  Without a world
-nothing changes: the static loop below is kept as it was (the benchmarks' numbers), and the
-moving loop, :func:`_simulate_world`, is its sibling rather than a branch inside it.
+cycle k runs at time k dt (every model, the point model too).  The planner sees the world as
+the planner node would: through 10 Hz ``obstacles`` lists (:class:`MarkerObserver`: each disc
+where it was at the last list, velocities estimated from the lists by
+:func:`ripf_nav.core.tracks.update_tracks`) or through the simulated LiDAR
+(:class:`ScanSensor`, scan tracks), and each wall as the nearest circle of its chain.  With
+``moving_obstacles: predict`` the discs are moved on to the cycle's time and then to their
+points of closest approach (:func:`ripf_nav.core.prediction.predicted_obstacles`, the robot's
+velocity from its last command) before the unchanged kernel :func:`plan_cycle` sees them.
+The unicycle and dynamics models then apply the node's safety layers, the goal-approach limit
+and the clearance guard (:mod:`ripf_nav.core.guard`), as ``NavigationSession`` does.  A
+collision is the robot body touching a true disc (both moving linearly over the cycle) or a
+wall segment, and the clearance is measured at each cycle's end against each disc where it is
+then.  Without a world nothing changes: the static loop below is kept as it was (the
+benchmarks' numbers), and the moving loop, :func:`_simulate_world`, is its sibling rather than
+a branch inside it.
+
+The module is over 400 lines because the two loops and the two ways the world loop's planner
+perceives the world (obstacle lists, scans) belong together: each observer is a few dozen
+lines that only that loop calls.
 """
 
 from __future__ import annotations
