@@ -53,5 +53,5 @@ ripf_planner:
     progress_distance: 0.1
     stuck_action: report
     # moving obstacles: velocities from the obstacles markers' ns/id tracks
-    moving_obstacles: static
+    moving_obstacles: predict
     prediction_horizon: 2.0

@@ -18,8 +18,9 @@ nearest the robot, so a wall pushes like one surface, not like its N circles
     ``prediction_horizon`` past its stamp), then the cycle repels from its predicted point of
     closest approach to the robot within ``prediction_horizon``
     (:func:`ripf_nav.core.prediction.closest_approach`, the robot moving with its last
-    command); the clearance guard sees the obstacles where they are now.  With every velocity
-    zero this is ``static``, bit for bit.
+    command); the clearance guard sees both, the obstacles where they are now and where they
+    are predicted (as the offline models do, :mod:`ripf_nav.core.simulate`).  With every
+    velocity zero this is ``static``, bit for bit.
 """
 
 from __future__ import annotations
@@ -114,17 +115,19 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
     """
     centres, radii = known.centres, known.radii
     cycle_centres = guard_centres = centres
+    guard_radii = radii
     if params.moving_obstacles == 'predict' and known.keys and len(radii):
         velocity = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
         if np.any(velocity):
             ahead = np.clip(now - known.stamps, 0.0, params.prediction_horizon)
-            guard_centres = centres + velocity * ahead[:, None]
+            seen = centres + velocity * ahead[:, None]
             cycle_centres, _ = closest_approach(np.asarray(position, float),
                                                 np.asarray(robot_velocity, float),
-                                                guard_centres, velocity,
-                                                params.prediction_horizon)
+                                                seen, velocity, params.prediction_horizon)
+            guard_centres = np.concatenate([seen, cycle_centres])
+            guard_radii = np.concatenate([radii, radii])
     if known.cluster is not None:
         nearest = nearest_in_cluster(np.asarray(position, float), cycle_centres, radii,
                                      known.cluster, params.distance_mode)
-        return cycle_centres[nearest], radii[nearest], guard_centres, radii
-    return cycle_centres, radii, guard_centres, radii
+        return cycle_centres[nearest], radii[nearest], guard_centres, guard_radii
+    return cycle_centres, radii, guard_centres, guard_radii

@@ -149,12 +149,14 @@ class PlannerParams:
     stuck_action: str = parameter('report', 'On STUCK: report (keep driving, WARN) or stop '
                                   '(zero command, goal dropped)', choices=STUCK_ACTIONS)
     # moving obstacles (issue 11)
-    moving_obstacles: str = parameter('static', 'static (each obstacle where it was last seen) '
-                                      'or predict (repel from the predicted point of closest '
-                                      'approach within prediction_horizon, velocities from the '
-                                      "markers' ns/id tracks)", choices=MOVING_OBSTACLE_MODES)
-    prediction_horizon: float = parameter(2.0, 'How far ahead predict looks for the closest '
-                                          'approach', 's', 0.0, 30.0)
+    moving_obstacles: str = parameter('predict', 'How moving obstacles repel: static (where '
+                                      'each was last seen) or predict (from its predicted '
+                                      'point of closest approach to the robot within '
+                                      'prediction_horizon, both keeping their velocities; '
+                                      'the same as static for obstacles that stand still)',
+                                      choices=MOVING_OBSTACLE_MODES)
+    prediction_horizon: float = parameter(2.0, 'moving_obstacles=predict: largest look-ahead '
+                                          'of the closest approach', 's', 0.0, 60.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
