@@ -121,7 +121,9 @@ def test_sim_restart_makes_the_planner_stale_then_resume(loop):
         code, _ = stop_node(sim)
         assert code == 0
         assert loop.peer.spin_until(lambda: loop.states[-1] == 'STALE_POSE', 5.0), loop.states
-        assert loop.commands[-1][1].linear.x == 0.0
+        # the zero and the diagnostics travel on different topics: either may arrive first
+        assert loop.peer.spin_until(lambda: loop.commands[-1][1].linear.x == 0.0, 2.0), (
+            loop.commands[-1])
         sim = start_node('sim_robot_node')
         assert loop.peer.spin_until(lambda: loop.states[-1] == 'NAVIGATING', 30.0), loop.states
         moving = len(loop.commands)
