@@ -40,6 +40,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core import fields
+from ripf_nav.core.escape import escape_scales
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.planner import CycleResult, plan_cycle, PlannerState
 
@@ -136,6 +137,8 @@ class FastCycle:
         self._safe = plus and params.safe_step
         self._safe_extra = params.robot_radius + params.safe_step_clearance * params.d_safe
         self._safe_time = params.safe_step_time
+        self._escape = plus and params.escape
+        self._escape_scales = escape_scales(params)
         self._constants = (params.k_att, params.alpha_max, params.goal_tolerance, params.k_v,
                            params.v_max, params.k_omega, params.omega_max)
 
@@ -262,8 +265,8 @@ class FastCycle:
     # ------------------------------------------------------------------ the cycle
 
     def __call__(self, state: PlannerState, position, heading, goal, centres, radii,
-                 params: PlannerParams, dt: Optional[float] = None
-                 ) -> Tuple[PlannerState, CycleResult]:
+                 params: PlannerParams, dt: Optional[float] = None,
+                 now: Optional[float] = None) -> Tuple[PlannerState, CycleResult]:
         """One control cycle; see :func:`ripf_nav.core.planner.plan_cycle`."""
         if params is not self._params:
             if self._params is None or params != self._params:
@@ -276,7 +279,7 @@ class FastCycle:
         elif np.shape(position) == (2,) and np.ndim(state.filled) == 0:
             px, py = float(position[0]), float(position[1])
         else:
-            return plan_cycle(state, position, heading, goal, centres, radii, params, dt)
+            return plan_cycle(state, position, heading, goal, centres, radii, params, dt, now)
         if type(centres) is not np.ndarray or centres.dtype is not _FLOAT64:
             centres = np.asarray(centres, float)
         if type(radii) is not np.ndarray or radii.dtype is not _FLOAT64:
@@ -360,6 +363,13 @@ class FastCycle:
                 rot_x, rot_y = c * att_x - s * att_y, s * att_x + c * att_y
         force_x = rot_x + rep_x
         force_y = rot_y + rep_y
+        escape = state.escape
+        if self._escape and now is not None:
+            escape, sign = self._escape_update(escape, px, py, float(now))
+            if sign != 0.0:
+                # ri-apf-plus escape: F += s perp(R(alpha) F_att), as batched_forces
+                force_x -= sign * rot_y
+                force_y += sign * rot_x
         free = math.inf
         if self._safe:
             free = self._free_run(force_x, force_y, hits)
@@ -385,7 +395,8 @@ class FastCycle:
         # tuple.__new__ skips the NamedTuples' Python-level __new__ (same objects)
         if type(direction) is float:
             direction = np.float64(direction)
-        return (_new_tuple(PlannerState, (history, filled, remaining, command, direction)),
+        return (_new_tuple(PlannerState, (history, filled, remaining, command, direction,
+                                          escape)),
                 _new_tuple(CycleResult, (command, vectors[2:4], vectors[4:6], vectors[6:8],
                                          vectors[8:10], alpha, desired, distance, in_range,
                                          min_rho, distance <= tolerance, free)))
@@ -411,6 +422,23 @@ class FastCycle:
             if t < free:
                 free = t
         return free
+
+    def _escape_update(self, state: np.ndarray, px: float, py: float, now: float
+                       ) -> Tuple[np.ndarray, float]:
+        """escape.escape_update for one robot: the new (5,) state and the sign s."""
+        distance, timeout, duration = self._escape_scales
+        ax, ay, since, until, count = state.tolist()
+        dx = px - ax
+        dy = py - ay
+        if not since <= now or math.sqrt(dx * dx + dy * dy) >= distance:
+            ax, ay, since = px, py, now
+        if now - since >= timeout and not now < until:
+            number = abs(count) + 1.0
+            count = number if number % 2.0 == 1.0 else -number
+            until = now + duration * abs(count)
+            ax, ay, since = px, py, now
+        sign = (1.0 if count > 0.0 else -1.0) if now < until else 0.0
+        return np.array((ax, ay, since, until, count)), sign
 
     def _stall(self, history: np.ndarray, filled, remaining, px: float, py: float):
         """planner.stall_trigger and plan_cycle's history shift for one robot (Algorithm 1)."""

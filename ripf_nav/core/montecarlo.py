@@ -35,6 +35,7 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tu
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.escape import cycle_time, escape_update, initial_escape
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
                                    stall_trigger, velocity_command)
 from ripf_nav.core.scenarios import Scenario
@@ -191,6 +192,10 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     ring_x = np.zeros((active.size, window)) if stall else None
     ring_y = np.zeros((active.size, window)) if stall else None
     remaining = np.zeros(active.size, dtype=np.int64)
+    # ri-apf-plus escape on the clock of simulate (cycle k at k tau, k from 0)
+    escaping = bool(plus.any()) and base.escape
+    escape = initial_escape((active.size,))
+    tau = cycle_time(base, sim)
     slew_dt = None if point else sim.dt
     pairs = None
     built = 0
@@ -215,8 +220,12 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                                                cycle - 1 >= window, remaining, base)
             ring_x[:, slot] = px
             ring_y[:, slot] = py
+        sign = None
+        if escaping:
+            escape, sign = escape_update(escape, px, py, (cycle - 1) * tau, base)
+            sign = np.where(plu, sign, 0.0)
         f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
-                           direction if hysteresis else None)
+                           direction if hysteresis else None, sign)
         if hysteresis:
             direction = f.direction if f.direction is not None else np.zeros(size)
         force_x, force_y, centre_distance = f.force_x, f.force_y, f.centre_distance
@@ -292,7 +301,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         px, py, heading = new_x[keep], new_y[keep], new_heading[keep]
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
-        plu, direction = plu[keep], direction[keep]
+        plu, direction, escape = plu[keep], direction[keep], escape[keep]
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]

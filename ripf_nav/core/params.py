@@ -155,6 +155,19 @@ class PlannerParams:
                                       "markers' ns/id tracks)", choices=MOVING_OBSTACLE_MODES)
     prediction_horizon: float = parameter(2.0, 'How far ahead predict looks for the closest '
                                           'approach', 's', 0.0, 30.0)
+    # ri-apf-plus escape (issue 12)
+    escape: bool = parameter(True, 'ri-apf-plus escape: once stuck (moved less than '
+                             'escape_progress_distance in escape_progress_time), add the '
+                             'rotated attraction turned by +-90 deg for escape_time n (n-th '
+                             "escape, sides alternate); needs the caller's clock")
+    escape_progress_distance: float = parameter(0.25, 'ri-apf-plus escape: progress means '
+                                                'moving this many d*', 'd*', 1e-6, 100.0)
+    escape_progress_time: float = parameter(1.0, 'ri-apf-plus escape: stuck after this long '
+                                            'without progress, in units of d* / v_max',
+                                            'd*/v_max', 1e-6, 1e4)
+    escape_time: float = parameter(1.0, 'ri-apf-plus escape: the first escape lasts this '
+                                   'long (the n-th n times as long), in units of d* / v_max',
+                                   'd*/v_max', 1e-6, 1e4)
 
     def __post_init__(self) -> None:
         validate_fields(self)

@@ -29,6 +29,7 @@ from typing import NamedTuple, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core import fields
+from ripf_nav.core.escape import escape_update, initial_escape
 from ripf_nav.core.params import PlannerParams
 
 
@@ -40,6 +41,7 @@ class PlannerState(NamedTuple):
     rotate_remaining: np.ndarray  #: (...) cycles of rotation left (stalled trigger)
     previous_command: np.ndarray  #: (..., 2) last [v, omega] (slew limit)
     direction: np.ndarray         #: (...) last D of (15) under rotation_hysteresis (0: none)
+    escape: np.ndarray            #: (..., 5) ri-apf-plus escape state (core/escape.py)
 
 
 class CycleResult(NamedTuple):
@@ -66,7 +68,7 @@ def initial_state(params: PlannerParams, batch_shape: Tuple[int, ...] = ()) -> P
         filled=np.zeros(batch_shape, dtype=np.int64),
         rotate_remaining=np.zeros(batch_shape, dtype=np.int64),
         previous_command=np.zeros(batch_shape + (2,)),
-        direction=np.zeros(batch_shape))
+        direction=np.zeros(batch_shape), escape=initial_escape(batch_shape))
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -237,7 +239,8 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
 def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarray,
                    pairs: ObstaclePairs, params: PlannerParams, improved=None, rotates=None,
                    trigger: Optional[np.ndarray] = None, plus=None,
-                   direction: Optional[np.ndarray] = None) -> Forces:
+                   direction: Optional[np.ndarray] = None,
+                   escape_sign: Optional[np.ndarray] = None) -> Forces:
     """
     Compute the forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots.
 
@@ -263,6 +266,9 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         hysteresis, safe step); default ``params.plus``.
     direction
         ``(B,)`` last D of (15) (0: none), for the hysteresis; None counts as all 0.
+    escape_sign
+        ``(B,)`` ri-apf-plus escape's s (:func:`ripf_nav.core.escape.escape_update`): F gains
+        s perp(F'_att) where s != 0, before the safe step; None: no escape.
 
     Returns
     -------
@@ -350,6 +356,13 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         rot_y[turning] = ty
         force_x[turning] = tx + rx
         force_y[turning] = ty + ry
+    if escape_sign is not None:
+        # ri-apf-plus escape: F += s perp(R(alpha) F_att), perp(x, y) = (-y, x)
+        escaping = np.flatnonzero(escape_sign)
+        if escaping.size:
+            s = escape_sign[escaping]
+            force_x[escaping] -= s * rot_y[escaping]
+            force_y[escaping] += s * rot_x[escaping]
     free = None
     if any_plus and params.safe_step:
         free = np.full(size, np.inf)
@@ -373,8 +386,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
 
 def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
                goal: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-               params: PlannerParams, dt: Optional[float] = None
-               ) -> Tuple[PlannerState, CycleResult]:
+               params: PlannerParams, dt: Optional[float] = None,
+               now: Optional[float] = None) -> Tuple[PlannerState, CycleResult]:
     """
     One control cycle of Algorithm 1 (SPEC 7) for ``(...)`` robots: eqs. (5)-(19).
 
@@ -392,6 +405,9 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
         :class:`PlannerParams`.
     dt
         Cycle period [s] for the optional slew limit ``max_accel``; None disables it.
+    now
+        Time [s] of the ri-apf-plus escape's progress measure (:mod:`ripf_nav.core.escape`);
+        None disables the escape.
 
     Returns
     -------
@@ -428,8 +444,13 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     direction = None
     if params.plus and params.rotation_hysteresis > 0.0:
         direction = np.broadcast_to(state.direction, shape).reshape(flat)
+    sign = None
+    if params.plus and params.escape and now is not None:
+        escape = np.broadcast_to(state.escape, shape + (5,)).reshape(flat + (5,))
+        escape, sign = escape_update(escape, px, py, float(now), params)
+        state = state._replace(escape=escape.reshape(shape + (5,)))
     f = batched_forces(px, py, goal[:, 0], goal[:, 1], dense_pairs(centres, radii), params,
-                       trigger=trigger, direction=direction)
+                       trigger=trigger, direction=direction, escape_sign=sign)
 
     force = np.stack([f.force_x, f.force_y], -1)
     at_goal = f.distance <= params.goal_tolerance

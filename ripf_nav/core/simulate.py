@@ -23,6 +23,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.escape import cycle_time
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.world import World, WorldBatch
 
@@ -165,12 +166,14 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
     trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
                                           'command': [], 'attractive': [], 'repulsive': [],
                                           'alpha': []}
-    for _ in range(sim.max_cycles):
+    tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
+    for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
             break
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
-                                  params, dt=sim.dt if sim.model != 'point' else None)
+                                  params, dt=sim.dt if sim.model != 'point' else None,
+                                  now=k * tau)
         new_pose = move(pose, cycle, sim)
         step = new_pose[:, :2] - pose[:, :2]
 
@@ -236,6 +239,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
                                           'command': [], 'attractive': [], 'repulsive': [],
                                           'alpha': [], 'obstacles': [now]}
+    tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
     for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
@@ -245,7 +249,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         else:
             centres, radii = sensor(k * sim.dt, pose[0], params.distance_mode)
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
-                                  params, dt=sim.dt if sim.model != 'point' else None)
+                                  params, dt=sim.dt if sim.model != 'point' else None,
+                                  now=k * tau)
         new_pose = move(pose, cycle, sim)
         step = new_pose[:, :2] - pose[:, :2]
         after = world.centres_at((k + 1) * sim.dt)
