@@ -135,7 +135,8 @@ class FastCycle:
         self._goal_exponent = params.goal_repulsion_exponent
         self._hysteresis = params.rotation_hysteresis if plus else 0.0
         self._safe = plus and params.safe_step
-        self._safe_extra = params.robot_radius + params.safe_step_clearance * params.d_safe
+        self._safe_clearance = params.safe_step_clearance * params.d_safe
+        self._safe_relief = params.safe_step_goal_relief
         self._safe_time = params.safe_step_time
         self._escape = plus and params.escape
         self._escape_scales = escape_scales(params)
@@ -372,7 +373,7 @@ class FastCycle:
                 force_y += sign * rot_x
         free = math.inf
         if self._safe:
-            free = self._free_run(force_x, force_y, hits)
+            free = self._free_run(force_x, force_y, hits, distance)
 
         # kinematic law (17)-(18), saturated, zero at the goal
         desired = math.atan2(force_y, force_x)
@@ -401,7 +402,7 @@ class FastCycle:
                                          vectors[8:10], alpha, desired, distance, in_range,
                                          min_rho, distance <= tolerance, free)))
 
-    def _free_run(self, force_x: float, force_y: float, hits: list) -> float:
+    def _free_run(self, force_x: float, force_y: float, hits: list, distance: float) -> float:
         """fields.free_run along F/|F| over the in-range obstacles, minimum (safe step)."""
         norm = math.hypot(force_x, force_y)
         free = math.inf
@@ -409,7 +410,11 @@ class FastCycle:
             return free
         ux = force_x / norm
         uy = force_y / norm
-        extra = self._safe_extra
+        clearance = self._safe_clearance
+        if self._safe_relief:
+            ratio = distance / self._d_safe
+            clearance = clearance * (ratio if ratio < 1.0 else 1.0)
+        extra = self._params.robot_radius + clearance
         for ax, ay, radius in hits:
             reach = radius + extra
             b = ax * ux + ay * uy

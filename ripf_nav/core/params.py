@@ -168,6 +168,10 @@ class PlannerParams:
     escape_time: float = parameter(1.0, 'ri-apf-plus escape: the first escape lasts this '
                                    'long (the n-th n times as long), in units of d* / v_max',
                                    'd*/v_max', 1e-6, 1e4)
+    safe_step_goal_relief: bool = parameter(True, 'ri-apf-plus safe step: within d* of the '
+                                            'goal the clearance shrinks as d / d* (d the '
+                                            'goal distance), so a goal near an obstacle '
+                                            'stays reachable; the disc itself stays closed')
 
     def __post_init__(self) -> None:
         validate_fields(self)

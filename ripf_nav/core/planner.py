@@ -374,11 +374,13 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                 fx, fy = force_x[owner], force_y[owner]
                 norm = np.hypot(fx, fy)
                 moving = norm > 0.0
+                clearance = params.safe_step_clearance * d_safe
+                if params.safe_step_goal_relief:
+                    clearance = clearance * np.minimum(distance[owner] / d_safe, 1.0)
                 with np.errstate(invalid='ignore', divide='ignore'):
                     t = fields.free_run(away_x[sel], away_y[sel], fx / norm, fy / norm,
                                         pairs.radius[sel] + (params.robot_radius
-                                                             + params.safe_step_clearance
-                                                             * d_safe))
+                                                             + clearance))
                 np.minimum.at(free, owner[moving], t[moving])
     return Forces(att_x, att_y, rot_x, rot_y, rep_x, rep_y, force_x, force_y, alpha, distance,
                   in_range, centre_distance, rho, new_direction, free)
