@@ -2,13 +2,15 @@
 ri-apf-plus: parameter choice on held-out seeds, the ablation and the cost, on Table 2's setup.
 
     python -m benchmarks.ri_apf_plus_tuning tune [--seeds 100-109] [--workers 2] [--json]
+    python -m benchmarks.ri_apf_plus_tuning tune-escape [--seeds 100-109]
     python -m benchmarks.ri_apf_plus_tuning ablation [--seeds 0-4] [--scenario random_dense]
     python -m benchmarks.ri_apf_plus_tuning cost [--repeats 3]
 
 ``tune`` runs a small grid of the remedies' parameters (goal-aware repulsion range and exponent,
 rotation hysteresis margin, safe-step clearance) on seeds the reported tables never use
 (100-109 by default, 100 maps each) and ranks the grid by mean successes, then collisions, then
-mean path length; the winner is what ``PlannerParams`` ships.  ``ablation`` reports, on the
+mean path length; the winner is what ``PlannerParams`` ships.  ``tune-escape`` does the same
+for the escape's progress time and duration (units of d* / v_max) with the rest at defaults.  ``ablation`` reports, on the
 reported seeds (0-4), ri-apf, each remedy added in turn, and the full set with each remedy
 removed: successes (mean and 95 % t-interval over seeds), collisions, timeouts, path length of
 the successes, and the maps where no path exists (the goal disc inside an obstacle disc plus
@@ -34,10 +36,13 @@ from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
 #: The remedies off: ri-apf-plus is then exactly ri-apf.
-REMEDIES_OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False}
+REMEDIES_OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False,
+                'escape': False}
 #: The grid that ``tune`` searches.
 GRID = {'goal_repulsion_range': (0.5, 1.0, 2.0), 'goal_repulsion_exponent': (1.0, 2.0),
         'rotation_hysteresis': (0.1, 0.5, 1.0)}
+#: The grid that ``tune-escape`` searches (the other remedies at their defaults).
+ESCAPE_GRID = {'escape_progress_time': (0.5, 1.0, 2.0), 'escape_time': (0.5, 1.0, 2.0)}
 
 
 def seed_list(text: str) -> List[int]:
@@ -101,11 +106,12 @@ HEADER = ('| variant | successes / 100 (mean, 95 % t) | collisions | timeouts | 
           'maps without a path | successes where a path exists |\n|---|---|---|---|---|---|---|')
 
 
-def tune(seeds: Sequence[int], workers: int) -> List[Tuple[Dict[str, Any], Dict[str, Any]]]:
+def tune(seeds: Sequence[int], workers: int, grid: Dict[str, Sequence[Any]] = GRID
+         ) -> List[Tuple[Dict[str, Any], Dict[str, Any]]]:
     """Every grid point on ``seeds``, best first (successes, then collisions, then path)."""
-    names = list(GRID)
+    names = list(grid)
     ranked = []
-    for values in itertools.product(*(GRID[n] for n in names)):
+    for values in itertools.product(*(grid[n] for n in names)):
         overrides = dict(zip(names, values))
         ranked.append((overrides, run_variant(overrides, seeds, workers=workers)))
     ranked.sort(key=lambda item: (-item[1]['success']['mean'], item[1]['collision'],
@@ -116,12 +122,17 @@ def tune(seeds: Sequence[int], workers: int) -> List[Tuple[Dict[str, Any], Dict[
 def ablation(seeds: Sequence[int], workers: int, scenario: str) -> List[Tuple[str, Dict]]:
     """ri-apf, the remedies added in turn, and the full set with each removed."""
     steps = [('ri-apf (all remedies off)', dict(REMEDIES_OFF)),
-             ('+ goal-aware repulsion', {'rotation_hysteresis': 0.0, 'safe_step': False}),
-             ('+ rotation hysteresis', {'safe_step': False}),
-             ('+ safe step (= ri-apf-plus)', {}),
+             ('+ goal-aware repulsion', {'rotation_hysteresis': 0.0, 'safe_step': False,
+                                         'escape': False}),
+             ('+ rotation hysteresis', {'safe_step': False, 'escape': False}),
+             ('+ safe step', {'safe_step_goal_relief': False, 'escape': False}),
+             ('+ safe step goal relief', {'escape': False}),
+             ('+ escape (= ri-apf-plus)', {}),
              ('ri-apf-plus - goal-aware repulsion', {'goal_repulsion_range': 0.0}),
              ('ri-apf-plus - rotation hysteresis', {'rotation_hysteresis': 0.0}),
-             ('ri-apf-plus - safe step', {'safe_step': False})]
+             ('ri-apf-plus - safe step', {'safe_step': False}),
+             ('ri-apf-plus - safe step goal relief', {'safe_step_goal_relief': False}),
+             ('ri-apf-plus - escape', {'escape': False})]
     return [(name, run_variant(o, seeds, workers=workers, scenario_name=scenario))
             for name, o in steps]
 
@@ -166,7 +177,7 @@ def cost(repeats: int) -> Dict[str, float]:
 def main(argv=None) -> int:
     """Command line; tables go to stdout (Markdown), or one JSON document with ``--json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('what', choices=('tune', 'ablation', 'cost'))
+    parser.add_argument('what', choices=('tune', 'tune-escape', 'ablation', 'cost'))
     parser.add_argument('--seeds', default=None)
     parser.add_argument('--workers', type=int, default=1)
     parser.add_argument('--scenario', default='random_dense')
@@ -177,8 +188,9 @@ def main(argv=None) -> int:
     if args.what == 'cost':
         data: Any = cost(args.repeats)
         text = '\n'.join(f'{k}: {v:.4g}' for k, v in data.items())
-    elif args.what == 'tune':
-        ranked = tune(seed_list(args.seeds or '100-109'), args.workers)
+    elif args.what in ('tune', 'tune-escape'):
+        ranked = tune(seed_list(args.seeds or '100-109'), args.workers,
+                      ESCAPE_GRID if args.what == 'tune-escape' else GRID)
         data = [{'overrides': o, **{k: v for k, v in r.items() if k != 'per_seed'}}
                 for o, r in ranked]
         text = HEADER + '\n' + '\n'.join(

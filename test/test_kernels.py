@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from ripf_nav.core.cycle import FastCycle
+from ripf_nav.core.escape import escape_scales
 from ripf_nav.core.params import DISTANCE_MODES, METHODS, PlannerParams, SIGMA_KINDS
 from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
 
@@ -63,7 +64,12 @@ def remedies(draw):
             'rotation_hysteresis': draw(st.sampled_from([0.0, 0.125, 0.5, 1.0])),
             'safe_step': draw(st.booleans()),
             'safe_step_clearance': draw(st.sampled_from([0.0, 0.125, 0.5])),
-            'safe_step_time': draw(st.sampled_from([0.25, 1.0]))}
+            'safe_step_time': draw(st.sampled_from([0.25, 1.0])),
+            'safe_step_goal_relief': draw(st.booleans()),
+            'escape': draw(st.booleans()),
+            'escape_progress_distance': draw(st.sampled_from([0.0625, 0.25, 1.0])),
+            'escape_progress_time': draw(st.sampled_from([0.25, 1.0])),
+            'escape_time': draw(st.sampled_from([0.25, 1.0, 2.0]))}
 
 
 @st.composite
@@ -110,7 +116,7 @@ def batches(draw, trigger=None):
     return params, robots, radii, dt
 
 
-def _batched(params, robots, radii, dt, states=None):
+def _batched(params, robots, radii, dt, states=None, now=None):
     n = len(robots)
     position = np.array([r[0] for r in robots])
     heading = np.array([r[1] for r in robots])
@@ -120,7 +126,7 @@ def _batched(params, robots, radii, dt, states=None):
         states = initial_state(params, (n,))._replace(
             previous_command=np.array([r[4] for r in robots]))
     return plan_cycle(states, position, heading, goal, centres,
-                      np.broadcast_to(radii, (n, len(radii))), params, dt)
+                      np.broadcast_to(radii, (n, len(radii))), params, dt, now)
 
 
 def _row(tree, i):
@@ -152,6 +158,7 @@ def assert_same_cycle(batched, scalar, state_b, state_s, params, heading, licenc
     assert bool(scalar.at_goal) == bool(batched.at_goal)
     assert np.array_equal(state_s.rotate_remaining, state_b.rotate_remaining)
     assert np.array_equal(state_s.filled, state_b.filled)
+    np.testing.assert_array_equal(state_s.escape, state_b.escape, err_msg='escape state')
     if not math.isclose(float(scalar.alpha), float(batched.alpha), rel_tol=RTOL, abs_tol=RTOL):
         # the only licence: D of (15) flipped on a near-tie of c
         assert licence, f'alpha {float(scalar.alpha)!r} vs {float(batched.alpha)!r} on a tie'
@@ -223,11 +230,14 @@ def test_ri_apf_plus_over_many_cycles(batch, moves):
     """
     Run ri-apf-plus with its remedies (each drawn on or off) over many cycles.
 
-    The hysteresis state D, the goal-aware repulsion and the safe step's free distance agree
-    cycle by cycle.
+    The hysteresis state D, the goal-aware repulsion, the safe step's free distance and the
+    escape (progress anchor, trigger, sides; a clock of a third of the progress timeout per
+    cycle, so robots that stall escape within the run) agree cycle by cycle.
     """
     params, robots, radii, dt = batch
     params = dataclasses.replace(params, method='ri-apf-plus')
+    timeout = escape_scales(params)[1]
+    tick = timeout / 3.0 if math.isfinite(timeout) else 1.0
     n = len(robots)
     state_b = initial_state(params, (n,))
     states_s = [initial_state(params) for _ in robots]
@@ -235,10 +245,11 @@ def test_ri_apf_plus_over_many_cycles(batch, moves):
     for cycle, move in enumerate(moves):
         moved = [(r[0] + np.array([move * i * cycle, move * cycle]),) + r[1:] for i, r in
                  enumerate(robots)]
-        state_b, batched = _batched(params, moved, radii, dt, state_b)
+        now = cycle * tick
+        state_b, batched = _batched(params, moved, radii, dt, state_b, now)
         for i, (position, heading, goal, centres, _) in enumerate(moved):
             states_s[i], scalar = scalars[i](states_s[i], position, heading, goal, centres,
-                                             radii, params, dt)
+                                             radii, params, dt, now)
             assert_same_cycle(_row(batched, i), scalar, _row(state_b, i), states_s[i], params,
                               heading)
 

@@ -18,7 +18,8 @@ from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
-OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False}
+OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False,
+       'escape': False}
 
 
 def test_goal_repulsion_factor_vanishes_at_the_goal_and_is_one_beyond_its_range():

@@ -435,7 +435,9 @@ class FastCycle:
         ax, ay, since, until, count = state.tolist()
         dx = px - ax
         dy = py - ay
-        if not since <= now or math.sqrt(dx * dx + dy * dy) >= distance:
+        if not since <= now:          # a new start (NaN) or the clock jumped back
+            ax, ay, since, until = px, py, now, -math.inf
+        elif math.sqrt(dx * dx + dy * dy) >= distance:
             ax, ay, since = px, py, now
         if now - since >= timeout and not now < until:
             number = abs(count) + 1.0

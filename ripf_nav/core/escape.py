@@ -91,7 +91,7 @@ def escape_update(state: np.ndarray, px: np.ndarray, py: np.ndarray, now: float,
     px, py
         ``(B,)`` positions [m].
     now
-        Time [s]; a time before the anchor's restarts the measure.
+        Time [s]; a time before the anchor's restarts the measure and ends the escape.
     params
         Planner parameters.
 
@@ -108,7 +108,9 @@ def escape_update(state: np.ndarray, px: np.ndarray, py: np.ndarray, now: float,
     dy = py - ay
     moved = np.sqrt(dx * dx + dy * dy)
     # progress.update_progress: move the anchor on progress, a new start or a clock jump
-    reset = ~(since <= now) | (moved >= distance)
+    back = ~(since <= now)        # a new start (NaN) or the clock jumped back
+    reset = back | (moved >= distance)
+    until = np.where(back, -np.inf, until)
     ax = np.where(reset, px, ax)
     ay = np.where(reset, py, ay)
     since = np.where(reset, now, since)
