@@ -77,10 +77,11 @@ def bench_setup(args: argparse.Namespace):
 
 def format_table(report: Dict[str, Any]) -> str:
     """Format one ``bench`` report as a table (ours beside the paper's where it has one)."""
+    from ripf_nav.core.montecarlo import BEYOND_LABEL, BEYOND_METHODS
     lines = [f"{report['scenario']}: {report['trials']} maps (seed {report['seed']}), "
              f"{report['model']} model, {report.get('wall_time_s', 0.0):.2f} s wall, "
              f"{report.get('workers', 1)} worker(s)",
-             f"{'method':<8}{'success':>8}{'collision':>10}{'timeout':>8}"
+             f"{'method':<12}{'success':>8}{'collision':>10}{'timeout':>8}"
              f"{'(near goal)':>12}   {'path length of successes [m]':<30}"
              f"{'paper: success':>15}  {'paper path length [m]':<22}"]
     for row in report['results']:
@@ -94,9 +95,11 @@ def format_table(report: Dict[str, Any]) -> str:
         if paper:
             theirs = (f"{paper['success']:>15}  {paper['path_length_mean_m']:.2f} +- "
                       f"{paper['path_length_std_m']:.2f}")
+        elif row['method'] in BEYOND_METHODS:
+            theirs = f"{'-':>15}  - ({BEYOND_LABEL})"
         else:
             theirs = f"{'-':>15}  -"
-        lines.append(f"{row['method']:<8}{row['success']:>8}{row['collision']:>10}"
+        lines.append(f"{row['method']:<12}{row['success']:>8}{row['collision']:>10}"
                      f"{row['timeout']:>8}{row['timeout_near_goal']:>12}   {ours:<30}{theirs}")
     lines.append('mean +- sample std (ddof = 1) over successful runs; "near goal": timeouts '
                  'ending within d* of the goal (GNRON)')

@@ -45,6 +45,10 @@ from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, segment_e
 #: Progress callback: called with the number of control cycles just advanced (per batch).
 Progress = Callable[[int], None]
 
+#: Methods that are ours, not the paper's, and the mark they carry beside its numbers.
+BEYOND_METHODS = ('ri-apf-plus',)
+BEYOND_LABEL = 'ours, beyond the paper'
+
 #: Table 2 of the paper (random dense map, 100 trials): successes and path length of successes.
 PAPER_TABLE2: Dict[str, Dict[str, float]] = {
     'tapf': {'success': 30, 'path_length_mean_m': 149.42, 'path_length_std_m': 4.91},

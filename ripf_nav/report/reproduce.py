@@ -13,6 +13,8 @@ Entry point :func:`run_reproduction` (``ripf-nav reproduce``) writes into one fo
   models;
 * ``fig10_forces.png``: attraction and per-obstacle repulsion along each Fig. 9 run
   (these three from :mod:`ripf_nav.report.figures`);
+* ``beyond_the_paper`` in the JSON: ``ri-apf-plus`` (ours, not the paper's) on Table 2's maps
+  and the fixed map, printed beside the paper's methods (:mod:`ripf_nav.report.beyond`);
 * ``sensitivity.png`` and ``sensitivity`` in the JSON: one [OURS] choice varied at a time;
 * ``scenarios/*.yaml``: the modified random maps, so every row can be rerun with
   ``ripf-nav bench --scenario FILE`` (:mod:`ripf_nav.report.sensitivity`).
@@ -34,6 +36,7 @@ from typing import Any, Dict, List
 import numpy as np
 from ripf_nav.core.montecarlo import machine_info, PAPER_TABLE2
 from ripf_nav.io.scenarios import load_scenario
+from ripf_nav.report.beyond import beyond_the_paper
 from ripf_nav.report.figures import (encounter_times, fig3_fields, fig3_trajectories,
                                      fixed_map_runs, plot_fig10, plot_fig3, plot_fig9)
 from ripf_nav.report.sensitivity import (Log, plot_sensitivity, run_sensitivity,
@@ -114,6 +117,7 @@ def run_reproduction(out: Path, trials: int = 100, seeds: int = 5, workers: int 
             f"{row['path_length_std_m']}; {seeds} seeds: {agg['success_t95']['mean']:.1f} "
             f"{agg['success_t95']['ci95']}")
     figures = {'table2': str(plot_table2(out / 'table2.png', table2))}
+    beyond = beyond_the_paper(base, trials, seeds, workers, log, progress_factory)
 
     log('Fig. 3: fields for start (0, 0), goal (4, 4), obstacle (2, 2)')
     fig3_runs = fig3_trajectories()
@@ -145,6 +149,7 @@ def run_reproduction(out: Path, trials: int = 100, seeds: int = 5, workers: int 
                      'pooled trials (success_pooled.wilson95); path length: Student-t 95 % over '
                      'the per-seed means of the successes',
         'table2': table2,
+        'beyond_the_paper': beyond,
         'fig3': {method: dict(run) for method, run in fig3_runs.items()},
         'fig9': dict(fixed['runs']),
         'fig12_timeline_s': timeline,
