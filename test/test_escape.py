@@ -127,3 +127,29 @@ def test_paper_methods_ignore_the_escape():
         state, _ = FastCycle()(state, np.zeros(2), 0.0, np.array([3.0, 0.0]),
                                np.array([[1.5, 0.0]]), np.array([0.2]), params, now=now)
     np.testing.assert_array_equal(state.escape, initial_escape())
+
+
+def test_the_node_session_escapes_on_its_clock():
+    """
+    The node's session (FastCycle on receipt time): a robot held still between two discs.
+
+    Symmetric scene, so F has no side component until the escape starts, one progress timeout
+    (d* / v_max = 1 / 0.22 s) after the goal; then F gains perp(F'_att) (s = +1).
+    """
+    from ripf_nav.core.session import NavigationSession, Pose2D
+    params = PlannerParams(method='ri-apf-plus', d_safe=1.0, progress_timeout=100.0)
+    session = NavigationSession(params)
+    assert session.set_obstacles(np.array([[1.0, 0.6], [1.0, -0.6]]), np.array([0.2, 0.2])) \
+        is None
+    assert session.set_goal(4.0, 0.0, 'world', 0.0) is None
+    timeout = escape_scales(params)[1]
+    side = []
+    for k in range(80):
+        t = 0.1 * k
+        session.on_pose(Pose2D(0.0, 0.0, 0.0, t), 'world', t)
+        side.append((t, float(session.last_cycle.force[1])))
+    before = [f for t, f in side if t < timeout - 1e-9]
+    after = [f for t, f in side if timeout + 1e-9 < t]
+    assert before and all(f == 0.0 for f in before), before
+    assert after and all(f > 0.0 for f in after), after
+    assert session.planner_state.escape[4] == 1.0

@@ -241,9 +241,10 @@ class NavigationSession:
             self._enter(NAVIGATING, 'pose resumed')
             self.progress = None                  # no command while stale: measure anew
         centres, radii, guard_centres, guard_radii = self._obstacles((x, y), yaw, now)
-        # dt None: the cycle does not slew; the session does, from what was published
+        # dt None: the cycle does not slew; the session does, from what was published; now
+        # is the ri-apf-plus escape's clock (receipt time, as the progress measure's)
         self.planner_state, cycle = self.cycle(
-            self.planner_state, (x, y), yaw, self.goal, centres, radii, params)
+            self.planner_state, (x, y), yaw, self.goal, centres, radii, params, now=now)
         self.last_cycle = cycle
         if bool(cycle.at_goal):
             self.goal = None
