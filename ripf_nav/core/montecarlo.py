@@ -34,8 +34,8 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tu
 
 import numpy as np
 
-from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.escape import cycle_time, escape_update, initial_escape
+from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
                                    stall_trigger, velocity_command)
 from ripf_nav.core.scenarios import Scenario

@@ -22,8 +22,8 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
 
-from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.escape import cycle_time
+from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.world import World, WorldBatch
 
