@@ -14,9 +14,9 @@ for the escape's progress time and duration (units of d* / v_max) with the rest 
 ``ablation`` reports, on the reported seeds (0-4), ri-apf, each remedy added in turn, and the
 full set with each remedy removed: successes (mean and 95 % t-interval over seeds),
 collisions, timeouts, path length of the successes, and the maps where no path exists (the
-goal disc inside an obstacle disc plus the robot radius) counted apart.  ``cost`` times Table 2 with and without ri-apf-plus in one
-batch and the scalar kernel's cycle of ri-apf-plus and ri-apf at 30 obstacles, each beside its
-yardstick in the same run.
+goal disc inside an obstacle disc plus the robot radius) counted apart.  ``cost`` times
+Table 2 with and without ri-apf-plus in one batch and the scalar kernel's cycle of ri-apf-plus
+and ri-apf at 30 obstacles, each beside its yardstick in the same run.
 """
 
 from __future__ import annotations
