@@ -55,3 +55,9 @@ ripf_planner:
     # moving obstacles: velocities from the obstacles markers' ns/id tracks
     moving_obstacles: static
     prediction_horizon: 2.0
+    # ri-apf-plus escape (issue 12): d* and d* / v_max units
+    escape: true
+    escape_progress_distance: 0.25
+    escape_progress_time: 1.0
+    escape_time: 1.0
+    safe_step_goal_relief: true
