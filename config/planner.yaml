@@ -58,6 +58,6 @@ ripf_planner:
     # ri-apf-plus escape (issue 12): d* and d* / v_max units
     escape: true
     escape_progress_distance: 0.25
-    escape_progress_time: 1.0
-    escape_time: 1.0
+    escape_progress_time: 0.5
+    escape_time: 0.5
     safe_step_goal_relief: true

@@ -29,8 +29,8 @@ def test_scales_follow_d_safe_and_v_max():
     node = PlannerParams(method='ri-apf-plus')
     table1 = effective_params(load_scenario('random_dense'), None,
                               {'method': 'ri-apf-plus'})[0]
-    assert escape_scales(node) == pytest.approx((0.25, 1.0 / 0.22, 1.0 / 0.22))
-    assert escape_scales(table1) == pytest.approx((5.0, 20.0, 20.0))
+    assert escape_scales(node) == pytest.approx((0.25, 0.5 / 0.22, 0.5 / 0.22))
+    assert escape_scales(table1) == pytest.approx((5.0, 10.0, 10.0))
     assert escape_scales(dataclasses.replace(node, v_max=0.0))[1] == np.inf
 
 
@@ -134,7 +134,7 @@ def test_the_node_session_escapes_on_its_clock():
     The node's session (FastCycle on receipt time): a robot held still between two discs.
 
     Symmetric scene, so F has no side component until the escape starts, one progress timeout
-    (d* / v_max = 1 / 0.22 s) after the goal; then F gains perp(F'_att) (s = +1).
+    (0.5 d* / v_max = 0.5 / 0.22 s) after the goal; then F gains perp(F'_att) (s = +1).
     """
     from ripf_nav.core.session import NavigationSession, Pose2D
     params = PlannerParams(method='ri-apf-plus', d_safe=1.0, progress_timeout=100.0)
@@ -142,9 +142,9 @@ def test_the_node_session_escapes_on_its_clock():
     assert session.set_obstacles(np.array([[1.0, 0.6], [1.0, -0.6]]), np.array([0.2, 0.2])) \
         is None
     assert session.set_goal(4.0, 0.0, 'world', 0.0) is None
-    timeout = escape_scales(params)[1]
+    _, timeout, duration = escape_scales(params)
     side = []
-    for k in range(80):
+    for k in range(int((timeout + duration) / 0.1)):    # up to the end of the first escape
         t = 0.1 * k
         session.on_pose(Pose2D(0.0, 0.0, 0.0, t), 'world', t)
         side.append((t, float(session.last_cycle.force[1])))

@@ -162,10 +162,10 @@ class PlannerParams:
                              "escape, sides alternate); needs the caller's clock")
     escape_progress_distance: float = parameter(0.25, 'ri-apf-plus escape: progress means '
                                                 'moving this many d*', 'd*', 1e-6, 100.0)
-    escape_progress_time: float = parameter(1.0, 'ri-apf-plus escape: stuck after this long '
+    escape_progress_time: float = parameter(0.5, 'ri-apf-plus escape: stuck after this long '
                                             'without progress, in units of d* / v_max',
                                             'd*/v_max', 1e-6, 1e4)
-    escape_time: float = parameter(1.0, 'ri-apf-plus escape: the first escape lasts this '
+    escape_time: float = parameter(0.5, 'ri-apf-plus escape: the first escape lasts this '
                                    'long (the n-th n times as long), in units of d* / v_max',
                                    'd*/v_max', 1e-6, 1e4)
     safe_step_goal_relief: bool = parameter(True, 'ri-apf-plus safe step: within d* of the '
