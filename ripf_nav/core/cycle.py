@@ -437,9 +437,9 @@ class FastCycle:
         dy = py - ay
         if not since <= now:          # a new start (NaN) or the clock jumped back
             ax, ay, since, until = px, py, now, -math.inf
-        elif math.sqrt(dx * dx + dy * dy) >= distance:
+        elif dx * dx + dy * dy >= distance * distance:
             ax, ay, since = px, py, now
-        if now - since >= timeout and not now < until:
+        if now - since >= timeout and until <= now:
             number = abs(count) + 1.0
             count = number if number % 2.0 == 1.0 else -number
             until = now + duration * abs(count)

@@ -28,7 +28,7 @@ escape count n s.  :func:`escape_update` is the batched form; ``FastCycle`` has 
 from __future__ import annotations
 
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -102,19 +102,37 @@ def escape_update(state: np.ndarray, px: np.ndarray, py: np.ndarray, now: float,
         escaping).
 
     """
-    distance, timeout, duration = escape_scales(params)
-    ax, ay, since, until, count = (state[:, i] for i in range(ESCAPE_FIELDS))
+    columns, sign = escape_columns(tuple(state[:, i] for i in range(ESCAPE_FIELDS)), px, py,
+                                   now, escape_scales(params))
+    return np.stack(columns, -1), (np.zeros(px.shape) if sign is None else sign)
+
+
+def escape_columns(columns: Tuple[np.ndarray, ...], px: np.ndarray, py: np.ndarray,
+                   now: float, scales: Tuple[float, float, float]
+                   ) -> Tuple[Tuple[np.ndarray, ...], Optional[np.ndarray]]:
+    """
+    :func:`escape_update` on the state's five columns (the Monte-Carlo loop keeps them apart).
+
+    ``scales`` is :func:`escape_scales`; returns the new columns and the sign, None when no
+    robot escapes this cycle.  Progress is ``|p - anchor|^2 >= distance^2``, as in
+    ``FastCycle``.
+    """
+    distance, timeout, duration = scales
+    ax, ay, since, until, count = columns
     dx = px - ax
     dy = py - ay
-    moved = np.sqrt(dx * dx + dy * dy)
-    # progress.update_progress: move the anchor on progress, a new start or a clock jump
+    moved2 = dx * dx
+    moved2 += dy * dy
+    reset = moved2 >= distance * distance
     back = ~(since <= now)        # a new start (NaN) or the clock jumped back
-    reset = back | (moved >= distance)
-    until = np.where(back, -np.inf, until)
-    ax = np.where(reset, px, ax)
-    ay = np.where(reset, py, ay)
-    since = np.where(reset, now, since)
-    stuck = (now - since >= timeout) & ~(now < until)
+    if back.any():
+        reset |= back
+        until = np.where(back, -np.inf, until)
+    if reset.any():
+        ax = np.where(reset, px, ax)
+        ay = np.where(reset, py, ay)
+        since = np.where(reset, now, since)
+    stuck = (now - since >= timeout) & (until <= now)
     if stuck.any():
         number = np.abs(count) + 1.0
         count = np.where(stuck, np.where(np.mod(number, 2.0) == 1.0, number, -number), count)
@@ -122,5 +140,6 @@ def escape_update(state: np.ndarray, px: np.ndarray, py: np.ndarray, now: float,
         ax = np.where(stuck, px, ax)
         ay = np.where(stuck, py, ay)
         since = np.where(stuck, now, since)
-    sign = np.where(now < until, np.sign(count), 0.0)
-    return np.stack([ax, ay, since, until, count], -1), sign
+    escaping = until > now
+    sign = np.where(escaping, np.sign(count), 0.0) if escaping.any() else None
+    return (ax, ay, since, until, count), sign

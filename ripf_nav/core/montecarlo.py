@@ -34,7 +34,7 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tu
 
 import numpy as np
 
-from ripf_nav.core.escape import cycle_time, escape_update, initial_escape
+from ripf_nav.core.escape import cycle_time, escape_columns, escape_scales, initial_escape
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
                                    stall_trigger, velocity_command)
@@ -198,7 +198,8 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     remaining = np.zeros(active.size, dtype=np.int64)
     # ri-apf-plus escape on the clock of simulate (cycle k at k tau, k from 0)
     escaping = bool(plus.any()) and base.escape
-    escape = initial_escape((active.size,))
+    escape = tuple(initial_escape((active.size,)).T.copy())
+    scales = escape_scales(base)
     tau = cycle_time(base, sim)
     slew_dt = None if point else sim.dt
     pairs = None
@@ -226,8 +227,9 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
             ring_y[:, slot] = py
         sign = None
         if escaping:
-            escape, sign = escape_update(escape, px, py, (cycle - 1) * tau, base)
-            sign = np.where(plu, sign, 0.0)
+            escape, sign = escape_columns(escape, px, py, (cycle - 1) * tau, scales)
+            if sign is not None and not plu.all():
+                sign = np.where(plu, sign, 0.0)
         f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
                            direction if hysteresis else None, sign)
         if hysteresis:
@@ -305,7 +307,8 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         px, py, heading = new_x[keep], new_y[keep], new_heading[keep]
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
-        plu, direction, escape = plu[keep], direction[keep], escape[keep]
+        plu, direction = plu[keep], direction[keep]
+        escape = tuple(column[keep] for column in escape)
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]
