@@ -192,7 +192,7 @@ class PlannerParams:
 
     @property
     def plus(self) -> bool:
-        """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step)."""
+        """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step, escape)."""
         return self.method == 'ri-apf-plus'
 
 

@@ -14,8 +14,9 @@ holds them to 1e-12 of each other.  This one serves :func:`plan_cycle` (``ripf-n
 * x and y are separate arrays and the rotation (13)-(16) runs only for the robots it acts on,
   which keeps the numpy call count low.
 
-State that persists between cycles (the stall detector of Algorithm 1 and the previous command
-for the optional slew limit) is explicit in :class:`PlannerState`; nothing here reads a clock.
+State that persists between cycles (the stall detector of Algorithm 1, the previous command
+for the optional slew limit, the ri-apf-plus hysteresis and escape) is explicit in
+:class:`PlannerState`; nothing here reads a clock (the escape's time is the caller's ``now``).
 
 The module is over 400 lines because it is the one batched kernel: every method's equations,
 the pair layouts and the ri-apf-plus remedies live together so that no second copy exists.
