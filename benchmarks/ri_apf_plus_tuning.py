@@ -165,8 +165,9 @@ def cost(repeats: int) -> Dict[str, float]:
         best = np.inf
         for _ in range(repeats):
             t0 = time.perf_counter()
-            for p in points:
-                state, _ = cycle(state, p, 0.0, (100.0, 100.0), centres, radii, params)
+            for k, p in enumerate(points):     # now: the escape's clock, 0.1 s a cycle
+                state, _ = cycle(state, p, 0.0, (100.0, 100.0), centres, radii, params,
+                                 now=0.1 * k)
             best = min(best, time.perf_counter() - t0)
         out[f'scalar_cycle_{method}_us'] = best / len(points) * 1e6
     out['table2_ratio'] = out['table2_with_plus_s'] / out['table2_paper_s']
