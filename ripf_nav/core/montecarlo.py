@@ -34,6 +34,7 @@ from typing import Any, Callable, Dict, List, NamedTuple, Optional, Sequence, Tu
 
 import numpy as np
 
+from ripf_nav.core.escape import cycle_time, escape_columns, escape_scales, initial_escape
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
                                    stall_trigger, velocity_command)
@@ -43,6 +44,10 @@ from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, segment_e
 
 #: Progress callback: called with the number of control cycles just advanced (per batch).
 Progress = Callable[[int], None]
+
+#: Methods that are ours, not the paper's, and the mark they carry beside its numbers.
+BEYOND_METHODS = ('ri-apf-plus',)
+BEYOND_LABEL = 'ours, beyond the paper'
 
 #: Table 2 of the paper (random dense map, 100 trials): successes and path length of successes.
 PAPER_TABLE2: Dict[str, Dict[str, float]] = {
@@ -191,6 +196,11 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     ring_x = np.zeros((active.size, window)) if stall else None
     ring_y = np.zeros((active.size, window)) if stall else None
     remaining = np.zeros(active.size, dtype=np.int64)
+    # ri-apf-plus escape on the clock of simulate (cycle k at k tau, k from 0)
+    escaping = bool(plus.any()) and base.escape
+    escape = tuple(initial_escape((active.size,)).T.copy())
+    scales = escape_scales(base)
+    tau = cycle_time(base, sim)
     slew_dt = None if point else sim.dt
     pairs = None
     built = 0
@@ -215,8 +225,13 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                                                cycle - 1 >= window, remaining, base)
             ring_x[:, slot] = px
             ring_y[:, slot] = py
+        sign = None
+        if escaping:
+            escape, sign = escape_columns(escape, px, py, (cycle - 1) * tau, scales)
+            if sign is not None and not plu.all():
+                sign = np.where(plu, sign, 0.0)
         f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
-                           direction if hysteresis else None)
+                           direction if hysteresis else None, sign)
         if hysteresis:
             direction = f.direction if f.direction is not None else np.zeros(size)
         force_x, force_y, centre_distance = f.force_x, f.force_y, f.centre_distance
@@ -293,6 +308,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
         plu, direction = plu[keep], direction[keep]
+        escape = tuple(column[keep] for column in escape)
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]

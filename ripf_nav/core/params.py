@@ -157,6 +157,23 @@ class PlannerParams:
                                       choices=MOVING_OBSTACLE_MODES)
     prediction_horizon: float = parameter(2.0, 'moving_obstacles=predict: largest look-ahead '
                                           'of the closest approach', 's', 0.0, 60.0)
+    # ri-apf-plus escape (issue 12)
+    escape: bool = parameter(True, 'ri-apf-plus escape: once stuck (moved less than '
+                             'escape_progress_distance in escape_progress_time), add the '
+                             'rotated attraction turned by +-90 deg for escape_time n (n-th '
+                             "escape, sides alternate); needs the caller's clock")
+    escape_progress_distance: float = parameter(0.25, 'ri-apf-plus escape: progress means '
+                                                'moving this many d*', 'd*', 1e-6, 100.0)
+    escape_progress_time: float = parameter(0.5, 'ri-apf-plus escape: stuck after this long '
+                                            'without progress, in units of d* / v_max',
+                                            'd*/v_max', 1e-6, 1e4)
+    escape_time: float = parameter(0.5, 'ri-apf-plus escape: the first escape lasts this '
+                                   'long (the n-th n times as long), in units of d* / v_max',
+                                   'd*/v_max', 1e-6, 1e4)
+    safe_step_goal_relief: bool = parameter(True, 'ri-apf-plus safe step: within d* of the '
+                                            'goal the clearance shrinks as d / d* (d the '
+                                            'goal distance), so a goal near an obstacle '
+                                            'stays reachable; the disc itself stays closed')
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -177,7 +194,7 @@ class PlannerParams:
 
     @property
     def plus(self) -> bool:
-        """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step)."""
+        """Whether the ri-apf-plus remedies act (goal repulsion, hysteresis, safe step, escape)."""
         return self.method == 'ri-apf-plus'
 
 

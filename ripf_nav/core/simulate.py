@@ -35,6 +35,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from ripf_nav.core.escape import cycle_time
 from ripf_nav.core.guard import clearance_guard_batch, goal_approach_limit_batch
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.perception import nearest_in_cluster
@@ -183,12 +184,14 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
     trace: Dict[str, List[np.ndarray]] = {'position': [pose[:, :2].copy()], 'yaw': [],
                                           'command': [], 'attractive': [], 'repulsive': [],
                                           'alpha': []}
-    for _ in range(sim.max_cycles):
+    tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
+    for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
             break
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
-                                  params, dt=sim.dt if sim.model != 'point' else None)
+                                  params, dt=sim.dt if sim.model != 'point' else None,
+                                  now=k * tau)
         new_pose = move(pose, cycle, sim)
         step = new_pose[:, :2] - pose[:, :2]
 
@@ -259,6 +262,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                                           'alpha': [], 'obstacles': [now]}
     observer = MarkerObserver(world) if sensor is None else None
     speed = np.zeros(trials)            # the last command's v, for the robot's velocity
+    tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
     for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
@@ -283,7 +287,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
             guard_centres, guard_radii = (world.planner_obstacles(seen, pose[:, :2])
                                           if sensor is None else (seen, radii))
         state, cycle = plan_cycle(state, pose[:, :2], pose[:, 2], goal, centres, radii,
-                                  params, dt=sim.dt if sim.model != 'point' else None)
+                                  params, dt=sim.dt if sim.model != 'point' else None,
+                                  now=k * tau)
         if sim.model != 'point':
             cycle = _guarded(cycle, pose, goal, centres, radii, guard_centres, guard_radii,
                              params)
