@@ -68,6 +68,9 @@ MARKER_PERIOD = 0.5        #: minimum interval between marker / path messages [s
 PATH_LENGTH = 1000         #: poses kept in ~/path (the oldest are dropped)
 PATH_SPACING = 0.01        #: a pose joins ~/path after the robot moved this far [m]
 REJECTION_LOG_PERIOD = 1.0  #: each kind of rejected input is logged at most this often [s]
+#: [s] an obstacles list of unchanged length is logged at most this often (moving obstacles
+#: arrive at 10 Hz; a static list once, a benchmark's once a second, each logged)
+OBSTACLES_LOG_PERIOD = 0.5
 REJECTION_KINDS_KEPT = 64   #: kinds remembered for that; more start the memory over
 LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WARN,
           STUCK: DiagnosticStatus.WARN, INVALID_INPUT: DiagnosticStatus.ERROR}
@@ -116,7 +119,7 @@ class PlannerNode(Node):
         self.last_marker_time = -1e9
         self.warned_type_mismatch = False
         self.rejections_logged: dict = {}     # kind of rejection -> monotonic time logged
-        self.obstacles_logged = False          # the first obstacles list is logged
+        self.obstacles_logged = -math.inf      # monotonic time the last list was logged
         self.last_state = self.session.state
         # any backward jump (1 ns) and ROS time switching on or off; forward jumps only age
         # the pose, which the watchdog handles
@@ -196,8 +199,9 @@ class PlannerNode(Node):
             return
         for event in self.session.track_events:
             self.reject(f'obstacles: {event}', kind='track event')
-        if len(radii) != count or not self.obstacles_logged:    # not every 10 Hz update
-            self.obstacles_logged = True
+        now = time.monotonic()
+        if len(radii) != count or now - self.obstacles_logged >= OBSTACLES_LOG_PERIOD:
+            self.obstacles_logged = now              # 10 Hz moving obstacles: not each list
             self.get_logger().info(f'{len(radii)} obstacles')
 
     def on_scan(self, msg: LaserScan) -> None:
