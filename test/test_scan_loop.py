@@ -58,7 +58,7 @@ def min_clearance(poses, lists):
 @pytest.mark.parametrize('scenario', ['fixed_local_minima', 'crossing'])
 def test_scan_only_planner_reaches_the_goal_without_collision(tmp_path, scenario):
     result = run_cli('demo', '--scenario', scenario, '--obstacles', 'scan', '--out',
-                     tmp_path / 'demo', '--speed', '2', '--json', timeout=400)
+                     tmp_path / 'demo', '--speed', '3', '--json', timeout=400)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads(result.stdout)
     assert report['outcome'] == 'success', report

@@ -258,9 +258,12 @@ class SimRobotNode(Node):
         if now < self.scan_start + turn:
             return
         track = np.array(self.history)
+        # a static world needs no per-beam positions (and lets the ray cast cull by range)
+        centres = (self.centres_at if self.world.moving
+                   else self.centres_at(np.array([self.scan_start]))[0])
         scan = simulate_scan(
             self.scan_start, lambda times: poses_at(times, track[:, 0], track[:, 1:], turn),
-            self.centres_at, np.concatenate([self.radii, np.full(len(self.peers), ROBOT_RADIUS)]),
+            centres, np.concatenate([self.radii, np.full(len(self.peers), ROBOT_RADIUS)]),
             self.walls, self.lidar, self.scan_rng)
         self.scan_pub.publish(conversions.scan_to_msg(scan, self.params.scan_frame_id))
         self.scan_start += turn
