@@ -111,3 +111,34 @@ def test_the_session_tracks_markers_and_steers_by_the_prediction():
     # static: the person (1.08 m away) is outside d* = 1 m; predict: it will cross 0.7 m ahead
     assert runs['static'] == (0.22, 0.0) or abs(runs['static'][1]) < 1e-9
     assert abs(runs['predict'][1]) > 0.1
+
+
+def test_scan_clusters_are_tracked_and_predict_moves_them():
+    """A person seen only by the LiDAR: its cluster's track gives predict a velocity."""
+    from ripf_nav.core.lidar import LidarParams, simulate_scan
+    rng = np.random.default_rng(4)
+    lidar = LidarParams()
+
+    def person(times):                      # walks down across the robot's path at 0.7 m/s
+        times = np.asarray(times, float)
+        return np.stack([np.full_like(times, 2.0), 3.5 - 0.7 * (times - 100.0)], axis=1)[:, None]
+
+    runs = {}
+    for mode in ('static', 'predict'):
+        session = NavigationSession(PlannerParams(use_scan=True, moving_obstacles=mode))
+        assert session.set_goal(5.0, 2.0, 'world', 99.0) is None
+        t = 99.0
+        while t < 101.45:                   # poses at 100 Hz, scans at 5 Hz once swept
+            session.on_pose(Pose2D(1.0, 2.0, 0.0, t), 'world', t)
+            if t >= 100.2 and abs((t - 100.0) / 0.2 - round((t - 100.0) / 0.2)) < 1e-6:
+                scan = simulate_scan(t - 0.2, np.array([1.0, 2.0, 0.0]), person,
+                                     np.array([0.25]), np.zeros((0, 4)), lidar, rng)
+                assert session.on_scan(scan, 'base_scan', t) is None
+            t = round(t + 0.01, 6)
+        assert session.diagnostics(t)['tracked_obstacles'] >= 1
+        runs[mode] = session._obstacles((1.0, 2.0), 0.0, t)
+    static_centre, predict_centre = runs['static'][0][0], runs['predict'][0][0]
+    # the scan circle sits at the person's side (the robot's left); predict moves it down
+    assert static_centre[1] > 2.3
+    assert predict_centre[1] < static_centre[1] - 0.1
+    assert len(runs['predict'][2]) > len(runs['static'][2])    # the guard sees both

@@ -120,7 +120,7 @@ def test_a_scanned_obstacle_steers_like_the_same_obstacle_known():
     diagnostics = scanned.diagnostics(10.3)
     assert diagnostics['scan_obstacles'] >= 1
     assert diagnostics['scan_age_s'] == pytest.approx(0.3)
-    assert diagnostics['tracked_obstacles'] == 0
+    assert diagnostics['tracked_obstacles'] == len(set(scanned.scan_cluster))   # one track each
     centres, radii, _ = scanned.scan_circles(10.3)
     nearest = np.argmin(np.hypot(*(centres - OBSTACLE[0]).T))
     assert np.hypot(*(centres[nearest] - OBSTACLE[0])) < 0.05   # the obstacle, in world

@@ -32,12 +32,15 @@ import numpy as np
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.perception import nearest_in_cluster
 from ripf_nav.core.prediction import closest_approach
-from ripf_nav.core.tracks import TrackParams, TrackTable, update_tracks, velocities_at
+from ripf_nav.core.tracks import (track_circles, TrackParams, TrackTable, update_tracks,
+                                  velocities_at)
 
 #: Marker namespaces starting with this are chains (one per namespace): a wall's circles.
 CHAIN_PREFIX = 'wall'
 #: Track filter of the known obstacles (markers at 10 Hz; see ripf_nav.core.tracks).
 MARKER_TRACKS = TrackParams()
+#: Track filter of scan clusters (5 Hz, noisier: still posts read 0 m/s).
+SCAN_TRACKS = TrackParams.for_scans()
 
 
 @dataclass(frozen=True)
@@ -131,3 +134,45 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
                                      known.cluster, params.distance_mode)
         return cycle_centres[nearest], radii[nearest], guard_centres, guard_radii
     return cycle_centres, radii, guard_centres, guard_radii
+
+
+def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
+                        cluster: np.ndarray) -> Tuple[TrackTable, Tuple[str, ...]]:
+    """
+    Track one scan's clusters between scans; return the tracks and each circle's track key.
+
+    Each cluster is tracked by its mean centre at ``seen_at`` (the sweep's middle) with
+    :func:`ripf_nav.core.tracks.track_circles` and :data:`SCAN_TRACKS`: a cluster keeps its
+    track only where the association with the previous scan's is unambiguous, otherwise it
+    starts a new one at zero velocity.  Used by the node's session and by the offline models'
+    scan sensor alike.
+    """
+    names, inverse = np.unique(np.asarray(cluster), return_inverse=True)
+    means = np.zeros((len(names), 2))
+    np.add.at(means, inverse, np.asarray(centres, float).reshape(-1, 2))
+    means /= np.maximum(np.bincount(inverse, minlength=len(names)), 1)[:, None]
+    tracks, keys, _, _ = track_circles(tracks, seen_at, means, SCAN_TRACKS)
+    return tracks, tuple(keys[i] for i in inverse)
+
+
+def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float,
+                         centres: np.ndarray, position: Tuple[float, float],
+                         robot_velocity: Tuple[float, float], now: float,
+                         params: PlannerParams) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return scan circles for the cycle and the guard under ``predict``: ``(placed, seen)``.
+
+    ``seen`` moves each circle on from ``seen_at`` to ``now`` with its cluster's velocity
+    (at most ``prediction_horizon``), ``placed`` is its point of closest approach as for the
+    known obstacles; with ``static`` or zero velocities both are ``centres``.
+    """
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    if params.moving_obstacles != 'predict' or not len(centres):
+        return centres, centres
+    velocity = velocities_at(tracks, now, SCAN_TRACKS, keys)
+    if not np.any(velocity):
+        return centres, centres
+    seen = centres + velocity * min(max(now - seen_at, 0.0), params.prediction_horizon)
+    placed, _ = closest_approach(np.asarray(position, float), np.asarray(robot_velocity, float),
+                                 seen, velocity, params.prediction_horizon)
+    return placed, seen

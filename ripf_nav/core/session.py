@@ -41,11 +41,13 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 from ripf_nav.core.cycle import _limit_slew as limit_slew_floats, FastCycle
 from ripf_nav.core.guard import clearance_guard, goal_approach_limit
-from ripf_nav.core.obstacles import KnownObstacles, obstacle_view, update_known
+from ripf_nav.core.obstacles import (KnownObstacles, obstacle_view, predict_scan_circles,
+                                     track_scan_clusters, update_known)
 from ripf_nav.core.params import PlannerParams, scan_params
 from ripf_nav.core.perception import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planner import CycleResult, initial_state
 from ripf_nav.core.progress import Progress, start_progress, update_progress
+from ripf_nav.core.tracks import TrackTable
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
@@ -119,6 +121,9 @@ class NavigationSession:
         self.scan_radii = np.zeros(0)
         self.scan_cluster = np.zeros(0, np.int64)
         self.scan_stamp: Optional[float] = None    # of the scan whose circles are kept
+        self.scan_seen_at = 0.0                    # its mid-sweep time: the clusters' tracks
+        self.scan_tracks = TrackTable.empty()
+        self.scan_keys: Tuple[str, ...] = ()       # the track of each kept scan circle
         self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
 
     # ------------------------------------------------------------------ inputs
@@ -294,6 +299,10 @@ class NavigationSession:
             centres, radii, cluster = centres[new], radii[new], cluster[new]
         self.scan_centres, self.scan_radii, self.scan_cluster = centres, radii, cluster
         self.scan_stamp = seen.stamp
+        sweep = scan.scan_time if math.isfinite(scan.scan_time) and scan.scan_time > 0 else 0.0
+        self.scan_seen_at = seen.stamp + 0.5 * sweep
+        self.scan_tracks, self.scan_keys = track_scan_clusters(
+            self.scan_tracks, self.scan_seen_at, centres, cluster)
         return None
 
     def scan_circles(self, now: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -362,7 +371,7 @@ class NavigationSession:
             'scan_obstacles': len(self.scan_circles(now)[1]),
             'scan_age_s': float('inf') if self.scan_stamp is None else
             float(now - self.scan_stamp),
-            'tracked_obstacles': len(self.known.tracks),
+            'tracked_obstacles': len(self.known.tracks) + len(set(self.scan_keys)),
             **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
         }
 
@@ -402,8 +411,8 @@ class NavigationSession:
         cluster (a chain repels like one surface); the guard takes every circle.
         """
         speed = self.last_command[0]
-        known = obstacle_view(self.known, position, (speed * math.cos(yaw), speed * math.sin(yaw)),
-                              now, self.params)
+        velocity = (speed * math.cos(yaw), speed * math.sin(yaw))
+        known = obstacle_view(self.known, position, velocity, now, self.params)
         if self.scan_stamp is None or not self.params.use_scan:     # the paper's path
             return known
         centres, radii, cluster = self.scan_circles(now)
@@ -411,9 +420,16 @@ class NavigationSession:
             return known
         nearest = nearest_in_cluster(np.asarray(position, float), centres, radii, cluster,
                                      self.params.distance_mode)
-        return (np.concatenate([known[0], centres[nearest]]),
-                np.concatenate([known[1], radii[nearest]]),
-                np.concatenate([known[2], centres]), np.concatenate([known[3], radii]))
+        placed, seen = predict_scan_circles(
+            self.scan_tracks, [self.scan_keys[i] for i in nearest], self.scan_seen_at,
+            centres[nearest], position, velocity, now, self.params)
+        guard_centres, guard_radii = centres, radii
+        if placed is not seen:                  # predict: the guard sees both, as offline
+            guard_centres = np.concatenate([centres, seen, placed])
+            guard_radii = np.concatenate([radii, radii[nearest], radii[nearest]])
+        return (np.concatenate([known[0], placed]), np.concatenate([known[1], radii[nearest]]),
+                np.concatenate([known[2], guard_centres]),
+                np.concatenate([known[3], guard_radii]))
 
     def _check_progress(self, position: Tuple[float, float], now: float) -> bool:
         """Update the progress monitor; enter or leave STUCK; True when the goal must go."""

@@ -37,12 +37,12 @@ import numpy as np
 
 from ripf_nav.core.escape import cycle_time
 from ripf_nav.core.guard import clearance_guard_batch, goal_approach_limit_batch
+from ripf_nav.core.obstacles import SCAN_TRACKS, track_scan_clusters
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.perception import nearest_in_cluster
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.prediction import predicted_obstacles
-from ripf_nav.core.tracks import (track_circles, TrackParams, TrackTable, update_tracks,
-                                  velocities_at)
+from ripf_nav.core.tracks import TrackParams, TrackTable, update_tracks, velocities_at
 from ripf_nav.core.world import World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
@@ -363,7 +363,7 @@ class ScanSensor:
         self.keys: Tuple[str, ...] = ()         # the track of each circle's cluster
         self.seen_at = 0.0                      # the circles' time: mid-sweep [s]
         self.tracks = TrackTable.empty()
-        self.track_params = TrackParams.for_scans()
+        self.track_params = SCAN_TRACKS
         self.scans = 0
         self.rejected = 0
 
@@ -401,13 +401,8 @@ class ScanSensor:
 
     def _track(self, centres: np.ndarray, cluster: np.ndarray) -> None:
         """Track one scan's clusters (their mean centres) and name each circle's track."""
-        names, inverse = np.unique(cluster, return_inverse=True)
-        means = np.zeros((len(names), 2))
-        np.add.at(means, inverse, centres)
-        means /= np.bincount(inverse, minlength=len(names))[:, None]
-        self.tracks, keys, _, _ = track_circles(self.tracks, self.seen_at, means,
-                                                self.track_params)
-        self.keys = tuple(keys[i] for i in inverse)
+        self.tracks, self.keys = track_scan_clusters(self.tracks, self.seen_at, centres,
+                                                     cluster)
 
     def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
                 extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
