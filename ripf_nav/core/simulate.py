@@ -43,7 +43,7 @@ from ripf_nav.core.perception import nearest_in_cluster
 from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.prediction import predicted_obstacles
 from ripf_nav.core.tracks import TrackParams, TrackTable, update_tracks, velocities_at
-from ripf_nav.core.world import World, WorldBatch
+from ripf_nav.core.world import segment_entry, World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
@@ -60,25 +60,6 @@ class RunResult(NamedTuple):
     trace: Optional[Dict[str, np.ndarray]]  #: per-cycle records (``record=True``), time first
     #: (T,) in a moving world: the collision happened while the robot stood (< 0.02 m/s)
     stationary: Optional[np.ndarray] = None
-
-
-def segment_entry(start: np.ndarray, step: np.ndarray, centres: np.ndarray,
-                  radius: np.ndarray) -> np.ndarray:
-    """
-    Fraction t in [0, 1] at which ``start + t step`` first enters each disc, else inf.
-
-    ``start``, ``step`` ``(T, 2)``; ``centres`` ``(T, N, 2)``; ``radius`` ``(T, N)``.
-    A start already inside a disc enters at t = 0.  Returns ``(T, N)``.
-    """
-    rel = start[:, None, :] - centres
-    a = np.einsum('ti,ti->t', step, step)[:, None]
-    b = 2.0 * np.einsum('ti,tni->tn', step, rel)
-    c = np.einsum('tni,tni->tn', rel, rel) - radius ** 2
-    disc = b * b - 4.0 * a * c
-    with np.errstate(invalid='ignore', divide='ignore'):
-        t = (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
-    hit = (disc >= 0.0) & (a > 0.0) & (t >= 0.0) & (t <= 1.0)
-    return np.where(c <= 0.0, 0.0, np.where(hit, t, np.inf))
 
 
 def segment_distance(start: np.ndarray, step: np.ndarray, centres: np.ndarray) -> np.ndarray:

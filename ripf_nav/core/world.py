@@ -300,6 +300,25 @@ def point_segment_distance(points: np.ndarray, walls: np.ndarray) -> np.ndarray:
     return np.linalg.norm(rel - u[..., None] * edge, axis=-1)
 
 
+def segment_entry(start: np.ndarray, step: np.ndarray, centres: np.ndarray,
+                  radius: np.ndarray) -> np.ndarray:
+    """
+    Fraction t in [0, 1] at which ``start + t step`` first enters each disc, else inf.
+
+    ``start``, ``step`` ``(T, 2)``; ``centres`` ``(T, N, 2)``; ``radius`` ``(T, N)``.
+    A start already inside a disc enters at t = 0.  Returns ``(T, N)``.
+    """
+    rel = start[:, None, :] - centres
+    a = np.einsum('ti,ti->t', step, step)[:, None]
+    b = 2.0 * np.einsum('ti,tni->tn', step, rel)
+    c = np.einsum('tni,tni->tn', rel, rel) - radius ** 2
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid='ignore', divide='ignore'):
+        t = (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+    hit = (disc >= 0.0) & (a > 0.0) & (t >= 0.0) & (t <= 1.0)
+    return np.where(c <= 0.0, 0.0, np.where(hit, t, np.inf))
+
+
 def moving_disc_entry(start: np.ndarray, step: np.ndarray, centres0: np.ndarray,
                       centres1: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """
@@ -377,16 +396,10 @@ def capsule_entry(start: np.ndarray, step: np.ndarray, walls: np.ndarray,
             ok = (side_rate != 0) & (s >= 0) & (s <= 1) & (along >= 0) & (along <= length)
             best = np.minimum(best, np.where(ok, s, np.inf))
     trials = start.shape[0]
+    end_radius = np.full((trials, len(walls)), float(radius))
     for end in (a, b):
-        rel_end = start[:, None, :] - end
-        qa = np.einsum('ti,ti->t', step, step)[:, None]
-        qb = 2.0 * np.einsum('ti,twi->tw', step, rel_end)
-        qc = np.einsum('twi,twi->tw', rel_end, rel_end) - radius ** 2
-        disc = qb * qb - 4.0 * qa * qc
-        with np.errstate(invalid='ignore', divide='ignore'):
-            s = (-qb - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * qa)
-        ok = (disc >= 0) & (qa > 0) & (s >= 0) & (s <= 1)
-        best = np.minimum(best, np.where(ok, s, np.inf))
+        ends = np.broadcast_to(end, (trials,) + end.shape)
+        best = np.minimum(best, segment_entry(start, step, ends, end_radius))
     inside = point_segment_distance(start.reshape(trials, 2), walls) <= radius
     return np.where(inside, 0.0, best)
 
