@@ -466,4 +466,5 @@ def test_a_recorded_run_with_scans_replays_exactly(tmp_path):
     assert report['inputs']['scan'] >= 9 and report['commands_matched'] >= 60, report
     assert report['poses_unanswered'] == 0, report
     blind = run_cli('replay', bag, '--check', '--json', '--set', 'use_scan=false')
-    assert blind.returncode == 1 and json.loads(blind.stdout)['ok'] is False
+    assert blind.returncode == 1, (blind.returncode, blind.stdout, blind.stderr)
+    assert json.loads(blind.stdout)['ok'] is False
