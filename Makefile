@@ -26,7 +26,8 @@ plan: $(STAMP)
 	$(VENV)/bin/ripf-nav plan --scenario fixed_local_minima --method all --plot out/fixed_local_minima.png
 
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -m 'not alone'
+	$(PY) -m pytest -m alone -n 0
 
 clean:
 	rm -rf $(VENV) build install log out .pytest_cache .hypothesis

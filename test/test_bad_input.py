@@ -151,6 +151,7 @@ def corrupt(raw, how, where, value):
     return raw
 
 
+@pytest.mark.alone
 @settings(max_examples=300, deadline=None)
 @given(st.one_of(anything, sane), st.one_of(anything, sane), anything, anything,
        st.sampled_from(['world', 'world', 'map', '']),

@@ -649,6 +649,7 @@ def timing_errors(arrivals, rate):
 
 
 @pytest.mark.ros
+@pytest.mark.alone
 def test_play_timing_qos_latching_and_clock(bags, tmp_path):
     root, written = bags
     peer = Peer('bag_tools_play_peer')

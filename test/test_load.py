@@ -26,7 +26,7 @@ from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
 from ros_helpers import BIN, Peer, stop_node
 import yaml
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.alone]
 
 ROBOTS = 10
 SPACING = 10.0            # robot i starts at (10 i, 2) and goes to (5 + 10 i, 2)

@@ -195,6 +195,7 @@ def live_json(result):
 
 
 @pytest.mark.ros
+@pytest.mark.alone
 def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     """
     Check that bag play into a live planner reproduces the recorded commands.
@@ -234,6 +235,7 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
 
 
 @pytest.mark.ros
+@pytest.mark.alone
 def test_live_replay_with_a_changed_gain_reports_the_difference():
     """
     Check that a live replay with a changed gain reports the difference.
