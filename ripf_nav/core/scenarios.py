@@ -16,7 +16,8 @@ Format (INTERFACES.md)::
     bounds: [xmin, xmax, ymin, ymax]          # optional
     limits: {v_max: 0.22, omega_max: 2.84}    # optional, offline models only
     random: {size: [120, 120], count: 30, radius: 2.0, region: [0, 120, 0, 120],
-             start_clearance: 1.0, seed: 0}   # optional; radius may be [low, high]
+             start_clearance: 1.0, seed: 0,   # optional; radius may be [low, high]
+             near_goal: {count: 3, distance: 8.0}}   # optional, see RandomMapSpec
     params: {k_att: 0.3, ...}                 # planner and simulation overrides
 
 Errors raise :class:`ScenarioError` naming the file, the field and the value.  Motion and
@@ -49,7 +50,10 @@ class RandomMapSpec:
     Generator of random circular obstacles (SPEC 9).
 
     Centres are i.i.d. uniform, re-drawn when a disc reaches within ``start_clearance`` of the
-    start; overlap with the goal is allowed.
+    start; overlap with the goal is allowed.  With ``near_goal_count`` k > 0, the last k of the
+    ``count`` discs have centres uniform in the disc of radius ``near_goal_distance`` around the
+    goal (not clipped to ``region``); the start clearance applies to them too (re-drawn in the
+    same disc).  With k = 0 the draws are exactly those of a map without the field.
     """
 
     count: int
@@ -57,6 +61,8 @@ class RandomMapSpec:
     region: Tuple[float, float, float, float]  #: xmin, xmax, ymin, ymax of the centres [m]
     start_clearance: float = 1.0  #: [m]
     seed: int = 0
+    near_goal_count: int = 0      #: how many of the ``count`` discs are placed near the goal
+    near_goal_distance: float = 0.0  #: radius of the disc around the goal they are drawn in [m]
 
 
 @dataclass(frozen=True)
@@ -102,31 +108,60 @@ class Scenario:
             return centres.copy(), radii.copy()
         rng = np.random.default_rng(self.random.seed if seed is None else seed)
         random_centres, random_radii = random_obstacles(self.random, np.array(self.start[:2]),
-                                                        trials, rng)
+                                                        trials, rng, np.array(self.goal))
         return (np.concatenate([centres, random_centres], axis=1),
                 np.concatenate([radii, random_radii], axis=1))
 
 
 def random_obstacles(spec: RandomMapSpec, start: np.ndarray, trials: int,
-                     rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
+                     rng: np.random.Generator, goal: Optional[np.ndarray] = None
+                     ) -> Tuple[np.ndarray, np.ndarray]:
     """
     Draw ``trials`` maps of ``spec.count`` discs; returns ``(T, N, 2)`` and ``(T, N)``.
 
     Centres are uniform in ``spec.region`` and radii uniform in ``spec.radius``; a disc whose
     surface comes within ``start_clearance`` of ``start`` is re-drawn (vectorised rounds).
+    The ``spec.near_goal_count`` discs near ``goal`` (needed then) are drawn after all the
+    others, with centres uniform in the disc of radius ``spec.near_goal_distance`` around it.
     """
     xmin, xmax, ymin, ymax = spec.region
     low = np.array([xmin, ymin])
     high = np.array([xmax, ymax])
-    shape = (trials, spec.count)
-    centres = rng.uniform(low, high, size=shape + (2,))
+    near = spec.near_goal_count
+    if not 0 <= near <= spec.count:
+        raise ValueError(f'random_obstacles: near_goal_count = {near}: need 0 to {spec.count}')
+    centres, radii = _draw_clear(
+        lambda size: rng.uniform(low, high, size=size + (2,)), spec, start,
+        (trials, spec.count - near), rng)
+    if near == 0:
+        return centres, radii
+    if goal is None:
+        raise ValueError('random_obstacles: near_goal obstacles need the goal')
+    centre = np.asarray(goal, float)
+
+    def in_disc(size: Tuple[int, ...]) -> np.ndarray:
+        # Uniform in the disc: radius sqrt(u) times the distance, angle uniform.
+        u = rng.uniform(size=size + (2,))
+        rho = spec.near_goal_distance * np.sqrt(u[..., 0])
+        phi = 2.0 * math.pi * u[..., 1]
+        return centre + np.stack([rho * np.cos(phi), rho * np.sin(phi)], axis=-1)
+
+    near_centres, near_radii = _draw_clear(in_disc, spec, start, (trials, near), rng)
+    return (np.concatenate([centres, near_centres], axis=1),
+            np.concatenate([radii, near_radii], axis=1))
+
+
+def _draw_clear(draw, spec: RandomMapSpec, start: np.ndarray, shape: Tuple[int, int],
+                rng: np.random.Generator) -> Tuple[np.ndarray, np.ndarray]:
+    """Centres from ``draw(size)`` and uniform radii, re-drawn until clear of the start."""
+    centres = draw(shape)
     radii = rng.uniform(spec.radius[0], spec.radius[1], size=shape)
     for _ in range(1000):
         bad = np.linalg.norm(centres - start, axis=-1) <= radii + spec.start_clearance
         if not bad.any():
             return centres, radii
         count = int(bad.sum())
-        centres[bad] = rng.uniform(low, high, size=(count, 2))
+        centres[bad] = draw((count,))
         radii[bad] = rng.uniform(spec.radius[0], spec.radius[1], size=count)
     raise ScenarioError('random: cannot place obstacles away from the start; '
                         'shrink start_clearance or radius')
@@ -171,7 +206,7 @@ def _number_list(where: str, value: Any, lengths: Tuple[int, ...]) -> Tuple[floa
 
 def _parse_random(where: str, value: Any) -> RandomMapSpec:
     spec = _mapping(where, value, ('count', 'radius'),
-                    ('size', 'region', 'start_clearance', 'seed'))
+                    ('size', 'region', 'start_clearance', 'seed', 'near_goal'))
     count = spec['count']
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise ScenarioError(f'{where}.count = {count!r}: expected an integer >= 0')
@@ -196,8 +231,18 @@ def _parse_random(where: str, value: Any) -> RandomMapSpec:
         raise ScenarioError(f'{where}.seed = {seed!r}: expected an integer >= 0')
     clearance = _number(f'{where}.start_clearance', spec.get('start_clearance', 1.0),
                         nonneg=True)
+    near_count, near_distance = 0, 0.0
+    if spec.get('near_goal') is not None:
+        near = _mapping(f'{where}.near_goal', spec['near_goal'], ('count', 'distance'))
+        near_count = near['count']
+        if (isinstance(near_count, bool) or not isinstance(near_count, int)
+                or not 0 <= near_count <= count):
+            raise ScenarioError(f'{where}.near_goal.count = {near_count!r}: expected an integer '
+                                f'from 0 to count ({count})')
+        near_distance = _number(f'{where}.near_goal.distance', near['distance'], positive=True)
     return RandomMapSpec(count=count, radius=(low, high), region=region,
-                         start_clearance=clearance, seed=seed)
+                         start_clearance=clearance, seed=seed, near_goal_count=near_count,
+                         near_goal_distance=near_distance)
 
 
 def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
