@@ -3,7 +3,7 @@ ri-apf-plus on harder map families beside Table 2's, with the maps where no path
 
     python -m benchmarks.ri_apf_plus_families [--seeds 0-4] [--trials 100] [--workers 2]
         [--families random_dense,random_dense_60,...] [--methods tapf,rt-apf,ri-apf,ri-apf-plus]
-        [--failures] [--json]
+        [--set NAME=VALUE] [--failures] [--json]
 
 For each family (a scenario of ``config/scenarios/``: Table 2's ``random_dense`` and the four
 harder ones, each changing one thing) and seed, every method runs on the same maps exactly as
@@ -23,14 +23,14 @@ import argparse
 import json
 import sys
 import time
-from typing import Any, Dict, List, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
 from ripf_nav.core.montecarlo import BenchSetup, run_methods, t_interval
 from ripf_nav.core.reachability import count_reasons, no_path_reasons, PATH
 from ripf_nav.core.simulate import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
-from ripf_nav.io.config import effective_params
+from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 
 FAMILIES = ('random_dense', 'random_dense_60', 'random_large_radii', 'random_near_goal',
@@ -47,7 +47,8 @@ def seed_list(text: str) -> List[int]:
 
 
 def run_family(family: str, seeds: Sequence[int], trials: int = 100,
-               methods: Sequence[str] = METHODS, workers: int = 1) -> Dict[str, Any]:
+               methods: Sequence[str] = METHODS, workers: int = 1,
+               overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
     """
     Run every method on ``trials`` maps per seed of one family and classify the maps.
 
@@ -63,6 +64,8 @@ def run_family(family: str, seeds: Sequence[int], trials: int = 100,
         Methods, run in one batch per seed.
     workers : int
         Worker processes (results do not depend on it).
+    overrides : dict, optional
+        Parameter overrides for every method (as ``bench --set``).
 
     Returns
     -------
@@ -70,11 +73,12 @@ def run_family(family: str, seeds: Sequence[int], trials: int = 100,
         ``family``, ``no_path`` (reason counts over all maps), ``maps``, ``methods`` (per method
         the summary and ``per_seed`` counts) and ``failures`` (maps with a path the last method
         did not succeed on).
+
     """
     scenario = load_scenario(family)
     params, sim = [], None
     for method in methods:
-        planner, sim = effective_params(scenario, None, {'method': method})
+        planner, sim = effective_params(scenario, None, {**(overrides or {}), 'method': method})
         params.append(planner)
     per_seed: Dict[str, List[Dict[str, Any]]] = {m: [] for m in methods}
     reasons_all = []
@@ -160,6 +164,8 @@ def main(argv=None) -> int:
     parser.add_argument('--workers', type=int, default=1)
     parser.add_argument('--families', default=','.join(FAMILIES))
     parser.add_argument('--methods', default=','.join(METHODS))
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='parameter override for every method (as bench --set)')
     parser.add_argument('--failures', action='store_true')
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args(argv)
@@ -167,7 +173,8 @@ def main(argv=None) -> int:
     for family in args.families.split(','):
         started = time.perf_counter()
         reports.append(run_family(family, seed_list(args.seeds), args.trials,
-                                  tuple(args.methods.split(',')), args.workers))
+                                  tuple(args.methods.split(',')), args.workers,
+                                  parse_set_options(args.set)))
         reports[-1]['wall_time_s'] = round(time.perf_counter() - started, 2)
         sys.stderr.write(f"{family}: {reports[-1]['wall_time_s']} s\n")
     if args.json:

@@ -64,13 +64,14 @@ def no_path_reasons(start: np.ndarray, goal: np.ndarray, centres: np.ndarray,
     goal_tolerance : float
         Radius of the goal disc a run must reach [m].
     bounds : sequence of float, optional
-        ``xmin, xmax, ymin, ymax``: the robot stays inside this rectangle (start and goal must
-        lie strictly inside); None: the plane.
+        ``xmin, xmax, ymin, ymax``: the robot's centre stays inside this rectangle (start and
+        goal must lie strictly inside); None: the plane.
 
     Returns
     -------
     numpy.ndarray
         ``(T,)`` int codes, checked in the order goal_covered, start_covered, separated.
+
     """
     start = np.asarray(start, float)[..., :2]
     goal = np.asarray(goal, float)[..., :2]

@@ -82,6 +82,9 @@ def scenario_yaml(scenario: Scenario) -> Dict[str, Any]:
         data['random'] = {'count': spec.count, 'radius': list(spec.radius),
                           'region': list(spec.region), 'start_clearance': spec.start_clearance,
                           'seed': spec.seed}
+        if spec.near_goal_count:
+            data['random']['near_goal'] = {'count': spec.near_goal_count,
+                                           'distance': spec.near_goal_distance}
     data['params'] = {k: (list(v) if isinstance(v, tuple) else v)
                       for k, v in scenario.params.items()}
     return data
