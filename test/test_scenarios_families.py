@@ -104,12 +104,12 @@ def test_the_four_families_are_shipped_and_each_changes_one_thing_of_table_2():
 
 
 def test_the_families_script_gives_what_bench_gives():
-    # 600 cycles (60 m of the 141 m): some maps time out, so final positions are compared too
+    # 400 cycles (40 m of the 141 m): the runs time out, their final positions are compared
     from benchmarks.ri_apf_plus_families import run_family
     report = run_family('random_near_goal', [2], trials=3, methods=('ri-apf-plus',),
-                        overrides={'max_cycles': 600})
+                        overrides={'max_cycles': 400})
     result = run_cli('bench', '--scenario', 'random_near_goal', '--seed', '2', '--trials', '3',
-                     '--method', 'ri-apf-plus', '--set', 'max_cycles=600', '--per-trial',
+                     '--method', 'ri-apf-plus', '--set', 'max_cycles=400', '--per-trial',
                      '--json')
     assert result.returncode == 0, result.stderr
     bench = json.loads(result.stdout)['results'][0]
@@ -118,6 +118,7 @@ def test_the_families_script_gives_what_bench_gives():
     assert row['timeout'] == bench['timeout'] and row['collision'] == bench['collision']
     assert report['maps'] == 3 and sum(report['no_path'].values()) == 3
     goal = np.array([100.0, 100.0])
+    assert report['failures'], 'expected timeouts to compare final positions'
     for failure in report['failures']:
         trial = bench['per_trial'][failure['map']]
         assert trial['outcome'] == failure['outcome']
