@@ -94,6 +94,15 @@ def test_goal_inside_a_disc_deeper_than_the_tolerance_and_a_start_inside_a_disc(
     assert reason((9, 0), (20, 0), centres, radii) == START_COVERED
 
 
+def test_a_goal_disc_covered_by_two_discs_together_is_covered():
+    # neither disc holds the whole 0.5 m tolerance disc (each reaches 0.4 m past the goal),
+    # together they cover it: the centres 1.2 m either side, radius 1.6 (lens half-width
+    # sqrt(1.6^2 - 1.2^2) = 1.06 m > 0.5 m)
+    centres, radii = np.array([[-1.2, 0.0], [1.2, 0.0]]), np.array([1.6, 1.6])
+    assert reason((0, 5), (0, 0), centres, radii, goal_tolerance=0.5) == GOAL_COVERED
+    assert reason((0, 5), (0, 0), centres, radii, goal_tolerance=1.2) == PATH
+
+
 def test_a_covered_goal_point_whose_free_part_is_enclosed_or_not():
     # the goal point is inside disc A but its tolerance disc pokes out into a closed ring's hole
     centres, radii = ring(12, 3.0, 1.0)

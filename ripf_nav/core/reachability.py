@@ -7,7 +7,8 @@ by the robot radius.  A run succeeds when the centre comes within ``goal_toleran
 :func:`no_path_reasons` returns, per map, one of :data:`REASONS`:
 
 * ``goal_covered``: the whole goal tolerance disc lies inside a grown disc (the goal is inside
-  an obstacle deeper than the tolerance);
+  an obstacle deeper than the tolerance), or inside several together (no sample point of it,
+  below, is free);
 * ``start_covered``: the start lies in a grown disc;
 * ``separated``: start and goal region are free but in different components of the free
   space: the start or the goal enclosed by a ring of overlapping discs, or (with ``bounds``) a
@@ -26,7 +27,8 @@ overlapping: a gap of zero width is closed (conservative towards "no path").
 The goal region is the tolerance disc minus the grown discs; when the goal point itself is
 covered, points of the tolerance disc (two rings of :data:`GOAL_SAMPLES`) stand for it, so a
 free sliver narrower than their spacing (2 pi tolerance / 72) can be missed and such a map is
-reported ``separated``: again conservative towards "no path".
+reported ``separated`` (or ``goal_covered`` if no sample is free): again conservative towards
+"no path".
 """
 
 from __future__ import annotations
@@ -70,7 +72,8 @@ def no_path_reasons(start: np.ndarray, goal: np.ndarray, centres: np.ndarray,
     Returns
     -------
     numpy.ndarray
-        ``(T,)`` int codes, checked in the order goal_covered, start_covered, separated.
+        ``(T,)`` int codes: goal_covered by one disc, then start_covered, then goal_covered by
+        several discs or separated.
 
     """
     start = np.asarray(start, float)[..., :2]
@@ -92,7 +95,9 @@ def no_path_reasons(start: np.ndarray, goal: np.ndarray, centres: np.ndarray,
     codes[(codes == PATH) & (start_distance <= grown).any(-1)] = START_COVERED
     for t in np.flatnonzero(codes == PATH):
         targets = _goal_points(goal[t], centres[t], grown[t], goal_tolerance)
-        if not _connected(start[t], targets, centres[t], grown[t], bounds):
+        if targets.shape[0] == 0:
+            codes[t] = GOAL_COVERED
+        elif not _connected(start[t], targets, centres[t], grown[t], bounds):
             codes[t] = SEPARATED
     return codes
 
