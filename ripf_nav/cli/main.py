@@ -12,7 +12,7 @@ import sys
 from typing import Callable, Optional, Sequence
 
 from ripf_nav import __version__
-from ripf_nav.cli import bag, bench, demo, plan, replay
+from ripf_nav.cli import bag, bench, demo, plan, replay, sweep
 from ripf_nav.cli.common import UsageError
 from ripf_nav.core.scenarios import ScenarioError
 from ripf_nav.core.schema import ParameterError
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     bag.add_bag_subcommands(sub)
     bench.add_bench_subcommands(sub)
     replay.add_parser(sub)
+    sweep.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,85 @@
+"""
+Sweep tasks: one (method, grid point, seed) on exactly ``bench``'s maps, and its result row.
+
+A task is that method alone on ``bench_maps(scenario, trials, seed)`` through
+:func:`ripf_nav.core.montecarlo.run_batch` (one process); a trial's outcome does not depend on
+the batch it runs in, so a row at the scenario's own parameters equals ``ripf-nav bench --seed S
+--trials N --method M``. Rows carry no wall-clock time, so every backend gives the same rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
+from ripf_nav.core.montecarlo import bench_maps, maps_digest, run_batch, summarize
+from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.scenarios import Scenario
+
+#: the result columns of a row, in CSV order (after method, the ``param.NAME`` columns, seed)
+ROW_FIELDS = ('trials', 'success', 'collision', 'timeout', 'timeout_near_goal',
+              'path_length_mean_m', 'path_length_std_m', 'maps_sha256')
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepTask:
+    """One unit of work: a method at one grid point on the ``trials`` maps of one seed."""
+
+    index: int                              #: position in the fixed task order
+    method: str
+    point: Tuple[Tuple[str, Any], ...]      #: the grid point, (name, value) in spec order
+    seed: int
+    trials: int
+    scenario: Scenario
+    planner: PlannerParams                  #: effective parameters (validated up front)
+    sim: SimulationParams
+
+    @property
+    def key(self) -> str:
+        """Return the identity of the task in a journal (method, grid point, seed)."""
+        return task_key(self.method, dict(self.point), self.seed)
+
+
+def task_key(method: str, params: Dict[str, Any], seed: int) -> str:
+    """Return the JSON key of (method, grid point, seed) that a journal row is matched by."""
+    return json.dumps([method, sorted(params.items()), seed], separators=(',', ':'))
+
+
+def run_task(task: SweepTask) -> Dict[str, Any]:
+    """
+    Run one sweep task and return its row.
+
+    Parameters
+    ----------
+    task
+        The method, grid point, seed and effective parameters.
+
+    Returns
+    -------
+    dict
+        ``method``, ``params`` {name: value}, ``seed``, then :data:`ROW_FIELDS`: counts of
+        successes, collisions and timeouts (and timeouts within d* of the goal), the path
+        length of the successes [m] (mean, sample std; ``summarize``'s rounding, as ``bench``)
+        and the maps' digest.
+
+    """
+    start, goal, centres, radii = bench_maps(task.scenario, task.trials, task.seed)
+    index = np.zeros(task.trials, dtype=int)
+    results = run_batch(start, goal, centres, radii, (task.planner,), index, task.sim)
+    summary = summarize(results, np.asarray(task.scenario.goal, float), task.planner.d_safe)
+    row: Dict[str, Any] = {'method': task.method, 'params': dict(task.point),
+                           'seed': task.seed, 'trials': task.trials}
+    for name in ROW_FIELDS[1:-1]:
+        row[name] = summary[name]
+    row['maps_sha256'] = maps_digest(centres, radii)
+    return row
+
+
+def sort_rows(rows: Sequence[Dict[str, Any]], tasks: Sequence[SweepTask]
+              ) -> List[Dict[str, Any]]:
+    """Return ``rows`` in the tasks' order (method, grid point in spec order, seed)."""
+    order = {task.key: task.index for task in tasks}
+    return sorted(rows, key=lambda row: order[task_key(row['method'], row['params'],
+                                                       row['seed'])])

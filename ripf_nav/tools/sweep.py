@@ -1,0 +1,298 @@
+"""
+``ripf-nav sweep``: run a sweep spec's tasks on a process pool or a Dask cluster, resumably.
+
+Backends: ``process`` (``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes;
+one worker runs the tasks in this process) and ``dask`` (``dask.distributed``: a
+``LocalCluster`` on 127.0.0.1 without a dashboard, or the scheduler at ``address``). The client
+refuses Dask workers whose ripf_nav or numpy version differs from its own (checked up front for
+the workers present and again in every task, for workers that join later). A worker killed
+while it runs a task costs a retry: the scheduler reschedules the task on another worker
+(``distributed.scheduler.allowed-failures``), and ``retries`` covers errors raised in a task.
+
+Output directory: ``journal.jsonl`` (a header with the spec's SHA-256, then one row per finished
+task, flushed and fsynced as it arrives), ``results.csv`` (rewritten atomically from the
+journal), ``summary.json`` and ``sweep.png``. Rerunning the same spec into the same directory
+skips the finished tasks; a different spec there is refused.
+"""
+
+from __future__ import annotations
+
+import csv
+from concurrent.futures import as_completed, ProcessPoolExecutor
+import io
+import json
+import os
+from pathlib import Path
+import signal
+import time
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+from ripf_nav import __version__
+from ripf_nav.core.sweep import ROW_FIELDS, run_task, sort_rows, SweepTask, task_key
+
+JOURNAL = 'journal.jsonl'
+RESULTS = 'results.csv'
+SUMMARY = 'summary.json'
+FIGURE = 'sweep.png'
+BACKENDS = ('process', 'dask')
+DASK_INSTALL = "pip install 'ripf_nav[dask]'"
+#: retries of a task whose function raised (a killed worker is rescheduled without one)
+DASK_RETRIES = 2
+
+RowCallback = Callable[[Dict[str, Any]], None]
+
+
+class SweepError(ValueError):
+    """A sweep cannot run as asked (exit code 2); the message says why."""
+
+
+# --------------------------------------------------------------------------- journal
+
+
+def open_journal(out: Path, spec_sha256: str, spec: Mapping[str, Any]) -> Dict[str, Dict]:
+    """
+    Open (or create) ``out/journal.jsonl`` for ``spec``; return the finished rows by task key.
+
+    A journal written for another spec raises :class:`SweepError` naming both hashes. A last
+    line cut short by a kill is dropped (the task runs again).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / JOURNAL
+    if not path.exists() or path.stat().st_size == 0:
+        _append(path, {'spec_sha256': spec_sha256, 'spec': spec})
+        return {}
+    data = path.read_bytes()
+    if not data.endswith(b'\n'):
+        data = data[:data.rfind(b'\n') + 1]
+        with open(path, 'r+b') as stream:
+            stream.truncate(len(data))
+    lines = data.decode().splitlines()
+    try:
+        header = json.loads(lines[0])
+        found = header['spec_sha256']
+    except (IndexError, ValueError, KeyError, TypeError):
+        raise SweepError(f'{path}: not a sweep journal (remove it or use another --out)'
+                         ) from None
+    if found != spec_sha256:
+        raise SweepError(f'{out}: holds a sweep of another spec (spec hash {found[:12]}, this '
+                         f'spec {spec_sha256[:12]}): use another --out or remove {path}')
+    rows: Dict[str, Dict] = {}
+    for line in lines[1:]:
+        row = json.loads(line)
+        rows[task_key(row['method'], row['params'], row['seed'])] = row
+    return rows
+
+
+def _append(path: Path, record: Mapping[str, Any]) -> None:
+    with open(path, 'a') as stream:
+        stream.write(json.dumps(record, separators=(',', ':')) + '\n')
+        stream.flush()
+        os.fsync(stream.fileno())
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def results_csv(rows: Sequence[Dict[str, Any]], grid_names: Sequence[str]) -> str:
+    """Return the CSV text of sorted rows: method, ``param.NAME`` per grid name, seed, results."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator='\n')
+    writer.writerow(['method', *(f'param.{name}' for name in grid_names), 'seed', *ROW_FIELDS])
+    for row in rows:
+        writer.writerow([row['method'], *(_cell(row['params'][n]) for n in grid_names),
+                         row['seed'], *(_cell(row[name]) for name in ROW_FIELDS)])
+    return buffer.getvalue()
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and ``os.replace``."""
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'w') as stream:
+        stream.write(text)
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------------- backends
+
+
+def _ignore_sigint() -> None:
+    """Process-pool initializer: Ctrl-C stops the parent, which cancels the pending tasks."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_process(tasks: Sequence[SweepTask], workers: int, on_row: RowCallback) -> None:
+    """Run ``tasks`` in this process (1 worker) or a pool of ``workers`` processes."""
+    if workers == 1 or len(tasks) <= 1:
+        for task in tasks:
+            on_row(run_task(task))
+        return
+    with ProcessPoolExecutor(min(workers, len(tasks)), initializer=_ignore_sigint) as pool:
+        futures = [pool.submit(run_task, task) for task in tasks]
+        try:
+            for future in as_completed(futures):
+                on_row(future.result())
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+
+
+def local_versions() -> Dict[str, str]:
+    """Return the ripf_nav and numpy versions of this process (compared with every worker's)."""
+    return {'ripf_nav': __version__, 'numpy': np.__version__}
+
+
+def version_mismatches(client: Mapping[str, str], workers: Mapping[str, Mapping[str, str]]
+                       ) -> List[str]:
+    """Return one message per worker whose ripf_nav or numpy version differs from ``client``."""
+    problems = []
+    for address in sorted(workers):
+        versions = workers[address]
+        for name in sorted(client):
+            if versions.get(name) != client[name]:
+                problems.append(f'worker {address} has {name} {versions.get(name)}, this client '
+                                f'{client[name]}')
+    return problems
+
+
+def run_task_checked(task: SweepTask, expected: Mapping[str, str]) -> Dict[str, Any]:
+    """Run ``task`` on a Dask worker after checking its versions equal the client's."""
+    problems = version_mismatches(expected, {'this worker': local_versions()})
+    if problems:
+        raise RuntimeError('; '.join(problems))
+    return run_task(task)
+
+
+def import_distributed():
+    """Return the ``distributed`` module, or raise :class:`SweepError` saying how to install it."""
+    try:
+        import distributed
+    except ImportError:
+        raise SweepError(f'--backend dask needs dask.distributed, which is not installed: '
+                         f'{DASK_INSTALL}') from None
+    return distributed
+
+
+def run_dask(tasks: Sequence[SweepTask], on_row: RowCallback, address: Optional[str] = None,
+             workers: int = 1, key_prefix: str = 'ripf-sweep') -> None:
+    """Run ``tasks`` on the Dask scheduler at ``address``, or on a local cluster of ``workers``."""
+    distributed = import_distributed()
+    cluster = None
+    if address:
+        try:
+            client = distributed.Client(address, timeout='20s')
+        except OSError as error:
+            raise SweepError(f'--address {address}: cannot reach the scheduler: {error}'
+                             ) from None
+    else:
+        import logging
+        cluster = distributed.LocalCluster(host='127.0.0.1', dashboard_address=None,
+                                           n_workers=workers, threads_per_worker=1,
+                                           processes=True, silence_logs=logging.ERROR)
+        client = distributed.Client(cluster)
+    futures: List[Any] = []
+    try:
+        client.wait_for_workers(1, timeout=60)
+        expected = local_versions()
+        problems = version_mismatches(expected, client.run(local_versions))
+        if problems:
+            raise SweepError('refusing Dask workers of other versions: ' + '; '.join(problems))
+        if not tasks:
+            return
+        futures = client.map(run_task_checked, list(tasks), expected=expected,
+                             key=[f'{key_prefix}-{task.index}' for task in tasks],
+                             retries=DASK_RETRIES, pure=False)
+        for future in distributed.as_completed(futures):
+            on_row(future.result())
+    except BaseException:
+        if futures:
+            client.cancel(futures)
+        raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# --------------------------------------------------------------------------- the sweep
+
+
+def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
+              address: Optional[str] = None, progress: Optional[Callable[[int], None]] = None,
+              spec_file: str = '') -> Dict[str, Any]:
+    """
+    Run the unfinished tasks of ``spec`` into ``out``; return the summary (INTERFACES.md).
+
+    Parameters
+    ----------
+    spec
+        A :class:`ripf_nav.io.sweep_spec.SweepSpec`.
+    out
+        Output directory (journal, results.csv, summary.json, sweep.png).
+    backend
+        ``process`` or ``dask``.
+    workers
+        Worker processes (``process``; ``dask`` without ``address``).
+    address
+        Dask scheduler address (``tcp://HOST:PORT``), or None for a local cluster.
+    progress
+        Called with 1 per finished task (also for the ones a resume skips).
+    spec_file
+        The spec's path, recorded in the summary.
+
+    Returns
+    -------
+    dict
+        ``{spec, backend, tasks, wall_time_s, rows, ...}``; ``rows`` sorted in task order.
+        KeyboardInterrupt propagates after results.csv is written from the finished rows.
+
+    """
+    if backend not in BACKENDS:
+        raise SweepError(f'--backend {backend!r}: must be one of {", ".join(BACKENDS)}')
+    if workers < 1:
+        raise SweepError(f'--workers {workers}: must be >= 1')
+    if backend == 'dask':
+        import_distributed()
+    tasks = spec.tasks()
+    sha = spec.sha256()
+    done = open_journal(out, sha, spec.as_dict())
+    pending = [task for task in tasks if task.key not in done]
+    if progress is not None and len(done):
+        progress(len(done))
+    journal = out / JOURNAL
+    grid_names = [name for name, _ in spec.grid]
+
+    def on_row(row: Dict[str, Any]) -> None:
+        _append(journal, row)
+        done[task_key(row['method'], row['params'], row['seed'])] = row
+        if progress is not None:
+            progress(1)
+
+    started = time.perf_counter()
+    try:
+        if backend == 'process':
+            run_process(pending, workers, on_row)
+        else:
+            run_dask(pending, on_row, address, workers, key_prefix=f'ripf-sweep-{sha[:12]}')
+    finally:
+        rows = sort_rows(list(done.values()), tasks)
+        write_atomic(out / RESULTS, results_csv(rows, grid_names))
+    wall = time.perf_counter() - started
+    from ripf_nav.core.montecarlo import machine_info
+    summary = {'spec': spec.as_dict(), 'spec_sha256': sha, 'spec_file': spec_file,
+               'backend': backend, 'workers': None if address else workers,
+               'address': address, 'tasks': len(tasks), 'tasks_run': len(pending),
+               'tasks_resumed': len(tasks) - len(pending), 'wall_time_s': round(wall, 3),
+               'versions': local_versions(), 'machine': machine_info(), 'rows': rows}
+    write_atomic(out / SUMMARY, json.dumps(summary, indent=2) + '\n')
+    from ripf_nav.report.sweep_plot import plot_sweep
+    plot_sweep(out / FIGURE, rows, spec)
+    return summary
