@@ -12,6 +12,7 @@ from ripf_nav.core.schema import as_dict, ParameterError
 from ripf_nav.io.config import effective_params, load_parameter_file, parse_set_options
 from ripf_nav.io.resources import config_path
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
+from ripf_nav.io.sweep_spec import load_sweep_spec
 import yaml
 
 
@@ -22,29 +23,15 @@ def test_planner_yaml_is_table_3_and_the_schema_defaults():
     assert values['alpha_max'] == pytest.approx(math.pi / 12)
 
 
-SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set')
-
-
 def validate_sweep(path):
     """
-    Validate a sweep spec (INTERFACES.md, Files) through the schema.
+    Validate a sweep spec (INTERFACES.md, Files) through the schema, without running it.
 
-    Every grid point and method of it, with its ``set`` overrides, goes through the schema
-    over its scenario's parameters.
+    :func:`ripf_nav.io.sweep_spec.load_sweep_spec` puts every method and grid point, with its
+    ``set`` overrides, through the schema over its scenario's parameters.
     """
-    data = yaml.safe_load(Path(path).read_text())
-    if not isinstance(data, dict):
-        raise ParameterError(f'{path}: expected a mapping')
-    unknown = sorted(set(data) - set(SWEEP_FIELDS))
-    if unknown:
-        raise ParameterError(f'{path}: unknown field {unknown[0]!r}')
-    scenario = load_scenario(data['scenario'])
-    grid = data.get('grid') or {}
-    fixed = dict(data.get('set') or {}, model=data.get('model', 'point'))
-    for method in data.get('methods') or [PlannerParams().method]:
-        for point in itertools.product(*grid.values()):
-            effective_params(scenario, overrides={**fixed, 'method': method,
-                                                  **dict(zip(grid, point))})
+    spec = load_sweep_spec(str(path))
+    assert spec.tasks(), path
 
 
 def validate_shipped_yaml(path):
@@ -79,6 +66,8 @@ def test_every_shipped_yaml_loads_through_the_schema():
     assert kinds['planner.yaml'] == 'config'
     assert {Path(name).stem for name, kind in kinds.items() if kind == 'scenarios'} == \
         set(shipped_scenarios()) and len(shipped_scenarios()) >= 4, kinds
+    assert {name for name, kind in kinds.items() if kind == 'sweeps'} >= {
+        'sweeps/table2_gains.yaml', 'sweeps/alpha_max_sensitivity.yaml'}, kinds
 
 
 @pytest.mark.parametrize('edit,message', [
@@ -119,8 +108,8 @@ def test_a_broken_sweep_spec_is_rejected(tmp_path):
     """
     Check that the validator rejects synthetic broken sweep specs.
 
-    No sweep spec ships yet (config/sweeps/); the validator is exercised on synthetic ones:
-    a grid value out of range, a grid name the schema does not know, an unknown field.
+    Beside the shipped specs (config/sweeps/), synthetic ones: a grid value out of range, a
+    grid name the schema does not know, an unknown method, an unknown field.
     """
     sweeps = tmp_path / 'sweeps'
     sweeps.mkdir()

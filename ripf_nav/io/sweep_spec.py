@@ -119,7 +119,10 @@ def parse_sweep_spec(data: Any, source: str = 'sweep spec') -> SweepSpec:
     if not isinstance(data['scenario'], str) or not data['scenario'].strip():
         raise ParameterError(f'{source}: scenario {data["scenario"]!r}: expected a scenario '
                              'name or path')
-    scenario = load_scenario(data['scenario'])
+    try:
+        scenario = load_scenario(data['scenario'])
+    except ValueError as error:                 # ScenarioError: the file or a field of it
+        raise ParameterError(f'{source}: {error}') from None
     if scenario.dynamic:
         raise ParameterError(f'{source}: scenario {data["scenario"]!r} has moving obstacles or '
                              'walls: sweep runs static seeded maps only (use ripf-nav bench)')
@@ -151,6 +154,14 @@ def parse_sweep_spec(data: Any, source: str = 'sweep spec') -> SweepSpec:
     fixed = data.get('set') or {}
     if not isinstance(fixed, Mapping):
         raise ParameterError(f'{source}: set {fixed!r}: expected a mapping name -> value')
+    for name in fixed:
+        if name in RESERVED:
+            raise ParameterError(f'{source}: set {name!r}: use the spec field '
+                                 f'{"methods" if name == "method" else name!r}')
+    try:                                        # set's own values first, named as written
+        effective_params(scenario, None, {**fixed, 'model': model})
+    except ParameterError as error:
+        raise ParameterError(f'{source}: set: {error}') from None
     for name in fixed:
         if name in RESERVED:
             raise ParameterError(f'{source}: set {name!r}: use the spec field '

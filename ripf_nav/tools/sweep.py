@@ -205,8 +205,6 @@ def run_dask(tasks: Sequence[SweepTask], on_row: RowCallback, address: Optional[
         problems = version_mismatches(expected, client.run(local_versions))
         if problems:
             raise SweepError('refusing Dask workers of other versions: ' + '; '.join(problems))
-        if not tasks:
-            return
         futures = client.map(run_task_checked, list(tasks), expected=expected,
                              key=[f'{key_prefix}-{task.index}' for task in tasks],
                              retries=DASK_RETRIES, pure=False)
@@ -278,7 +276,9 @@ def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
 
     started = time.perf_counter()
     try:
-        if backend == 'process':
+        if not pending:
+            pass                                # a finished sweep: nothing to start
+        elif backend == 'process':
             run_process(pending, workers, on_row)
         else:
             run_dask(pending, on_row, address, workers, key_prefix=f'ripf-sweep-{sha[:12]}')

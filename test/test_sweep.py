@@ -1,0 +1,332 @@
+"""
+``ripf-nav sweep``: spec validation, task order, CSV, rows equal to bench, resume, backends.
+
+Real processes throughout: the CLI in subprocesses stopped by SIGINT and SIGKILL, a process
+pool, a Dask LocalCluster, and an external ``dask scheduler`` with two ``dask worker``
+processes on 127.0.0.1 (no dashboard), one of which is killed while it runs a task.
+"""
+
+import csv
+import json
+import os
+from pathlib import Path
+import re
+import signal
+import subprocess
+import sys
+import time
+
+from helpers import BIN, run_cli
+import pytest
+from ripf_nav.cli.main import main as cli_main
+from ripf_nav.core.schema import ParameterError
+from ripf_nav.io.sweep_spec import load_sweep_spec, parse_sweep_spec
+from ripf_nav.tools.sweep import (JOURNAL, local_versions, results_csv, RESULTS, run_sweep,
+                                  run_task_checked, version_mismatches)
+import yaml
+
+#: 2 methods x 2 grid points x 2 seeds = 8 tasks of about 0.3 s, with successes and timeouts
+MIXED = {'scenario': 'random_dense', 'model': 'point', 'methods': ['tapf', 'ri-apf'],
+         'trials': 4, 'seeds': 2, 'grid': {'k_att': [0.3, 0.6]},
+         'set': {'step': 0.5, 'max_cycles': 400}}
+DEADLINE_S = 60.0
+
+
+def write_spec(folder: Path, data, name='spec.yaml') -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def read_csv(path: Path):
+    with open(path, newline='') as stream:
+        return list(csv.DictReader(stream))
+
+
+@pytest.fixture(scope='module')
+def reference(tmp_path_factory):
+    """The mixed spec run uninterrupted in this process (process backend, one worker)."""
+    folder = tmp_path_factory.mktemp('sweep_reference')
+    spec_path = write_spec(folder, MIXED)
+    summary = run_sweep(load_sweep_spec(str(spec_path)), folder / 'out')
+    outcomes = {(r['success'] > 0, r['timeout'] > 0) for r in summary['rows']}
+    assert (True, True) in outcomes or {(True, False), (False, True)} <= outcomes, outcomes
+    assert sum(r['success'] for r in summary['rows']) > 0
+    assert sum(r['timeout'] for r in summary['rows']) > 0
+    return {'spec': spec_path, 'rows': summary['rows'],
+            'csv': (folder / 'out' / RESULTS).read_text()}
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+@pytest.mark.parametrize('edit,message', [
+    ({'scenario': 'no_such_scenario'}, 'no_such_scenario'),
+    ({'scenario': 'crossing'}, 'moving obstacles'),
+    ({'model': 'car'}, "model 'car': must be one of"),
+    ({'methods': []}, 'methods []: expected a non-empty list'),
+    ({'methods': ['apf']}, "method = 'apf': must be one of"),
+    ({'methods': ['tapf', 'tapf']}, 'listed twice'),
+    ({'trials': 0}, 'trials 0: expected an integer >= 1'),
+    ({'trials': 2.5}, 'trials 2.5'),
+    ({'seeds': 0}, 'seeds 0: a count must be >= 1'),
+    ({'seeds': [1, -1]}, 'seeds [1, -1]'),
+    ({'seeds': [1, 1]}, 'a seed is listed twice'),
+    ({'grid': {'k_att': []}}, "grid 'k_att': []: expected a non-empty list"),
+    ({'grid': {'k_att': 0.3}}, "grid 'k_att': 0.3"),
+    ({'grid': {'k_rpe': [1.0]}}, "unknown parameter 'k_rpe'"),
+    ({'grid': {'k_att': [0.3, -1.0]}}, 'k_att = -1.0: must be within'),
+    ({'grid': {'method': ['tapf']}}, "grid 'method'"),
+    ({'set': {'k_att': 0.5}}, "set 'k_att': also swept in grid"),
+    ({'set': {'max_cycles': 0}}, 'max_cycles = 0: must be within'),
+    ({'grids': {}}, "unknown field 'grids'"),
+])
+def test_each_bad_spec_field_is_named(edit, message):
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        parse_sweep_spec({**MIXED, **edit}, 'bad.yaml')
+    missing = dict(MIXED)
+    del missing['trials']
+    with pytest.raises(ParameterError, match="missing field 'trials'"):
+        parse_sweep_spec(missing, 'bad.yaml')
+
+
+def test_tasks_in_method_grid_point_seed_order():
+    spec = parse_sweep_spec({**MIXED, 'seeds': [5, 2],
+                             'grid': {'k_att': [0.6, 0.3], 'd_safe': [10.0, 20.0, 30.0]}})
+    expected = []
+    for method in ('tapf', 'ri-apf'):
+        for k_att in (0.6, 0.3):                # the first name varies slowest
+            for d_safe in (10.0, 20.0, 30.0):
+                for seed in (5, 2):
+                    expected.append((method, {'k_att': k_att, 'd_safe': d_safe}, seed))
+    tasks = spec.tasks()
+    assert [(t.method, dict(t.point), t.seed) for t in tasks] == expected
+    assert [t.index for t in tasks] == list(range(len(expected)))
+    assert tasks[3].planner.d_safe == 20.0 and tasks[3].planner.k_att == 0.6
+    assert tasks[3].sim.max_cycles == 400 and tasks[3].sim.step == 0.5
+    assert tasks[-1].planner.method == 'ri-apf'
+
+
+def test_spec_hash_follows_the_spec_not_the_file_layout():
+    a = parse_sweep_spec(MIXED)
+    b = parse_sweep_spec(dict(reversed(list(MIXED.items()))))
+    c = parse_sweep_spec({**MIXED, 'seeds': [0, 1]})       # a count is the same seeds
+    d = parse_sweep_spec({**MIXED, 'trials': 5})
+    assert a.sha256() == b.sha256() == c.sha256() != d.sha256()
+
+
+def test_csv_rows_sorted_and_floats_round_trip(tmp_path, reference):
+    rows = [dict(r) for r in reversed(reference['rows'])]
+    rows[0]['path_length_mean_m'] = 0.1 + 0.2                # 0.30000000000000004
+    text = results_csv(rows, ['k_att'])
+    parsed = list(csv.DictReader(text.splitlines()))
+    assert float(parsed[0]['path_length_mean_m']) == 0.1 + 0.2
+    lines = reference['csv'].splitlines()
+    assert lines[0] == ('method,param.k_att,seed,trials,success,collision,timeout,'
+                        'timeout_near_goal,path_length_mean_m,path_length_std_m,maps_sha256')
+    keys = [(r['method'], r['param.k_att'], r['seed']) for r in csv.DictReader(lines)]
+    assert keys == [(m, k, s) for m in ('tapf', 'ri-apf') for k in ('0.3', '0.6')
+                    for s in ('0', '1')]
+    for row, line in zip(reference['rows'], csv.DictReader(lines)):
+        for name in ('path_length_mean_m', 'path_length_std_m'):
+            value = row[name]
+            assert (line[name] == '' if value is None else float(line[name]) == value)
+
+
+def test_rows_equal_bench_json(tmp_path, reference, capsys):
+    """A row at the scenario's parameters = ``bench --seed S --trials N --method M --json``."""
+    for seed in (0, 1):
+        assert cli_main(['bench', '--seed', str(seed), '--trials', '4', '--method',
+                         'tapf,ri-apf', '--set', 'step=0.5', '--set', 'max_cycles=400',
+                         '--json']) == 0
+        bench = json.loads(capsys.readouterr().out)['results']
+        for result in bench:
+            row, = [r for r in reference['rows'] if r['method'] == result['method']
+                    and r['seed'] == seed and r['params'] == {'k_att': 0.3}]
+            for name in ('success', 'collision', 'timeout', 'timeout_near_goal',
+                         'path_length_mean_m', 'path_length_std_m', 'maps_sha256'):
+                assert row[name] == result[name], (name, row, result)
+
+
+# --------------------------------------------------------------------------- process backend
+
+
+def test_process_pool_of_two_gives_the_same_rows(tmp_path, reference):
+    summary = run_sweep(load_sweep_spec(str(reference['spec'])), tmp_path / 'out',
+                        backend='process', workers=2)
+    assert summary['rows'] == reference['rows']
+    assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
+    assert (tmp_path / 'out' / 'sweep.png').stat().st_size > 1000
+
+
+def _journal_rows(path: Path) -> int:
+    try:
+        return max(0, path.read_text().count('\n') - 1)
+    except FileNotFoundError:
+        return 0
+
+
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGKILL], ids=['sigint', 'sigkill'])
+def test_stopped_sweep_resumes_to_the_same_table(tmp_path, reference, stop):
+    out = tmp_path / 'out'
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+                                '--out', str(out)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    deadline = time.monotonic() + DEADLINE_S
+    while _journal_rows(out / JOURNAL) < 1 and process.poll() is None:
+        assert time.monotonic() < deadline, 'no row arrived'
+        time.sleep(0.01)                        # polling the journal, not synchronising
+    process.send_signal(stop)
+    _, stderr = process.communicate(timeout=DEADLINE_S)
+    finished = _journal_rows(out / JOURNAL)
+    assert 1 <= finished < len(reference['rows']), (finished, stderr)
+    if stop == signal.SIGINT:
+        assert process.returncode == 130, stderr
+        assert 'interrupted' in stderr and 'resume' in stderr
+        partial = read_csv(out / RESULTS)           # the finished rows, already sorted
+        assert len(partial) == finished
+    else:
+        assert process.returncode == -signal.SIGKILL
+        with open(out / JOURNAL, 'a') as stream:    # a row cut short by the kill
+            stream.write('{"method": "tapf", "par')
+    summary = run_sweep(load_sweep_spec(str(reference['spec'])), out)
+    assert summary['tasks_resumed'] == finished
+    assert summary['tasks_run'] == len(reference['rows']) - finished
+    assert (out / RESULTS).read_text() == reference['csv']
+    assert summary['rows'] == reference['rows']
+
+
+def test_another_spec_in_the_same_directory_is_refused(tmp_path, reference, capsys):
+    out = tmp_path / 'out'
+    run_sweep(load_sweep_spec(str(write_spec(tmp_path, {**MIXED, 'methods': ['tapf'],
+                                                        'seeds': [0]}, 'a.yaml'))), out)
+    other = write_spec(tmp_path, {**MIXED, 'methods': ['tapf'], 'seeds': [1]}, 'b.yaml')
+    assert cli_main(['sweep', str(other), '--out', str(out)]) == 2
+    error = capsys.readouterr().err
+    assert 'holds a sweep of another spec (spec hash' in error, error
+    assert len(error.strip().splitlines()) == 1
+
+
+def test_dask_backend_without_dask_says_how_to_install(tmp_path, reference):
+    blocker = tmp_path / 'block'
+    blocker.mkdir()
+    (blocker / 'sitecustomize.py').write_text(
+        'import sys\n\n\n'
+        'class Block:\n'
+        '    def find_spec(self, name, path=None, target=None):\n'
+        "        if name.split('.')[0] in ('dask', 'distributed'):\n"
+        "            raise ImportError('blocked: ' + name)\n\n\n"
+        'sys.meta_path.insert(0, Block())\n')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(blocker), os.environ['PYTHONPATH']]))
+    result = run_cli('sweep', reference['spec'], '--backend', 'dask', '--out', tmp_path / 'o',
+                     env=env, timeout=DEADLINE_S)
+    assert result.returncode == 2, result.stderr
+    assert "pip install 'ripf_nav[dask]'" in result.stderr
+    check = subprocess.run([sys.executable, '-c', 'import distributed'], env=env,
+                           capture_output=True, text=True, timeout=DEADLINE_S)
+    assert check.returncode != 0 and 'blocked' in check.stderr
+
+
+# --------------------------------------------------------------------------- dask backends
+
+
+def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference):
+    pytest.importorskip('distributed')
+    summary = run_sweep(load_sweep_spec(str(reference['spec'])), tmp_path / 'out',
+                        backend='dask', workers=2)
+    assert summary['rows'] == reference['rows']
+    assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
+
+
+@pytest.fixture(scope='module')
+def external_cluster(tmp_path_factory):
+    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, no dashboard."""
+    pytest.importorskip('distributed')
+    folder = tmp_path_factory.mktemp('dask')
+    scheduler_file = folder / 'scheduler.json'
+    common = ['--no-dashboard', '--host', '127.0.0.1']
+    processes = [subprocess.Popen([str(BIN / 'dask'), 'scheduler', *common, '--port', '0',
+                                   '--scheduler-file', str(scheduler_file)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True)]
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        while not scheduler_file.exists() or not scheduler_file.read_text().strip():
+            assert processes[0].poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        address = json.loads(scheduler_file.read_text())['address']
+        for name in ('w1', 'w2'):
+            processes.append(subprocess.Popen(
+                [str(BIN / 'dask'), 'worker', address, *common, '--nthreads', '1',
+                 '--name', name], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                start_new_session=True))
+        import distributed
+        with distributed.Client(address, timeout='30s') as client:
+            client.wait_for_workers(2, timeout=DEADLINE_S)
+        assert address.startswith('tcp://127.0.0.1:')
+        yield address
+    finally:
+        for process in reversed(processes):
+            os.killpg(process.pid, signal.SIGTERM)
+        for process in processes:
+            try:
+                process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait(timeout=10)
+
+
+def test_external_scheduler_gives_the_same_rows(tmp_path, reference, external_cluster):
+    result = run_cli('sweep', reference['spec'], '--backend', 'dask', '--address',
+                     external_cluster, '--workers', '3', '--out', tmp_path / 'out', '--json',
+                     timeout=DEADLINE_S * 2)
+    assert result.returncode == 0, result.stderr
+    assert '--workers 3 ignored with --address' in result.stderr
+    assert json.loads(result.stdout)['rows'] == reference['rows']
+    assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
+
+
+def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, reference, external_cluster):
+    import distributed
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+                                '--backend', 'dask', '--address', external_cluster,
+                                '--out', str(tmp_path / 'out')], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    try:
+        with distributed.Client(external_cluster, timeout='30s') as client:
+            deadline = time.monotonic() + DEADLINE_S
+            while True:
+                busy = {w: keys for w, keys in client.processing().items()
+                        if any('ripf-sweep' in str(k) for k in keys)}
+                if busy:
+                    break
+                assert process.poll() is None and time.monotonic() < deadline, 'no task ran'
+                time.sleep(0.01)
+            worker = sorted(busy)[0]
+            pid = client.run(os.getpid, workers=[worker])[worker]
+            os.kill(pid, signal.SIGKILL)
+        _, stderr = process.communicate(timeout=DEADLINE_S * 2)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, stderr
+    assert _journal_rows(tmp_path / 'out' / JOURNAL) >= len(reference['rows'])
+    assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
+
+
+def test_workers_of_another_version_are_refused(reference, external_cluster):
+    mine = local_versions()
+    assert version_mismatches(mine, {'tcp://a:1': dict(mine)}) == []
+    problems = version_mismatches(mine, {'tcp://a:1': dict(mine),
+                                         'tcp://b:2': {**mine, 'numpy': '1.0.0'}})
+    assert problems == [f"worker tcp://b:2 has numpy 1.0.0, this client {mine['numpy']}"]
+    task = load_sweep_spec(str(reference['spec'])).tasks()[0]
+    import distributed
+    with distributed.Client(external_cluster, timeout='30s') as client:
+        future = client.submit(run_task_checked, task, {**mine, 'ripf_nav': '0.0.0-other'},
+                               pure=False)
+        with pytest.raises(RuntimeError, match='has ripf_nav .*, this client 0.0.0-other'):
+            future.result(timeout=DEADLINE_S)
+
