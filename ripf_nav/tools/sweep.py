@@ -194,9 +194,14 @@ def run_dask(tasks: Sequence[SweepTask], on_row: RowCallback, address: Optional[
                              ) from None
     else:
         import logging
-        cluster = distributed.LocalCluster(host='127.0.0.1', dashboard_address=None,
-                                           n_workers=workers, threads_per_worker=1,
-                                           processes=True, silence_logs=logging.ERROR)
+        import warnings
+        with warnings.catch_warnings():
+            # no dashboard; the scheduler's health/metrics HTTP server binds 127.0.0.1 and
+            # moves off 8787 when that is taken, which is not worth a warning
+            warnings.filterwarnings('ignore', message='Port .* is already in use')
+            cluster = distributed.LocalCluster(host='127.0.0.1', dashboard_address=None,
+                                               n_workers=workers, threads_per_worker=1,
+                                               processes=True, silence_logs=logging.ERROR)
         client = distributed.Client(cluster)
     futures: List[Any] = []
     try:
