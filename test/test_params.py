@@ -1,7 +1,6 @@
 """The parameter schema: shipped YAML equals the defaults; bad values are named."""
 
 import dataclasses
-import itertools
 import math
 from pathlib import Path
 import re

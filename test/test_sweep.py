@@ -21,7 +21,7 @@ import pytest
 from ripf_nav.cli.main import main as cli_main
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.io.sweep_spec import load_sweep_spec, parse_sweep_spec
-from ripf_nav.tools.sweep import (JOURNAL, local_versions, results_csv, RESULTS, run_sweep,
+from ripf_nav.tools.sweep import (JOURNAL, local_versions, RESULTS, results_csv, run_sweep,
                                   run_task_checked, version_mismatches)
 import yaml
 
@@ -46,7 +46,7 @@ def read_csv(path: Path):
 
 @pytest.fixture(scope='module')
 def reference(tmp_path_factory):
-    """The mixed spec run uninterrupted in this process (process backend, one worker)."""
+    """Run the mixed spec uninterrupted in this process (process backend, one worker)."""
     folder = tmp_path_factory.mktemp('sweep_reference')
     spec_path = write_spec(folder, MIXED)
     summary = run_sweep(load_sweep_spec(str(spec_path)), folder / 'out')
@@ -241,7 +241,7 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference):
 
 @pytest.fixture(scope='module')
 def external_cluster(tmp_path_factory):
-    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, no dashboard."""
+    """Start a ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, no dashboard."""
     pytest.importorskip('distributed')
     folder = tmp_path_factory.mktemp('dask')
     scheduler_file = folder / 'scheduler.json'
@@ -329,4 +329,3 @@ def test_workers_of_another_version_are_refused(reference, external_cluster):
                                pure=False)
         with pytest.raises(RuntimeError, match='has ripf_nav .*, this client 0.0.0-other'):
             future.result(timeout=DEADLINE_S)
-

@@ -17,8 +17,8 @@ skips the finished tasks; a different spec there is refused.
 
 from __future__ import annotations
 
-import csv
 from concurrent.futures import as_completed, ProcessPoolExecutor
+import csv
 import io
 import json
 import os
