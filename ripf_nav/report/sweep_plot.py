@@ -28,6 +28,14 @@ def success_rates(rows: Sequence[Dict[str, Any]]) -> Dict[Tuple[str, Tuple], flo
     return {key: s / t for key, (s, t) in totals.items() if t}
 
 
+def _label(value: Any) -> str:
+    return f'{value:.4g}' if isinstance(value, float) else str(value)
+
+
+def _colour(method: str, index: int) -> str:
+    return METHOD_COLOURS.get(method, ('tab:green', 'tab:brown', 'tab:pink')[index % 3])
+
+
 def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
     """
     Draw the success-rate figure of a sweep's rows to ``path`` (PNG).
@@ -68,8 +76,8 @@ def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
                 if np.isfinite(value):
                     ax.text(j, i, f'{value:.2f}', ha='center', va='center', fontsize=7,
                             color='white' if value < 0.6 else 'black')
-            ax.set_xticks(range(len(xs)), [str(x) for x in xs], fontsize=7)
-            ax.set_yticks(range(len(ys)), [str(y) for y in ys], fontsize=7)
+            ax.set_xticks(range(len(xs)), [_label(x) for x in xs], fontsize=7)
+            ax.set_yticks(range(len(ys)), [_label(y) for y in ys], fontsize=7)
             ax.set_xlabel(xname)
             ax.set_ylabel(yname)
             ax.set_title(method)
@@ -78,10 +86,10 @@ def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
         name, xs = grid[0]
         fig = Figure(figsize=(6, 4))
         ax = fig.subplots()
-        for method in methods:
+        for i, method in enumerate(methods):
             ax.plot(range(len(xs)), [rate(method, {name: x}) for x in xs], marker='o',
-                    label=method, color=METHOD_COLOURS.get(method))
-        ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+                    label=method, color=_colour(method, i))
+        ax.set_xticks(range(len(xs)), [_label(x) for x in xs])
         ax.set_xlabel(name)
         ax.set_ylabel('success rate')
         ax.set_ylim(-0.02, 1.02)
@@ -90,10 +98,10 @@ def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
         fig = Figure(figsize=(6, 4))
         ax = fig.subplots()
         ax.bar(methods, [rate(method, {}) for method in methods],
-               color=[METHOD_COLOURS.get(m, 'tab:gray') for m in methods])
+               color=[_colour(m, i) for i, m in enumerate(methods)])
         ax.set_ylabel('success rate')
         ax.set_ylim(0, 1)
+    fixed = ', '.join(f'{k} = {_label(v)}' for k, v in rest.items())
     fig.suptitle(f'{spec.scenario_name}: {spec.trials} maps x {len(spec.seeds)} seeds, '
-                 f'{spec.model} model' + (' (' + ', '.join(f'{k} = {v}' for k, v in rest.items())
-                                          + ')' if rest else ''), fontsize=9)
+                 f'{spec.model} model' + (f' ({fixed})' if fixed else ''), fontsize=9)
     return save_figure(fig, path)
