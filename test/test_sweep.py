@@ -27,8 +27,8 @@ import yaml
 
 #: 2 methods x 2 grid points x 2 seeds = 8 tasks of about 0.3 s, with successes and timeouts
 MIXED = {'scenario': 'random_dense', 'model': 'point', 'methods': ['tapf', 'ri-apf'],
-         'trials': 4, 'seeds': 2, 'grid': {'k_att': [0.3, 0.6]},
-         'set': {'step': 0.5, 'max_cycles': 400}}
+         'trials': 3, 'seeds': 2, 'grid': {'k_att': [0.3, 0.6]},
+         'set': {'step': 0.8, 'max_cycles': 250}}
 DEADLINE_S = 60.0
 
 
@@ -104,7 +104,7 @@ def test_tasks_in_method_grid_point_seed_order():
     assert [(t.method, dict(t.point), t.seed) for t in tasks] == expected
     assert [t.index for t in tasks] == list(range(len(expected)))
     assert tasks[3].planner.d_safe == 20.0 and tasks[3].planner.k_att == 0.6
-    assert tasks[3].sim.max_cycles == 400 and tasks[3].sim.step == 0.5
+    assert tasks[3].sim.max_cycles == 250 and tasks[3].sim.step == 0.8
     assert tasks[-1].planner.method == 'ri-apf'
 
 
@@ -137,8 +137,8 @@ def test_csv_rows_sorted_and_floats_round_trip(tmp_path, reference):
 def test_rows_equal_bench_json(tmp_path, reference, capsys):
     """A row at the scenario's parameters = ``bench --seed S --trials N --method M --json``."""
     for seed in (0, 1):
-        assert cli_main(['bench', '--seed', str(seed), '--trials', '4', '--method',
-                         'tapf,ri-apf', '--set', 'step=0.5', '--set', 'max_cycles=400',
+        assert cli_main(['bench', '--seed', str(seed), '--trials', '3', '--method',
+                         'tapf,ri-apf', '--set', 'step=0.8', '--set', 'max_cycles=250',
                          '--json']) == 0
         bench = json.loads(capsys.readouterr().out)['results']
         for result in bench:
@@ -278,12 +278,9 @@ def external_cluster(tmp_path_factory):
 
 
 def test_external_scheduler_gives_the_same_rows(tmp_path, reference, external_cluster):
-    result = run_cli('sweep', reference['spec'], '--backend', 'dask', '--address',
-                     external_cluster, '--workers', '3', '--out', tmp_path / 'out', '--json',
-                     timeout=DEADLINE_S * 2)
-    assert result.returncode == 0, result.stderr
-    assert '--workers 3 ignored with --address' in result.stderr
-    assert json.loads(result.stdout)['rows'] == reference['rows']
+    summary = run_sweep(load_sweep_spec(str(reference['spec'])), tmp_path / 'out',
+                        backend='dask', address=external_cluster)
+    assert summary['rows'] == reference['rows']
     assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
 
 
@@ -291,7 +288,8 @@ def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, reference, external_cl
     import distributed
     process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
                                 '--backend', 'dask', '--address', external_cluster,
-                                '--out', str(tmp_path / 'out')], stdout=subprocess.PIPE,
+                                '--workers', '3', '--out', str(tmp_path / 'out')],
+                               stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     try:
         with distributed.Client(external_cluster, timeout='30s') as client:
@@ -312,6 +310,7 @@ def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, reference, external_cl
             process.kill()
             process.wait()
     assert process.returncode == 0, stderr
+    assert '--workers 3 ignored with --address' in stderr
     assert _journal_rows(tmp_path / 'out' / JOURNAL) >= len(reference['rows'])
     assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
 

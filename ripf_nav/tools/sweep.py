@@ -77,11 +77,22 @@ def open_journal(out: Path, spec_sha256: str, spec: Mapping[str, Any]) -> Dict[s
     if found != spec_sha256:
         raise SweepError(f'{out}: holds a sweep of another spec (spec hash {found[:12]}, this '
                          f'spec {spec_sha256[:12]}): use another --out or remove {path}')
+    return _rows_by_key(lines[1:])
+
+
+def _rows_by_key(lines: Sequence[str]) -> Dict[str, Dict]:
     rows: Dict[str, Dict] = {}
-    for line in lines[1:]:
+    for line in lines:
         row = json.loads(line)
         rows[task_key(row['method'], row['params'], row['seed'])] = row
     return rows
+
+
+def journal_rows(out: Path) -> List[Dict[str, Any]]:
+    """Return the rows of ``out/journal.jsonl`` (complete lines; one per task, the last wins)."""
+    data = (out / JOURNAL).read_text()
+    lines = data.splitlines()[1:] if data.endswith('\n') else data.splitlines()[1:-1]
+    return list(_rows_by_key(lines).values())
 
 
 def _append(path: Path, record: Mapping[str, Any]) -> None:
@@ -275,7 +286,6 @@ def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
 
     def on_row(row: Dict[str, Any]) -> None:
         _append(journal, row)
-        done[task_key(row['method'], row['params'], row['seed'])] = row
         if progress is not None:
             progress(1)
 
@@ -287,8 +297,8 @@ def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
             run_process(pending, workers, on_row)
         else:
             run_dask(pending, on_row, address, workers, key_prefix=f'ripf-sweep-{sha[:12]}')
-    finally:
-        rows = sort_rows(list(done.values()), tasks)
+    finally:                                    # from the journal: what is on disk counts
+        rows = sort_rows(journal_rows(out), tasks)
         write_atomic(out / RESULTS, results_csv(rows, grid_names))
     wall = time.perf_counter() - started
     from ripf_nav.core.montecarlo import machine_info
