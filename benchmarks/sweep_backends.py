@@ -63,7 +63,8 @@ class ExternalCluster:
         """Start the scheduler and the workers; wait until all workers have joined."""
         import distributed
         bindir = Path(sys.executable).parent
-        common = ['--no-dashboard', '--host', '127.0.0.1']
+        # no dashboard; the health/metrics HTTP server binds 127.0.0.1 too (else 0.0.0.0)
+        common = ['--no-dashboard', '--dashboard-address', '127.0.0.1:0', '--host', '127.0.0.1']
         self.folder.mkdir(parents=True, exist_ok=True)
         scheduler_file = self.folder / 'scheduler.json'
         self.processes.append(subprocess.Popen(

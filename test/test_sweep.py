@@ -245,7 +245,8 @@ def external_cluster(tmp_path_factory):
     pytest.importorskip('distributed')
     folder = tmp_path_factory.mktemp('dask')
     scheduler_file = folder / 'scheduler.json'
-    common = ['--no-dashboard', '--host', '127.0.0.1']
+    # no dashboard; the health/metrics HTTP server binds 127.0.0.1 too (else 0.0.0.0)
+    common = ['--no-dashboard', '--dashboard-address', '127.0.0.1:0', '--host', '127.0.0.1']
     processes = [subprocess.Popen([str(BIN / 'dask'), 'scheduler', *common, '--port', '0',
                                    '--scheduler-file', str(scheduler_file)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
@@ -265,6 +266,12 @@ def external_cluster(tmp_path_factory):
         with distributed.Client(address, timeout='30s') as client:
             client.wait_for_workers(2, timeout=DEADLINE_S)
         assert address.startswith('tcp://127.0.0.1:')
+        import psutil
+        listening = [(p.pid, c.laddr) for process in processes
+                     for p in [psutil.Process(process.pid),
+                               *psutil.Process(process.pid).children(recursive=True)]
+                     for c in p.net_connections('tcp') if c.status == psutil.CONN_LISTEN]
+        assert len(listening) >= 5 and all(a.ip == '127.0.0.1' for _, a in listening), listening
         yield address
     finally:
         for process in reversed(processes):
