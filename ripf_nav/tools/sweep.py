@@ -47,6 +47,10 @@ class SweepError(ValueError):
     """A sweep cannot run as asked (exit code 2); the message says why."""
 
 
+class VersionMismatch(RuntimeError):
+    """A Dask worker's ripf_nav or numpy version differs from the client's."""
+
+
 # --------------------------------------------------------------------------- journal
 
 
@@ -178,7 +182,7 @@ def run_task_checked(task: SweepTask, expected: Mapping[str, str]) -> Dict[str, 
     """Run ``task`` on a Dask worker after checking its versions equal the client's."""
     problems = version_mismatches(expected, {'this worker': local_versions()})
     if problems:
-        raise RuntimeError('; '.join(problems))
+        raise VersionMismatch('; '.join(problems))
     return run_task(task)
 
 
@@ -225,7 +229,11 @@ def run_dask(tasks: Sequence[SweepTask], on_row: RowCallback, address: Optional[
                              key=[f'{key_prefix}-{task.index}' for task in tasks],
                              retries=DASK_RETRIES, pure=False)
         for future in distributed.as_completed(futures):
-            on_row(future.result())
+            try:
+                row = future.result()
+            except VersionMismatch as error:        # a worker that joined after the check
+                raise SweepError(f'refusing Dask workers of other versions: {error}') from None
+            on_row(row)
     except BaseException:
         if futures:
             client.cancel(futures)
