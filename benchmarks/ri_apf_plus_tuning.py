@@ -3,6 +3,7 @@ ri-apf-plus: parameter choice on held-out seeds, the ablation and the cost, on T
 
     python -m benchmarks.ri_apf_plus_tuning tune [--seeds 100-109] [--workers 2] [--json]
     python -m benchmarks.ri_apf_plus_tuning tune-escape [--seeds 100-109]
+    python -m benchmarks.ri_apf_plus_tuning tune-dwell [--seeds 100-109]
     python -m benchmarks.ri_apf_plus_tuning ablation [--seeds 0-4] [--scenario random_dense]
     python -m benchmarks.ri_apf_plus_tuning cost [--repeats 3]
 
@@ -10,7 +11,8 @@ ri-apf-plus: parameter choice on held-out seeds, the ablation and the cost, on T
 rotation hysteresis margin, safe-step clearance) on seeds the reported tables never use
 (100-109 by default, 100 maps each) and ranks the grid by mean successes, then collisions, then
 mean path length; the winner is what ``PlannerParams`` ships.  ``tune-escape`` does the same
-for the escape's progress time and duration (units of d* / v_max) with the rest at defaults.
+for the escape's progress time and duration (units of d* / v_max) with the rest at defaults,
+``tune-dwell`` for the rotation dwell (units of d* / v_max) beside the hysteresis margin.
 ``ablation`` reports, on the reported seeds (0-4), ri-apf, each remedy added in turn, and the
 full set with each remedy removed: successes (mean and 95 % t-interval over seeds),
 collisions, timeouts, path length of the successes, and the maps where no path exists (the
@@ -37,12 +39,17 @@ from ripf_nav.io.scenarios import load_scenario
 
 #: The remedies off: ri-apf-plus is then exactly ri-apf.
 REMEDIES_OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False,
-                'escape': False}
+                'escape': False, 'rotation_dwell': 0.0}
 #: The grid that ``tune`` searches.
 GRID = {'goal_repulsion_range': (0.5, 1.0, 2.0), 'goal_repulsion_exponent': (1.0, 2.0),
         'rotation_hysteresis': (0.1, 0.5, 1.0)}
 #: The grid that ``tune-escape`` searches (the other remedies at their defaults).
 ESCAPE_GRID = {'escape_progress_time': (0.5, 1.0, 2.0), 'escape_time': (0.5, 1.0, 2.0)}
+#: The grid that ``tune-dwell`` searches (the other remedies at their defaults).
+DWELL_GRID = {'rotation_dwell': (0.0, 0.25, 0.5, 1.0, 2.0, 4.0),
+              'rotation_hysteresis': (0.0, 0.1)}
+#: Grids by subcommand.
+GRIDS = {'tune': GRID, 'tune-escape': ESCAPE_GRID, 'tune-dwell': DWELL_GRID}
 
 
 def seed_list(text: str) -> List[int]:
@@ -121,18 +128,21 @@ def tune(seeds: Sequence[int], workers: int, grid: Dict[str, Sequence[Any]] = GR
 
 def ablation(seeds: Sequence[int], workers: int, scenario: str) -> List[Tuple[str, Dict]]:
     """ri-apf, the remedies added in turn, and the full set with each removed."""
+    no_dwell = {'rotation_dwell': 0.0}
     steps = [('ri-apf (all remedies off)', dict(REMEDIES_OFF)),
              ('+ goal-aware repulsion', {'rotation_hysteresis': 0.0, 'safe_step': False,
-                                         'escape': False}),
-             ('+ rotation hysteresis', {'safe_step': False, 'escape': False}),
-             ('+ safe step', {'safe_step_goal_relief': False, 'escape': False}),
-             ('+ safe step goal relief', {'escape': False}),
-             ('+ escape (= ri-apf-plus)', {}),
+                                         'escape': False, **no_dwell}),
+             ('+ rotation hysteresis', {'safe_step': False, 'escape': False, **no_dwell}),
+             ('+ safe step', {'safe_step_goal_relief': False, 'escape': False, **no_dwell}),
+             ('+ safe step goal relief', {'escape': False, **no_dwell}),
+             ('+ escape', dict(no_dwell)),
+             ('+ rotation dwell (= ri-apf-plus)', {}),
              ('ri-apf-plus - goal-aware repulsion', {'goal_repulsion_range': 0.0}),
              ('ri-apf-plus - rotation hysteresis', {'rotation_hysteresis': 0.0}),
              ('ri-apf-plus - safe step', {'safe_step': False}),
              ('ri-apf-plus - safe step goal relief', {'safe_step_goal_relief': False}),
-             ('ri-apf-plus - escape', {'escape': False})]
+             ('ri-apf-plus - escape', {'escape': False}),
+             ('ri-apf-plus - rotation dwell', dict(no_dwell))]
     return [(name, run_variant(o, seeds, workers=workers, scenario_name=scenario))
             for name, o in steps]
 
@@ -178,7 +188,7 @@ def cost(repeats: int) -> Dict[str, float]:
 def main(argv=None) -> int:
     """Command line; tables go to stdout (Markdown), or one JSON document with ``--json``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('what', choices=('tune', 'tune-escape', 'ablation', 'cost'))
+    parser.add_argument('what', choices=tuple(GRIDS) + ('ablation', 'cost'))
     parser.add_argument('--seeds', default=None)
     parser.add_argument('--workers', type=int, default=1)
     parser.add_argument('--scenario', default='random_dense')
@@ -189,9 +199,8 @@ def main(argv=None) -> int:
     if args.what == 'cost':
         data: Any = cost(args.repeats)
         text = '\n'.join(f'{k}: {v:.4g}' for k, v in data.items())
-    elif args.what in ('tune', 'tune-escape'):
-        ranked = tune(seed_list(args.seeds or '100-109'), args.workers,
-                      ESCAPE_GRID if args.what == 'tune-escape' else GRID)
+    elif args.what in GRIDS:
+        ranked = tune(seed_list(args.seeds or '100-109'), args.workers, GRIDS[args.what])
         data = [{'overrides': o, **{k: v for k, v in r.items() if k != 'per_seed'}}
                 for o, r in ranked]
         text = HEADER + '\n' + '\n'.join(

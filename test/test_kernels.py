@@ -69,7 +69,8 @@ def remedies(draw):
             'escape': draw(st.booleans()),
             'escape_progress_distance': draw(st.sampled_from([0.0625, 0.25, 1.0])),
             'escape_progress_time': draw(st.sampled_from([0.25, 1.0])),
-            'escape_time': draw(st.sampled_from([0.25, 1.0, 2.0]))}
+            'escape_time': draw(st.sampled_from([0.25, 1.0, 2.0])),
+            'rotation_dwell': draw(st.sampled_from([0.0, 0.25, 1.0]))}
 
 
 @st.composite
@@ -167,6 +168,8 @@ def assert_same_cycle(batched, scalar, state_b, state_s, params, heading, licenc
         assert float(scalar.alpha) == pytest.approx(-float(batched.alpha), rel=RTOL, abs=RTOL)
         return
     assert float(state_s.direction) == float(state_b.direction), 'hysteresis D'
+    np.testing.assert_array_equal(state_s.direction_since, state_b.direction_since,
+                                  err_msg='time D was chosen (rotation dwell)')
     force_scale = scale + np.abs(batched.rotated_attractive).max()
     for name in ('force', 'rotated_attractive'):
         np.testing.assert_allclose(getattr(scalar, name), getattr(batched, name), rtol=RTOL,
@@ -230,9 +233,10 @@ def test_ri_apf_plus_over_many_cycles(batch, moves):
     """
     Run ri-apf-plus with its remedies (each drawn on or off) over many cycles.
 
-    The hysteresis state D, the goal-aware repulsion, the safe step's free distance and the
-    escape (progress anchor, trigger, sides; a clock of a third of the progress timeout per
-    cycle, so robots that stall escape within the run) agree cycle by cycle.
+    The hysteresis state D and the time it was chosen (rotation dwell), the goal-aware
+    repulsion, the safe step's free distance and the escape (progress anchor, trigger, sides;
+    a clock of a third of the progress timeout per cycle, so robots that stall escape within
+    the run) agree cycle by cycle.
     """
     params, robots, radii, dt = batch
     params = dataclasses.replace(params, method='ri-apf-plus')
@@ -312,6 +316,39 @@ def test_point_exactly_at_d_safe(mode, centre):
                        [centre], [0.5])
     assert batched.obstacles_in_range.tolist() == [1, 0]
     assert batched.repulsive[0].tolist() == [0.0, 0.0] and batched.alpha[0] == 0.0
+
+
+@pytest.mark.parametrize('dwell', [0.0, 0.25])
+def test_rotation_dwell_keeps_d_until_it_ends(dwell):
+    """
+    Pin the rotation dwell: D kept whatever c while now - since < dwell, released at the end.
+
+    One obstacle on the x axis, the goal straight ahead: above the axis c > 0 (D = +1), below
+    it c < 0 (D = -1).  d* = 4 m and v_max = 0.5 m/s make the dwell 0.25 d* / v_max = 2 s; the
+    robot is above at t = 0 and below at t = 1 (within the dwell) and t = 2 (its end).  With
+    the dwell off the paper's D acts at t = 1 already.
+    """
+    params = PlannerParams(method='ri-apf-plus', d_safe=4.0, v_max=0.5, rotation_dwell=dwell,
+                           rotation_hysteresis=0.0, goal_repulsion_range=0.0, escape=False)
+    steps = [((0.0, 0.25), 0.0), ((0.0, -0.25), 1.0), ((0.0, -0.25), 2.0)]
+    state_b = initial_state(params, (1,))
+    state_s = initial_state(params)
+    cycle = FastCycle()
+    signs = []
+    for (x, y), now in steps:
+        state_b, batched = plan_cycle(state_b, np.array([[x, y]]), np.zeros(1),
+                                      np.array([[8.0, y]]), np.array([[[3.0, 0.0]]]),
+                                      np.array([[0.5]]), params, now=now)
+        state_s, scalar = cycle(state_s, np.array([x, y]), 0.0, np.array([8.0, y]),
+                                np.array([[3.0, 0.0]]), np.array([0.5]), params, now=now)
+        assert float(scalar.alpha) == float(batched.alpha[0])
+        np.testing.assert_array_equal(state_s.direction_since, state_b.direction_since[0])
+        signs.append(math.copysign(1.0, float(batched.alpha[0])))
+    assert signs == ([1.0, 1.0, -1.0] if dwell else [1.0, -1.0, -1.0])
+    if dwell:
+        assert float(state_s.direction_since) == 2.0
+    else:                                       # nothing kept: the paper's D every cycle
+        assert math.isnan(float(state_s.direction_since))
 
 
 def test_exactly_at_goal_tolerance():

@@ -19,7 +19,7 @@ from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
 OFF = {'goal_repulsion_range': 0.0, 'rotation_hysteresis': 0.0, 'safe_step': False,
-       'escape': False}
+       'escape': False, 'rotation_dwell': 0.0}
 
 
 def test_goal_repulsion_factor_vanishes_at_the_goal_and_is_one_beyond_its_range():
@@ -125,7 +125,13 @@ def _sign_changes(alpha: np.ndarray) -> int:
 
 @pytest.mark.parametrize('model', ['point', 'unicycle'])
 def test_fixed_map_success_with_fewer_rotation_sign_changes(model):
-    """Succeed on the fixed map; hysteresis at least halves ri-apf's sign changes of D."""
+    """
+    Succeed on the fixed map with fewer than 5 sign changes of D (issue 12's target).
+
+    In the O1-O2 gap only one of the two obstacles is within d* just off the symmetry line,
+    so c of (15) changes sign by far more than any margin each time the robot crosses it;
+    the dwell (rotation_dwell) keeps D through the crossing.
+    """
     scenario = load_scenario('fixed_local_minima')
     changes = {}
     for method in ('rt-apf', 'ri-apf', 'ri-apf-plus'):
@@ -136,6 +142,7 @@ def test_fixed_map_success_with_fewer_rotation_sign_changes(model):
         if method != 'rt-apf':
             assert result.outcome.tolist() == [SUCCESS], method
         changes[method] = _sign_changes(result.trace['alpha'][:, 0])
+    assert changes['ri-apf-plus'] < 5, changes
     assert changes['ri-apf-plus'] <= changes['ri-apf'] // 2, changes
     if model == 'point':
         assert changes['rt-apf'] >= 1000, changes      # the oscillation on the symmetry line

@@ -42,7 +42,8 @@ import numpy as np
 from ripf_nav.core import fields
 from ripf_nav.core.escape import escape_scales
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.planner import CycleResult, plan_cycle, PlannerState
+from ripf_nav.core.planner import (CycleResult, keeps_direction, plan_cycle, PlannerState,
+                                   rotation_dwell_time)
 
 _TWO_PI = 2.0 * math.pi
 _FLOAT64 = np.dtype(np.float64)
@@ -133,7 +134,9 @@ class FastCycle:
         plus = params.plus
         self._goal_range = params.goal_repulsion_range * params.d_safe if plus else 0.0
         self._goal_exponent = params.goal_repulsion_exponent
-        self._hysteresis = params.rotation_hysteresis if plus else 0.0
+        self._keep = plus and keeps_direction(params)
+        self._hysteresis = params.rotation_hysteresis
+        self._dwell = rotation_dwell_time(params)
         self._safe = plus and params.safe_step
         self._safe_clearance = params.safe_step_clearance * params.d_safe
         self._safe_relief = params.safe_step_goal_relief
@@ -340,9 +343,13 @@ class FastCycle:
                                                                 px, py)
         alpha = 0.0
         rot_x, rot_y = att_x, att_y
-        direction = state.direction
-        if self._hysteresis > 0.0:
+        direction, since = state.direction, state.direction_since
+        if self._keep:
             last, direction = float(direction), 0.0
+            last_since = float(since)
+            # planner.dwelling: the last D is kept whatever c within the dwell
+            dwell = (now is not None and self._dwell > 0.0 and last_since <= now
+                     and now - last_since < self._dwell)
         if triggered and self._rotates:
             na = math.hypot(att_x, att_y)
             nr = math.hypot(rep_x, rep_y)
@@ -352,9 +359,10 @@ class FastCycle:
                 cos_beta = ux * vx + uy * vy
                 cos_beta = -1.0 if cos_beta < -1.0 else (1.0 if cos_beta > 1.0 else cos_beta)
                 sign = 1.0 if cross > 0.0 else -1.0
-                if self._hysteresis > 0.0:
-                    # fields.hysteresis_direction: keep the last D while |c| <= margin
-                    if last != 0.0 and abs(cross) <= self._hysteresis:
+                if self._keep:
+                    # fields.hysteresis_direction: keep the last D while |c| <= margin or
+                    # within the dwell
+                    if last != 0.0 and (abs(cross) <= self._hysteresis or dwell):
                         sign = last
                     direction = sign
                 alpha = sign * (0.5 * (1.0 - cos_beta)) * math.pi
@@ -364,6 +372,8 @@ class FastCycle:
                 rot_x, rot_y = c * att_x - s * att_y, s * att_x + c * att_y
         force_x = rot_x + rep_x
         force_y = rot_y + rep_y
+        if self._keep and now is not None and direction != last:
+            since = np.float64(now)             # planner.direction_chosen
         escape = state.escape
         if self._escape and now is not None:
             escape, sign = self._escape_update(escape, px, py, float(now))
@@ -397,7 +407,7 @@ class FastCycle:
         if type(direction) is float:
             direction = np.float64(direction)
         return (_new_tuple(PlannerState, (history, filled, remaining, command, direction,
-                                          escape)),
+                                          escape, since)),
                 _new_tuple(CycleResult, (command, vectors[2:4], vectors[4:6], vectors[6:8],
                                          vectors[8:10], alpha, desired, distance, in_range,
                                          min_rho, distance <= tolerance, free)))

@@ -9,7 +9,7 @@ Song, Ji, Zhang, Mathematics 2024, 12(19), 2965, as reconstructed in SPEC.md.
 from __future__ import annotations
 
 import math
-from typing import Callable, Dict, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -194,15 +194,22 @@ def goal_repulsion_factor(distance: np.ndarray, reach: float, exponent: float) -
     return np.where(ratio >= 1.0, 1.0, np.maximum(ratio, 0.0) ** exponent)
 
 
-def hysteresis_direction(cross: np.ndarray, previous: np.ndarray, margin: float) -> np.ndarray:
+def hysteresis_direction(cross: np.ndarray, previous: np.ndarray, margin: float,
+                         dwelling: Optional[np.ndarray] = None) -> np.ndarray:
     """
     Return D of (15) with hysteresis: the last sign ``previous`` is kept while ``|c| <= margin``.
 
-    ``previous`` = 0 (no last sign) or ``margin`` = 0 gives the paper's D = +1 if c > 0 else -1,
-    so the rotation no longer flips every cycle on a symmetry line (ri-apf-plus).
+    ``dwelling`` ``(...)`` bool (ri-apf-plus rotation dwell): where True the last sign is kept
+    whatever c, because it was chosen less than the dwell time ago.  ``previous`` = 0 (no last
+    sign), or ``margin`` = 0 (except on an exact tie c = 0) without ``dwelling``, gives the
+    paper's D = +1 if c > 0 else -1, so the rotation no longer flips every cycle on a symmetry
+    line (ri-apf-plus).
     """
     direction = np.where(cross > 0.0, 1.0, -1.0)
-    hold = (previous != 0.0) & (np.abs(cross) <= margin)
+    keep = np.abs(cross) <= margin
+    if dwelling is not None:
+        keep = keep | dwelling
+    hold = (previous != 0.0) & keep
     return np.where(hold, previous, direction)
 
 

@@ -36,8 +36,9 @@ import numpy as np
 
 from ripf_nav.core.escape import cycle_time, escape_columns, escape_scales, initial_escape
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.planner import (batched_forces, candidate_pairs, keep_pairs, limit_slew,
-                                   stall_trigger, velocity_command)
+from ripf_nav.core.planner import (batched_forces, candidate_pairs, direction_chosen,
+                                   dwelling, keep_pairs, keeps_direction, limit_slew,
+                                   rotation_dwell_time, stall_trigger, velocity_command)
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, segment_entry, simulate,
                                     SUCCESS, TIMEOUT, unicycle_motion)
@@ -187,8 +188,10 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     cy = np.ascontiguousarray(centres[active, :, 1])
     rad, infl, r2 = radii[active], inflated[active], reach2[active]
     imp, rot, plu = improved[active], rotates[active], plus[active]
-    hysteresis = bool(plus.any()) and base.rotation_hysteresis > 0.0
+    hysteresis = bool(plus.any()) and keeps_direction(base)
     direction = np.zeros(active.size)
+    since = np.full(active.size, np.nan)      # when D was chosen (the rotation dwell)
+    dwell_time = rotation_dwell_time(base)
     run_length = np.zeros(active.size)
     previous = np.zeros((active.size, 2))
     stall = base.rotation_trigger == 'stalled' and bool(rotates.any())
@@ -196,7 +199,8 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     ring_x = np.zeros((active.size, window)) if stall else None
     ring_y = np.zeros((active.size, window)) if stall else None
     remaining = np.zeros(active.size, dtype=np.int64)
-    # ri-apf-plus escape on the clock of simulate (cycle k at k tau, k from 0)
+    # ri-apf-plus escape and rotation dwell on the clock of simulate (cycle k at k tau, k
+    # from 0)
     escaping = bool(plus.any()) and base.escape
     escape = tuple(initial_escape((active.size,)).T.copy())
     scales = escape_scales(base)
@@ -225,15 +229,19 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                                                cycle - 1 >= window, remaining, base)
             ring_x[:, slot] = px
             ring_y[:, slot] = py
+        now = (cycle - 1) * tau
         sign = None
         if escaping:
-            escape, sign = escape_columns(escape, px, py, (cycle - 1) * tau, scales)
+            escape, sign = escape_columns(escape, px, py, now, scales)
             if sign is not None and not plu.all():
                 sign = np.where(plu, sign, 0.0)
+        dwell = dwelling(since, now, dwell_time) if hysteresis else None
         f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
-                           direction if hysteresis else None, sign)
+                           direction if hysteresis else None, sign, dwell)
         if hysteresis:
-            direction = f.direction if f.direction is not None else np.zeros(size)
+            new = f.direction if f.direction is not None else np.zeros(size)
+            since = direction_chosen(since, direction, new, now)
+            direction = new
         force_x, force_y, centre_distance = f.force_x, f.force_y, f.centre_distance
         # motion
         if point:
@@ -307,7 +315,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         px, py, heading = new_x[keep], new_y[keep], new_heading[keep]
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
-        plu, direction = plu[keep], direction[keep]
+        plu, direction, since = plu[keep], direction[keep], since[keep]
         escape = tuple(column[keep] for column in escape)
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:

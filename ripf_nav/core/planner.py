@@ -43,6 +43,7 @@ class PlannerState(NamedTuple):
     previous_command: np.ndarray  #: (..., 2) last [v, omega] (slew limit)
     direction: np.ndarray         #: (...) last D of (15) under rotation_hysteresis (0: none)
     escape: np.ndarray            #: (..., 5) ri-apf-plus escape state (core/escape.py)
+    direction_since: np.ndarray   #: (...) time [s] the kept D was chosen (NaN: none; dwell)
 
 
 class CycleResult(NamedTuple):
@@ -69,7 +70,45 @@ def initial_state(params: PlannerParams, batch_shape: Tuple[int, ...] = ()) -> P
         filled=np.zeros(batch_shape, dtype=np.int64),
         rotate_remaining=np.zeros(batch_shape, dtype=np.int64),
         previous_command=np.zeros(batch_shape + (2,)),
-        direction=np.zeros(batch_shape), escape=initial_escape(batch_shape))
+        direction=np.zeros(batch_shape), escape=initial_escape(batch_shape),
+        direction_since=np.full(batch_shape, np.nan))
+
+
+def rotation_dwell_time(params: PlannerParams) -> float:
+    """
+    Return the ri-apf-plus rotation dwell [s]: ``rotation_dwell`` d* / v_max.
+
+    0 when the dwell is off; infinite with ``v_max`` = 0 (the robot is told not to move).
+    """
+    if params.rotation_dwell <= 0.0:
+        return 0.0
+    return params.rotation_dwell * params.d_safe / params.v_max if params.v_max > 0.0 \
+        else math.inf
+
+
+def keeps_direction(params: PlannerParams) -> bool:
+    """Whether D of (15) is kept between cycles (ri-apf-plus hysteresis margin or dwell)."""
+    return params.rotation_hysteresis > 0.0 or params.rotation_dwell > 0.0
+
+
+def dwelling(since: np.ndarray, now: Optional[float], dwell: float) -> Optional[np.ndarray]:
+    """
+    Return where the kept D is within its dwell: ``since <= now < since + dwell``.
+
+    ``since`` ``(B,)`` is when D was chosen (NaN: never); None without a clock or a dwell.
+    A clock that jumped back before ``since`` ends the dwell.
+    """
+    if now is None or dwell <= 0.0:
+        return None
+    return (since <= now) & (now - since < dwell)
+
+
+def direction_chosen(since: np.ndarray, previous: np.ndarray, direction: np.ndarray,
+                     now: Optional[float]) -> np.ndarray:
+    """Return ``since`` restarted at ``now`` where D changed this cycle (the dwell's clock)."""
+    if now is None:
+        return since
+    return np.where(direction != previous, now, since)
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -202,7 +241,7 @@ def stall_trigger(px: np.ndarray, py: np.ndarray, oldest_x: np.ndarray, oldest_y
 
 def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.ndarray,
                         alpha_max: float, previous: Optional[np.ndarray] = None,
-                        margin: float = 0.0
+                        margin: float = 0.0, dwell: Optional[np.ndarray] = None
                         ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """
     Compute alpha = sat(D r(beta) pi, alpha_max), eqs. (13)-(16), and R(alpha) F_att, (11)-(12).
@@ -211,7 +250,8 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
     r(beta) = (1 - cos beta) / 2, or 0 when either force is zero (16).  The arithmetic of
     :func:`fields.rotation_angle` and :func:`fields.rotate`, on x and y arrays.  With
     ``previous`` (last D, 0 for none) D keeps its last sign while ``|c| <= margin``
-    (ri-apf-plus hysteresis, :func:`fields.hysteresis_direction`).
+    (ri-apf-plus hysteresis, :func:`fields.hysteresis_direction`), and whatever c where
+    ``dwell`` is True (ri-apf-plus rotation dwell).
     Returns ``(alpha, x, y, D)``, D = 0 where either force is zero.
     """
     na = np.hypot(ax, ay)
@@ -227,7 +267,7 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
     cos_beta = np.minimum(np.maximum(ux * vx + uy * vy, -1.0), 1.0)
     direction = np.where(cross > 0.0, 1.0, -1.0)
     if previous is not None:
-        direction = fields.hysteresis_direction(cross, previous, margin)
+        direction = fields.hysteresis_direction(cross, previous, margin, dwell)
     smoothing = 0.5 * (1.0 - cos_beta)
     if not active.all():
         smoothing = np.where(active, smoothing, 0.0)
@@ -241,7 +281,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                    pairs: ObstaclePairs, params: PlannerParams, improved=None, rotates=None,
                    trigger: Optional[np.ndarray] = None, plus=None,
                    direction: Optional[np.ndarray] = None,
-                   escape_sign: Optional[np.ndarray] = None) -> Forces:
+                   escape_sign: Optional[np.ndarray] = None,
+                   dwell: Optional[np.ndarray] = None) -> Forces:
     """
     Compute the forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots.
 
@@ -270,6 +311,9 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     escape_sign
         ``(B,)`` ri-apf-plus escape's s (:func:`ripf_nav.core.escape.escape_update`): F gains
         s perp(F'_att) where s != 0, before the safe step; None: no escape.
+    dwell
+        ``(B,)`` bool, where the last D is within the rotation dwell (:func:`dwelling`) and is
+        kept whatever c; None: no dwell.
 
     Returns
     -------
@@ -337,7 +381,7 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     rot_x, rot_y = att_x, att_y
     force_x, force_y = att_x + rep_x, att_y + rep_y
     turning = np.flatnonzero(rotates & ((in_range > 0) if trigger is None else trigger))
-    hysteresis = any_plus and params.rotation_hysteresis > 0.0
+    hysteresis = any_plus and keeps_direction(params)
     new_direction = np.zeros(size) if hysteresis else None
     if turning.size:
         rx, ry = rep_x[turning], rep_y[turning]
@@ -345,9 +389,9 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         if hysteresis:
             previous = np.zeros(turning.size) if direction is None else np.where(
                 np.broadcast_to(plus, (size,))[turning], direction[turning], 0.0)
-        angle, tx, ty, used = _rotated_attraction(att_x[turning], att_y[turning], rx, ry,
-                                                  params.alpha_max, previous,
-                                                  params.rotation_hysteresis)
+        angle, tx, ty, used = _rotated_attraction(
+            att_x[turning], att_y[turning], rx, ry, params.alpha_max, previous,
+            params.rotation_hysteresis, None if dwell is None else dwell[turning])
         alpha[turning] = angle
         if hysteresis:
             new_direction[turning] = np.where(np.broadcast_to(plus, (size,))[turning], used,
@@ -409,8 +453,8 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     dt
         Cycle period [s] for the optional slew limit ``max_accel``; None disables it.
     now
-        Time [s] of the ri-apf-plus escape's progress measure (:mod:`ripf_nav.core.escape`);
-        None disables the escape.
+        Time [s] of the ri-apf-plus escape's progress measure (:mod:`ripf_nav.core.escape`)
+        and of the rotation dwell; None disables both.
 
     Returns
     -------
@@ -444,16 +488,18 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
         state = state._replace(history=history.reshape(shape + history.shape[-2:]),
                                filled=np.minimum(filled + 1, params.stall_window).reshape(shape),
                                rotate_remaining=remaining.reshape(shape))
-    direction = None
-    if params.plus and params.rotation_hysteresis > 0.0:
+    direction = since = dwell = None
+    if params.plus and keeps_direction(params):
         direction = np.broadcast_to(state.direction, shape).reshape(flat)
+        since = np.broadcast_to(state.direction_since, shape).reshape(flat)
+        dwell = dwelling(since, now, rotation_dwell_time(params))
     sign = None
     if params.plus and params.escape and now is not None:
         escape = np.broadcast_to(state.escape, shape + (5,)).reshape(flat + (5,))
         escape, sign = escape_update(escape, px, py, float(now), params)
         state = state._replace(escape=escape.reshape(shape + (5,)))
     f = batched_forces(px, py, goal[:, 0], goal[:, 1], dense_pairs(centres, radii), params,
-                       trigger=trigger, direction=direction, escape_sign=sign)
+                       trigger=trigger, direction=direction, escape_sign=sign, dwell=dwell)
 
     force = np.stack([f.force_x, f.force_y], -1)
     at_goal = f.distance <= params.goal_tolerance
@@ -469,7 +515,8 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     command = out(command)
     state = state._replace(previous_command=command)
     if f.direction is not None:
-        state = state._replace(direction=out(f.direction))
+        state = state._replace(direction=out(f.direction), direction_since=out(
+            direction_chosen(since, direction, f.direction, now)))
     free = f.free if f.free is not None else np.full(batch, np.inf)
     return state, CycleResult(
         command=command, force=out(force),
