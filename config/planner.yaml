@@ -61,4 +61,4 @@ ripf_planner:
     escape_progress_time: 0.5
     escape_time: 0.5
     safe_step_goal_relief: true
-    rotation_dwell: 0.5           # ri-apf-plus: D of (15) kept this many d* / v_max once chosen
+    rotation_dwell: 4.0           # ri-apf-plus: D of (15) kept this many d* / v_max once chosen

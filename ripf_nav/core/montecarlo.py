@@ -316,6 +316,8 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
         plu, direction, since = plu[keep], direction[keep], since[keep]
+        if (escaping or hysteresis) and not plu.any():
+            escaping = hysteresis = False         # the ri-apf-plus trials have all finished
         escape = tuple(column[keep] for column in escape)
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:

@@ -174,7 +174,7 @@ class PlannerParams:
                                             'goal the clearance shrinks as d / d* (d the '
                                             'goal distance), so a goal near an obstacle '
                                             'stays reachable; the disc itself stays closed')
-    rotation_dwell: float = parameter(0.5, 'ri-apf-plus rotation dwell: D of (15), once '
+    rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '
                                       "v_max; 0 = off; needs the caller's clock", 'd*/v_max',

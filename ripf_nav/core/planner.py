@@ -324,7 +324,12 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     improved = params.improved_attraction if improved is None else improved
     rotates = params.rotates if rotates is None else rotates
     plus = params.plus if plus is None else plus
-    any_plus = bool(np.any(plus))
+    # per-robot flags as one (B,) array or None (all or none); no broadcasting per cycle
+    if np.ndim(plus):
+        any_plus, all_plus = bool(plus.any()), bool(plus.all())
+    else:
+        any_plus = all_plus = bool(plus)
+    plus_rows = None if all_plus else plus
     d_safe = params.d_safe
     # repulsion (7) and the in-range count over the pairs (fields.obstacle_distances,
     # fields.repulsive_forces on x and y)
@@ -374,28 +379,34 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     if any_plus and goal_range > 0.0 and robot.size:
         factor = fields.goal_repulsion_factor(distance, goal_range,
                                               params.goal_repulsion_exponent)
-        rep_x = np.where(plus, rep_x * factor, rep_x)
-        rep_y = np.where(plus, rep_y * factor, rep_y)
+        if plus_rows is None:
+            rep_x, rep_y = rep_x * factor, rep_y * factor
+        else:
+            rep_x = np.where(plus_rows, rep_x * factor, rep_x)
+            rep_y = np.where(plus_rows, rep_y * factor, rep_y)
     # rotation (11)-(16) where it is triggered; R(0) v = v exactly elsewhere
     alpha = np.zeros(size)
     rot_x, rot_y = att_x, att_y
     force_x, force_y = att_x + rep_x, att_y + rep_y
-    turning = np.flatnonzero(rotates & ((in_range > 0) if trigger is None else trigger))
+    turning = np.asarray(rotates & ((in_range > 0) if trigger is None else trigger)
+                         ).nonzero()[0]
     hysteresis = any_plus and keeps_direction(params)
     new_direction = np.zeros(size) if hysteresis else None
     if turning.size:
         rx, ry = rep_x[turning], rep_y[turning]
-        previous = None
+        previous = plus_turning = None
         if hysteresis:
-            previous = np.zeros(turning.size) if direction is None else np.where(
-                np.broadcast_to(plus, (size,))[turning], direction[turning], 0.0)
+            plus_turning = None if plus_rows is None else plus_rows[turning]
+            previous = (np.zeros(turning.size) if direction is None else direction[turning]
+                        if plus_turning is None else
+                        np.where(plus_turning, direction[turning], 0.0))
         angle, tx, ty, used = _rotated_attraction(
             att_x[turning], att_y[turning], rx, ry, params.alpha_max, previous,
             params.rotation_hysteresis, None if dwell is None else dwell[turning])
         alpha[turning] = angle
         if hysteresis:
-            new_direction[turning] = np.where(np.broadcast_to(plus, (size,))[turning], used,
-                                              0.0)
+            new_direction[turning] = used if plus_turning is None else np.where(
+                plus_turning, used, 0.0)
         rot_x, rot_y = att_x.copy(), att_y.copy()
         rot_x[turning] = tx
         rot_y[turning] = ty
@@ -403,7 +414,7 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         force_y[turning] = ty + ry
     if escape_sign is not None:
         # ri-apf-plus escape: F += s perp(R(alpha) F_att), perp(x, y) = (-y, x)
-        escaping = np.flatnonzero(escape_sign)
+        escaping = escape_sign.nonzero()[0]
         if escaping.size:
             s = escape_sign[escaping]
             force_x[escaping] -= s * rot_y[escaping]
@@ -412,8 +423,7 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     if any_plus and params.safe_step:
         free = np.full(size, np.inf)
         if robot.size:
-            plus_pair = inside if np.all(plus) else inside & np.broadcast_to(plus, (size,))[robot]
-            sel = np.flatnonzero(plus_pair)
+            sel = (inside if plus_rows is None else inside & plus_rows[robot]).nonzero()[0]
             if sel.size:
                 owner = robot[sel]
                 fx, fy = force_x[owner], force_y[owner]
