@@ -148,23 +148,32 @@ def ablation(seeds: Sequence[int], workers: int, scenario: str) -> List[Tuple[st
 
 
 def cost(repeats: int) -> Dict[str, float]:
-    """Wall times of Table 2 with and without ri-apf-plus, and of the scalar cycles."""
+    """
+    Time Table 2 with and without ri-apf-plus, and the scalar cycles, each best of ``repeats``.
+
+    Table 2 gets wall and process (CPU) times, the two batches alternating so that both see
+    the same load; on a shared machine the CPU time is the steadier of the two.  The load
+    average goes beside the numbers.
+    """
+    import os
     from ripf_nav.core.cycle import FastCycle
     from ripf_nav.core.planner import initial_state
     scenario = load_scenario('random_dense')
     out: Dict[str, float] = {}
-    for label, methods in (('table2_paper_s', ('tapf', 'rt-apf', 'ri-apf')),
-                           ('table2_with_plus_s', ('tapf', 'rt-apf', 'ri-apf', 'ri-apf-plus'))):
+    sim = effective_params(scenario, None, {})[1]
+    maps = bench_maps(scenario, 100, 0)
+    setups = {}
+    for label, methods in (('table2_paper', ('tapf', 'rt-apf', 'ri-apf')),
+                           ('table2_with_plus', ('tapf', 'rt-apf', 'ri-apf', 'ri-apf-plus'))):
         params = tuple(effective_params(scenario, None, {'method': m})[0] for m in methods)
-        sim = effective_params(scenario, None, {})[1]
-        setup = BenchSetup(scenario, methods, params, sim, 100, 0)
-        maps = bench_maps(scenario, 100, 0)
-        walls = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
+        setups[label] = BenchSetup(scenario, methods, params, sim, 100, 0)
+    for _ in range(repeats):
+        for label, setup in setups.items():
+            t0, c0 = time.perf_counter(), time.process_time()
             run_methods(setup, maps=maps)
-            walls.append(time.perf_counter() - t0)
-        out[label] = min(walls)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            out[f'{label}_s'] = min(out.get(f'{label}_s', np.inf), wall)
+            out[f'{label}_cpu_s'] = min(out.get(f'{label}_cpu_s', np.inf), cpu)
     centres, radii = scenario.obstacles(1, 0)
     centres, radii = centres[0], radii[0]
     rng = np.random.default_rng(1)
@@ -181,7 +190,10 @@ def cost(repeats: int) -> Dict[str, float]:
             best = min(best, time.perf_counter() - t0)
         out[f'scalar_cycle_{method}_us'] = best / len(points) * 1e6
     out['table2_ratio'] = out['table2_with_plus_s'] / out['table2_paper_s']
+    out['table2_cpu_ratio'] = out['table2_with_plus_cpu_s'] / out['table2_paper_cpu_s']
     out['scalar_ratio'] = out['scalar_cycle_ri-apf-plus_us'] / out['scalar_cycle_ri-apf_us']
+    if hasattr(os, 'getloadavg'):
+        out['load_average_1min'] = os.getloadavg()[0]
     return out
 
 

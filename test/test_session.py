@@ -204,3 +204,26 @@ def test_slew_limit_starts_from_the_published_command_after_a_safety_cap():
     assert capped[0] < 0.22 * 0.8
     released, _ = s.on_pose(Pose2D(4.8, 2.0, 0.0, 0.61), 'world', 0.61)   # lined up again
     assert released[0] <= capped[0] + accel * dt + 1e-12
+
+
+@pytest.mark.parametrize('dwell', [0.0, 4.0])
+def test_rotation_dwell_runs_on_the_session_clock(dwell):
+    """
+    Keep D of (15) across the O1-O2 symmetry line for rotation_dwell d* / v_max of receipt time.
+
+    At x = 0.4 m only the nearer of O1 and O2 is within d* = 1 m just off y = 2, so c changes
+    sign by far more than the margin whenever the robot crosses the line; a dwell of 4 d* /
+    v_max (18.2 s) keeps the first D until it ends, and without it D follows c every pose.
+    """
+    s = session(method='ri-apf-plus', rotation_dwell=dwell, escape=False)
+    assert s.set_goal(5.0, 2.0, 'world', 0.0) is None
+    end = 1.0 + 4.0 * 1.0 / 0.22
+    signs = []
+    for y, now in [(2.01, 1.0), (1.99, 2.0), (2.01, 3.0), (1.99, end - 0.01), (1.99, end + 0.01)]:
+        s.on_pose(Pose2D(0.4, y, 0.0, now), 'world', now)
+        signs.append(math.copysign(1.0, float(s.last_cycle.alpha)))
+    first = signs[0]
+    if dwell:
+        assert signs == [first] * 4 + [-first], signs
+    else:
+        assert signs == [first, -first, first, -first, -first], signs
