@@ -192,6 +192,9 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     direction = np.zeros(active.size)
     since = np.full(active.size, np.nan)      # when D was chosen (the rotation dwell)
     dwell_time = rotation_dwell_time(base)
+    # the safe step's free run matters only below the step (point) or v_max safe_step_time
+    # (the speed cap of (17)); batched_forces skips the pairs farther than that
+    horizon = sim.step if point else base.v_max * base.safe_step_time
     run_length = np.zeros(active.size)
     previous = np.zeros((active.size, 2))
     stall = base.rotation_trigger == 'stalled' and bool(rotates.any())
@@ -237,7 +240,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
                 sign = np.where(plu, sign, 0.0)
         dwell = dwelling(since, now, dwell_time) if hysteresis else None
         f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
-                           direction if hysteresis else None, sign, dwell)
+                           direction if hysteresis else None, sign, dwell, horizon)
         if hysteresis:
             new = f.direction if f.direction is not None else np.zeros(size)
             since = direction_chosen(since, direction, new, now)

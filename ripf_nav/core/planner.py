@@ -282,7 +282,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                    trigger: Optional[np.ndarray] = None, plus=None,
                    direction: Optional[np.ndarray] = None,
                    escape_sign: Optional[np.ndarray] = None,
-                   dwell: Optional[np.ndarray] = None) -> Forces:
+                   dwell: Optional[np.ndarray] = None,
+                   free_horizon: Optional[float] = None) -> Forces:
     """
     Compute the forces of one cycle of Algorithm 1 (SPEC 7) for ``B`` robots.
 
@@ -314,6 +315,11 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     dwell
         ``(B,)`` bool, where the last D is within the rotation dwell (:func:`dwelling`) and is
         kept whatever c; None: no dwell.
+    free_horizon
+        [m] The safe step evaluates only the pairs whose disc plus clearance lies within this
+        of the robot (the free run is at least the gap); the others report inf.  For a caller
+        that only uses ``min(free, horizon)`` (the Monte-Carlo's step or speed cap), the
+        result is the same at a fraction of the cost.  None: every in-range pair.
 
     Returns
     -------
@@ -423,7 +429,13 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     if any_plus and params.safe_step:
         free = np.full(size, np.inf)
         if robot.size:
-            sel = (inside if plus_rows is None else inside & plus_rows[robot]).nonzero()[0]
+            near = inside if plus_rows is None else inside & plus_rows[robot]
+            if free_horizon is not None:
+                # the free run is at least |p - c| - reach; 1 % and 1e-9 m pad the rounding
+                near = near & (centre_distance <= pairs.radius + (
+                    params.robot_radius + params.safe_step_clearance * d_safe
+                    + 1.01 * free_horizon + 1e-9))
+            sel = near.nonzero()[0]
             if sel.size:
                 owner = robot[sel]
                 fx, fy = force_x[owner], force_y[owner]
