@@ -20,7 +20,7 @@ ripf_planner:
     goal_repulsion_exponent: 1.0
     rotation_hysteresis: 0.1
     safe_step: true
-    safe_step_clearance: 0.05
+    safe_step_clearance: 0.025
     safe_step_time: 1.0
     k_v: 0.05
     k_omega: 3.0

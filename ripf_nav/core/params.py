@@ -82,7 +82,7 @@ class PlannerParams:
                                 'and law (17) drives at most safe_step_time times, the free '
                                 'distance along F before the robot body enters an in-range '
                                 'obstacle disc plus safe_step_clearance')
-    safe_step_clearance: float = parameter(0.05, 'ri-apf-plus safe step: clearance beyond '
+    safe_step_clearance: float = parameter(0.025, 'ri-apf-plus safe step: clearance beyond '
                                            'robot_radius, as a fraction of d*', 'd*', 0.0, 1.0)
     safe_step_time: float = parameter(1.0, 'ri-apf-plus safe step: speed of (17) capped to '
                                       'free distance / this (stop within this time)', 's',
