@@ -34,15 +34,19 @@ def ros_parameters_block(data: Any, source: str, node_name: str = NODE_NAME) -> 
     raise ParameterError(f'{source}: no "{node_name}: ros__parameters:" (or "/**") block')
 
 
-def load_parameter_file(path: str, node_name: str = NODE_NAME) -> Dict[str, Any]:
-    """Read a ``ros__parameters`` YAML file into a flat ``{name: value}``."""
+def read_yaml_file(path: str) -> Any:
+    """Parse the YAML file at ``path``; an unreadable or invalid file is a ParameterError."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        return yaml.safe_load(Path(path).read_text())
     except OSError as error:
         raise ParameterError(f'{path}: cannot read: {error.strerror}') from None
     except yaml.YAMLError as error:
         raise ParameterError(f'{path}: not valid YAML: {str(error).splitlines()[0]}') from None
-    return ros_parameters_block(data, str(path), node_name)
+
+
+def load_parameter_file(path: str, node_name: str = NODE_NAME) -> Dict[str, Any]:
+    """Read a ``ros__parameters`` YAML file into a flat ``{name: value}``."""
+    return ros_parameters_block(read_yaml_file(path), str(path), node_name)
 
 
 def parse_set_options(items: Iterable[str]) -> Dict[str, Any]:

@@ -14,16 +14,14 @@ import dataclasses
 import hashlib
 import itertools
 import json
-from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 from ripf_nav.core.params import METHODS, PlannerParams, SimulationParams
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import field_map, ParameterError
 from ripf_nav.core.sweep import SweepTask
-from ripf_nav.io.config import effective_params
+from ripf_nav.io.config import effective_params, read_yaml_file
 from ripf_nav.io.scenarios import load_scenario
-import yaml
 
 SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set')
 MODELS = ('point', 'unicycle', 'dynamics')
@@ -210,10 +208,4 @@ def _parse_grid(grid: Any, source: str) -> Tuple[Tuple[str, Tuple[Any, ...]], ..
 
 def load_sweep_spec(path: str) -> SweepSpec:
     """Read and validate the sweep spec YAML at ``path``."""
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as error:
-        raise ParameterError(f'{path}: cannot read: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise ParameterError(f'{path}: not valid YAML: {str(error).splitlines()[0]}') from None
-    return parse_sweep_spec(data, str(path))
+    return parse_sweep_spec(read_yaml_file(path), str(path))
