@@ -197,6 +197,31 @@ def test_stopped_sweep_resumes_to_the_same_table(tmp_path, reference, stop):
     assert summary['rows'] == reference['rows']
 
 
+def test_a_killed_pool_worker_fails_the_run_in_one_line_and_keeps_the_rows(tmp_path, reference):
+    import psutil
+    out = tmp_path / 'out'
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+                                '--out', str(out), '--workers', '2'], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    deadline = time.monotonic() + DEADLINE_S
+    children = []
+    while process.poll() is None and not (children and _journal_rows(out / JOURNAL) >= 1):
+        assert time.monotonic() < deadline, 'no row arrived'
+        children = psutil.Process(process.pid).children()
+        time.sleep(0.01)                        # polling the journal, not synchronising
+    assert children, 'the sweep finished before a worker could be killed'
+    children[0].kill()
+    _, stderr = process.communicate(timeout=DEADLINE_S)
+    assert process.returncode == 1, stderr
+    assert 'worker process died' in stderr and 'Traceback' not in stderr, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    finished = _journal_rows(out / JOURNAL)
+    assert finished >= 1
+    summary = run_sweep(load_sweep_spec(str(reference['spec'])), out)
+    assert summary['tasks_resumed'] == finished
+    assert (out / RESULTS).read_text() == reference['csv']
+
+
 def test_another_spec_in_the_same_directory_is_refused(tmp_path, reference, capsys):
     out = tmp_path / 'out'
     run_sweep(load_sweep_spec(str(write_spec(tmp_path, {**MIXED, 'methods': ['tapf'],

@@ -28,7 +28,7 @@ from ripf_nav.cli.common import human_stream, UsageError
 def command_sweep(args: argparse.Namespace) -> int:
     """Run ``ripf-nav sweep``; return the exit code."""
     from ripf_nav.io.sweep_spec import load_sweep_spec
-    from ripf_nav.tools.sweep import run_sweep, SweepError
+    from ripf_nav.tools.sweep import run_sweep, SweepError, WorkerLost
     if args.workers is not None and args.workers < 1:
         raise UsageError(f'--workers {args.workers}: must be >= 1')
     if args.address and args.backend != 'dask':
@@ -50,6 +50,9 @@ def command_sweep(args: argparse.Namespace) -> int:
     except SweepError as error:
         print(f'ripf-nav sweep: error: {error}', file=sys.stderr)
         return 2
+    except WorkerLost as error:
+        print(f'ripf-nav sweep: failed: {error}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f'ripf-nav sweep: interrupted; finished rows are in {out}; rerun the same '
               'command to resume', file=sys.stderr)

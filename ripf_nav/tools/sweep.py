@@ -8,6 +8,8 @@ refuses Dask workers whose ripf_nav or numpy version differs from its own (check
 the workers present and again in every task, for workers that join later). A worker killed
 while it runs a task costs a retry: the scheduler reschedules the task on another worker
 (``distributed.scheduler.allowed-failures``), and ``retries`` covers errors raised in a task.
+A task that outlives those (or a dead pool process) ends the run with :class:`WorkerLost`
+(exit code 1, one line); the finished rows stay in the journal.
 
 Output directory: ``journal.jsonl`` (a header with the spec's SHA-256, then one row per finished
 task, flushed and fsynced as it arrives), ``results.csv`` (rewritten atomically from the
@@ -18,6 +20,7 @@ skips the finished tasks; a different spec there is refused.
 from __future__ import annotations
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import csv
 import io
 import json
@@ -45,6 +48,10 @@ RowCallback = Callable[[Dict[str, Any]], None]
 
 class SweepError(ValueError):
     """A sweep cannot run as asked (exit code 2); the message says why."""
+
+
+class WorkerLost(RuntimeError):
+    """A task's worker died more often than the backend retries (exit code 1); rows are kept."""
 
 
 class VersionMismatch(RuntimeError):
@@ -153,7 +160,13 @@ def run_process(tasks: Sequence[SweepTask], workers: int, on_row: RowCallback) -
         futures = [pool.submit(run_task, task) for task in tasks]
         try:
             for future in as_completed(futures):
-                on_row(future.result())
+                try:
+                    row = future.result()
+                except BrokenProcessPool:
+                    raise WorkerLost('a worker process died (killed, or out of memory); the '
+                                     'finished rows are kept: rerun the same command to '
+                                     'resume') from None
+                on_row(row)
         except BaseException:
             for future in futures:
                 future.cancel()
@@ -233,6 +246,11 @@ def run_dask(tasks: Sequence[SweepTask], on_row: RowCallback, address: Optional[
                 row = future.result()
             except VersionMismatch as error:        # a worker that joined after the check
                 raise SweepError(f'refusing Dask workers of other versions: {error}') from None
+            except distributed.KilledWorker as error:
+                raise WorkerLost(f'{error.task!r} lost its worker more often than the '
+                                 'scheduler allows (distributed.scheduler.allowed-failures); '
+                                 'the finished rows are kept: rerun the same command to '
+                                 'resume') from None
             on_row(row)
     except BaseException:
         if futures:
