@@ -124,22 +124,27 @@ def escape_columns(columns: Tuple[np.ndarray, ...], px: np.ndarray, py: np.ndarr
     moved2 = dx * dx
     moved2 += dy * dy
     reset = moved2 >= distance * distance
-    back = ~(since <= now)        # a new start (NaN) or the clock jumped back
-    if back.any():
+    # np.count_nonzero is the cheapest any / all on the small per-cycle masks
+    started = since <= now
+    if np.count_nonzero(started) < started.size:
+        back = ~started           # a new start (NaN) or the clock jumped back
         reset |= back
         until = np.where(back, -np.inf, until)
-    if reset.any():
+    if np.count_nonzero(reset):
         ax = np.where(reset, px, ax)
         ay = np.where(reset, py, ay)
         since = np.where(reset, now, since)
-    stuck = (now - since >= timeout) & (until <= now)
-    if stuck.any():
-        number = np.abs(count) + 1.0
-        count = np.where(stuck, np.where(np.mod(number, 2.0) == 1.0, number, -number), count)
-        until = np.where(stuck, now + duration * np.abs(count), until)
-        ax = np.where(stuck, px, ax)
-        ay = np.where(stuck, py, ay)
-        since = np.where(stuck, now, since)
+    stuck = now - since >= timeout
+    if np.count_nonzero(stuck):   # no progress for the timeout, and not escaping
+        stuck &= until <= now
+        if np.count_nonzero(stuck):
+            number = np.abs(count) + 1.0
+            count = np.where(stuck, np.where(np.mod(number, 2.0) == 1.0, number, -number),
+                             count)
+            until = np.where(stuck, now + duration * np.abs(count), until)
+            ax = np.where(stuck, px, ax)
+            ay = np.where(stuck, py, ay)
+            since = np.where(stuck, now, since)
     escaping = until > now
-    sign = np.where(escaping, np.sign(count), 0.0) if escaping.any() else None
+    sign = np.where(escaping, np.sign(count), 0.0) if np.count_nonzero(escaping) else None
     return (ax, ay, since, until, count), sign

@@ -15,7 +15,9 @@ same per-trial results as :func:`ripf_nav.core.simulate.simulate` (both call the
   obstacle order, the order of ``simulate``'s, so the floats are identical;
 * finished trials leave the batch, so cost follows the trials still running;
 * trials may use different methods (the methods of one benchmark differ only in ``method``),
-  so TAPF, RT-APF and RI-APF run as one batch.
+  so TAPF, RT-APF and RI-APF run as one batch; the ri-apf-plus trials are kept last, so its
+  remedies (goal-aware repulsion, hysteresis, escape, safe step) work on views of their rows
+  instead of masks over the whole batch.
 
 Trials are independent, so a batch may be split in any way (worker processes, chunks) and give
 identical results.  Nothing here reads a clock or prints; progress goes to a callback.
@@ -180,14 +182,17 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     reach2 = (reach * (1.0 + _REACH_PAD_REL) + _REACH_PAD_ABS) ** 2
     goal_reach = (tol + max_step) * (1.0 + _REACH_PAD_REL) + _REACH_PAD_ABS
 
-    # the running batch, compacted as trials finish
-    active = np.flatnonzero(outcome == RUNNING)
+    # the running batch, compacted as trials finish; the ri-apf-plus trials last (in order),
+    # rows first.., so that their remedies run on views of the batch's arrays
+    order = np.argsort(plus, kind='stable')
+    active = order[outcome[order] == RUNNING]
     px, py, heading = pose[active, 0], pose[active, 1], pose[active, 2]
     gx, gy = goal[active, 0], goal[active, 1]
     cx = np.ascontiguousarray(centres[active, :, 0])
     cy = np.ascontiguousarray(centres[active, :, 1])
     rad, infl, r2 = radii[active], inflated[active], reach2[active]
-    imp, rot, plu = improved[active], rotates[active], plus[active]
+    imp, rot = improved[active], rotates[active]
+    first = active.size - int(np.count_nonzero(plus[active]))
     hysteresis = bool(plus.any()) and keeps_direction(base)
     direction = np.zeros(active.size)
     since = np.full(active.size, np.nan)      # when D was chosen (the rotation dwell)
@@ -205,7 +210,7 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
     # ri-apf-plus escape and rotation dwell on the clock of simulate (cycle k at k tau, k
     # from 0)
     escaping = bool(plus.any()) and base.escape
-    escape = tuple(initial_escape((active.size,)).T.copy())
+    escape = tuple(initial_escape((active.size - first,)).T.copy())   # rows first..
     scales = escape_scales(base)
     tau = cycle_time(base, sim)
     slew_dt = None if point else sim.dt
@@ -235,11 +240,12 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         now = (cycle - 1) * tau
         sign = None
         if escaping:
-            escape, sign = escape_columns(escape, px, py, now, scales)
-            if sign is not None and not plu.all():
-                sign = np.where(plu, sign, 0.0)
+            escape, sign = escape_columns(escape, px[first:], py[first:], now, scales)
+            if sign is not None and first:
+                plus_sign, sign = sign, np.zeros(size)
+                sign[first:] = plus_sign
         dwell = dwelling(since, now, dwell_time) if hysteresis else None
-        f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, plu,
+        f = batched_forces(px, py, gx, gy, pairs, base, imp, rot, trigger, slice(first, None),
                            direction if hysteresis else None, sign, dwell, horizon)
         if hysteresis:
             new = f.direction if f.direction is not None else np.zeros(size)
@@ -318,10 +324,12 @@ def run_trials(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: 
         px, py, heading = new_x[keep], new_y[keep], new_heading[keep]
         gx, gy, cx, cy = gx[keep], gy[keep], cx[keep], cy[keep]
         rad, infl, r2, imp, rot = rad[keep], infl[keep], r2[keep], imp[keep], rot[keep]
-        plu, direction, since = plu[keep], direction[keep], since[keep]
-        if (escaping or hysteresis) and not plu.any():
+        direction, since = direction[keep], since[keep]
+        plus_keep = keep[first:]
+        escape = tuple(column[plus_keep] for column in escape)
+        first = active.size - int(np.count_nonzero(plus_keep))
+        if (escaping or hysteresis) and first == active.size:
             escaping = hysteresis = False         # the ri-apf-plus trials have all finished
-        escape = tuple(column[keep] for column in escape)
         run_length, previous, remaining = run_length[keep], previous[keep], remaining[keep]
         if stall:
             ring_x, ring_y = ring_x[keep], ring_y[keep]

@@ -265,8 +265,9 @@ def _rotated_attraction(ax: np.ndarray, ay: np.ndarray, rx: np.ndarray, ry: np.n
         ux, uy, vx, vy = ax / sa, ay / sa, rx / sr, ry / sr
     cross = ux * vy - uy * vx
     cos_beta = np.minimum(np.maximum(ux * vx + uy * vy, -1.0), 1.0)
-    direction = np.where(cross > 0.0, 1.0, -1.0)
-    if previous is not None:
+    if previous is None:
+        direction = np.where(cross > 0.0, 1.0, -1.0)
+    else:
         direction = fields.hysteresis_direction(cross, previous, margin, dwell)
     smoothing = 0.5 * (1.0 - cos_beta)
     if not active.all():
@@ -305,10 +306,13 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         ``(B,)`` bool, where rotation acts (the stall detector, :func:`stall_trigger`); None is
         Sec. 3.3's trigger, some rho_j <= d*.
     plus
-        Bool or ``(B,)`` bool: the ri-apf-plus remedies act (goal-aware repulsion, rotation
-        hysteresis, safe step); default ``params.plus``.
+        Where the ri-apf-plus remedies act (goal-aware repulsion, rotation hysteresis, safe
+        step): bool (every robot or none), or ``slice(first, None)``, the robots from
+        ``first`` on (the benchmark keeps its ri-apf-plus trials last, so the remedies run
+        on views of the arrays); default ``params.plus``.
     direction
-        ``(B,)`` last D of (15) (0: none), for the hysteresis; None counts as all 0.
+        ``(B,)`` last D of (15) (0: none), for the hysteresis; None counts as all 0.  The
+        robots outside ``plus`` must hold 0 (as the returned ``direction`` does).
     escape_sign
         ``(B,)`` ri-apf-plus escape's s (:func:`ripf_nav.core.escape.escape_update`): F gains
         s perp(F'_att) where s != 0, before the safe step; None: no escape.
@@ -330,12 +334,14 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     improved = params.improved_attraction if improved is None else improved
     rotates = params.rotates if rotates is None else rotates
     plus = params.plus if plus is None else plus
-    # per-robot flags as one (B,) array or None (all or none); no broadcasting per cycle
-    if np.ndim(plus):
-        any_plus, all_plus = bool(plus.any()), bool(plus.all())
+    # the remedies act on the robots first.. B-1 (every robot: 0, none: B)
+    if isinstance(plus, slice):
+        first, stop, stride = plus.indices(size)
+        if stop != size or stride != 1:
+            raise ValueError('batched_forces: plus must be a bool or slice(first, None)')
     else:
-        any_plus = all_plus = bool(plus)
-    plus_rows = None if all_plus else plus
+        first = 0 if plus else size
+    any_plus = first < size
     d_safe = params.d_safe
     # repulsion (7) and the in-range count over the pairs (fields.obstacle_distances,
     # fields.repulsive_forces on x and y)
@@ -383,13 +389,12 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     # ri-apf-plus goal-aware repulsion: the sum (7) times the goal-distance factor
     goal_range = params.goal_repulsion_range * d_safe
     if any_plus and goal_range > 0.0 and robot.size:
-        factor = fields.goal_repulsion_factor(distance, goal_range,
-                                              params.goal_repulsion_exponent)
-        if plus_rows is None:
-            rep_x, rep_y = rep_x * factor, rep_y * factor
-        else:
-            rep_x = np.where(plus_rows, rep_x * factor, rep_x)
-            rep_y = np.where(plus_rows, rep_y * factor, rep_y)
+        plus_distance = distance[first:]
+        if not plus_distance.min() >= goal_range:    # the factor is 1 at d >= range
+            factor = fields.goal_repulsion_factor(plus_distance, goal_range,
+                                                  params.goal_repulsion_exponent)
+            rep_x[first:] *= factor                  # bincount's own arrays
+            rep_y[first:] *= factor
     # rotation (11)-(16) where it is triggered; R(0) v = v exactly elsewhere
     alpha = np.zeros(size)
     rot_x, rot_y = att_x, att_y
@@ -400,19 +405,17 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
     new_direction = np.zeros(size) if hysteresis else None
     if turning.size:
         rx, ry = rep_x[turning], rep_y[turning]
-        previous = plus_turning = None
+        previous = None
         if hysteresis:
-            plus_turning = None if plus_rows is None else plus_rows[turning]
-            previous = (np.zeros(turning.size) if direction is None else direction[turning]
-                        if plus_turning is None else
-                        np.where(plus_turning, direction[turning], 0.0))
+            # 0 outside plus: no last D there, so the paper's D of (15)
+            previous = np.zeros(turning.size) if direction is None else direction[turning]
         angle, tx, ty, used = _rotated_attraction(
             att_x[turning], att_y[turning], rx, ry, params.alpha_max, previous,
             params.rotation_hysteresis, None if dwell is None else dwell[turning])
         alpha[turning] = angle
         if hysteresis:
-            new_direction[turning] = used if plus_turning is None else np.where(
-                plus_turning, used, 0.0)
+            new_direction[turning] = used
+            new_direction[:first] = 0.0          # only the remedies' robots keep D
         rot_x, rot_y = att_x.copy(), att_y.copy()
         rot_x[turning] = tx
         rot_y[turning] = ty
@@ -427,16 +430,21 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
             force_y[escaping] += s * rot_x[escaping]
     free = None
     if any_plus and params.safe_step:
-        free = np.full(size, np.inf)
+        free = np.empty(size)
+        free.fill(np.inf)
         if robot.size:
-            near = inside if plus_rows is None else inside & plus_rows[robot]
+            # the pairs of the robots first.. are the last ones (robot is ascending)
+            start = int(robot.searchsorted(first)) if first else 0
+            near = inside[start:]
             if free_horizon is not None:
                 # the free run is at least |p - c| - reach; 1 % and 1e-9 m pad the rounding
-                near = near & (centre_distance <= pairs.radius + (
+                near = near & (centre_distance[start:] <= pairs.radius[start:] + (
                     params.robot_radius + params.safe_step_clearance * d_safe
                     + 1.01 * free_horizon + 1e-9))
             sel = near.nonzero()[0]
             if sel.size:
+                if start:
+                    sel += start
                 owner = robot[sel]
                 fx, fy = force_x[owner], force_y[owner]
                 norm = np.hypot(fx, fy)
@@ -448,7 +456,10 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
                     t = fields.free_run(away_x[sel], away_y[sel], fx / norm, fy / norm,
                                         pairs.radius[sel] + (params.robot_radius
                                                              + clearance))
-                np.minimum.at(free, owner[moving], t[moving])
+                if np.count_nonzero(moving) == moving.size:
+                    np.minimum.at(free, owner, t)
+                else:
+                    np.minimum.at(free, owner[moving], t[moving])
     return Forces(att_x, att_y, rot_x, rot_y, rep_x, rep_y, force_x, force_y, alpha, distance,
                   in_range, centre_distance, rho, new_direction, free)
 
