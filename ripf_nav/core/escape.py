@@ -125,7 +125,8 @@ def escape_columns(columns: Tuple[np.ndarray, ...], px: np.ndarray, py: np.ndarr
     moved2 += dy * dy
     reset = moved2 >= distance * distance
     # np.count_nonzero is the cheapest any / all on the small per-cycle masks
-    started = since <= now
+    elapsed = now - since
+    started = elapsed >= 0.0      # since <= now
     if np.count_nonzero(started) < started.size:
         back = ~started           # a new start (NaN) or the clock jumped back
         reset |= back
@@ -134,7 +135,8 @@ def escape_columns(columns: Tuple[np.ndarray, ...], px: np.ndarray, py: np.ndarr
         ax = np.where(reset, px, ax)
         ay = np.where(reset, py, ay)
         since = np.where(reset, now, since)
-    stuck = now - since >= timeout
+        elapsed = now - since
+    stuck = elapsed >= timeout
     if np.count_nonzero(stuck):   # no progress for the timeout, and not escaping
         stuck &= until <= now
         if np.count_nonzero(stuck):

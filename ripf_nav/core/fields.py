@@ -191,7 +191,7 @@ def goal_repulsion_factor(distance: np.ndarray, reach: float, exponent: float) -
     the paper's (7) at ``d >= reach``.  ``distance`` ``(...)`` [m]; ``reach`` > 0 [m].
     """
     ratio = np.asarray(distance, float) / reach
-    return np.where(ratio >= 1.0, 1.0, np.maximum(ratio, 0.0) ** exponent)
+    return np.minimum(np.maximum(ratio, 0.0), 1.0) ** exponent    # 1 ** n = 1
 
 
 def hysteresis_direction(cross: np.ndarray, previous: np.ndarray, margin: float,
