@@ -14,6 +14,7 @@ import pytest
 from ripf_nav.core import fields
 from ripf_nav.core import montecarlo as bench
 from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.planner import batched_forces, dense_pairs
 from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
@@ -146,3 +147,57 @@ def test_fixed_map_success_with_fewer_rotation_sign_changes(model):
     assert changes['ri-apf-plus'] <= changes['ri-apf'] // 2, changes
     if model == 'point':
         assert changes['rt-apf'] >= 1000, changes      # the oscillation on the symmetry line
+
+
+def _mixed_batch(first: int, size: int):
+    """Robots near obstacle discs and near the goal of Table 2's map, and the kernel's inputs."""
+    scenario = load_scenario('random_dense')
+    params = effective_params(scenario, None, {'method': 'ri-apf-plus'})[0]
+    centres, radii = scenario.obstacles(1, 4)
+    rng = np.random.default_rng(11)
+    angle = rng.uniform(-math.pi, math.pi, size)
+    near = rng.integers(0, radii.shape[1], size)
+    gap = rng.uniform(0.05, 3.0, size)          # within the safe step's reach and beyond it
+    px = centres[0, near, 0] + (radii[0, near] + gap) * np.cos(angle)
+    py = centres[0, near, 1] + (radii[0, near] + gap) * np.sin(angle)
+    px[::3], py[::3] = rng.uniform(80.0, 110.0, (2, px[::3].size))   # goal-aware repulsion
+    plus_rows = np.arange(size) >= first
+    direction = np.where(plus_rows, rng.choice([-1.0, 0.0, 1.0], size), 0.0)
+    sign = np.where(plus_rows, rng.choice([-1.0, 0.0, 1.0], size), 0.0)
+    dwell = rng.random(size) < 0.5
+    c = np.repeat(centres, size, 0)
+    r = np.repeat(radii, size, 0)
+    return params, (px, py, np.full(size, 100.0), np.full(size, 100.0)), c, r, \
+        direction, sign, dwell
+
+
+@pytest.mark.parametrize('horizon', [None, 30.0])
+def test_plus_rows_as_a_slice_give_each_half_bit_for_bit(horizon):
+    """plus=slice(first, None): rows before first get ri-apf's cycle, the rest ri-apf-plus's."""
+    first, size = 7, 20
+    params, (px, py, gx, gy), c, r, direction, sign, dwell = _mixed_batch(first, size)
+    mixed = batched_forces(px, py, gx, gy, dense_pairs(c, r), params, plus=slice(first, None),
+                           direction=direction, escape_sign=sign, dwell=dwell,
+                           free_horizon=horizon)
+    low, high = slice(None, first), slice(first, None)
+    paper = batched_forces(px[low], py[low], gx[low], gy[low], dense_pairs(c[low], r[low]),
+                           params, plus=False, free_horizon=horizon)
+    plus = batched_forces(px[high], py[high], gx[high], gy[high],
+                          dense_pairs(c[high], r[high]), params, plus=True,
+                          direction=direction[high], escape_sign=sign[high], dwell=dwell[high],
+                          free_horizon=horizon)
+    assert np.isfinite(plus.free).any() and (plus.alpha != 0.0).any()   # the remedies acted
+    assert not np.array_equal(plus.rep_x, batched_forces(
+        px[high], py[high], gx[high], gy[high], dense_pairs(c[high], r[high]), params,
+        plus=False).rep_x)
+    for name in ('rep_x', 'rep_y', 'rot_x', 'rot_y', 'force_x', 'force_y', 'alpha'):
+        expected = np.concatenate([getattr(paper, name), getattr(plus, name)])
+        assert np.array_equal(getattr(mixed, name), expected), name
+    assert np.array_equal(mixed.free, np.concatenate([np.full(first, np.inf), plus.free]))
+    assert np.array_equal(mixed.direction, np.concatenate([np.zeros(first), plus.direction]))
+
+
+def test_plus_slice_other_than_the_tail_is_refused():
+    params, (px, py, gx, gy), c, r, *_ = _mixed_batch(2, 4)
+    with pytest.raises(ValueError, match='slice'):
+        batched_forces(px, py, gx, gy, dense_pairs(c, r), params, plus=slice(1, 3))
