@@ -116,6 +116,21 @@ def test_spec_hash_follows_the_spec_not_the_file_layout():
     assert a.sha256() == b.sha256() == c.sha256() != d.sha256()
 
 
+def test_an_edited_scenario_file_changes_the_resume_key(tmp_path):
+    from ripf_nav.io.scenarios import scenario_path
+    original = yaml.safe_load(scenario_path('random_dense').read_text())
+    scenario = tmp_path / 'scenario.yaml'       # one path, edited between the runs
+    spec = {**MIXED, 'scenario': str(scenario)}
+    keys = []
+    for edit in ({}, {'goal': {'x': 90.0, 'y': 100.0}},
+                 {'random': {**original['random'], 'count': 31}},
+                 {'params': {**original['params'], 'k_rep': 9000.0}}, {}):
+        scenario.write_text(yaml.safe_dump({**original, **edit}))
+        keys.append(parse_sweep_spec(spec).sha256())
+    assert len(set(keys[:4])) == 4, keys
+    assert keys[4] == keys[0]                   # the file as it was: the same key
+
+
 def test_csv_rows_sorted_and_floats_round_trip(tmp_path, reference):
     rows = [dict(r) for r in reversed(reference['rows'])]
     rows[0]['path_length_mean_m'] = 0.1 + 0.2                # 0.30000000000000004

@@ -16,9 +16,10 @@ import itertools
 import json
 from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
+from ripf_nav.core.montecarlo import bench_maps, maps_digest
 from ripf_nav.core.params import METHODS, PlannerParams, SimulationParams
 from ripf_nav.core.scenarios import Scenario
-from ripf_nav.core.schema import field_map, ParameterError
+from ripf_nav.core.schema import as_dict, field_map, ParameterError
 from ripf_nav.core.sweep import SweepTask
 from ripf_nav.io.config import effective_params, read_yaml_file
 from ripf_nav.io.scenarios import load_scenario
@@ -51,8 +52,20 @@ class SweepSpec:
                 'set': dict(self.fixed)}
 
     def sha256(self) -> str:
-        """Return the SHA-256 of the canonical spec (the resume key of an output directory)."""
-        text = json.dumps(self.as_dict(), sort_keys=False, separators=(',', ':'))
+        """
+        Return the resume key of an output directory: SHA-256 of what the rows depend on.
+
+        That is the canonical spec, the effective parameters of every (method, grid point) and
+        the digest of every seed's maps, so an edited scenario file (another start, goal,
+        obstacle or override) gives another key even when the spec's text is unchanged.
+        """
+        inputs = {'spec': self.as_dict(),
+                  'effective': [[as_dict(part) for part in self.effective(method, point)]
+                                for method in self.methods for point in self.grid_points()],
+                  'start_goal': [list(self.scenario.start), list(self.scenario.goal)],
+                  'maps': [maps_digest(*bench_maps(self.scenario, self.trials, seed)[2:])
+                           for seed in self.seeds]}
+        text = json.dumps(inputs, sort_keys=False, separators=(',', ':'))
         return hashlib.sha256(text.encode()).hexdigest()
 
     def grid_points(self) -> List[Tuple[Tuple[str, Any], ...]]:
