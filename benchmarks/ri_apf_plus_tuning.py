@@ -15,8 +15,8 @@ for the escape's progress time and duration (units of d* / v_max) with the rest 
 ``tune-dwell`` for the rotation dwell (units of d* / v_max) beside the hysteresis margin.
 ``ablation`` reports, on the reported seeds (0-4), ri-apf, each remedy added in turn, and the
 full set with each remedy removed: successes (mean and 95 % t-interval over seeds),
-collisions, timeouts, path length of the successes, and the maps where no path exists (the
-goal disc inside an obstacle disc plus the robot radius) counted apart.  ``cost`` times
+collisions, timeouts, path length of the successes, and the maps where no path exists
+(:func:`ripf_nav.core.reachability.no_path_reasons`) counted apart.  ``cost`` times
 Table 2 with and without ri-apf-plus in one batch and the scalar kernel's cycle of ri-apf-plus
 and ri-apf at 30 obstacles, each beside its yardstick in the same run.
 """
@@ -33,6 +33,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 import numpy as np
 
 from ripf_nav.core.montecarlo import bench_maps, BenchSetup, run_methods, t_interval
+from ripf_nav.core.reachability import no_path_reasons, PATH
 from ripf_nav.core.simulate import COLLISION, SUCCESS, TIMEOUT
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
@@ -60,13 +61,6 @@ def seed_list(text: str) -> List[int]:
     return [int(v) for v in text.split(',')]
 
 
-def unreachable(goal: np.ndarray, centres: np.ndarray, radii: np.ndarray, tolerance: float,
-                robot_radius: float) -> np.ndarray:
-    """``(T,)`` True where the whole goal disc lies inside an obstacle disc plus the robot."""
-    distance = np.linalg.norm(centres - goal[:, None, :], axis=-1)
-    return (distance + tolerance < radii + robot_radius).any(-1)
-
-
 def run_variant(overrides: Dict[str, Any], seeds: Sequence[int], trials: int = 100,
                 workers: int = 1, scenario_name: str = 'random_dense',
                 method: str = 'ri-apf-plus') -> Dict[str, Any]:
@@ -78,8 +72,9 @@ def run_variant(overrides: Dict[str, Any], seeds: Sequence[int], trials: int = 1
         setup = BenchSetup(scenario, (method,), (params,), sim, trials, seed)
         results, _, maps = run_methods(setup, workers=workers)
         result = results[method]
-        _, goal, centres, radii = maps
-        blocked = unreachable(goal, centres, radii, params.goal_tolerance, params.robot_radius)
+        start, goal, centres, radii = maps
+        blocked = no_path_reasons(start, goal, centres, radii, params.robot_radius,
+                                  params.goal_tolerance) != PATH
         success = result.outcome == SUCCESS
         rows.append({'seed': seed, 'success': int(success.sum()),
                      'collision': int((result.outcome == COLLISION).sum()),

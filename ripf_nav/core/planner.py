@@ -430,8 +430,7 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
             force_y[escaping] += s * rot_x[escaping]
     free = None
     if any_plus and params.safe_step:
-        free = np.empty(size)
-        free.fill(np.inf)
+        free = np.full(size, np.inf)
         if robot.size:
             # the pairs of the robots first.. are the last ones (robot is ascending)
             start = int(robot.searchsorted(first)) if first else 0

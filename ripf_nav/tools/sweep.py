@@ -74,11 +74,11 @@ def open_journal(out: Path, spec_sha256: str, spec: Mapping[str, Any]) -> Dict[s
         _append(path, {'spec_sha256': spec_sha256, 'spec': spec})
         return {}
     data = path.read_bytes()
-    if not data.endswith(b'\n'):
-        data = data[:data.rfind(b'\n') + 1]
+    complete = data[:data.rfind(b'\n') + 1]
+    if len(complete) < len(data):
         with open(path, 'r+b') as stream:
-            stream.truncate(len(data))
-    lines = data.decode().splitlines()
+            stream.truncate(len(complete))
+    lines = _complete_lines(complete.decode())
     try:
         header = json.loads(lines[0])
         found = header['spec_sha256']
@@ -91,6 +91,11 @@ def open_journal(out: Path, spec_sha256: str, spec: Mapping[str, Any]) -> Dict[s
     return _rows_by_key(lines[1:])
 
 
+def _complete_lines(text: str) -> List[str]:
+    """Return the lines of ``text`` that end in a newline (a kill may cut the last one)."""
+    return text[:text.rfind('\n') + 1].splitlines()
+
+
 def _rows_by_key(lines: Sequence[str]) -> Dict[str, Dict]:
     rows: Dict[str, Dict] = {}
     for line in lines:
@@ -101,9 +106,7 @@ def _rows_by_key(lines: Sequence[str]) -> Dict[str, Dict]:
 
 def journal_rows(out: Path) -> List[Dict[str, Any]]:
     """Return the rows of ``out/journal.jsonl`` (complete lines; one per task, the last wins)."""
-    data = (out / JOURNAL).read_text()
-    lines = data.splitlines()[1:] if data.endswith('\n') else data.splitlines()[1:-1]
-    return list(_rows_by_key(lines).values())
+    return list(_rows_by_key(_complete_lines((out / JOURNAL).read_text())[1:]).values())
 
 
 def _append(path: Path, record: Mapping[str, Any]) -> None:
