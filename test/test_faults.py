@@ -81,10 +81,16 @@ def test_killed_planner_stops_the_robot_and_a_restarted_one_takes_the_resent_goa
         planner.send_signal(signal.SIGKILL)
         planner.wait(timeout=10)
         last_command = loop.commands[-1][0]
-        loop.peer.spin_for(COMMAND_TIMEOUT + DECELERATION + SLACK + 0.5)
-        late = [v for t, v in loop.speeds_after(last_command)
-                if t > COMMAND_TIMEOUT + DECELERATION + SLACK]
-        assert late and all(abs(v) < 0.02 for v in late), late[:5]
+
+        def late_speeds():
+            # odometry stamped after the deadline; waited for by count, not by a fixed window,
+            # since a loaded machine can deliver it seconds late (CI once saw none in 0.5 s)
+            return [v for t, v in loop.speeds_after(last_command)
+                    if t > COMMAND_TIMEOUT + DECELERATION + SLACK]
+
+        assert loop.peer.spin_until(lambda: len(late_speeds()) >= 10, 30.0), len(loop.odom)
+        late = late_speeds()
+        assert all(abs(v) < 0.02 for v in late), late[:5]
         # restart: the new planner knows no goal until it is sent again (the demo re-sends)
         x_stopped = loop.position()[0]
         states_before = len(loop.states)
