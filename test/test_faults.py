@@ -80,6 +80,16 @@ def test_killed_planner_stops_the_robot_and_a_restarted_one_takes_the_resent_goa
         assert loop.peer.spin_until(lambda: loop.position()[0] > 0.3, 20.0)
         planner.send_signal(signal.SIGKILL)
         planner.wait(timeout=10)
+        # the peer may lag behind its subscriptions on a loaded machine: take in the
+        # commands still queued before reading the last one's arrival
+        seen = {'count': len(loop.commands), 'since': loop.peer.now()}
+
+        def drained():
+            if len(loop.commands) != seen['count']:
+                seen.update(count=len(loop.commands), since=loop.peer.now())
+            return loop.peer.now() - seen['since'] > 1.0
+
+        assert loop.peer.spin_until(drained, 30.0)
         last_command = loop.commands[-1][0]
 
         def late_speeds():

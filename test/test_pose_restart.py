@@ -222,7 +222,7 @@ def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
     player = None
     try:
         passes = {'count': 0, 'last': None}
-        answered = []                     # (pass, v) per command
+        answered = []                     # (stamp [ns], v) per command
 
         def on_clock(msg):
             t = msg.clock.sec * 10**9 + msg.clock.nanosec
@@ -231,7 +231,8 @@ def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
             passes['last'] = t
         peer.node.create_subscription(Clock, '/clock', on_clock, CLOCK_QOS)
         peer.node.create_subscription(TwistStamped, 'cmd_vel', lambda m: answered.append(
-            (passes['count'], m.twist.linear.x)), COMMAND_QOS)
+            (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.twist.linear.x)),
+            COMMAND_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
         assert peer.spin_until(lambda: goal_pub.get_subscription_count() > 0
                                and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
@@ -250,7 +251,16 @@ def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
         peer.close()
         code, output = stop_node(planner)
     assert code == 0, output
-    moving = [p for p, v in answered if v > 0.0]
+    # a command belongs to the pass its stamp (the planner's sim time) says: a new pass where
+    # the stamps go back.  Not by arrival beside /clock: a peer that lags on a loaded machine
+    # takes the two topics' backlogs in its own order.
+    moving, number, last = [], 1, None
+    for stamp, v in answered:
+        if last is not None and stamp < last:
+            number += 1
+        last = stamp
+        if v > 0.0:
+            moving.append(number)
     for later in (2, 3, 4):              # passes after the clock first jumped back
         assert moving.count(later) >= 10, (later, moving.count(later), output)
     assert output.count('clock jumped by -0.') >= 3, output

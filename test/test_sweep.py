@@ -29,6 +29,9 @@ import yaml
 MIXED = {'scenario': 'random_dense', 'model': 'point', 'methods': ['tapf', 'ri-apf'],
          'trials': 3, 'seeds': 2, 'grid': {'k_att': [0.3, 0.6]},
          'set': {'step': 0.8, 'max_cycles': 250}}
+#: The stop, kill and retry tests' spec: 32 tasks, so that a loaded machine's delay between the
+#: first row and the signal (seconds at load 6) still leaves tasks to resume
+LONG = {**MIXED, 'trials': 5, 'seeds': 8}
 DEADLINE_S = 60.0
 
 
@@ -44,11 +47,9 @@ def read_csv(path: Path):
         return list(csv.DictReader(stream))
 
 
-@pytest.fixture(scope='module')
-def reference(tmp_path_factory):
-    """Run the mixed spec uninterrupted in this process (process backend, one worker)."""
-    folder = tmp_path_factory.mktemp('sweep_reference')
-    spec_path = write_spec(folder, MIXED)
+def run_reference(folder: Path, spec):
+    """Run ``spec`` uninterrupted in this process (process backend, one worker)."""
+    spec_path = write_spec(folder, spec)
     summary = run_sweep(load_sweep_spec(str(spec_path)), folder / 'out')
     outcomes = {(r['success'] > 0, r['timeout'] > 0) for r in summary['rows']}
     assert (True, True) in outcomes or {(True, False), (False, True)} <= outcomes, outcomes
@@ -56,6 +57,16 @@ def reference(tmp_path_factory):
     assert sum(r['timeout'] for r in summary['rows']) > 0
     return {'spec': spec_path, 'rows': summary['rows'],
             'csv': (folder / 'out' / RESULTS).read_text()}
+
+
+@pytest.fixture(scope='module')
+def reference(tmp_path_factory):
+    return run_reference(tmp_path_factory.mktemp('sweep_reference'), MIXED)
+
+
+@pytest.fixture(scope='module')
+def long_reference(tmp_path_factory):
+    return run_reference(tmp_path_factory.mktemp('sweep_long_reference'), LONG)
 
 
 # --------------------------------------------------------------------------- the spec
@@ -183,9 +194,9 @@ def _journal_rows(path: Path) -> int:
 
 
 @pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGKILL], ids=['sigint', 'sigkill'])
-def test_stopped_sweep_resumes_to_the_same_table(tmp_path, reference, stop):
+def test_stopped_sweep_resumes_to_the_same_table(tmp_path, long_reference, stop):
     out = tmp_path / 'out'
-    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(long_reference['spec']),
                                 '--out', str(out)], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     deadline = time.monotonic() + DEADLINE_S
@@ -195,7 +206,7 @@ def test_stopped_sweep_resumes_to_the_same_table(tmp_path, reference, stop):
     process.send_signal(stop)
     _, stderr = process.communicate(timeout=DEADLINE_S)
     finished = _journal_rows(out / JOURNAL)
-    assert 1 <= finished < len(reference['rows']), (finished, stderr)
+    assert 1 <= finished < len(long_reference['rows']), (finished, stderr)
     if stop == signal.SIGINT:
         assert process.returncode == 130, stderr
         assert 'interrupted' in stderr and 'resume' in stderr
@@ -205,17 +216,18 @@ def test_stopped_sweep_resumes_to_the_same_table(tmp_path, reference, stop):
         assert process.returncode == -signal.SIGKILL
         with open(out / JOURNAL, 'a') as stream:    # a row cut short by the kill
             stream.write('{"method": "tapf", "par')
-    summary = run_sweep(load_sweep_spec(str(reference['spec'])), out)
+    summary = run_sweep(load_sweep_spec(str(long_reference['spec'])), out)
     assert summary['tasks_resumed'] == finished
-    assert summary['tasks_run'] == len(reference['rows']) - finished
-    assert (out / RESULTS).read_text() == reference['csv']
-    assert summary['rows'] == reference['rows']
+    assert summary['tasks_run'] == len(long_reference['rows']) - finished
+    assert (out / RESULTS).read_text() == long_reference['csv']
+    assert summary['rows'] == long_reference['rows']
 
 
-def test_a_killed_pool_worker_fails_the_run_in_one_line_and_keeps_the_rows(tmp_path, reference):
+def test_a_killed_pool_worker_fails_the_run_in_one_line_and_keeps_the_rows(tmp_path,
+                                                                           long_reference):
     import psutil
     out = tmp_path / 'out'
-    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(long_reference['spec']),
                                 '--out', str(out), '--workers', '2'], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, env=dict(os.environ))
     deadline = time.monotonic() + DEADLINE_S
@@ -232,9 +244,9 @@ def test_a_killed_pool_worker_fails_the_run_in_one_line_and_keeps_the_rows(tmp_p
     assert len(stderr.strip().splitlines()) == 1, stderr
     finished = _journal_rows(out / JOURNAL)
     assert finished >= 1
-    summary = run_sweep(load_sweep_spec(str(reference['spec'])), out)
+    summary = run_sweep(load_sweep_spec(str(long_reference['spec'])), out)
     assert summary['tasks_resumed'] == finished
-    assert (out / RESULTS).read_text() == reference['csv']
+    assert (out / RESULTS).read_text() == long_reference['csv']
 
 
 def test_another_spec_in_the_same_directory_is_refused(tmp_path, reference, capsys):
@@ -331,9 +343,9 @@ def test_external_scheduler_gives_the_same_rows(tmp_path, reference, external_cl
     assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
 
 
-def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, reference, external_cluster):
+def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, long_reference, external_cluster):
     import distributed
-    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(reference['spec']),
+    process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(long_reference['spec']),
                                 '--backend', 'dask', '--address', external_cluster,
                                 '--workers', '3', '--out', str(tmp_path / 'out')],
                                stdout=subprocess.PIPE,
@@ -358,8 +370,8 @@ def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, reference, external_cl
             process.wait()
     assert process.returncode == 0, stderr
     assert '--workers 3 ignored with --address' in stderr
-    assert _journal_rows(tmp_path / 'out' / JOURNAL) >= len(reference['rows'])
-    assert (tmp_path / 'out' / RESULTS).read_text() == reference['csv']
+    assert _journal_rows(tmp_path / 'out' / JOURNAL) >= len(long_reference['rows'])
+    assert (tmp_path / 'out' / RESULTS).read_text() == long_reference['csv']
 
 
 def test_workers_of_another_version_are_refused(reference, external_cluster):
