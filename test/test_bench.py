@@ -91,6 +91,29 @@ def test_every_method_ran_on_the_same_maps(bench_json):
     assert digests == {bench.maps_digest(centres, radii)}
 
 
+def test_maps_without_a_path_are_counted_apart_and_nobody_succeeds_on_them():
+    result = run_cli('bench', '--trials', 100, '--seed', 0, '--method', 'tapf,ri-apf-plus',
+                     '--json', *sum((['--set', f'{k}={v}'] for k, v in QUICK.items()), []))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    no_path = report['no_path']
+    assert set(no_path) == {'maps_with_path', 'goal_covered', 'start_covered', 'separated'}
+    assert sum(no_path.values()) == 100
+    # oracle for the goal covered by one disc: the tolerance disc inside a grown obstacle
+    scenario = load_scenario('random_dense')
+    planner = effective_params(scenario, None, {})[0]
+    centres, radii = scenario.obstacles(100, 0)
+    depth = radii + planner.robot_radius - np.linalg.norm(centres - scenario.goal, axis=-1)
+    covered = int((depth > planner.goal_tolerance).any(-1).sum())
+    assert covered > 0                               # seed 0 has such maps: the test bites
+    assert no_path['goal_covered'] >= covered
+    for row in report['results']:
+        # the simulator's collision check is independent of reachability: a success on a
+        # map without a path would be a missed collision
+        assert row['success_where_path'] == row['success'], row
+    assert f"maps without a path: {100 - no_path['maps_with_path']} of 100" in result.stderr
+
+
 def test_workers_give_identical_results():
     scenario = load_scenario('random_dense')
     methods = ('tapf', 'ri-apf')
@@ -262,6 +285,10 @@ def test_table2_figure_and_summary_from_a_small_run(tmp_path):
     run = seeds_run(base, ('tapf', 'ri-apf'), trials=4, seeds=2, overrides=QUICK)
     assert run['aggregate']['ri-apf']['success_pooled']['trials'] == 8
     assert len(run['aggregate']['tapf']['success_per_seed']) == 2
+    assert sum(run['no_path_pooled'].values()) == 8
+    for method in ('tapf', 'ri-apf'):
+        aggregate = run['aggregate'][method]
+        assert aggregate['success_where_path_pooled'] == aggregate['success_pooled']['success']
     analysis = failure_analysis(run, base)
     assert sum(analysis['maps_per_bin']) == 8
     public = _public(run)

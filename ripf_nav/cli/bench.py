@@ -78,6 +78,7 @@ def bench_setup(args: argparse.Namespace):
 def format_table(report: Dict[str, Any]) -> str:
     """Format one ``bench`` report as a table (ours beside the paper's where it has one)."""
     from ripf_nav.core.montecarlo import BEYOND_LABEL, BEYOND_METHODS
+    from ripf_nav.report.table2 import no_path_line
     lines = [f"{report['scenario']}: {report['trials']} maps (seed {report['seed']}), "
              f"{report['model']} model, {report.get('wall_time_s', 0.0):.2f} s wall, "
              f"{report.get('workers', 1)} worker(s)",
@@ -103,6 +104,12 @@ def format_table(report: Dict[str, Any]) -> str:
                      f"{row['timeout']:>8}{row['timeout_near_goal']:>12}   {ours:<30}{theirs}")
     lines.append('mean +- sample std (ddof = 1) over successful runs; "near goal": timeouts '
                  'ending within d* of the goal (GNRON)')
+    no_path = report.get('no_path')
+    if no_path is not None:
+        where = ', '.join(f"{row['method']} {row['success_where_path']}"
+                          for row in report['results'])
+        lines.append(f"{no_path_line(no_path, report['trials'])}; successes on the "
+                     f"{no_path['maps_with_path']} with a path: {where}")
     return '\n'.join(lines)
 
 
@@ -120,9 +127,9 @@ def command_bench(args: argparse.Namespace) -> int:
     total = progress_total(setup.sim, setup.trials * len(setup.methods), workers)
     started = time.perf_counter()
     with progress_bar(total, f'bench {setup.scenario.name}') as update:
-        results, digests, _ = run_methods(setup, workers=workers, progress=update)
+        results, digests, maps = run_methods(setup, workers=workers, progress=update)
     wall = time.perf_counter() - started
-    report = bench_report(setup, results, digests, per_trial=args.per_trial)
+    report = bench_report(setup, results, digests, per_trial=args.per_trial, maps=maps)
     parameters = as_dict(setup.params[0])
     parameters.pop('method')
     report.update(wall_time_s=round(wall, 3), workers=workers,

@@ -41,6 +41,7 @@ from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.planner import (batched_forces, candidate_pairs, direction_chosen,
                                    dwelling, keep_pairs, keeps_direction, limit_slew,
                                    rotation_dwell_time, stall_trigger, velocity_command)
+from ripf_nav.core.reachability import count_reasons, no_path_reasons, PATH
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.simulate import (COLLISION, OUTCOME_NAMES, RUNNING, segment_entry, simulate,
                                     SUCCESS, TIMEOUT, unicycle_motion)
@@ -631,15 +632,44 @@ def run_methods(setup: BenchSetup, workers: int = 1, progress: Optional[Progress
     return results, digests, maps
 
 
+def maps_with_path(maps: Tuple[np.ndarray, ...], params: PlannerParams
+                   ) -> Tuple[np.ndarray, Dict[str, int]]:
+    """
+    Return which maps have a collision-free path, and the count of each reason of the others.
+
+    ``maps`` is ``(start, goal, centres, radii)`` (:func:`bench_maps`); the robot radius and
+    goal tolerance are ``params``'s (:func:`ripf_nav.core.reachability.no_path_reasons`).  The
+    counts are ``{maps_with_path, goal_covered, start_covered, separated}``.
+    """
+    start, goal, centres, radii = maps
+    reasons = no_path_reasons(start, goal, centres, radii, params.robot_radius,
+                              params.goal_tolerance)
+    counts = count_reasons(reasons)
+    return reasons == PATH, {'maps_with_path': counts.pop('path'), **counts}
+
+
 def bench_report(setup: BenchSetup, results: Dict[str, TrialResults], digests: Dict[str, str],
-                 per_trial: bool = False) -> Dict[str, Any]:
-    """Build the ``bench`` JSON document (INTERFACES.md), with extra fields."""
+                 per_trial: bool = False,
+                 maps: Optional[Tuple[np.ndarray, ...]] = None) -> Dict[str, Any]:
+    """
+    Build the ``bench`` JSON document (INTERFACES.md), with extra fields.
+
+    With ``maps`` (:func:`run_methods`'s third value) the maps without a path are counted
+    apart (``no_path``, :func:`maps_with_path`) and every row gets ``success_where_path``.
+    """
     goal = np.asarray(setup.scenario.goal, float)
+    has_path = None
     rows: List[Dict[str, Any]] = []
+    report: Dict[str, Any] = {'scenario': setup.scenario.name, 'trials': setup.trials,
+                              'seed': setup.seed, 'model': setup.sim.model}
+    if maps is not None:
+        has_path, report['no_path'] = maps_with_path(maps, setup.params[0])
     for method, params in zip(setup.methods, setup.params):
         result = results[method]
         row: Dict[str, Any] = {'method': method}
         row.update(summarize(result, goal, params.d_safe))
+        if has_path is not None:
+            row['success_where_path'] = int((has_path & (result.outcome == SUCCESS)).sum())
         row['paper'] = paper_numbers(setup.scenario.name, method)
         row['maps_sha256'] = digests[method]
         if per_trial:
@@ -649,8 +679,8 @@ def bench_report(setup: BenchSetup, results: Dict[str, TrialResults], digests: D
                 for i, (o, length, c, final) in enumerate(zip(
                     result.outcome, result.path_length, result.cycles, result.final_position))]
         rows.append(row)
-    return {'scenario': setup.scenario.name, 'trials': setup.trials, 'seed': setup.seed,
-            'model': setup.sim.model, 'results': rows}
+    report['results'] = rows
+    return report
 
 
 def machine_info() -> Dict[str, Any]:

@@ -67,7 +67,9 @@ def beyond_the_paper(scenario: Scenario, trials: int, seeds: int, workers: int =
         log(f"  {method:<11} seed 0: {row['success']:>3} success, {row['collision']} "
             f"collision, {row['timeout']} timeout; length {row['path_length_mean_m']} +- "
             f"{row['path_length_std_m']}; {seeds} seeds: {agg['success_t95']['mean']:.1f} "
-            f"{agg['success_t95']['ci95']}  [{BEYOND_LABEL}]")
+            f"{agg['success_t95']['ci95']}; {agg['success_where_path_pooled']} successes on "
+            f"the {table['no_path_pooled']['maps_with_path']} of {trials * seeds} maps with a "
+            f'path  [{BEYOND_LABEL}]')
     summary: Dict[str, Any] = {'label': BEYOND_LABEL, 'table2': table, 'fixed': None}
     if fixed:
         runs = fixed_map_runs(methods=BEYOND_METHODS)['runs']

@@ -42,8 +42,8 @@ from ripf_nav.report.figures import (encounter_times, fig3_fields, fig3_trajecto
 from ripf_nav.report.sensitivity import (Log, plot_sensitivity, run_sensitivity,
                                          scenario_variant, scenario_yaml,
                                          sensitivity_axes)
-from ripf_nav.report.table2 import (failure_analysis, plot_bench_table, plot_table2,
-                                    public_summary, seeds_run, TABLE2_METHODS)
+from ripf_nav.report.table2 import (failure_analysis, no_path_line, plot_bench_table,
+                                    plot_table2, public_summary, seeds_run, TABLE2_METHODS)
 
 #: public_summary and scenario_variant under the names test_bench.py imports.
 _public = public_summary
@@ -116,6 +116,10 @@ def run_reproduction(out: Path, trials: int = 100, seeds: int = 5, workers: int 
             f"{row['timeout']} timeout; length {row['path_length_mean_m']} +- "
             f"{row['path_length_std_m']}; {seeds} seeds: {agg['success_t95']['mean']:.1f} "
             f"{agg['success_t95']['ci95']}")
+    log(f"  {no_path_line(table2['no_path_pooled'], trials * seeds)}; successes on the "
+        f"{table2['no_path_pooled']['maps_with_path']} with a path: " + ', '.join(
+            f"{m} {table2['aggregate'][m]['success_where_path_pooled']}"
+            for m in TABLE2_METHODS))
     figures = {'table2': str(plot_table2(out / 'table2.png', table2))}
     beyond = beyond_the_paper(base, trials, seeds, workers, log, progress_factory)
 

@@ -18,8 +18,8 @@ from typing import Any, Dict, List, Mapping, Sequence
 
 from matplotlib.figure import Figure
 import numpy as np
-from ripf_nav.core.montecarlo import (BenchSetup, PAPER_TABLE2, progress_total, run_methods,
-                                      summarize, t_interval, wilson_interval)
+from ripf_nav.core.montecarlo import (BenchSetup, maps_with_path, PAPER_TABLE2, progress_total,
+                                      run_methods, summarize, t_interval, wilson_interval)
 from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.simulate import SUCCESS, TIMEOUT
 from ripf_nav.io.config import effective_params
@@ -43,6 +43,13 @@ def _setup(scenario: Scenario, methods: Sequence[str], trials: int, seed: int,
     return BenchSetup(scenario, tuple(methods), tuple(params), sim, trials, seed)
 
 
+def no_path_line(no_path: Dict[str, int], maps: int) -> str:
+    """Return "maps without a path: K of N (goal covered a, start covered b, separated c)"."""
+    return (f"maps without a path: {maps - no_path['maps_with_path']} of {maps} (goal covered "
+            f"{no_path['goal_covered']}, start covered {no_path['start_covered']}, separated "
+            f"{no_path['separated']})")
+
+
 def nearest_obstacle_to_goal(scenario: Scenario, centres: np.ndarray) -> np.ndarray:
     """
     Return the distance from the goal to the nearest obstacle centre of each map.
@@ -62,13 +69,16 @@ def seeds_run(scenario: Scenario, methods: Sequence[str], trials: int, seeds: in
     Run every method on seeds ``0..seeds-1`` (``trials`` maps each).
 
     Returns the per-seed rows and the aggregates over the seeds (success t-interval, pooled
-    Wilson interval, path-length t-interval); keys starting with ``_`` hold the per-map arrays
-    that :func:`failure_analysis` reads and :func:`public_summary` drops.
+    Wilson interval, path-length t-interval); the maps without a path are counted apart
+    (``no_path`` per seed and pooled, ``success_where_path_pooled`` per method); keys starting
+    with ``_`` hold the per-map arrays that :func:`failure_analysis` reads and
+    :func:`public_summary` drops.
     """
     per_seed: List[Dict[str, Any]] = []
     outcomes: Dict[str, List[np.ndarray]] = {m: [] for m in methods}
     lengths: Dict[str, List[np.ndarray]] = {m: [] for m in methods}
     nearest: List[np.ndarray] = []
+    has_path: List[np.ndarray] = []
     finals: Dict[str, List[np.ndarray]] = {m: [] for m in methods}
     started = time.perf_counter()
     setup = None
@@ -86,9 +96,15 @@ def seeds_run(scenario: Scenario, methods: Sequence[str], trials: int, seeds: in
             outcomes[method].append(results[method].outcome)
             lengths[method].append(results[method].path_length)
             finals[method].append(results[method].final_position)
-        per_seed.append({'seed': seed, 'maps_sha256': digests[methods[0]], 'results': rows})
+        path, no_path = maps_with_path(maps, setup.params[0])
+        has_path.append(path)
+        per_seed.append({'seed': seed, 'maps_sha256': digests[methods[0]], 'no_path': no_path,
+                         'results': rows})
         nearest.append(nearest_obstacle_to_goal(scenario, maps[2]))
     aggregate = {}
+    path = np.concatenate(has_path)
+    no_path_pooled = {key: sum(row['no_path'][key] for row in per_seed)
+                      for key in per_seed[0]['no_path']}
     for method in methods:
         counts = [row['results'][method]['success'] for row in per_seed]
         means = [row['results'][method]['path_length_mean_m'] for row in per_seed]
@@ -103,6 +119,7 @@ def seeds_run(scenario: Scenario, methods: Sequence[str], trials: int, seeds: in
                                'wilson95': [round(v, 4) for v in wilson_interval(k, n)]},
             'collision_pooled': int((outcome == 1).sum()),
             'timeout_pooled': int((outcome == TIMEOUT).sum()),
+            'success_where_path_pooled': int((success & path).sum()),
             'timeout_near_goal_pooled': sum(r['results'][method]['timeout_near_goal']
                                             for r in per_seed),
             'path_length_per_seed_mean_m': means,
@@ -113,7 +130,7 @@ def seeds_run(scenario: Scenario, methods: Sequence[str], trials: int, seeds: in
         }
     return {'scenario': scenario.name, 'trials': trials, 'seeds': list(range(seeds)),
             'model': setup.sim.model, 'overrides': dict(overrides), 'methods': list(methods),
-            'per_seed': per_seed, 'aggregate': aggregate,
+            'per_seed': per_seed, 'no_path_pooled': no_path_pooled, 'aggregate': aggregate,
             'wall_time_s': round(time.perf_counter() - started, 2),
             '_nearest': np.concatenate(nearest), '_outcomes': {
                 m: np.concatenate(outcomes[m]) for m in methods},
