@@ -6,6 +6,7 @@ Set here, before any test imports rclpy, so that a bare ``pytest`` is safe.
 
 import os
 from pathlib import Path
+import signal
 import sys
 
 # benchmarks/ (not installed) holds load and soak drivers that the load tests reuse; subprocesses
@@ -47,3 +48,10 @@ _DOMAIN_LOCKS = []
 os.environ['ROS_DOMAIN_ID'] = str(_claim_domain_id())
 os.environ.pop('ROS_STATIC_PEERS', None)
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+# A suite started in the background by a non-interactive shell (`make test &`, some CI runners)
+# inherits SIGINT ignored, and every process it starts would inherit that too: the tests that
+# stop a node, a player or a sweep with SIGINT (Ctrl-C) would then wait for the kill instead.
+# Python's own handler here makes the children start with the default disposition.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
