@@ -65,7 +65,7 @@ def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
 
     if len(grid) >= 2:
         (xname, xs), (yname, ys) = grid[0], grid[1]
-        fig = Figure(figsize=(3.6 * len(methods) + 1.0, 3.4))
+        fig = Figure(figsize=(3.3 * len(methods) + 1.0, 3.4), layout='constrained')
         axes = np.atleast_1d(fig.subplots(1, len(methods), squeeze=False)[0])
         image = None
         for ax, method in zip(axes, methods):
@@ -79,7 +79,8 @@ def plot_sweep(path, rows: Sequence[Dict[str, Any]], spec) -> Path:
             ax.set_xticks(range(len(xs)), [_label(x) for x in xs], fontsize=7)
             ax.set_yticks(range(len(ys)), [_label(y) for y in ys], fontsize=7)
             ax.set_xlabel(xname)
-            ax.set_ylabel(yname)
+            if ax is axes[0]:                # the panels share their y values
+                ax.set_ylabel(yname)
             ax.set_title(method)
         fig.colorbar(image, ax=list(axes), label='success rate')
     elif len(grid) == 1:
