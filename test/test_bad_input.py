@@ -212,6 +212,29 @@ def test_pose_bytes_through_the_node_give_a_safe_command_or_a_rejection(
         assert planner.rejections == ['pose rejected: pose has a non-finite value']
 
 
+def test_poses_far_out_then_near_leave_the_node_answering(planner):
+    """
+    Poses at 1e200 m and beyond, then near, through the node's callback: no exception.
+
+    The path spacing squared a coordinate difference with ``**``, which raises OverflowError
+    for a float past 1e154 (hypothesis found it in CI: a far pose kept in ``~/path``, then
+    another); the force arrows did the same with the forces of such a pose.
+    """
+    planner.session = NavigationSession(planner.params)
+    planner.session.set_goal(5.0, 2.0, 'world', 0.0)
+    planner.path.clear()
+    planner.last_marker_time = -math.inf             # the markers (force arrows) are drawn
+    for k, x in enumerate((1e200, 0.0, -1e300, 1.7e308, 1.0)):
+        planner.commands.clear()
+        planner.rejections.clear()
+        planner.on_pose(serialize_message(pose_msg(x, 2.0, 0.0, 1.0, 1.0 + 0.01 * k)))
+        for v, omega in planner.commands:
+            assert math.isfinite(v) and math.isfinite(omega), (x, v, omega)
+            assert 0.0 <= v <= planner.params.v_max and abs(omega) <= planner.params.omega_max
+        assert planner.commands or planner.rejections, x
+    assert planner.commands, 'the near pose after the far ones was not answered'
+
+
 @pytest.mark.parametrize('raw', [
     b'', b'\x00', b'\x00\x01\x00\x00', b'\x00\x01\x00\x00garbage',
     b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\xff\xff' + b'world\x00',

@@ -319,7 +319,8 @@ class PlannerNode(Node):
         if cycle is None or pose is None:
             return
         last = self.path[-1].pose.position if self.path else None
-        if last is None or (last.x - pose.x) ** 2 + (last.y - pose.y) ** 2 >= PATH_SPACING ** 2:
+        # hypot, not ** 2: a float's ** raises OverflowError past 1e154 (a pose far out)
+        if last is None or math.hypot(last.x - pose.x, last.y - pose.y) >= PATH_SPACING:
             self.path.append(conversions.pose_to_msg(pose.x, pose.y, pose.yaw, pose.stamp,
                                                      self.params.frame_id))
         if now - self.last_marker_time < MARKER_PERIOD:
@@ -356,8 +357,8 @@ class PlannerNode(Node):
         marker = Marker(ns=name, id=index, type=Marker.ARROW, action=Marker.ADD)
         marker.header.frame_id = self.params.frame_id
         marker.header.stamp = conversions.seconds_to_time(now)
-        norm = float((vector[0] ** 2 + vector[1] ** 2) ** 0.5)
-        scale = 0.5 / max(norm, 1e-9) * min(norm, 1.0) if norm > 0 else 0.0
+        norm = math.hypot(float(vector[0]), float(vector[1]))
+        scale = 0.5 / max(norm, 1e-9) * min(norm, 1.0) if 0.0 < norm < math.inf else 0.0
         marker.points = [Point(x=pose.x, y=pose.y),
                          Point(x=pose.x + float(vector[0]) * scale,
                                y=pose.y + float(vector[1]) * scale)]
