@@ -14,6 +14,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 BIN = Path(sys.executable).parent
+#: A test that checks every pose a node publishes subscribes best effort (to match the
+#: sensor-data publisher) but 2,000 deep: a peer that falls behind on a loaded machine keeps
+#: the poses instead of dropping all but the last 5 (CI once lost 0.6 s of a 100 Hz stream).
+OBSERVER_POSE_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class Peer:

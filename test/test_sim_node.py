@@ -4,8 +4,8 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 import pytest
 from ripf_nav.ros import conversions
-from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS, POSE_QOS
-from ros_helpers import Peer, start_node, stop_node
+from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, LATCHED_QOS
+from ros_helpers import OBSERVER_POSE_QOS, Peer, start_node, stop_node
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import MarkerArray
 
@@ -23,7 +23,7 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
     sim = start_node('sim_robot_node', '-p', 'command_timeout:=0.3', '-p', 'publish_clock:=true',
                      '-p', 'dropout_start:=3.0', '-p', 'dropout_duration:=1.0')
     poses, odom, obstacles, clock = [], [], [], []
-    peer.node.create_subscription(PoseStamped, 'pose', poses.append, POSE_QOS)
+    peer.node.create_subscription(PoseStamped, 'pose', poses.append, OBSERVER_POSE_QOS)
     peer.node.create_subscription(Odometry, 'odom', odom.append, COMMAND_QOS)
     peer.node.create_subscription(MarkerArray, 'obstacles', obstacles.append, LATCHED_QOS)
     peer.node.create_subscription(Clock, '/clock', clock.append, CLOCK_QOS)
