@@ -16,7 +16,7 @@ from ripf_nav.core.perception import Scan, scan_to_circles, ScanParams
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import POSE_QOS, SCAN_QOS
-from ros_helpers import Peer, start_node, stop_node
+from ros_helpers import OBSERVER_POSE_QOS, Peer, start_node, stop_node
 from sensor_msgs.msg import LaserScan
 
 SCANS = 6           # scans collected per run
@@ -46,7 +46,7 @@ def collect(*ros_args, scans=SCANS):
     peer = Peer('scan_listener')
     received, poses = [], []
     peer.node.create_subscription(LaserScan, 'scan', received.append, SCAN_QOS)
-    peer.node.create_subscription(PoseStamped, 'pose', poses.append, POSE_QOS)
+    peer.node.create_subscription(PoseStamped, 'pose', poses.append, OBSERVER_POSE_QOS)
     process = start_node('sim_robot_node', *ros_args)
     try:
         assert peer.spin_until(lambda: len(received) >= scans, TIMEOUT), (
