@@ -3,9 +3,10 @@ Real-time factor of the 1 kHz tracking loop (adaptive controller + RK4 dynamics)
 
     python -m benchmarks.dynamics_rtf [--seconds S] [--json]
 
-The loop is driven the way a node drives it: one :func:`~ripf_nav.core.tracking.tracking_step`
-per 10 ms planner tick, ten 1 ms sub-steps each, on a smooth reference, with the default
-uncertainty (20 % mismatch, sinusoidal disturbance).  RTF = simulated seconds per wall second.
+The loop is driven the way a node drives it: one
+:func:`~ripf_nav.core.control.velocity_tracking.tracking_step` per 10 ms planner tick, ten 1 ms
+sub-steps each, on a smooth reference, with the default uncertainty (20 % mismatch, sinusoidal
+disturbance).  RTF = simulated seconds per wall second.
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ import sys
 import time
 from typing import List, Optional
 
-from ripf_nav.core.controller import ControllerParams
-from ripf_nav.core.montecarlo import machine_info
-from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
+from ripf_nav.core.control.controller import ControllerParams
+from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
+                                                     tracking_step)
+from ripf_nav.core.simulation.bench_runs import machine_info
 
 
 def measure(seconds: float, tick: float = 0.01, substep: float = 0.001) -> dict:

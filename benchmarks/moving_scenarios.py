@@ -6,14 +6,14 @@ Moving scenarios: ``moving_obstacles`` static vs predict, markers vs scan (issue
 
 Each scenario's ``trials`` seeded jittered variations (trial i is the i-th
 ``world.jittered(rng)`` of ``numpy.random.default_rng(seed)``, as ``ripf-nav bench``) run with
-ri-apf on the unicycle model, in :func:`ripf_nav.core.simulate.simulate` with the world: the
-planner sees the obstacles as the node would, through 10 Hz ``obstacles`` lists with velocities
-estimated by :func:`ripf_nav.core.tracks.update_tracks` (markers), or through the simulated
-LiDAR with scan tracks (scan, one trial at a time, so fewer trials); the node's goal-approach
-limit and clearance guard act on the command.  Collisions are the world's own check (swept
-robot disc against the true moving discs and the wall segments), counted apart when the robot
-stood.  Per row: successes, collisions (moving / standing), timeouts, minimum clearance median
-and 5th percentile, time to goal median of the successes.  The defaults are chosen from this
+ri-apf on the unicycle model, in :func:`ripf_nav.core.simulation.offline_loop.simulate` with the
+world: the planner sees the obstacles as the node would, through 10 Hz ``obstacles`` lists with
+velocities estimated by :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks` (markers),
+or through the simulated LiDAR with scan tracks (scan, one trial at a time, so fewer trials); the
+node's goal-approach limit and clearance guard act on the command.  Collisions are the world's own
+check (swept robot disc against the true moving discs and the wall segments), counted apart when
+the robot stood.  Per row: successes, collisions (moving / standing), timeouts, minimum clearance
+median and 5th percentile, time to goal median of the successes.  The defaults are chosen from this
 table: fewest collisions first, then most successes, then shortest time.
 """
 
@@ -27,11 +27,11 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from ripf_nav.core.montecarlo import (BenchSetup, dynamics_motion_factory, world_bench_report,
-                                      world_variations)
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.simulate import ScanSensor, simulate
-from ripf_nav.core.world import WorldBatch
+from ripf_nav.core.simulation.bench_runs import (BenchSetup, dynamics_motion_factory,
+                                                 world_bench_report, world_variations)
+from ripf_nav.core.simulation.offline_loop import ScanSensor, simulate
+from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

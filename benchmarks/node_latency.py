@@ -27,7 +27,7 @@ import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.core.simulation.bench_runs import machine_info
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, POSE_QOS
 

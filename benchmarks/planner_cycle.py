@@ -8,8 +8,10 @@ the robot at (50, 50) with one obstacle inside d* so the rotation runs, goal (10
 kernel is called ``--calls`` times in this process and every call is timed with
 ``perf_counter_ns``; the medians are reported.  The project has two kernels:
 
-* ``cycle``: the scalar kernel :class:`~ripf_nav.core.cycle.FastCycle` (obstacles prepared once);
-* ``plan_cycle``: the batched numpy kernel :func:`~ripf_nav.core.planner.plan_cycle` at batch
+* ``cycle``: the scalar kernel :class:`~ripf_nav.core.planning.scalar_kernel.FastCycle` (obstacles
+prepared once);
+* ``plan_cycle``: the batched numpy kernel
+:func:`~ripf_nav.core.planning.batched_kernel.plan_cycle` at batch
   size one, the plain-numpy yardstick (everything recomputed on every call).
 
 ``ratio_vs_yardstick`` is cycle / plan_cycle from the same run, so machine load cancels out.
@@ -29,9 +31,9 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.montecarlo import machine_info
-from ripf_nav.core.planner import initial_state, plan_cycle
+from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle
+from ripf_nav.core.planning.scalar_kernel import FastCycle
+from ripf_nav.core.simulation.bench_runs import machine_info
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

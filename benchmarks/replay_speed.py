@@ -21,7 +21,7 @@ import sys
 import time
 
 import numpy as np
-from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.core.simulation.bench_runs import machine_info
 from ripf_nav.tools.replay import read_events, replay
 
 DEFAULT_BAG = Path(__file__).resolve().parents[1] / 'bags' / 'fixed_local_minima_ri_apf'

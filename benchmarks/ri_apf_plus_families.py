@@ -8,8 +8,8 @@ ri-apf-plus on harder map families beside Table 2's, with the maps where no path
 For each family (a scenario of ``config/scenarios/``: Table 2's ``random_dense`` and the four
 harder ones, each changing one thing) and seed, every method runs on the same maps exactly as
 ``ripf-nav bench --scenario FAMILY --seed S --method M`` does (the scenario's parameters, one
-batch).  Each map is classified by :func:`ripf_nav.core.reachability.no_path_reasons` in the
-plane (the simulator does not confine the robot to ``bounds``, and the start lies on their
+batch).  Each map is classified by :func:`ripf_nav.core.planning.reachability.no_path_reasons` in
+the plane (the simulator does not confine the robot to ``bounds``, and the start lies on their
 corner): goal inside an obstacle deeper than the tolerance, or start and goal separated.  The
 table gives per family and method the successes over all maps (mean and 95 % t-interval over
 seeds), the successes where a path exists (sum over seeds, and the percentage), collisions,
@@ -27,9 +27,10 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ripf_nav.core.montecarlo import BenchSetup, run_methods, t_interval
-from ripf_nav.core.reachability import count_reasons, no_path_reasons, PATH
-from ripf_nav.core.simulate import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
+from ripf_nav.core.planning.reachability import count_reasons, no_path_reasons, PATH
+from ripf_nav.core.simulation.bench_runs import BenchSetup, run_methods
+from ripf_nav.core.simulation.offline_loop import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
+from ripf_nav.core.simulation.trial_stats import t_interval
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 

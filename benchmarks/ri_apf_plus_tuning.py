@@ -16,7 +16,7 @@ for the escape's progress time and duration (units of d* / v_max) with the rest 
 ``ablation`` reports, on the reported seeds (0-4), ri-apf, each remedy added in turn, and the
 full set with each remedy removed: successes (mean and 95 % t-interval over seeds),
 collisions, timeouts, path length of the successes, and the maps where no path exists
-(:func:`ripf_nav.core.reachability.no_path_reasons`) counted apart.  ``cost`` times
+(:func:`ripf_nav.core.planning.reachability.no_path_reasons`) counted apart.  ``cost`` times
 Table 2 with and without ri-apf-plus in one batch and the scalar kernel's cycle of ri-apf-plus
 and ri-apf at 30 obstacles, each beside its yardstick in the same run.
 """
@@ -32,9 +32,10 @@ from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from ripf_nav.core.montecarlo import bench_maps, BenchSetup, run_methods, t_interval
-from ripf_nav.core.reachability import no_path_reasons, PATH
-from ripf_nav.core.simulate import COLLISION, SUCCESS, TIMEOUT
+from ripf_nav.core.planning.reachability import no_path_reasons, PATH
+from ripf_nav.core.simulation.bench_runs import bench_maps, BenchSetup, run_methods
+from ripf_nav.core.simulation.offline_loop import COLLISION, SUCCESS, TIMEOUT
+from ripf_nav.core.simulation.trial_stats import t_interval
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
@@ -151,8 +152,8 @@ def cost(repeats: int) -> Dict[str, float]:
     average goes beside the numbers.
     """
     import os
-    from ripf_nav.core.cycle import FastCycle
-    from ripf_nav.core.planner import initial_state
+    from ripf_nav.core.planning.batched_kernel import initial_state
+    from ripf_nav.core.planning.scalar_kernel import FastCycle
     scenario = load_scenario('random_dense')
     out: Dict[str, float] = {}
     sim = effective_params(scenario, None, {})[1]

@@ -6,8 +6,8 @@ How the batched Monte-Carlo kernel scales with trials and obstacles.
 
 The random dense map of Table 1 (SPEC 8: 120 m x 120 m, R = 2 m, d* = 20 m, 3,000 cycles,
 point model) with ``count`` obstacles, ``T`` maps from seed 0, one method, timed in this process
-through :func:`ripf_nav.core.montecarlo.run_methods`.  A trial-step is one control cycle of one
-running trial; finished trials leave the batch, so the cost follows the trial-steps.
+through :func:`ripf_nav.core.simulation.bench_runs.run_methods`.  A trial-step is one control cycle
+of one running trial; finished trials leave the batch, so the cost follows the trial-steps.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import time
 from typing import Dict, List, Optional
 
 from benchmarks.planner_cycle import python_speed_ms
-from ripf_nav.core.montecarlo import (bench_maps, BenchSetup, machine_info, run_methods,
-                                      with_random)
+from ripf_nav.core.simulation.bench_runs import (bench_maps, BenchSetup, machine_info, run_methods,
+                                                 with_random)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

@@ -31,8 +31,8 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
-from ripf_nav.core.lidar import cast_rays, LidarParams, simulate_scan
-from ripf_nav.core.perception import scan_to_circles, ScanParams
+from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanParams
+from ripf_nav.core.simulation.lidar import cast_rays, LidarParams, simulate_scan
 
 NO_WALLS = np.zeros((0, 4))
 

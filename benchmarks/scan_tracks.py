@@ -24,9 +24,9 @@ from typing import List
 
 import numpy as np
 
-from ripf_nav.core.lidar import LidarParams, simulate_scan
-from ripf_nav.core.perception import scan_to_circles, ScanParams
-from ripf_nav.core.tracks import track_circles, TrackParams, TrackTable
+from ripf_nav.core.perception.obstacle_tracks import track_circles, TrackParams, TrackTable
+from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanParams
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 
 NO_WALLS = np.zeros((0, 4))
 CHOICES = {

@@ -37,7 +37,7 @@ import time
 from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
-from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.core.simulation.bench_runs import machine_info
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 

@@ -32,7 +32,7 @@ import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
-from ripf_nav.core.montecarlo import machine_info
+from ripf_nav.core.simulation.bench_runs import machine_info
 from ripf_nav.io.sweep_spec import parse_sweep_spec
 from ripf_nav.tools.sweep import run_sweep
 

@@ -4,11 +4,11 @@ Wall time of Table 2: TAPF, RT-APF and RI-APF on the 100 random dense maps (poin
     python -m benchmarks.table2 [--repeats 5] [--workers 1,2] [--no-reference] [--json]
 
 What ``ripf-nav bench`` computes, timed in this process: the three methods run as one batch of
-300 trials in :func:`ripf_nav.core.montecarlo.run_methods` (maps drawn once with seed 0, outside
-the timing; their cost is reported separately).  Throughput is trial-steps (one control cycle
-of one running trial) per second.  The yardstick is the same table through
-:func:`ripf_nav.core.simulate.simulate`, one method at a time: the same batched kernel on every
-obstacle of every trial (plain numpy, no candidate list), timed in the same run;
+300 trials in :func:`ripf_nav.core.simulation.bench_runs.run_methods` (maps drawn once with seed 0,
+outside the timing; their cost is reported separately).  Throughput is trial-steps (one control
+cycle of one running trial) per second.  The yardstick is the same table through
+:func:`ripf_nav.core.simulation.offline_loop.simulate`, one method at a time: the same batched
+kernel on every obstacle of every trial (plain numpy, no candidate list), timed in the same run;
 ``yardstick_ratio`` is bench / simulate wall time, so machine load cancels out.
 ``--no-reference`` skips it.
 Target: under 1 s on the project's 2-core machine.
@@ -25,8 +25,8 @@ import time
 from typing import Dict, List, Optional
 
 from benchmarks.planner_cycle import python_speed_ms
-from ripf_nav.core.montecarlo import bench_maps, BenchSetup, machine_info, run_methods
-from ripf_nav.core.simulate import simulate
+from ripf_nav.core.simulation.bench_runs import bench_maps, BenchSetup, machine_info, run_methods
+from ripf_nav.core.simulation.offline_loop import simulate
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

@@ -16,9 +16,9 @@ import sys
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core import montecarlo as bench
-from ripf_nav.core.scenarios import parse_scenario
-from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS, TIMEOUT
+from ripf_nav.core.simulation import bench_runs, monte_carlo, trial_stats
+from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS, TIMEOUT
+from ripf_nav.core.simulation.scenarios import parse_scenario
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 import yaml
@@ -51,7 +51,7 @@ def test_bench_json_shape_and_paper_numbers(bench_json):
             assert row['paper'] is None          # Table 2 has no I-APF or RI-APF+ row
         else:
             assert set(row['paper']) == PAPER_FIELDS
-            assert row['paper'] == bench.PAPER_TABLE2[row['method']]
+            assert row['paper'] == trial_stats.PAPER_TABLE2[row['method']]
     assert 'tapf' in stderr and 'paper' in stderr  # the human table went to stderr
 
 
@@ -88,7 +88,7 @@ def test_every_method_ran_on_the_same_maps(bench_json):
     assert len(digests) == 1
     scenario = load_scenario('random_dense')
     centres, radii = scenario.obstacles(report['trials'], report['seed'])
-    assert digests == {bench.maps_digest(centres, radii)}
+    assert digests == {trial_stats.maps_digest(centres, radii)}
 
 
 def test_maps_without_a_path_are_counted_apart_and_nobody_succeeds_on_them():
@@ -120,12 +120,12 @@ def test_workers_give_identical_results():
     params = tuple(effective_params(scenario, None, {**QUICK, 'method': m})[0]
                    for m in methods)
     sim = effective_params(scenario, None, QUICK)[1]
-    setup = bench.BenchSetup(scenario, methods, params, sim, trials=9, seed=1)
-    one, digests_one, _ = bench.run_methods(setup, workers=1)
-    two, digests_two, _ = bench.run_methods(setup, workers=2)
+    setup = bench_runs.BenchSetup(scenario, methods, params, sim, trials=9, seed=1)
+    one, digests_one, _ = bench_runs.run_methods(setup, workers=1)
+    two, digests_two, _ = bench_runs.run_methods(setup, workers=2)
     assert digests_one == digests_two
     for method in methods:
-        for name in bench.TrialResults._fields:
+        for name in monte_carlo.TrialResults._fields:
             assert np.array_equal(getattr(one[method], name), getattr(two[method], name)), name
 
 
@@ -145,15 +145,15 @@ def test_workers_give_identical_results():
         'tolerance-radius-step', 'stalled', 'stalled-unicycle-slew'])
 def test_batched_kernel_equals_simulate(radius, overrides, kinds):
     """run_trials (the bench hot path) gives simulate's per-trial results, bit for bit."""
-    scenario = bench.with_random(load_scenario('random_dense'), radius=radius)
+    scenario = bench_runs.with_random(load_scenario('random_dense'), radius=radius)
     values = {**QUICK, **overrides}
     methods = ('tapf', 'rt-apf', 'ri-apf', 'i-apf', 'ri-apf-plus')
     params = [effective_params(scenario, None, {**values, 'method': m})[0] for m in methods]
     sim = effective_params(scenario, None, values)[1]
-    start, goal, centres, radii = bench.bench_maps(scenario, 6, seed=2)
-    rows, index = bench.interleaved(6, len(methods))
-    fast = bench.run_trials(start[rows], goal[rows], centres[rows], radii[rows], params, index,
-                            sim)
+    start, goal, centres, radii = bench_runs.bench_maps(scenario, 6, seed=2)
+    rows, index = bench_runs.interleaved(6, len(methods))
+    fast = monte_carlo.run_trials(start[rows], goal[rows], centres[rows], radii[rows], params,
+                                  index, sim)
     assert set(fast.outcome.tolist()) == kinds   # the comparison covers these outcomes
     for m, p in enumerate(params):
         reference = simulate(start, goal, centres, radii, p, sim)
@@ -170,10 +170,10 @@ def test_batched_kernel_on_the_fixed_map():
     params = [effective_params(scenario, None, {'method': m, 'max_cycles': 800})[0]
               for m in methods]
     sim = effective_params(scenario, None, {'max_cycles': 800})[1]
-    start, goal, centres, radii = bench.bench_maps(scenario, 1, seed=0)
-    fast = bench.run_trials(np.repeat(start, 3, 0), np.repeat(goal, 3, 0),
-                            np.repeat(centres, 3, 0), np.repeat(radii, 3, 0), params,
-                            np.arange(3), sim)
+    start, goal, centres, radii = bench_runs.bench_maps(scenario, 1, seed=0)
+    fast = monte_carlo.run_trials(np.repeat(start, 3, 0), np.repeat(goal, 3, 0),
+                                  np.repeat(centres, 3, 0), np.repeat(radii, 3, 0), params,
+                                  np.arange(3), sim)
     assert list(fast.outcome) == [TIMEOUT, TIMEOUT, SUCCESS]
     reference = simulate(start, goal, centres, radii, params[2], sim)
     assert fast.path_length[2] == reference.path_length[0]
@@ -186,7 +186,7 @@ def test_start_inside_an_obstacle_or_at_the_goal():
     goal = np.tile([100.0, 100.0], (3, 1))
     centres = np.array([[[50.0, 50.0]], [[50.0, 50.0]], [[10.5, 10.0]]])
     radii = np.full((3, 1), 2.0)
-    result = bench.run_trials(start, goal, centres, radii, [params], np.zeros(3, int), sim)
+    result = monte_carlo.run_trials(start, goal, centres, radii, [params], np.zeros(3, int), sim)
     reference = simulate(start, goal, centres, radii, params, sim)
     assert list(result.outcome[1:]) == [SUCCESS, COLLISION]
     assert np.array_equal(result.outcome, reference.outcome)
@@ -196,32 +196,32 @@ def test_start_inside_an_obstacle_or_at_the_goal():
 def test_summary_statistics_use_successes_only():
     outcome = np.array([SUCCESS, TIMEOUT, SUCCESS, COLLISION, SUCCESS])
     lengths = np.array([150.0, 999.0, 152.0, 3.0, 157.0])
-    results = bench.TrialResults(outcome, lengths, np.array([10, 3000, 12, 5, 11]),
-                                 np.array([[100.0, 100.0], [99.0, 99.0], [100.0, 100.0],
-                                           [3.0, 3.0], [100.0, 100.0]]))
-    row = bench.summarize(results, np.array([100.0, 100.0]), near_goal=20.0)
+    results = monte_carlo.TrialResults(outcome, lengths, np.array([10, 3000, 12, 5, 11]),
+                                       np.array([[100.0, 100.0], [99.0, 99.0], [100.0, 100.0],
+                                                 [3.0, 3.0], [100.0, 100.0]]))
+    row = trial_stats.summarize(results, np.array([100.0, 100.0]), near_goal=20.0)
     assert (row['success'], row['collision'], row['timeout']) == (3, 1, 1)
     assert row['path_length_mean_m'] == pytest.approx(153.0)
     assert row['path_length_std_m'] == pytest.approx(statistics.stdev([150.0, 152.0, 157.0]))
     assert row['timeout_near_goal'] == 1
-    one = bench.summarize(results._replace(outcome=np.array([SUCCESS] + [TIMEOUT] * 4)),
-                          np.array([100.0, 100.0]), 20.0)
+    one = trial_stats.summarize(results._replace(outcome=np.array([SUCCESS] + [TIMEOUT] * 4)),
+                                np.array([100.0, 100.0]), 20.0)
     assert one['path_length_mean_m'] == 150.0 and one['path_length_std_m'] is None
-    none = bench.summarize(results._replace(outcome=np.full(5, TIMEOUT)),
-                           np.array([100.0, 100.0]), 20.0)
+    none = trial_stats.summarize(results._replace(outcome=np.full(5, TIMEOUT)),
+                                 np.array([100.0, 100.0]), 20.0)
     assert none['path_length_mean_m'] is None and none['path_length_std_m'] is None
 
 
 def test_intervals_against_known_values():
-    low, high = bench.wilson_interval(30, 100)
+    low, high = trial_stats.wilson_interval(30, 100)
     assert (low, high) == pytest.approx((0.2189, 0.3958), abs=1e-4)
-    assert bench.t_quantile_975(4) == pytest.approx(2.7764, abs=1e-4)
-    assert bench.t_quantile_975(60) == pytest.approx(2.0003, abs=2e-4)
-    interval = bench.t_interval([10, 12, 14])
+    assert trial_stats.t_quantile_975(4) == pytest.approx(2.7764, abs=1e-4)
+    assert trial_stats.t_quantile_975(60) == pytest.approx(2.0003, abs=2e-4)
+    interval = trial_stats.t_interval([10, 12, 14])
     assert interval['mean'] == 12.0
     assert interval['ci95'] == pytest.approx([12 - 4.3027 * 2 / math.sqrt(3),
                                               12 + 4.3027 * 2 / math.sqrt(3)], abs=1e-3)
-    assert bench.t_interval([5])['ci95'] is None
+    assert trial_stats.t_interval([5])['ci95'] is None
 
 
 def test_bench_writes_files_and_workers_flag(tmp_path):
@@ -297,7 +297,8 @@ def test_table2_figure_and_summary_from_a_small_run(tmp_path):
 
 
 def test_core_bench_imports_no_plotting_or_progress():
-    code = ('import sys, ripf_nav.core.montecarlo, ripf_nav.core.cycle; '
+    code = ('import sys, ripf_nav.core.simulation.monte_carlo; '
+            'import ripf_nav.core.planning.scalar_kernel; '
             'bad = [m for m in sys.modules if m.split(".")[0] in '
             '("matplotlib", "tqdm", "rclpy")]; print(bad); sys.exit(1 if bad else 0)')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
@@ -308,11 +309,11 @@ def test_core_bench_imports_no_plotting_or_progress():
 def test_fast_path_refuses_the_dynamics_model():
     scenario = load_scenario('random_dense')
     params, sim = effective_params(scenario, None, {'model': 'dynamics'})
-    assert not bench.fast_path_supported(params, sim)
-    assert bench.fast_path_supported(params, dataclasses.replace(sim, model='unicycle'))
+    assert not monte_carlo.fast_path_supported(params, sim)
+    assert monte_carlo.fast_path_supported(params, dataclasses.replace(sim, model='unicycle'))
     with pytest.raises(ValueError, match='dynamics'):
-        bench.run_trials(np.zeros((1, 3)), np.ones((1, 2)), np.zeros((1, 0, 2)),
-                         np.zeros((1, 0)), [params], np.zeros(1, int), sim)
+        monte_carlo.run_trials(np.zeros((1, 3)), np.ones((1, 2)), np.zeros((1, 0, 2)),
+                               np.zeros((1, 0)), [params], np.zeros(1, int), sim)
 
 
 def _run_on_a_terminal(args):

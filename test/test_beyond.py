@@ -1,14 +1,14 @@
 """
 ``reproduce``'s "beyond the paper" section: ri-apf-plus beside the paper's methods.
 
-The section's counts are checked against :func:`ripf_nav.core.simulate.simulate` run on the
-same maps (the Monte-Carlo loop's independent twin); the line it prints is marked as ours.
+The section's counts are checked against :func:`ripf_nav.core.simulation.offline_loop.simulate` run
+on the same maps (the Monte-Carlo loop's independent twin); the line it prints is marked as ours.
 """
 
 import numpy as np
 
-from ripf_nav.core import montecarlo as bench
-from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
+from ripf_nav.core.simulation import bench_runs
+from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.report.beyond import BEYOND_LABEL, beyond_the_paper, rotation_sign_changes
@@ -20,7 +20,7 @@ def test_beyond_the_paper_counts_match_simulate_and_are_marked():
     summary = beyond_the_paper(scenario, trials=3, seeds=1, log=lines.append, fixed=False)
     row = summary['table2']['per_seed'][0]['results']['ri-apf-plus']
     params, sim = effective_params(scenario, None, {'method': 'ri-apf-plus'})
-    start, goal, centres, radii = bench.bench_maps(scenario, 3, 0)
+    start, goal, centres, radii = bench_runs.bench_maps(scenario, 3, 0)
     run = simulate(start, goal, centres, radii, params, sim)
     assert row['success'] == int((run.outcome == SUCCESS).sum())
     assert row['collision'] == int((run.outcome == COLLISION).sum())

@@ -11,14 +11,14 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.controller import (controller_step, controller_step_prepared,
-                                      ControllerParams, initial_controller_state,
-                                      prepare_controller, rho, rho_integral)
-from ripf_nav.core.dynamics import input_matrix, parameter_vector, RobotParams
+from ripf_nav.core.control.controller import (controller_step, controller_step_prepared,
+                                              ControllerParams, initial_controller_state,
+                                              prepare_controller, rho, rho_integral)
+from ripf_nav.core.control.dynamics import input_matrix, parameter_vector, RobotParams
+from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, lyapunov_value,
+                                                     make_tracking_setup, simulate_tracking,
+                                                     tracking_step, true_robot, UncertaintyParams)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.tracking import (initial_tracking_state, lyapunov_value,
-                                    make_tracking_setup, simulate_tracking, tracking_step,
-                                    true_robot, UncertaintyParams)
 
 NOMINAL = RobotParams()
 SPEC_GAINS = ControllerParams()

@@ -12,9 +12,9 @@ from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
 
-from ripf_nav.core.cycle import FastCycle
 from ripf_nav.core.params import DISTANCE_MODES, METHODS, PlannerParams, SIGMA_KINDS
-from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
+from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle, wrap_angle
+from ripf_nav.core.planning.scalar_kernel import FastCycle
 
 RTOL = 1e-12
 

@@ -10,13 +10,14 @@ import math
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.dynamics import (coriolis_matrix, dynamics_derivative, dynamics_step,
-                                    dynamics_step_floats, input_matrix, input_matrix_inverse,
-                                    mass_matrix, parameter_vector, plant_constants,
-                                    quantise_command, reflected_inertia, reflected_mass, regressor,
-                                    RobotParams, wheel_speeds)
+from ripf_nav.core.control.dynamics import (coriolis_matrix, dynamics_derivative, dynamics_step,
+                                            dynamics_step_floats, input_matrix,
+                                            input_matrix_inverse, mass_matrix, parameter_vector,
+                                            plant_constants, quantise_command, reflected_inertia,
+                                            reflected_mass, regressor, RobotParams, wheel_speeds)
+from ripf_nav.core.control.velocity_tracking import (disturbance, disturbance_table, true_robot,
+                                                     UncertaintyParams)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.tracking import disturbance, disturbance_table, true_robot, UncertaintyParams
 
 BURGER = RobotParams()
 OFFSET = RobotParams(com_offset=-0.01)

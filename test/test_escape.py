@@ -1,11 +1,11 @@
 """
 ri-apf-plus's escape (issue 12): the progress measure, the trigger, the sides, and a trapped map.
 
-The progress anchor is checked against :func:`ripf_nav.core.progress.update_progress` (the
+The progress anchor is checked against :func:`ripf_nav.core.planning.progress.update_progress` (the
 node's STUCK measure) as the oracle; the trapped map is a Table 2 map of held-out seed 100
 (never a reported seed) on which ri-apf-plus without the escape times out, run through
-:func:`ripf_nav.core.simulate.simulate` (``plan_cycle``) and the Monte-Carlo loop, with
-collisions judged by the simulator's event detection.
+:func:`ripf_nav.core.simulation.offline_loop.simulate` (``plan_cycle``) and the Monte-Carlo loop,
+with collisions judged by the simulator's event detection.
 """
 
 import dataclasses
@@ -13,13 +13,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ripf_nav.core import montecarlo as bench
-from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.escape import cycle_time, escape_scales, escape_update, initial_escape
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.planner import initial_state, plan_cycle
-from ripf_nav.core.progress import start_progress, update_progress
-from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS, TIMEOUT
+from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle
+from ripf_nav.core.planning.escape import cycle_time, escape_scales, escape_update, initial_escape
+from ripf_nav.core.planning.progress import start_progress, update_progress
+from ripf_nav.core.planning.scalar_kernel import FastCycle
+from ripf_nav.core.simulation import bench_runs, monte_carlo
+from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS, TIMEOUT
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
@@ -99,7 +99,7 @@ def test_escape_adds_the_turned_attraction_in_both_kernels():
 
 def _trapped_map():
     scenario = load_scenario('random_dense')
-    start, goal, centres, radii = bench.bench_maps(scenario, 100, seed=100)
+    start, goal, centres, radii = bench_runs.bench_maps(scenario, 100, seed=100)
     trial = 13     # held-out seed 100: ri-apf-plus without the escape stalls 102 m out
     return scenario, start[[trial]], goal[[trial]], centres[[trial]], radii[[trial]]
 
@@ -110,7 +110,7 @@ def test_trapped_map_escapes_only_with_the_escape(escape):
     scenario, start, goal, centres, radii = _trapped_map()
     params, sim = effective_params(scenario, None, {'method': 'ri-apf-plus', 'escape': escape})
     run = simulate(start, goal, centres, radii, params, sim)
-    fast = bench.run_trials(start, goal, centres, radii, (params,), np.zeros(1, int), sim)
+    fast = monte_carlo.run_trials(start, goal, centres, radii, (params,), np.zeros(1, int), sim)
     assert run.outcome[0] != COLLISION and run.min_clearance[0] > 0.0
     assert run.outcome[0] == (SUCCESS if escape else TIMEOUT), run.final_position
     assert fast.outcome[0] == run.outcome[0]

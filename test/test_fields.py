@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from ripf_nav.core import fields
+from ripf_nav.core.planning import fields
 
 FD_STEP = 1e-6
 coords = st.floats(-50.0, 50.0, allow_nan=False)

@@ -23,10 +23,10 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from ripf_nav.core.cycle import FastCycle
-from ripf_nav.core.escape import escape_scales
 from ripf_nav.core.params import DISTANCE_MODES, METHODS, PlannerParams, SIGMA_KINDS
-from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
+from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle, wrap_angle
+from ripf_nav.core.planning.escape import escape_scales
+from ripf_nav.core.planning.scalar_kernel import FastCycle
 
 RTOL = 1e-12
 #: Within this of a switch (c of (15), |e| = pi in (17)) either side is a correct answer.

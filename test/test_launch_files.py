@@ -18,7 +18,7 @@ import rclpy
 from rclpy.parameter import Parameter
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import coerce_field, field_map
-from ripf_nav.core.sim_params import SimParams
+from ripf_nav.core.simulation.sim_robot_params import SimParams
 from ripf_nav.io.scenarios import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]

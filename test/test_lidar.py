@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ripf_nav.core.lidar import cast_rays, LidarParams, simulate_scan
+from ripf_nav.core.simulation.lidar import cast_rays, LidarParams, simulate_scan
 
 NO_WALLS = np.zeros((0, 4))
 NO_CIRCLES = (np.zeros((0, 2)), np.zeros(0))

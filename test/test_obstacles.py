@@ -9,8 +9,9 @@ import math
 
 import numpy as np
 import pytest
-from ripf_nav.core.obstacles import chain_labels, KnownObstacles, obstacle_view, update_known
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.perception.obstacle_view import (chain_labels, KnownObstacles, obstacle_view,
+                                                    update_known)
 from ripf_nav.core.session import NavigationSession, Pose2D
 
 
@@ -115,7 +116,7 @@ def test_the_session_tracks_markers_and_steers_by_the_prediction():
 
 def test_scan_clusters_are_tracked_and_predict_moves_them():
     """A person seen only by the LiDAR: its cluster's track gives predict a velocity."""
-    from ripf_nav.core.lidar import LidarParams, simulate_scan
+    from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
     rng = np.random.default_rng(4)
     lidar = LidarParams()
 

@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 import pytest
-from ripf_nav.core import fields
-from ripf_nav.core.simulate import simulate, SUCCESS, TIMEOUT
+from ripf_nav.core.planning import fields
+from ripf_nav.core.simulation.offline_loop import simulate, SUCCESS, TIMEOUT
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

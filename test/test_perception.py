@@ -8,9 +8,9 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from ripf_nav.core.lidar import LidarParams, simulate_scan
-from ripf_nav.core.perception import (nearest_in_cluster, poses_at, Scan, scan_to_circles,
-                                      ScanParams)
+from ripf_nav.core.perception.scan_circles import (nearest_in_cluster, poses_at, Scan,
+                                                   scan_to_circles, ScanParams)
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 
 NO_WALLS = np.zeros((0, 4))
 PARAMS = ScanParams()

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ripf_nav.core.params import METHODS, PlannerParams
-from ripf_nav.core.planner import initial_state, plan_cycle, wrap_angle
+from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle, wrap_angle
 
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 points = st.tuples(finite, finite)

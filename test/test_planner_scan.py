@@ -1,8 +1,8 @@
 """
 The planner sees the scan (issue 11, item 2): ``use_scan``.
 
-Scans are simulated by :func:`ripf_nav.core.lidar.simulate_scan` from a known obstacle that
-the planner is not told about (no ``obstacles``): the session and a real planner node must
+Scans are simulated by :func:`ripf_nav.core.simulation.lidar.simulate_scan` from a known obstacle
+that the planner is not told about (no ``obstacles``): the session and a real planner node must
 steer away from it as they do from the same obstacle given as a known one, forget it
 ``scan_timeout`` after the scan's stamp, reject scans in another frame (counted, logged once
 a second), never reject a goal for a scan circle, and let the clearance guard see it.
@@ -19,17 +19,12 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from ripf_nav.core.lidar import LidarParams, simulate_scan
 from ripf_nav.core.params import PlannerParams, scan_params
-from ripf_nav.core.perception import ScanParams
+from ripf_nav.core.perception.scan_circles import ScanParams
 from ripf_nav.core.schema import field_map, ParameterError
-from ripf_nav.core.session import (
-    GOAL_REJECTED,
-    NAVIGATING,
-    NavigationSession,
-    Pose2D,
-    POSE_HISTORY_LENGTH,
-)
+from ripf_nav.core.session import (GOAL_REJECTED, NAVIGATING, NavigationSession, Pose2D,
+                                   POSE_HISTORY_LENGTH)
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, POSE_QOS, SCAN_QOS
 from ros_helpers import Peer, start_node, stop_node

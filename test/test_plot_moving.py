@@ -16,13 +16,8 @@ from rclpy.serialization import serialize_message
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.io.bag.trajectory import recorded_obstacles, recorded_poses, RecordedObstacles
 from ripf_nav.report.run_animation import animate_recorded_run
-from ripf_nav.report.run_plot import (
-    FIGURE_DPI,
-    FIGURE_SIZE,
-    plot_recorded_run,
-    time_marks,
-    TRACK_COLOURS,
-)
+from ripf_nav.report.run_plot import (FIGURE_DPI, FIGURE_SIZE, plot_recorded_run, time_marks,
+                                      TRACK_COLOURS)
 from visualization_msgs.msg import Marker, MarkerArray
 
 T0 = 100.0                 # first stamp of the run [s] (simulated time)
@@ -193,7 +188,7 @@ def test_gif_has_the_frames_and_shows_the_motion(run, tmp_path):
 
 def test_demo_plots_a_scenario_run_with_its_walls_and_only_its_static_obstacles(run, tmp_path):
     from ripf_nav.cli.demo import plot_run
-    from ripf_nav.core.scenarios import parse_scenario
+    from ripf_nav.core.simulation.scenarios import parse_scenario
     bag, _, _ = run
     scenario = parse_scenario({
         'name': 'walk', 'frame_id': 'world', 'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},

@@ -6,15 +6,15 @@ import math
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.guard import (clearance_guard, clearance_guard_batch, goal_approach_limit,
-                                 goal_approach_limit_batch)
-from ripf_nav.core.montecarlo import world_variations
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.prediction import closest_approach, predicted_obstacles
-from ripf_nav.core.scenarios import parse_scenario
+from ripf_nav.core.perception.prediction import closest_approach, predicted_obstacles
+from ripf_nav.core.safety.guard import (clearance_guard, clearance_guard_batch,
+                                        goal_approach_limit, goal_approach_limit_batch)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.simulate import (COLLISION, MarkerObserver, simulate, SUCCESS)
-from ripf_nav.core.world import ObstacleMotion, World, WorldBatch
+from ripf_nav.core.simulation.bench_runs import world_variations
+from ripf_nav.core.simulation.offline_loop import COLLISION, MarkerObserver, simulate, SUCCESS
+from ripf_nav.core.simulation.scenarios import parse_scenario
+from ripf_nav.core.simulation.world import ObstacleMotion, World, WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

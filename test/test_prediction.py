@@ -1,5 +1,5 @@
 """
-Closest approach (:mod:`ripf_nav.core.prediction`) against worked cases and brute force.
+Closest approach (:mod:`ripf_nav.core.perception.prediction`) against worked cases and brute force.
 
 Oracle: the separation ``|r + w t|`` sampled on a fine grid of ``[0, horizon]``; the closed form
 must do at least as well as the best grid time, and agree with one obstacle at a time.
@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.prediction import closest_approach, MIN_RELATIVE_SPEED
+from ripf_nav.core.perception.prediction import closest_approach, MIN_RELATIVE_SPEED
 
 
 def test_a_person_crossing_in_front_is_placed_where_it_crosses():

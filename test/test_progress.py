@@ -10,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 import pytest
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.progress import Progress, start_progress, update_progress
+from ripf_nav.core.planning.progress import Progress, start_progress, update_progress
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.session import GOAL_REACHED, NAVIGATING, NavigationSession, Pose2D, STUCK
 from ripf_nav.ros import conversions

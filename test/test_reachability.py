@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from ripf_nav.core.reachability import (count_reasons, GOAL_COVERED, no_path_reasons, PATH,
-                                        SEPARATED, START_COVERED)
+from ripf_nav.core.planning.reachability import (count_reasons, GOAL_COVERED, no_path_reasons,
+                                                 PATH, SEPARATED, START_COVERED)
 
 
 def ring(count, distance, radius, centre=(0.0, 0.0), missing=()):

@@ -11,11 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from ripf_nav.core import fields
-from ripf_nav.core import montecarlo as bench
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.planner import batched_forces, dense_pairs
-from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
+from ripf_nav.core.planning import fields
+from ripf_nav.core.planning.batched_kernel import batched_forces, dense_pairs
+from ripf_nav.core.simulation import bench_runs, monte_carlo
+from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
@@ -82,7 +82,7 @@ def test_simulator_judge_catches_a_planner_that_steps_blindly():
     blind = simulate(*maps, params, sim)
     assert blind.outcome.tolist() == [COLLISION]
     assert blind.final_position[0, 0] == pytest.approx(5.0 - 1.1, abs=1e-9)  # at the disc
-    fast = bench.run_trials(*maps, [params], np.zeros(1, int), sim)
+    fast = monte_carlo.run_trials(*maps, [params], np.zeros(1, int), sim)
     assert fast.outcome.tolist() == [COLLISION]
 
     params, sim, maps = _straight_through(safe_step=True)
@@ -90,7 +90,7 @@ def test_simulator_judge_catches_a_planner_that_steps_blindly():
     assert safe.outcome.tolist() != [COLLISION]
     clearance = params.safe_step_clearance * params.d_safe
     assert safe.min_clearance[0] == pytest.approx(clearance, abs=1e-9)
-    assert bench.run_trials(*maps, [params], np.zeros(1, int), sim).outcome.tolist() == \
+    assert monte_carlo.run_trials(*maps, [params], np.zeros(1, int), sim).outcome.tolist() == \
         safe.outcome.tolist()
 
 
@@ -110,11 +110,11 @@ def test_remedies_off_is_ri_apf_bit_for_bit(scenario_name):
     params = [effective_params(scenario, None, {'method': m, **OFF, 'max_cycles': 1500})[0]
               for m in ('ri-apf', 'ri-apf-plus')]
     sim = effective_params(scenario, None, {'max_cycles': 1500})[1]
-    start, goal, centres, radii = bench.bench_maps(scenario, 4, seed=3)
-    rows, index = bench.interleaved(4, 2)
-    fast = bench.run_trials(start[rows], goal[rows], centres[rows], radii[rows], params, index,
-                            sim)
-    for name in bench.TrialResults._fields:
+    start, goal, centres, radii = bench_runs.bench_maps(scenario, 4, seed=3)
+    rows, index = bench_runs.interleaved(4, 2)
+    fast = monte_carlo.run_trials(start[rows], goal[rows], centres[rows], radii[rows], params,
+                                  index, sim)
+    for name in monte_carlo.TrialResults._fields:
         value = getattr(fast, name)
         assert np.array_equal(value[index == 0], value[index == 1]), name
 

@@ -77,7 +77,8 @@ print(json.dumps({'refused': refused, 'imported': imported,
 """, tmp_path)
     assert out['refused'] == ['rclpy', 'rclpy.node', 'geometry_msgs.msg',
                               'ripf_nav.ros.conversions']
-    for module in ('ripf_nav.core.session', 'ripf_nav.core.cycle', 'ripf_nav.io.cdr',
+    for module in ('ripf_nav.core.session', 'ripf_nav.core.planning.scalar_kernel',
+                   'ripf_nav.io.cdr',
                    'ripf_nav.io.messages', 'ripf_nav.io.bag.reader', 'ripf_nav.io.bag.scan',
                    'ripf_nav.io.bag.info', 'ripf_nav.io.bag.reindex', 'ripf_nav.io.bag.writer',
                    'ripf_nav.io.bag.trajectory', 'ripf_nav.io.config'):

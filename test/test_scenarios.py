@@ -3,7 +3,8 @@
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.scenarios import parse_scenario, random_obstacles, RandomMapSpec, ScenarioError
+from ripf_nav.core.simulation.scenarios import (parse_scenario, random_obstacles, RandomMapSpec,
+                                                ScenarioError)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 

@@ -7,8 +7,9 @@ import re
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.montecarlo import maps_digest
-from ripf_nav.core.scenarios import parse_scenario, random_obstacles, RandomMapSpec, ScenarioError
+from ripf_nav.core.simulation.scenarios import (parse_scenario, random_obstacles, RandomMapSpec,
+                                                ScenarioError)
+from ripf_nav.core.simulation.trial_stats import maps_digest
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 import yaml
 

@@ -5,9 +5,9 @@ import json
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.montecarlo import world_variations
-from ripf_nav.core.simulate import OUTCOME_NAMES, simulate
-from ripf_nav.core.world import WorldBatch
+from ripf_nav.core.simulation.bench_runs import world_variations
+from ripf_nav.core.simulation.offline_loop import OUTCOME_NAMES, simulate
+from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 

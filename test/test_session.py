@@ -80,7 +80,7 @@ def test_mocap_offset_moves_the_reference_point_to_the_axle():
 
 
 def test_clearance_guard_slows_towards_an_obstacle_but_not_away_or_turning():
-    from ripf_nav.core.guard import clearance_guard
+    from ripf_nav.core.safety.guard import clearance_guard
     params = PlannerParams()        # robot_radius 0.105, clearance_margin 0.05
     centres, radii = np.array([[1.0, 0.0]]), np.array([0.2])
     # body 0.025 m inside the margin (axle 0.33 m from the centre), facing the obstacle
@@ -102,7 +102,7 @@ def test_clearance_guard_slows_towards_an_obstacle_but_not_away_or_turning():
        heading=st.floats(-math.pi, math.pi), v=st.floats(0.0, 0.22))
 def test_clearance_guard_float_loop_and_numpy_give_the_same_bits(count, seed, heading, v):
     """Few obstacles take a float loop, many take numpy; ties and all, the results are equal."""
-    from ripf_nav.core import guard
+    from ripf_nav.core.safety import guard
     rng = np.random.default_rng(seed)
     centres = rng.uniform(-1.0, 1.0, (count, 2))
     radii = rng.uniform(0.05, 0.4, count)
@@ -170,7 +170,7 @@ def test_goal_approach_limit_ends_the_orbit_around_the_goal(limit):
        heading=st.floats(-math.pi, math.pi), v=st.floats(0.0, 0.22), omega=st.floats(-2.84, 2.84))
 def test_goal_approach_limit_binds_only_near_the_goal_and_never_raises_speed(d, bearing, heading,
                                                                              v, omega):
-    from ripf_nav.core.guard import goal_approach_limit
+    from ripf_nav.core.safety.guard import goal_approach_limit
     params = PlannerParams()
     goal = (1.0 + d * math.cos(bearing), -2.0 + d * math.sin(bearing))
     limited_v, limited_omega = goal_approach_limit((v, omega), (1.0, -2.0), heading, goal, params)

@@ -5,9 +5,9 @@ import dataclasses
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.mocap import mocap_step, MocapParams, MocapState
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.sim_params import sim_streams, SimParams
+from ripf_nav.core.simulation.mocap import mocap_step, MocapParams, MocapState
+from ripf_nav.core.simulation.sim_robot_params import sim_streams, SimParams
 
 #: The names and defaults sim_robot_node has always had (tests and scripts rely on them).
 LEGACY_DEFAULTS = {

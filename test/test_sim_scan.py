@@ -3,7 +3,7 @@ The simulated robot's LiDAR on ``scan`` (issue 11, item 5).
 
 A real ``sim_robot_node`` process publishes LaserScan messages; the test reads them over DDS
 and checks them against the geometry of the scenario, computed here ray by ray in plain Python
-(an oracle independent of :func:`ripf_nav.core.lidar.cast_rays`).
+(an oracle independent of :func:`ripf_nav.core.simulation.lidar.cast_rays`).
 """
 
 import bisect
@@ -11,8 +11,8 @@ import math
 
 from geometry_msgs.msg import PoseStamped
 import numpy as np
-from ripf_nav.core.lidar import LidarParams
-from ripf_nav.core.perception import Scan, scan_to_circles, ScanParams
+from ripf_nav.core.perception.scan_circles import Scan, scan_to_circles, ScanParams
+from ripf_nav.core.simulation.lidar import LidarParams
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import POSE_QOS, SCAN_QOS

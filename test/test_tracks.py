@@ -1,5 +1,5 @@
 """
-Obstacle tracks (:mod:`ripf_nav.core.tracks`): velocities from header stamps, stops, reuse.
+Obstacle tracks (:mod:`ripf_nav.core.perception.obstacle_tracks`): stamps, stops, reuse.
 
 Oracles: the first-order filter's closed form for a constant-velocity obstacle (error
 ``|u| exp(-(t - t0) / tau)`` whatever the stamps' jitter), stated bounds for stopping and noisy
@@ -13,10 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.lidar import LidarParams
+from ripf_nav.core.perception.obstacle_tracks import (associate, track_circles, TrackParams,
+                                                      TrackTable, update_tracks, velocities_at)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.tracks import (associate, track_circles, TrackParams, TrackTable,
-                                  update_tracks, velocities_at)
+from ripf_nav.core.simulation.lidar import LidarParams
 
 PARAMS = TrackParams()
 

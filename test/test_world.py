@@ -5,10 +5,10 @@ import math
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.scenarios import parse_scenario, ScenarioError
-from ripf_nav.core.simulate import COLLISION, simulate, SUCCESS
-from ripf_nav.core.world import (capsule_entry, moving_disc_entry, ObstacleMotion,
-                                 point_segment_distance, World, WorldBatch)
+from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
+from ripf_nav.core.simulation.scenarios import parse_scenario, ScenarioError
+from ripf_nav.core.simulation.world import (capsule_entry, moving_disc_entry, ObstacleMotion,
+                                            point_segment_distance, World, WorldBatch)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 

@@ -3,9 +3,9 @@
 
 ``bench [--scenario random_dense] [--trials 100] [--seed S] [--method ...] [--model M]
 [--workers N] [--params FILE] [--set NAME=VALUE] [--per-trial] [--json] [--out DIR]``
-    Every method on the same seeded maps (:mod:`ripf_nav.core.montecarlo`); a table of successes,
-    collisions, timeouts and the path length of the successes (mean, sample std), with the
-    paper's Table 2 beside it on ``random_dense``.
+    Every method on the same seeded maps (:mod:`ripf_nav.core.simulation.monte_carlo`); a table of
+    successes, collisions, timeouts and the path length of the successes (mean, sample std), with
+    the paper's Table 2 beside it on ``random_dense``.
 ``reproduce [--out DIR] [--trials 100] [--seeds 5] [--workers N] [--skip-sensitivity]``
     Table 2, Fig. 3, Fig. 9, Fig. 10 and the sensitivity tables as PNGs and one JSON summary
     (:mod:`ripf_nav.report.reproduce`).
@@ -52,8 +52,8 @@ def _positive(name: str, value: int) -> int:
 
 
 def bench_setup(args: argparse.Namespace):
-    """Return the :class:`~ripf_nav.core.montecarlo.BenchSetup` that ``args`` describe."""
-    from ripf_nav.core.montecarlo import BenchSetup
+    """Return the :class:`~ripf_nav.core.simulation.bench_runs.BenchSetup` ``args`` describe."""
+    from ripf_nav.core.simulation.bench_runs import BenchSetup
     from ripf_nav.io.config import effective_params, parse_set_options
     from ripf_nav.io.scenarios import load_scenario
     trials = _positive('--trials', args.trials)
@@ -77,7 +77,7 @@ def bench_setup(args: argparse.Namespace):
 
 def format_table(report: Dict[str, Any]) -> str:
     """Format one ``bench`` report as a table (ours beside the paper's where it has one)."""
-    from ripf_nav.core.montecarlo import BEYOND_LABEL, BEYOND_METHODS
+    from ripf_nav.core.simulation.trial_stats import BEYOND_LABEL, BEYOND_METHODS
     from ripf_nav.report.table2 import no_path_line
     lines = [f"{report['scenario']}: {report['trials']} maps (seed {report['seed']}), "
              f"{report['model']} model, {report.get('wall_time_s', 0.0):.2f} s wall, "
@@ -115,8 +115,9 @@ def format_table(report: Dict[str, Any]) -> str:
 
 def command_bench(args: argparse.Namespace) -> int:
     """Run ``ripf-nav bench``: Monte-Carlo runs on seeded maps, every method on the same maps."""
-    from ripf_nav.core.montecarlo import bench_report, machine_info, progress_total, run_methods
     from ripf_nav.core.schema import as_dict
+    from ripf_nav.core.simulation.bench_runs import (bench_report, machine_info, progress_total,
+                                                     run_methods)
     workers = _positive('--workers', args.workers)
     setup = bench_setup(args)
     if setup.scenario.dynamic:
@@ -158,8 +159,9 @@ def command_bench_world(args: argparse.Namespace, setup) -> int:
     Trial i runs on the i-th ``world.jittered(rng)`` of ``numpy.random.default_rng(seed)``;
     every method sees the same variations.
     """
-    from ripf_nav.core.montecarlo import machine_info, run_world_methods, world_bench_report
     from ripf_nav.core.schema import as_dict
+    from ripf_nav.core.simulation.bench_runs import (machine_info, run_world_methods,
+                                                     world_bench_report)
     if setup.scenario.random is not None:
         raise UsageError(f'--scenario {args.scenario}: moving obstacles with a random block are '
                          'not supported by bench')

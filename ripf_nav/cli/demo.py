@@ -72,7 +72,7 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
 
     Parameters
     ----------
-    scenario : ripf_nav.core.scenarios.Scenario
+    scenario : ripf_nav.core.simulation.scenarios.Scenario
         The scenario run (its walls, static obstacles, start and goal).
     method : str
         The planner's method.

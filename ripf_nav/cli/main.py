@@ -14,8 +14,8 @@ from typing import Callable, Optional, Sequence
 from ripf_nav import __version__
 from ripf_nav.cli import bag, bench, demo, plan, replay, sweep
 from ripf_nav.cli.common import UsageError
-from ripf_nav.core.scenarios import ScenarioError
 from ripf_nav.core.schema import ParameterError
+from ripf_nav.core.simulation.scenarios import ScenarioError
 
 
 def build_parser() -> argparse.ArgumentParser:

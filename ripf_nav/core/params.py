@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import math
 from typing import Any, Tuple
 
-from ripf_nav.core.perception import ScanParams
 from ripf_nav.core.schema import field_map, parameter, ParameterError, validate_fields
 
 METHODS = ('tapf', 'rt-apf', 'ri-apf', 'i-apf', 'ri-apf-plus')
@@ -23,6 +22,46 @@ ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
 MOVING_OBSTACLE_MODES = ('static', 'predict')
 STUCK_ACTIONS = ('report', 'stop')
+
+
+@dataclass(frozen=True)
+class ScanParams:
+    """Thresholds of scan to circles (measured: :mod:`ripf_nav.core.perception.scan_circles`)."""
+
+    max_beams: int = parameter(8192, 'Scans with more beams are rejected', 'beams', 1,
+                               1_000_000, integer=True)
+    max_range: float = parameter(3.5, 'Readings beyond this are dropped (LDS-02 reports '
+                                 'range_max 100)', 'm', 0.0, 1e4)
+    group_distance: float = parameter(0.1, 'Clustering: constant part of the largest gap '
+                                      'between neighbouring points of one obstacle', 'm',
+                                      0.0, 10.0)
+    group_proportion: float = parameter(0.05, 'Clustering: part of the largest gap that '
+                                        'grows with range (gap <= group_distance + this * '
+                                        'range)', 'rad', 0.0, 1.0)
+    max_radius: float = parameter(0.25, 'Largest circle; wider clusters become chains', 'm',
+                                  0.01, 10.0)
+    min_radius: float = parameter(0.03, 'Smallest circle', 'm', 0.0, 10.0)
+    min_points: int = parameter(1, 'Clusters with fewer points are dropped', 'points', 1,
+                                1000, integer=True)
+    pose_timeout: float = parameter(0.25, 'Largest pose extrapolation; a scan with no pose '
+                                    'within this of its stamp is rejected', 's', 1e-3, 60.0)
+    scan_offset: Tuple[float, ...] = parameter((-0.032, 0.0, 0.0), 'x, y, yaw of the LiDAR '
+                                               'frame in the axle frame (Burger base_scan)',
+                                               'm, m, rad', -100.0, 100.0, length=(3,))
+    footprint_radius: float = parameter(0.105, 'Returns closer than this to the axle '
+                                        'midpoint are the robot itself and dropped', 'm',
+                                        0.0, 10.0)
+    deskew: bool = parameter(True, 'Place each beam with the pose at its own time '
+                             '(time_increment); false: every beam at the stamp')
+    max_sweep_time: float = parameter(1.0, 'Scans whose beams span more time are rejected',
+                                      's', 0.0, 60.0)
+    max_stamp_skew: float = parameter(5.0, 'Scans stamped further than this from now are '
+                                      'rejected', 's', 0.0, 1e6)
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+
 #: PlannerParams field -> the ScanParams field it sets (see :func:`scan_params`).
 SCAN_THRESHOLDS = {'scan_group_distance': 'group_distance',
                    'scan_group_proportion': 'group_proportion',
@@ -218,7 +257,7 @@ def scan_params(params: PlannerParams) -> ScanParams:
     Returns
     -------
     ScanParams
-        Thresholds for :func:`ripf_nav.core.perception.scan_to_circles`.
+        Thresholds for :func:`ripf_nav.core.perception.scan_circles.scan_to_circles`.
 
     """
     values = {target: getattr(params, name) for name, target in SCAN_THRESHOLDS.items()}

@@ -23,8 +23,8 @@ history), circles within ``scan_known_margin`` of a known obstacle are dropped, 
 replace the previous scan's until ``scan_timeout`` after the scan's stamp.  The cycle repels
 from the nearest circle of each cluster (a wall pushes like its nearest point); the clearance
 guard sees every circle; goals are only checked against the known obstacles.  Progress
-(:mod:`ripf_nav.core.progress`) is measured on every pose while navigating: state STUCK, and
-with ``stuck_action: stop`` a zero command and the goal dropped.
+(:mod:`ripf_nav.core.planning.progress`) is measured on every pose while navigating: state STUCK,
+and with ``stuck_action: stop`` a zero command and the goal dropped.
 
 The module is over 400 lines because the states, the safety layers, the scan input and the
 progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint` copies
@@ -39,15 +39,16 @@ import math
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
-from ripf_nav.core.cycle import _limit_slew as limit_slew_floats, FastCycle
-from ripf_nav.core.guard import clearance_guard, goal_approach_limit
-from ripf_nav.core.obstacles import (KnownObstacles, obstacle_view, predict_scan_circles,
-                                     track_scan_clusters, update_known)
 from ripf_nav.core.params import PlannerParams, scan_params
-from ripf_nav.core.perception import nearest_in_cluster, Scan, scan_to_circles
-from ripf_nav.core.planner import CycleResult, initial_state
-from ripf_nav.core.progress import Progress, start_progress, update_progress
-from ripf_nav.core.tracks import TrackTable
+from ripf_nav.core.perception.obstacle_tracks import TrackTable
+from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_view,
+                                                    predict_scan_circles, track_scan_clusters,
+                                                    update_known)
+from ripf_nav.core.perception.scan_circles import nearest_in_cluster, Scan, scan_to_circles
+from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state
+from ripf_nav.core.planning.progress import Progress, start_progress, update_progress
+from ripf_nav.core.planning.scalar_kernel import _limit_slew as limit_slew_floats, FastCycle
+from ripf_nav.core.safety.guard import clearance_guard, goal_approach_limit
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
@@ -141,7 +142,7 @@ class NavigationSession:
         Replace the obstacle list; returns a rejection reason or None.
 
         ``keys`` (marker ``ns/id``) and ``stamps`` (header stamps) track the obstacles
-        (:mod:`ripf_nav.core.obstacles`); the tracks' events are left in
+        (:mod:`ripf_nav.core.perception.obstacle_view`); the tracks' events are left in
         :attr:`track_events` for the node to log.
         """
         centres = np.asarray(centres, float).reshape(-1, 2)
@@ -406,7 +407,7 @@ class NavigationSession:
         """
         Return the cycle's obstacles and the clearance guard's: known plus scan circles.
 
-        The known ones as :func:`ripf_nav.core.obstacles.obstacle_view` places them
+        The known ones as :func:`ripf_nav.core.perception.obstacle_view.obstacle_view` places them
         (``moving_obstacles``, wall chains); the cycle takes the nearest circle of each scan
         cluster (a chain repels like one surface); the guard takes every circle.
         """

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any, Dict, Iterable, Mapping, Optional, Tuple
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import ParameterError, split_by_schema
+from ripf_nav.core.simulation.scenarios import Scenario
 import yaml
 
 NODE_NAME = 'ripf_planner'

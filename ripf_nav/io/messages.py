@@ -15,7 +15,7 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
-from ripf_nav.core.perception import Scan
+from ripf_nav.core.perception.scan_circles import Scan
 from ripf_nav.core.session import Pose2D
 from ripf_nav.io.cdr import MarkerRow, MarkerTrackRow
 
@@ -151,7 +151,8 @@ def tracked_obstacles_from_rows(rows: Iterable[MarkerTrackRow]
     centres, radii, frame_id
         As :func:`obstacles_from_rows` (the same obstacles, in the same order).
     keys : tuple of str
-        :func:`marker_key` of each obstacle, for :func:`ripf_nav.core.tracks.update_tracks`.
+        :func:`marker_key` of each obstacle, for
+        :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`.
     stamps : numpy.ndarray
         ``(N,)`` header stamp of each obstacle's marker [s].
 
@@ -172,7 +173,7 @@ def command_from_msg(msg) -> Tuple[float, float]:
 
 def scan_from_msg(msg) -> Tuple[Scan, str]:
     """
-    Convert a sensor_msgs/LaserScan to a core :class:`~ripf_nav.core.perception.Scan`.
+    Convert a sensor_msgs/LaserScan to a core :class:`~ripf_nav.core.perception.scan_circles.Scan`.
 
     Parameters
     ----------
@@ -184,7 +185,8 @@ def scan_from_msg(msg) -> Tuple[Scan, str]:
     -------
     tuple
         ``(Scan, frame_id)``; the stamp is the header's [s].  Nothing is checked here:
-        :func:`~ripf_nav.core.perception.scan_to_circles` rejects a bad scan with a reason.
+        :func:`~ripf_nav.core.perception.scan_circles.scan_to_circles` rejects a bad scan with a
+        reason.
 
     """
     return Scan(angle_min=float(msg.angle_min), angle_increment=float(msg.angle_increment),

@@ -1,7 +1,8 @@
 """
 Scenario files: shipped names (``config/scenarios/*.yaml``) or paths, read and validated.
 
-The YAML is parsed here; :func:`ripf_nav.core.scenarios.parse_scenario` validates the data.
+The YAML is parsed here; :func:`ripf_nav.core.simulation.scenarios.parse_scenario` validates the
+data.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Tuple
 
-from ripf_nav.core.scenarios import parse_scenario, Scenario, ScenarioError
+from ripf_nav.core.simulation.scenarios import parse_scenario, Scenario, ScenarioError
 from ripf_nav.io.resources import config_path
 import yaml
 

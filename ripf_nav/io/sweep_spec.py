@@ -16,11 +16,12 @@ import itertools
 import json
 from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
-from ripf_nav.core.montecarlo import bench_maps, maps_digest
 from ripf_nav.core.params import METHODS, PlannerParams, SimulationParams
-from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
-from ripf_nav.core.sweep import SweepTask
+from ripf_nav.core.simulation.bench_runs import bench_maps
+from ripf_nav.core.simulation.scenarios import Scenario
+from ripf_nav.core.simulation.sweep_tasks import SweepTask
+from ripf_nav.core.simulation.trial_stats import maps_digest
 from ripf_nav.io.config import effective_params, read_yaml_file
 from ripf_nav.io.scenarios import load_scenario
 

@@ -14,8 +14,8 @@ from typing import Any, Callable, Dict, Optional
 
 import numpy as np
 
-from ripf_nav.core.montecarlo import BEYOND_LABEL, BEYOND_METHODS
-from ripf_nav.core.scenarios import Scenario
+from ripf_nav.core.simulation.scenarios import Scenario
+from ripf_nav.core.simulation.trial_stats import BEYOND_LABEL, BEYOND_METHODS
 from ripf_nav.report.figures import fixed_map_runs
 from ripf_nav.report.table2 import public_summary, seeds_run
 

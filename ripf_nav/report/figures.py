@@ -20,11 +20,11 @@ import matplotlib
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 import numpy as np
-from ripf_nav.core import fields
-from ripf_nav.core.montecarlo import dynamics_motion_factory
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.scenarios import Scenario
-from ripf_nav.core.simulate import OUTCOME_NAMES, simulate
+from ripf_nav.core.planning import fields
+from ripf_nav.core.simulation.bench_runs import dynamics_motion_factory
+from ripf_nav.core.simulation.offline_loop import OUTCOME_NAMES, simulate
+from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.report.plotting import METHOD_COLOURS, save_figure
@@ -80,7 +80,7 @@ def per_obstacle_forces(positions: np.ndarray, scenario: Scenario, centres: np.n
         |F_att| ``(K,)`` before rotation and |F_rep,j| ``(K, N)``, one column per obstacle.
 
     """
-    from ripf_nav.core.planner import attractive_force
+    from ripf_nav.core.planning.batched_kernel import attractive_force
     goal = np.asarray(scenario.goal, float)
     attraction = np.linalg.norm(attractive_force(positions, goal, params), axis=-1)
     rho, gradient = fields.obstacle_distances(positions, centres, radii, params.distance_mode)

@@ -34,16 +34,16 @@ import time
 from typing import Any, Dict, List
 
 import numpy as np
-from ripf_nav.core.montecarlo import machine_info, PAPER_TABLE2
+from ripf_nav.core.simulation.bench_runs import machine_info
+from ripf_nav.core.simulation.trial_stats import PAPER_TABLE2
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.report.beyond import beyond_the_paper
 from ripf_nav.report.figures import (encounter_times, fig3_fields, fig3_trajectories,
                                      fixed_map_runs, plot_fig10, plot_fig3, plot_fig9)
-from ripf_nav.report.sensitivity import (Log, plot_sensitivity, run_sensitivity,
-                                         scenario_variant, scenario_yaml,
-                                         sensitivity_axes)
-from ripf_nav.report.table2 import (failure_analysis, no_path_line, plot_bench_table,
-                                    plot_table2, public_summary, seeds_run, TABLE2_METHODS)
+from ripf_nav.report.sensitivity import (Log, plot_sensitivity, run_sensitivity, scenario_variant,
+                                         scenario_yaml, sensitivity_axes)
+from ripf_nav.report.table2 import (failure_analysis, no_path_line, plot_bench_table, plot_table2,
+                                    public_summary, seeds_run, TABLE2_METHODS)
 
 #: public_summary and scenario_variant under the names test_bench.py imports.
 _public = public_summary

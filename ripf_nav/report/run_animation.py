@@ -2,9 +2,9 @@
 The animation of one recorded run: a GIF written with matplotlib's ``PillowWriter``.
 
 :func:`animate_recorded_run` draws the walls, the unmoving obstacles, start and goal once, then
-for each frame the robot (a disc of :data:`ripf_nav.core.sim_params.ROBOT_RADIUS`) and each
-moving obstacle (a disc of its radius) where they were at that run time, with their trails so
-far.  Frames are evenly spaced in run time (at most ``max_frames``) and play at ``fps``.
+for each frame the robot (a disc of :data:`ripf_nav.core.simulation.sim_robot_params.ROBOT_RADIUS`)
+and each moving obstacle (a disc of its radius) where they were at that run time, with their trails
+so far.  Frames are evenly spaced in run time (at most ``max_frames``) and play at ``fps``.
 Pillow is matplotlib's own dependency, so this needs no system package (no ffmpeg);
 :func:`gif_available` says whether it is importable.  A :class:`matplotlib.figure.Figure` and
 ``FuncAnimation`` only, never pyplot.
@@ -22,7 +22,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 import numpy as np
-from ripf_nav.core.sim_params import ROBOT_RADIUS
+from ripf_nav.core.simulation.sim_robot_params import ROBOT_RADIUS
 from ripf_nav.io.bag.trajectory import RecordedObstacles
 from ripf_nav.report.plotting import METHOD_COLOURS
 from ripf_nav.report.run_plot import run_start, TRACK_COLOURS, wall_segments

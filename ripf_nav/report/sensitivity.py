@@ -16,8 +16,9 @@ from typing import Any, Callable, Dict, List, Mapping, Sequence, Tuple
 
 from matplotlib.figure import Figure
 import numpy as np
-from ripf_nav.core.montecarlo import PAPER_TABLE2, with_random
-from ripf_nav.core.scenarios import Scenario
+from ripf_nav.core.simulation.bench_runs import with_random
+from ripf_nav.core.simulation.scenarios import Scenario
+from ripf_nav.core.simulation.trial_stats import PAPER_TABLE2
 from ripf_nav.report.plotting import METHOD_COLOURS, save_figure
 from ripf_nav.report.table2 import PAPER_METHODS, seeds_run
 import yaml
@@ -31,8 +32,8 @@ def sensitivity_axes(base: Scenario) -> List[Dict[str, Any]]:
 
     Each axis has a label, a ``key``, the ``baseline`` value's label, optional ``methods`` (the
     paper's three otherwise) and ``values``: ``(label, change)`` pairs where ``change`` holds
-    ``random`` (new map parameters for :func:`~ripf_nav.core.montecarlo.with_random`) and/or
-    ``set`` (parameter overrides).
+    ``random`` (new map parameters for :func:`~ripf_nav.core.simulation.bench_runs.with_random`)
+    and/or ``set`` (parameter overrides).
     """
     def radius(low, high=None):
         return {'random': {'radius': (float(low), float(high if high is not None else low))}}

@@ -18,10 +18,12 @@ from typing import Any, Dict, List, Mapping, Sequence
 
 from matplotlib.figure import Figure
 import numpy as np
-from ripf_nav.core.montecarlo import (BenchSetup, maps_with_path, PAPER_TABLE2, progress_total,
-                                      run_methods, summarize, t_interval, wilson_interval)
-from ripf_nav.core.scenarios import Scenario
-from ripf_nav.core.simulate import SUCCESS, TIMEOUT
+from ripf_nav.core.simulation.bench_runs import (BenchSetup, maps_with_path, progress_total,
+                                                 run_methods)
+from ripf_nav.core.simulation.offline_loop import SUCCESS, TIMEOUT
+from ripf_nav.core.simulation.scenarios import Scenario
+from ripf_nav.core.simulation.trial_stats import (PAPER_TABLE2, summarize, t_interval,
+                                                  wilson_interval)
 from ripf_nav.io.config import effective_params
 from ripf_nav.report.plotting import METHOD_COLOURS, save_figure
 

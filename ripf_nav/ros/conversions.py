@@ -13,23 +13,12 @@ from __future__ import annotations
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 import numpy as np
-from ripf_nav.io.messages import (
-    command_from_msg,
-    ConversionError,
-    goal_from_msg,
-    obstacles_from_msg,
-    obstacles_from_rows,
-    pose_from_fields,
-    pose_from_msg,
-    quaternion_from_yaw,
-    QUATERNION_NORM_RANGE,
-    scan_from_msg,
-    seconds_to_stamp,
-    time_to_seconds,
-    tracked_obstacles_from_msg,
-    tracked_obstacles_from_rows,
-    yaw_from_quaternion,
-)
+from ripf_nav.io.messages import (command_from_msg, ConversionError, goal_from_msg,
+                                  obstacles_from_msg, obstacles_from_rows, pose_from_fields,
+                                  pose_from_msg, quaternion_from_yaw, QUATERNION_NORM_RANGE,
+                                  scan_from_msg, seconds_to_stamp, time_to_seconds,
+                                  tracked_obstacles_from_msg, tracked_obstacles_from_rows,
+                                  yaw_from_quaternion)
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -78,7 +67,7 @@ def obstacles_to_msg(centres: np.ndarray, radii: np.ndarray, frame_id: str, stam
 
 
 def scan_to_msg(scan, frame_id: str) -> LaserScan:
-    """Core :class:`~ripf_nav.core.perception.Scan` -> sensor_msgs/LaserScan (float32 ranges)."""
+    """Core :class:`~ripf_nav.core.perception.scan_circles.Scan` -> sensor_msgs/LaserScan."""
     msg = LaserScan()
     msg.header = Header(stamp=seconds_to_time(scan.stamp), frame_id=frame_id)
     msg.angle_min = float(scan.angle_min)

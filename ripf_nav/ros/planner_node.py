@@ -40,13 +40,8 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
-from ripf_nav.core.session import (
-    GOAL_REJECTED,
-    INVALID_INPUT,
-    NavigationSession,
-    STALE_POSE,
-    STUCK,
-)
+from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession, STALE_POSE,
+                                   STUCK)
 from ripf_nav.io import cdr
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions

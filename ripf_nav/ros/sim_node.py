@@ -3,32 +3,34 @@
 
 Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 ``command_timeout``) and advances the uncertain dynamics (3) under the adaptive controller
-(20)-(25) in 1 ms sub-steps (:func:`ripf_nav.core.tracking.tracking_step`), then publishes the
-pose as a motion-capture system would (frame ``world``, optional noise, latency and dropouts:
-:func:`ripf_nav.core.mocap.mocap_step`), ``odom``, and the controller state on ``diagnostics``.
+(20)-(25) in 1 ms sub-steps (:func:`ripf_nav.core.control.velocity_tracking.tracking_step`), then
+publishes the pose as a motion-capture system would (frame ``world``, optional noise, latency and
+dropouts:
+:func:`ripf_nav.core.simulation.mocap.mocap_step`), ``odom``, and the controller state on
+``diagnostics``.
 
 World
-    The scenario's obstacles and walls (each wall a chain of circles in its own marker
-    namespace) go out on ``obstacles`` (transient local): once for a static scenario, at 10 Hz
-    while an obstacle moves.  The scenario's clock (:class:`ripf_nav.core.world.World`) starts
-    at the first moving command, so a person timed to meet the robot meets it however long the
-    planner took to start; before it the obstacles stand at their start.  With
-    ``publish_goal`` the goal goes out on ``goal_pose`` whenever a new subscriber matches.
+    The scenario's obstacles and walls (each wall a chain of circles in its own marker namespace)
+    go out on ``obstacles`` (transient local): once for a static scenario, at 10 Hz while an
+    obstacle moves.  The scenario's clock (:class:`ripf_nav.core.simulation.world.World`) starts at
+    the first moving command, so a person timed to meet the robot meets it however long the planner
+    took to start; before it the obstacles stand at their start.  With ``publish_goal`` the goal
+    goes out on ``goal_pose`` whenever a new subscriber matches.
 
 LiDAR
-    With ``publish_scan`` (default) a simulated LiDAR (:func:`ripf_nav.core.lidar.simulate_scan`,
-    LDS-01 or LDS-02 like) turns at its rate on the node's time: once a turn has ended, its scan
-    is ray-cast from the true poses of the ticks the turn spanned (interpolated at each beam's
-    time, so a turning robot smears the scan as a real one does) against the obstacles where
-    they were at each beam's time, the walls, and the other robots of this process
-    (:attr:`SimRobotNode.peers`, circles of :data:`~ripf_nav.core.sim_params.ROBOT_RADIUS` where
-    they are at that tick), and published on ``scan`` in ``scan_frame_id``, stamped with its
-    first beam's time.
+    With ``publish_scan`` (default) a simulated LiDAR
+    (:func:`ripf_nav.core.simulation.lidar.simulate_scan`, LDS-01 or LDS-02 like) turns at its rate
+    on the node's time: once a turn has ended, its scan is ray-cast from the true poses of the
+    ticks the turn spanned (interpolated at each beam's time, so a turning robot smears the scan as
+    a real one does) against the obstacles where they were at each beam's time, the walls, and the
+    other robots of this process (:attr:`SimRobotNode.peers`, circles of
+    :data:`~ripf_nav.core.simulation.sim_robot_params.ROBOT_RADIUS` where they are at that tick),
+    and published on ``scan`` in ``scan_frame_id``, stamped with its first beam's time.
 
-Parameters come from :class:`ripf_nav.core.sim_params.SimParams` (descriptions, units, ranges;
-all read-only); the pose noise, the random disturbance and the scan noise draw from three
-streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each tick
-advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
+Parameters come from :class:`ripf_nav.core.simulation.sim_robot_params.SimParams` (descriptions,
+units, ranges; all read-only); the pose noise, the random disturbance and the scan noise draw from
+three streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each
+tick advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
 simulated seconds pass per wall second.
 """
 
@@ -45,13 +47,14 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
-from ripf_nav.core.controller import ControllerParams
-from ripf_nav.core.lidar import simulate_scan
-from ripf_nav.core.mocap import mocap_step, MocapState
-from ripf_nav.core.perception import poses_at
-from ripf_nav.core.sim_params import ROBOT_RADIUS, sim_streams, SimParams
-from ripf_nav.core.tracking import initial_tracking_state, make_tracking_setup, tracking_step
-from ripf_nav.core.world import point_segment_distance
+from ripf_nav.core.control.controller import ControllerParams
+from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
+                                                     tracking_step)
+from ripf_nav.core.perception.scan_circles import poses_at
+from ripf_nav.core.simulation.lidar import simulate_scan
+from ripf_nav.core.simulation.mocap import mocap_step, MocapState
+from ripf_nav.core.simulation.sim_robot_params import ROBOT_RADIUS, sim_streams, SimParams
+from ripf_nav.core.simulation.world import point_segment_distance
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema

@@ -27,8 +27,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.scenarios import Scenario
 from ripf_nav.core.schema import field_map
+from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.io.bag.trajectory import recorded_trajectory
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS

@@ -32,7 +32,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 from ripf_nav import __version__
-from ripf_nav.core.sweep import ROW_FIELDS, run_task, sort_rows, SweepTask, task_key
+from ripf_nav.core.simulation.sweep_tasks import (ROW_FIELDS, run_task, sort_rows, SweepTask,
+                                                  task_key)
 
 JOURNAL = 'journal.jsonl'
 RESULTS = 'results.csv'
@@ -330,7 +331,7 @@ def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
         rows = sort_rows(journal_rows(out), tasks)
         write_atomic(out / RESULTS, results_csv(rows, grid_names))
     wall = time.perf_counter() - started
-    from ripf_nav.core.montecarlo import machine_info
+    from ripf_nav.core.simulation.bench_runs import machine_info
     summary = {'spec': spec.as_dict(), 'spec_sha256': sha, 'spec_file': spec_file,
                'backend': backend, 'workers': None if address else workers,
                'address': address, 'tasks': len(tasks), 'tasks_run': len(pending),

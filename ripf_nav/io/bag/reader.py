@@ -45,16 +45,8 @@ from typing import Iterable, Iterator
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
-from ripf_nav.io.bag.model import (
-    BagMessage,
-    BagReadError,
-    Connection,
-    Damage,
-    load_yaml,
-    normalise_qos,
-    parse_qos_profiles,
-    qos_summary,
-)
+from ripf_nav.io.bag.model import (BagMessage, BagReadError, Connection, Damage, load_yaml,
+                                   normalise_qos, parse_qos_profiles, qos_summary)
 from ripf_nav.io.bag.scan import has_footer, MCAP_MAGIC, McapScan, reason
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml

@@ -14,14 +14,11 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from ripf_nav.core.obstacles import CHAIN_PREFIX
+from ripf_nav.core.perception.obstacle_view import CHAIN_PREFIX
 from ripf_nav.io.bag.reader import BagReader
 from ripf_nav.io.cdr import decode_marker_tracks, decode_pose_stamped
-from ripf_nav.io.messages import (
-    time_to_seconds,
-    tracked_obstacles_from_msg,
-    tracked_obstacles_from_rows,
-)
+from ripf_nav.io.messages import (time_to_seconds, tracked_obstacles_from_msg,
+                                  tracked_obstacles_from_rows)
 
 #: The message types the fast CDR readers (:mod:`ripf_nav.io.cdr`) know.
 POSE_TYPE = 'geometry_msgs/msg/PoseStamped'
@@ -130,8 +127,8 @@ def recorded_obstacles(bag: Path, topic: str = '/obstacles') -> RecordedObstacle
     times the point (the planner's reading: :func:`ripf_nav.io.cdr.decode_marker_tracks`
     straight from the CDR bytes, else the full deserialiser); a point whose stamp is not
     later than its track's last one (a latched list delivered again) is dropped.  Markers
-    whose namespace starts with :data:`ripf_nav.core.obstacles.CHAIN_PREFIX` are a wall's
-    circles: not tracks, the chain as last published.
+    whose namespace starts with :data:`ripf_nav.core.perception.obstacle_view.CHAIN_PREFIX` are a
+    wall's circles: not tracks, the chain as last published.
 
     Parameters
     ----------

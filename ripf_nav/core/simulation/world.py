@@ -43,7 +43,7 @@ STATIC, VELOCITY, PATH = 0, 1, 2
 
 @dataclass(frozen=True)
 class ObstacleMotion:
-    """How one obstacle moves (validated by :mod:`ripf_nav.core.scenarios`)."""
+    """How one obstacle moves (validated by :mod:`ripf_nav.core.simulation.scenarios`)."""
 
     velocity: Optional[Tuple[float, float]] = None  #: [m/s], constant
     path: Tuple[Tuple[float, float], ...] = ()      #: points after the start [m]
@@ -439,9 +439,9 @@ class WorldBatch:
 
     The planner sees the moving discs where they are at each cycle's time and each wall as
     the circle of its chain nearest to the robot (:meth:`planner_obstacles`: a chain repels
-    like one surface, as :func:`ripf_nav.core.perception.nearest_in_cluster` makes scan chains
-    do); collisions (:meth:`entry`) and clearances (:meth:`clearance`) are judged against the
-    true discs and segments.
+    like one surface, as :func:`ripf_nav.core.perception.scan_circles.nearest_in_cluster` makes
+    scan chains do); collisions (:meth:`entry`) and clearances (:meth:`clearance`) are judged
+    against the true discs and segments.
     """
 
     def __init__(self, worlds: Sequence[World], wall_radius: float = 0.15) -> None:

@@ -2,10 +2,11 @@
 The planner's command through the adaptive controller and the uncertain dynamics.
 
 :class:`DynamicsMotion` is a ``motion(pose, cycle, sim)`` model for
-:func:`ripf_nav.core.simulate.simulate` (one trial): each control cycle of ``sim.dt`` holds the
-planner's saturated u_d (17) and runs ``round(sim.dt / substep)`` 1 ms sub-steps of controller
-(20)-(25) and dynamics (3) (:func:`ripf_nav.core.tracking.tracking_step`).  It records the
-tracking error, estimates, torques and the Lyapunov function (28) per cycle.
+:func:`ripf_nav.core.simulation.offline_loop.simulate` (one trial): each control cycle of
+``sim.dt`` holds the planner's saturated u_d (17) and runs ``round(sim.dt / substep)`` 1 ms
+sub-steps of controller (20)-(25) and dynamics (3)
+(:func:`ripf_nav.core.control.velocity_tracking.tracking_step`).  It records the tracking error,
+estimates, torques and the Lyapunov function (28) per cycle.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ from __future__ import annotations
 from typing import Dict, List
 
 import numpy as np
+from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, lyapunov_value,
+                                                     tracking_step, TrackingSetup)
 from ripf_nav.core.params import SimulationParams
-from ripf_nav.core.planner import CycleResult
-from ripf_nav.core.tracking import (initial_tracking_state, lyapunov_value, tracking_step,
-                                    TrackingSetup)
+from ripf_nav.core.planning.batched_kernel import CycleResult
 
 #: Relative slack on the Lyapunov bound check (floating point only).
 BOUND_TOLERANCE = 1e-9

@@ -21,7 +21,8 @@ Format (INTERFACES.md)::
     params: {k_att: 0.3, ...}                 # planner and simulation overrides
 
 Errors raise :class:`ScenarioError` naming the file, the field and the value.  Motion and
-walls are described in :mod:`ripf_nav.core.world`; :attr:`Scenario.world` builds the world.
+walls are described in :mod:`ripf_nav.core.simulation.world`; :attr:`Scenario.world` builds the
+world.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core.world import AFTER_MODES, ObstacleMotion, World
+from ripf_nav.core.simulation.world import AFTER_MODES, ObstacleMotion, World
 
 
 TOP_LEVEL_FIELDS = ('name', 'frame_id', 'start', 'goal', 'obstacles', 'bounds', 'limits',

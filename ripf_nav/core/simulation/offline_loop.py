@@ -7,17 +7,17 @@ checked for events: entering the goal disc (success) or an obstacle disc inflate
 radius (collision), whichever comes first along the segment; no event within ``max_cycles`` is a
 timeout.  Trials are a leading axis ``T``; the only Python loop is over cycles.
 
-A moving world (:class:`ripf_nav.core.world.WorldBatch`: moving obstacles, walls) is optional:
-cycle k runs at time k dt (every model, the point model too).  The planner sees the world as
-the planner node would: through 10 Hz ``obstacles`` lists (:class:`MarkerObserver`: each disc
+A moving world (:class:`ripf_nav.core.simulation.world.WorldBatch`: moving obstacles, walls) is
+optional: cycle k runs at time k dt (every model, the point model too).  The planner sees the world
+as the planner node would: through 10 Hz ``obstacles`` lists (:class:`MarkerObserver`: each disc
 where it was at the last list, velocities estimated from the lists by
-:func:`ripf_nav.core.tracks.update_tracks`) or through the simulated LiDAR
+:func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`) or through the simulated LiDAR
 (:class:`ScanSensor`, scan tracks), and each wall as the nearest circle of its chain.  With
 ``moving_obstacles: predict`` the discs are moved on to the cycle's time and then to their
-points of closest approach (:func:`ripf_nav.core.prediction.predicted_obstacles`, the robot's
-velocity from its last command) before the unchanged kernel :func:`plan_cycle` sees them.
+points of closest approach (:func:`ripf_nav.core.perception.prediction.predicted_obstacles`, the
+robot's velocity from its last command) before the unchanged kernel :func:`plan_cycle` sees them.
 The unicycle and dynamics models then apply the node's safety layers, the goal-approach limit
-and the clearance guard (:mod:`ripf_nav.core.guard`), as ``NavigationSession`` does.  A
+and the clearance guard (:mod:`ripf_nav.core.safety.guard`), as ``NavigationSession`` does.  A
 collision is the robot body touching a true disc (both moving linearly over the cycle) or a
 wall segment, and the clearance is measured at each cycle's end against each disc where it is
 then.  Without a world nothing changes: the static loop below is kept as it was (the
@@ -35,15 +35,16 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core.escape import cycle_time
-from ripf_nav.core.guard import clearance_guard_batch, goal_approach_limit_batch
-from ripf_nav.core.obstacles import SCAN_TRACKS, track_scan_clusters
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.perception import nearest_in_cluster
-from ripf_nav.core.planner import CycleResult, initial_state, plan_cycle
-from ripf_nav.core.prediction import predicted_obstacles
-from ripf_nav.core.tracks import TrackParams, TrackTable, update_tracks, velocities_at
-from ripf_nav.core.world import segment_entry, World, WorldBatch
+from ripf_nav.core.perception.obstacle_tracks import (TrackParams, TrackTable, update_tracks,
+                                                      velocities_at)
+from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, track_scan_clusters
+from ripf_nav.core.perception.prediction import predicted_obstacles
+from ripf_nav.core.perception.scan_circles import nearest_in_cluster
+from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
+from ripf_nav.core.planning.escape import cycle_time
+from ripf_nav.core.safety.guard import clearance_guard_batch, goal_approach_limit_batch
+from ripf_nav.core.simulation.world import segment_entry, World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
@@ -321,17 +322,18 @@ class ScanSensor:
     The planner's obstacles from a simulated LiDAR only (``plan --obstacles scan``, one robot).
 
     Every ``1 / rate`` s the sweep that has just ended is simulated
-    (:func:`ripf_nav.core.lidar.simulate_scan`, beams at their own times against the world's
-    discs where they were then and its walls, the robot's pose interpolated from the poses of
-    the cycles so far) and turned into circles (:func:`ripf_nav.core.perception.scan_to_circles`
-    with those poses); until the next scan the planner repels from the nearest circle of each
-    cluster (:func:`ripf_nav.core.perception.nearest_in_cluster`).  No scan before the first
+    (:func:`ripf_nav.core.simulation.lidar.simulate_scan`, beams at their own times against the
+    world's discs where they were then and its walls, the robot's pose interpolated from the poses
+    of the cycles so far) and turned into circles
+    (:func:`ripf_nav.core.perception.scan_circles.scan_to_circles` with those poses); until the
+    next scan the planner repels from the nearest circle of each cluster
+    (:func:`ripf_nav.core.perception.scan_circles.nearest_in_cluster`).  No scan before the first
     sweep has ended: no obstacles.
     """
 
     def __init__(self, world: World, seed: int = 0, lidar=None, scan_params=None) -> None:
-        from ripf_nav.core.lidar import LidarParams
-        from ripf_nav.core.perception import ScanParams
+        from ripf_nav.core.perception.scan_circles import ScanParams
+        from ripf_nav.core.simulation.lidar import LidarParams
         self.world = world
         self.lidar = lidar if lidar is not None else LidarParams()
         self.scan_params = scan_params if scan_params is not None else ScanParams()
@@ -357,8 +359,8 @@ class ScanSensor:
 
     def __call__(self, time: float, pose: np.ndarray, distance_mode: str = 'center'):
         """Record the pose at ``time`` [s]; return ``(1, M, 2)`` centres, ``(1, M)`` radii."""
-        from ripf_nav.core.lidar import simulate_scan
-        from ripf_nav.core.perception import nearest_in_cluster, scan_to_circles
+        from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
+        from ripf_nav.core.simulation.lidar import simulate_scan
         self.times.append(float(time))
         self.poses.append(np.asarray(pose, float)[:3].copy())
         if time >= self.next_scan - 1e-9:
@@ -391,10 +393,10 @@ class ScanSensor:
         Return what the planner knows at ``time``: the circles, radii and velocities.
 
         As :meth:`__call__`, with each circle's velocity that of its cluster's track
-        (:func:`ripf_nav.core.tracks.track_circles` with :meth:`TrackParams.for_scans`,
-        decayed to ``time``); ``extrapolate`` moves the circles on from the scan's mid-sweep
-        time to ``time`` with those velocities (``predict``).  Shapes ``(1, M, 2)``,
-        ``(1, M)``, ``(1, M, 2)``.
+        (:func:`ripf_nav.core.perception.obstacle_tracks.track_circles` with
+        :meth:`TrackParams.for_scans`, decayed to ``time``); ``extrapolate`` moves the circles on
+        from the scan's mid-sweep time to ``time`` with those velocities (``predict``).  Shapes
+        ``(1, M, 2)``, ``(1, M)``, ``(1, M, 2)``.
         """
         centres, radii = self(time, pose, distance_mode)
         keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode)
@@ -412,9 +414,9 @@ class MarkerObserver:
     As the simulated robot publishes them: every ``1 / OBSTACLE_RATE`` s of simulated time a
     list of every disc where it is then, stamped then, one key per disc (``trial/index``);
     the velocities are estimated from those lists alone
-    (:func:`ripf_nav.core.tracks.update_tracks`, default :class:`TrackParams`), never read
-    from the world.  Between lists the planner has the last list's positions: as they were
-    (``static``) or moved on to the cycle's time with the estimated velocities (``predict``).
+    (:func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`, default :class:`TrackParams`),
+    never read from the world.  Between lists the planner has the last list's positions: as they
+    were (``static``) or moved on to the cycle's time with the estimated velocities (``predict``).
     """
 
     def __init__(self, world: WorldBatch, rate: float = None) -> None:
@@ -450,8 +452,8 @@ def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np
     """
     Apply the node's safety layers to a batch of commands (``NavigationSession.on_pose``).
 
-    The goal-approach limit, then the clearance guard (:mod:`ripf_nav.core.guard`), which sees
-    the planner's obstacles and, under ``predict``, also where they were seen: a person next
+    The goal-approach limit, then the clearance guard (:mod:`ripf_nav.core.safety.guard`), which
+    sees the planner's obstacles and, under ``predict``, also where they were seen: a person next
     to the robot stops it even when predicted to have walked on.
     """
     command = goal_approach_limit_batch(cycle.command, pose[:, :2], pose[:, 2], goal, params)

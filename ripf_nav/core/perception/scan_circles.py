@@ -53,7 +53,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core.schema import parameter, validate_fields
+from ripf_nav.core.params import ScanParams
 
 TWO_PI = 2.0 * math.pi
 
@@ -77,44 +77,6 @@ class Scan:
     ranges: np.ndarray
     intensities: np.ndarray
     stamp: float
-
-
-@dataclass(frozen=True)
-class ScanParams:
-    """Thresholds of scan to circles (measured choices, see the module docstring)."""
-
-    max_beams: int = parameter(8192, 'Scans with more beams are rejected', 'beams', 1,
-                               1_000_000, integer=True)
-    max_range: float = parameter(3.5, 'Readings beyond this are dropped (LDS-02 reports '
-                                 'range_max 100)', 'm', 0.0, 1e4)
-    group_distance: float = parameter(0.1, 'Clustering: constant part of the largest gap '
-                                      'between neighbouring points of one obstacle', 'm',
-                                      0.0, 10.0)
-    group_proportion: float = parameter(0.05, 'Clustering: part of the largest gap that '
-                                        'grows with range (gap <= group_distance + this * '
-                                        'range)', 'rad', 0.0, 1.0)
-    max_radius: float = parameter(0.25, 'Largest circle; wider clusters become chains', 'm',
-                                  0.01, 10.0)
-    min_radius: float = parameter(0.03, 'Smallest circle', 'm', 0.0, 10.0)
-    min_points: int = parameter(1, 'Clusters with fewer points are dropped', 'points', 1,
-                                1000, integer=True)
-    pose_timeout: float = parameter(0.25, 'Largest pose extrapolation; a scan with no pose '
-                                    'within this of its stamp is rejected', 's', 1e-3, 60.0)
-    scan_offset: Tuple[float, ...] = parameter((-0.032, 0.0, 0.0), 'x, y, yaw of the LiDAR '
-                                               'frame in the axle frame (Burger base_scan)',
-                                               'm, m, rad', -100.0, 100.0, length=(3,))
-    footprint_radius: float = parameter(0.105, 'Returns closer than this to the axle '
-                                        'midpoint are the robot itself and dropped', 'm',
-                                        0.0, 10.0)
-    deskew: bool = parameter(True, 'Place each beam with the pose at its own time '
-                             '(time_increment); false: every beam at the stamp')
-    max_sweep_time: float = parameter(1.0, 'Scans whose beams span more time are rejected',
-                                      's', 0.0, 60.0)
-    max_stamp_skew: float = parameter(5.0, 'Scans stamped further than this from now are '
-                                      'rejected', 's', 0.0, 1e6)
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
 
 
 @dataclass(frozen=True, eq=False)

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 import math
 from typing import NamedTuple, Tuple
 
-from ripf_nav.core.dynamics import (parameter_vector, quantise_command, reflected_inertia,
-                                    reflected_mass, RobotParams)
+from ripf_nav.core.control.dynamics import (parameter_vector, quantise_command, reflected_inertia,
+                                            reflected_mass, RobotParams)
 from ripf_nav.core.schema import parameter, validate_fields
 
 CONTROLLER_MODES = ('adaptive', 'fixed', 'oracle')

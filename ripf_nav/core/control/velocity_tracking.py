@@ -28,11 +28,12 @@ import math
 from typing import Callable, NamedTuple, Optional, Tuple
 
 import numpy as np
-from ripf_nav.core.controller import (controller_kernel, ControllerConstants, ControllerParams,
-                                      ControllerState, flatten_state, initial_controller_state,
-                                      lyapunov_function, prepare_controller, unflatten_state)
-from ripf_nav.core.dynamics import (dynamics_step_floats, plant_constants, PlantConstants,
-                                    quantise_command, RobotParams)
+from ripf_nav.core.control.controller import (controller_kernel, ControllerConstants,
+                                              ControllerParams, ControllerState, flatten_state,
+                                              initial_controller_state, lyapunov_function,
+                                              prepare_controller, unflatten_state)
+from ripf_nav.core.control.dynamics import (dynamics_step_floats, plant_constants, PlantConstants,
+                                            quantise_command, RobotParams)
 from ripf_nav.core.schema import parameter, validate_fields
 
 DISTURBANCE_KINDS = ('none', 'sinusoid', 'random', 'step')
@@ -186,7 +187,7 @@ def make_tracking_setup(nominal_robot: Optional[RobotParams] = None,
     Build the :class:`TrackingSetup`; defaults: Burger, SPEC 9 gains, 20 % mismatch.
 
     ``duration`` [s] and ``rng`` only shape the random disturbance table; ``adaptation_sign``
-    is passed to :func:`~ripf_nav.core.controller.prepare_controller` (tests only).
+    is passed to :func:`~ripf_nav.core.control.controller.prepare_controller` (tests only).
     """
     nominal_robot = nominal_robot if nominal_robot is not None else RobotParams()
     uncertainty = uncertainty if uncertainty is not None else UncertaintyParams()

@@ -1,11 +1,13 @@
 """
 The batched numpy kernel of the RI-APF control cycle: many robots (trials) x obstacles.
 
-This is one of the project's two kernels; the other, :class:`ripf_nav.core.cycle.FastCycle`,
-is the same cycle in float math for one robot (node, replay), and ``test/test_kernels.py``
-holds them to 1e-12 of each other.  This one serves :func:`plan_cycle` (``ripf-nav plan``,
-:func:`ripf_nav.core.simulate.simulate`) and the Monte-Carlo benchmark
-(:func:`ripf_nav.core.montecarlo.run_trials`) through one function, :func:`batched_forces`:
+This is one of the project's two kernels; the other,
+:class:`ripf_nav.core.planning.scalar_kernel.FastCycle`, is the same cycle in float math for one
+robot (node, replay), and ``test/test_kernels.py`` holds them to 1e-12 of each other.  This one
+serves :func:`plan_cycle` (``ripf-nav plan``,
+:func:`ripf_nav.core.simulation.offline_loop.simulate`) and the Monte-Carlo benchmark
+(:func:`ripf_nav.core.simulation.monte_carlo.run_trials`) through one function,
+:func:`batched_forces`:
 
 * obstacles arrive as (robot, obstacle) pairs, :class:`ObstaclePairs`: every pair for
   :func:`plan_cycle` (:func:`dense_pairs`), or a candidate list of the pairs within reach
@@ -29,9 +31,9 @@ from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core import fields
-from ripf_nav.core.escape import escape_update, initial_escape
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.planning import fields
+from ripf_nav.core.planning.escape import escape_update, initial_escape
 
 
 class PlannerState(NamedTuple):
@@ -42,7 +44,7 @@ class PlannerState(NamedTuple):
     rotate_remaining: np.ndarray  #: (...) cycles of rotation left (stalled trigger)
     previous_command: np.ndarray  #: (..., 2) last [v, omega] (slew limit)
     direction: np.ndarray         #: (...) last D of (15) under rotation_hysteresis (0: none)
-    escape: np.ndarray            #: (..., 5) ri-apf-plus escape state (core/escape.py)
+    escape: np.ndarray            #: (..., 5) ri-apf-plus escape state (core/planning/escape.py)
     direction_since: np.ndarray   #: (...) time [s] the kept D was chosen (NaN: none; dwell)
 
 
@@ -314,8 +316,8 @@ def batched_forces(px: np.ndarray, py: np.ndarray, gx: np.ndarray, gy: np.ndarra
         ``(B,)`` last D of (15) (0: none), for the hysteresis; None counts as all 0.  The
         robots outside ``plus`` must hold 0 (as the returned ``direction`` does).
     escape_sign
-        ``(B,)`` ri-apf-plus escape's s (:func:`ripf_nav.core.escape.escape_update`): F gains
-        s perp(F'_att) where s != 0, before the safe step; None: no escape.
+        ``(B,)`` ri-apf-plus escape's s (:func:`ripf_nav.core.planning.escape.escape_update`): F
+        gains s perp(F'_att) where s != 0, before the safe step; None: no escape.
     dwell
         ``(B,)`` bool, where the last D is within the rotation dwell (:func:`dwelling`) and is
         kept whatever c; None: no dwell.
@@ -485,8 +487,8 @@ def plan_cycle(state: PlannerState, position: np.ndarray, heading: np.ndarray,
     dt
         Cycle period [s] for the optional slew limit ``max_accel``; None disables it.
     now
-        Time [s] of the ri-apf-plus escape's progress measure (:mod:`ripf_nav.core.escape`)
-        and of the rotation dwell; None disables both.
+        Time [s] of the ri-apf-plus escape's progress measure
+        (:mod:`ripf_nav.core.planning.escape`) and of the rotation dwell; None disables both.
 
     Returns
     -------

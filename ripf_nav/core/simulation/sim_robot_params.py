@@ -15,10 +15,10 @@ from typing import Tuple
 
 import numpy as np
 
-from ripf_nav.core.controller import CONTROLLER_MODES
-from ripf_nav.core.lidar import LIDAR_MODELS, LidarParams
-from ripf_nav.core.mocap import MocapParams
+from ripf_nav.core.control.controller import CONTROLLER_MODES
 from ripf_nav.core.schema import parameter, validate_fields
+from ripf_nav.core.simulation.lidar import LIDAR_MODELS, LidarParams
+from ripf_nav.core.simulation.mocap import MocapParams
 
 #: Seeds are stored in ROS integer parameters and fed to numpy's SeedSequence.
 MAX_SEED = 2**63 - 1

@@ -2,8 +2,9 @@
 Sweep tasks: one (method, grid point, seed) on exactly ``bench``'s maps, and its result row.
 
 A task is that method alone on ``bench_maps(scenario, trials, seed)`` through
-:func:`ripf_nav.core.montecarlo.run_batch` (one process); a trial's outcome does not depend on
-the batch it runs in, so a row at the scenario's own parameters equals ``ripf-nav bench --seed S
+:func:`ripf_nav.core.simulation.bench_runs.run_batch` (one process); a trial's outcome does not
+depend on the batch it runs in, so a row at the scenario's own parameters equals ``ripf-nav bench
+--seed S
 --trials N --method M``. Rows carry no wall-clock time, so every backend gives the same rows.
 """
 
@@ -14,9 +15,10 @@ import json
 from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
-from ripf_nav.core.montecarlo import bench_maps, maps_digest, run_batch, summarize
 from ripf_nav.core.params import PlannerParams, SimulationParams
-from ripf_nav.core.scenarios import Scenario
+from ripf_nav.core.simulation.bench_runs import bench_maps, run_batch
+from ripf_nav.core.simulation.scenarios import Scenario
+from ripf_nav.core.simulation.trial_stats import maps_digest, summarize
 
 #: the result columns of a row, in CSV order (after method, the ``param.NAME`` columns, seed)
 ROW_FIELDS = ('trials', 'success', 'collision', 'timeout', 'timeout_near_goal',

@@ -2,12 +2,13 @@
 The scalar kernel: one robot's control cycle in plain float math (node, replay).
 
 One of the project's two kernels; the other is the batched numpy kernel of
-:mod:`ripf_nav.core.planner`, whose :func:`~ripf_nav.core.planner.plan_cycle` contract this
-one keeps at a fraction of its cost for a single robot (at batch size one its numpy calls are
-almost all call overhead).  ``test/test_kernels.py`` holds the two to 1e-12 of each other,
-discontinuities included.  :class:`FastCycle` computes the cycle (equations (5)-(19) and
-Algorithm 1's stall detector, SPEC 4, 5 and 7) with Python floats for the 2-vectors, from the
-constants of :mod:`ripf_nav.core.fields`, and prepares the obstacles once per obstacle set:
+:mod:`ripf_nav.core.planning.batched_kernel`, whose
+:func:`~ripf_nav.core.planning.batched_kernel.plan_cycle` contract this one keeps at a fraction of
+its cost for a single robot (at batch size one its numpy calls are almost all call overhead).
+``test/test_kernels.py`` holds the two to 1e-12 of each other, discontinuities included.
+:class:`FastCycle` computes the cycle (equations (5)-(19) and Algorithm 1's stall detector, SPEC 4,
+5 and 7) with Python floats for the 2-vectors, from the constants of
+:mod:`ripf_nav.core.planning.fields`, and prepares the obstacles once per obstacle set:
 
 * up to :attr:`FastCycle.vector_threshold` obstacles, float loops: with centre distances a
   sweep over the obstacles sorted by x, outwards from the robot, that stops once the x offset
@@ -23,11 +24,12 @@ agree to within a few ulps (relative 1e-12 is tested).  At the paper's discontin
 switch of D in (15), the wrap at +-pi in (17)) a few-ulp difference may pick the other side,
 exactly as two different machines could.
 
-Batched inputs are handed to :func:`~ripf_nav.core.planner.plan_cycle`, so every call is
-answered.
+Batched inputs are handed to :func:`~ripf_nav.core.planning.batched_kernel.plan_cycle`, so every
+call is answered.
 
 The module is over 400 lines because it is the one scalar kernel, the float twin of every
-equation of :mod:`ripf_nav.core.planner` (ri-apf-plus remedies included), kept side by side.
+equation of :mod:`ripf_nav.core.planning.batched_kernel` (ri-apf-plus remedies included), kept side
+by side.
 """
 
 from __future__ import annotations
@@ -39,11 +41,11 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core import fields
-from ripf_nav.core.escape import escape_scales
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.planner import (CycleResult, keeps_direction, plan_cycle, PlannerState,
-                                   rotation_dwell_time)
+from ripf_nav.core.planning import fields
+from ripf_nav.core.planning.batched_kernel import (CycleResult, keeps_direction, plan_cycle,
+                                                   PlannerState, rotation_dwell_time)
+from ripf_nav.core.planning.escape import escape_scales
 
 _TWO_PI = 2.0 * math.pi
 _FLOAT64 = np.dtype(np.float64)
@@ -79,7 +81,7 @@ def _sigma_random_map_alt(d: float, lam: Tuple[float, float, float]) -> float:
     return l1 * math.exp(min(1.0 / d, 700.0)) + _power(l2 * d, -l3)
 
 
-#: Scalar twins of :data:`ripf_nav.core.fields.SIGMA_FUNCTIONS`.
+#: Scalar twins of :data:`ripf_nav.core.planning.fields.SIGMA_FUNCTIONS`.
 SCALAR_SIGMA: Dict[str, Callable[[float, Tuple[float, float, float]], float]] = {
     'fixed_map': _sigma_fixed_map,
     'random_map': _sigma_random_map,
@@ -89,7 +91,9 @@ SCALAR_SIGMA: Dict[str, Callable[[float, Tuple[float, float, float]], float]] = 
 
 class FastCycle:
     """
-    A callable with :func:`~ripf_nav.core.planner.plan_cycle`'s signature for one robot.
+    One robot's control cycle, called like the batched kernel's ``plan_cycle``.
+
+    The signature is :func:`~ripf_nav.core.planning.batched_kernel.plan_cycle`'s.
 
     ``FastCycle()(state, position, heading, goal, centres, radii, params, dt)`` returns what
     ``plan_cycle`` returns.  The instance keeps the obstacles prepared for the last obstacle set
@@ -271,7 +275,7 @@ class FastCycle:
     def __call__(self, state: PlannerState, position, heading, goal, centres, radii,
                  params: PlannerParams, dt: Optional[float] = None,
                  now: Optional[float] = None) -> Tuple[PlannerState, CycleResult]:
-        """One control cycle; see :func:`ripf_nav.core.planner.plan_cycle`."""
+        """One control cycle; see :func:`ripf_nav.core.planning.batched_kernel.plan_cycle`."""
         if params is not self._params:
             if self._params is None or params != self._params:
                 self._prepare_params(params)

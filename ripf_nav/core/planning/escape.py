@@ -1,8 +1,8 @@
 """
 ri-apf-plus escape: a deterministic way out of a local minimum, driven by the progress measure.
 
-The progress measure is :mod:`ripf_nav.core.progress`'s (the node's STUCK state): stuck once
-the robot moved less than ``distance`` within the last ``timeout``.  Here both are relative to
+The progress measure is :mod:`ripf_nav.core.planning.progress`'s (the node's STUCK state): stuck
+once the robot moved less than ``distance`` within the last ``timeout``.  Here both are relative to
 the map's scale, so one set of defaults serves Table 3 (d* = 1 m) and Table 1 (d* = 20 m):
 
     distance = escape_progress_distance d*,   timeout = escape_progress_time d* / v_max.
@@ -22,7 +22,7 @@ The state of one robot is five floats, ``(..., 5)``: the progress anchor x, y [m
 was set [s] (NaN: not started), the end of the running escape [s] (-inf: none), and the signed
 escape count n s.  :func:`escape_update` is the batched form; ``FastCycle`` has the float twin
 (``test/test_kernels.py`` holds them together) and :func:`escape_update` agrees with
-:func:`ripf_nav.core.progress.update_progress` on the anchor (``test/test_escape.py``).
+:func:`ripf_nav.core.planning.progress.update_progress` on the anchor (``test/test_escape.py``).
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@ The known obstacles as the planner uses them: tracks, wall chains and velocity-a
 
 An ``obstacles`` message is the whole current list; each marker's ``ns``/``id`` names its
 track (:func:`ripf_nav.io.messages.marker_key`) and its header stamp times it.  From successive
-lists :func:`ripf_nav.core.tracks.update_tracks` estimates each obstacle's velocity.  Markers
-in a namespace that starts with :data:`CHAIN_PREFIX` (the simulated robot puts wall ``k``'s
-circles in ``wall_<k>``) are one chain per namespace: the cycle repels from the chain's circle
-nearest the robot, so a wall pushes like one surface, not like its N circles
-(:func:`ripf_nav.core.perception.nearest_in_cluster`, as for the scan's chains).
+lists :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks` estimates each obstacle's
+velocity.  Markers in a namespace that starts with :data:`CHAIN_PREFIX` (the simulated robot puts
+wall ``k``'s circles in ``wall_<k>``) are one chain per namespace: the cycle repels from the
+chain's circle nearest the robot, so a wall pushes like one surface, not like its N circles
+(:func:`ripf_nav.core.perception.scan_circles.nearest_in_cluster`, as for the scan's chains).
 
 ``moving_obstacles``:
 
@@ -17,10 +17,10 @@ nearest the robot, so a wall pushes like one surface, not like its N circles
     Each obstacle is first moved on to ``now`` with its estimated velocity (at most
     ``prediction_horizon`` past its stamp), then the cycle repels from its predicted point of
     closest approach to the robot within ``prediction_horizon``
-    (:func:`ripf_nav.core.prediction.closest_approach`, the robot moving with its last
+    (:func:`ripf_nav.core.perception.prediction.closest_approach`, the robot moving with its last
     command); the clearance guard sees both, the obstacles where they are now and where they
-    are predicted (as the offline models do, :mod:`ripf_nav.core.simulate`).  With every
-    velocity zero this is ``static``, bit for bit.
+    are predicted (as the offline models do, :mod:`ripf_nav.core.simulation.offline_loop`).  With
+    every velocity zero this is ``static``, bit for bit.
 """
 
 from __future__ import annotations
@@ -30,14 +30,15 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.perception import nearest_in_cluster
-from ripf_nav.core.prediction import closest_approach
-from ripf_nav.core.tracks import (track_circles, TrackParams, TrackTable, update_tracks,
-                                  velocities_at)
+from ripf_nav.core.perception.obstacle_tracks import (track_circles, TrackParams, TrackTable,
+                                                      update_tracks, velocities_at)
+from ripf_nav.core.perception.prediction import closest_approach
+from ripf_nav.core.perception.scan_circles import nearest_in_cluster
 
 #: Marker namespaces starting with this are chains (one per namespace): a wall's circles.
 CHAIN_PREFIX = 'wall'
-#: Track filter of the known obstacles (markers at 10 Hz; see ripf_nav.core.tracks).
+#: Track filter of the known obstacles (markers at 10 Hz; see
+# ripf_nav.core.perception.obstacle_tracks).
 MARKER_TRACKS = TrackParams()
 #: Track filter of scan clusters (5 Hz, noisier: still posts read 0 m/s).
 SCAN_TRACKS = TrackParams.for_scans()
@@ -142,10 +143,10 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
     Track one scan's clusters between scans; return the tracks and each circle's track key.
 
     Each cluster is tracked by its mean centre at ``seen_at`` (the sweep's middle) with
-    :func:`ripf_nav.core.tracks.track_circles` and :data:`SCAN_TRACKS`: a cluster keeps its
-    track only where the association with the previous scan's is unambiguous, otherwise it
-    starts a new one at zero velocity.  Used by the node's session and by the offline models'
-    scan sensor alike.
+    :func:`ripf_nav.core.perception.obstacle_tracks.track_circles` and :data:`SCAN_TRACKS`: a
+    cluster keeps its track only where the association with the previous scan's is unambiguous,
+    otherwise it starts a new one at zero velocity.  Used by the node's session and by the offline
+    models' scan sensor alike.
     """
     names, inverse = np.unique(np.asarray(cluster), return_inverse=True)
     means = np.zeros((len(names), 2))

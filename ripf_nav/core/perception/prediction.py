@@ -64,7 +64,8 @@ def closest_approach(robot_position: np.ndarray, robot_velocity: np.ndarray,
     centres
         ``(N, 2)`` obstacle centres [m] at the same time as the robot position.
     velocities
-        ``(N, 2)`` obstacle velocities [m/s] (:func:`ripf_nav.core.tracks.update_tracks`).
+        ``(N, 2)`` obstacle velocities [m/s]
+        (:func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`).
     horizon
         Largest look-ahead [s], finite and >= 0.
 

@@ -27,7 +27,7 @@ from typing import Callable, Optional, Tuple, Union
 
 import numpy as np
 
-from ripf_nav.core.perception import Scan
+from ripf_nav.core.perception.scan_circles import Scan
 from ripf_nav.core.schema import parameter, validate_fields
 
 LIDAR_MODELS = ('lds-01', 'lds-02')
