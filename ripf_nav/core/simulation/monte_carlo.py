@@ -23,9 +23,9 @@ what changes the outcome:
 Trials are independent, so a batch may be split in any way (worker processes, chunks) and give
 identical results.  Nothing here reads a clock or prints; progress goes to a callback.
 
-The module is over 400 lines because it holds the benchmark's whole pipeline (fast path,
-reference path, statistics, worker split, report) that ``ripf-nav bench`` and ``reproduce``
-share; the planner's equations are not here but in :mod:`ripf_nav.core.planning.batched_kernel`.
+The statistics are in :mod:`ripf_nav.core.simulation.trial_stats`, the worker split and the
+reports in :mod:`ripf_nav.core.simulation.bench_runs`; the planner's equations are in
+:mod:`ripf_nav.core.planning.batched_kernel`.
 """
 
 from __future__ import annotations
