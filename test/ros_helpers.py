@@ -12,6 +12,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker, MarkerArray
 
 BIN = Path(sys.executable).parent
 #: A test that checks every pose a node publishes subscribes best effort (to match the
@@ -43,6 +44,27 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.01)
         return condition()
 
+    def wait_matched(self, publishers=(), subscribers=None, publishers_on=None, timeout=20.0,
+                     also=lambda: True):
+        """
+        Spin until the endpoints have matched; return whether they did within ``timeout`` [s].
+
+        ``publishers``: this peer's publishers, each needing a subscriber (or ``{publisher:
+        count}``); ``subscribers``: ``{topic: count}`` of subscribers the graph must show;
+        ``publishers_on``: ``{topic: count}`` of publishers; ``also``: a further condition
+        (poses seen, a process alive).
+        """
+        wanted = publishers if isinstance(publishers, dict) else dict.fromkeys(publishers, 1)
+
+        def matched():
+            return (all(p.get_subscription_count() >= n for p, n in wanted.items())
+                    and all(self.node.count_subscribers(t) >= n
+                            for t, n in (subscribers or {}).items())
+                    and all(self.node.count_publishers(t) >= n
+                            for t, n in (publishers_on or {}).items())
+                    and also())
+        return self.spin_until(matched, timeout)
+
     def now(self):
         return self.node.get_clock().now().nanoseconds * 1e-9
 
@@ -65,6 +87,28 @@ class Peer:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def cylinder_markers(circles, frame_id='world', namespace='', stamp=None, first_id=0):
+    """
+    Return a MarkerArray of CYLINDER markers, one per ``(x, y, radius)`` of ``circles``.
+
+    ``stamp`` [s] goes in every header (None: zero); the scale is the diameter in x and y; a
+    non-finite radius goes in as it is (to test the rejection).
+    """
+    array = MarkerArray()
+    for k, (x, y, radius) in enumerate(circles):
+        marker = Marker(type=Marker.CYLINDER, action=Marker.ADD, id=first_id + k, ns=namespace)
+        marker.header.frame_id = frame_id
+        if stamp is not None:
+            marker.header.stamp.sec = int(stamp // 1)
+            marker.header.stamp.nanosec = int(round((stamp % 1) * 1e9)) % 1_000_000_000
+        marker.pose.position.x, marker.pose.position.y = float(x), float(y)
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = marker.scale.y = 2.0 * float(radius)
+        marker.scale.z = 1.0
+        array.markers.append(marker)
+    return array
 
 
 def start_node(executable, *ros_args, env=None):

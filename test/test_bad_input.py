@@ -20,7 +20,7 @@ from ripf_nav.core.session import NavigationSession
 from ripf_nav.io import cdr
 from ripf_nav.ros import conversions
 from ripf_nav.ros.planner_node import PlannerNode
-from visualization_msgs.msg import Marker, MarkerArray
+from ros_helpers import cylinder_markers
 
 anything = st.floats(allow_nan=True, allow_infinity=True, width=64)
 sane = st.floats(-1e9, 1e9, allow_nan=False)
@@ -53,14 +53,7 @@ def test_any_pose_goal_and_obstacles_give_a_safe_command_or_a_reason(x, y, qz, q
                                                                      goal):
     params = PlannerParams()
     session = NavigationSession(params)
-    array = MarkerArray()
-    for i, (ox, oy, radius) in enumerate(obstacles):
-        marker = Marker(type=Marker.CYLINDER, action=Marker.ADD, id=i)
-        marker.header.frame_id = 'world'
-        marker.pose.position.x, marker.pose.position.y = ox, oy
-        marker.scale.x = 2.0 * radius if math.isfinite(radius) else radius
-        array.markers.append(marker)
-    centres, radii, _ = conversions.obstacles_from_msg(array)
+    centres, radii, _ = conversions.obstacles_from_msg(cylinder_markers(obstacles))
     reason = session.set_obstacles(centres, radii)
     assert reason is None or 'obstacles' in reason
     session.set_goal(goal[0], goal[1], 'world', 0.0)
