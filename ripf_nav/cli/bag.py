@@ -1,5 +1,5 @@
 """
-``ripf-nav bag info|play|reindex``: bag tools for machines without rosbag2.
+``ripf-nav bag info|play|reindex|digest``: bag tools for machines without rosbag2.
 
 ``info BAG [--json]``
     What ``ros2 bag info`` prints, plus the damage a crash leaves (:mod:`ripf_nav.io.bag.info`);
@@ -11,6 +11,10 @@
 ``reindex BAG [--json]``
     Rebuild the summary, footer and ``metadata.yaml`` of a bag whose recorder was killed,
     keeping the damaged file as ``*.mcap.orig`` (:mod:`ripf_nav.io.bag.reindex`).
+``digest BAG [--out FILE]``
+    One line per message in log-time order, ``topic<TAB>log time [ns]<TAB>SHA-256 of the CDR
+    bytes``, after a ``#`` header line: what a rewrite of the bag must keep (``bags/digests/``).
+    ``FILE`` ending in ``.xz`` is written xz-compressed; stdout without ``--out``.
 
 Exit codes: 0 ok; 1 a repaired file failed its read-back check; 2 bad input (a missing bag, not
 MCAP, a bad argument) with a one-line reason on stderr. With ``--json`` one JSON document goes
@@ -110,6 +114,32 @@ def command_play(args: argparse.Namespace) -> int:
                 wait_for=args.wait_for_subscribers, ros_args=args.ros_args)
 
 
+def command_digest(args: argparse.Namespace) -> int:
+    """``bag digest``: a line per message (topic, log time, SHA-256 of its bytes)."""
+    import hashlib
+    import lzma
+    from ripf_nav.io.bag.reader import BagReader, BagReadError
+    try:
+        lines = [DIGEST_HEADER] + [
+            f'{m.connection.topic}\t{m.log_time}\t{hashlib.sha256(m.data).hexdigest()}\n'
+            for m in BagReader(args.bag).messages()]
+    except (BagReadError, OSError, ValueError) as err:     # McapError is a ValueError
+        return _fail('digest', _one_line(err))
+    if args.out is None:
+        sys.stdout.writelines(lines)
+    elif args.out.endswith('.xz'):
+        with lzma.open(args.out, 'wt', encoding='utf-8', preset=9 | lzma.PRESET_EXTREME) as out:
+            out.writelines(lines)
+    else:
+        with open(args.out, 'w', encoding='utf-8') as out:
+            out.writelines(lines)
+    return 0
+
+
+#: The first line of a ``bag digest``.
+DIGEST_HEADER = '# topic\tlog_time_ns\tsha256 of the serialized message\n'
+
+
 def _one_line(err: Exception) -> str:
     text = str(err).strip()
     return text.splitlines()[0] if text else type(err).__name__
@@ -117,7 +147,7 @@ def _one_line(err: Exception) -> str:
 
 def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     """
-    Register ``bag`` with its ``info``, ``play`` and ``reindex`` subcommands.
+    Register ``bag`` with its ``info``, ``play``, ``reindex`` and ``digest`` subcommands.
 
     Parameters
     ----------
@@ -132,7 +162,7 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     """
     bag = subparsers.add_parser('bag', help='inspect, play and repair rosbag2 (MCAP) bags',
                                 description='Bag tools for machines without rosbag2: info, '
-                                'play, reindex (rosbag2 directories over MCAP).')
+                                'play, reindex, digest (rosbag2 directories over MCAP).')
     sub = bag.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')
 
     info = sub.add_parser('info', help='duration, topics, counts, rates, QoS and damage')
@@ -166,4 +196,10 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     reindex.add_argument('bag', metavar='BAG', help='bag directory')
     reindex.add_argument('--json', action='store_true', help='print one JSON document')
     reindex.set_defaults(handler=command_reindex)
+
+    digest = sub.add_parser('digest', help='topic, log time and SHA-256 of every message')
+    digest.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
+    digest.add_argument('--out', metavar='FILE', help='write here (.xz: compressed) instead of '
+                        'stdout')
+    digest.set_defaults(handler=command_digest)
     return bag
