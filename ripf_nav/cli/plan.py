@@ -71,12 +71,13 @@ def command_plan(args: argparse.Namespace) -> int:
               f"({row['final_position'][0]:.3f}, {row['final_position'][1]:.3f})  "
               f"min clearance {row['min_clearance_m']} m", file=out)
     if args.plot:
-        from ripf_nav.report.plotting import plot_trajectories
-        influence = planner.d_safe + (radii[0] if planner.distance_mode == 'surface' else 0.0)
-        path = plot_trajectories(args.plot, f'{scenario.name} ({sim.model} model)',
-                                 scenario.start, scenario.goal, centres[0], radii[0],
-                                 np.broadcast_to(influence, radii[0].shape), trajectories,
-                                 planner.goal_tolerance)
+        from ripf_nav.report.run_plot import plot_planned_runs
+        labels = {row['method']: f"{row['method'].upper()}: {row['outcome']}" for row in report}
+        path = plot_planned_runs(args.plot, f'{scenario.name} ({sim.model} model)', scenario,
+                                 trajectories, sim.dt, centres=centres[0], radii=radii[0],
+                                 labels=labels, influence=planner.d_safe,
+                                 distance_mode=planner.distance_mode,
+                                 goal_tolerance=planner.goal_tolerance).path
         print(f'plot written to {path}', file=out)
         if signals:
             from ripf_nav.report.plotting import plot_tracking_signals
@@ -111,7 +112,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                       help="markers (default): the planner knows the scenario's obstacles; "
                       'scan: it sees only a simulated LDS-01 (5 Hz, 360 beams) turned into '
                       'circles (unicycle and dynamics models)')
-    plan.add_argument('--plot', metavar='FILE.png', help='write a Fig. 9 style plot (with '
-                      '--model dynamics also FILE-signals.png: e, estimates, torques, V, forces)')
+    plan.add_argument('--plot', metavar='FILE.png', help='write the run in its world as the '
+                      "demo's figure draws it: walls, obstacles, each moving one's track and "
+                      'each path with time marks (with --model dynamics also '
+                      'FILE-signals.png: e, estimates, torques, V, forces)')
     plan.set_defaults(handler=command_plan)
     return plan

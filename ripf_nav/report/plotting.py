@@ -9,14 +9,13 @@ With the other :mod:`ripf_nav.report` modules, the only code that imports matplo
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
 
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 import numpy as np
 
+#: Each method's colour in every figure (a run's world figure: :mod:`ripf_nav.report.run_plot`).
 METHOD_COLOURS = {'tapf': 'tab:red', 'rt-apf': 'tab:orange', 'i-apf': 'tab:purple',
-                  'ri-apf': 'tab:blue'}
+                  'ri-apf': 'tab:blue', 'ri-apf-plus': 'tab:green'}
 
 
 def save_figure(fig: Figure, path, dpi: int = 120, bbox_inches='tight') -> Path:
@@ -44,37 +43,6 @@ def save_figure(fig: Figure, path, dpi: int = 120, bbox_inches='tight') -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, bbox_inches=bbox_inches)
     return out
-
-
-def plot_trajectories(path: str, title: str, start: Sequence[float], goal: Sequence[float],
-                      centres: np.ndarray, radii: np.ndarray, influence: np.ndarray,
-                      trajectories: Mapping[str, np.ndarray],
-                      goal_tolerance: float = 0.0) -> Path:
-    """
-    Plot obstacles, influence circles, start, goal and one trajectory per method (Fig. 9).
-
-    ``centres`` ``(N, 2)``, ``radii`` and ``influence`` ``(N,)`` [m]; each trajectory ``(K, 2)``.
-    """
-    fig = Figure(figsize=(8, 6))
-    ax = fig.subplots()
-    for centre, radius, reach in zip(centres, radii, influence):
-        ax.add_patch(Circle(centre, radius, color='0.3', zorder=2))
-        ax.add_patch(Circle(centre, reach, fill=False, ls='--', color='0.6', lw=0.8, zorder=1))
-    for method, points in trajectories.items():
-        ax.plot(points[:, 0], points[:, 1], color=METHOD_COLOURS.get(method), lw=1.6,
-                label=method.upper(), zorder=3)
-        ax.plot(points[-1, 0], points[-1, 1], 'x', color=METHOD_COLOURS.get(method), zorder=4)
-    ax.plot(start[0], start[1], 'o', color='tab:green', ms=9, label='start', zorder=5)
-    ax.plot(goal[0], goal[1], '*', color='gold', mec='k', ms=15, label='goal', zorder=5)
-    if goal_tolerance > 0.0:
-        ax.add_patch(Circle(goal, goal_tolerance, fill=False, color='k', lw=0.6))
-    ax.set_aspect('equal')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.set_title(title)
-    ax.legend(loc='best', fontsize=8)
-    ax.grid(alpha=0.3)
-    return save_figure(fig, path)
 
 
 def plot_tracking_signals(path, signals, dt: float) -> Path:

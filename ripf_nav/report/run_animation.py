@@ -25,7 +25,8 @@ import numpy as np
 from ripf_nav.core.simulation.sim_robot_params import ROBOT_RADIUS
 from ripf_nav.io.bag.trajectory import RecordedObstacles
 from ripf_nav.report.plotting import METHOD_COLOURS
-from ripf_nav.report.run_plot import run_start, TRACK_COLOURS, wall_segments
+from ripf_nav.report.run_plot import (draw_discs, draw_walls, run_start, TRACK_COLOURS,
+                                      wall_segments)
 
 
 @dataclass(frozen=True)
@@ -102,14 +103,12 @@ def animate_recorded_run(path, title: str, start: Sequence[float], goal: Sequenc
     stamps = np.linspace(t0, end, frames)
     fig = Figure(figsize=(6.4, 4.8))
     ax = fig.subplots()
-    for x1, y1, x2, y2 in wall_segments(walls, obstacles):
-        ax.plot([x1, x2], [y1, y2], color='0.15', lw=2.5, solid_capstyle='round')
+    draw_walls(ax, wall_segments(walls, obstacles))
     if centres is None:
         still = [t for t in obstacles.tracks.values() if not t.moving()]
         centres = np.array([t.centres[-1] for t in still], float).reshape(-1, 2)
         radii = np.array([t.radius for t in still], float)
-    for centre, radius in zip(np.asarray(centres, float).reshape(-1, 2), np.asarray(radii)):
-        ax.add_patch(Circle(centre, radius, color='0.3'))
+    draw_discs(ax, centres, radii)
     ax.plot(start[0], start[1], 'o', color='tab:green', ms=7)
     ax.plot(goal[0], goal[1], '*', color='gold', mec='k', ms=12)
     robot_colour = METHOD_COLOURS.get(method, 'tab:blue')
