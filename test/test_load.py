@@ -29,9 +29,18 @@ import yaml
 pytestmark = [pytest.mark.ros, pytest.mark.alone]
 
 ROBOTS = 10
-SPACING = 10.0            # robot i starts at (10 i, 2) and goes to (5 + 10 i, 2)
+SPACING = 10.0            # robot i starts at (10 i, 2) and goes to (GOAL_X + 10 i, 2)
+# Through fixed_local_minima's O1-O2 gap (x = 1) and stopping 0.8 m before O3 (x = 3): 1.96 m
+# offline (unicycle, 179 cycles), a third of the whole map's 5.78 m, which added nothing
+# here but 25 s of simulated driving per robot.
+GOAL_X = 2.0
+GOAL_TOLERANCE = 0.05     # planner_node's goal_tolerance default
+V_MAX = 0.22              # planner_node's v_max default [m/s]
 MOCAP_RATE = 50.0         # half sim_robot_node's default: 10 x 100 Hz saturates 2 cores
-GOAL_DEADLINE = 60.0      # [s] simulated, NAVIGATING to GOAL_REACHED (one robot alone: ~37 s)
+# The sims' LiDAR is off: nothing here reads /scan (test_sim_scan checks that each LiDAR of
+# a multi-robot process sees the others), and ten 5 Hz ray-casts were half the sims' CPU
+# (2.0 CPU-s per simulated second with them, 0.9 without, measured at load 5).
+GOAL_DEADLINE = 30.0      # [s] simulated, NAVIGATING to GOAL_REACHED (one robot alone: ~13 s)
 WALL_LIMIT = 240.0        # [s] only if the sims stop advancing altogether
 LOAD_SECONDS = 6          # measured seconds at 1 kHz (after 1 s warm-up)
 ANSWERS_PER_CPU_SECOND = 200  # floor; measured ~1,150 alone, 400-470 at load 15
@@ -70,7 +79,8 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
                                                         width=10_000).strip()],
                      tmp_path / 'recorder.log')
     sims = start([sys.executable, '-m', 'ripf_nav.tools.multi_robot', 'sims', '--count',
-                  str(ROBOTS), '--spacing', str(SPACING), '--set', f'mocap_rate={MOCAP_RATE}'],
+                  str(ROBOTS), '--spacing', str(SPACING), '--set', f'mocap_rate={MOCAP_RATE}',
+                  '--set', 'publish_scan=false'],
                  tmp_path / 'sims.log')
     # the default goal_tolerance, 0.05 m: before goal_approach_limit (RELIABILITY.md L3) a
     # robot could orbit its goal here (2 of 90 robot runs), so this ran with 0.1 m
@@ -141,7 +151,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
                 for i, n in enumerate(names):
                     if not navigating(n):
                         goal_pubs[n].publish(conversions.pose_to_msg(
-                            5.0 + SPACING * i, 2.0, 0.0, peer.now(), 'world'))
+                            GOAL_X + SPACING * i, 2.0, 0.0, peer.now(), 'world'))
                 last_sent = time.monotonic()
             peer.spin_for(0.1)
         nav_wall = time.monotonic() - nav_start
@@ -162,7 +172,10 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
               f'{min(durations.values()):.1f}-{max(durations.values()):.1f} s simulated, '
               f'{min(stamped.values()):.1f}-{max(stamped.values()):.1f} s by stamps; CPU % '
               f'{cpu}; total wall {time.monotonic() - wall_start:.1f} s')
-        assert all(10.0 < d < GOAL_DEADLINE for d in durations.values()), durations
+        # no faster than v_max over the straight line to the tolerance disc: a robot that
+        # took another's commands, or a GOAL_REACHED without driving, breaks the floor
+        fastest = (GOAL_X - GOAL_TOLERANCE) / V_MAX
+        assert all(fastest < d < GOAL_DEADLINE for d in durations.values()), durations
     finally:
         codes['planners'] = stop(planners)       # first: their last zeros reach the sims
         peer.close()
@@ -197,7 +210,7 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
         p = position['first'][n]
         assert math.hypot(p.x - SPACING * i, p.y - 2.0) < 0.05, (n, p)
         p = position['last'][n]
-        assert math.hypot(p.x - 5.0 - SPACING * i, p.y - 2.0) < 0.1, (n, p)   # 0.05 + stopping
+        assert math.hypot(p.x - GOAL_X - SPACING * i, p.y - 2.0) < 0.1, (n, p)  # tolerance, stop
     print(f'ten robots: whole test {time.monotonic() - wall_start:.1f} s wall')
 
 
