@@ -41,6 +41,8 @@ from ripf_nav.report.plotting import METHOD_COLOURS, save_figure
 #: Colours of the moving obstacles' tracks, in turn; none is a method's (the robot's colour),
 #: a wall's or a static obstacle's grey.
 TRACK_COLOURS = ('tab:brown', 'tab:pink', 'tab:olive', 'tab:cyan', 'darkgoldenrod', 'magenta')
+#: Opacity of a moving obstacle's track line (its marks, label and last circle are opaque).
+TRACK_ALPHA = 0.8
 #: The walls' colour and line width [points].
 WALL_COLOUR, WALL_WIDTH = '0.15', 2.5
 #: The static obstacles' colour.
@@ -90,7 +92,7 @@ class RunPlot:
 
     @property
     def robot(self) -> DrawnTrack:
-        """The first robot path (the demo draws one), or an empty one without any."""
+        """Return the first robot path (the demo draws one), or an empty one without any."""
         if self.robots:
             return next(iter(self.robots.values()))
         return DrawnTrack('robot', 0, np.zeros(0), np.zeros((0, 2)))
@@ -287,7 +289,7 @@ def plot_world_run(path, title: str, start: Sequence[float], goal: Sequence[floa
     for index, track in enumerate(moving):
         colour = TRACK_COLOURS[index % len(TRACK_COLOURS)]
         ax.plot(track.centres[:, 0], track.centres[:, 1], color=colour, lw=1.2, ls='-',
-                alpha=0.8, label=f'{track.key} (r {track.radius:g} m)', zorder=3)
+                alpha=TRACK_ALPHA, label=f'{track.key} (r {track.radius:g} m)', zorder=3)
         ax.add_patch(Circle(track.centres[-1], track.radius, fill=False, color=colour,
                             lw=1.0, zorder=3))
         marks, points = time_marks(track.times, track.centres, t0, mark_every, MARK_HOLD)
