@@ -1,4 +1,4 @@
-"""Shared test helpers: run the installed console script the way a user would."""
+"""Shared test helpers: run the installed console script the way a user would; read bags."""
 
 import os
 from pathlib import Path
@@ -6,7 +6,9 @@ import subprocess
 import sys
 
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader
+from mcap.reader import make_reader, NonSeekingReader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -47,3 +49,46 @@ def messages_on_disk(mcap_path):
 def count_on_disk(mcap_path, topic):
     """How many messages of ``topic`` :func:`messages_on_disk` finds."""
     return sum(1 for name, *_ in messages_on_disk(mcap_path) if name == topic)
+
+
+def read_with_rosbags(bag, typestore=None):
+    """
+    Read a bag directory with rosbags' ``Reader`` (it needs ``metadata.yaml`` and a footer).
+
+    Returns ``({topic: Connection}, [(topic, log_time, message)])`` in the reader's order, the
+    message as its CDR bytes or, with ``typestore``, deserialised by it.
+    """
+    with Reader(bag) as reader:
+        connections = {c.topic: c for c in reader.connections}
+        messages = [(c.topic, t, bytes(raw) if typestore is None
+                     else typestore.deserialize_cdr(raw, c.msgtype))
+                    for c, t, raw in reader.messages()]
+    return connections, messages
+
+
+def read_with_mcap(path, decode=False):
+    """
+    Read an MCAP file with mcap's seeking reader (summary and footer needed), chunk CRCs checked.
+
+    Returns ``(summary, [(topic, Message record, decoded)])`` in file order; ``decoded`` is
+    mcap_ros2's message with ``decode``, else None.
+    """
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, validate_crcs=True,
+                             decoder_factories=[DecoderFactory()] if decode else [])
+        summary = reader.get_summary()
+        if decode:
+            messages = [(c.topic, m, d) for _, c, m, d in reader.iter_decoded_messages(
+                log_time_order=False)]
+        else:
+            messages = [(c.topic, m, None) for _, c, m in reader.iter_messages(
+                log_time_order=False)]
+    return summary, messages
+
+
+def by_topic(messages):
+    """``{topic: [rest of the tuple]}`` of ``[(topic, ...)]``, in the given order."""
+    out = {}
+    for topic, *rest in messages:
+        out.setdefault(topic, []).append(tuple(rest))
+    return out

@@ -20,8 +20,9 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist
+from helpers import messages_on_disk, read_with_mcap, read_with_rosbags
 from mcap.exceptions import McapError
-from mcap.reader import make_reader, NonSeekingReader
+from mcap.reader import make_reader
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -36,7 +37,6 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
@@ -81,22 +81,25 @@ def obstacles_message():
     return markers
 
 
-def write_bag(path, killed_copy=None):
+def write_bag(path, killed_copy=None, compression='zstd', same_bytes_as=()):
     """
     Write the synthetic loop bag; ``killed_copy``: a copy of it after KILL_AFTER poses.
 
+    ``same_bytes_as``: what an earlier call returned, to write the same bytes again (rclpy
+    leaves CDR alignment padding uninitialised: two serialisations of a message may differ).
     Return the list of (topic, log_time, cdr) written, in write order.
     """
     definitions = MessageDefinitions()
+    earlier = {(name, log_time): data for name, log_time, data in same_bytes_as}
     written = []
-    with BagWriter(path) as writer:
+    with BagWriter(path, compression=compression) as writer:
         ids = {}
         for name, (msgtype, qos) in TOPICS.items():
             ids[name] = writer.add_topic(TopicDefinition(
                 name, msgtype, *definitions.lookup(msgtype), offered_qos=(qos,)))
 
         def write(name, msg, log_time):
-            data = serialize_message(msg)
+            data = earlier.get((name, log_time)) or serialize_message(msg)
             writer.write(ids[name], data, log_time, log_time - 1000)
             written.append((name, log_time, data))
 
@@ -122,18 +125,21 @@ def write_bag(path, killed_copy=None):
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
     """
-    Write the module's bags: good, footerless and truncated.
+    Write the module's bags: good, footerless, truncated and plain.
 
-    good: a closed bag; footerless: the copy a SIGKILL after a flush leaves;
-    truncated: the good bag with its MCAP cut in half (metadata.yaml still there).
+    good: a closed bag (zstd chunks); footerless: the copy a SIGKILL after a flush leaves;
+    truncated: the good bag with its MCAP cut inside its third chunk (metadata.yaml still
+    there); plain: the same messages in uncompressed chunks, for damage to records inside them.
     """
     root = tmp_path_factory.mktemp('bags')
     written = write_bag(root / 'good', killed_copy=root / 'footerless')
+    assert write_bag(root / 'plain', compression='none', same_bytes_as=written) == written
     shutil.copytree(root / 'good', root / 'truncated')
     mcap = root / 'truncated' / 'truncated_0.mcap'
     os.replace(root / 'truncated' / 'good_0.mcap', mcap)
+    third = chunk_indexes(mcap)[2]
     with open(mcap, 'r+b') as stream:
-        stream.truncate(mcap.stat().st_size // 2)
+        stream.truncate(third.chunk_start_offset + third.chunk_length // 2)
     meta = root / 'truncated' / 'metadata.yaml'
     meta.write_text(meta.read_text().replace('good_0.mcap', 'truncated_0.mcap'))
     os.replace(root / 'footerless' / 'good_0.mcap', root / 'footerless' / 'footerless_0.mcap')
@@ -154,19 +160,6 @@ CLI = [sys.executable, '-m', 'ripf_nav.cli', 'bag']
 def bag_cli(*args, timeout=60):
     return subprocess.run([*CLI, *map(str, args)],
                           capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
-
-
-def streamed(mcap_path):
-    """Oracle: (topic, log_time, data) mcap's NonSeekingReader yields before the damage."""
-    out = []
-    with open(mcap_path, 'rb') as stream:
-        try:
-            for _, channel, message in NonSeekingReader(stream).iter_messages(
-                    log_time_order=False):
-                out.append((channel.topic, message.log_time, message.data))
-        except McapError:                # EndOfFile where the footer should be
-            pass
-    return out
 
 
 def counts(messages):
@@ -271,7 +264,7 @@ def test_info_reports_damage_and_what_streaming_recovers(bags, name, kinds):
     report = json.loads(result.stdout)
     assert {d['kind'] for d in report['damage']} == kinds
     assert report['files'][0]['footer'] is False
-    oracle = streamed(bag / f'{name}_0.mcap')
+    oracle = messages_on_disk(bag / f'{name}_0.mcap')
     assert 0 < len(oracle) < len(written)
     assert oracle == written[:len(oracle)]                      # a prefix, byte for byte
     assert report['messages'] == len(oracle)
@@ -282,15 +275,21 @@ def test_info_reports_damage_and_what_streaming_recovers(bags, name, kinds):
             for q in t['offered_qos']] == ['transient_local']   # QoS from channel metadata
 
 
+def chunk_indexes(mcap_path):
+    """Return mcap's chunk indexes of a file, in file order."""
+    with open(mcap_path, 'rb') as stream:
+        return sorted(make_reader(stream).get_summary().chunk_indexes,
+                      key=lambda c: c.chunk_start_offset)
+
+
 def test_info_skips_a_chunk_that_fails_its_crc_and_reads_on(bags, tmp_path):
     root, written = bags
     bag = fresh(bags, 'good', tmp_path)
     mcap = bag / 'good_0.mcap'
     data = bytearray(mcap.read_bytes())
-    k = 15                                              # pose 15: in the second chunk
-    payload = next(d for name, t, d in written if t == T0 + 10_000_000 + k * POSE_DT)
-    at = data.index(payload) + len(payload) - 1
-    data[at] ^= 0xFF                                    # one flipped bit pattern in a payload
+    second = chunk_indexes(mcap)[1]                     # poses 10-19, commands 10 and 15
+    assert second.compression == 'zstd'
+    data[second.chunk_start_offset + 9 + 24] ^= 0xFF    # its uncompressed_crc, one byte flipped
     mcap.write_bytes(bytes(data))
     report = json.loads(bag_cli('info', bag, '--json').stdout)
     assert {d['kind'] for d in report['damage']} == {'crc_mismatch', 'metadata_mismatch'}
@@ -307,11 +306,8 @@ def chunk_layout(mcap_path):
     summary and the MCAP record layout.
     """
     data = mcap_path.read_bytes()
-    with open(mcap_path, 'rb') as stream:
-        indexes = sorted(make_reader(stream).get_summary().chunk_indexes,
-                         key=lambda c: c.chunk_start_offset)
     out = []
-    for index in indexes:
+    for index in chunk_indexes(mcap_path):
         assert index.compression == ''
         at = index.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8   # head, times, size, crc,
         end = index.chunk_start_offset + index.chunk_length           # '' , records length
@@ -327,17 +323,20 @@ def chunk_layout(mcap_path):
 @pytest.mark.parametrize('damage', ['zero_opcode', 'inner_overrun', 'magic_missing'])
 def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, damage):
     """
-    Check that info names each corruption and recovers the messages before it.
+    Check that info names each corruption and recovers the messages it can.
 
-    The scanner's damage kinds beyond a clean cut: a record head zeroed (reading stops
-    there), a message inside a chunk whose length overruns the chunk (the rest of that chunk
-    is lost, later chunks are read), the trailing magic missing (everything is read).
+    The damage beyond a clean cut, in a bag of uncompressed chunks: a chunk's opcode zeroed
+    (mcap's stream reader skips a record it does not know, as the MCAP spec says: that chunk's
+    messages are lost, which the statistics show), a message inside a chunk whose length
+    overruns the chunk (the rest of that chunk is lost, later chunks are read), the trailing
+    magic missing (everything is read).
     """
     root, written = bags
-    bag = fresh(bags, 'good', tmp_path)
-    mcap = bag / 'good_0.mcap'
+    bag = fresh(bags, 'plain', tmp_path)
+    mcap = bag / 'plain_0.mcap'
     data = bytearray(mcap.read_bytes())
-    oracle = streamed(mcap)                               # intact: every message, file order
+    oracle = messages_on_disk(mcap)                       # intact: every message, file order
+    assert len(oracle) == len(written)
     chunks = chunk_layout(mcap)
     assert len(chunks) == POSE_COUNT // FLUSH_EVERY
 
@@ -346,8 +345,9 @@ def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, dam
 
     if damage == 'zero_opcode':                           # the third chunk's record head
         data[chunks[2][0]] = 0
-        expected = [m for m in oracle if in_chunk(0, m[1]) or in_chunk(1, m[1])]
-        detail = f'invalid record (opcode 0x00) at byte {chunks[2][0]}'
+        expected = [m for m in oracle if not in_chunk(2, m[1])]
+        damage_found = {('metadata_mismatch', f'the MCAP statistics count {len(oracle)} '
+                         f'messages, {len(expected)} were read')}
     elif damage == 'inner_overrun':                       # the third record of chunk 2
         start, inner, *_ = chunks[1]
         at, opcode = inner[2]
@@ -356,18 +356,20 @@ def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, dam
         data[start + 9 + 24:start + 9 + 28] = bytes(4)    # CRC 0: not checked
         lost = [m for m in oracle if in_chunk(1, m[1])][2:]
         expected = [m for m in oracle if m not in lost]
-        detail = f'chunk at byte {start}: a record overruns the chunk'
+        damage_found = {('corrupt', f'chunk at byte {start}: a record overruns the chunk; '
+                         'the rest of that chunk is skipped')}
     else:
         del data[-8:]
         expected = oracle
-        detail = 'the footer is not followed by the MCAP magic'
+        damage_found = {('corrupt', 'the footer is not followed by the MCAP magic')}
     mcap.write_bytes(bytes(data))
     result = bag_cli('info', bag, '--json')
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
-    corrupt = [d for d in report['damage'] if d['kind'] == 'corrupt']
-    assert len(corrupt) == 1 and corrupt[0]['detail'].startswith(detail), report['damage']
-    assert report['messages'] == len(expected) < len(written) or damage == 'magic_missing'
+    file_damage = {(d['kind'], d['detail']) for d in report['damage'] if d['file'] == mcap.name}
+    assert file_damage == damage_found
+    assert (len(expected) < len(written)) == (damage != 'magic_missing')
+    assert report['messages'] == report['files'][0]['messages'] == len(expected)
     assert {t['name']: t['count'] for t in report['topics']} == counts(expected)
 
     from ripf_nav.io.bag.reader import BagReader                  # what replay and play read
@@ -386,11 +388,13 @@ def test_info_names_corruption_and_recovers_what_precedes_it(bags, tmp_path, dam
 
 def test_scanner_reads_what_mcaps_stream_reader_reads_from_the_reference_bags():
     from ripf_nav.io.bag.scan import McapScan
-    for bag in sorted((REPO / 'bags').glob('*/metadata.yaml')):
+    reference_bags = sorted((REPO / 'bags').glob('*/metadata.yaml'))
+    assert len(reference_bags) >= 5
+    for bag in reference_bags:
         (mcap,) = bag.parent.glob('*.mcap')
         scan = McapScan(mcap)
         ours = [(scan.channels[m.channel_id].topic, m.log_time, m.data) for m in scan.messages()]
-        assert ours == streamed(mcap) and len(ours) > 10_000
+        assert ours == messages_on_disk(mcap) and len(ours) > 10_000
         assert scan.damage == [] and scan.footer is not None
         assert scan.statistics.message_count == len(ours)
 
@@ -434,20 +438,10 @@ def test_bag_tools_import_no_rclpy():
 
 
 # --- reindex ---------------------------------------------------------------------------------
-def read_with_rosbags(bag):
-    with Reader(bag) as reader:
-        connections = {c.topic: c for c in reader.connections}
-        messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
-    return connections, messages
-
-
-def read_with_mcap(path):
-    with open(path, 'rb') as stream:
-        reader = make_reader(stream)                    # seeking: needs summary and footer
-        summary = reader.get_summary()
-        messages = [(channel.topic, message.log_time, message.data)
-                    for _, channel, message in reader.iter_messages(log_time_order=False)]
-    return summary, messages
+def mcap_messages(path):
+    """``(summary, [(topic, log_time, data)])``: mcap's seeking reader, CRCs checked."""
+    summary, messages = read_with_mcap(path)
+    return summary, [(topic, m.log_time, m.data) for topic, m, _ in messages]
 
 
 @pytest.mark.parametrize('name', ['footerless', 'truncated'])
@@ -455,9 +449,9 @@ def test_reindex_repairs_a_bag_for_rosbags_and_mcap(bags, tmp_path, name):
     bag = fresh(bags, name, tmp_path)
     mcap = bag / f'{name}_0.mcap'
     damaged = mcap.read_bytes()
-    oracle = streamed(mcap)
+    oracle = messages_on_disk(mcap)
     with pytest.raises(Exception):                     # as found: rosbags cannot open it
-        read_with_rosbags(bag) if name == 'footerless' else read_with_mcap(mcap)
+        read_with_rosbags(bag) if name == 'footerless' else mcap_messages(mcap)
 
     result = bag_cli('reindex', bag, '--json')
     assert result.returncode == 0, result.stderr
@@ -474,8 +468,8 @@ def test_reindex_repairs_a_bag_for_rosbags_and_mcap(bags, tmp_path, name):
         QosDurability.TRANSIENT_LOCAL
     assert connections['/pose'].ext.offered_qos_profiles[0].reliability == \
         QosReliability.BEST_EFFORT
-    summary, mcap_messages = read_with_mcap(mcap)
-    assert mcap_messages == oracle                                        # same file order
+    summary, in_file_order = mcap_messages(mcap)
+    assert in_file_order == oracle
     assert summary.statistics.message_count == len(oracle)
     assert {r.name for r in make_reader(open(mcap, 'rb')).iter_metadata()} == {'rosbag2'}
 
@@ -534,7 +528,7 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
         def flushed():
             """Count what a reader of the file sees now (a chunk being written may cut it)."""
             try:
-                return counts(streamed(bag / 'rec_0.mcap'))
+                return counts(messages_on_disk(bag / 'rec_0.mcap'))
             except (OSError, ValueError, EOFError):
                 return {}
 
@@ -549,7 +543,7 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
             process.kill()
             process.wait()
     assert not (bag / 'metadata.yaml').exists()
-    oracle = streamed(bag / 'rec_0.mcap')
+    oracle = messages_on_disk(bag / 'rec_0.mcap')
     # the kill took nothing the file already held
     assert counts(oracle).get('/cmd_vel') == 12, (tmp_path / 'recorder.log').read_text()
     assert counts(oracle).get('/pose', 0) >= before_kill.get('/pose', 0) > 0, before_kill
@@ -562,7 +556,10 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
     qos = {t['name']: t['offered_qos'][0] for t in report['topics']}
     assert qos['/pose']['reliability'] == 'best_effort'
     assert qos['/cmd_vel']['reliability'] == 'reliable'
-    assert report['topics'][0]['rate_hz'] is None or report['topics'][0]['rate_hz'] > 5
+    for topic in report['topics']:                 # (count - 1) / span of the oracle's times
+        times = [t for name, t, _ in oracle if name == topic['name']]
+        assert len(times) >= 12 and topic['rate_hz'] == pytest.approx(
+            (len(times) - 1) / ((max(times) - min(times)) * 1e-9), rel=1e-6), topic
 
     assert bag_cli('reindex', bag).returncode == 0
     _, messages = read_with_rosbags(bag)
@@ -616,28 +613,40 @@ class Listener:
     def __init__(self, peer):
         self.peer = peer
         self.poses, self.cmds, self.clocks, self.obstacles = [], [], [], []
+        self.obstacles_volatile, self.late_matched = [], 0
+        self.late_volatile = None
         node = peer.node
         volatile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
                               reliability=ReliabilityPolicy.BEST_EFFORT,
                               durability=DurabilityPolicy.VOLATILE)
-        node.create_subscription(PoseStamped, '/pose', lambda m: self.poses.append(
-            (time.monotonic(), m.pose.position.x, self.last_clock())), volatile)
+        node.create_subscription(PoseStamped, '/pose', self.on_pose, volatile)
         node.create_subscription(Twist, '/cmd_vel', lambda m: self.cmds.append(m.linear.x),
                                  QoSProfile(depth=100))
         node.create_subscription(Clock, '/clock', lambda m: self.clocks.append(
             m.clock.sec * 10**9 + m.clock.nanosec), volatile)
 
+    def on_pose(self, msg):
+        self.poses.append((time.monotonic(), msg.pose.position.x, self.last_clock()))
+        if self.late_volatile is not None:        # the player's /obstacles publisher, matched
+            self.late_matched = max(self.late_matched, self.late_volatile.get_publisher_count())
+
     def last_clock(self):
         return self.clocks[-1] if self.clocks else None
 
     def subscribe_obstacles_late(self):
+        """Subscribe to /obstacles twice: transient local (gets the latched list) and volatile."""
+        def markers(m):
+            return [(o.pose.position.x, o.scale.x) for o in m.markers]
+
         latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.peer.node.create_subscription(
-            MarkerArray, '/obstacles', lambda m: self.obstacles.append(
-                (time.monotonic(), [(o.pose.position.x, o.scale.x) for o in m.markers])),
-            latched)
+            MarkerArray, '/obstacles', lambda m: self.obstacles.append(markers(m)), latched)
+        self.late_volatile = self.peer.node.create_subscription(
+            MarkerArray, '/obstacles', lambda m: self.obstacles_volatile.append(markers(m)),
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE))
 
 
 def timing_errors(arrivals, rate):
@@ -675,10 +684,12 @@ def test_play_timing_qos_latching_and_clock(bags, tmp_path):
 
     assert [x for _, x, _ in listener.poses] == [0.01 * k for k in range(POSE_COUNT)]
     assert listener.cmds == [0.001 * k for k in range(0, POSE_COUNT, CMD_EVERY)]
-    # Transient local: the late subscriber got the list published before it existed.
-    assert len(listener.obstacles) == 1
-    assert listener.obstacles[0][1] == [(1.0, 0.6), (-1.5, 0.5)]
-    assert listener.obstacles[0][0] > listener.poses[0][0]
+    # Transient local: of two subscribers created after the first pose, both matched with the
+    # player, the latched one got the list and the volatile one nothing: it was published at
+    # its recorded time, before either existed, and reached the first from the history.
+    assert listener.late_matched == 1
+    assert listener.obstacles == [[(1.0, 0.6), (-1.5, 0.5)]]
+    assert listener.obstacles_volatile == []
     assert qos == {'/obstacles': [(ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL)],
                    '/pose': [(ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)],
                    '/cmd_vel': [(ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE)]}

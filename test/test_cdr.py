@@ -100,8 +100,11 @@ def test_reader_raises_on_a_chunk_that_fails_its_crc(tmp_path):
     bag = tmp_path / 'bag'
     shutil.copytree(REFERENCE_BAGS[0], bag)
     (mcap_file,) = bag.glob('*.mcap')
+    with open(mcap_file, 'rb') as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
     data = bytearray(mcap_file.read_bytes())
-    data[len(data) // 2] ^= 0xFF                                 # inside some chunk
+    data[chunks[len(chunks) // 2].chunk_start_offset + 9 + 24] ^= 0xFF   # a chunk's CRC field
     mcap_file.write_bytes(bytes(data))
     with pytest.raises(ValueError, match='crc'):
         list(BagReader(bag).messages())

@@ -15,7 +15,7 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist
-from helpers import count_on_disk, messages_on_disk
+from helpers import by_topic, count_on_disk, messages_on_disk, read_with_mcap, read_with_rosbags
 from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader, NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
@@ -23,7 +23,6 @@ import pytest
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import Peer
-from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
@@ -127,26 +126,10 @@ def loop():
     publisher.close()
 
 
-def read_with_rosbags(bag):
-    """{topic: [decoded messages]}, {topic: connection} through rosbags' Reader."""
-    messages, connections = {}, {}
-    with Reader(bag) as reader:
-        for connection in reader.connections:
-            connections[connection.topic] = connection
-        for connection, timestamp, raw in reader.messages():
-            msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-            messages.setdefault(connection.topic, []).append((timestamp, msg))
-    return messages, connections
-
-
-def read_with_mcap(path):
-    """{topic: [(Message record, decoded)]} through mcap's indexed reader and mcap_ros2."""
-    out = {}
-    with open(path, 'rb') as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        for _, channel, message, decoded in reader.iter_decoded_messages():
-            out.setdefault(channel.topic, []).append((message, decoded))
-    return out
+def decoded_with_rosbags(bag):
+    """``({topic: [(log_time, message)]}, {topic: connection})``: rosbags' Reader, type store."""
+    connections, messages = read_with_rosbags(bag, TYPESTORE)
+    return by_topic(messages), connections
 
 
 @pytest.mark.ros
@@ -184,7 +167,7 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
     assert topics['/pose']['topic_metadata']['type_description_hash'].startswith('RIHS01_')
 
     # rosbags: types, counts, values, offered QoS as parsed back.
-    messages, connections = read_with_rosbags(bag)
+    messages, connections = decoded_with_rosbags(bag)
     assert connections['/pose'].msgtype == 'geometry_msgs/msg/PoseStamped'
     assert connections['/cmd_vel'].msgtype == 'geometry_msgs/msg/Twist'
     assert connections['/obstacles'].msgtype == 'visualization_msgs/msg/MarkerArray'
@@ -218,7 +201,7 @@ def test_records_loop_and_finalises_on_signal(tmp_path, loop, sig):
                        for c in summary.channels.values()}
         assert channel_qos['/pose'][0]['reliability'] == 'best_effort'
         assert channel_qos['/obstacles'][0]['durability'] == 'transient_local'
-    decoded = read_with_mcap(mcap_path)
+    decoded = by_topic(read_with_mcap(mcap_path, decode=True)[1])
     assert [m.pose.position.x for _, m in decoded['/pose']] == got_x
     assert [m.linear.x for _, m in decoded['/cmd_vel']] == loop.cmds_sent
     assert [r.log_time for r, _ in decoded['/pose']] == [t for t, _ in messages['/pose']]
@@ -308,7 +291,7 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
     finally:
         code = finish(process, signal.SIGINT)
     assert code == 0, (tmp_path / 'rec.log').read_text()
-    messages, _ = read_with_rosbags(bag)
+    messages, _ = decoded_with_rosbags(bag)
     pose_times = [t for t, _ in messages['/pose']]
     assert len(pose_times) >= 0.9 * 45
     assert all(1000.0e9 <= t <= 1000.95e9 for t in pose_times), pose_times
@@ -343,7 +326,7 @@ def test_latched_message_before_the_first_clock_is_logged_at_the_first_sim_time(
     finally:
         code = finish(process, signal.SIGINT)
     assert code == 0, (tmp_path / 'rec.log').read_text()
-    messages, _ = read_with_rosbags(bag)
+    messages, _ = decoded_with_rosbags(bag)
     obstacle_times = [t for t, _ in messages['/obstacles']]
     assert len(obstacle_times) == 1
     assert 500.0e9 <= obstacle_times[0] <= 501.0e9, obstacle_times
@@ -376,7 +359,7 @@ def test_a_weaker_late_publisher_is_recorded_too(tmp_path, loop):
     log = (tmp_path / 'rec.log').read_text()
     assert code == 0, log
     assert 'resubscribing' in log
-    messages, connections = read_with_rosbags(bag)
+    messages, connections = decoded_with_rosbags(bag)
     assert set(connections) == {'/goal_pose'}
     got = [(m.pose.position.y, m.pose.position.x) for _, m in messages['/goal_pose']]
     assert [x for y, x in got if y == 1.0] == [float(k) for k in range(10)]
@@ -443,7 +426,7 @@ def test_bag_writer_flush_is_a_recovery_point(tmp_path):
         except EndOfFile:
             pass
     assert recovered == [(f'm{k}', 100 + k, 50 + k) for k in range(5)]
-    messages, connections = read_with_rosbags(tmp_path / 'bag')
+    messages, connections = decoded_with_rosbags(tmp_path / 'bag')
     assert [m.data for _, m in messages['/chatter']] == ['m0', 'm1', 'm2', 'm3', 'm4', 'late']
     assert connections['/chatter'].ext.offered_qos_profiles == []
     with pytest.raises(FileExistsError, match='exists already'):

@@ -1,5 +1,5 @@
 """
-``ripf-nav bag info|play|reindex|digest``: bag tools for machines without rosbag2.
+``ripf-nav bag info|play|reindex|rewrite|digest``: bag tools for machines without rosbag2.
 
 ``info BAG [--json]``
     What ``ros2 bag info`` prints, plus the damage a crash leaves (:mod:`ripf_nav.io.bag.info`);
@@ -11,6 +11,10 @@
 ``reindex BAG [--json]``
     Rebuild the summary, footer and ``metadata.yaml`` of a bag whose recorder was killed,
     keeping the damaged file as ``*.mcap.orig`` (:mod:`ripf_nav.io.bag.reindex`).
+``rewrite BAG OUT [--json]``
+    Copy a bag (what a damaged one holds) into the new directory ``OUT``: zstd chunks, a
+    rebuilt ``metadata.yaml``, every message's bytes and times as they were
+    (:func:`ripf_nav.io.bag.reindex.rewrite`).
 ``digest BAG [--out FILE]``
     One line per message in log-time order, ``topic<TAB>log time [ns]<TAB>SHA-256 of the CDR
     bytes``, after a ``#`` header line: what a rewrite of the bag must keep (``bags/digests/``).
@@ -83,6 +87,28 @@ def command_reindex(args: argparse.Namespace) -> int:
     return 0
 
 
+def command_rewrite(args: argparse.Namespace) -> int:
+    """``bag rewrite``: copy a bag into a new directory with zstd chunks."""
+    from ripf_nav.io.bag.reader import BagReadError
+    from ripf_nav.io.bag.reindex import ReindexCheckError, rewrite
+    try:
+        report = rewrite(args.bag, args.out)
+    except (BagReadError, OSError) as err:       # BagExistsError is an OSError
+        return _fail('rewrite', _one_line(err))
+    except ReindexCheckError as err:
+        print(f'ripf-nav bag rewrite: check failed: {_one_line(err)}', file=sys.stderr)
+        return 1
+    out = human_stream(args)
+    for damage in report['damage']:
+        print(f"found {damage['file']}: {damage['kind']}: {damage['detail']}", file=out)
+    print(f"{report['out']}: {report['messages']} messages in "
+          f"{', '.join(f['path'] for f in report['files'])}", file=out)
+    if args.json:
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write('\n')
+    return 0
+
+
 def command_play(args: argparse.Namespace) -> int:
     """``bag play``: publish the bag over ROS 2."""
     from ripf_nav.io.bag.reader import BagReader, BagReadError
@@ -147,7 +173,7 @@ def _one_line(err: Exception) -> str:
 
 def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     """
-    Register ``bag`` with its ``info``, ``play``, ``reindex`` and ``digest`` subcommands.
+    Register ``bag`` with its ``info``, ``play``, ``reindex``, ``rewrite`` and ``digest``.
 
     Parameters
     ----------
@@ -162,7 +188,7 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     """
     bag = subparsers.add_parser('bag', help='inspect, play and repair rosbag2 (MCAP) bags',
                                 description='Bag tools for machines without rosbag2: info, '
-                                'play, reindex, digest (rosbag2 directories over MCAP).')
+                                'play, reindex, rewrite, digest (rosbag2 directories over MCAP).')
     sub = bag.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')
 
     info = sub.add_parser('info', help='duration, topics, counts, rates, QoS and damage')
@@ -196,6 +222,12 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     reindex.add_argument('bag', metavar='BAG', help='bag directory')
     reindex.add_argument('--json', action='store_true', help='print one JSON document')
     reindex.set_defaults(handler=command_reindex)
+
+    rewrite = sub.add_parser('rewrite', help='copy a bag into a new directory (zstd chunks)')
+    rewrite.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
+    rewrite.add_argument('out', metavar='OUT', help='bag directory to create')
+    rewrite.add_argument('--json', action='store_true', help='print one JSON document')
+    rewrite.set_defaults(handler=command_rewrite)
 
     digest = sub.add_parser('digest', help='topic, log time and SHA-256 of every message')
     digest.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')

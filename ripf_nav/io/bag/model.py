@@ -10,18 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Iterable, NamedTuple
 
+from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 import yaml
-
-# rosbag2 before version 9 (and some tools) wrote QoS enums as numbers (rmw's values).
-_QOS_ENUMS = {
-    'history': {0: 'system_default', 1: 'keep_last', 2: 'keep_all', 3: 'unknown'},
-    'reliability': {0: 'system_default', 1: 'reliable', 2: 'best_effort', 3: 'unknown',
-                    4: 'best_available'},
-    'durability': {0: 'system_default', 1: 'transient_local', 2: 'volatile', 3: 'unknown',
-                   4: 'best_available'},
-    'liveliness': {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'unknown',
-                   5: 'best_available'},
-}
 
 
 class BagReadError(ValueError):
@@ -75,8 +65,7 @@ class Connection:
         ``RIHS01_...`` or ''.
     offered_qos : tuple of dict
         The recorded publishers' offered profiles, rosbag2 version-9 layout
-        (:func:`ripf_nav.io.bag.writer.qos_to_dict`): ``history``, ``depth``, ``reliability``,
-        ``durability``, ``deadline``, ``lifespan``, ``liveliness``, ...
+        (:func:`offered_qos`): ``history``, ``depth``, ``reliability``, ``durability``, ...
 
     """
 
@@ -123,53 +112,32 @@ class BagMessage(NamedTuple):
 
 
 # --- QoS and channel metadata --------------------------------------------------------------------
-def normalise_qos(profile: dict) -> dict:
+def offered_qos(profiles) -> tuple:
     """
-    Return a QoS profile dict with policy names (not numbers) and int depth.
+    Offered QoS profiles in the rosbag2 version-9 layout, from a bag's metadata.
 
     Parameters
     ----------
-    profile : dict
-        As found in ``metadata.yaml`` or channel metadata (version 9 names or older numbers).
-
-    Returns
-    -------
-    dict
-        The same keys, enums as lower-case names.
-
-    """
-    out = dict(profile)
-    for key, names in _QOS_ENUMS.items():
-        value = out.get(key)
-        if isinstance(value, int):
-            out[key] = names.get(value, 'unknown')
-        elif isinstance(value, str):
-            out[key] = value.lower()
-    if 'depth' in out:
-        out['depth'] = int(out['depth'] or 0)
-    return out
-
-
-def parse_qos_profiles(value) -> tuple:
-    """
-    Offered QoS profiles from a YAML string (channel metadata, rosbag2 < 9) or a list.
+    profiles : str or list
+        Channel metadata ``offered_qos_profiles`` (a YAML string) or ``metadata.yaml``'s list;
+        version-9 names or older (rmw) numbers.
 
     Returns
     -------
     tuple of dict
-        :func:`normalise_qos` of each; empty for '' or an unparseable value.
+        ``{history, depth, reliability, durability, deadline {sec, nsec}, lifespan, liveliness,
+        liveliness_lease_duration, avoid_ros_namespace_conventions}``, enums as lower-case
+        names (``unknown`` for a value rmw does not define); empty for '' or what does not
+        parse.  rosbags' ``parse_qos`` and ``dump_qos_v9`` (not in its ``__all__``: the pinned
+        version is checked by ``test/test_bag_qos.py``); YAML through :func:`load_yaml`.
 
     """
-    if isinstance(value, str):
-        if not value.strip():
-            return ()
-        try:
-            value = load_yaml(value)
-        except yaml.YAMLError:
-            return ()
-    if not isinstance(value, list):
+    try:
+        if isinstance(profiles, str):
+            profiles = load_yaml(profiles) if profiles.strip() else []
+        return tuple(dump_qos_v9(parse_qos(profiles or [])))
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError):
         return ()
-    return tuple(normalise_qos(p) for p in value if isinstance(p, dict))
 
 
 def qos_summary(profiles: Iterable[dict]) -> str:

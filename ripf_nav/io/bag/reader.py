@@ -1,37 +1,16 @@
 """
 Read rosbag2 directories over MCAP storage, and bare MCAP files, damaged ones included.
 
-What a bag is (INTERFACES.md, Files: Bags): a directory with ``metadata.yaml`` (rosbag2 version
-9, storage ``mcap``) and the MCAP files it lists; ``ros2msg`` schemas, ``cdr`` messages, and
-per-channel metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash``.
-
-Two ways in, both the ``mcap`` library's
------------------------------------------
-*Indexed*: a file that ends in a Footer (and magic) is read through ``mcap.reader.make_reader``
-(seekable; summary, chunk indexes, chunk CRCs checked: a chunk that fails raises
-``mcap.stream_reader.CRCValidationError``, a ``ValueError``; ``bag info`` finds such chunks and
-``bag reindex`` drops them).
-
-*Streaming* (:class:`ripf_nav.io.bag.scan.McapScan`): every record from the start of the file
-through mcap's ``StreamReader``, with each record's length checked against the bytes left
-before it is parsed, so that what a crash or a copy cut short leaves behind is recovered up to
-the last whole record and the damage is named (``missing_footer``, ``truncated``, ``corrupt``,
-``crc_mismatch``, ``unknown_channel``; see that module).  A damaged file is scanned once and its
-messages are held in memory (sorted by log time) for :meth:`BagReader.messages`.
-
-Bag-level damage (:class:`BagReader`): ``missing_metadata`` (no ``metadata.yaml``, as a SIGKILLed
-recorder leaves it), ``bad_metadata`` (unparseable), ``missing_file`` (listed but absent),
-``metadata_mismatch`` (counts in ``metadata.yaml`` differ from the file).
-
-Input that holds nothing to recover raises :class:`BagReadError` (a one-line reason): a missing
-path, a directory without MCAP files, a file without the MCAP magic, another storage plugin.
-
-No rclpy here: messages are deserialised with rosbags' ROS 2 Jazzy type store, falling back to
-the definition stored in the bag for types the store does not know.
-
-The module is over 400 lines because it is the package's one reader: rosbag2 metadata, the
-lazy time-windowed iteration over mcap's indexed reader, the damaged-file fallback and the
-typed decoding belong together, and splitting them would only pass their shared state around.
+A bag is a directory with ``metadata.yaml`` (rosbag2 version 9, storage ``mcap``) and the MCAP
+files it lists (``ros2msg`` schemas, ``cdr`` messages, channel metadata
+``offered_qos_profiles`` and ``topic_type_hash``). A file that ends in a footer is read
+through ``mcap.reader.make_reader`` (summary, chunk indexes, chunk CRCs checked); any other
+through :class:`ripf_nav.io.bag.scan.McapScan`, once, its messages held in memory, its damage
+named. Bag-level damage: ``missing_metadata`` (a SIGKILLed recorder leaves none),
+``bad_metadata``, ``missing_file``; ``metadata_mismatch`` comes from
+:func:`ripf_nav.io.bag.info.bag_info`. Input with nothing to recover raises
+:class:`BagReadError`. Messages are deserialised with rosbags' Jazzy type store, else from the
+definition stored in the bag.
 """
 
 from __future__ import annotations
@@ -46,14 +25,13 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from ripf_nav.io.bag.model import (BagMessage, BagReadError, Connection, Damage, load_yaml,
-                                   normalise_qos, parse_qos_profiles, qos_summary)
-from ripf_nav.io.bag.scan import has_footer, MCAP_MAGIC, McapScan, reason
+                                   offered_qos)
+from ripf_nav.io.bag.scan import has_footer, McapScan, reason
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
 
 __all__ = ['BagMessage', 'BagReadError', 'BagReader', 'Connection', 'Damage', 'Deserializer',
-           'MCAP_MAGIC', 'McapScan', 'has_footer', 'jazzy_typestore', 'load_yaml',
-           'normalise_qos', 'parse_qos_profiles', 'qos_summary']
+           'jazzy_typestore', 'load_yaml']
 
 
 def _decompression_errors() -> tuple:
@@ -256,7 +234,7 @@ class BagReader:
             if existing.topic == channel.topic and existing.msgtype == msgtype:
                 self._by_channel[key] = existing
                 return existing
-        offered = parse_qos_profiles(channel.metadata.get('offered_qos_profiles', ''))
+        offered = offered_qos(channel.metadata.get('offered_qos_profiles', ''))
         if not offered:
             offered = self._metadata_qos(channel.topic)
         connection = Connection(
@@ -278,7 +256,7 @@ class BagReader:
         return {}
 
     def _metadata_qos(self, topic: str) -> tuple:
-        return parse_qos_profiles(self._metadata_topic(topic).get('offered_qos_profiles', ''))
+        return offered_qos(self._metadata_topic(topic).get('offered_qos_profiles', ''))
 
     def _metadata_hash(self, topic: str) -> str:
         return str(self._metadata_topic(topic).get('type_description_hash', '') or '')

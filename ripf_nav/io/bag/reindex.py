@@ -1,30 +1,23 @@
 """
-``ripf-nav bag reindex BAG``: repair the bag a crash leaves (footer-less MCAP, no metadata).
+``ripf-nav bag reindex BAG`` and ``bag rewrite BAG OUT``: MCAP files written anew by mcap.
 
-What is done
-------------
-1. The bag is scanned as :func:`ripf_nav.io.bag.info.bag_info` does (every record, front to back).
-2. Each MCAP file without a footer, or with damage (truncated, corrupt, failed CRC), is rewritten
-   from what the scan recovers: the same header (profile, library), schemas, channels with their
-   metadata (``offered_qos_profiles``, ``topic_type_hash``), every recovered message with its log
-   time, publish time and sequence, metadata and attachment records; then chunk and message
-   indexes, statistics, summary and footer (``mcap.writer.Writer``, uncompressed 1 MiB chunks),
-   plus the ``rosbag2`` metadata record (``serialized_metadata``) rosbag2 writes on close. The
-   new file is written beside the old one (``*.mcap.reindex.tmp``), fsynced, checked with
-   ``mcap.reader.make_reader`` (its statistics must count every recovered message), and only
-   then swapped in: the damaged original is kept as ``<name>.mcap.orig``.
-3. ``metadata.yaml`` (rosbag2 version 9, storage ``mcap``) is rebuilt when it is missing,
-   unreadable, disagrees with the files, or a file was rewritten: per topic name, type, ``cdr``,
-   offered QoS profiles and type hash from the channel metadata, and counts and times of the
-   recovered messages; ``ros_distro`` and ``custom_data`` are kept from the old file where it
-   parses (else ``$ROS_DISTRO``, else ``jazzy``). An old ``metadata.yaml`` is kept as
-   ``metadata.yaml.orig``. It is written atomically (temporary file, fsync, rename).
+A file is copied record by record from what :meth:`BagReader.scan` recovers (header, schemas,
+channels with their metadata, every message with its log time, publish time and sequence,
+metadata and attachments), through ``mcap.writer.Writer`` (zstd 1 MiB chunks, indexes,
+statistics, summary, footer) with the ``rosbag2`` metadata record rosbag2 writes on close;
+fsynced, then read back with ``make_reader`` (its statistics must count every recovered message).
 
-Do not run it on a bag that is still being recorded. An intact bag is left alone
-(``changed: false``). An existing backup is never overwritten: the
-repair is refused (:class:`ripf_nav.io.bag.reader.BagReadError`, exit 2) until it is moved away.
+*reindex* repairs a bag in place: each file without a footer or with damage is rewritten beside
+itself (``*.mcap.reindex.tmp``) and swapped in, the original kept as ``<name>.mcap.orig``;
+``metadata.yaml`` is rebuilt (the old one kept as ``metadata.yaml.orig``) when it is missing,
+unreadable, disagrees with the files, or a file was rewritten. ``ros_distro`` and
+``custom_data`` are kept where the old one parses. An intact bag is left alone; an existing
+backup is never overwritten (:class:`BagReadError`, exit 2). Not for a bag being recorded.
 
-JSON document (``--json``)::
+*rewrite* copies every file of a bag, intact or not, into a new bag directory with a rebuilt
+``metadata.yaml``: how the reference bags got zstd chunks, their messages unchanged.
+
+JSON document of reindex (``--json``)::
 
     {"bag": str, "changed": bool,
      "files": [{"path": str, "action": "rewritten" | "kept" | "skipped", "backup": str | null,
@@ -32,7 +25,6 @@ JSON document (``--json``)::
      "metadata_yaml": "rebuilt" | "kept", "metadata_backup": str | null,
      "messages": int, "topics": [{"name": str, "type": str, "count": int}],
      "damage": [{"kind", "file", "detail"}]}        # as found before the repair
-
 """
 
 from __future__ import annotations
@@ -42,12 +34,12 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
-from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from ripf_nav.io.bag.info import bag_info
 from ripf_nav.io.bag.reader import BagReader, BagReadError
-from ripf_nav.io.bag.writer import _dump_yaml, _fsync_directory
+from ripf_nav.io.bag.writer import (_fsync_directory, bag_metadata, BagExistsError, dump_yaml,
+                                    write_atomically)
 
 #: Damage that makes a file worth rewriting (anything else concerns metadata.yaml only).
 FILE_DAMAGE = frozenset({'missing_footer', 'truncated', 'corrupt', 'crc_mismatch',
@@ -88,45 +80,42 @@ def reindex(path: str | Path) -> dict:
     damaged = {d['file'] for d in report['damage'] if d['kind'] in FILE_DAMAGE}
     to_rewrite = [f['path'] for f in report['files']
                   if f['readable'] and (f['path'] in damaged or not f['footer'])]
-    metadata_damage = any(d['kind'] in ('missing_metadata', 'bad_metadata', 'missing_file',
-                                        'metadata_mismatch') for d in report['damage'])
-    rebuild_metadata = metadata_damage or bool(to_rewrite)
-
-    yaml_path = bag / 'metadata.yaml'
-    yaml_backup = bag / 'metadata.yaml.orig'
-    for name in to_rewrite:                       # refuse before touching anything
-        backup = bag / f'{name}.orig'
+    rebuild_metadata = bool(to_rewrite) or any(
+        d['kind'] in ('missing_metadata', 'bad_metadata', 'missing_file', 'metadata_mismatch')
+        for d in report['damage'])
+    yaml_path, yaml_backup = bag / 'metadata.yaml', bag / 'metadata.yaml.orig'
+    backups = [bag / f'{name}.orig' for name in to_rewrite]
+    if rebuild_metadata and yaml_path.exists():
+        backups.append(yaml_backup)
+    for backup in backups:                        # refuse before touching anything
         if backup.exists():
             raise BagReadError(f'{backup}: a backup exists already; move it away to reindex')
-    if rebuild_metadata and yaml_path.exists() and yaml_backup.exists():
-        raise BagReadError(f'{yaml_backup}: a backup exists already; move it away to reindex')
 
     reader = BagReader(bag)
-    old_info = reader.metadata or {}
+    document = _metadata(report, reader.metadata or {})
     files = []
     for index, file_path in enumerate(reader.files):
-        name = reader.relative(file_path)
-        entry = next(f for f in report['files'] if f['path'] == name)
-        row = {'path': name, 'action': 'kept', 'backup': None, 'messages': entry['messages']}
+        entry = report['files'][index]
+        row = {'path': entry['path'], 'action': 'kept', 'backup': None,
+               'messages': entry['messages']}
         if not entry['readable']:
             row['action'] = 'skipped'             # not MCAP; left out of metadata.yaml
-        elif name in to_rewrite:
-            bag_document = _metadata(report, old_info)['rosbag2_bagfile_information']
-            _rewrite(reader, index, file_path, entry['messages'], bag_document)
-            row.update(action='rewritten', backup=f'{name}.orig')
+        elif entry['path'] in to_rewrite:
+            tmp = file_path.with_name(file_path.name + '.reindex.tmp')
+            _copy(reader, index, tmp, entry['messages'], document)
+            os.replace(file_path, file_path.with_name(file_path.name + '.orig'))
+            os.replace(tmp, file_path)
+            _fsync_directory(bag)
+            row.update(action='rewritten', backup=f"{entry['path']}.orig")
         files.append(row)
-
     backup_name = None
     if rebuild_metadata:
         if yaml_path.exists():
             os.replace(yaml_path, yaml_backup)
             backup_name = yaml_backup.name
-        _write_atomically(yaml_path, _dump_yaml(_metadata(report, old_info)))
-        _fsync_directory(bag)
+        write_atomically(yaml_path, dump_yaml(document))
     return {
-        'bag': str(path),
-        'changed': rebuild_metadata,
-        'files': files,
+        'bag': str(path), 'changed': rebuild_metadata, 'files': files,
         'metadata_yaml': 'rebuilt' if rebuild_metadata else 'kept',
         'metadata_backup': backup_name,
         'messages': report['messages'],
@@ -136,15 +125,49 @@ def reindex(path: str | Path) -> dict:
     }
 
 
-def _rewrite(reader: BagReader, index: int, path: Path, expected: int,
-             bag_document: dict) -> None:
-    """Stream file ``index`` into a complete MCAP beside it, check it, then swap it in."""
-    tmp = path.with_name(path.name + '.reindex.tmp')
-    scan, records = reader.scan(index)
+def rewrite(path: str | Path, out: str | Path) -> dict:
+    """
+    Copy bag ``path`` into the new directory ``out`` (see the module docstring).
+
+    Returns
+    -------
+    dict
+        ``{bag, out, messages, files: [{path, messages}], damage}`` (damage as found in ``path``).
+
+    Raises
+    ------
+    BagReadError
+        Nothing readable in ``path``.
+    BagExistsError
+        ``out`` exists.
+    ReindexCheckError
+        A written file failed its read-back check.
+
+    """
+    report = bag_info(path)
+    reader = BagReader(path)
+    out = Path(out)
+    try:
+        out.mkdir(parents=True)
+    except FileExistsError:
+        raise BagExistsError(f'{str(out)!r} exists already; refusing to overwrite it') from None
+    document = _metadata(report, reader.metadata or {})
+    files = [entry for entry in report['files'] if entry['readable']]
+    for index, entry in enumerate(report['files']):
+        if entry['readable']:
+            _copy(reader, index, out / entry['path'], entry['messages'], document)
+    write_atomically(out / 'metadata.yaml', dump_yaml(document))
+    return {'bag': str(path), 'out': str(out), 'messages': report['messages'],
+            'files': [{'path': f['path'], 'messages': f['messages']} for f in files],
+            'damage': report['damage']}
+
+
+def _copy(reader: BagReader, index: int, target: Path, expected: int, document: dict) -> None:
+    """Write what the scan of file ``index`` recovers to ``target``; check it reads back."""
     schema_ids, channel_ids, written = {}, {}, 0
-    with open(tmp, 'wb') as stream:
-        writer = McapWriter(stream, chunk_size=1024 * 1024, compression=CompressionType.NONE)
-        for record, _ in records:
+    with open(target, 'wb') as stream:
+        writer = McapWriter(stream)           # zstd chunks of 1 MiB, CRCs, every index
+        for record, _ in reader.scan(index)[1]:
             if isinstance(record, Header):
                 writer.start(profile=record.profile, library=record.library)
             elif isinstance(record, Schema):
@@ -165,66 +188,22 @@ def _rewrite(reader: BagReader, index: int, path: Path, expected: int,
             elif isinstance(record, Attachment):
                 writer.add_attachment(record.create_time, record.log_time, record.name,
                                       record.media_type, record.data)
-        writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(bag_document)})
+        writer.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(
+            document['rosbag2_bagfile_information'])})
         writer.finish()
         stream.flush()
         os.fsync(stream.fileno())
-    with open(tmp, 'rb') as stream:
-        summary = make_reader(stream).get_summary()
+    with open(target, 'rb') as stream:
+        summary = make_reader(stream, validate_crcs=True).get_summary()
     counted = summary.statistics.message_count if summary and summary.statistics else -1
     if written != expected or counted != expected:
-        tmp.unlink()
-        raise ReindexCheckError(f'{path.name}: rewritten file holds {counted} messages, '
+        target.unlink()
+        raise ReindexCheckError(f'{target.name}: written file holds {counted} messages, '
                                 f'{expected} were recovered; original left untouched')
-    os.replace(path, path.with_name(path.name + '.orig'))
-    os.replace(tmp, path)
-    _fsync_directory(path.parent)
 
 
 def _metadata(report: dict, old: dict) -> dict:
-    """Return the rosbag2 version-9 ``metadata.yaml`` document for what :func:`bag_info` read."""
-    def nanoseconds(value):
-        return {'nanoseconds': int(value)}
-
-    start = report['start_ns'] or 0
-    duration = (report['end_ns'] - report['start_ns']) if report['start_ns'] is not None else 0
-    files = []
-    for entry in (f for f in report['files'] if f['readable']):
-        first = entry['start_ns'] or 0
-        span = (entry['end_ns'] - entry['start_ns']) if entry['start_ns'] is not None else 0
-        files.append({'path': entry['path'],
-                      'starting_time': {'nanoseconds_since_epoch': int(first)},
-                      'duration': nanoseconds(span),
-                      'message_count': entry['messages']})
-    return {'rosbag2_bagfile_information': {
-        'version': 9,
-        'storage_identifier': 'mcap',
-        'duration': nanoseconds(duration),
-        'starting_time': {'nanoseconds_since_epoch': int(start)},
-        'message_count': report['messages'],
-        'topics_with_message_count': [
-            {'topic_metadata': {
-                'name': topic['name'],
-                'type': topic['type'],
-                'serialization_format': topic['serialization_format'],
-                'offered_qos_profiles': topic['offered_qos'],
-                'type_description_hash': topic['type_hash'],
-            },
-             'message_count': topic['count']}
-            for topic in report['topics']],
-        'compression_format': '',
-        'compression_mode': '',
-        'relative_file_paths': [entry['path'] for entry in report['files'] if entry['readable']],
-        'files': files,
-        'custom_data': old.get('custom_data'),
-        'ros_distro': old.get('ros_distro') or os.environ.get('ROS_DISTRO') or 'jazzy',
-    }}
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + '.tmp')
-    with open(tmp, 'w', encoding='utf-8') as stream:
-        stream.write(text)
-        stream.flush()
-        os.fsync(stream.fileno())
-    os.replace(tmp, path)
+    """Return the ``metadata.yaml`` document of what :func:`bag_info` read."""
+    return bag_metadata(report['topics'], [f for f in report['files'] if f['readable']],
+                        old.get('ros_distro') or os.environ.get('ROS_DISTRO') or 'jazzy',
+                        old.get('custom_data'))

@@ -5,33 +5,25 @@ The layout is the one ``ros2 bag record -s mcap`` (Jazzy) produces::
 
     <bag>/metadata.yaml        rosbag2_bagfile_information, version 9, storage ``mcap``
     <bag>/<bag>_0.mcap         profile ``ros2``; ``ros2msg`` schemas; ``cdr`` channels whose
-                               metadata carry ``offered_qos_profiles`` and ``topic_type_hash``
+                               metadata carry ``offered_qos_profiles`` and ``topic_type_hash``;
+                               zstd chunks (mcap's default)
 
 Durability (why the ``mcap`` library and not ``rosbags.rosbag2.Writer``)
 -----------------------------------------------------------------------
-rosbags' writer keeps messages in an in-memory chunk that it writes only once it exceeds
-1 MiB or on ``close()``, has no public flush, and stores ``publish_time = log_time``. A process
-killed with SIGKILL would lose everything since the last full MiB. ``mcap.writer.Writer``
-(mcap >= 1.6; older releases lack it) has a public ``flush()`` that closes the chunk in
-progress, writes it with its message indexes and flushes the stream; :meth:`BagWriter.flush`
-adds ``os.fsync`` (which also covers a power cut). That is the simpler of the two options: no
-MCAP records are hand-written here, and chunks stay whole (one per flush, uncompressed).
+rosbags' writer holds messages in an in-memory chunk it writes only past 1 MiB or on
+``close()``, with no public flush (killed after 5,250 messages it left a 0-byte file).
+``mcap.writer.Writer.flush()`` (mcap >= 1.6) closes the chunk in progress and writes it with
+its message indexes; :meth:`BagWriter.flush` adds ``os.fsync``. After a kill the file is a valid
+data section without summary and footer: every chunk written by the last flush is whole, which
+:mod:`ripf_nav.io.bag.scan` reads and ``ripf-nav bag reindex`` repairs. ``metadata.yaml`` is
+written, atomically, by :meth:`BagWriter.close` only.
 
-After a kill the file is a valid MCAP data section without the summary and footer: every
-record written by the last flush is intact (a chunk being written at the instant of the kill
-may be cut short). Streaming readers recover it, e.g.
-``mcap.reader.NonSeekingReader(f).iter_messages(log_time_order=False)`` up to the
-``mcap.exceptions.EndOfFile`` it raises at the tail (``make_reader`` on a seekable file wants
-the footer and fails). ``metadata.yaml`` is written, atomically, by :meth:`BagWriter.close`
-only, so a killed bag has none; rosbags' reader needs both and will not open such a bag.
+Chunk compression is the MCAP file's own (``compression_format`` and ``compression_mode`` in
+``metadata.yaml`` stay empty: set, they make rosbag2 decompress the whole file itself).
 
-rosbags is still used for what it does well: message definitions (``ros2msg`` text with its
-dependencies) and RIHS01 type hashes from its Jazzy type store or from installed ``.msg`` files,
-and the :class:`rosbags.interfaces.Qos` record for offered QoS profiles, so that a bag written
-here reads back through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
-
-The module is over 400 lines because the writer, its crash-safe flush and the
-``metadata.yaml`` it must keep consistent with the MCAP file are one unit of recovery.
+rosbags supplies message definitions and RIHS01 type hashes (its Jazzy type store or installed
+``.msg`` files) and the version-9 QoS layout (``dump_qos_v9``), so a bag written here reads back
+through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
 """
 
 from __future__ import annotations
@@ -44,7 +36,8 @@ from typing import Iterable
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from ripf_nav._version import __version__
-from rosbags.interfaces import Nodetype, Qos
+from rosbags.interfaces import Nodetype
+from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
 
@@ -53,37 +46,61 @@ class BagExistsError(FileExistsError):
     """The bag directory exists already; bags are never overwritten."""
 
 
-def qos_to_dict(qos: Qos) -> dict:
+def bag_metadata(topics: Iterable[dict], files: Iterable[dict], ros_distro: str,
+                 custom_data: dict | None = None) -> dict:
     """
-    One offered QoS profile in the rosbag2 version-9 YAML layout.
+    Return the ``metadata.yaml`` document (rosbag2 version 9, storage ``mcap``) of a bag.
 
     Parameters
     ----------
-    qos : rosbags.interfaces.Qos
-        The profile; enum values are rmw's (``history: unknown`` and ``depth: 0`` are what DDS
-        discovery reports for a remote publisher, and what rosbag2 records too).
+    topics : iterable of dict
+        ``{name, type, serialization_format, offered_qos, type_hash, count}`` per topic
+        (``offered_qos``: version-9 dicts), as :func:`ripf_nav.io.bag.info.bag_info` has them.
+    files : iterable of dict
+        ``{path, start_ns, end_ns, messages}`` per MCAP file; times None without messages.
+    ros_distro : str
+        E.g. ``jazzy``.
+    custom_data : dict, optional
+        rosbag2's ``custom_data``.
 
     Returns
     -------
     dict
-        ``{history, depth, reliability, durability, deadline {sec, nsec}, lifespan,
-        liveliness, liveliness_lease_duration, avoid_ros_namespace_conventions}``.
+        ``{'rosbag2_bagfile_information': {...}}``, in rosbag2's key order.
 
     """
-    def duration(value):
-        return {'sec': int(value.sec), 'nsec': int(value.nsec)}
+    def span(first, last):
+        return {'starting_time': {'nanoseconds_since_epoch': int(first or 0)},
+                'duration': {'nanoseconds': int(last - first) if first is not None else 0}}
 
-    return {
-        'history': qos.history.name.lower(),
-        'depth': int(qos.depth),
-        'reliability': qos.reliability.name.lower(),
-        'durability': qos.durability.name.lower(),
-        'deadline': duration(qos.deadline),
-        'lifespan': duration(qos.lifespan),
-        'liveliness': qos.liveliness.name.lower(),
-        'liveliness_lease_duration': duration(qos.liveliness_lease_duration),
-        'avoid_ros_namespace_conventions': bool(qos.avoid_ros_namespace_conventions),
-    }
+    files = list(files)
+    starts = [f['start_ns'] for f in files if f['start_ns'] is not None]
+    whole = span(min(starts), max(f['end_ns'] for f in files if f['end_ns'] is not None)) \
+        if starts else span(None, None)
+    return {'rosbag2_bagfile_information': {
+        'version': 9,
+        'storage_identifier': 'mcap',
+        'duration': whole['duration'],
+        'starting_time': whole['starting_time'],
+        'message_count': sum(f['messages'] for f in files),
+        'topics_with_message_count': [
+            {'topic_metadata': {
+                'name': t['name'],
+                'type': t['type'],
+                'serialization_format': t['serialization_format'],
+                'offered_qos_profiles': list(t['offered_qos']),
+                'type_description_hash': t['type_hash'],
+            },
+             'message_count': t['count']}
+            for t in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [f['path'] for f in files],
+        'files': [{'path': f['path'], **span(f['start_ns'], f['end_ns']),
+                   'message_count': f['messages']} for f in files],
+        'custom_data': custom_data,
+        'ros_distro': ros_distro,
+    }}
 
 
 @dataclass(frozen=True)
@@ -228,6 +245,8 @@ class BagWriter:
         Written to ``metadata.yaml``.
     chunk_size : int
         A chunk is written once it exceeds this many bytes [B], and at every :meth:`flush`.
+    compression : str
+        Chunk compression: ``zstd`` (mcap's default), ``lz4`` or ``none``.
 
     Raises
     ------
@@ -237,11 +256,12 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, *, ros_distro: str = 'jazzy',
-                 chunk_size: int = 1024 * 1024):
+                 chunk_size: int = 1024 * 1024, compression: str = 'zstd'):
         self.path = Path(path)
         self.mcap_path = self.path / f'{self.path.name}_0.mcap'
         self.ros_distro = ros_distro
         self._chunk_size = chunk_size
+        self._compression = CompressionType[compression.upper()]
         self._file = None
         self._mcap = None
         self._schemas: dict[str, int] = {}
@@ -261,8 +281,6 @@ class BagWriter:
             ``self``.
 
         """
-        if not hasattr(McapWriter, 'flush'):
-            raise RuntimeError('ripf_nav.io.bag needs mcap >= 1.6 (mcap.writer.Writer.flush)')
         try:
             self.path.mkdir(parents=True, exist_ok=False)
         except FileExistsError:
@@ -270,7 +288,7 @@ class BagWriter:
             raise BagExistsError(message) from None
         self._file = open(self.mcap_path, 'xb')
         self._mcap = McapWriter(self._file, chunk_size=self._chunk_size,
-                                compression=CompressionType.NONE)
+                                compression=self._compression)
         self._mcap.start(profile='ros2', library=f'ripf_nav {__version__} (mcap python)')
         self._durable_flush()
         return self
@@ -284,21 +302,15 @@ class BagWriter:
         """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; idempotent."""
         if self._mcap is None:
             return
-        info = self.metadata()['rosbag2_bagfile_information']
-        self._mcap.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(info)})
+        document = self.metadata()
+        self._mcap.add_metadata('rosbag2', {
+            'serialized_metadata': dump_yaml(document['rosbag2_bagfile_information'])})
         self._mcap.finish()
         self._mcap = None
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        self._durable_flush()
         self._file.close()
         self._file = None
-        tmp = self.path / 'metadata.yaml.tmp'
-        with open(tmp, 'w', encoding='utf-8') as stream:
-            stream.write(_dump_yaml(self.metadata()))
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, self.path / 'metadata.yaml')
-        _fsync_directory(self.path)
+        write_atomically(self.path / 'metadata.yaml', dump_yaml(document))
 
     def __enter__(self) -> 'BagWriter':
         return self.open()
@@ -330,7 +342,7 @@ class BagWriter:
             schema_id = self._mcap.register_schema(
                 name=topic.msgtype, encoding='ros2msg', data=topic.definition.encode('utf-8'))
             self._schemas[topic.msgtype] = schema_id
-        qos_yaml = _dump_yaml([qos_to_dict(q) for q in topic.offered_qos]).strip() \
+        qos_yaml = dump_yaml(dump_qos_v9(list(topic.offered_qos))).strip() \
             if topic.offered_qos else ''
         channel_id = self._mcap.register_channel(
             topic=topic.name, message_encoding='cdr', schema_id=schema_id,
@@ -397,38 +409,14 @@ class BagWriter:
         return {t.definition.name: t.count for t in self._topics}
 
     def metadata(self) -> dict:
-        """Return the ``metadata.yaml`` document (rosbag2 version 9) for what is written so far."""
-        start = self._start_ns or 0
-        duration = (self._end_ns - self._start_ns) if self._start_ns is not None else 0
-        count = self.message_count
-        return {'rosbag2_bagfile_information': {
-            'version': 9,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': count,
-            'topics_with_message_count': [
-                {'topic_metadata': {
-                    'name': t.definition.name,
-                    'type': t.definition.msgtype,
-                    'serialization_format': 'cdr',
-                    'offered_qos_profiles': [qos_to_dict(q) for q in t.definition.offered_qos],
-                    'type_description_hash': t.definition.type_hash,
-                },
-                 'message_count': t.count}
-                for t in self._topics],
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [self.mcap_path.name],
-            'files': [{
-                'path': self.mcap_path.name,
-                'starting_time': {'nanoseconds_since_epoch': start},
-                'duration': {'nanoseconds': duration},
-                'message_count': count,
-            }],
-            'custom_data': None,
-            'ros_distro': self.ros_distro,
-        }}
+        """Return the ``metadata.yaml`` document (:func:`bag_metadata`) of what is written."""
+        topics = [{'name': t.definition.name, 'type': t.definition.msgtype,
+                   'serialization_format': 'cdr', 'type_hash': t.definition.type_hash,
+                   'offered_qos': dump_qos_v9(list(t.definition.offered_qos)),
+                   'count': t.count} for t in self._topics]
+        files = [{'path': self.mcap_path.name, 'start_ns': self._start_ns,
+                  'end_ns': self._end_ns, 'messages': self.message_count}]
+        return bag_metadata(topics, files, self.ros_distro)
 
     def _require_open(self) -> None:
         if self._mcap is None:
@@ -440,8 +428,20 @@ class BagWriter:
         self._dirty = False
 
 
-def _dump_yaml(document) -> str:
+def dump_yaml(document) -> str:
+    """Block-style YAML in the document's key order (as rosbag2 writes ``metadata.yaml``)."""
     return yaml.safe_dump(document, default_flow_style=False, sort_keys=False)
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` beside ``path``, fsync it, rename it over ``path``, fsync the directory."""
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'w', encoding='utf-8') as stream:
+        stream.write(text)
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(tmp, path)
+    _fsync_directory(path.parent)
 
 
 def _fsync_directory(path: Path) -> None:
