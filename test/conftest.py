@@ -55,3 +55,49 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 # Python's own handler here makes the children start with the default disposition.
 if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+# Hypothesis profiles, loaded here (before any test module builds its @settings, which take the
+# loaded profile as their parent).  ``ci``, the default: derandomised (the examples are a
+# function of the test, so a run cannot turn red on examples no earlier run drew; a failure is
+# re-run as it was), no deadline (a loaded machine is slow, not wrong), no example database, the
+# reproduction blob printed; each test keeps the max_examples it asks for.  ``fuzz``
+# (``HYPOTHESIS_PROFILE=fuzz``, ``make fuzz``): random examples, the database on (a failure found
+# is replayed first next time), no deadline, and FUZZ_EXAMPLES_FACTOR times each test's
+# max_examples (pytest_collection_modifyitems below).  Select the tests with ``-m hypothesis``
+# (Hypothesis's pytest plugin marks every @given test so).
+import hypothesis  # noqa: E402 -- after the environment above, before any test module
+
+FUZZ_EXAMPLES_FACTOR = 10
+hypothesis.settings.register_profile(
+    'ci', hypothesis.settings.get_profile('ci'), derandomize=True, deadline=None,
+    database=None, print_blob=True)
+hypothesis.settings.register_profile(
+    'fuzz', derandomize=False, deadline=None, print_blob=True,
+    max_examples=100 * FUZZ_EXAMPLES_FACTOR,
+    suppress_health_check=[hypothesis.HealthCheck.too_slow])
+HYPOTHESIS_PROFILE = os.environ.get('HYPOTHESIS_PROFILE', 'ci')
+hypothesis.settings.load_profile(HYPOTHESIS_PROFILE)
+
+
+def pytest_collection_modifyitems(config, items):
+    """
+    Under the ``fuzz`` profile, run FUZZ_EXAMPLES_FACTOR times each test's own max_examples.
+
+    A test's ``@settings(max_examples=N)`` overrides any profile, so the profile alone cannot
+    give a test more examples; its settings object (Hypothesis keeps it on the test function as
+    ``_hypothesis_internal_use_settings``) is replaced by a child with N x the factor.  A test
+    without ``@settings`` has the profile itself there (100 x the factor).
+    """
+    if HYPOTHESIS_PROFILE != 'fuzz':
+        return
+    scaled = set()
+    for item in items:
+        test = getattr(item, 'obj', None)
+        own = getattr(test, '_hypothesis_internal_use_settings', None)
+        if (not getattr(test, 'is_hypothesis_test', False) or own is None
+                or own is hypothesis.settings.default or id(test) in scaled):
+            continue             # not Hypothesis, or no @settings: the profile's count already
+        scaled.add(id(test))
+        test._hypothesis_internal_use_settings = hypothesis.settings(
+            own, max_examples=own.max_examples * FUZZ_EXAMPLES_FACTOR, deadline=None,
+            derandomize=False)
