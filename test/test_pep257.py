@@ -19,5 +19,7 @@ import pytest
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=['.', 'test'])
+    # '.' holds test/ already: the template's ['.', 'test'] checked the 65 test files twice
+    # (240 files instead of 175, 10.6 CPU-s instead of 7.2)
+    rc = main(argv=['.'])
     assert rc == 0, 'Found code style errors / warnings'
