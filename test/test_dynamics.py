@@ -55,12 +55,44 @@ def test_nominal_numbers_match_spec_1_1():
     assert np.linalg.det(input_matrix(robot)) == pytest.approx(-2 * 0.08 / 0.033 ** 2)
 
 
-@given(omega=finite, d=st.floats(-0.05, 0.05))
-def test_property_1_mdot_minus_2c_is_skew_symmetric(omega, d):
+def model_inertias(robot, states):
+    """
+    Return the inertia matrix the model integrates at each of ``states`` ``(K, 5)``, identified.
+
+    By (3), u_dot(tau) - u_dot(0) = M(q, q_dot)^-1 B tau: the two unit torque pairs give
+    M^-1 B column by column (exact, the map is affine in tau), so M = B (M^-1 B)^-1.  This reads
+    the inertia off dynamics_derivative, which is what the simulations integrate, rather than
+    off mass_matrix, which cannot see the state.  Also returns the drift u_dot at zero torque.
+    """
+    torques = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    u_dot = dynamics_derivative(np.repeat(states, 3, axis=0), np.tile(torques, (len(states), 1)),
+                                [0.0, 0.0], robot)[:, 3:].reshape(len(states), 3, 2)
+    response = np.swapaxes(u_dot[:, 1:] - u_dot[:, :1], 1, 2)      # columns: M^-1 B e_j
+    return input_matrix(robot) @ np.linalg.inv(response), u_dot[:, 0]
+
+
+@settings(max_examples=50)          # an algebraic identity: 50 states are plenty
+@given(pose=st.tuples(finite, finite, st.floats(-math.pi, math.pi)),
+       velocity=st.tuples(st.floats(-0.3, 0.3), st.floats(-3.0, 3.0)), d=st.floats(-0.05, 0.05))
+def test_property_1_mdot_minus_2c_is_skew_symmetric(pose, velocity, d):
+    """
+    Property 1 for the matrices the model integrates: M_dot = 0, and so M_dot - 2C = -2C is skew.
+
+    M identified from the model's response at a drawn state (pose and velocity) equals M at the
+    origin at rest and mass_matrix: it depends on neither q nor q_dot, so M_dot = 0 along every
+    trajectory.  C is the one the model applies: C(omega) u equals minus the model's drift
+    M u_dot at zero torque.
+    """
     robot = RobotParams(com_offset=d)
-    # M does not depend on q or q_dot: M_dot = 0 along any trajectory
-    assert np.array_equal(mass_matrix(robot), mass_matrix(dataclasses.replace(robot)))
-    skew = np.zeros((2, 2)) - 2.0 * coriolis_matrix(robot, omega)
+    state = np.array([*pose, *velocity])
+    (inertia, at_rest), (drift, _) = model_inertias(robot, np.stack([state, np.zeros(5)]))
+    np.testing.assert_allclose(inertia, at_rest, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(inertia, mass_matrix(robot), rtol=1e-9, atol=1e-12)
+    m_dot = np.zeros((2, 2))                     # what the two lines above established
+    omega, u = state[4], state[3:]
+    np.testing.assert_allclose(coriolis_matrix(robot, omega) @ u, -inertia @ drift,
+                               rtol=1e-9, atol=1e-12)
+    skew = m_dot - 2.0 * coriolis_matrix(robot, omega)
     np.testing.assert_allclose(skew + skew.T, 0.0, atol=1e-15)
     x = np.array([0.3, -1.7])
     assert x @ skew @ x == pytest.approx(0.0, abs=1e-15)
