@@ -61,7 +61,9 @@ def test_bounds_grow_with_speed_and_are_finite(a, b, model):
 
 def test_the_table_is_monotone_and_nan_stays_nan():
     table = np.asarray(MEASURED_BOUND)
-    assert table.shape == (12, 3) and np.all(np.diff(table, axis=0) >= 0.0)
+    assert table.shape == (11, 3) and np.all(np.diff(table, axis=0) >= 0.0)
+    # a robot creeping under the 0.02 m/s 'stationary' line still has a stop ahead of it
+    assert stopping_distance(0.019, MEASURED) == stopping_distance(0.04, MEASURED) > 0.01
     assert math.isnan(stopping_distance(math.nan, MEASURED))
     assert math.isnan(stopping_time(math.inf, MEASURED))
 

@@ -36,8 +36,11 @@ MAX_DECELERATION = 2.5
 
 #: (speed <= [m/s], distance [m], settle time [s]): ``benchmarks/stopping_bound.py`` on
 #: 2026-12-23; a row bounds every measured stop at or below its speed (cumulative maximum).
+#: The benchmark's first bin (<= 0.02 m/s: settled at once, 0 m) is left out: a robot that
+#: creeps just under 0.02 m/s would count as at rest while it drives on, so every speed up
+#: to 0.04 m/s, rest included, gets the 0.04 row.
 MEASURED_BOUND: Tuple[Tuple[float, float, float], ...] = (
-    (0.02, 0.0, 0.0), (0.04, 0.0186, 0.77), (0.06, 0.027, 0.92), (0.08, 0.0326, 0.98),
+    (0.04, 0.0186, 0.77), (0.06, 0.027, 0.92), (0.08, 0.0326, 0.98),
     (0.10, 0.0397, 1.03), (0.12, 0.0462, 1.04), (0.14, 0.0526, 1.04), (0.16, 0.0548, 1.04),
     (0.18, 0.06, 1.04), (0.20, 0.0681, 1.04), (0.22, 0.0681, 1.04), (0.24, 0.0681, 1.04))
 
@@ -60,10 +63,13 @@ class StoppingParams:
                                  f'that cannot brake never stops)')
 
 
+_TABLE = np.asarray(MEASURED_BOUND)
+_TABLE.flags.writeable = False
+
+
 def _measured(speed: np.ndarray, column: int) -> np.ndarray:
     """Look ``|speed|`` up in :data:`MEASURED_BOUND` (next row up; beyond it, grown as v^2)."""
-    table = np.asarray(MEASURED_BOUND)
-    edges, values = table[:, 0], table[:, column]
+    edges, values = _TABLE[:, 0], _TABLE[:, column]
     index = np.searchsorted(edges, speed, side='left')
     inside = np.minimum(index, edges.size - 1)
     beyond = values[-1] * (speed / edges[-1]) ** 2
