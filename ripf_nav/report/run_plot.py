@@ -19,6 +19,10 @@ each robot were, in the same colour for the same time, so a reader sees who was 
 the same walls and discs (:func:`draw_walls`, :func:`draw_discs`).
 
 Only :class:`matplotlib.figure.Figure` is used, never pyplot (the user's backend is left alone).
+
+The module is over 400 lines because it is the one world drawing of both commands (the shared
+artists, the recorded run's and the planned runs' front ends); split, each half would repeat
+the track, mark and legend code the other needs.
 """
 
 from __future__ import annotations
