@@ -2,7 +2,7 @@
 
 import math
 
-from helpers import run_cli
+from helpers import REPO, run_cli
 import numpy as np
 import pytest
 from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
@@ -11,6 +11,7 @@ from ripf_nav.core.simulation.world import (capsule_entry, moving_disc_entry, Ob
                                             point_segment_distance, World, WorldBatch)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
+import yaml
 
 MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
 ROBOT_RADIUS = 0.105
@@ -230,13 +231,28 @@ def test_shipped_moving_scenario_never_walks_into_a_standing_robot(name):
 
 
 def test_ward_people_keep_off_beds_and_walls():
-    """The ward's people keep off the beds and walls (their routes clear every segment)."""
-    scenario = load_scenario('ward')
-    world = scenario.world
+    """
+    The ward's people keep off the beds and walls (their routes clear every segment).
+
+    Who walks, and where, comes from the YAML file itself: the entries with a ``path`` (the
+    nurse, the visitor, the carer) and the 23 wall segments; each person must sweep the box of
+    its route within the 150 s, so the clearance is checked along the whole route.
+    """
+    spec = yaml.safe_load((REPO / 'config' / 'scenarios' / 'ward.yaml').read_text())
+    people = [i for i, entry in enumerate(spec['obstacles']) if 'path' in entry]
+    assert len(people) == 3 and len(spec['walls']) == 23
+    world = load_scenario('ward').world
+    np.testing.assert_array_equal(world.walls, np.array(spec['walls'], float))
+    assert np.flatnonzero(world.kind != 0).tolist() == people
     times = np.arange(0.0, 150.0, 0.05)
     centres = world.centres_at(times)
-    for i in np.flatnonzero(world.kind != 0):
-        gap = point_segment_distance(centres[:, i], world.walls) - world.radii[i]
+    for i in people:
+        entry = spec['obstacles'][i]
+        route = np.array([[entry['x'], entry['y']]] + entry['path'], float)
+        walked = centres[:, i]
+        np.testing.assert_allclose([walked.min(0), walked.max(0)],
+                                   [route.min(0), route.max(0)], atol=0.03, err_msg=str(i))
+        gap = point_segment_distance(walked, world.walls) - world.radii[i]
         assert gap.min() >= 0.0, (i, float(gap.min()))
 
 
