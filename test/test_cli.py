@@ -7,12 +7,16 @@ import pytest
 
 PLAN_FIELDS = {'method', 'model', 'outcome', 'path_length_m', 'cycles', 'final_position',
                'min_clearance_m'}
+# Control cycles for a run: ri-apf and ri-apf-plus reach the fixed map's goal in 579 and 569;
+# tapf, rt-apf and i-apf are trapped by cycle ~100 and sat out the default 3,000 (9,000 of the
+# 10,150 cycles of '--method all', 16 CPU-s of its 18).
+MAX_CYCLES = 'max_cycles=1000'
 
 
 def test_plan_json_all_methods_on_the_fixed_map(tmp_path):
     plot = tmp_path / 'fig9.png'
     result = run_cli('plan', '--scenario', 'fixed_local_minima', '--method', 'all', '--json',
-                     '--plot', plot)
+                     '--set', MAX_CYCLES, '--plot', plot)
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert [row['method'] for row in report] == ['tapf', 'rt-apf', 'ri-apf', 'i-apf',
@@ -20,6 +24,7 @@ def test_plan_json_all_methods_on_the_fixed_map(tmp_path):
     for row in report:
         assert PLAN_FIELDS <= set(row)
         assert row['outcome'] in ('success', 'collision', 'timeout')
+        assert row['cycles'] <= 1000
     by_method = {row['method']: row for row in report}
     assert by_method['ri-apf']['outcome'] == 'success'
     assert by_method['tapf']['outcome'] == 'timeout'
@@ -29,7 +34,11 @@ def test_plan_json_all_methods_on_the_fixed_map(tmp_path):
 
 
 def test_plan_set_changes_the_outcome():
-    result = run_cli('plan', '--method', 'ri-apf', '--set', 'k_att=0.0', '--json')
+    result = run_cli('plan', '--method', 'ri-apf', '--set', MAX_CYCLES, '--json')
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)[0]['outcome'] == 'success'
+    result = run_cli('plan', '--method', 'ri-apf', '--set', 'k_att=0.0', '--set', MAX_CYCLES,
+                     '--json')
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)[0]['outcome'] == 'timeout'
 
@@ -37,9 +46,11 @@ def test_plan_set_changes_the_outcome():
 def test_plan_params_file(tmp_path):
     params = tmp_path / 'p.yaml'
     params.write_text('ripf_planner:\n  ros__parameters:\n    method: tapf\n    k_att: 100.0\n')
-    result = run_cli('plan', '--method', 'tapf', '--params', params, '--json')
+    result = run_cli('plan', '--method', 'tapf', '--params', params, '--set', MAX_CYCLES,
+                     '--json')
     assert result.returncode == 0, result.stderr
-    assert json.loads(result.stdout)[0]['final_position'][0] > 0.7   # pushed through the gap
+    # pushed through the gap (to x = 2.44 by cycle 1000 as by 3000); k_att = 3: x = 0.60
+    assert json.loads(result.stdout)[0]['final_position'][0] > 0.7
 
 
 @pytest.mark.parametrize('args,message', [

@@ -39,12 +39,13 @@ def test_ri_apf_reaches_the_goal_through_the_dynamics(tmp_path, yaw):
 def test_controller_baselines_and_signal_plot(tmp_path):
     rows = {}
     for mode in ('adaptive', 'fixed', 'oracle'):
-        plot = tmp_path / f'{mode}.png'
-        result = run_cli('plan', '--model', 'dynamics', '--controller', mode, '--json',
-                         '--plot', plot)
+        # one signal plot shows the figure (the same code draws every mode's, ~3 s each)
+        plot = ['--plot', tmp_path / f'{mode}.png'] if mode == 'adaptive' else []
+        result = run_cli('plan', '--model', 'dynamics', '--controller', mode, '--json', *plot)
         assert result.returncode == 0, result.stderr
         rows[mode] = json.loads(result.stdout)[0]
-        assert (tmp_path / f'{mode}-signals.png').stat().st_size > 20_000
+    assert (tmp_path / 'adaptive-signals.png').stat().st_size > 20_000
+    assert not list(tmp_path.glob('fixed*')) and not list(tmp_path.glob('oracle*'))
     assert rows['adaptive']['outcome'] == 'success'
     # adaptation off: the estimates stay where they started
     assert rows['fixed']['b_hat'] == [0.0, 0.0]

@@ -19,13 +19,14 @@ LOOP_TOPICS = {'/pose', '/goal_pose', '/obstacles', '/scan', '/cmd_vel', '/odom'
                '/diagnostics', '/ripf_planner/markers', '/ripf_planner/path',
                '/ripf_planner/parameters', '/clock'}
 MOCAP_RATE = 100.0
+SPEED = 2.0    # demo's default
 
 
 @pytest.fixture(scope='module')
 def demo(tmp_path_factory):
     out = tmp_path_factory.mktemp('demo')
-    result = run_cli('demo', '--scenario', 'fixed_local_minima', '--out', out, '--speed', '1',
-                     '--json', timeout=400)
+    result = run_cli('demo', '--scenario', 'fixed_local_minima', '--out', out, '--speed',
+                     str(SPEED), '--json', timeout=400)
     assert result.returncode == 0, result.stderr + ''.join(
         p.read_text()[-2000:] for p in out.glob('*.log'))
     return json.loads(result.stdout), out
@@ -61,6 +62,7 @@ def test_demo_bag_read_by_rosbags(demo):
     assert reached
     navigating = [t for t, _ in poses if goal_time < t < reached[0]]
     moving = [t for t, m in commands if goal_time < t < reached[0]]
+    print(f'demo at {SPEED:g}x: {len(moving)} motion commands for {len(navigating)} poses')
     assert len(moving) >= 0.9 * len(navigating), (len(moving), len(navigating))
     assert all(0.0 <= m.linear.x <= 0.22 and abs(m.angular.z) <= 2.84 for _, m in commands)
     assert commands[-1][1].linear.x == 0.0          # stopped at the end
