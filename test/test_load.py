@@ -40,7 +40,7 @@ MOCAP_RATE = 50.0         # half sim_robot_node's default: 10 x 100 Hz saturates
 # The sims' LiDAR is off: nothing here reads /scan (test_sim_scan checks that each LiDAR of
 # a multi-robot process sees the others), and ten 5 Hz ray-casts were half the sims' CPU
 # (2.0 CPU-s per simulated second with them, 0.9 without, measured at load 5).
-GOAL_DEADLINE = 30.0      # [s] simulated, NAVIGATING to GOAL_REACHED (one robot alone: ~13 s)
+GOAL_DEADLINE = 30.0      # [s] simulated, NAVIGATING to GOAL_REACHED (18-21 s at load 5)
 WALL_LIMIT = 240.0        # [s] only if the sims stop advancing altogether
 LOAD_SECONDS = 6          # measured seconds at 1 kHz (after 1 s warm-up)
 ANSWERS_PER_CPU_SECOND = 200  # floor; measured ~1,150 alone, 400-470 at load 15
@@ -53,7 +53,8 @@ SOAK_WARMUP = 8
 # 340-570 KiB (its ~/path fills, <= 1000 poses, ~1.3 KiB each); recorder 160-340 KiB (MCAP
 # chunk indexes, buffers).  Keeping one message per pose or tick (a PoseStamped is ~0.5 KiB
 # of Python objects, more in RSS) would add >= 0.8 MiB to the sim and, at ~1 KiB per
-# message, >= 1.7 MiB to planner or recorder.
+# message, >= 1.7 MiB to planner or recorder.  Not shorter: a planner keeping each pose's
+# PoseStamped grew 1,484 KiB in this window (caught) but 1,012 KiB in a 20 s soak's 12 s.
 SOAK_GROWTH_LIMIT_KIB = {'sim_robot_node': 256, 'planner_node': 1024, 'recorder_node': 1024}
 
 
