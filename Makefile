@@ -7,13 +7,19 @@ STAMP := $(VENV)/.bootstrap-stamp
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 61
 
-.PHONY: bootstrap demo plan test clean
+# --no-compile: pip byte-compiled every installed module (numpy, matplotlib, dask, the ROS
+# wheels, ...: 30 of the bootstrap's 64 CPU-s); Python compiles the modules a run imports on
+# first use instead.
+PIP_INSTALL := $(PY) -m pip install --quiet --no-compile --disable-pip-version-check \
+	-c constraints.txt
+
+.PHONY: bootstrap demo plan test fuzz clean
 
 $(STAMP): requirements.txt constraints.txt setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -c constraints.txt pip
-	$(PY) -m pip install --quiet -c constraints.txt -r requirements.txt
-	$(PY) -m pip install --quiet -c constraints.txt --no-build-isolation --no-deps -e .
+	$(PIP_INSTALL) pip
+	$(PIP_INSTALL) -r requirements.txt
+	$(PIP_INSTALL) --no-build-isolation --no-deps -e .
 	touch $(STAMP)
 
 bootstrap: $(STAMP)
@@ -28,6 +34,12 @@ plan: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -m 'not alone'
 	$(PY) -m pytest -m alone -n 0
+
+# The Hypothesis tests (Hypothesis's pytest plugin marks each @given test 'hypothesis') under
+# the fuzz profile of test/conftest.py: random examples, 10x each test's max_examples, the
+# example database on; one process, so the node tests among them have the machine.
+fuzz: $(STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -m hypothesis -n 0
 
 clean:
 	rm -rf $(VENV) build install log out .pytest_cache .hypothesis
