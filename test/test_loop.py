@@ -33,6 +33,10 @@ def test_sim_and_planner_reach_the_goal_on_fixed_local_minima():
         assert reached, (states[-5:], len(poses), len(commands))
         last = poses[-1].pose.position
         assert math.hypot(last.x - 5.0, last.y - 2.0) < 0.1
+        # the peer saw the commands that drove the robot there (one per 100 Hz pose): 5 m at
+        # up to 0.22 m/s is over 20 s of them, most moving, some near the speed limit
+        moving = [c for c in commands if c.linear.x > 0.0]
+        assert len(moving) >= 500 and max(c.linear.x for c in moving) > 0.15, len(commands)
         assert all(0.0 <= c.linear.x <= 0.22 and abs(c.angular.z) <= 2.84 for c in commands)
     finally:
         peer.close()

@@ -36,7 +36,11 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
             cmd.publish(twist)
             peer.spin_for(0.01)
         last_command = odom[-1].header.stamp
-        peer.spin_for(4.5)
+        t_command = conversions.time_to_seconds(last_command)
+        # 4.5 s of simulated time after the last command (a loaded sim runs slower than the wall)
+        assert peer.spin_until(
+            lambda: conversions.time_to_seconds(odom[-1].header.stamp) >= t_command + 4.5,
+            30.0), (t_command, odom[-1].header.stamp)
     finally:
         code, output = stop_node(sim)
     assert code == 0, output
@@ -47,7 +51,10 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
     # stopped within command_timeout + a short deceleration (plus scheduling slack)
     # the controller then tracks zero against the default sinusoidal disturbance (0.05 N):
     # the residual speed is the tracking error, about 0.01 m/s with SPEC's gains
-    assert all(abs(v) < 0.02 for t, v in speeds if t > 0.3 + 1.2)
+    settled = [(t, v) for t, v in speeds if t > 0.3 + 1.2]
+    # odometry goes on after the stop: the 4.5 s waited for leave 3 s of it past 1.5 s
+    assert len(settled) >= 100 and settled[-1][0] - settled[0][0] > 2.0, settled[-3:]
+    assert all(abs(v) < 0.02 for _, v in settled), max(settled, key=lambda s: abs(s[1]))
     # obstacles of the scenario, as cylinders of diameter 2 R
     centres, radii, frame = conversions.obstacles_from_msg(obstacles[-1])
     assert frame == 'world' and len(radii) == 5 and radii[0] == pytest.approx(0.2)
