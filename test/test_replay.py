@@ -6,6 +6,7 @@ and located.  Bags are read by rosbags and, independently, by mcap.
 """
 
 import json
+import math
 from pathlib import Path
 
 from helpers import REPO, run_cli
@@ -16,6 +17,9 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
+# [s] of gnron_ri_apf played live (~2 s before the goal, 12 s of driving); off the 10 ms grid
+# of its log times, so that the player's float cut-off and the oracle's agree
+LIVE_SECONDS = 14.005
 
 
 def test_reference_bags_present():
@@ -171,22 +175,28 @@ class ForeignTraffic:
         rclpy.try_shutdown(context=self.context)
 
 
-def recorded_commands(bag, motion_only=False):
+def recorded_commands(bag, motion_only=False, within=None):
     """
     Count the bag's ``/cmd_vel`` messages (v > 0 only with ``motion_only``).
 
-    Decoded by mcap's reader and rosbags' deserialiser: an oracle independent of ripf_nav's
-    bag code and CDR.
+    With ``within`` [s], only those logged at most that long after the first pose, goal or
+    obstacles message (where ``replay --duration`` counts from).  Decoded by mcap's reader and
+    rosbags' deserialiser: an oracle independent of ripf_nav's bag code and CDR.
     """
     from rosbags.typesys import Stores, get_typestore
     typestore = get_typestore(Stores.ROS2_JAZZY)
     (mcap_file,) = list(Path(bag).glob('*.mcap'))
-    count = 0
+    first_input, commands = None, []
     with open(mcap_file, 'rb') as stream:
-        for schema, channel, message in make_reader(stream).iter_messages(topics=['/cmd_vel']):
+        for schema, channel, message in make_reader(stream).iter_messages(
+                topics=['/cmd_vel', '/pose', '/goal_pose', '/obstacles']):
+            if channel.topic != '/cmd_vel':
+                first_input = min(message.log_time, first_input or message.log_time)
+                continue
             twist = typestore.deserialize_cdr(message.data, schema.name)
-            count += (not motion_only) or twist.linear.x > 0.0
-    return count
+            commands.append((message.log_time, (not motion_only) or twist.linear.x > 0.0))
+    end = math.inf if within is None else first_input + within * 1e9
+    return sum(counted for log_time, counted in commands if log_time <= end)
 
 
 def live_json(result):
@@ -208,13 +218,15 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     at least 90 % of the recorded motion commands reproduced, because best-effort poses may be
     lost between player and planner on a loaded machine.  Commands are paired by order, so
     ``max_abs_diff`` covers every pair: a lost pose leaves a recorded command unpaired, it does
-    not shift the pairs after it.
+    not shift the pairs after it.  The first 14 s of the 32 s bag are played (1,175 motion
+    commands): the transport is the same all along, and ``test_reference_bag_replays_exactly``
+    checks the whole bag offline.
     """
     bag = REPO / 'bags' / 'gnron_ri_apf'
     foreign = ForeignTraffic()
     try:
         result = run_cli('replay', bag, '--live', '--rate', '1', '--check', '--json',
-                         timeout=300)
+                         '--duration', str(LIVE_SECONDS), timeout=300)
     finally:
         foreign.stop()
     assert foreign.ticks > 100                  # the foreign robot was publishing throughout
@@ -224,14 +236,15 @@ def test_bag_play_into_a_live_planner_reproduces_the_recorded_commands():
     assert report['exit_codes'] == {'player': 0, 'planner_node': 0}
     assert report['namespace'].startswith('/ripf_replay_')
     # INTERFACES' counts are over the same set: the recorded motion commands
+    assert report['duration_s'] == LIVE_SECONDS
     assert report['commands_recorded'] == report['motion_recorded'] == recorded_commands(
-        bag, motion_only=True) > 1000
+        bag, motion_only=True, within=LIVE_SECONDS) > 1000
     assert report['commands_matched'] == report['motion_matched']
     assert report['commands_matched'] <= report['commands_paired'] <= report['commands_recorded']
     assert report['commands_matched'] >= 0.9 * report['commands_recorded'], \
         report['first_unmatched']
     assert max(report['max_abs_diff'].values()) <= 1e-6, report['first_unmatched']
-    assert report['commands_live'] >= 0.9 * recorded_commands(bag)
+    assert report['commands_live'] >= 0.9 * recorded_commands(bag, within=LIVE_SECONDS)
 
 
 @pytest.mark.ros
