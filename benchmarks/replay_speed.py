@@ -1,13 +1,17 @@
 """
 Replay speed against real time: recorded seconds replayed per wall second.
 
-``python -m benchmarks.replay_speed [BAG] [--repeat N] [--json]`` (default bag:
-``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read through mcap's
-reader, CDR decoding, NavigationSession, comparison) and its read-and-decode part: the first call
-in the process (cold: rosbags compiles its deserialisers), the median of the later ones in wall
-time and in this process's CPU time (the CPU figure moves less when other work shares the
-machine; the load average is in ``machine``), and once the whole ``ripf-nav replay BAG --check``
-command in a fresh process (interpreter and imports included).
+``python -m benchmarks.replay_speed [BAG] [--repeat N] [--json] [--beside REV [--rounds K]]``
+(default bag: ``bags/fixed_local_minima_ri_apf``).  Reports the whole ``replay()`` (bag read
+through mcap's reader, CDR decoding, NavigationSession, comparison) and its read-and-decode
+part: the first call in the process (cold: rosbags compiles its deserialisers), the median of
+the later ones in wall time and in this process's CPU time (the CPU figure moves less when other
+work shares the machine; the load average is in ``machine``), and once the whole
+``ripf-nav replay BAG --check`` command in a fresh process (interpreter and imports included).
+
+``--beside REV``: the same benchmark of git revision REV (its code, its copy of the bag, from
+``git archive``) and of this tree, each in a fresh process, in turn, ``--rounds`` times; prints
+the median of the rounds for both and, with ``--json``, every round.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -34,13 +39,51 @@ def _timed(function, *args):
     return result, time.perf_counter() - wall, time.process_time() - cpu
 
 
+def beside(revision: str, bag: Path, repeat: int, rounds: int) -> dict:
+    """Run this benchmark for ``revision`` and this tree in turn; per side, every round's JSON."""
+    repo = Path(__file__).resolve().parents[1]
+    relative = bag.resolve().relative_to(repo)
+    sides = {'beside': None, 'this': repo}
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run(f'git -C {repo} archive {revision} ripf_nav benchmarks {relative} '
+                       f'| tar -x -C {tmp}', shell=True, check=True)
+        sides['beside'] = Path(tmp)
+        runs = {side: [] for side in sides}
+        for _ in range(rounds):
+            for side, root in sides.items():
+                out = subprocess.run(
+                    [sys.executable, '-m', 'benchmarks.replay_speed', str(root / relative),
+                     '--repeat', str(repeat), '--json'], cwd=root, capture_output=True,
+                    text=True, check=True, env=dict(os.environ, PYTHONPATH=str(root)))
+                runs[side].append(json.loads(out.stdout))
+                sys.stderr.write(f'{side:6s} {out.stderr}')
+    return runs
+
+
 def main(argv=None) -> int:
     """Time replay of one bag ``repeat`` times; print the median."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('bag', nargs='?', default=str(DEFAULT_BAG))
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--json', action='store_true')
+    parser.add_argument('--beside', metavar='REV', help='time git revision REV in turn too')
+    parser.add_argument('--rounds', type=int, default=3)
     args = parser.parse_args(argv)
+    if args.beside:
+        runs = beside(args.beside, Path(args.bag), args.repeat, args.rounds)
+        summary = {side: {key: float(np.median([r[key] for r in rounds])) for key in (
+            'wall_s', 'cpu_s', 'read_and_decode_s', 'speed_vs_real_time', 'cli_wall_s')}
+            for side, rounds in runs.items()}
+        for side, values in summary.items():
+            sys.stderr.write(f"{side} ({args.beside if side == 'beside' else 'this tree'}): "
+                             f"median of {args.rounds} rounds: replay {values['wall_s']:.3f} s "
+                             f"= {values['speed_vs_real_time']:.0f}x real time, read+decode "
+                             f"{values['read_and_decode_s']:.3f} s, CPU {values['cpu_s']:.3f} s,"
+                             f" ripf-nav replay --check {values['cli_wall_s']:.2f} s\n")
+        if args.json:
+            print(json.dumps({'benchmark': 'replay_speed', 'beside': args.beside,
+                              'median_of_rounds': summary, 'rounds': runs}, indent=2))
+        return 0
     load_before = os.getloadavg()[0] if hasattr(os, 'getloadavg') else None
     report, cold, _ = _timed(replay, args.bag)
     read_wall, read_cpu, total_wall, total_cpu = [], [], [], []

@@ -23,6 +23,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from helpers import messages_on_disk, read_with_mcap, read_with_rosbags
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
+from mcap.records import Message
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -393,7 +394,8 @@ def test_scanner_reads_what_mcaps_stream_reader_reads_from_the_reference_bags():
     for bag in reference_bags:
         (mcap,) = bag.parent.glob('*.mcap')
         scan = McapScan(mcap)
-        ours = [(scan.channels[m.channel_id].topic, m.log_time, m.data) for m in scan.messages()]
+        ours = [(scan.channels[m.channel_id].topic, m.log_time, m.data)
+                for m in scan.records() if isinstance(m, Message)]
         assert ours == messages_on_disk(mcap) and len(ours) > 10_000
         assert scan.damage == [] and scan.footer is not None
         assert scan.statistics.message_count == len(ours)

@@ -11,7 +11,7 @@
 ``reindex BAG [--json]``
     Rebuild the summary, footer and ``metadata.yaml`` of a bag whose recorder was killed,
     keeping the damaged file as ``*.mcap.orig`` (:mod:`ripf_nav.io.bag.reindex`).
-``rewrite BAG OUT [--json]``
+``rewrite BAG OUT [--chunk-size BYTES] [--json]``
     Copy a bag (what a damaged one holds) into the new directory ``OUT``: zstd chunks, a
     rebuilt ``metadata.yaml``, every message's bytes and times as they were
     (:func:`ripf_nav.io.bag.reindex.rewrite`).
@@ -92,7 +92,7 @@ def command_rewrite(args: argparse.Namespace) -> int:
     from ripf_nav.io.bag.reader import BagReadError
     from ripf_nav.io.bag.reindex import ReindexCheckError, rewrite
     try:
-        report = rewrite(args.bag, args.out)
+        report = rewrite(args.bag, args.out, args.chunk_size)
     except (BagReadError, OSError) as err:       # BagExistsError is an OSError
         return _fail('rewrite', _one_line(err))
     except ReindexCheckError as err:
@@ -226,6 +226,8 @@ def add_bag_subcommands(subparsers) -> argparse.ArgumentParser:
     rewrite = sub.add_parser('rewrite', help='copy a bag into a new directory (zstd chunks)')
     rewrite.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
     rewrite.add_argument('out', metavar='OUT', help='bag directory to create')
+    rewrite.add_argument('--chunk-size', type=int, default=1 << 20, metavar='BYTES',
+                         help='uncompressed bytes per chunk (default 1 MiB, as mcap)')
     rewrite.add_argument('--json', action='store_true', help='print one JSON document')
     rewrite.set_defaults(handler=command_rewrite)
 

@@ -47,34 +47,22 @@ from pathlib import Path
 import time
 
 from mcap.records import Message
-from ripf_nav.io.bag.model import BagReadError, Connection, Damage, qos_summary
+from ripf_nav.io.bag.model import BagReadError, Damage, qos_summary
 from ripf_nav.io.bag.reader import BagReader
-from ripf_nav.io.bag.scan import McapScan
 
 
 @dataclass
-class _TopicTally:
-    connection: Connection
+class _Tally:
+    """Messages counted, and the earliest and latest of their log times [ns]."""
+
     count: int = 0
     first: int | None = None
     last: int | None = None
-    readable: bool = True
 
     def add(self, log_time: int) -> None:
         self.count += 1
         self.first = log_time if self.first is None else min(self.first, log_time)
         self.last = log_time if self.last is None else max(self.last, log_time)
-
-
-@dataclass
-class _FileTally:
-    path: str
-    size_bytes: int = 0
-    messages: int = 0
-    footer: bool = False
-    first: int | None = None
-    last: int | None = None
-    readable: bool = True
 
 
 def bag_info(path: str | Path) -> dict:
@@ -98,42 +86,33 @@ def bag_info(path: str | Path) -> dict:
 
     """
     reader = BagReader(path)
-    tallies: dict[int, _TopicTally] = {}
+    tallies: dict[int, _Tally] = {}               # connection id -> its messages
     files, damage, errors = [], list(reader.damage), []
     for index, file_path in enumerate(reader.files):
         scan, records = reader.scan(index)
-        tally = _FileTally(scan.name)
+        tally, readable = _Tally(), True
         try:
             for record, connection in records:
                 if isinstance(record, Message):
-                    tallies.setdefault(connection.id, _TopicTally(connection)).add(
-                        record.log_time)
-                    tally.messages += 1
-                    tally.first = record.log_time if tally.first is None else min(
-                        tally.first, record.log_time)
-                    tally.last = record.log_time if tally.last is None else max(
-                        tally.last, record.log_time)
+                    tallies.setdefault(connection.id, _Tally()).add(record.log_time)
+                    tally.add(record.log_time)
         except BagReadError as err:       # this file is not MCAP at all; others may be
             errors.append(str(err))
-            tally.readable = False
+            readable = False
             damage.append(Damage('corrupt', scan.name, str(err)))
-        tally.size_bytes = scan.size or _file_size(file_path)
-        tally.footer = scan.footer is not None
         damage.extend(scan.damage)
-        damage.extend(_statistics_mismatch(scan, tally))
-        files.append(tally)
+        stats = scan.statistics
+        if stats is not None and not scan.damage and stats.message_count != tally.count:
+            damage.append(Damage('metadata_mismatch', scan.name, f'the MCAP statistics count '
+                                 f'{stats.message_count} messages, {tally.count} were read'))
+        files.append({'path': scan.name, 'size_bytes': scan.size or _file_size(file_path),
+                      'messages': tally.count, 'footer': scan.footer is not None,
+                      'readable': readable, 'start_ns': tally.first, 'end_ns': tally.last})
     if len(errors) == len(reader.files):
         raise BagReadError('; '.join(errors))
-    damage.extend(_metadata_mismatch(reader, tallies))
-
-    for connection in reader.known_connections:   # topics without a recovered message too
-        tallies.setdefault(connection.id, _TopicTally(connection))
-    starts = [t.first for t in tallies.values() if t.first is not None]
-    ends = [t.last for t in tallies.values() if t.last is not None]
-    start, end = (min(starts), max(ends)) if starts else (None, None)
     topics = []
-    for tally in sorted(tallies.values(), key=lambda t: t.connection.id):
-        connection = tally.connection
+    for connection in reader.known_connections:   # topics without a recovered message too
+        tally = tallies.get(connection.id, _Tally())
         span = (tally.last - tally.first) if tally.count >= 2 else 0
         topics.append({
             'name': connection.topic,
@@ -144,16 +123,18 @@ def bag_info(path: str | Path) -> dict:
             'rate_hz': round((tally.count - 1) / (span * 1e-9), 6) if span > 0 else None,
             'offered_qos': [dict(q) for q in connection.offered_qos],
         })
+    damage.extend(_metadata_mismatch(reader.metadata, topics))
+    starts = [f['start_ns'] for f in files if f['start_ns'] is not None]
+    start = min(starts) if starts else None
+    end = max(f['end_ns'] for f in files if f['end_ns'] is not None) if starts else None
     return {
         'path': str(path),
         'storage': 'mcap',
         'ros_distro': (reader.metadata or {}).get('ros_distro'),
         'metadata_yaml': reader.metadata is not None,
-        'files': [{'path': f.path, 'size_bytes': f.size_bytes, 'messages': f.messages,
-                   'footer': f.footer, 'readable': f.readable, 'start_ns': f.first,
-                   'end_ns': f.last} for f in files],
-        'size_bytes': sum(f.size_bytes for f in files),
-        'messages': sum(f.messages for f in files),
+        'files': files,
+        'size_bytes': sum(f['size_bytes'] for f in files),
+        'messages': sum(f['messages'] for f in files),
         'start_ns': start,
         'end_ns': end,
         'start_s': start * 1e-9 if start is not None else None,
@@ -171,35 +152,23 @@ def _file_size(path: Path) -> int:
         return 0
 
 
-def _statistics_mismatch(scan: McapScan, tally: _FileTally) -> list:
-    stats = scan.statistics
-    if stats is None or scan.damage or stats.message_count == tally.messages:
-        return []
-    return [Damage('metadata_mismatch', tally.path,
-                   f'the MCAP statistics count {stats.message_count} messages, '
-                   f'{tally.messages} were read')]
-
-
-def _metadata_mismatch(reader: BagReader, tallies: dict) -> list:
+def _metadata_mismatch(info: dict | None, topics: list) -> list:
     """metadata.yaml's counts against what was read (a bag edited or partly lost)."""
-    info = reader.metadata
     if info is None:
         return []
     out = []
-    read_total = sum(t.count for t in tallies.values())
+    read_total = sum(t['count'] for t in topics)
     said = info.get('message_count')
     if isinstance(said, int) and said != read_total:
         out.append(Damage('metadata_mismatch', 'metadata.yaml',
                           f'metadata.yaml counts {said} messages, {read_total} were read'))
     read = {}
-    for tally in tallies.values():
-        read[tally.connection.topic] = read.get(tally.connection.topic, 0) + tally.count
+    for topic in topics:
+        read[topic['name']] = read.get(topic['name'], 0) + topic['count']
     for entry in info.get('topics_with_message_count') or []:
         name = ((entry or {}).get('topic_metadata') or {}).get('name')
         count = (entry or {}).get('message_count')
-        if name is None or not isinstance(count, int):
-            continue
-        if count != read.get(name, 0):
+        if name is not None and isinstance(count, int) and count != read.get(name, 0):
             out.append(Damage('metadata_mismatch', 'metadata.yaml',
                               f'{name}: metadata.yaml counts {count}, {read.get(name, 0)} '
                               'were read'))

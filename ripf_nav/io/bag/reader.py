@@ -30,88 +30,20 @@ from ripf_nav.io.bag.scan import has_footer, McapScan, reason
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 import yaml
 
-__all__ = ['BagMessage', 'BagReadError', 'BagReader', 'Connection', 'Damage', 'Deserializer',
-           'jazzy_typestore', 'load_yaml']
+__all__ = ['BagMessage', 'BagReadError', 'BagReader', 'Connection', 'Damage', 'jazzy_typestore',
+           'load_yaml']
 
 
-def _decompression_errors() -> tuple:
-    """Return what zstandard and lz4 raise for data that does not decompress (their types)."""
-    try:
-        from zstandard import ZstdError
-    except ImportError:
-        return (RuntimeError,)
-    return (RuntimeError, ZstdError)
+try:                                          # what zstandard raises for a bad frame
+    from zstandard import ZstdError as _ZstdError
+except ImportError:                           # pragma: no cover (mcap needs zstandard)
+    _ZstdError = RuntimeError
 
 
-_DECOMPRESSION_ERRORS = _decompression_errors()
-
-
-def _log_time(message) -> int:
-    return message.log_time
-
-
-def _check_counts(name: str, summary, wanted, counts: dict) -> None:
-    """Raise McapError when the messages read per channel differ from the file's statistics."""
-    statistics = summary.statistics if summary is not None else None
-    if statistics is None or not statistics.channel_message_counts:
-        return
-    for channel_id, channel in summary.channels.items():
-        if wanted is not None and channel.topic not in wanted:
-            continue
-        said = statistics.channel_message_counts.get(channel_id, 0)
-        if counts.get(channel_id, 0) != said:
-            raise McapError(f'{name}: {counts.get(channel_id, 0)} messages read on '
-                            f'{channel.topic}, the summary counts {said}; the file is damaged '
-                            '(ripf-nav bag info names the damage)')
-
-
-# --- deserialisation -----------------------------------------------------------------------------
 @functools.lru_cache(maxsize=1)
 def jazzy_typestore():
-    """
-    Return rosbags' ROS 2 Jazzy type store, one per process.
-
-    Its compiled deserialisers are cached in the store, so sharing it saves their compilation
-    on every bag opened (see BENCHMARKS.md).  Never registered into.
-    """
+    """Return rosbags' ROS 2 Jazzy type store, one per process (deserialisers compiled once)."""
     return get_typestore(Stores.ROS2_JAZZY)
-
-
-class Deserializer:
-    """
-    Decode CDR into rosbags message objects.
-
-    From the Jazzy type store, else from the bag's own definitions (in a store of this reader's,
-    so bags cannot redefine each other's types).
-    """
-
-    def __init__(self):
-        self._store = jazzy_typestore()
-        self._own = None
-
-    def __call__(self, message: BagMessage):
-        """
-        Return the message as a rosbags dataclass instance.
-
-        Raises
-        ------
-        KeyError
-            Its type is neither in the store nor defined in the bag.
-
-        """
-        msgtype = message.connection.msgtype
-        if msgtype in self._store.types:
-            return self._store.deserialize_cdr(message.data, msgtype)
-        if self._own is None:
-            self._own = get_typestore(Stores.ROS2_JAZZY)
-        if msgtype not in self._own.types:
-            definition = message.connection.definition
-            if not definition:
-                raise KeyError(f'no definition for message type {msgtype!r}')
-            types = get_types_from_msg(definition, msgtype)
-            self._own.register({k: v for k, v in types.items()
-                                if k not in self._own.fielddefs})
-        return self._own.deserialize_cdr(message.data, msgtype)
 
 
 # --- a bag ---------------------------------------------------------------------------------------
@@ -148,11 +80,12 @@ class BagReader:
         self.path = Path(path)
         self.metadata: dict | None = None
         self.damage: list[Damage] = []
-        self._deserializer = None
+        self._own_types = None                                     # types defined by the bag
         self._connections: list[Connection] = []
         self._loaded = False
         self._by_channel: dict[tuple[int, int], Connection] = {}   # (file index, channel id)
         self._scanned: dict[int, list[BagMessage]] = {}            # damaged files, in memory
+        self._listed_topics: dict[str, dict] = {}                   # metadata.yaml, by name
         if self.path.is_file():
             self.directory = self.path.parent
             self.files = [self.path]
@@ -178,8 +111,13 @@ class BagReader:
                 if not isinstance(info, dict):
                     raise TypeError('not a mapping')
                 listed = [str(p) for p in info.get('relative_file_paths') or []]
+                self._listed_topics = {
+                    meta.get('name'): meta for meta in (
+                        (entry or {}).get('topic_metadata') or {}
+                        for entry in info.get('topics_with_message_count') or [])}
                 self.metadata = info
-            except (OSError, yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError) as err:
+            except (OSError, yaml.YAMLError, AttributeError, KeyError, TypeError,
+                    UnicodeDecodeError) as err:
                 self.damage.append(Damage('bad_metadata', 'metadata.yaml',
                                           f'metadata.yaml is unreadable ({reason(err)}); '
                                           'reading the MCAP files found'))
@@ -234,32 +172,18 @@ class BagReader:
             if existing.topic == channel.topic and existing.msgtype == msgtype:
                 self._by_channel[key] = existing
                 return existing
-        offered = offered_qos(channel.metadata.get('offered_qos_profiles', ''))
-        if not offered:
-            offered = self._metadata_qos(channel.topic)
+        listed = self._listed_topics.get(channel.topic, {})    # metadata.yaml's entry
         connection = Connection(
             id=len(self._connections), topic=channel.topic, msgtype=msgtype,
             definition=(schema.data.decode('utf-8', 'replace') if schema is not None else ''),
             serialization_format=channel.message_encoding,
-            type_hash=channel.metadata.get('topic_type_hash', '') or self._metadata_hash(
-                channel.topic),
-            offered_qos=offered)
+            type_hash=str(channel.metadata.get('topic_type_hash', '')
+                          or listed.get('type_description_hash', '') or ''),
+            offered_qos=offered_qos(channel.metadata.get('offered_qos_profiles', ''))
+            or offered_qos(listed.get('offered_qos_profiles', '')))
         self._connections.append(connection)
         self._by_channel[key] = connection
         return connection
-
-    def _metadata_topic(self, topic: str) -> dict:
-        for entry in (self.metadata or {}).get('topics_with_message_count') or []:
-            meta = (entry or {}).get('topic_metadata') or {}
-            if meta.get('name') == topic:
-                return meta
-        return {}
-
-    def _metadata_qos(self, topic: str) -> tuple:
-        return offered_qos(self._metadata_topic(topic).get('offered_qos_profiles', ''))
-
-    def _metadata_hash(self, topic: str) -> str:
-        return str(self._metadata_topic(topic).get('type_description_hash', '') or '')
 
     def _open_indexed(self, index: int, path: Path) -> bool:
         """Read connections from the summary of an intact file; False if it has to be scanned."""
@@ -278,26 +202,12 @@ class BagReader:
 
     def scan(self, index: int) -> tuple[McapScan, Iterator]:
         """
-        Stream file ``index`` front to back, whatever its state.
+        Stream file ``index`` (into :attr:`files`) front to back, whatever its state.
 
-        Parameters
-        ----------
-        index : int
-            Into :attr:`files`.
-
-        Returns
-        -------
-        scan : McapScan
-            Its :attr:`McapScan.damage` etc. are complete once the iterator is exhausted.
-        records : iterator of (record, Connection or None)
-            :meth:`McapScan.records` in file order; Channel and Message records come with the
-            bag connection they belong to (registered in :attr:`connections` as they appear).
-
-        Raises
-        ------
-        BagReadError
-            When iterated: the file cannot be opened or is not MCAP.
-
+        Returns ``(scan, records)``: the :class:`McapScan` (its damage complete once the
+        iterator is exhausted) and an iterator of ``(record, Connection or None)`` in file
+        order, Channel and Message records with their bag connection (registered as they
+        appear). Iterating raises :class:`BagReadError` for a file that is not MCAP.
         """
         path = self.files[index]
         scan = McapScan(path, self.relative(path))
@@ -346,54 +256,62 @@ class BagReader:
 
     def _indexed_messages(self, index: int, path: Path, wanted) -> Iterator[BagMessage]:
         """
-        Read an intact file through mcap's indexed reader, in log-time order, lazily.
+        Read an intact file through mcap's indexed reader in log-time order, lazily.
 
-        mcap's own log-time order (a heap of Python objects) costs more than reading in file
-        order and sorting (see BENCHMARKS.md), so the file is read in time windows, one per
-        distinct chunk start time (``starting_at`` / ``ending_before``: mcap picks the chunks
-        that overlap and filters by time), each window's messages on ``wanted`` topics sorted
-        by log time (stable: file order among equal times).  Chunks that do not overlap in time
-        (what a recorder writes) are each read once and memory holds one chunk's messages; a
-        chunk that overlaps others is read once per window it spans.
-
-        Chunk CRCs are checked by mcap; a chunk written without one is trusted, so the count of
-        each channel is checked against the summary's statistics at the end (a damaged length
-        inside such a chunk swallows the records after it): a difference raises McapError.
+        ``iter_messages(log_time_order=True)`` (a heap over chunk indexes and messages; per-chunk
+        windows were measured against it: BENCHMARKS.md, ``benchmarks/bag_read_order.py``).
+        Chunk CRCs are checked; a chunk written without one is trusted, so each channel's count
+        is checked against the summary's statistics at the end (a damaged length inside such a
+        chunk swallows the records after it): a difference raises McapError.
         """
         name = self.relative(path)
         with open(path, 'rb') as stream:
             reader = make_reader(stream, validate_crcs=True)   # a bad chunk raises, not lies
             summary = reader.get_summary()
-            topics = None if wanted is None else sorted(wanted)
-            starts = sorted({c.message_start_time for c in summary.chunk_indexes}) \
-                if summary is not None else []
-            windows = list(zip(starts, starts[1:] + [None])) or [(None, None)]
             connections, counts = {}, {}
-            for start, end in windows:
-                messages = []
-                try:
-                    for schema, channel, record in reader.iter_messages(
-                            topics=topics, log_time_order=False, starting_at=start,
-                            ending_before=end):
-                        connection = connections.get(channel.id)
-                        if connection is None:
-                            connection = connections[channel.id] = self._connection(
-                                index, channel, schema)
-                        counts[channel.id] = counts.get(channel.id, 0) + 1
-                        messages.append(BagMessage(connection, record.log_time,
-                                                   record.publish_time, record.sequence,
-                                                   record.data))
-                except _DECOMPRESSION_ERRORS as error:
-                    kinds = sorted({c.compression for c in summary.chunk_indexes}) \
-                        if summary is not None else []
-                    raise McapError(f'{name}: {"/".join(kinds) or "a"} chunk does not '
-                                    f'decompress: {reason(error)}') from None
-                messages.sort(key=_log_time)
-                yield from messages
-        _check_counts(name, summary, wanted, counts)
+            try:
+                for schema, channel, record in reader.iter_messages(
+                        topics=None if wanted is None else sorted(wanted), log_time_order=True):
+                    connection = connections.get(channel.id)
+                    if connection is None:
+                        connection = connections[channel.id] = self._connection(
+                            index, channel, schema)
+                    counts[channel.id] = counts.get(channel.id, 0) + 1
+                    yield BagMessage(connection, record.log_time, record.publish_time,
+                                     record.sequence, record.data)
+            except (RuntimeError, _ZstdError) as error:        # lz4's, zstandard's
+                kinds = sorted({c.compression for c in summary.chunk_indexes})
+                raise McapError(f'{name}: {"/".join(kinds) or "a"} chunk does not decompress: '
+                                f'{reason(error)}') from None
+        said = summary.statistics.channel_message_counts if summary.statistics else {}
+        for channel_id, channel in summary.channels.items():
+            if said and (wanted is None or channel.topic in wanted) and \
+                    counts.get(channel_id, 0) != said.get(channel_id, 0):
+                raise McapError(f'{name}: {counts.get(channel_id, 0)} messages read on '
+                                f'{channel.topic}, the summary counts {said.get(channel_id, 0)}; '
+                                'the file is damaged (ripf-nav bag info names the damage)')
 
     def deserialize(self, message: BagMessage):
-        """``message`` as a rosbags object (Jazzy type store, else the bag's definition)."""
-        if self._deserializer is None:
-            self._deserializer = Deserializer()
-        return self._deserializer(message)
+        """
+        Return ``message`` as a rosbags object: Jazzy type store, else the bag's definition.
+
+        The bag's own types go into a store of this reader's, so bags cannot redefine each
+        other's types.
+
+        Raises
+        ------
+        KeyError
+            Its type is neither in the store nor defined in the bag.
+
+        """
+        store, msgtype = jazzy_typestore(), message.connection.msgtype
+        if msgtype not in store.types:
+            if self._own_types is None:
+                self._own_types = get_typestore(Stores.ROS2_JAZZY)
+            store = self._own_types
+            if msgtype not in store.types:
+                if not message.connection.definition:
+                    raise KeyError(f'no definition for message type {msgtype!r}')
+                types = get_types_from_msg(message.connection.definition, msgtype)
+                store.register({k: v for k, v in types.items() if k not in store.fielddefs})
+        return store.deserialize_cdr(message.data, msgtype)

@@ -3,7 +3,7 @@
 
 A file is copied record by record from what :meth:`BagReader.scan` recovers (header, schemas,
 channels with their metadata, every message with its log time, publish time and sequence,
-metadata and attachments), through ``mcap.writer.Writer`` (zstd 1 MiB chunks, indexes,
+metadata and attachments), through ``mcap.writer.Writer`` (zstd chunks, indexes,
 statistics, summary, footer) with the ``rosbag2`` metadata record rosbag2 writes on close;
 fsynced, then read back with ``make_reader`` (its statistics must count every recovered message).
 
@@ -125,24 +125,13 @@ def reindex(path: str | Path) -> dict:
     }
 
 
-def rewrite(path: str | Path, out: str | Path) -> dict:
+def rewrite(path: str | Path, out: str | Path, chunk_size: int = 1 << 20) -> dict:
     """
-    Copy bag ``path`` into the new directory ``out`` (see the module docstring).
+    Copy bag ``path`` into the new directory ``out`` in zstd chunks of ``chunk_size`` bytes.
 
-    Returns
-    -------
-    dict
-        ``{bag, out, messages, files: [{path, messages}], damage}`` (damage as found in ``path``).
-
-    Raises
-    ------
-    BagReadError
-        Nothing readable in ``path``.
-    BagExistsError
-        ``out`` exists.
-    ReindexCheckError
-        A written file failed its read-back check.
-
+    Returns ``{bag, out, messages, files: [{path, messages}], damage}`` (damage as found in
+    ``path``); raises :class:`BagReadError` (nothing readable), :class:`BagExistsError` (``out``
+    exists) or :class:`ReindexCheckError` (a written file failed its read-back check).
     """
     report = bag_info(path)
     reader = BagReader(path)
@@ -152,21 +141,21 @@ def rewrite(path: str | Path, out: str | Path) -> dict:
     except FileExistsError:
         raise BagExistsError(f'{str(out)!r} exists already; refusing to overwrite it') from None
     document = _metadata(report, reader.metadata or {})
-    files = [entry for entry in report['files'] if entry['readable']]
-    for index, entry in enumerate(report['files']):
-        if entry['readable']:
-            _copy(reader, index, out / entry['path'], entry['messages'], document)
+    files = [(index, f) for index, f in enumerate(report['files']) if f['readable']]
+    for index, entry in files:
+        _copy(reader, index, out / entry['path'], entry['messages'], document, chunk_size)
     write_atomically(out / 'metadata.yaml', dump_yaml(document))
     return {'bag': str(path), 'out': str(out), 'messages': report['messages'],
-            'files': [{'path': f['path'], 'messages': f['messages']} for f in files],
+            'files': [{'path': f['path'], 'messages': f['messages']} for _, f in files],
             'damage': report['damage']}
 
 
-def _copy(reader: BagReader, index: int, target: Path, expected: int, document: dict) -> None:
+def _copy(reader: BagReader, index: int, target: Path, expected: int, document: dict,
+          chunk_size: int = 1 << 20) -> None:
     """Write what the scan of file ``index`` recovers to ``target``; check it reads back."""
     schema_ids, channel_ids, written = {}, {}, 0
     with open(target, 'wb') as stream:
-        writer = McapWriter(stream)           # zstd chunks of 1 MiB, CRCs, every index
+        writer = McapWriter(stream, chunk_size=chunk_size)   # zstd, CRCs, every index
         for record, _ in reader.scan(index)[1]:
             if isinstance(record, Header):
                 writer.start(profile=record.profile, library=record.library)

@@ -35,6 +35,7 @@ from ripf_nav.io.bag.model import BagReadError, Damage
 #: The 8-byte MCAP magic (start and end of a file).
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 _HEAD = struct.Struct('<BQ')                   # a record's opcode and length
+_OPCODES = {int(op) for op in Opcode}
 
 
 def _records(stream, size: int, ending: list, emit_chunks: bool = False):
@@ -115,7 +116,8 @@ class McapScan:
             raw.seek(offset)
             head = raw.read(_HEAD.size)
         opcode, length = _HEAD.unpack(head) if len(head) == _HEAD.size else (0, None)
-        what = f'{opcode_name(opcode)} record at byte {offset}'
+        what = (f'{Opcode(opcode).name.lower()} record' if opcode in _OPCODES
+                else f'record (opcode 0x{opcode:02x})') + f' at byte {offset}'
         if self.footer is not None and kind:     # StreamReader reads the magic after it
             self._damage('corrupt', 'the footer is not followed by the MCAP magic')
         elif kind == 'truncated':
@@ -178,18 +180,6 @@ class McapScan:
             self.data_end = True
         elif isinstance(record, Footer):
             self.footer = record
-
-    def messages(self):
-        """Only the Message records of :meth:`records`."""
-        return (r for r in self.records() if isinstance(r, Message))
-
-
-def opcode_name(opcode: int) -> str:
-    """``chunk``, ``message``, ... or ``opcode 0x..`` for one mcap does not define."""
-    try:
-        return Opcode(opcode).name.lower()
-    except ValueError:
-        return f'opcode 0x{opcode:02x}'
 
 
 def reason(err: Exception) -> str:

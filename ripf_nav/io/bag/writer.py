@@ -1,29 +1,18 @@
 """
-Write rosbag2 bag directories: ``metadata.yaml`` version 9 over one MCAP file.
+Write rosbag2 bag directories as ``ros2 bag record -s mcap`` (Jazzy) does.
 
-The layout is the one ``ros2 bag record -s mcap`` (Jazzy) produces::
+``<bag>/metadata.yaml`` (version 9, storage ``mcap``) and ``<bag>/<bag>_0.mcap``: profile
+``ros2``, ``ros2msg`` schemas, ``cdr`` channels with ``offered_qos_profiles`` and
+``topic_type_hash`` metadata, zstd chunks. The compression is MCAP's own: ``metadata.yaml``'s
+``compression_format`` / ``compression_mode`` stay empty (set, rosbag2 would decompress the file).
 
-    <bag>/metadata.yaml        rosbag2_bagfile_information, version 9, storage ``mcap``
-    <bag>/<bag>_0.mcap         profile ``ros2``; ``ros2msg`` schemas; ``cdr`` channels whose
-                               metadata carry ``offered_qos_profiles`` and ``topic_type_hash``;
-                               zstd chunks (mcap's default)
-
-Durability (why the ``mcap`` library and not ``rosbags.rosbag2.Writer``)
------------------------------------------------------------------------
-rosbags' writer holds messages in an in-memory chunk it writes only past 1 MiB or on
-``close()``, with no public flush (killed after 5,250 messages it left a 0-byte file).
-``mcap.writer.Writer.flush()`` (mcap >= 1.6) closes the chunk in progress and writes it with
-its message indexes; :meth:`BagWriter.flush` adds ``os.fsync``. After a kill the file is a valid
-data section without summary and footer: every chunk written by the last flush is whole, which
-:mod:`ripf_nav.io.bag.scan` reads and ``ripf-nav bag reindex`` repairs. ``metadata.yaml`` is
-written, atomically, by :meth:`BagWriter.close` only.
-
-Chunk compression is the MCAP file's own (``compression_format`` and ``compression_mode`` in
-``metadata.yaml`` stay empty: set, they make rosbag2 decompress the whole file itself).
-
-rosbags supplies message definitions and RIHS01 type hashes (its Jazzy type store or installed
-``.msg`` files) and the version-9 QoS layout (``dump_qos_v9``), so a bag written here reads back
-through ``rosbags.rosbag2.Reader`` and ``mcap_ros2`` alike.
+Durability is why this is ``mcap.writer.Writer`` and not ``rosbags.rosbag2.Writer``: rosbags
+writes its in-memory chunk only past 1 MiB or on ``close()`` and has no flush (killed after
+5,250 messages it left a 0-byte file). :meth:`BagWriter.flush` is mcap's ``flush()`` (the chunk
+in progress, with its indexes) and ``os.fsync``; after a kill the file is a data section of whole
+chunks without summary and footer, which :mod:`ripf_nav.io.bag.scan` reads and ``ripf-nav bag
+reindex`` repairs. ``metadata.yaml`` is written, atomically, by :meth:`BagWriter.close` only.
+rosbags supplies message definitions, RIHS01 hashes and the version-9 QoS layout.
 """
 
 from __future__ import annotations
@@ -49,7 +38,7 @@ class BagExistsError(FileExistsError):
 def bag_metadata(topics: Iterable[dict], files: Iterable[dict], ros_distro: str,
                  custom_data: dict | None = None) -> dict:
     """
-    Return the ``metadata.yaml`` document (rosbag2 version 9, storage ``mcap``) of a bag.
+    Return the ``metadata.yaml`` document (rosbag2 version 9, storage ``mcap``, key order kept).
 
     Parameters
     ----------
@@ -58,15 +47,8 @@ def bag_metadata(topics: Iterable[dict], files: Iterable[dict], ros_distro: str,
         (``offered_qos``: version-9 dicts), as :func:`ripf_nav.io.bag.info.bag_info` has them.
     files : iterable of dict
         ``{path, start_ns, end_ns, messages}`` per MCAP file; times None without messages.
-    ros_distro : str
-        E.g. ``jazzy``.
-    custom_data : dict, optional
-        rosbag2's ``custom_data``.
-
-    Returns
-    -------
-    dict
-        ``{'rosbag2_bagfile_information': {...}}``, in rosbag2's key order.
+    ros_distro, custom_data
+        Written as given.
 
     """
     def span(first, last):
@@ -183,23 +165,9 @@ class MessageDefinitions:
 
     def lookup(self, msgtype: str) -> tuple[str, str]:
         """
-        Definition text and RIHS01 hash of ``msgtype``.
+        Return ``(definition, 'RIHS01_...')`` of ``msgtype`` (``pkg/msg/Name``).
 
-        Parameters
-        ----------
-        msgtype : str
-            ``pkg/msg/Name``.
-
-        Returns
-        -------
-        tuple of str
-            ``(definition, 'RIHS01_...')``.
-
-        Raises
-        ------
-        KeyError
-            No installed file and no built-in definition for ``msgtype``.
-
+        Raises KeyError when neither an installed file nor the type store defines it.
         """
         if msgtype not in self._cache:
             if self._load_local(msgtype):
@@ -272,15 +240,7 @@ class BagWriter:
 
     # lifecycle -------------------------------------------------------------------------------
     def open(self) -> 'BagWriter':  # noqa: A003 (rosbags' Writer.open; public API)
-        """
-        Create the directory and start the MCAP file.
-
-        Returns
-        -------
-        BagWriter
-            ``self``.
-
-        """
+        """Create the directory and start the MCAP file; return ``self``."""
         try:
             self.path.mkdir(parents=True, exist_ok=False)
         except FileExistsError:
@@ -320,20 +280,7 @@ class BagWriter:
 
     # writing ---------------------------------------------------------------------------------
     def add_topic(self, topic: TopicDefinition) -> int:
-        """
-        Register a topic (schema and channel); returns the id to pass to :meth:`write`.
-
-        Parameters
-        ----------
-        topic : TopicDefinition
-            Name, type, definition, hash and offered QoS profiles.
-
-        Returns
-        -------
-        int
-            Topic id.
-
-        """
+        """Register a topic (schema and channel); return the id to pass to :meth:`write`."""
         self._require_open()
         if any(t.definition.name == topic.name for t in self._topics):
             raise ValueError(f'topic {topic.name!r} is in the bag already')
@@ -354,19 +301,10 @@ class BagWriter:
     def write(self, topic_id: int, data: bytes, log_time: int,
               publish_time: int | None = None) -> None:
         """
-        Append one serialised (CDR) message.
+        Append one serialised (CDR) message to topic ``topic_id`` (from :meth:`add_topic`).
 
-        Parameters
-        ----------
-        topic_id : int
-            From :meth:`add_topic`.
-        data : bytes
-            The CDR bytes as received.
-        log_time : int
-            Receipt time [ns] on the recorder's clock.
-        publish_time : int, optional
-            Send time [ns] as the publisher stamped it; ``log_time`` if unknown.
-
+        ``log_time``: receipt time [ns] on the recorder's clock; ``publish_time``: send time
+        [ns] as the publisher stamped it (``log_time`` if unknown).
         """
         self._require_open()
         state = self._topics[topic_id]
@@ -381,15 +319,9 @@ class BagWriter:
 
     def flush(self) -> bool:
         """
-        Write the chunk in progress and fsync the file.
+        Write the chunk in progress and fsync the file: what is written survives a kill.
 
-        After this returns, everything written so far survives the process being killed.
-
-        Returns
-        -------
-        bool
-            False when nothing had been written since the last flush (no I/O done).
-
+        Returns False, without I/O, when nothing was written since the last flush.
         """
         self._require_open()
         if not self._dirty:
@@ -399,11 +331,6 @@ class BagWriter:
         return True
 
     # bookkeeping -----------------------------------------------------------------------------
-    @property
-    def message_count(self) -> int:
-        """Messages written so far, all topics."""
-        return sum(t.count for t in self._topics)
-
     def counts(self) -> dict[str, int]:
         """Messages written so far, by topic name."""
         return {t.definition.name: t.count for t in self._topics}
@@ -415,7 +342,7 @@ class BagWriter:
                    'offered_qos': dump_qos_v9(list(t.definition.offered_qos)),
                    'count': t.count} for t in self._topics]
         files = [{'path': self.mcap_path.name, 'start_ns': self._start_ns,
-                  'end_ns': self._end_ns, 'messages': self.message_count}]
+                  'end_ns': self._end_ns, 'messages': sum(t.count for t in self._topics)}]
         return bag_metadata(topics, files, self.ros_distro)
 
     def _require_open(self) -> None:
