@@ -13,7 +13,7 @@ import statistics
 import subprocess
 import sys
 
-from helpers import run_cli
+from helpers import REPO, run_cli
 import numpy as np
 import pytest
 from ripf_nav.core.simulation import bench_runs, monte_carlo, trial_stats
@@ -25,9 +25,28 @@ import yaml
 
 RESULT_FIELDS = {'method', 'success', 'collision', 'timeout', 'path_length_mean_m',
                  'path_length_std_m', 'paper'}
-PAPER_FIELDS = {'success', 'path_length_mean_m', 'path_length_std_m'}
 #: Shorter runs than Table 2's (step 0.3 m, 700 cycles) that still see every outcome kind.
 QUICK = {'step': 0.3, 'max_cycles': 700}
+
+# The paper's tables as /work/shared/paper/paper.txt (the article's text) has them, quoted
+# verbatim: the extraction runs each row's cells together, so every quote is followed by its
+# cells as read, and a test checks that the cells joined give the quote back.
+#: Table 2, paper.txt lines 263-265 (header line 262: Method, Number of Successes, Number of
+#: Collisions and Timeouts, Average and Standard Deviation of Path Lengths for Successful Cases
+#: (Meters)); line 192: 100 comparative simulations.
+PAPER_TABLE2_TEXT = {'tapf': 'TAPF3070149.424.91', 'rt-apf': 'RT-APF4456158.965.92',
+                     'ri-apf': 'RI-APF919156.245.66'}
+PAPER_TABLE2_CELLS = {'tapf': ('TAPF', '30', '70', '149.42', '4.91'),
+                      'rt-apf': ('RT-APF', '44', '56', '158.96', '5.92'),
+                      'ri-apf': ('RI-APF', '91', '9', '156.24', '5.66')}
+#: Table 1, paper.txt lines 258-259 ("Parameter k att k rep d α max" / "Value0.310,00020 π 12"):
+#: k_att, k_rep, d*, alpha_max = π / 12; line 190: λ1 = 100, λ2 = 1, λ3 = 5.
+PAPER_TABLE1_TEXT = 'Value0.310,00020 π 12'
+PAPER_TABLE1_CELLS = ('Value', '0.3', '10,000', '20', ' π 12')
+#: Table 3, paper.txt lines 268-269 ("Parameter k att k rep d α max λ 1 λ 2 λ 3" /
+#: "Value31001 π 12 315"): k_att, k_rep, d*, alpha_max = π / 12, λ1, λ2, λ3.
+PAPER_TABLE3_TEXT = 'Value31001 π 12 315'
+PAPER_TABLE3_CELLS = ('Value', '3', '100', '1', ' π 12 ', '3', '1', '5')
 
 
 @pytest.fixture(scope='module')
@@ -49,10 +68,58 @@ def test_bench_json_shape_and_paper_numbers(bench_json):
         assert RESULT_FIELDS <= set(row)
         if row['method'] in ('i-apf', 'ri-apf-plus'):
             assert row['paper'] is None          # Table 2 has no I-APF or RI-APF+ row
-        else:
-            assert set(row['paper']) == PAPER_FIELDS
-            assert row['paper'] == trial_stats.PAPER_TABLE2[row['method']]
+        else:                                    # the paper's numbers, not the constant
+            _, successes, _, mean, std = PAPER_TABLE2_CELLS[row['method']]
+            assert row['paper'] == {'success': int(successes), 'path_length_mean_m': float(mean),
+                                    'path_length_std_m': float(std)}
     assert 'tapf' in stderr and 'paper' in stderr  # the human table went to stderr
+
+
+def test_table_2_is_the_papers():
+    """trial_stats' Table 2 (what bench and reproduce print beside their runs) = the text's."""
+    for method, text in PAPER_TABLE2_TEXT.items():
+        cells = PAPER_TABLE2_CELLS[method]
+        assert ''.join(cells) == text
+        _, successes, failures, mean, std = cells
+        assert int(successes) + int(failures) == 100 == trial_stats.PAPER_TRIALS
+        assert trial_stats.PAPER_TABLE2[method] == {
+            'success': int(successes), 'path_length_mean_m': float(mean),
+            'path_length_std_m': float(std)}
+    assert set(trial_stats.PAPER_TABLE2) == set(PAPER_TABLE2_TEXT)
+    assert trial_stats.PAPER_SCENARIO == 'random_dense'
+
+
+def test_tables_1_and_3_are_the_shipped_parameters():
+    """
+    Table 3 = config/planner.yaml, the schema's defaults and fixed_local_minima's parameters.
+
+    Table 1 (with Sec. 4.1's lambda and 3000 cycles, paper.txt lines 190 and 193) =
+    random_dense's.
+    """
+    assert ''.join(PAPER_TABLE3_CELLS) == PAPER_TABLE3_TEXT
+    assert ''.join(PAPER_TABLE1_CELLS) == PAPER_TABLE1_TEXT
+    _, k_att, k_rep, d_safe, _, *lam = PAPER_TABLE3_CELLS
+    table3 = {'k_att': float(k_att), 'k_rep': float(k_rep), 'd_safe': float(d_safe),
+              'alpha_max': math.pi / 12, 'sigma_lambda': tuple(map(float, lam))}
+    _, k_att, k_rep, d_safe, _ = PAPER_TABLE1_CELLS
+    table1 = {'k_att': float(k_att), 'k_rep': float(k_rep.replace(',', '')),
+              'd_safe': float(d_safe), 'alpha_max': math.pi / 12,
+              'sigma_lambda': (100.0, 1.0, 5.0)}
+    listed = yaml.safe_load((REPO / 'config' / 'planner.yaml').read_text())
+    listed = listed['ripf_planner']['ros__parameters']
+    from ripf_nav.core.params import PlannerParams
+    defaults = PlannerParams()
+    fixed = effective_params(load_scenario('fixed_local_minima'), None, {})[0]
+    dense, dense_sim = effective_params(load_scenario('random_dense'), None, {})
+    for name, value in table3.items():
+        for where, got in (('planner.yaml', listed[name]), ('defaults', getattr(defaults, name)),
+                           ('fixed_local_minima', getattr(fixed, name))):
+            got = tuple(got) if name == 'sigma_lambda' else got
+            assert got == pytest.approx(value, rel=1e-15), (where, name, got)
+    for name, value in table1.items():
+        got = getattr(dense, name)
+        assert got == pytest.approx(value, rel=1e-15), ('random_dense', name, got)
+    assert (fixed.sigma, dense.sigma, dense_sim.max_cycles) == ('fixed_map', 'random_map', 3000)
 
 
 def test_counts_add_up_and_statistics_are_over_successes(bench_json):
