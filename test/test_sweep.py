@@ -283,8 +283,18 @@ def test_dask_backend_without_dask_says_how_to_install(tmp_path, reference):
 # --------------------------------------------------------------------------- dask backends
 
 
+def require_distributed():
+    """Return ``distributed``: a test dependency (requirements.txt), so missing it fails."""
+    try:
+        import distributed
+    except ImportError as error:
+        pytest.fail(f'dask[distributed] is a test dependency (requirements.txt; the extra '
+                    f"'ripf_nav[dask]'), and it does not import: {error}", pytrace=False)
+    return distributed
+
+
 def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference):
-    pytest.importorskip('distributed')
+    require_distributed()
     summary = run_sweep(load_sweep_spec(str(reference['spec'])), tmp_path / 'out',
                         backend='dask', workers=2)
     assert summary['rows'] == reference['rows']
@@ -294,7 +304,7 @@ def test_dask_local_cluster_gives_the_same_rows(tmp_path, reference):
 @pytest.fixture(scope='module')
 def external_cluster(tmp_path_factory):
     """Start a ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1, no dashboard."""
-    pytest.importorskip('distributed')
+    distributed = require_distributed()
     folder = tmp_path_factory.mktemp('dask')
     scheduler_file = folder / 'scheduler.json'
     # no dashboard; the health/metrics HTTP server binds 127.0.0.1 too (else 0.0.0.0)
@@ -314,7 +324,6 @@ def external_cluster(tmp_path_factory):
                 [str(BIN / 'dask'), 'worker', address, *common, '--nthreads', '1',
                  '--name', name], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                 start_new_session=True))
-        import distributed
         with distributed.Client(address, timeout='30s') as client:
             client.wait_for_workers(2, timeout=DEADLINE_S)
         assert address.startswith('tcp://127.0.0.1:')
