@@ -353,7 +353,15 @@ def test_external_scheduler_gives_the_same_rows(tmp_path, reference, external_cl
 
 
 def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, long_reference, external_cluster):
-    import distributed
+    """
+    The scheduler's own records show the retry, not only a complete table.
+
+    Its event log removes the killed worker, unexpectedly, with sweep tasks in processing;
+    ``Client.story`` (the scheduler's transition log and every live worker's) shows each of them
+    sent back by that removal, then run again from ``executing`` to ``memory`` on a live worker
+    and finished by the scheduler.
+    """
+    distributed = require_distributed()
     process = subprocess.Popen([str(BIN / 'ripf-nav'), 'sweep', str(long_reference['spec']),
                                 '--backend', 'dask', '--address', external_cluster,
                                 '--workers', '3', '--out', str(tmp_path / 'out')],
@@ -372,13 +380,32 @@ def test_a_worker_killed_mid_task_costs_a_retry(tmp_path, long_reference, extern
             worker = sorted(busy)[0]
             pid = client.run(os.getpid, workers=[worker])[worker]
             os.kill(pid, signal.SIGKILL)
-        _, stderr = process.communicate(timeout=DEADLINE_S * 2)
+            _, stderr = process.communicate(timeout=DEADLINE_S * 2)
+            removals = [event for _, event in client.get_events('all')
+                        if event.get('action') == 'remove-worker'
+                        and event.get('worker') == worker]
+            lost = {key for event in removals
+                    for key in (*event['processing-tasks'], *event['lost-computed-tasks'])}
+            story = client.story(*lost) if lost else []
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
     assert process.returncode == 0, stderr
     assert '--workers 3 ignored with --address' in stderr
+    assert len(removals) == 1 and removals[0]['expected'] is False, removals
+    assert lost and all(str(key).startswith('ripf-sweep-') for key in lost), removals
+    removal = removals[0]['stimulus_id']
+    for key in lost:
+        # ('scheduler', key, start, finish, recommendations, stimulus_id, timestamp)
+        transitions = [(e[2], e[3], e[5]) for e in story if e[0] == 'scheduler' and e[1] == key]
+        sent_back = [i for i, (_, _, stimulus) in enumerate(transitions) if stimulus == removal]
+        assert sent_back, (key, removal, transitions)
+        later = [(start, finish) for start, finish, _ in transitions[sent_back[-1] + 1:]]
+        assert ('processing', 'memory') in later, (key, transitions)
+        ran_on = {e[0] for e in story if e[0] not in ('scheduler', worker) and len(e) > 3
+                  and e[1] == key and (e[2], e[3]) == ('executing', 'memory')}
+        assert len(ran_on) == 1, (key, worker, ran_on)
     assert _journal_rows(tmp_path / 'out' / JOURNAL) >= len(long_reference['rows'])
     assert (tmp_path / 'out' / RESULTS).read_text() == long_reference['csv']
 
