@@ -14,11 +14,12 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from helpers import REPO, run_cli
+from helpers import messages_on_disk, REPO, run_cli
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.serialization import deserialize_message
 from ripf_nav.core.params import PlannerParams, scan_params
 from ripf_nav.core.perception.scan_circles import ScanParams
 from ripf_nav.core.schema import field_map, ParameterError
@@ -287,7 +288,8 @@ class Loop:
 
     def tick(self):
         """Publish a pose of the robot standing at the origin and spin one pose period."""
-        self.pose_pub.publish(conversions.pose_to_msg(0.0, 0.0, 0.0, self.peer.now(), 'world'))
+        self.last_pose = conversions.pose_to_msg(0.0, 0.0, 0.0, self.peer.now(), 'world')
+        self.pose_pub.publish(self.last_pose)
         self.peer.spin_for(1.0 / POSE_RATE)
 
     def ticks_until(self, condition, timeout, scan=None):
@@ -305,7 +307,8 @@ class Loop:
     def publish_scan(self, centres, radii, frame='base_scan'):
         """Publish the turn that ended now (stamp = its first beam, 0.2 s ago); return stamp."""
         stamp = self.peer.now() - 1.0 / LidarParams().rate
-        self.scan_pub.publish(conversions.scan_to_msg(make_scan(stamp, centres, radii), frame))
+        self.last_scan = conversions.scan_to_msg(make_scan(stamp, centres, radii), frame)
+        self.scan_pub.publish(self.last_scan)
         self.scans_sent.append((self.peer.now(), stamp))
         return stamp
 
@@ -413,41 +416,65 @@ def test_a_recorded_run_with_scans_replays_exactly(tmp_path):
     Record planner inputs and commands with scans, then replay the bag offline.
 
     The robot stands still, so a scan's circles do not depend on which poses bracket its
-    beams; the goal and the first scan, which turns the commands, are each sent between two
-    poses 0.1 s apart, so the planner and the recorder receive them between the same poses.
+    beams.  The goal and the first scan, which turns the commands, must reach the planner and
+    the recorder between the same two poses (the replay moves no goal across a pose, and a scan
+    only within 25 ms of one), so each goes out once both have the pose before it (the planner:
+    a command answering it, or its diagnostics' pose age; the recorder: the pose in the bag on
+    disk, flushed every 0.1 s), and the next pose once both have it (the planner: NAVIGATING, or
+    a scan age in its diagnostics).  A 0.15 s SIGSTOP of either process at the goal and the scan
+    made the former 50 ms sleeps fail (a pose unanswered, or 91 of 93 commands matched); waiting
+    for the planner's 1 Hz diagnostics holds the poses up to 1 s, so ``pose_timeout`` and
+    ``scan_timeout`` are 3 s: no watchdog zero in the run, and the first scan still steers.
     """
     bag = tmp_path / 'scan_run'
+    mcap = bag / 'scan_run_0.mcap'
     topics = '[pose, goal_pose, scan, cmd_vel, diagnostics, ripf_planner/parameters]'
     planner = start_node('planner_node', '-p', 'enable_stamped_cmd_vel:=true',
-                         '-p', 'use_scan:=true')
-    recorder = start_node('recorder_node', '-p', f'output:={bag}', '-p', f'topics:={topics}')
+                         '-p', 'use_scan:=true', '-p', 'pose_timeout:=3.0',
+                         '-p', 'scan_timeout:=3.0')
+    recorder = start_node('recorder_node', '-p', f'output:={bag}', '-p', f'topics:={topics}',
+                          '-p', 'flush_period:=0.1')
     peer = Peer('scan_record_peer')
+
+    def on_disk(topic, msg):
+        """Whether the recorder's bag on disk holds ``msg`` on ``topic`` (its header)."""
+        return any(name == topic and deserialize_message(data, type(msg)).header == msg.header
+                   for name, _, data in messages_on_disk(mcap))
+
+    def planner_has_pose(sent):
+        """Whether a command or diagnostics show the planner received a pose sent at ``sent``."""
+        return (any(stamp_of(c) >= sent for c in loop.commands)
+                or any(t - float(v['pose_age_s']) >= sent for t, _, v in loop.diagnostics))
+
+    def both_have_last_pose():
+        sent = conversions.time_to_seconds(loop.last_pose.header.stamp)
+        return planner_has_pose(sent) and on_disk('/pose', loop.last_pose)
+
     try:
         loop = Loop(peer)
-        node = peer.node
         loop.connected(planner)
-
-        def recording():
+        assert peer.wait_matched(subscribers={'/pose': 2, '/scan': 2, '/goal_pose': 2,
+                                              '/cmd_vel': 2, '/ripf_planner/parameters': 1,
+                                              '/diagnostics': 1}, timeout=30.0), \
+            stop_node(recorder)[1]
+        for _ in range(15):              # poses right up to the goal
             loop.tick()
-            return (node.count_subscribers('/pose') >= 2 and node.count_subscribers('/scan') >= 2
-                    and node.count_subscribers('/goal_pose') >= 2
-                    and node.count_subscribers('/cmd_vel') >= 2
-                    and node.count_subscribers('/ripf_planner/parameters') >= 1
-                    and node.count_subscribers('/diagnostics') >= 1)
-        assert peer.spin_until(recording, 30.0), stop_node(recorder)[1]
-        for _ in range(15):              # poses right up to the goal: no watchdog zero
-            loop.tick()
-        peer.spin_for(0.05)              # the goal too between two poses 0.1 s apart
-        loop.goal_pub.publish(conversions.pose_to_msg(*GOAL, 0.0, peer.now(), 'world'))
-        peer.spin_for(0.05)
+        assert peer.spin_until(both_have_last_pose, 10.0)
+        goal = conversions.pose_to_msg(*GOAL, 0.0, peer.now(), 'world')
+        loop.goal_pub.publish(goal)
+        assert peer.spin_until(lambda: any(state == 'NAVIGATING' for _, state, _ in
+                                           loop.diagnostics)
+                               and on_disk('/goal_pose', goal), 10.0), loop.diagnostics[-1:]
         assert loop.ticks_until(lambda: len(loop.commands) >= 20, 10.0)
-        peer.spin_for(0.05)
+        assert peer.spin_until(both_have_last_pose, 10.0)
         loop.publish_scan([OBSTACLE[0]], [OBSTACLE[1]])
-        peer.spin_for(0.05)
+        assert peer.spin_until(lambda: any(math.isfinite(float(v['scan_age_s']))
+                                           for _, _, v in loop.diagnostics)
+                               and on_disk('/scan', loop.last_scan), 10.0), loop.diagnostics[-1:]
         sent = len(loop.scans_sent)
         assert loop.ticks_until(lambda: len(loop.scans_sent) >= sent + 8, 10.0,
                                 scan=([OBSTACLE[0]], [OBSTACLE[1]]))
-        peer.spin_for(0.3)
+        assert peer.spin_until(both_have_last_pose, 10.0)   # every command in loop.commands
     finally:
         peer.close()
         planner_code, planner_output = stop_node(planner)
