@@ -174,8 +174,8 @@ def main(argv=None) -> int:
                 rows.append(row)
                 sys.stderr.write(
                     f"{bag.name:26s} {layout:23s} {row['chunks']:3d} chunks "
-                    f"({row['touching']:2d} touch the next) {row['messages']:5d} msgs; replay " + ' '.join(f'{k} {v * 1e3:5.0f}' for k, v in
-                                               row['replay_s'].items())
+                    f"({row['touching']:2d} touch the next) {row['messages']:5d} msgs; replay "
+                    + ' '.join(f'{k} {v * 1e3:5.0f}' for k, v in row['replay_s'].items())
                     + ' ms; first message ' + ' '.join(
                         f'{k} {v * 1e3:5.1f}' for k, v in row['play_first_message_s'].items())
                     + ' ms\n')
