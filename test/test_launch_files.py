@@ -5,8 +5,10 @@ Each file is compiled and parsed with ``ast``: its ``DeclareLaunchArgument`` nam
 defaults, the ``LaunchConfiguration`` names it reads, and its ``Node(...)`` actions with
 ``executable=`` and ``parameters=``.  The oracles are independent of the launch files: the
 console scripts ``setup.py`` installs, the parameters each node really declares (the node is
-built in a private rclpy context and asked), INTERFACES.md's argument lists, and README.md's
-launch section, which must explain every argument.
+built in a private rclpy context and asked), and README.md's launch section, whose table for
+each launch file (``| argument | default | meaning |``, after the paragraph naming
+``ros2 launch ripf_nav NAME``) is parsed into argument names and defaults and must equal what
+the file declares.
 """
 
 import ast
@@ -23,13 +25,8 @@ from ripf_nav.io.scenarios import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH = REPO / 'launch'
-COMMON = {'use_sim_time', 'namespace', 'log_level'}
-#: INTERFACES.md, "Launch files".
-ARGUMENTS = {
-    'sim_demo.launch.py': {'scenario', 'method', 'record', 'bag', 'use_scan'} | COMMON,
-    'planner.launch.py': {'pose_topic', 'stamped', 'params_file', 'scenario', 'use_scan'}
-    | COMMON,
-}
+#: The launch files to check: every one shipped (each must have a README table)
+LAUNCH_FILES = sorted(path.name for path in LAUNCH.glob('*.launch.py'))
 #: Which core schema validates a node's parameters (beyond their names).
 SCHEMAS = {'planner_node': PlannerParams, 'sim_robot_node': SimParams}
 ALLOWED_CALLS = {'LaunchDescription', 'DeclareLaunchArgument', 'LaunchConfiguration',
@@ -120,14 +117,14 @@ def declared(tmp_path_factory):
     return out
 
 
-@pytest.fixture(scope='module', params=sorted(ARGUMENTS))
+@pytest.fixture(scope='module', params=LAUNCH_FILES)
 def launch_file(request):
     return request.param, LaunchFile(LAUNCH / request.param)
 
 
-def test_arguments_are_interfaces_and_described(launch_file):
-    name, parsed = launch_file
-    assert set(parsed.arguments) == ARGUMENTS[name]
+def test_arguments_are_read_and_described(launch_file):
+    _, parsed = launch_file
+    assert parsed.arguments
     assert parsed.configurations <= set(parsed.arguments), 'reads an undeclared argument'
     for argument, info in parsed.arguments.items():
         assert info['description'].strip(), argument
@@ -212,13 +209,86 @@ def readme_launch_section():
     return ''
 
 
-def test_readme_launch_section_explains_every_argument_and_default(launch_file):
-    name, parsed = launch_file
+def table_cells(line):
+    """Split a markdown table row ``| a | b | c |`` into its stripped cells."""
+    assert line.startswith('|') and line.endswith('|'), line
+    return [cell.strip() for cell in line[1:-1].split('|')]
+
+
+def readme_launch_tables(section):
+    """
+    Return ``{launch file: {argument: default}}`` from the section's argument tables.
+
+    A table is a run of ``|`` lines headed ``argument | default | meaning``; it belongs to the
+    one launch file that the text since the previous table names as ``ros2 launch ripf_nav
+    NAME.launch.py``.  An argument cell is one backticked name; a default cell is a backticked
+    value or ``empty`` (the empty string).
+    """
+    tables = {}
+    before = []
+    lines = section.splitlines()
+    index = 0
+    while index < len(lines):
+        if not lines[index].startswith('|'):
+            before.append(lines[index])
+            index += 1
+            continue
+        rows = []
+        while index < len(lines) and lines[index].startswith('|'):
+            rows.append(table_cells(lines[index].rstrip()))
+            index += 1
+        named = set(re.findall(r'ros2 launch ripf_nav (\S+\.launch\.py)', '\n'.join(before)))
+        before = []
+        assert rows[0] == ['argument', 'default', 'meaning'], rows[0]
+        assert all(set(cell) <= set('-: ') for cell in rows[1]), rows[1]
+        assert len(named) == 1, f'the text before the table {rows[0]} names {named}'
+        (name,) = named
+        assert name not in tables, f'two README tables for {name}'
+        table = {}
+        for row in rows[2:]:
+            assert len(row) == 3 and row[2], row
+            argument = re.fullmatch(r'`([A-Za-z_][A-Za-z0-9_]*)`', row[0])
+            assert argument, f'{name}: an argument cell is one `name`: {row[0]!r}'
+            default = re.fullmatch(r'`([^`]*)`|empty', row[1])
+            assert default, f'{name}: a default cell is `value` or empty: {row[1]!r}'
+            assert argument.group(1) not in table, f'{name}: {row[0]} listed twice'
+            table[argument.group(1)] = default.group(1) or ''
+        tables[name] = table
+    return tables
+
+
+def default_text(default):
+    """
+    Return a declared default as README writes it.
+
+    A literal is itself; ``PathJoinSubstitution([FindPackageShare(P), 'a', 'b'])`` is
+    ``share/P/a/b`` (the package's share directory, as colcon installs it).
+    """
+    if not isinstance(default, ast.AST):
+        return default
+    if isinstance(default, ast.Call) and call_name(default) == 'FindPackageShare':
+        return 'share/' + ast.literal_eval(default.args[0])
+    if isinstance(default, ast.Call) and call_name(default) == 'PathJoinSubstitution':
+        (parts,) = default.args
+        return '/'.join(default_text(part if not isinstance(part, ast.Constant)
+                                     else part.value) for part in parts.elts)
+    raise AssertionError(f'a default README cannot state: {ast.dump(default)}')
+
+
+def test_readme_has_one_table_per_launch_file():
     section = readme_launch_section()
     assert section, 'README.md has no section whose heading mentions launch'
-    assert name in section
-    missing = [a for a in sorted(parsed.arguments) if f'`{a}`' not in section]
-    assert not missing, f'README launch section lacks {missing} of {name}'
-    for argument, info in parsed.arguments.items():
-        if isinstance(info['default'], str) and info['default']:
-            assert info['default'] in section, (argument, info['default'])
+    assert LAUNCH_FILES, f'no *.launch.py in {LAUNCH}'
+    assert sorted(readme_launch_tables(section)) == LAUNCH_FILES
+
+
+def test_arguments_and_defaults_are_readmes_table(launch_file):
+    name, parsed = launch_file
+    table = readme_launch_tables(readme_launch_section())[name]
+    declared_defaults = {argument: default_text(info['default'])
+                         for argument, info in parsed.arguments.items()}
+    assert sorted(declared_defaults) == sorted(table), (
+        f'{name}: declared but not in README {sorted(set(declared_defaults) - set(table))}, '
+        f'in README but not declared {sorted(set(table) - set(declared_defaults))}')
+    for argument, default in declared_defaults.items():
+        assert default == table[argument], (name, argument, default, table[argument])
