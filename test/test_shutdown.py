@@ -12,7 +12,8 @@ read back with rosbags.
 
 The pauses between the signals of a pattern are the stimulus (the gap launch leaves between
 the terminal's SIGINT and its own), not synchronisation: readiness is the planners' commands
-seen and the recorder's subscriptions logged.
+seen and the recorder's messages on disk, and the exits are polled.  The whole of it must take
+under 5 s (launch's SIGTERM escalation), so the file runs in the ``alone`` pass.
 """
 
 import os
@@ -29,7 +30,9 @@ from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
 from ros_helpers import BIN, Peer
 from rosbags.highlevel import AnyReader
 
-pytestmark = pytest.mark.ros
+#: alone: the 5 s limit below is ros2 launch's SIGTERM escalation, a wall-clock limit on four
+#: processes stopping; beside another xdist worker's nodes it measures that worker's load.
+pytestmark = [pytest.mark.ros, pytest.mark.alone]
 
 #: (first signal to the group, then (signal, delay [s]) to each process).
 PATTERNS = {
@@ -133,13 +136,15 @@ def test_every_node_exits_cleanly_under_launch_style_signals(pattern, tmp_path):
             time.sleep(delay)       # the stimulus: launch's forwarded signal comes this late
             for process, _ in processes.values():
                 send(process, sig)
-        deadline = time.monotonic() + EXIT_TIMEOUT
         exit_times = {}
-        while time.monotonic() < deadline and len(exit_times) < len(processes):
-            peer.spin_for(0.02)     # keep receiving the planners' last words
+
+        def all_exited():
             exit_times.update({name: round(time.monotonic() - started, 2)
                                for name, (p, _) in processes.items()
                                if name not in exit_times and p.poll() is not None})
+            return len(exit_times) == len(processes)
+
+        peer.spin_until(all_exited, EXIT_TIMEOUT)   # spinning: the planners' last words arrive
         stopped = time.monotonic() - started
 
         def stopped_at_zero():
