@@ -515,8 +515,7 @@ def test_bag_of_a_killed_recorder_reads_reindexes_and_plays_back(tmp_path):
     try:
         pose_pub = peer.node.create_publisher(PoseStamped, 'pose', POSE_QOS)
         cmd_pub = peer.node.create_publisher(Twist, 'cmd_vel', COMMAND_QOS)
-        assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                               and cmd_pub.get_subscription_count() > 0, 20.0)
+        assert peer.wait_matched((pose_pub, cmd_pub))
         for k in range(60):                                   # 1.2 s at 50 Hz (the stimulus)
             pose = PoseStamped()
             pose.pose.position.x = float(k)

@@ -47,9 +47,8 @@ class Loop:
                     self.states.append(status.message)
 
     def wait_planner(self, timeout=30.0):
-        return self.peer.spin_until(
-            lambda: self.goal_pub.get_subscription_count() > 0 and self.poses
-            and self.peer.node.count_publishers('cmd_vel') > 0, timeout)
+        return self.peer.wait_matched((self.goal_pub,), publishers_on={'cmd_vel': 1},
+                                      timeout=timeout, also=lambda: bool(self.poses))
 
     def send_goal(self, x, y):
         self.goal_pub.publish(conversions.pose_to_msg(x, y, 0.0, self.peer.now(), 'world'))

@@ -112,13 +112,12 @@ def test_ten_robots_in_one_sim_process_reach_their_goals_recorded_by_one_recorde
     processes = {'planners': planners, 'sims': sims, 'recorder': recorder}
     codes = {}
     try:
-        def ready():
-            return all(goal_pubs[n].get_subscription_count() >= 1
-                       and node.count_publishers(f'/{n}/pose') >= 1
-                       and node.count_subscribers(f'/{n}/pose') >= 2      # planner, recorder
-                       and node.count_subscribers(f'/{n}/cmd_vel') >= 2   # sim, recorder
-                       for n in names)
-        assert peer.spin_until(ready, 90.0), [p.poll() for p in processes.values()]
+        subscribers = {}
+        for n in names:
+            subscribers.update({f'/{n}/pose': 2, f'/{n}/cmd_vel': 2})  # planner / sim, recorder
+        assert peer.wait_matched(list(goal_pubs.values()), subscribers=subscribers,
+                                 publishers_on={f'/{n}/pose': 1 for n in names},
+                                 timeout=90.0), [p.poll() for p in processes.values()]
         peer.spin_for(1.0)
         cpu0 = {k: cpu_seconds(p.pid) for k, p in processes.items()}
         nav_start = time.monotonic()

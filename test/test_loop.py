@@ -25,8 +25,8 @@ def test_sim_and_planner_reach_the_goal_on_fixed_local_minima():
             lambda m: states.extend(s.message for s in m.status
                                     if s.name == 'ripf_planner: navigation'), COMMAND_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
-        assert peer.spin_until(lambda: goal_pub.get_subscription_count() > 0 and poses
-                               and peer.node.count_subscribers('pose') >= 2, 30.0)
+        assert peer.wait_matched((goal_pub,), subscribers={'pose': 2}, timeout=30.0,
+                                 also=lambda: bool(poses))
         peer.spin_for(0.5)
         goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, 0.0, 'world'))
         reached = peer.spin_until(lambda: 'GOAL_REACHED' in states, 150.0)

@@ -29,10 +29,7 @@ def drive(peer, process, cmd_type=Twist, pose_topic='pose', poses=60, rate=50.0,
     peer.node.create_subscription(cmd_type, 'cmd_vel', commands.append, COMMAND_QOS)
     pose_pub = peer.node.create_publisher(PoseStamped, pose_topic, POSE_QOS)
     goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
-    matched = peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                              and goal_pub.get_subscription_count() > 0
-                              and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
-                              20.0)
+    matched = peer.wait_matched((pose_pub, goal_pub), publishers_on={'/cmd_vel': 1})
     assert matched, stop_node(process)[1]
     log = peer.watch_log('ripf_planner')
     deadline = time.monotonic() + 20.0          # a goal sent right after matching may be lost
@@ -111,11 +108,11 @@ def test_sigterm_exits_0():
     process = start_node('planner_node')
     peer = Peer()
     try:
-        peer.spin_until(lambda: len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0, 20)
+        up = peer.wait_matched(publishers_on={'/cmd_vel': 1})
     finally:
         peer.close()
     code, output = stop_node(process, signal.SIGTERM)
-    assert code == 0, output
+    assert up and code == 0, output
 
 
 @pytest.mark.parametrize('override,message', [('v_max:=0.5', 'v_max'),
@@ -206,9 +203,7 @@ def test_bad_pose_and_obstacle_bytes_are_rejected_with_a_reason_and_the_node_goe
     pose_pub = peer.node.create_publisher(PoseStamped, 'pose', POSE_QOS)
     goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
     obstacle_pub = peer.node.create_publisher(MarkerArray, 'obstacles', LATCHED_QOS)
-    assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                           and goal_pub.get_subscription_count() > 0
-                           and obstacle_pub.get_subscription_count() > 0, 20.0)
+    assert peer.wait_matched((pose_pub, goal_pub, obstacle_pub))
     peer.spin_for(0.3)
     goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, peer.now(), 'world'))
     peer.spin_for(0.3)

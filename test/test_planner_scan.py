@@ -278,11 +278,9 @@ class Loop:
                                          status.message, values))
 
     def connected(self, process, scan=True):
-        ok = self.peer.spin_until(
-            lambda: self.pose_pub.get_subscription_count() > 0
-            and self.goal_pub.get_subscription_count() > 0
-            and (not scan or self.scan_pub.get_subscription_count() > 0)
-            and len(self.peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0, 20.0)
+        ok = self.peer.wait_matched((self.pose_pub, self.goal_pub)
+                                    + ((self.scan_pub,) if scan else ()),
+                                    publishers_on={'/cmd_vel': 1})
         assert ok, stop_node(process)[1]
         self.peer.spin_for(0.3)
 

@@ -97,10 +97,8 @@ def test_node_takes_poses_again_after_the_source_clock_jumps_back_900_s():
         peer.node.create_subscription(TwistStamped, 'cmd_vel', commands.append, COMMAND_QOS)
         pose_pub = peer.node.create_publisher(PoseStamped, 'pose', POSE_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
-        assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                               and goal_pub.get_subscription_count() > 0
-                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
-                               20.0), stop_node(process)[1]
+        assert peer.wait_matched((pose_pub, goal_pub), publishers_on={'/cmd_vel': 1}), \
+            stop_node(process)[1]
         peer.spin_for(0.3)
         goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, peer.now(), 'world'))
         peer.spin_for(0.2)
@@ -234,9 +232,8 @@ def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
             (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m.twist.linear.x)),
             COMMAND_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
-        assert peer.spin_until(lambda: goal_pub.get_subscription_count() > 0
-                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
-                               20.0), stop_node(planner)[1]
+        assert peer.wait_matched((goal_pub,), publishers_on={'/cmd_vel': 1}), \
+            stop_node(planner)[1]
         peer.spin_for(0.3)
         goal_pub.publish(conversions.pose_to_msg(5.0, 2.0, 0.0, 0.0, 'world'))
         peer.spin_for(0.3)

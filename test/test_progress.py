@@ -168,10 +168,8 @@ def test_node_held_still_goes_stuck_within_the_timeout_and_stop_publishes_zero()
                                       for s in m.status), COMMAND_QOS)
         pose_pub = peer.node.create_publisher(PoseStamped, 'pose', POSE_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
-        assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                               and goal_pub.get_subscription_count() > 0
-                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0,
-                               20.0), stop_node(process)[1]
+        assert peer.wait_matched((pose_pub, goal_pub), publishers_on={'/cmd_vel': 1}), \
+            stop_node(process)[1]
         peer.spin_for(0.3)
         goal_pub.publish(conversions.pose_to_msg(3.0, 0.0, 0.0, peer.now(), 'world'))
         peer.spin_for(0.2)

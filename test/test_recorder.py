@@ -84,11 +84,8 @@ class LoopPublisher:
 
     def wait_for_recorder(self, process, timeout=15.0):
         """Until the recorder's subscriptions have matched all three publishers."""
-        matched = self.peer.spin_until(
-            lambda: process.poll() is not None or all(
-                p.get_subscription_count() > 0
-                for p in (self.pose_pub, self.cmd_pub, self.obstacle_pub)),
-            timeout)
+        matched = self.peer.wait_matched((self.pose_pub, self.cmd_pub, self.obstacle_pub),
+                                         timeout=timeout)
         assert process.poll() is None, 'recorder exited early'
         assert matched, 'recorder did not subscribe to pose, cmd_vel and obstacles'
 
@@ -280,7 +277,7 @@ def test_log_time_is_simulated_time_with_use_sim_time(tmp_path, loop):
     process = start_recorder(bag, '-p', 'use_sim_time:=true', log_path=tmp_path / 'rec.log')
     try:
         loop.wait_for_recorder(process)
-        assert loop.peer.spin_until(lambda: clock_pub.get_subscription_count() >= 2, 10.0)
+        assert loop.peer.wait_matched({clock_pub: 2}, timeout=10.0)
         for k in range(50):                       # /clock for 0.5 s before the first pose
             tick(k)
             time.sleep(0.01)
@@ -314,7 +311,7 @@ def test_latched_message_before_the_first_clock_is_logged_at_the_first_sim_time(
     process = start_recorder(bag, '-p', 'use_sim_time:=true', log_path=tmp_path / 'rec.log')
     try:
         loop.wait_for_recorder(process)
-        assert loop.peer.spin_until(lambda: clock_pub.get_subscription_count() >= 2, 10.0)
+        assert loop.peer.wait_matched({clock_pub: 2}, timeout=10.0)
         for k in range(1, 40):
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = 500, k * 10_000_000
@@ -340,11 +337,10 @@ def test_a_weaker_late_publisher_is_recorded_too(tmp_path, loop):
     reliable = loop.peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
     process = start_recorder(bag, '-p', 'topics:=[goal_pose]', log_path=tmp_path / 'rec.log')
     try:
-        assert loop.peer.spin_until(lambda: reliable.get_subscription_count() > 0, 15.0)
+        assert loop.peer.wait_matched((reliable,), timeout=15.0)
         best_effort = loop.peer.node.create_publisher(PoseStamped, 'goal_pose', POSE_QOS)
-        assert loop.peer.spin_until(                    # a reliable reader never matches it
-            lambda: best_effort.get_subscription_count() > 0
-            and reliable.get_subscription_count() > 0, 15.0)
+        # a reliable reader never matches it
+        assert loop.peer.wait_matched((best_effort, reliable), timeout=15.0)
         for k in range(10):
             for publisher, y in ((reliable, 1.0), (best_effort, 2.0)):
                 goal = PoseStamped()

@@ -29,7 +29,7 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
     peer.node.create_subscription(Clock, '/clock', clock.append, CLOCK_QOS)
     cmd = peer.node.create_publisher(Twist, 'cmd_vel', COMMAND_QOS)
     try:
-        assert peer.spin_until(lambda: poses and obstacles and cmd.get_subscription_count(), 20)
+        assert peer.wait_matched((cmd,), also=lambda: bool(poses and obstacles))
         twist = Twist()
         twist.linear.x = 0.1
         for _ in range(100):   # 1 s of commands at ~100 Hz

@@ -163,10 +163,8 @@ def test_node_slew_limit_is_continuous_by_the_command_stamps():
         pose_pub = peer.node.create_publisher(PoseStamped, 'pose', POSE_QOS)
         goal_pub = peer.node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
         client = peer.node.create_client(SetParameters, '/ripf_planner/set_parameters')
-        assert peer.spin_until(lambda: pose_pub.get_subscription_count() > 0
-                               and goal_pub.get_subscription_count() > 0
-                               and len(peer.node.get_publishers_info_by_topic('/cmd_vel')) > 0
-                               and client.service_is_ready(), 20.0), stop_node(process)[1]
+        assert peer.wait_matched((pose_pub, goal_pub), publishers_on={'/cmd_vel': 1},
+                                 also=client.service_is_ready), stop_node(process)[1]
         peer.spin_for(0.3)
         state = {'x': 0.0, 'y': 2.0, 'yaw': 0.0}
 
