@@ -120,7 +120,9 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
     centres, radii = known.centres, known.radii
     cycle_centres = guard_centres = centres
     guard_radii = radii
-    if params.moving_obstacles == 'predict' and known.keys and len(radii):
+    # no track has moved (all velocities zero): velocities_at would give zeros, nothing moves
+    if (params.moving_obstacles == 'predict' and known.keys and len(radii)
+            and known.tracks.velocities.any()):
         velocity = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
         if np.any(velocity):
             ahead = np.clip(now - known.stamps, 0.0, params.prediction_horizon)
@@ -168,7 +170,8 @@ def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float
     known obstacles; with ``static`` or zero velocities both are ``centres``.
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
-    if params.moving_obstacles != 'predict' or not len(centres):
+    if (params.moving_obstacles != 'predict' or not len(centres)
+            or not tracks.velocities.any()):       # no track has moved: zero velocities
         return centres, centres
     velocity = velocities_at(tracks, now, SCAN_TRACKS, keys)
     if not np.any(velocity):
