@@ -1,5 +1,6 @@
 """A test-side ROS peer in its own rclpy Context, and node processes started as a user would."""
 
+import math
 import os
 from pathlib import Path
 import signal
@@ -94,15 +95,18 @@ def cylinder_markers(circles, frame_id='world', namespace='', stamp=None, first_
     Return a MarkerArray of CYLINDER markers, one per ``(x, y, radius)`` of ``circles``.
 
     ``stamp`` [s] goes in every header (None: zero); the scale is the diameter in x and y; a
-    non-finite radius goes in as it is (to test the rejection).
+    non-finite radius goes in as it is (to test the rejection).  Ids count from ``first_id``.
     """
+    if stamp is not None:
+        sec = math.floor(stamp)
+        nanosec = round((stamp - sec) * 1e9)
+        sec, nanosec = sec + nanosec // 10**9, nanosec % 10**9      # 0.9999999999 s: (1, 0)
     array = MarkerArray()
     for k, (x, y, radius) in enumerate(circles):
         marker = Marker(type=Marker.CYLINDER, action=Marker.ADD, id=first_id + k, ns=namespace)
         marker.header.frame_id = frame_id
         if stamp is not None:
-            marker.header.stamp.sec = int(stamp // 1)
-            marker.header.stamp.nanosec = int(round((stamp % 1) * 1e9)) % 1_000_000_000
+            marker.header.stamp.sec, marker.header.stamp.nanosec = sec, nanosec
         marker.pose.position.x, marker.pose.position.y = float(x), float(y)
         marker.pose.orientation.w = 1.0
         marker.scale.x = marker.scale.y = 2.0 * float(radius)

@@ -29,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import COMMAND_QOS, POSE_QOS
-from ros_helpers import Peer
+from ros_helpers import cylinder_markers, Peer
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -40,7 +40,7 @@ from rosbags.interfaces import (
 )
 from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -70,16 +70,7 @@ TOPICS = {   # name: (type, message class, offered QoS)
 
 
 def obstacles_message():
-    markers = MarkerArray()
-    for k, (x, y, r) in enumerate([(1.0, 2.0, 0.3), (-1.5, 0.5, 0.25)]):
-        marker = Marker()
-        marker.header.frame_id = 'world'
-        marker.id = k
-        marker.type = Marker.CYLINDER
-        marker.pose.position.x, marker.pose.position.y = x, y
-        marker.scale.x = marker.scale.y = 2 * r
-        markers.markers.append(marker)
-    return markers
+    return cylinder_markers([(1.0, 2.0, 0.3), (-1.5, 0.5, 0.25)])
 
 
 def write_bag(path, killed_copy=None, compression='zstd', same_bytes_as=()):

@@ -30,7 +30,7 @@ from ripf_nav.report.run_animation import animate_recorded_run
 from ripf_nav.report.run_plot import (FIGURE_DPI, FIGURE_SIZE, plot_planned_runs,
                                       plot_recorded_run, SAME_PLACE, time_marks, TRACK_ALPHA,
                                       TRACK_COLOURS, WALL_COLOUR)
-from visualization_msgs.msg import Marker, MarkerArray
+from ros_helpers import cylinder_markers
 import yaml
 
 T0 = 100.0                 # first stamp of the run [s] (simulated time)
@@ -47,27 +47,18 @@ def stamp_of(seconds):
     return sec, int(round((seconds - sec) * 1e9))
 
 
-def cylinder(ns, index, x, y, radius, seconds):
-    marker = Marker(ns=ns, id=index, type=Marker.CYLINDER, action=Marker.ADD)
-    marker.header.frame_id = 'world'
-    marker.header.stamp.sec, marker.header.stamp.nanosec = stamp_of(seconds)
-    marker.pose.position.x, marker.pose.position.y = x, y
-    marker.pose.orientation.w = 1.0
-    marker.scale.x = marker.scale.y = 2.0 * radius
-    return marker
-
-
 def person_at(t):
     return PERSON_START[0], PERSON_START[1] - PERSON_SPEED * t
 
 
 def obstacles_at(t, walking=True):
-    array = MarkerArray()
-    if walking:
-        array.markers.append(cylinder('obstacles', 0, *person_at(t), PERSON_RADIUS, T0 + t))
-    array.markers.append(cylinder('obstacles', 1, *CART, CART_RADIUS, T0 + t))
-    array.markers.extend(cylinder('wall_0', k, x, y, 0.5, T0 + t)
-                         for k, (x, y) in enumerate(WALL_CIRCLES))
+    """Return the list at ``t``: the person (id 0, while ``walking``), the cart (id 1), a wall."""
+    person = [(*person_at(t), PERSON_RADIUS)] if walking else []
+    array = cylinder_markers(person, namespace='obstacles', stamp=T0 + t)
+    array.markers.extend(cylinder_markers([(*CART, CART_RADIUS)], namespace='obstacles',
+                                          stamp=T0 + t, first_id=1).markers)
+    array.markers.extend(cylinder_markers([(x, y, 0.5) for x, y in WALL_CIRCLES],
+                                          namespace='wall_0', stamp=T0 + t).markers)
     return array
 
 

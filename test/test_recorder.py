@@ -22,10 +22,10 @@ from mcap_ros2.decoder import DecoderFactory
 import pytest
 from ripf_nav.io.bag import BagWriter, MessageDefinitions, TopicDefinition
 from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
-from ros_helpers import Peer
+from ros_helpers import cylinder_markers, Peer
 from rosbags.typesys import get_typestore, Stores
 from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 import yaml
 
 POSE_RATE = 100.0      # [Hz]
@@ -71,16 +71,7 @@ class LoopPublisher:
         self.cmds_sent = []
 
     def publish_obstacles(self):
-        markers = MarkerArray()
-        for k, (x, y, r) in enumerate([(1.0, 2.0, 0.3), (-1.5, 0.5, 0.25)]):
-            marker = Marker()
-            marker.header.frame_id = 'world'
-            marker.id = k
-            marker.type = Marker.CYLINDER
-            marker.pose.position.x, marker.pose.position.y = x, y
-            marker.scale.x = marker.scale.y = 2 * r
-            markers.markers.append(marker)
-        self.obstacle_pub.publish(markers)
+        self.obstacle_pub.publish(cylinder_markers([(1.0, 2.0, 0.3), (-1.5, 0.5, 0.25)]))
 
     def wait_for_recorder(self, process, timeout=15.0):
         """Until the recorder's subscriptions have matched all three publishers."""

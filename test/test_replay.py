@@ -125,8 +125,9 @@ class ForeignTraffic:
         from geometry_msgs.msg import PoseStamped
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
-        from visualization_msgs.msg import Marker, MarkerArray
+        from visualization_msgs.msg import MarkerArray
         from ripf_nav.ros.qos import CLOCK_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
+        from ros_helpers import cylinder_markers
         self.context = rclpy.Context()
         rclpy.init(context=self.context, args=[])
         self.node = rclpy.create_node('foreign_robot', context=self.context)
@@ -147,10 +148,7 @@ class ForeignTraffic:
             goal.header.frame_id, goal.header.stamp = 'world', stamp
             goal.pose.position.x, goal.pose.position.y = -4.0, 4.0
             goal_pub.publish(goal)
-            marker = Marker()
-            marker.header.frame_id, marker.type = 'world', Marker.CYLINDER
-            marker.pose.position.x, marker.scale.x, marker.scale.y = 2.0, 1.0, 1.0
-            obstacle_pub.publish(MarkerArray(markers=[marker]))
+            obstacle_pub.publish(cylinder_markers([(2.0, 0.0, 0.5)]))
             clock = Clock()
             clock.clock.sec = 10**6 + self.ticks
             clock_pub.publish(clock)
