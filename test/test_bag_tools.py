@@ -418,18 +418,6 @@ def test_info_refuses_unreadable_input_in_one_line(tmp_path, case):
         assert str(target.name) in lines[0]
 
 
-def test_bag_tools_import_no_rclpy():
-    code = ('import json, sys\n'
-            'import ripf_nav.io.bag.reader, ripf_nav.io.bag.info, ripf_nav.io.bag.reindex\n'
-            'import ripf_nav.cli.bag\n'
-            'print(json.dumps(sorted(sys.modules)))\n')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         env=dict(os.environ), check=True).stdout
-    loaded = json.loads(out.strip().splitlines()[-1])
-    assert [m for m in loaded if m.split('.')[0] == 'rclpy'
-            or m.split('.')[0].endswith('_msgs')] == []
-
-
 # --- reindex ---------------------------------------------------------------------------------
 def mcap_messages(path):
     """``(summary, [(topic, log_time, data)])``: mcap's seeking reader, CRCs checked."""

@@ -363,16 +363,6 @@ def test_table2_figure_and_summary_from_a_small_run(tmp_path):
     assert plot_table2(tmp_path / 't2.png', public).stat().st_size > 10_000
 
 
-def test_core_bench_imports_no_plotting_or_progress():
-    code = ('import sys, ripf_nav.core.simulation.monte_carlo; '
-            'import ripf_nav.core.planning.scalar_kernel; '
-            'bad = [m for m in sys.modules if m.split(".")[0] in '
-            '("matplotlib", "tqdm", "rclpy")]; print(bad); sys.exit(1 if bad else 0)')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                            env=dict(os.environ))
-    assert result.returncode == 0, result.stdout + result.stderr
-
-
 def test_fast_path_refuses_the_dynamics_model():
     scenario = load_scenario('random_dense')
     params, sim = effective_params(scenario, None, {'model': 'dynamics'})

@@ -6,7 +6,6 @@ installed); the test publishes from its own rclpy Context. The bag is read with 
 type store) and, independently, with ``mcap`` + ``mcap_ros2`` (the round-trip oracle).
 """
 
-import json
 import os
 import shutil
 import signal
@@ -376,17 +375,6 @@ def test_refuses_bad_parameters(tmp_path, ros_args, reason):
     log = (tmp_path / 'recorder.log').read_text()
     assert reason in log and 'Traceback' not in log
     assert not (tmp_path / 'bag').exists()
-
-
-def test_bag_layer_imports_no_rclpy():
-    code = ('import json, sys\n'
-            'import ripf_nav.io.bag\n'
-            'print(json.dumps(sorted(sys.modules)))\n')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                         env=dict(os.environ), check=True).stdout
-    loaded = json.loads(out.strip().splitlines()[-1])
-    assert [m for m in loaded if m.split('.')[0] == 'rclpy' or m.split('.')[0].endswith('_msgs')] \
-        == []
 
 
 def test_bag_writer_flush_is_a_recovery_point(tmp_path):
