@@ -1,5 +1,6 @@
 """Shared test helpers: run the installed console script the way a user would; read bags."""
 
+import math
 import os
 from pathlib import Path
 import subprocess
@@ -84,6 +85,12 @@ def read_with_mcap(path, decode=False):
             messages = [(c.topic, m, None) for _, c, m in reader.iter_messages(
                 log_time_order=False)]
     return summary, messages
+
+
+def same(a, b):
+    """Equal, NaN equal to NaN."""
+    return all((x == y) or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
+               for x, y in zip(a, b, strict=True))
 
 
 def by_topic(messages):

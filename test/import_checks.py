@@ -1,7 +1,9 @@
-"""Shared test helper: which modules a fresh interpreter loads for some imports."""
+"""Shared test helpers: which modules a fresh interpreter loads; what a source file imports."""
 
+import ast
 import json
 import os
+from pathlib import Path
 import subprocess
 import sys
 
@@ -40,3 +42,58 @@ def forbidden_in(loaded, forbidden):
         top = name.split('.')[0]
         return any(top.endswith(p[1:]) if p.startswith('*') else top == p for p in forbidden)
     return [name for name in loaded if bad(name)]
+
+
+def module_name(path, root):
+    """Return the dotted module name of the file ``path`` under the import root ``root``."""
+    parts = list(Path(path).relative_to(root).with_suffix('').parts)
+    if parts[-1] == '__init__':
+        parts.pop()
+    return '.'.join(parts)
+
+
+def module_paths(package, root):
+    """Return ``{dotted name: path}`` of every module under the folder ``package``."""
+    return {module_name(path, root): path for path in Path(package).rglob('*.py')}
+
+
+def imported_names(path):
+    """
+    Return the absolute names the file ``path`` imports, at any depth (lazy imports too).
+
+    ``import a.b`` gives ``a.b``; ``from a import b`` gives ``a`` and ``a.b`` (``b`` may be a
+    module or a name in ``a``); relative imports are left out.
+    """
+    names = []
+    for node in ast.walk(ast.parse(Path(path).read_text())):
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names += [node.module] + [f'{node.module}.{alias.name}' for alias in node.names]
+    return names
+
+
+def find_cycle(graph):
+    """Return one cycle of ``{node: set of nodes}`` as a list, or None."""
+    state, stack = {}, []
+
+    def visit(node):
+        state[node] = 'open'
+        stack.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 'open':
+                return stack[stack.index(target):] + [target]
+            if target not in state:
+                found = visit(target)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 'done'
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None

@@ -12,8 +12,7 @@ needed.
 import hashlib
 import lzma
 
-from helpers import REPO
-from mcap.reader import make_reader
+from helpers import read_with_mcap, REPO
 import pytest
 from rosbags.highlevel import AnyReader
 
@@ -41,11 +40,10 @@ def test_every_reference_bag_has_a_digest_and_every_digest_a_bag():
 @pytest.mark.parametrize('bag', BAGS, ids=lambda p: p.name)
 def test_mcap_with_crc_checks_reads_the_digests_messages(bag):
     (mcap,) = bag.glob('*.mcap')
-    with open(mcap, 'rb') as stream:
-        reader = make_reader(stream, validate_crcs=True)
-        read = [(channel.topic, message.log_time, hashlib.sha256(message.data).hexdigest())
-                for _, channel, message in reader.iter_messages(log_time_order=False)]
-        statistics = reader.get_summary().statistics
+    summary, messages = read_with_mcap(mcap)
+    read = [(topic, message.log_time, hashlib.sha256(message.data).hexdigest())
+            for topic, message, _ in messages]
+    statistics = summary.statistics
     expected = digest_rows(bag)
     assert len(expected) > 10_000
     assert statistics.message_count == len(read) == len(expected)

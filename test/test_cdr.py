@@ -6,10 +6,10 @@ serialisation; :class:`BagReader` (mcap's reader in file order, sorted once) aga
 log-time-ordered iteration.
 """
 
-import math
 from pathlib import Path
 import struct
 
+from helpers import same
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -23,12 +23,6 @@ REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAGS = sorted(p.parent for p in (REPO / 'bags').glob('*/metadata.yaml'))
 STORE = get_typestore(Stores.ROS2_JAZZY)
 POSE = 'geometry_msgs/msg/PoseStamped'
-
-
-def same(a, b):
-    """Equal, NaN equal to NaN."""
-    return all((x == y) or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
-               for x, y in zip(a, b, strict=True))
 
 
 def rosbags_pose(raw):

@@ -6,9 +6,7 @@ The bag is read back by rosbags and, independently, by mcap + mcap-ros2-support.
 
 import json
 
-from helpers import run_cli
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
+from helpers import by_topic, read_with_mcap, read_with_rosbags, run_cli
 import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
@@ -45,14 +43,9 @@ def test_demo_reaches_the_goal_and_reports(demo):
 
 def test_demo_bag_read_by_rosbags(demo):
     report, _ = demo
-    typestore = get_typestore(Stores.ROS2_JAZZY)
-    with Reader(report['bag']) as reader:
-        topics = {c.topic for c in reader.connections}
-        assert LOOP_TOPICS <= topics, LOOP_TOPICS - topics
-        messages = {}
-        for connection, log_time, raw in reader.messages():
-            messages.setdefault(connection.topic, []).append(
-                (log_time, typestore.deserialize_cdr(raw, connection.msgtype)))
+    connections, read = read_with_rosbags(report['bag'], get_typestore(Stores.ROS2_JAZZY))
+    assert LOOP_TOPICS <= set(connections), LOOP_TOPICS - set(connections)
+    messages = by_topic(read)
     poses, commands = messages['/pose'], messages['/cmd_vel']
     duration = (poses[-1][0] - poses[0][0]) * 1e-9
     assert len(poses) >= 0.9 * MOCAP_RATE * duration
@@ -75,17 +68,14 @@ def test_demo_bag_read_by_rosbags(demo):
 def test_demo_bag_read_by_mcap_independently(demo):
     report, _ = demo
     (mcap_file,) = list(__import__('pathlib').Path(report['bag']).glob('*.mcap'))
+    summary, read = read_with_mcap(mcap_file, decode=True)
+    assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
+    assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
     counts = {}
-    with open(mcap_file, 'rb') as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        assert {s.encoding for s in summary.schemas.values()} == {'ros2msg'}
-        assert {c.message_encoding for c in summary.channels.values()} == {'cdr'}
-        first_pose = None
-        for _, channel, message, decoded in reader.iter_decoded_messages():
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            if channel.topic == '/pose' and first_pose is None:
-                first_pose = decoded
+    for topic, _, _ in read:
+        counts[topic] = counts.get(topic, 0) + 1
+    first_pose = min((m.log_time, k, decoded) for k, (topic, m, decoded) in enumerate(read)
+                     if topic == '/pose')[2]
     assert LOOP_TOPICS <= set(counts)
     assert first_pose.header.frame_id == 'world'
     assert abs(first_pose.pose.position.x) < 0.05 and abs(first_pose.pose.position.y - 2.0) < 0.05

@@ -8,9 +8,9 @@ the file, lazy ones inside functions included.  The matrix has no cycle, so neit
 code that obeys it.
 """
 
-import ast
 from pathlib import Path
 
+from import_checks import find_cycle, imported_names, module_paths
 import pytest
 
 CORE = Path(__file__).resolve().parents[1] / 'ripf_nav' / 'core'
@@ -42,30 +42,17 @@ def room_of(module):
 
 def core_modules():
     """Return ``{dotted name: path}`` of every module under ripf_nav/core."""
-    out = {}
-    for path in CORE.rglob('*.py'):
-        parts = list(path.relative_to(CORE.parents[1]).with_suffix('').parts)
-        if parts[-1] == '__init__':
-            parts.pop()
-        out['.'.join(parts)] = path
-    return out
+    return module_paths(CORE, CORE.parents[1])
 
 
 def core_imports(path):
     """Return the ``ripf_nav.core.X`` rooms ``path`` imports, at any depth of the file."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            names = [node.module] + [f'{node.module}.{alias.name}' for alias in node.names]
-        else:
-            continue
-        for name in names:
-            if name.startswith('ripf_nav.core.'):
-                found.add(room_of(name))
-            elif name.startswith('ripf_nav.') and not name.startswith('ripf_nav.core'):
-                found.add(name)   # anything outside core: never allowed
+    for name in imported_names(path):
+        if name.startswith('ripf_nav.core.'):
+            found.add(room_of(name))
+        elif name.startswith('ripf_nav.') and not name.startswith('ripf_nav.core'):
+            found.add(name)   # anything outside core: never allowed
     return found
 
 
@@ -79,32 +66,6 @@ def edges():
         for target in core_imports(path) - {room}:
             out.setdefault((room, target), []).append(module)
     return out
-
-
-def find_cycle(graph):
-    """Return one cycle of ``{node: set of nodes}`` as a list, or None."""
-    state, stack = {}, []
-
-    def visit(node):
-        state[node] = 'open'
-        stack.append(node)
-        for target in sorted(graph.get(node, ())):
-            if state.get(target) == 'open':
-                return stack[stack.index(target):] + [target]
-            if target not in state:
-                found = visit(target)
-                if found:
-                    return found
-        stack.pop()
-        state[node] = 'done'
-        return None
-
-    for node in sorted(graph):
-        if node not in state:
-            found = visit(node)
-            if found:
-                return found
-    return None
 
 
 def test_every_core_module_is_in_a_known_room():

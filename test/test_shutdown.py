@@ -23,7 +23,7 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist
-from mcap.reader import NonSeekingReader
+from helpers import messages_on_disk
 import pytest
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
@@ -73,16 +73,7 @@ def start_group(tmp_path):
 
 def topics_on_disk(bag):
     """Topics with at least one message in the recorder's MCAP file as flushed so far."""
-    topics = set()
-    for path in bag.glob('*.mcap'):
-        with open(path, 'rb') as stream:
-            try:
-                for _, channel, _ in NonSeekingReader(stream).iter_messages(
-                        log_time_order=False):
-                    topics.add(channel.topic)
-            except Exception:   # noqa: BLE001 -- no footer yet, or a chunk being written
-                pass
-    return topics
+    return {topic for topic, _, _ in messages_on_disk(bag / 'bag_0.mcap')}
 
 
 def send(process, sig):

@@ -6,9 +6,9 @@ rclpy's ``serialize_message`` of real ``visualization_msgs`` messages, read back
 message objects (:func:`ripf_nav.io.messages.tracked_obstacles_from_msg`).
 """
 
-import math
 import struct
 
+from helpers import same
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -20,12 +20,6 @@ MARKER = 'visualization_msgs/msg/MarkerArray'
 T = STORE.types
 TEXT = st.text(max_size=6)
 FLOATS = st.floats(allow_nan=True, allow_infinity=True, width=64)
-
-
-def same(a, b):
-    """Equal, NaN equal to NaN."""
-    return all((x == y) or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
-               for x, y in zip(a, b, strict=True))
 
 
 def marker(v):
