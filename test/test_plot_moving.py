@@ -289,13 +289,18 @@ def test_planned_ward_run_draws_its_walls_people_tracks_time_marks_and_both_path
         assert sorted(labelled) == list(marks)
         for t, point in zip(marks, at_marks):
             assert np.hypot(*(np.asarray(labelled[t]) - point)) <= SAME_PLACE
-    # closed forms of two straight walks: the nurse up x = 3.2 at 0.5 m/s from 6 s (at 5.0 m
-    # by 14 s, back down after); the carer along y = 2.5 at -0.3 m/s from x = 6.8 from 2 s
+    # closed forms of two straight walks from rest at a = 2 m/s^2 (past the ramp, v^2 / (2 a)
+    # behind a walk at v): the nurse up x = 3.2 at 0.5 m/s from 6 s (at rest on 5.0 m at
+    # 6 + 4 / 0.5 + 0.5 / 2 = 14.25 s, back down after); the carer along y = 2.5 at -0.3 m/s
+    # from x = 6.8 from 2 s
     nurse, carer = (drawn.tracks[f'obstacles/{i}'].mark_points for i in (1, 3))
-    np.testing.assert_allclose(nurse[:3], [(3.2, 1.0), (3.2, 1.0), (3.2, 3.0)], atol=1e-9)
-    np.testing.assert_allclose(nurse[4], (3.2, 5.0 - 0.5 * (20.0 - 14.0)), atol=1e-9)
-    np.testing.assert_allclose(carer, [(6.8 - 0.3 * max(t - 2.0, 0.0), 2.5) for t in marks],
+    lag_nurse, lag_carer = 0.5 ** 2 / 4.0, 0.3 ** 2 / 4.0
+    np.testing.assert_allclose(nurse[:3], [(3.2, 1.0), (3.2, 1.0), (3.2, 3.0 - lag_nurse)],
                                atol=1e-9)
+    np.testing.assert_allclose(nurse[4], (3.2, 5.0 - 0.5 * (20.0 - 14.25) + lag_nurse),
+                               atol=1e-9)
+    np.testing.assert_allclose(carer, [(6.8 - max(0.3 * (t - 2.0) - lag_carer, 0.0), 2.5)
+                                       for t in marks], atol=1e-9)
     # each path its own line in its method's colour; its dots unlabelled (two paths)
     for method, points in paths.items():
         line = [li for li in lines if li.get_label() == labels[method]]

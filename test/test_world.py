@@ -5,16 +5,19 @@ import math
 from helpers import REPO, run_cli
 import numpy as np
 import pytest
+from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
 from ripf_nav.core.simulation.scenarios import parse_scenario, ScenarioError
 from ripf_nav.core.simulation.world import (capsule_entry, moving_disc_entry, ObstacleMotion,
-                                            point_segment_distance, World, WorldBatch)
+                                            point_segment_distance, stack_worlds, World,
+                                            WorldBatch)
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 import yaml
 
 MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
 ROBOT_RADIUS = 0.105
+CORNER_DEVIATION = 0.05    # [m] a rounded corner passes this close to the route's corner
 
 # an L-shaped route: (0, 0) -> (3, 0) -> (3, 4), length 7, at 0.5 m/s from t = 2 s
 L_PATH = ((3.0, 0.0), (3.0, 4.0))
@@ -40,32 +43,64 @@ def test_velocity_obstacle_closed_form():
     assert world.moving and not World.build([[0, 0]], [1.0]).moving
 
 
-@pytest.mark.parametrize('after,expected', [
-    # times 0, 2 (start), 8 (corner: 3 m walked), 16 (end: 7 m), 20 (9 m), 30 (14 m), 31 (14.5)
-    ('stop', [(0, 0), (0, 0), (3, 0), (3, 4), (3, 4), (3, 4), (3, 4)]),
-    # loop route adds the leg back (3, 4) -> (0, 0) of 5 m: length 12; 14 m = 2 m into lap 2
-    ('loop', [(0, 0), (0, 0), (3, 0), (3, 4), (3 - 0.6 * 2, 4 - 0.8 * 2), (2, 0), (2.5, 0)]),
-    # reverse: 9 m walked = 2 m back from the end; 14 m = back at the start; then forwards
-    ('reverse', [(0, 0), (0, 0), (3, 0), (3, 4), (3, 2), (0, 0), (0.5, 0)]),
-])
-def test_path_obstacle_corners_and_after(after, expected):
+def l_period():
+    """
+    Return the L route's walk from rest to rest in closed form (module walkers' rule).
+
+    The 90-degree corner: the arc of radius r = 0.05 / (sqrt 2 - 1) (its deviation from the
+    corner is the cap, below v^2 / a), cut r from each leg, at v_c = sqrt(a r); route
+    L_s = 7 - 2 r + r pi / 2; time L_s / v + v / a (start and stop), plus (v - v_c)^2 / (a v)
+    (slowing to v_c and back), plus the arc's r pi / 2 (1 / v_c - 1 / v).
+    """
+    v, a = 0.5, 2.0
+    r = 0.05 / (math.sqrt(2.0) - 1.0)
+    v_c = math.sqrt(a * r)
+    arc = r * math.pi / 2.0
+    return (7.0 - 2.0 * r + arc) / v + v / a + (v - v_c) ** 2 / (a * v) + arc * (1 / v_c - 1 / v)
+
+
+@pytest.mark.parametrize('after', ['stop', 'loop', 'reverse'])
+def test_path_obstacle_rests_cruises_and_turns_round_on_time(after):
+    """
+    Wait at (0, 0) until t = 2, then start from rest (a = 2 m/s^2).
+
+    At t = 6 (4 s walked) on the first leg at v tau - v^2 / (2 a) = 1.9375 m; stop ends at
+    rest on (3, 4), reverse is there at rest at 2 + P and back on (0, 0) at 2 + 2 P, P in
+    closed form (:func:`l_period`).  Before: instant flips, at (3, 0) at t = 8 and (3, 4) at
+    t = 16 (its old expectations).
+    """
     world = l_world(after)
-    centres = world.centres_at([0.0, 2.0, 8.0, 16.0, 20.0, 30.0, 31.0])[:, 0]
-    np.testing.assert_allclose(centres, np.array(expected, float), atol=1e-12)
+    period = l_period()
+    centres = world.centres_at([0.0, 2.0, 6.0, 2.0 + period, 2.0 + 2.0 * period])[:, 0]
+    np.testing.assert_allclose(centres[:3], [(0, 0), (0, 0), (1.9375, 0)], atol=1e-12)
+    if after != 'loop':
+        np.testing.assert_allclose(centres[3], (3, 4), atol=1e-9)
+        assert np.linalg.norm(world.velocities_at([2.0 + period])[0, 0]) < 1e-9
+        np.testing.assert_allclose(centres[4], (3, 4) if after == 'stop' else (0, 0),
+                                   atol=1e-9)
+        assert world.walks.cycle[0, 1] == (0.0 if after == 'stop' else pytest.approx(period))
+        # 3.5 s of cruise before the last v / a = 0.25 s of braking (v^2 / (2 a) = 0.0625 m)
+        late = world.centres_at([2.0 + period - 0.25 - 3.5])[0, 0]
+        np.testing.assert_allclose(late, (3.0, 4.0 - 0.0625 - 1.75), atol=1e-9)
 
 
 @pytest.mark.parametrize('after', ['stop', 'loop', 'reverse'])
 def test_path_speed_equals_speed_and_matches_the_positions(after):
+    """Speed 0.5 m/s farther than 0.25 m from the route's points; velocity = d/dt position."""
     world = l_world(after)
-    times = np.linspace(2.01, 60.0, 997)   # avoids the corners
+    times = np.linspace(0.0, 60.0, 12001)
     velocity = world.velocities_at(times)[:, 0]
     speed = np.linalg.norm(velocity, axis=-1)
-    moving = ~((after == 'stop') & (times > 16.0))
-    np.testing.assert_allclose(speed[moving], 0.5, rtol=1e-12)
-    assert np.all(speed[~moving] == 0.0)
+    centres = world.centres_at(times)[:, 0]
+    points = np.array([(0.0, 0.0), (3.0, 0.0), (3.0, 4.0)])
+    away = np.linalg.norm(centres[:, None, :] - points, axis=-1).min(axis=1) > 0.25
+    cruising = away & ((after != 'stop') | (times < 2.0 + l_period()))
+    assert cruising.sum() > 1500
+    np.testing.assert_allclose(speed[cruising], 0.5, rtol=1e-12)
+    assert speed.max() <= 0.5 + 1e-12
     h = 1e-6
     numeric = (world.centres_at(times + h) - world.centres_at(times - h))[:, 0] / (2 * h)
-    np.testing.assert_allclose(velocity, numeric, atol=1e-6)
+    np.testing.assert_allclose(velocity, numeric, atol=2.0 * h)
     assert np.all(world.velocities_at([0.0, 1.9])[:, 0] == 0.0)
 
 
@@ -214,19 +249,31 @@ def robot_spots(scenario):
 
 @pytest.mark.parametrize('name', MOVING)
 def test_shipped_moving_scenario_never_walks_into_a_standing_robot(name):
-    """Each person's route, nominal and jittered, over the run's whole horizon (150 s)."""
+    """
+    Check the nominal world and every variation ``bench`` runs with seeds 0 and 1 (100 each).
+
+    Over the run's whole horizon (max_cycles dt = 150 s) sampled every 0.1 s, each person
+    stays clear of a robot standing at the start or the goal (or the ward's waiting spots) by
+    more than it can walk in half a sample, so it cannot touch one between samples either.
+    """
     scenario = load_scenario(name)
     assert name in shipped_scenarios() and scenario.dynamic and scenario.world.moving
     effective_params(scenario)
     _, sim = effective_params(scenario, overrides={'model': 'unicycle'})
-    times = np.arange(0.0, sim.max_cycles * sim.dt, 0.05)
-    rng = np.random.default_rng(0)
-    worlds = [scenario.world] + [scenario.world.jittered(rng) for _ in range(10)]
-    for spot in robot_spots(scenario):
-        positions = np.tile(spot, (times.size, 1))
-        for world in worlds:
-            clearance = world.min_clearance(positions, times, ROBOT_RADIUS)
-            assert clearance.min() > 0.0, (name, spot, float(clearance.min()))
+    step = 0.1
+    times = np.arange(0.0, sim.max_cycles * sim.dt + step, step)
+    worlds = [scenario.world] + [world for seed in (0, 1)
+                                 for world in world_variations(scenario, 100, seed)]
+    people = stack_worlds(worlds)
+    fastest = max(people.speed.max(), np.hypot(*people.velocity.T).max())
+    spots = robot_spots(scenario)
+    worst = np.inf
+    for chunk in np.array_split(times, 4):
+        centres = people.centres_at(chunk)
+        gap = (np.linalg.norm(centres[:, :, None, :] - spots, axis=-1)
+               - people.radii[:, None] - ROBOT_RADIUS)
+        worst = min(worst, float(gap.min()))
+    assert worst > 0.5 * step * fastest, (name, worst)
     assert np.any(scenario.world.jitter > 0.0)
 
 
@@ -236,7 +283,8 @@ def test_ward_people_keep_off_beds_and_walls():
 
     Who walks, and where, comes from the YAML file itself: the entries with a ``path`` (the
     nurse, the visitor, the carer) and the 23 wall segments; each person must sweep the box of
-    its route within the 150 s, so the clearance is checked along the whole route.
+    its route within the 150 s (within CORNER_DEVIATION: the visitor's corners are rounded), so
+    the clearance is checked along the whole route.
     """
     spec = yaml.safe_load((REPO / 'config' / 'scenarios' / 'ward.yaml').read_text())
     people = [i for i, entry in enumerate(spec['obstacles']) if 'path' in entry]
@@ -251,7 +299,8 @@ def test_ward_people_keep_off_beds_and_walls():
         route = np.array([[entry['x'], entry['y']]] + entry['path'], float)
         walked = centres[:, i]
         np.testing.assert_allclose([walked.min(0), walked.max(0)],
-                                   [route.min(0), route.max(0)], atol=0.03, err_msg=str(i))
+                                   [route.min(0), route.max(0)], atol=CORNER_DEVIATION,
+                                   err_msg=str(i))
         gap = point_segment_distance(walked, world.walls) - world.radii[i]
         assert gap.min() >= 0.0, (i, float(gap.min()))
 

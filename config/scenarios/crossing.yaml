@@ -1,7 +1,7 @@
 # A person (radius 0.25 m) crosses the robot's straight path at 0.7 m/s, timed to meet it:
 # the robot (0.22 m/s) reaches x = 2.5 after about 11.5 s, the person walks from y = 4.5 at
-# 8 s and is on the line y = 2 at about 11.6 s, then leaves the room.  A robot waiting anywhere
-# with x < 2.1 (its start included) or at the goal is never touched.
+# 8 s (from rest) and is on the line y = 2 at about 11.75 s, then leaves the room.  A robot
+# waiting anywhere with x < 2.1 (its start included) or at the goal is never touched.
 name: crossing
 description: a person crosses the path at 0.7 m/s, timed to meet the robot (issue 11)
 frame_id: world

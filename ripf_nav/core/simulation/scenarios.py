@@ -13,6 +13,7 @@ Format (INTERFACES.md)::
     #    jitter: {start_time: 0.5, speed: 0.1}}
     #   {x: 1, y: 0, radius: 0.25, path: [[1, 3], [2, 3]], speed: 0.8, after: reverse}
     walls: [[x1, y1, x2, y2], ...]            # optional segments
+    person_max_accel: 2.0                     # optional: path obstacles' bound [m/s^2]
     bounds: [xmin, xmax, ymin, ymax]          # optional
     limits: {v_max: 0.22, omega_max: 2.84}    # optional, offline models only
     random: {size: [120, 120], count: 30, radius: 2.0, region: [0, 120, 0, 120],
@@ -33,11 +34,12 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
+from ripf_nav.core.simulation.walkers import PERSON_MAX_ACCEL
 from ripf_nav.core.simulation.world import AFTER_MODES, ObstacleMotion, World
 
 
 TOP_LEVEL_FIELDS = ('name', 'frame_id', 'start', 'goal', 'obstacles', 'bounds', 'limits',
-                    'random', 'params', 'description', 'walls')
+                    'random', 'params', 'description', 'walls', 'person_max_accel')
 OBSTACLE_MOTION_FIELDS = ('velocity', 'path', 'speed', 'after', 'start_time', 'jitter')
 
 
@@ -84,11 +86,14 @@ class Scenario:
     #: one :class:`ObstacleMotion` or None (static) per fixed obstacle; () when all static
     motions: Tuple[Optional[ObstacleMotion], ...] = ()
     walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False)  #: (W, 4)
+    #: [m/s^2] bound on the path obstacles' (people's) acceleration in the world
+    person_max_accel: float = PERSON_MAX_ACCEL
 
     @property
     def world(self) -> World:
         """Return the fixed obstacles (static or moving) and the walls as a :class:`World`."""
-        return World.build(self.centres, self.radii, self.motions or None, self.walls)
+        return World.build(self.centres, self.radii, self.motions or None, self.walls,
+                           self.person_max_accel)
 
     @property
     def dynamic(self) -> bool:
@@ -297,12 +302,14 @@ def parse_scenario(data: Any, source: str = '<scenario>') -> Scenario:
     params = data.get('params') or {}
     if not isinstance(params, Mapping):
         raise ScenarioError(f'{source}: params = {params!r}: expected a mapping')
+    accel = _number(f'{source}: person_max_accel',
+                    data.get('person_max_accel', PERSON_MAX_ACCEL), positive=True)
     return Scenario(name=name, frame_id=frame_id, start=start_pose, goal=goal_xy,
                     centres=np.array(centres, float).reshape(-1, 2),
                     radii=np.array(radii, float).reshape(-1), bounds=bounds, limits=limits,
                     random=random_spec, params=dict(params), source=source,
                     motions=tuple(motions) if any(m is not None for m in motions) else (),
-                    walls=walls)
+                    walls=walls, person_max_accel=accel)
 
 
 def _parse_motion(where: str, obstacle: Mapping[str, Any], centre: Tuple[float, float]

@@ -10,9 +10,11 @@ and then, by ``after``:
 * ``loop``: walks back to ``x, y`` and repeats the route;
 * ``reverse``: walks the route backwards to ``x, y``, then forwards again, and so on.
 
-With tau = max(t - start_time, 0) the distance walked is d = speed tau and the arc length s
-along the route of length L is min(d, L) (stop), d mod L (loop) or the triangle wave
-L - |(d mod 2L) - L| (reverse); the position is the route point at arc length s.
+A path obstacle is a person: it starts from rest, rounds the route's corners and comes to rest
+before it stops or turns round, every acceleration within ``person_max_accel`` (2.0 m/s^2 by
+default; :mod:`ripf_nav.core.simulation.walkers` has the rule and its closed form), at
+``speed`` between them.  A ``velocity`` obstacle moves at its velocity from ``start_time`` on,
+as a closed-form test case (no acceleration bound).
 
 Walls are segments ``(W, 4)`` x1, y1, x2, y2 [m].  The planner sees them as chains of circles
 (:meth:`World.wall_circles`); collisions and clearances are judged here against the segments
@@ -35,6 +37,9 @@ import math
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
+
+from ripf_nav.core.simulation.walkers import (PERSON_MAX_ACCEL, stack_walks, walk_state,
+                                              walk_table, Walks, walks_of)
 
 #: ``after`` modes of a path obstacle, in the order of :attr:`World.after`'s codes.
 AFTER_MODES = ('stop', 'loop', 'reverse')
@@ -73,11 +78,16 @@ class World:
     start_time: np.ndarray   #: (N,) [s]
     jitter: np.ndarray       #: (N, 2) start-time amplitude [s], relative speed amplitude
     walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  #: (W, 4) [m]
+    accel: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: (N,) [m/s^2] (PATH)
+    #: the walkers (path obstacles with a route and a speed): indices (K,) and their tables
+    walkers: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    walks: Optional[Walks] = None
 
     @classmethod
     def build(cls, centres: np.ndarray, radii: np.ndarray,
               motions: Optional[Sequence[Optional[ObstacleMotion]]] = None,
-              walls: Optional[np.ndarray] = None) -> 'World':
+              walls: Optional[np.ndarray] = None,
+              person_max_accel: float = PERSON_MAX_ACCEL) -> 'World':
         """
         Make a world from initial centres, radii, per-obstacle motions and walls.
 
@@ -91,12 +101,16 @@ class World:
             One :class:`ObstacleMotion` or None (static) per obstacle; None: all static.
         walls
             ``(W, 4)`` segments x1, y1, x2, y2 [m].
+        person_max_accel
+            Bound on the path obstacles' acceleration [m/s^2] (> 0).
 
         Returns
         -------
         World
 
         """
+        if not (person_max_accel > 0.0 and math.isfinite(person_max_accel)):
+            raise ValueError(f'person_max_accel = {person_max_accel!r}: must be > 0 and finite')
         centres = np.asarray(centres, float).reshape(-1, 2)
         radii = np.asarray(radii, float).reshape(-1)
         count = len(radii)
@@ -136,11 +150,25 @@ class World:
         after = np.array([AFTER_MODES.index(m.after) if m is not None else 0 for m in motions],
                          dtype=np.int64).reshape(count)
         jitter = np.stack([column('jitter_start_time', 0.0), column('jitter_speed', 0.0)], -1)
-        return cls(centres=centres, radii=radii, kind=kind, velocity=velocity, route=route,
-                   arc=arc, speed=np.where(kind == PATH, column('speed', 0.0), 0.0),
-                   after=after, start_time=column('start_time', 0.0), jitter=jitter,
-                   walls=np.asarray(walls if walls is not None else np.zeros((0, 4)),
-                                    float).reshape(-1, 4))
+        world = cls(centres=centres, radii=radii, kind=kind, velocity=velocity, route=route,
+                    arc=arc, speed=np.where(kind == PATH, column('speed', 0.0), 0.0),
+                    after=after, start_time=column('start_time', 0.0), jitter=jitter,
+                    walls=np.asarray(walls if walls is not None else np.zeros((0, 4)),
+                                     float).reshape(-1, 4),
+                    accel=np.where(kind == PATH, float(person_max_accel), 0.0))
+        return world._walked()
+
+    def _walked(self) -> 'World':
+        """Return the world with each walker's tables built for its speed (module walkers)."""
+        walkers = np.flatnonzero((self.kind == PATH) & (self.speed > 0.0)
+                                 & (self.arc[:, -1] > 0.0))
+        tables = []
+        for i in walkers:
+            arc = self.arc[i]
+            real = np.concatenate([[True], arc[1:] > arc[:-1]])
+            tables.append(walk_table(self.route[i, real], float(self.speed[i]),
+                                     int(self.after[i]), float(self.accel[i])))
+        return replace(self, walkers=walkers, walks=walks_of(tables))
 
     # ------------------------------------------------------------------ motion
 
@@ -160,38 +188,13 @@ class World:
         t = np.asarray(times, float).reshape(-1)
         tau = np.maximum(t[:, None] - self.start_time, 0.0)          # (B, N)
         started = t[:, None] >= self.start_time
-        length = self.arc[:, -1]
-        safe = np.where(length > 0.0, length, 1.0)
-        walked = tau * self.speed
-        cycle = np.mod(walked, 2.0 * safe)
-        arc = np.select([self.after == 0, self.after == 1],
-                        [np.minimum(walked, length), np.mod(walked, safe)],
-                        np.where(cycle <= length, cycle, 2.0 * length - cycle))
-        sign = np.select([self.after == 0, self.after == 1],
-                         [(walked < length).astype(float), np.ones_like(walked)],
-                         np.where(cycle < length, 1.0, -1.0))
-        sign = np.where(started & (length > 0.0), sign, 0.0)
-        # route leg holding each arc length: the leg ahead in the direction of travel (at a
-        # corner a walker going backwards is on the earlier leg), then linear in the leg
-        ahead = np.sum(self.arc[None, :, 1:] <= arc[..., None], axis=-1)
-        behind = np.sum(self.arc[None, :, 1:] < arc[..., None], axis=-1)
-        leg = np.where(sign < 0.0, behind, ahead)
-        leg = np.minimum(leg, self.arc.shape[1] - 2)
-        rows = np.arange(self.count)[None, :]
-        a, b = self.route[rows, leg], self.route[rows, leg + 1]
-        leg_length = self.arc[rows, leg + 1] - self.arc[rows, leg]
-        safe_leg = np.where(leg_length > 0.0, leg_length, 1.0)
-        fraction = np.where(leg_length > 0.0, (arc - self.arc[rows, leg]) / safe_leg, 0.0)
-        path_position = a + fraction[..., None] * (b - a)
-        path_velocity = ((sign * self.speed / safe_leg)[..., None] * (b - a)
-                         * (leg_length > 0.0)[..., None])
-        linear_position = self.centres + tau[..., None] * self.velocity
-        linear_velocity = np.where(started[..., None], self.velocity, 0.0)
-        is_path = (self.kind == PATH)[:, None]
         is_linear = (self.kind == VELOCITY)[:, None]
-        position = np.where(is_path, path_position,
-                            np.where(is_linear, linear_position, self.centres))
-        velocity = np.where(is_path, path_velocity, np.where(is_linear, linear_velocity, 0.0))
+        position = np.where(is_linear, self.centres + tau[..., None] * self.velocity,
+                            self.centres)
+        velocity = np.where(is_linear & started[..., None], self.velocity, 0.0)
+        if self.walkers.size:
+            position[:, self.walkers], velocity[:, self.walkers] = walk_state(
+                tau[:, self.walkers], self.walks)
         return position, velocity
 
     def centres_at(self, times) -> np.ndarray:
@@ -249,9 +252,10 @@ class World:
         """
         u = rng.uniform(-1.0, 1.0, size=(self.count, 2))
         factor = 1.0 + u[:, 1] * self.jitter[:, 1]
-        return replace(self, start_time=np.maximum(self.start_time + u[:, 0] * self.jitter[:, 0],
-                                                   0.0),
-                       speed=self.speed * factor, velocity=self.velocity * factor[:, None])
+        varied = replace(self, start_time=np.maximum(self.start_time
+                                                     + u[:, 0] * self.jitter[:, 0], 0.0),
+                         speed=self.speed * factor, velocity=self.velocity * factor[:, None])
+        return varied._walked() if np.any(factor[self.kind == PATH] != 1.0) else varied
 
     # ------------------------------------------------------------------ clearance
 
@@ -430,7 +434,11 @@ def stack_worlds(worlds: Sequence[World]) -> World:
                  after=np.concatenate([w.after for w in worlds]),
                  start_time=np.concatenate([w.start_time for w in worlds]),
                  jitter=np.concatenate([w.jitter for w in worlds]),
-                 walls=worlds[0].walls)
+                 walls=worlds[0].walls,
+                 accel=np.concatenate([w.accel for w in worlds]),
+                 walkers=np.concatenate([w.walkers + first for w, first in zip(
+                     worlds, np.cumsum([0] + [w.count for w in worlds[:-1]]))]),
+                 walks=stack_walks([w.walks for w in worlds]))
 
 
 class WorldBatch:
