@@ -2,7 +2,8 @@
 Moving scenarios: ``moving_obstacles`` static vs predict, markers vs scan (issue 11).
 
 ``python -m benchmarks.moving_scenarios [--trials 200] [--scan-trials 30]
-[--dynamics-trials 0] [--seed 0] [--horizons 1,2,3] [--scenarios crossing,...] [--json]``
+[--dynamics-trials 0] [--seed 0] [--horizons 1,2,3] [--scenarios crossing,...] [--json]
+[--beside DIR]``
 
 Each scenario's ``trials`` seeded jittered variations (trial i is the i-th
 ``world.jittered(rng)`` of ``numpy.random.default_rng(seed)``, as ``ripf-nav bench``) run with
@@ -15,12 +16,20 @@ check (swept robot disc against the true moving discs and the wall segments), co
 the robot stood.  Per row: successes, collisions (moving / standing), timeouts, minimum clearance
 median and 5th percentile, time to goal median of the successes.  The defaults are chosen from this
 table: fewest collisions first, then most successes, then shortest time.
+
+``--beside DIR``: the same rows with the code and the scenario files of another checkout too
+(``git worktree add DIR REV``), scenario by scenario in turn in one run: DIR's rows come from
+its own ``benchmarks/moving_scenarios.py`` in a subprocess (``PYTHONPATH=DIR``), tagged
+``code: beside`` (this tree's ``this``); a scenario DIR does not ship runs here only.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+from pathlib import Path
+import subprocess
 import sys
 import time
 from typing import Any, Dict, List, Optional
@@ -103,9 +112,22 @@ def run_row(scenario_name: str, mode: str, horizon: Optional[float], obstacles: 
             'trials': trials, 'seed': seed, 'wall_time_s': round(wall, 3), **row}
 
 
+def beside_rows(directory: Path, name: str, args: argparse.Namespace) -> List[Dict[str, Any]]:
+    """Run one scenario's rows with the checkout at ``directory`` (a subprocess); its rows."""
+    command = [sys.executable, '-m', 'benchmarks.moving_scenarios', '--scenarios', name,
+               '--trials', str(args.trials), '--scan-trials', str(args.scan_trials),
+               '--dynamics-trials', str(args.dynamics_trials), '--seed', str(args.seed),
+               '--horizons', args.horizons, '--json']
+    done = subprocess.run(command, cwd=directory, capture_output=True, text=True, check=True,
+                          env=dict(os.environ, PYTHONPATH=str(directory)))
+    return [dict(row, code='beside') for row in json.loads(done.stdout)['rows']]
+
+
 def format_rows(rows: List[Dict[str, Any]]) -> str:
-    """Format the rows as one table."""
-    lines = [f"{'scenario':<15}{'obstacles':<10}{'model':<9}{'mode':<13}{'trials':>6}"
+    """Format the rows as one table (a ``code`` column with ``--beside``)."""
+    code = any('code' in row for row in rows)
+    lines = [f"{'code   ' if code else ''}{'scenario':<15}{'obstacles':<10}{'model':<9}"
+             f"{'mode':<13}{'trials':>6}"
              f"{'success':>8}{'coll.':>6}{'(stand)':>8}{'timeout':>8}"
              f"{'clear. med / p5 [m]':>21}{'t goal med [s]':>15}"]
     for row in rows:
@@ -114,7 +136,8 @@ def format_rows(rows: List[Dict[str, Any]]) -> str:
             mode += f" {row['prediction_horizon_s']:g}s"
         clearance = f"{row['min_clearance_median_m']:.3f} / {row['min_clearance_p5_m']:.3f}"
         goal = row['time_to_goal_median_s']
-        lines.append(f"{row['scenario']:<15}{row['obstacles']:<10}{row['model']:<9}{mode:<13}"
+        lines.append(f"{row.get('code', ''):<7}" * code
+                     + f"{row['scenario']:<15}{row['obstacles']:<10}{row['model']:<9}{mode:<13}"
                      f"{row['trials']:>6}{row['success']:>8}{row['collision_moving']:>6}"
                      f"{row['collision_stationary']:>8}{row['timeout']:>8}{clearance:>21}"
                      f"{'-' if goal is None else f'{goal:.2f}':>15}")
@@ -132,6 +155,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--horizons', default='1,2,3', help='prediction_horizon values [s]')
     parser.add_argument('--scenarios', default=','.join(SCENARIOS))
     parser.add_argument('--json', action='store_true', help='print one JSON document')
+    parser.add_argument('--beside', metavar='DIR', type=Path,
+                        help="also run the rows with another checkout's code and scenarios")
     args = parser.parse_args(argv)
     horizons = [float(h) for h in args.horizons.split(',') if h]
     modes = [('static', None)] + [('predict', h) for h in horizons]
@@ -145,14 +170,21 @@ def main(argv: Optional[List[str]] = None) -> int:
             plan += [(name, 'static', None, 'markers', 'dynamics', args.dynamics_trials),
                      (name, 'predict', None, 'markers', 'dynamics', args.dynamics_trials)]
     human = sys.stderr if args.json else sys.stdout
-    rows = []
+    rows: List[Dict[str, Any]] = []
     for name, mode, horizon, obstacles, model, trials in plan:
-        rows.append(run_row(name, mode, horizon, obstacles, model, trials, args.seed))
+        if args.beside and not any(r['scenario'] == name for r in rows) and (
+                args.beside / 'config' / 'scenarios' / f'{name}.yaml').is_file():
+            rows += beside_rows(args.beside, name, args)
+            print(format_rows([r for r in rows if r['scenario'] == name]), file=human,
+                  flush=True)
+        row = run_row(name, mode, horizon, obstacles, model, trials, args.seed)
+        rows.append(dict(row, code='this') if args.beside else row)
         print(format_rows(rows[-1:]).splitlines()[1], file=human, flush=True)
     print(format_rows(rows), file=human)
     if args.json:
         defaults = PlannerParams()
         json.dump({'seed': args.seed, 'rows': rows,
+                   **({'beside': str(args.beside)} if args.beside else {}),
                    'defaults': {'moving_obstacles': defaults.moving_obstacles,
                                 'prediction_horizon': defaults.prediction_horizon}},
                   sys.stdout, indent=2)
