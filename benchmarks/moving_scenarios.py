@@ -44,7 +44,8 @@ from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
 
-SCENARIOS = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
+SCENARIOS = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward', 'corridor', 'doorway',
+             'pacing', 'stop_ahead')
 
 
 def _concatenate(parts: List[Any]) -> Any:

@@ -19,7 +19,8 @@ from ripf_nav.core.simulation.world import ObstacleMotion, point_segment_distanc
 from ripf_nav.io.scenarios import load_scenario
 import yaml
 
-MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
+MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward', 'corridor', 'doorway',
+          'pacing', 'stop_ahead')
 #: [m] how far a rounded corner may pass from the route's corner point (walkers' docstring)
 CORNER_DEVIATION = 0.05
 H = 0.02                                      # finite-difference step [s]

@@ -5,9 +5,12 @@ import math
 from helpers import REPO, run_cli
 import numpy as np
 import pytest
+from ripf_nav.core.safety.stopping import stopping_distance, StoppingParams
 from ripf_nav.core.simulation.bench_runs import world_variations
+from ripf_nav.core.simulation.lidar import LidarParams
 from ripf_nav.core.simulation.offline_loop import COLLISION, simulate, SUCCESS
 from ripf_nav.core.simulation.scenarios import parse_scenario, ScenarioError
+from ripf_nav.core.simulation.sim_robot_params import SimParams
 from ripf_nav.core.simulation.world import (capsule_entry, moving_disc_entry, ObstacleMotion,
                                             point_segment_distance, stack_worlds, World,
                                             WorldBatch)
@@ -15,7 +18,8 @@ from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario, shipped_scenarios
 import yaml
 
-MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward')
+MOVING = ('crossing', 'head_on', 'stopped_person', 'overtake', 'ward', 'corridor', 'doorway',
+          'pacing', 'stop_ahead')
 ROBOT_RADIUS = 0.105
 CORNER_DEVIATION = 0.05    # [m] a rounded corner passes this close to the route's corner
 
@@ -275,6 +279,97 @@ def test_shipped_moving_scenario_never_walks_into_a_standing_robot(name):
         worst = min(worst, float(gap.min()))
     assert worst > 0.5 * step * fastest, (name, worst)
     assert np.any(scenario.world.jitter > 0.0)
+
+
+def visibility_blocked(sensors, targets, walls):
+    """Whether the segment from each sensor to each target crosses a wall: (..., ) bool."""
+    p, r = sensors[..., None, :], (targets - sensors)[..., None, :]
+    q, edge = walls[:, :2], walls[:, 2:] - walls[:, :2]
+
+    def cross(u, w):
+        return u[..., 0] * w[..., 1] - u[..., 1] * w[..., 0]
+    den = cross(r, edge)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        t = cross(q - p, edge) / den
+        u = cross(q - p, r) / den
+    return np.any((den != 0) & (t > 0) & (t < 1) & (u >= 0) & (u <= 1), axis=-1)
+
+
+def test_doorway_steps_out_beyond_what_a_robot_needs_to_stop():
+    """
+    Check the step-out rule from the YAML.
+
+    The person is in the LiDAR's sight, from wherever on its route the robot is, before it
+    comes closer to the route than v_max x latency + the stopping distance + both radii, the
+    latency being the pose's age (one mocap period), one control period and the scan's age
+    (one LiDAR turn): 0.01 + 0.05 + 0.2 s.
+
+    The oracle ray-casts from the LiDAR (Burger offset, facing the goal) at 57 points of the
+    route to 16 points of the person's rim, every 2 cm of its path: the person is seen by
+    everyone from the first such point seen from all route points on; before it, it may be
+    unseen, and that part of the path must keep the distance.  The person starts hidden.
+    """
+    data = yaml.safe_load((REPO / 'config' / 'scenarios' / 'doorway.yaml').read_text())
+    (person,) = data['obstacles']
+    walls = np.array(data['walls'], float)
+    planner, sim = effective_params(load_scenario('doorway'), overrides={'model': 'unicycle'})
+    robot = SimParams()
+    v_max = data['limits']['v_max']
+    latency = 1.0 / robot.mocap_rate + robot.pose_latency + sim.dt + 1.0 / LidarParams().rate
+    need = (v_max * latency + stopping_distance(v_max, StoppingParams()) + person['radius']
+            + planner.robot_radius)
+    start = np.array([data['start']['x'], data['start']['y']])
+    goal = np.array([data['goal']['x'], data['goal']['y']])
+    heading = math.atan2(*(goal - start)[::-1])
+    offset = np.array(robot.scan_offset[:2])
+    turn = np.array([[math.cos(heading), -math.sin(heading)],
+                     [math.sin(heading), math.cos(heading)]])
+    sensors = start + np.linspace(0.0, 1.0, 57)[:, None] * (goal - start) + turn @ offset
+    first, last = np.array([person['x'], person['y']]), np.array(person['path'][-1], float)
+    length = np.linalg.norm(last - first)
+    path = first + np.linspace(0.0, 1.0, round(length / 0.02) + 1)[:, None] * (last - first)
+    angles = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+    rim = path[:, None, :] + person['radius'] * np.stack([np.cos(angles), np.sin(angles)], -1)
+    shape = (len(sensors),) + rim.shape
+    blocked = visibility_blocked(np.broadcast_to(sensors[:, None, None, :], shape),
+                                 np.broadcast_to(rim, shape), walls)
+    hidden = blocked.all(axis=-1).any(axis=0)          # unseen from some route point
+    assert hidden[0]
+    seen = int(np.flatnonzero(~hidden)[0])
+    route = np.array([[*start, *goal]])
+    distance = point_segment_distance(path[:seen + 1], route).min()
+    assert need == pytest.approx(0.4803, abs=1e-4)
+    assert distance >= need, (distance, need)
+    # and the person does come onto the route (the rule is not met by staying away)
+    assert point_segment_distance(path, route).min() < 1e-12
+
+
+@pytest.mark.parametrize('name', ['corridor', 'doorway', 'stop_ahead'])
+def test_new_scenarios_people_keep_off_the_walls(name):
+    """Their people's discs keep 5 cm off the walls (nominal and 30 variations of seed 0)."""
+    scenario = load_scenario(name)
+    times = np.arange(0.0, 150.0, 0.05)
+    people = stack_worlds([scenario.world] + world_variations(scenario, 30, 0))
+    centres = people.centres_at(times)
+    walking = np.flatnonzero(people.kind != 0)
+    gap = np.stack([point_segment_distance(centres[:, i], people.walls).min(axis=1)
+                    - people.radii[i] for i in walking])
+    assert gap.min() > 0.05, (name, float(gap.min()))
+
+
+def test_corridor_is_1_6_m_wide_and_its_person_walks_towards_the_robot():
+    data = yaml.safe_load((REPO / 'config' / 'scenarios' / 'corridor.yaml').read_text())
+    walls = np.array(data['walls'], float)
+    along = walls[walls[:, 1] == walls[:, 3]]          # the corridor's long walls
+    assert sorted(set(along[:, 1])) == [0.0, 1.6]
+    scenario = load_scenario('corridor')
+    world = scenario.world
+    times = np.arange(0.0, 150.0, 0.05)
+    velocity = world.velocities_at(times)[:, 0]
+    centres = world.centres_at(times)[:, 0]
+    inside = (centres[:, 1] < 1.6) & (centres[:, 0] > 2.0) & (centres[:, 0] < 6.5)
+    towards = np.sign(scenario.start[0] - scenario.goal[0])
+    assert inside.sum() > 50 and np.all(np.sign(velocity[inside, 0]) == towards)
 
 
 def test_ward_people_keep_off_beds_and_walls():
