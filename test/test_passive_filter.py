@@ -1,11 +1,14 @@
 """
-The passive-safety filter (ripf_nav.core.safety.passive_filter).
+The passive-safety filter: its rule (ripf_nav.core.safety.passive_filter) and both kernels.
 
 Oracles: the closed form of the largest admissible speed for a constant deceleration (a static
 disc straight ahead); the closed loop of the uncertain robot under the adaptive controller with
 the filter as its last layer, against a wall and against a person walking at it: any contact
 happens with the robot at rest (passive safety), measured in the simulation, not in the filter's
-own model; hypothesis for the invariants (finite, within the command, zero stays zero).
+own model; hypothesis for the invariants (finite, within the command and the limits, zero stays
+zero).  The kernels against each other: the batched one (filter_batched_kernel) equals the
+scalar one (filter_scalar_kernel) trial by trial, to the bit, on hypothesis-drawn inputs.
+Yielding (state ``yielding``) is in test_yielding.py.
 """
 
 import math
@@ -15,18 +18,40 @@ import numpy as np
 import pytest
 from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
                                                      tracking_step)
-from ripf_nav.core.safety.passive_filter import (admissible, Obstacles, safety_filter,
-                                                 SafetyFilterParams, sanitise_tracks)
-from ripf_nav.core.safety.stopping import StoppingParams
+from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch, segment_distance
+from ripf_nav.core.safety.filter_scalar_geometry import (segment_distance as float_distance,
+                                                         stop_floats)
+from ripf_nav.core.safety.filter_scalar_kernel import (passive_admissible, safety_filter,
+                                                       SafetyFilter)
+from ripf_nav.core.safety.passive_filter import (Obstacles, SAFETY_STATES, SafetyFilterParams,
+                                                 sanitise_tracks)
+from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
+from ripf_nav.core.schema import ParameterError
 
 PARAMS = SafetyFilterParams()
+PASSIVE = SafetyFilterParams(yield_horizon=0.0)      # the passive rule alone
 MEASURED = StoppingParams()
+CONSTANT = StoppingParams(model='constant_deceleration')
 ROBOT = 0.105
+LIMITS = (0.22, 2.84)
 
 
 def person(x, y, vx, vy, radius=0.25, std=0.05):
     return Obstacles(np.array([[x, y]]), np.array([radius]), np.array([[vx, vy]]),
                      np.array([std]), np.array([True]))
+
+
+def both(command, pose, measured, latency, period, obstacles, stopping=MEASURED, params=PARAMS,
+         hold=False):
+    """Return the scalar kernel's result, after checking that the batched kernel's equals it."""
+    result = safety_filter(command, pose, measured, latency, period, obstacles, ROBOT, LIMITS,
+                           stopping, params, hold)
+    batch = safety_filter_batch([command], [pose], measured, latency, period,
+                                Obstacles(*(np.asarray(f)[None] for f in obstacles)), None, ROBOT,
+                                LIMITS, stopping, params, [hold])
+    assert (result.v, result.omega, result.state, result.limited_v) == (
+        batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]], batch.limited_v[0])
+    return result
 
 
 @pytest.mark.parametrize('gap, latency, decel',
@@ -36,8 +61,7 @@ def test_largest_admissible_speed_is_the_closed_form(gap, latency, decel):
     period = 0.05
     tau = latency + period
     wall = Obstacles.static([[ROBOT + gap + 0.2, 0.0]], [0.2])
-    result = safety_filter((0.22, 0.0), (0.0, 0.0, 0.0), 0.0, latency, period, wall, ROBOT,
-                           stopping, PARAMS)
+    result = both((0.22, 0.0), (0.0, 0.0, 0.0), 0.0, latency, period, wall, stopping)
     # v tau + v^2 / (2 a) = gap
     expected = -decel * tau + math.sqrt((decel * tau) ** 2 + 2.0 * decel * gap)
     if expected >= 0.22:
@@ -50,22 +74,18 @@ def test_largest_admissible_speed_is_the_closed_form(gap, latency, decel):
 
 def test_obstacles_behind_or_beside_the_reach_do_not_slow_it():
     behind = Obstacles.static([[-0.35, 0.0], [0.0, 0.5], [0.3, -0.45]], [0.2, 0.2, 0.2])
-    result = safety_filter((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, behind, ROBOT,
-                           MEASURED, PARAMS)
+    result = both((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, behind)
     assert result == (0.22, 0.0, 'free', 0.0)
     # the same obstacles ahead of a robot turned round stop it
-    turned = safety_filter((0.22, 0.0), (0.0, 0.0, math.pi), 0.2, 0.05, 0.05, behind, ROBOT,
-                           MEASURED, PARAMS)
+    turned = both((0.22, 0.0), (0.0, 0.0, math.pi), 0.2, 0.05, 0.05, behind)
     assert turned.state == 'braking' and turned.v == 0.0
 
 
 def test_a_person_who_could_reach_the_stop_region_before_rest_slows_the_robot():
     far = person(4.0, -4.0, 0.0, -1.0)                  # walking away, far
-    assert safety_filter((0.22, 0.3), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, far, ROBOT, MEASURED,
-                         PARAMS).state == 'free'
+    assert both((0.22, 0.3), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, far).state == 'free'
     crossing = person(0.6, -0.8, 0.0, 1.2)                 # crosses just ahead within the stop
-    result = safety_filter((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, crossing, ROBOT,
-                           MEASURED, PARAMS)
+    result = both((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, crossing, params=PASSIVE)
     assert result.state == 'braking' and result.v == 0.0 and result.omega == 0.0
 
 
@@ -77,9 +97,14 @@ def test_unbelievable_track_velocities_become_static_with_growth():
     assert bad.tolist() == [True, True, False]
     assert np.array_equal(clean.velocities, [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
     assert clean.moving.tolist() == [True, True, True]
+    # both kernels apply the rule themselves: raw and sanitised inputs give the same command
+    for pose in ((0.0, 0.0, 0.0), (0.3, 0.1, 0.2), (-1.0, 0.0, 0.0)):
+        assert both((0.22, 0.0), pose, 0.1, 0.05, 0.05, tracks) == both(
+            (0.22, 0.0), pose, 0.1, 0.05, 0.05, clean)
 
 
-def closed_loop(obstacle_at, period=0.05, seconds=6.0, command=(0.22, 0.0), stopping=MEASURED):
+def closed_loop(obstacle_at, period=0.05, seconds=6.0, command=(0.22, 0.0), stopping=MEASURED,
+                params=PASSIVE):
     """
     Drive the uncertain robot through the filter; return (t, gap, speed) samples.
 
@@ -88,13 +113,14 @@ def closed_loop(obstacle_at, period=0.05, seconds=6.0, command=(0.22, 0.0), stop
     """
     setup = make_tracking_setup(duration=seconds + 1.0)
     state = initial_tracking_state(setup)
+    shield = SafetyFilter()
     out = []
     for k in range(int(round(seconds / period))):
         t = k * period
         x, y, yaw, v, _ = state.robot
         seen, centre, radius = obstacle_at(t)
-        result = safety_filter(command, (x, y, yaw), v, 0.0, period, seen, ROBOT, stopping,
-                               PARAMS)
+        result = shield(command, (x, y, yaw), v, 0.0, period, seen, ROBOT, LIMITS, stopping,
+                        params)
         for _ in range(5):       # five 10 ms ticks of 10 sub-steps each: gaps measured often
             state, _ = tracking_step(state, (result.v, result.omega), period / 5, 10, setup)
             x, y, _, v, _ = state.robot
@@ -114,6 +140,7 @@ def test_in_the_closed_loop_the_robot_stops_short_of_a_wall():
 
 @pytest.mark.parametrize('speed', [1.0, 2.0])
 def test_in_the_closed_loop_a_person_walking_at_the_robot_meets_it_at_rest(speed):
+    """The passive guarantee alone (no yielding: the robot does not step aside)."""
     def walker(t):
         centre = (4.0 - speed * t, 0.0)
         return person(*centre, -speed, 0.0), centre, 0.25
@@ -132,34 +159,172 @@ def test_a_robot_that_assumes_a_constant_deceleration_it_lacks_hits_the_wall():
     assert run[:, 1].min() < -0.02
 
 
-@settings(max_examples=300)
-@given(st.floats(-1.0, 1.0), st.floats(-3.0, 3.0), st.floats(-0.3, 0.3),
-       st.floats(0.0, 1.0), st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3),
-                                               st.floats(0.01, 1.0), st.floats(-4, 4),
-                                               st.floats(-4, 4), st.booleans()), max_size=6),
-       st.sampled_from([MEASURED, StoppingParams(model='constant_deceleration')]))
-def test_output_is_finite_within_the_command_and_zero_stays_zero(v, omega, measured, latency,
-                                                                 discs, stopping):
-    obstacles = Obstacles(np.array([d[:2] for d in discs], float).reshape(-1, 2),
-                          np.array([d[2] for d in discs], float),
-                          np.array([d[3:5] for d in discs], float).reshape(-1, 2),
-                          np.full(len(discs), 0.05), np.array([d[5] for d in discs], bool))
-    obstacles, _ = sanitise_tracks(obstacles, PARAMS)
-    result = safety_filter((v, omega), (0.0, 0.0, 0.3), measured, latency, 0.05, obstacles,
-                           ROBOT, stopping, PARAMS)
+disc = st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(0.01, 1.0), st.floats(-4, 4),
+                 st.floats(-4, 4), st.floats(0.0, 0.2), st.booleans())
+
+
+def obstacles_of(discs):
+    return Obstacles(np.array([d[:2] for d in discs], float).reshape(-1, 2),
+                     np.array([d[2] for d in discs], float),
+                     np.array([d[3:5] for d in discs], float).reshape(-1, 2),
+                     np.array([d[5] for d in discs], float), np.array([d[6] for d in discs], bool))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-1.0, 1.0), st.floats(-4.0, 4.0), st.floats(-0.3, 0.3), st.floats(0.0, 1.0),
+       st.lists(disc, max_size=6), st.sampled_from([MEASURED, CONSTANT]),
+       st.sampled_from([PARAMS, PASSIVE]), st.booleans())
+def test_output_is_finite_within_the_limits_and_zero_stays_zero(v, omega, measured, latency,
+                                                                discs, stopping, params, hold):
+    obstacles = obstacles_of(discs)
+    pose = (0.0, 0.0, 0.3)
+    result = safety_filter((v, omega), pose, measured, latency, 0.05, obstacles, ROBOT, LIMITS,
+                           stopping, params, hold)
     assert math.isfinite(result.v) and math.isfinite(result.omega)
-    assert 0.0 <= result.v <= max(v, 0.0)
-    assert abs(result.omega) <= abs(omega)
-    assert result.state in ('free', 'slowed', 'braking')
-    if v <= 0.0:
-        assert result.v == 0.0
+    assert 0.0 <= result.v <= LIMITS[0] and abs(result.omega) <= LIMITS[1]
+    assert result.state in SAFETY_STATES
+    if hold:
+        assert result == (0.0, 0.0, 'free', 0.0)
+        return
+    if result.state != 'yielding' or params is PASSIVE:
+        # outside yielding never above the command: zero stays zero
+        assert result.state != 'yielding'
+        assert result.v <= max(v, 0.0) and abs(result.omega) <= abs(omega)
+        if v <= 0.0:
+            assert result.v == 0.0
+    # whatever the state, the command that leaves is admissible or a stop
     if result.v > 0.0:
-        assert admissible(result.v, omega, (0.0, 0.0, 0.3), measured, latency, 0.05, obstacles,
-                          ROBOT, stopping, PARAMS)
+        assert passive_admissible(result.v, result.omega, pose, measured, latency, 0.05,
+                                  obstacles, ROBOT, stopping, params)
 
 
 def test_non_finite_inputs_give_the_zero_command():
     wall = Obstacles.static([[1.0, 0.0]], [0.2])
-    for pose, v in (((math.nan, 0.0, 0.0), 0.1), ((0.0, 0.0, 0.0), math.inf)):
-        result = safety_filter((v, 1.0), pose, 0.0, 0.0, 0.05, wall, ROBOT, MEASURED, PARAMS)
+    for pose, v, latency in (((math.nan, 0.0, 0.0), 0.1, 0.0), ((0.0, 0.0, 0.0), math.inf, 0.0),
+                             ((0.0, 0.0, math.inf), 0.1, 0.0), ((0.0, 0.0, 0.0), 0.1, math.nan)):
+        result = both((v, 1.0), pose, 0.0, latency, 0.05, wall)
         assert (result.v, result.omega, result.state) == (0.0, 0.0, 'braking')
+    for field, value in (('centres', [[math.nan, 0.0]]), ('radii', [math.inf]),
+                         ('position_std', [math.nan])):
+        bad = wall._replace(**{field: np.asarray(value, float)})
+        result = both((0.1, 1.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.05, bad)
+        assert tuple(result) == (0.0, 0.0, 'braking', 0.1)
+    # and hold wins over everything: the session's zero, not a braking state
+    assert both((math.nan, 1.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.05, wall, hold=True) == (
+        0.0, 0.0, 'free', 0.0)
+
+
+def test_yield_horizon_is_a_described_bounded_parameter():
+    from dataclasses import fields
+    meta = {f.name: f.metadata for f in fields(SafetyFilterParams)}['yield_horizon']
+    assert meta['unit'] == 's' and (meta['low'], meta['high']) == (0.0, 30.0)
+    assert 'lane' in meta['description']
+    with pytest.raises(ParameterError, match='yield_horizon'):
+        SafetyFilterParams(yield_horizon=-1.0)
+
+
+# --------------------------------------------------------------------------- kernels vs kernels
+
+trial = st.tuples(st.floats(-0.5, 0.4), st.floats(-4.0, 4.0),                    # command
+                  st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-4, 4)),  # pose
+                  st.floats(-0.1, 0.3), st.floats(0.0, 0.4), st.booleans(),           # v_m, lag
+                  st.lists(disc, max_size=7))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(trial, min_size=1, max_size=6), st.sampled_from([MEASURED, CONSTANT]),
+       st.sampled_from([PARAMS, PASSIVE, SafetyFilterParams(intervals=1, yield_intervals=3,
+                                                            yield_min_speed=0.0)]))
+def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(trials, stopping, params):
+    """Same decisions and the same bits: both bisect identically in float64."""
+    width = max(len(t[6]) for t in trials) + 1          # padding, garbage in it
+    size = len(trials)
+    centres = np.full((size, width, 2), np.nan)
+    radii = np.full((size, width), np.nan)
+    velocities = np.full((size, width, 2), np.inf)
+    std = np.full((size, width), -1.0)
+    moving = np.ones((size, width), bool)
+    valid = np.zeros((size, width), bool)
+    expected = []
+    shield = SafetyFilter()                              # one instance: its cache is exercised
+    for b, (command, omega, pose, measured, lag, hold, discs) in enumerate(trials):
+        own = obstacles_of(discs)
+        n = len(discs)
+        centres[b, :n], radii[b, :n], velocities[b, :n] = own.centres, own.radii, own.velocities
+        std[b, :n], moving[b, :n], valid[b, :n] = own.position_std, own.moving, True
+        expected.append(shield((command, omega), pose, measured, lag, 0.05, own, ROBOT, LIMITS,
+                               stopping, params, hold))
+    got = safety_filter_batch([(t[0], t[1]) for t in trials], [t[2] for t in trials],
+                              [t[3] for t in trials], [t[4] for t in trials], 0.05,
+                              Obstacles(centres, radii, velocities, std, moving), valid, ROBOT,
+                              LIMITS, stopping, params, [t[5] for t in trials])
+    for b, want in enumerate(expected):
+        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
+            want.state, want.v, want.omega, want.limited_v), b
+
+
+def test_the_kernels_agree_on_many_random_crowded_scenes():
+    """Dense scenes reach every state and branch (the hypothesis test keeps to small ones)."""
+    rng = np.random.default_rng(1)
+    size, count = 600, 8
+    commands = np.c_[rng.uniform(-0.1, 0.3, size), rng.uniform(-3, 3, size)]
+    poses = np.c_[rng.uniform(-1, 1, (size, 2)), rng.uniform(-4, 4, size)]
+    measured, latency = rng.uniform(-0.05, 0.25, size), rng.uniform(0, 0.3, size)
+    obstacles = Obstacles(rng.uniform(-4, 4, (size, count, 2)),
+                          rng.uniform(0.05, 0.5, (size, count)),
+                          rng.uniform(-1.5, 1.5, (size, count, 2)),
+                          rng.uniform(0, 0.1, (size, count)), rng.random((size, count)) < 0.5)
+    valid = rng.random((size, count)) < 0.8
+    got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, valid, ROBOT,
+                              LIMITS, MEASURED, PARAMS)
+    states = []
+    for b in range(size):
+        own = Obstacles(*(f[b][valid[b]] for f in obstacles))
+        want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
+                             LIMITS, MEASURED, PARAMS)
+        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
+            want.state, want.v, want.omega, want.limited_v), b
+        states.append(want.state)
+    assert set(states) == set(SAFETY_STATES)
+    assert min(states.count(s) for s in SAFETY_STATES) >= 15
+
+
+def test_the_scalar_filter_notices_an_obstacle_set_changed_in_place():
+    shield = SafetyFilter()
+    obstacles = Obstacles.static([[3.0, 0.0]], [0.2])
+    assert shield((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, obstacles, ROBOT, LIMITS,
+                  MEASURED, PARAMS).state == 'free'
+    obstacles.centres[0, 0] = 0.35                      # the same array, now just ahead
+    moved = shield((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, obstacles, ROBOT, LIMITS,
+                   MEASURED, PARAMS)
+    assert moved.state == 'braking'
+    assert moved == safety_filter((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, obstacles,
+                                  ROBOT, LIMITS, MEASURED, PARAMS)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(-1.0, 1.0), st.sampled_from([MEASURED, CONSTANT,
+                                              StoppingParams(model='constant_deceleration',
+                                                             deceleration=0.7)]))
+def test_the_float_stopping_lookups_are_the_models_to_the_bit(speed, stopping):
+    assert stop_floats(speed, stopping) == (stopping_distance(speed, stopping),
+                                            stopping_time(speed, stopping))
+
+
+point = st.tuples(st.floats(-2, 2), st.floats(-2, 2))
+
+
+@settings(max_examples=100, deadline=None)
+@given(point, point, point, point, st.booleans(), st.booleans())
+def test_segment_distance_is_the_brute_force_minimum_in_both_kernels(p0, p1, q0, q1, p_point,
+                                                                     q_point):
+    p1 = p0 if p_point else p1
+    q1 = q0 if q_point else q1
+    s = np.linspace(0.0, 1.0, 301)
+    ps = np.asarray(p0) + s[:, None] * (np.asarray(p1) - np.asarray(p0))
+    qs = np.asarray(q0) + s[:, None] * (np.asarray(q1) - np.asarray(q0))
+    brute = np.min(np.hypot(*(ps[:, None, :] - qs[None, :, :]).transpose(2, 0, 1)))
+    batched = float(segment_distance(*(np.float64(c) for c in (*p0, *p1, *q0, *q1))))
+    assert batched == float_distance(*p0, *p1, *q0, *q1)
+    step = 4.0 * math.hypot(2, 2) / 300                 # the sampling's worst gap, both ways
+    assert brute - step <= batched <= brute + 1e-12

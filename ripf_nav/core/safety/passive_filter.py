@@ -1,71 +1,136 @@
 """
-Passive safety: the last layer on the command, so that if a contact happens the robot is at rest.
+Passive safety and yielding: the rule of the last layer on the command, and its parameters.
 
-The rule (Fraichard's passive safety; Bouraine et al. for moving obstacles): a command is
-admissible when, applied for the latency plus one control period and then followed by a stop
-as the stopping model (:mod:`ripf_nav.core.safety.stopping`) says, the robot comes to rest
-before touching any obstacle's predicted disc.  The filter returns the admissible command
-closest to the incoming one.
+If a contact happens, the robot is at rest (Fraichard's passive safety; Bouraine et al. for
+moving obstacles), and it does not stop where a person will walk (issue 18).  The rule is
+stated here once.  Two kernels implement it and ``test/test_passive_filter.py`` holds them
+to each other: :func:`ripf_nav.core.safety.filter_batched_kernel.safety_filter_batch` (numpy,
+B trials x N obstacles: the Monte-Carlo) and
+:func:`ripf_nav.core.safety.filter_scalar_kernel.safety_filter` (float math, one robot: the
+node's session, through a :class:`~ripf_nav.core.safety.filter_scalar_kernel.SafetyFilter`
+that keeps the obstacles prepared).  Both evaluate the same float64 expressions in the same
+order, so they take the same decisions and bisect to the same speeds; each skips only checks
+that a bound, padded by 1e-9, shows cannot fail.
 
-The robot
-    From the measured speed ``v_m`` and the command ``v``, its speed stays below
-    ``s = max(v_m, v)`` [m/s] (the controller settles towards the command without overshoot
-    worth the name; ``stopping_response`` measures it).  Over ``tau = latency + period`` [s] it
-    drives at most ``s tau``, then stops within ``stopping_distance(s)``: its reach is
-    ``D = s tau + stopping_distance(s)`` along the arc of curvature ``omega / v`` from its
-    pose, and it is at rest by ``T = tau + stopping_time(s)``.  The arc is held as its chord (a
-    segment from the axle midpoint) widened by the sagitta; an arc of more than half a turn is
-    held as the disc of radius D.  The whole segment counts as occupied over all of [0, T].
-The obstacles
-    Each obstacle is a disc of centre ``c``, radius ``r``, velocity ``u`` (zero for known
-    circles, wall chains and scan circles; a track's estimate otherwise) and position standard
-    deviation ``sigma``.  At time ``t`` it may be anywhere within ``r + robot_radius +
-    sigma_scale sigma + a t^2 / 2`` of ``c + u t``, with ``a = person_max_accel`` for tracks
-    (what a walking person can change in that time) and 0 for static obstacles.  A track whose
-    velocity is not finite or faster than ``max_track_speed`` is static at its position with the
-    acceleration growth (the caller logs it once; :func:`sanitise_tracks`).
-The check
-    [0, T] is cut into ``intervals`` equal parts; over part k the obstacle's centre sweeps the
-    segment from ``c + u t_k`` to ``c + u t_(k+1)`` and its radius is at most the radius at
-    ``t_(k+1)``.  The command is admissible when every swept segment stays farther from the
-    robot's segment than that radius plus the sagitta (conservative: no sampling gap).
-The choice
-    The incoming command if it is admissible (``free``); else the largest admissible speed
-    below it with the same turn rate (``slowed``, bisection, at least ``v_m`` must be
-    admissible); else speed zero with the same turn rate (``braking``): turning in place is
-    always admissible, and a zero command is the fastest stop the model knows.  It never drives
-    backwards, never raises |v| or |omega|, and a zero command stays zero.
+Inputs
+    The command ``(v_c, w_c)`` [m/s, rad/s] after the slew limit, the goal-approach limit,
+    the clearance guard and the clamp; the measured pose ``p = (x, y)`` [m], ``theta`` [rad];
+    the forward speed ``v_m`` estimated from the pose stream; the latency ``lam`` (pose age
+    plus scan age) and the control period ``dt`` [s]; the robot radius ``R``; the limits
+    ``v_max``, ``w_max``; ``hold`` (the session holds zero: no goal, goal reached, stale pose,
+    cancel); obstacles ``j`` (known circles, wall chains, scan circles, tracks): centre
+    ``c_j``, radius ``r_j``, velocity ``u_j`` (zero when static), position standard deviation
+    ``sigma_j``, ``m_j`` (moving: a tracked person, whose disc grows with the acceleration).
+Guards
+    ``hold`` gives ``(0, 0)``, ``free``.  Any non-finite input (command, pose, ``v_m``,
+    ``lam``, ``dt``, limits, an obstacle's centre, radius or sigma) gives ``(0, 0)``,
+    ``braking``.  A velocity that is not finite or above ``max_track_speed`` is not believed:
+    ``u_j = 0``, ``m_j = True`` (static with the growth; :func:`sanitise_tracks` gives the mask
+    the caller logs once).  Then ``v_c <- min(v_c, v_max)``, ``w_c <- clip(w_c, +-w_max)``.
+Reach of a speed ``v >= 0`` (turn rate ``w_c``)
+    ``s = max(v_m, v, 0)`` (the controller settles towards the command without overshoot
+    worth the name), ``tau = lam + dt``; the robot drives at most ``D(v) = s tau +
+    d_stop(s)`` along its arc and is at rest by ``T(v) = tau + t_stop(s)`` (the stopping
+    model, :mod:`ripf_nav.core.safety.stopping`).  With ``kappa = w_c / v`` (0 when ``v <=
+    1e-9``) and ``beta = kappa D``, the arc is held as the segment ``A(v)`` from ``p`` to ``p +
+    l (cos(theta + beta/2), sin(theta + beta/2))`` widened by ``w``::
 
-Status (issue 18): this is the numpy reference of the rule, tested against closed forms and the
-simulated closed loop; it is not yet wired into the session, the offline models or the sim.  It
-costs about 0.1-0.3 ms a call at 40 obstacles (2026-12-23, measured at load 4 on 2 cores, an
-obstacle-free bounding check first), above the node's budget of twice the planner cycle; the
-node's float-math scalar kernel and the Monte-Carlo's batched one come with the wiring, tested
-against this one.
+        |beta| < 1e-9:      l = D,                   w = 0
+        |beta| <= pi:       l = 2 sin(beta/2) / kappa,  w = (1 - cos(beta/2)) / |kappa|
+        |beta| > pi:        l = 0,                   w = D        (the disc of radius D)
+
+    (chord and sagitta), occupied over all of ``[0, T]``.
+Passive check ``P(v)``
+    With ``t_k = T k / K`` (``K = intervals``), for every obstacle and ``k = 0 .. K-1``::
+
+        dist(A(v), [c_j + u_j t_k, c_j + u_j t_k+1]) > r_j + R + (sigma_scale sigma_j
+                                                     + m_j a t_k+1^2 / 2) + w
+
+    ``a = person_max_accel``, ``dist`` the distance between segments: over part ``k`` the
+    disc's centre sweeps that segment and its radius is at most the one at ``t_k+1`` (no
+    sampling gap).
+Sweeps (state ``yielding``)
+    A track (``m_j``) with ``|u_j| > 0`` and ``|u_j| >= yield_min_speed`` has, over ``H =
+    yield_horizon``, the lane ``L_j = [c_j, c_j + u_j H]`` and the sweep ``{q : dist(q, L_j) <=
+    rho_j}``, ``rho_j = r_j + R + sigma_scale sigma_j + yield_margin``: where the person's disc
+    goes if she walks on.  It does not grow with ``a t^2 / 2``: that worst case (9 m at 3 s)
+    covers the room and leaves no lane to step out of; the worst case stays ``P``'s.  The robot
+    is inside when ``dist(p, L_j) <= rho_j``; the person arrives at ``p`` at the earliest ``t
+    >= 0`` with ``|p - c_j - u_j t| = rho_j`` (0 when already within).
+(b) Leave
+    Inside a sweep (the earliest arrival; the lowest index on a tie), the command is replaced.
+    With ``e = u_j / |u_j|``, its left normal ``l = (-e_y, e_x)`` and the robot's offset
+    across the lane ``n = (p - c_j).l``, the exit is the side ``s`` (``l`` or ``-l``, headings
+    ``psi_s``) with the smaller ``|wrap(psi_s - theta)| / w_max + (rho_j -+ n) / v_max`` (turn
+    plus travel; compared multiplied by ``v_max w_max``, left on a tie)::
+
+        v_c = v_max max(0, cos(psi - theta)),   w_c = clip(g wrap(psi - theta), +-w_max)
+
+    with ``wrap(a) = atan2(sin a, cos a)``, ``g = yield_turn_gain``: forward at up to
+    ``v_max``, turning in place while the exit is more than 90 deg off.  The one case where
+    the filter may raise the speed (a zero command moves, unless ``hold``).
+(a) Wait outside
+    The crossing test: the robot, driving ``(v_c, w_c)``, ``v_c > 0``, for ``H``, meets the
+    person when it comes where the passive check would stop it in her way.  With ``t_i = H i
+    / M`` (``M = yield_intervals``), the arc ``q(t) = p + l(v_c t) (cos(theta + w_c t / 2),
+    sin(theta + w_c t / 2))`` (``l(L) = L`` when ``|kappa L| < 1e-9``, else ``2 sin(kappa L /
+    2) / kappa``), and ``T = T(v_c)``, for some ``i < M``::
+
+        dist([q(t_i), q(t_i+1)], [c_j + u_j t_i, c_j + u_j (t_i+1 + T)])
+            <= rho_j + a T^2 / 2 + w_p
+
+    with ``w_p`` the sagitta of a piece of length ``v_c H / M`` as in ``A`` (for a bend above
+    pi the piece is the disc of that radius round ``q(t_i)``): over piece ``i`` the person
+    may be anywhere the passive check grows her disc to within ``T`` after it.  A sweep the
+    robot is outside of and whose person it meets makes it wait outside (it cannot cross
+    before she comes so near that the passive check would stop it in her lane, where (b)
+    would have to get it out again): the speed becomes the largest ``v <= v_c`` with
+    ``Y(v)``: ``dist(A(v), L_j) > rho_j + w(v)`` for every such ``j``.
+The largest admissible speed under a check ``X`` (``Y``, then ``P``)
+    ``v_c <= 0`` gives 0 (``w_c`` kept).  ``X(v_c)``: ``v_c``.  Else, with ``v_lo =
+    min(max(v_m, 0), v_c)``, if ``v_lo < v_c`` and ``X(v_lo)``: ``bisection_steps`` halvings
+    of ``[v_lo, v_c]`` keeping the admissible lower end, if above 0; else 0.  For ``P`` these
+    are ``free``, ``slowed`` and ``braking``: speed zero with ``w_c`` kept, since turning in
+    place is always admissible and a zero command is the fastest stop the model knows.
+State
+    ``yielding`` if (a) or (b) changed the command (the passive check may have lowered the
+    speed further: ``limited_v`` says by how much); else ``free``, ``slowed`` or ``braking``
+    from ``P``.  ``limited_v = max(v_in, 0) - v`` (negative while leaving a sweep).  Always
+    ``0 <= v <= v_max``, ``|w| <= w_max``, finite; outside ``yielding`` also ``v <= max(v_in,
+    0)`` and ``|w| <= |w_in|``, so ``v_in <= 0`` gives ``v = 0``.
 
 ``person_max_accel`` = 2.0 m/s^2: pedestrians' acceleration towards their desired speed in the
 social-force model relaxes with tau = 0.5 s (Helbing and Molnar, Phys. Rev. E 51, 1995) at
 walking speeds of about 1.0-1.3 m/s, i.e. 2.0-2.6 m/s^2 at the start of a step; walking people
 do not sustain more.  A person who runs at the robot exceeds it (README, "Among people").
+
+``yield_horizon`` = 6 s: a robot standing in a lane must be out of it (``rho`` across, after
+turning up to 90 deg: about 3.3 s for the Burger) before the passive check stops it, which it
+does once a person walking at it at 1.0-1.3 m/s is within about 3 m (2.4-2.9 s away): 3.3 +
+2.9 s, rounded up (``test/test_yielding.py`` closes the loop at 1.0 and 1.3 m/s).
+
+Status (issue 18): not yet wired into the session, the offline models or the sim.  Cost
+(``python -m benchmarks.safety_filter_cost``, 2026-12-23, 2 shared cores): the scalar filter
+at 30 discs + 10 walking tracks in the ward about 2.4x the scalar planner cycle of the same
+run (goal 2x; 1.9x with 3 tracks), the batched kernel about 20-25 us a trial at B = 200.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-import math
 from typing import NamedTuple, Tuple
 
 import numpy as np
 
-from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
 from ripf_nav.core.schema import parameter, validate_fields
 
-SAFETY_STATES = ('free', 'slowed', 'braking')
+SAFETY_STATES = ('free', 'slowed', 'braking', 'yielding')
+FREE, SLOWED, BRAKING, YIELDING = range(4)
 
 
 @dataclass(frozen=True)
 class SafetyFilterParams:
-    """The passive-safety filter's assumptions about people and its search."""
+    """The passive-safety filter's assumptions about people, its yielding and its search."""
 
     person_max_accel: float = parameter(2.0, 'Largest acceleration of a tracked person (the '
                                         'predicted disc grows by a t^2 / 2)', 'm/s^2', 0.0,
@@ -79,6 +144,20 @@ class SafetyFilterParams:
                                'intervals', 1, 64, integer=True)
     bisection_steps: int = parameter(8, 'Bisection steps for the largest admissible speed',
                                      'steps', 1, 40, integer=True)
+    yield_horizon: float = parameter(6.0, "Time over which a walking person's lane (sweep) is "
+                                     'predicted; the robot waits outside a lane it cannot '
+                                     'cross before she arrives and leaves one it stands in; '
+                                     '0 = no yielding', 's', 0.0, 30.0)
+    yield_margin: float = parameter(0.1, "Added to the person's and the robot's radii (and "
+                                    'the track uncertainty) across the lane', 'm', 0.0, 2.0)
+    yield_min_speed: float = parameter(0.2, 'Tracks slower than this have no lane (a person '
+                                       'standing, a post with a noisy velocity)', 'm/s',
+                                       0.0, 3.0)
+    yield_intervals: int = parameter(12, 'Parts of [0, yield_horizon] over which a crossing '
+                                     'is checked against the person', 'intervals', 1, 64,
+                                     integer=True)
+    yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
+                                       "the lane's exit while leaving it", '1/s', 0.0, 100.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -86,11 +165,12 @@ class SafetyFilterParams:
 
 class Obstacles(NamedTuple):
     """
-    Every obstacle the filter checks, as arrays over N obstacles (known, walls, scan, tracks).
+    Every obstacle the filter checks (known circles, wall chains, scan circles, tracks).
 
-    ``centres`` (N, 2) [m], ``radii`` (N,) [m], ``velocities`` (N, 2) [m/s] (zero when
-    static), ``position_std`` (N,) [m], ``moving`` (N,) bool: the acceleration growth applies
-    (tracks of people).
+    One robot: ``centres`` (N, 2) [m], ``radii`` (N,) [m], ``velocities`` (N, 2) [m/s] (zero
+    when static), ``position_std`` (N,) [m], ``moving`` (N,) bool (the acceleration growth and
+    the lane apply: tracks of people).  The batched kernel takes the same fields with a
+    leading trial axis, (B, N, 2) and (B, N), and a validity mask (B, N).
     """
 
     centres: np.ndarray
@@ -101,7 +181,7 @@ class Obstacles(NamedTuple):
 
     @staticmethod
     def static(centres, radii) -> 'Obstacles':
-        """Return static discs (known circles, wall chains, scan circles)."""
+        """Return static discs (known circles, wall chains, scan circles) of one robot."""
         centres = np.asarray(centres, float).reshape(-1, 2)
         n = centres.shape[0]
         return Obstacles(centres, np.asarray(radii, float).reshape(n), np.zeros((n, 2)),
@@ -114,7 +194,16 @@ class FilterResult(NamedTuple):
     v: float
     omega: float
     state: str             #: one of :data:`SAFETY_STATES`
-    limited_v: float       #: incoming v minus the output v [m/s] (0 when free)
+    limited_v: float       #: max(incoming v, 0) minus the output v [m/s] (< 0 leaving a lane)
+
+
+class BatchFilterResult(NamedTuple):
+    """:class:`FilterResult` for B trials: (B,) arrays; ``state`` indexes SAFETY_STATES."""
+
+    v: np.ndarray
+    omega: np.ndarray
+    state: np.ndarray
+    limited_v: np.ndarray
 
 
 def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
@@ -123,158 +212,14 @@ def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
     Return the obstacles with unbelievable track velocities zeroed, and which were zeroed.
 
     A velocity that is not finite or faster than ``max_track_speed`` is set to zero; the
-    obstacle keeps its acceleration growth (``moving`` set).  The caller logs the mask once.
+    obstacle keeps its acceleration growth (``moving`` set).  The caller logs the mask once;
+    both kernels apply the same rule themselves.
     """
     velocities = obstacles.velocities
-    speed = np.hypot(velocities[:, 0], velocities[:, 1])
+    speed = np.sqrt(velocities[..., 0] * velocities[..., 0]
+                    + velocities[..., 1] * velocities[..., 1])
     bad = ~(speed <= params.max_track_speed)        # nan compares False: bad
     if not bad.any():
         return obstacles, bad
-    return obstacles._replace(velocities=np.where(bad[:, None], 0.0, velocities),
+    return obstacles._replace(velocities=np.where(bad[..., None], 0.0, velocities),
                               moving=obstacles.moving | bad), bad
-
-
-def _segment_distance(p0, p1, q0, q1):
-    """
-    Return the distances between segments ``p0 p1`` (2,) and ``q0 q1`` (M, 2) [m], (M,).
-
-    The closest points by the clamped parametric solution (degenerate segments included).
-    """
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = float(d1 @ d1)
-    e = np.einsum('ij,ij->i', d2, d2)
-    f = np.einsum('ij,ij->i', d2, r)
-    line = e > 1e-18                                   # q segments that are not points
-    safe_e = np.where(line, e, 1.0)
-    if a <= 1e-18:                                     # p is a point
-        s = np.zeros_like(e)
-        t = np.where(line, np.clip(f / safe_e, 0.0, 1.0), 0.0)
-    else:
-        c = r @ d1
-        b = d2 @ d1
-        denom = a * e - b * b
-        s = np.where(denom > 1e-18 * a * safe_e,
-                     np.clip((b * f - c * e) / np.where(denom > 0.0, denom, 1.0), 0.0, 1.0),
-                     0.0)
-        s = np.where(line, s, np.clip(-c / a, 0.0, 1.0))
-        t = np.where(line, (b * s + f) / safe_e, 0.0)
-        s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), s)
-        s = np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s)
-        t = np.clip(t, 0.0, 1.0)
-    gap = r + s[:, None] * d1 - t[:, None] * d2
-    return np.hypot(gap[:, 0], gap[:, 1])
-
-
-def robot_reach(v: float, omega: float, measured_v: float, latency: float, period: float,
-                stopping: StoppingParams) -> Tuple[float, float]:
-    """Return (reach D [m], rest time T [s]) of command speed ``v`` (see the module doc)."""
-    s = max(measured_v, v, 0.0)
-    tau = latency + period
-    return s * tau + stopping_distance(s, stopping), tau + stopping_time(s, stopping)
-
-
-def admissible(v: float, omega: float, pose: Tuple[float, float, float], measured_v: float,
-               latency: float, period: float, obstacles: Obstacles, robot_radius: float,
-               stopping: StoppingParams, params: SafetyFilterParams) -> bool:
-    """
-    Whether command (``v``, ``omega``) leaves the robot at rest before any predicted contact.
-
-    Parameters
-    ----------
-    v, omega
-        The command [m/s, rad/s].
-    pose
-        Measured x, y [m], yaw [rad] of the axle midpoint.
-    measured_v
-        Forward speed estimated from the pose stream [m/s].
-    latency, period
-        Pose age plus scan age [s], and the control period [s].
-    obstacles
-        :class:`Obstacles` (after :func:`sanitise_tracks`).
-    robot_radius
-        The robot's disc [m].
-    stopping, params
-        The stopping model and the filter's parameters.
-
-    Returns
-    -------
-    bool
-        True when admissible.
-
-    """
-    if obstacles.radii.size == 0:
-        return True
-    reach, rest = robot_reach(v, omega, measured_v, latency, period, stopping)
-    x, y, yaw = pose
-    curvature = omega / v if v > 1e-9 else 0.0
-    bend = curvature * reach
-    start = np.array([x, y])
-    if abs(bend) > math.pi:              # more than half a turn: the disc of radius D
-        end, widen = start, reach
-    else:
-        chord = reach if abs(bend) < 1e-9 else 2.0 * math.sin(bend / 2.0) / curvature
-        sagitta = 0.0 if abs(bend) < 1e-9 else (1.0 - math.cos(bend / 2.0)) / abs(curvature)
-        direction = yaw + bend / 2.0
-        end = start + chord * np.array([math.cos(direction), math.sin(direction)])
-        widen = sagitta
-    # obstacles that cannot come near the robot's segment within [0, rest] need no sweep
-    middle = 0.5 * (start + end)
-    half = 0.5 * math.hypot(end[0] - start[0], end[1] - start[1])
-    speed = np.hypot(obstacles.velocities[:, 0], obstacles.velocities[:, 1])
-    largest = (obstacles.radii + robot_radius + params.sigma_scale * obstacles.position_std
-               + np.where(obstacles.moving, 0.5 * params.person_max_accel * rest * rest, 0.0)
-               + widen + half + speed * rest)
-    offset = obstacles.centres - middle
-    near = np.hypot(offset[:, 0], offset[:, 1]) <= largest
-    if not near.any():
-        return True
-    obstacles = Obstacles(*(field[near] for field in obstacles))
-    times = np.linspace(0.0, rest, params.intervals + 1)
-    growth = (params.sigma_scale * obstacles.position_std)[:, None] + np.where(
-        obstacles.moving[:, None], 0.5 * params.person_max_accel * times[None, 1:] ** 2, 0.0)
-    radius = (obstacles.radii + robot_radius)[:, None] + growth + widen          # (N, K)
-    moved = obstacles.velocities[:, None, :] * times[None, :, None]               # (N, K+1, 2)
-    path = obstacles.centres[:, None, :] + moved
-    first, last = path[:, :-1], path[:, 1:]
-    distance = _segment_distance(start, end, first.reshape(-1, 2), last.reshape(-1, 2))
-    return bool(np.all(distance > radius.reshape(-1)))
-
-
-def safety_filter(command: Tuple[float, float], pose: Tuple[float, float, float],
-                  measured_v: float, latency: float, period: float, obstacles: Obstacles,
-                  robot_radius: float, stopping: StoppingParams,
-                  params: SafetyFilterParams) -> FilterResult:
-    """
-    Return the admissible command closest to ``command`` (see the module doc).
-
-    ``command`` comes from the slew limit, the goal-approach limit, the clearance guard and the
-    clamp; the output is within it: ``0 <= v <= max(command v, 0)``, omega unchanged.  Inputs
-    that are not finite give the zero command (``braking``).
-    """
-    v_in, omega = float(command[0]), float(command[1])
-    values = (v_in, omega, measured_v, latency, period, *pose)
-    if not all(math.isfinite(value) for value in values):
-        return FilterResult(0.0, 0.0, 'braking', max(v_in, 0.0) if math.isfinite(v_in) else 0.0)
-    if v_in <= 0.0:
-        return FilterResult(0.0, omega, 'free', 0.0)
-
-    def ok(v):
-        return admissible(v, omega, pose, measured_v, latency, period, obstacles,
-                          robot_radius, stopping, params)
-
-    if ok(v_in):
-        return FilterResult(v_in, omega, 'free', 0.0)
-    low = min(max(measured_v, 0.0), v_in)
-    if low < v_in and ok(low):
-        high = v_in
-        for _ in range(params.bisection_steps):
-            middle = 0.5 * (low + high)
-            if ok(middle):
-                low = middle
-            else:
-                high = middle
-        if low > 0.0:
-            return FilterResult(low, omega, 'slowed', v_in - low)
-    return FilterResult(0.0, omega, 'braking', v_in)

@@ -1,0 +1,143 @@
+"""
+Yielding (state ``yielding``): the safety filter does not leave the robot where a person walks.
+
+Oracles: the closed loop of the uncertain robot under the adaptive controller, the filter as
+its last layer seeing the person's true position and velocity (a perfect track, sigma 0.05 m);
+contact and clearance measured in the simulation (body to surface), and the person's lane from
+her true path, not from the filter's sweep.  Each scenario runs twice: with yielding and with
+``yield_horizon = 0`` (the passive rule alone), which must fail the same assertion, so the test
+tells the two apart.  Both kernels are checked equal on every filtered command of one run.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
+                                                     tracking_step)
+from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
+from ripf_nav.core.safety.filter_scalar_kernel import safety_filter, SafetyFilter
+from ripf_nav.core.safety.passive_filter import Obstacles, SAFETY_STATES, SafetyFilterParams
+from ripf_nav.core.safety.stopping import StoppingParams
+
+PARAMS = SafetyFilterParams()
+OFF = dataclasses.replace(PARAMS, yield_horizon=0.0)
+STOPPING = StoppingParams()
+ROBOT, PERSON = 0.105, 0.25
+LIMITS = (0.22, 2.84)
+PERIOD = 0.05
+
+
+def person(centre, velocity):
+    return Obstacles(np.array([centre], float), np.array([PERSON]), np.array([velocity], float),
+                     np.array([0.05]), np.array([True]))
+
+
+def walker(start, velocity):
+    def at(t):
+        return (start[0] + velocity[0] * t, start[1] + velocity[1] * t), velocity
+    return at
+
+
+def towards(goal):
+    """Return the planner's stand-in: full speed, turning towards ``goal`` (clipped turn rate)."""
+    def command(x, y, yaw):
+        error = math.atan2(goal[1] - y, goal[0] - x) - yaw
+        error = math.atan2(math.sin(error), math.cos(error))
+        return 0.22, max(-2.84, min(2.84, 2.0 * error))
+    return command
+
+
+def run(pose, command, walk, seconds, params, check_batched=False):
+    """Return per 10 ms tick (t, x, y, speed, body-to-surface gap) and the filter's states."""
+    setup = make_tracking_setup(duration=seconds + 1.0)
+    state = initial_tracking_state(setup, pose=pose)
+    shield = SafetyFilter()
+    samples, states = [], []
+    for k in range(int(round(seconds / PERIOD))):
+        t = k * PERIOD
+        x, y, yaw, v, _ = state.robot
+        centre, velocity = walk(t)
+        seen = person(centre, velocity)
+        incoming = command(x, y, yaw)
+        result = shield(incoming, (x, y, yaw), v, 0.0, PERIOD, seen, ROBOT, LIMITS, STOPPING,
+                        params)
+        if check_batched:
+            batch = safety_filter_batch([incoming], [(x, y, yaw)], v, 0.0, PERIOD,
+                                        Obstacles(*(f[None] for f in seen)), None, ROBOT, LIMITS,
+                                        STOPPING, params)
+            assert (result.v, result.omega, result.state) == (
+                batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]])
+        assert result.v >= 0.0                     # never backwards
+        states.append(result.state)
+        for _ in range(5):
+            state, _ = tracking_step(state, (result.v, result.omega), PERIOD / 5, 10, setup)
+            t += PERIOD / 5
+            x, y, _, v, _ = state.robot
+            centre, _ = walk(t)
+            samples.append((t, x, y, v, math.hypot(x - centre[0], y - centre[1]) - PERSON
+                            - ROBOT))
+    return np.array(samples), states
+
+
+@pytest.mark.parametrize('heading, speed', [(-math.pi / 2, 1.0), (0.0, 1.3)])
+def test_a_robot_standing_in_a_persons_lane_leaves_it_before_she_arrives(heading, speed):
+    """She walks +y along x = 0 through the robot's spot; it faces her, or across her lane."""
+    start = (0.0, -7.0) if speed == 1.0 else (0.0, -8.5)
+    walk = walker(start, (0.0, speed))
+    arrival = -start[1] / speed                        # when she reaches the robot's start
+    samples, states = run((0.0, 0.0, heading), lambda x, y, yaw: (0.0, 0.0), walk, arrival + 3.0,
+                          PARAMS, check_batched=heading == 0.0)
+    assert 'yielding' in states                        # the zero command became motion
+    assert samples[:, 4].min() > 0.1                   # no contact, a clear margin
+    # out of her path (not merely missed) by the time she comes level with it
+    level = np.flatnonzero(samples[:, 0] >= arrival)[0]
+    assert abs(samples[level, 1]) > PERSON + ROBOT + 0.1
+    assert np.all(samples[:, 3] > -0.02)               # forward only
+    # the passive rule alone leaves it standing there: she walks into it at rest
+    alone, _ = run((0.0, 0.0, heading), lambda x, y, yaw: (0.0, 0.0), walk, arrival + 3.0, OFF)
+    contact = np.flatnonzero(alone[:, 4] <= 0.0)
+    assert contact.size and abs(alone[contact[0], 3]) < 0.02
+
+
+def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across():
+    lane = person((0.0, -5.0), (0.0, 1.0))
+    ahead = safety_filter((0.0, 0.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, lane, ROBOT, LIMITS,
+                          STOPPING, PARAMS)
+    assert ahead.state == 'yielding' and ahead.v == pytest.approx(LIMITS[0])
+    assert ahead.omega == pytest.approx(0.0, abs=1e-12)
+    # facing along the lane, a little left of its axis: it turns left (the nearer side)
+    along = safety_filter((0.0, 0.0), (-0.1, 0.0, math.pi / 2), 0.0, 0.0, PERIOD, lane, ROBOT,
+                          LIMITS, STOPPING, PARAMS)
+    assert along.state == 'yielding' and along.v == pytest.approx(0.0, abs=1e-12)
+    assert along.omega == LIMITS[1]                    # turning in place, towards -x
+    # held by the session: nothing moves, even in a lane
+    held = safety_filter((0.1, 1.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, lane, ROBOT, LIMITS,
+                         STOPPING, PARAMS, hold=True)
+    assert held == (0.0, 0.0, 'free', 0.0)
+    # a person standing (slower than yield_min_speed) has no lane
+    standing = person((0.0, -0.5), (0.0, 0.1))
+    assert safety_filter((0.0, 0.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, standing, ROBOT,
+                         LIMITS, STOPPING, PARAMS) == (0.0, 0.0, 'free', 0.0)
+
+
+@pytest.mark.parametrize('start, speed', [((0.0, -6.0), 1.0), ((0.0, -7.0), 1.3)])
+def test_a_robot_approaching_a_lane_a_person_will_sweep_waits_outside(start, speed):
+    """The robot heads for (2, 0) across her lane (x = 0); she walks +y through it."""
+    walk = walker(start, (0.0, speed))
+    passes = (-start[1] + PERSON + ROBOT) / speed       # she is past the robot's line
+    samples, states = run((-0.9, 0.0, 0.0), towards((2.0, 0.0)), walk, passes + 8.0, PARAMS)
+    assert 'yielding' in states
+    assert samples[:, 4].min() > 0.1                    # she passes without contact
+    before = samples[:, 0] < passes
+    # it waited outside her lane: the sweep's half-width is the two radii, two sigma of the
+    # track and the margin (rule (a) stops it short; entering and being sent back out by (b)
+    # is not waiting outside)
+    lane = PERSON + ROBOT + PARAMS.sigma_scale * 0.05 + PARAMS.yield_margin
+    assert samples[before, 1].max() < -lane
+    assert samples[-1, 1] > PERSON + ROBOT + 0.1        # and crossed her path after her
+    # the passive rule alone lets it drive into her lane, where she walks into it at rest
+    alone, _ = run((-0.9, 0.0, 0.0), towards((2.0, 0.0)), walk, passes + 8.0, OFF)
+    contact = np.flatnonzero(alone[:, 4] <= 0.0)
+    assert contact.size and abs(alone[contact[0], 3]) < 0.02
