@@ -209,7 +209,11 @@ def write_pose_bag(path, seconds=0.8, rate=50.0, t0_ns=1_700_000_000_000_000_000
             writer.write(topic, serialize_message(msg), log_time, log_time)
 
 
+# alone: a pass is 0.8 s of poses at 50 Hz; beside the other worker's nodes (load 5-8) the
+# planner sent 1 moving command in one pass (2, then 4) in two full-suite runs; alone, 3 of 3
+# runs pass, also beside three busy loops
 @pytest.mark.ros
+@pytest.mark.alone
 def test_bag_play_loop_clock_keeps_the_planner_answering_every_pass(tmp_path):
     import subprocess
     bag = tmp_path / 'poses'

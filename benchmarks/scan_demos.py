@@ -1,0 +1,129 @@
+"""
+The loop over DDS with the planner seeing only the LiDAR, run as ``ripf-nav demo`` runs it.
+
+``python -m benchmarks.scan_demos [--scenario S ...] [--speed X] [--sim-set NAME=VALUE ...]
+[--out DIR] [--json]`` (default scenarios: ``fixed_local_minima`` and ``crossing``)
+
+Each scenario runs ``ripf-nav demo --scenario S --obstacles scan --speed X --json``: sim,
+planner (``use_scan``, its ``obstacles`` topic unconnected) and recorder as processes.  A run
+passes when the demo says ``success`` and the bag, read with mcap-ros2-support (not the
+package's reader), shows the Burger's footprint clear of every obstacle: each recorded pose
+against every obstacle where the sim's ``obstacles`` message (10 Hz, its header stamp) put it
+then, interpolated in time (:func:`min_clearance`).  Prints one line per run and, with
+``--json``, one JSON document; exit 0 when every run passed.
+
+``test/test_scan_loop.py`` runs ``crossing`` in CI (a person walks across the route); the
+``fixed_local_minima`` run (35 s simulated, 35-60 s of wall time at ``--speed 3``) moved here
+(issue 17: long runs belong in benchmarks); ``plan --obstacles scan`` covers that map offline
+(``test_scenarios_moving.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+from ripf_nav.core.simulation.bench_runs import machine_info
+
+#: [m] the planner's default robot_radius (the Burger's footprint)
+ROBOT_RADIUS = 0.105
+DEFAULT_SCENARIOS = ('fixed_local_minima', 'crossing')
+
+
+def recorded(bag):
+    """Return the poses ``(T, 3)`` (t, x, y) and obstacle lists [(t, {key: (x, y, r)})]."""
+    (mcap_file,) = list(Path(bag).glob('*.mcap'))
+    poses, lists = [], []
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=['/pose', '/obstacles']):
+            if channel.topic == '/pose':
+                stamp = msg.header.stamp
+                poses.append((stamp.sec + stamp.nanosec * 1e-9, msg.pose.position.x,
+                              msg.pose.position.y))
+            elif msg.markers:
+                stamp = msg.markers[0].header.stamp
+                lists.append((stamp.sec + stamp.nanosec * 1e-9,
+                              {f'{m.ns}/{m.id}': (m.pose.position.x, m.pose.position.y,
+                                                  m.scale.x / 2.0) for m in msg.markers}))
+    return np.array(poses), lists
+
+
+def min_clearance(poses, lists, robot_radius: float = ROBOT_RADIUS) -> float:
+    """Smallest gap between the robot's footprint and any obstacle over the run [m]."""
+    times = np.array([t for t, _ in lists])
+    keys = sorted(set().union(*(obstacles for _, obstacles in lists)))
+    worst = np.inf
+    for key in keys:
+        track = np.array([obstacles.get(key, (np.nan,) * 3) for _, obstacles in lists])
+        known = ~np.isnan(track[:, 0])
+        x = np.interp(poses[:, 0], times[known], track[known, 0])
+        y = np.interp(poses[:, 0], times[known], track[known, 1])
+        gap = np.hypot(poses[:, 1] - x, poses[:, 2] - y) - track[known, 2][0] - robot_radius
+        worst = min(worst, float(gap.min()))
+    return worst
+
+
+def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float = 400.0):
+    """Run one scan-only demo; return its JSON report with the wall time and the exit code."""
+    command = [str(Path(sys.executable).parent / 'ripf-nav'), 'demo', '--scenario', scenario,
+               '--obstacles', 'scan', '--out', str(out), '--speed', str(speed), '--json']
+    for setting in sim_set:
+        command += ['--sim-set', setting]
+    started = time.perf_counter()
+    result = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                            env=dict(os.environ))
+    wall = time.perf_counter() - started
+    try:
+        report = json.loads(result.stdout)
+    except json.JSONDecodeError:
+        report = {'outcome': 'no report', 'stderr': result.stderr[-2000:]}
+    return {**report, 'exit_code': result.returncode, 'wall_s': wall}
+
+
+def main(argv=None) -> int:
+    """Run each scenario's scan-only demo, judge it from its bag, print lines and JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--scenario', action='append', dest='scenarios')
+    parser.add_argument('--speed', type=float, default=3.0)
+    parser.add_argument('--sim-set', action='append', default=[], metavar='NAME=VALUE')
+    parser.add_argument('--out', type=Path)
+    parser.add_argument('--json', action='store_true')
+    args = parser.parse_args(argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    scenarios = args.scenarios or list(DEFAULT_SCENARIOS)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.out or Path(tmp)
+        for scenario in scenarios:
+            report = run_demo(scenario, root / scenario, args.speed, args.sim_set)
+            clearance = None
+            if report.get('bag'):
+                poses, lists = recorded(report['bag'])
+                clearance = min_clearance(poses, lists) if lists and len(poses) else None
+            ok = (report['exit_code'] == 0 and report.get('outcome') == 'success'
+                  and clearance is not None and clearance > 0.0)
+            rows.append({'scenario': scenario, 'outcome': report.get('outcome'),
+                         'exit_code': report['exit_code'], 'wall_s': round(report['wall_s'], 2),
+                         'min_clearance_m': clearance, 'passed': ok})
+            sys.stderr.write(f"{scenario:22s} {report.get('outcome')!s:10s} exit "
+                             f"{report['exit_code']} wall {report['wall_s']:6.1f} s clearance "
+                             f'{clearance if clearance is None else round(clearance, 3)} m '
+                             + ('PASS\n' if ok else 'FAIL\n'))
+    if args.json:
+        print(json.dumps({'benchmark': 'scan_demos', 'speed': args.speed, 'rows': rows,
+                          'machine': machine_info()}, indent=2))
+    return 0 if all(row['passed'] for row in rows) else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
