@@ -34,6 +34,9 @@ def test_demo_reaches_the_goal_and_reports(demo):
     report, out = demo
     assert {'outcome', 'sim_time_s', 'wall_time_s', 'path_length_m', 'bag'} <= set(report)
     assert report['outcome'] == 'success'
+    # the sim's true-world contact check: no contact, the robot's body stayed clear
+    assert report['collision_moving'] is False and report['collision_stationary'] is False
+    assert 0.0 < report['min_clearance_m'] < 1.0
     assert report['exit_codes'] == {'planner_node': 0, 'sim_robot_node': 0, 'recorder_node': 0}
     assert 5.5 <= report['path_length_m'] <= 6.5
     assert 20.0 <= report['sim_time_s'] <= 60.0

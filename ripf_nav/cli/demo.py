@@ -48,15 +48,20 @@ def command_demo(args: argparse.Namespace) -> int:
         except DemoError as error:
             print(f'ripf-nav demo: error: {error}', file=sys.stderr)
             return 1
-        png, gif = plot_run(scenario, method, folder, Path(result.bag), args.gif)
+        png, gif = plot_run(scenario, method, folder, Path(result.bag), args.gif,
+                            contact=result.contact)
         row = {'outcome': result.outcome, 'sim_time_s': result.sim_time_s,
                'wall_time_s': result.wall_time_s, 'path_length_m': result.path_length_m,
                'bag': result.bag, 'method': method, 'scenario': scenario.name,
                'plot': str(png), 'animation': gif, 'exit_codes': result.exit_codes,
-               'states': result.states}
+               'states': result.states, 'min_clearance_m': result.min_clearance_m,
+               'collision_moving': result.collision_moving,
+               'collision_stationary': result.collision_stationary}
         results.append(row)
+        clearance = ('' if result.min_clearance_m is None
+                     else f'  clearance {result.min_clearance_m:.3f} m')
         print(f"{scenario.name} {method}: {row['outcome']}  simulated {row['sim_time_s']:.1f} s"
-              f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m\n"
+              f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m{clearance}\n"
               f"  bag  {row['bag']}\n  plot {row['plot']}"
               + (f'\n  gif  {gif}' if gif else ''), file=out)
     if args.json:
@@ -66,7 +71,7 @@ def command_demo(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
+def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=None):
     """
     Draw the recorded run: ``trajectory.png`` and, with ``gif``, ``trajectory.gif``.
 
@@ -82,6 +87,8 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
         The run's bag (``/pose`` and ``/obstacles`` are read back).
     gif : bool
         Also write the animation (skipped with a note when Pillow is missing).
+    contact : tuple of float, optional
+        ``(x, y)`` of the first contact the sim reported, marked with a red x.
 
     Returns
     -------
@@ -103,7 +110,8 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool):
                'method': method}
     png = plot_recorded_run(folder / 'trajectory.png', title, scenario.start, scenario.goal,
                             times, positions, obstacles, influence=planner.d_safe,
-                            goal_tolerance=planner.goal_tolerance, **drawing).path
+                            goal_tolerance=planner.goal_tolerance, contact=contact,
+                            **drawing).path
     if not gif:
         return png, None
     if not gif_available():

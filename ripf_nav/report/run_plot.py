@@ -225,7 +225,8 @@ def plot_world_run(path, title: str, start: Sequence[float], goal: Sequence[floa
                    walls: Optional[np.ndarray] = None, centres: Optional[np.ndarray] = None,
                    radii: Optional[np.ndarray] = None, influence: float = 0.0,
                    distance_mode: str = 'center', goal_tolerance: float = 0.0,
-                   mark_every: float = 5.0, t0: Optional[float] = None) -> RunPlot:
+                   mark_every: float = 5.0, t0: Optional[float] = None,
+                   contact: Optional[Sequence[float]] = None) -> RunPlot:
     """
     Plot a run in a world: walls, obstacles, the moving obstacles' tracks and robot paths.
 
@@ -257,6 +258,8 @@ def plot_world_run(path, title: str, start: Sequence[float], goal: Sequence[floa
         Interval of the time marks [s], > 0.
     t0 : float, optional
         The stamp of run time 0 [s]; default the earliest stamp of the robots and tracks.
+    contact : sequence of float, optional
+        ``(x, y)`` of the robot at its first contact [m]: a red x labelled ``contact``.
 
     Returns
     -------
@@ -317,6 +320,9 @@ def plot_world_run(path, title: str, start: Sequence[float], goal: Sequence[floa
     ax.plot(goal[0], goal[1], '*', color='gold', mec='k', ms=15, label='goal', zorder=5)
     if goal_tolerance > 0.0:
         ax.add_patch(Circle(goal, goal_tolerance, fill=False, color='k', lw=0.6))
+    if contact is not None:
+        ax.plot(contact[0], contact[1], 'x', color='red', ms=12, mew=2.5, label='contact',
+                zorder=6)
     if drawn or any(len(r.mark_times) for r in drawn_robots.values()):
         ax.plot([], [], 'o', color=colours(0.5), mec='k', mew=0.5, ms=5,
                 label=f'where at t = 0, {mark_every:g}, {2 * mark_every:g} ... s (colour: t)')
@@ -340,7 +346,8 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
                       obstacles: RecordedObstacles, *, centres: Optional[np.ndarray] = None,
                       radii: Optional[np.ndarray] = None, influence: float = 0.0,
                       walls: Optional[np.ndarray] = None, method: str = 'ri-apf',
-                      goal_tolerance: float = 0.0, mark_every: float = 5.0) -> RunPlot:
+                      goal_tolerance: float = 0.0, mark_every: float = 5.0,
+                      contact: Optional[Sequence[float]] = None) -> RunPlot:
     """
     Plot a run read back from its bag (``ripf-nav demo``) with :func:`plot_world_run`.
 
@@ -370,6 +377,8 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
         Radius of the goal circle [m]; 0: none.
     mark_every : float
         Interval of the time marks [s], > 0.
+    contact : sequence of float, optional
+        ``(x, y)`` of the robot at its first contact [m], marked with a red x.
 
     Returns
     -------
@@ -384,7 +393,8 @@ def plot_recorded_run(path, title: str, start: Sequence[float], goal: Sequence[f
                           walls=wall_segments(walls, obstacles), centres=centres, radii=radii,
                           influence=influence, goal_tolerance=goal_tolerance,
                           mark_every=mark_every,
-                          t0=run_start(np.asarray(robot_times, float), obstacles))
+                          t0=run_start(np.asarray(robot_times, float), obstacles),
+                          contact=contact)
 
 
 def world_tracks(world: World, times: np.ndarray) -> Dict[str, ObstacleTrack]:
@@ -437,6 +447,8 @@ def plot_planned_runs(path, title: str, scenario: Scenario, paths: Mapping[str, 
         Radius of the goal circle [m]; 0: none.
     mark_every : float
         Interval of the time marks [s], > 0.
+    contact : sequence of float, optional
+        ``(x, y)`` of the robot at its first contact [m], marked with a red x.
 
     Returns
     -------

@@ -7,7 +7,10 @@ Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 publishes the pose as a motion-capture system would (frame ``world``, optional noise, latency and
 dropouts:
 :func:`ripf_nav.core.simulation.mocap.mocap_step`), ``odom``, and the controller state on
-``diagnostics``.
+``diagnostics``.  Each tick also checks the robot's body (:data:`ROBOT_RADIUS`) against the true
+obstacles and walls (:meth:`World.min_clearance`); ``diagnostics`` carry ``contact`` (latched),
+``min_clearance_m`` (smallest so far), ``contact_moving`` and the first contact's
+``contact_x``/``contact_y``, and go out at once on a first contact of each kind.
 
 World
     The scenario's obstacles and walls (each wall a chain of circles in its own marker namespace)
@@ -53,8 +56,9 @@ from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, mak
 from ripf_nav.core.perception.scan_circles import poses_at
 from ripf_nav.core.simulation.lidar import simulate_scan
 from ripf_nav.core.simulation.mocap import mocap_step, MocapState
+from ripf_nav.core.simulation.offline_loop import STATIONARY_SPEED
 from ripf_nav.core.simulation.sim_robot_params import ROBOT_RADIUS, sim_streams, SimParams
-from ripf_nav.core.simulation.world import point_segment_distance
+from ripf_nav.core.simulation.world import point_segment_distance, World
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema
@@ -138,6 +142,20 @@ class SimRobotNode(Node):
         #: the wall each circle covers (its marker namespace is ``wall_<index>``)
         self.wall_owner = (point_segment_distance(self.wall_centres, self.walls).argmin(axis=1)
                            if len(self.walls) else np.zeros(0, int))
+        # every obstacle (the random ones as standing ones) and the walls, in the scenario's
+        # frame: the true world the robot's body may touch (World.min_clearance)
+        extra = len(self.radii) - len(self.scenario.radii)
+        self.contact_world = World.build(
+            centres[0], radii[0],
+            (list(self.scenario.motions) + [None] * extra) if self.scenario.motions else None,
+            self.scenario.walls, self.scenario.person_max_accel)
+        #: smallest robot-body clearance to an obstacle or a wall over every tick [m]
+        self.min_clearance = math.inf
+        #: (x, y) of the first contact (clearance <= 0), None before one
+        self.contact: Optional[Tuple[float, float]] = None
+        #: a contact happened while the robot moved (>= STATIONARY_SPEED over the last tick)
+        self.contact_moving = False
+        self.last_position = tuple(self.state.robot[:2])
         #: sim time at which the scenario's clock started: the first moving command
         self.world_start: Optional[float] = None
         #: other simulated robots this one's LiDAR sees (set by the multi-robot launcher)
@@ -223,6 +241,7 @@ class SimRobotNode(Node):
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=conversions.seconds_to_time(now)))
         x, y, theta, v, omega = self.state.robot
+        report = self.check_contact(x, y, now)
         self.publish_mocap(x, y, theta, now)
         self.publish_odom(x, y, theta, v, omega, now)
         if now >= self.next_obstacles:
@@ -233,8 +252,33 @@ class SimRobotNode(Node):
         if self.goal_pub is not None:
             self.publish_goal(now)
         self.ticks += 1
-        if self.ticks % max(1, int(self.rate)) == 0:
+        if report or self.ticks % max(1, int(self.rate)) == 0:
             self.publish_diagnostics(diag, fresh, now)
+
+    def check_contact(self, x: float, y: float, now: float) -> bool:
+        """
+        Update the body clearance at this tick's true pose; True on a new kind of contact.
+
+        Contact: the robot's disc (:data:`ROBOT_RADIUS`) touches or overlaps an obstacle or a
+        wall (clearance <= 0).  It counts as moving unless the robot covered less than
+        :data:`STATIONARY_SPEED` times the tick since the last one (the offline rule).
+        """
+        position = np.array([[x, y]]) - self.offset
+        clearance = float(self.contact_world.min_clearance(
+            position, self.world_time(np.array([now])), ROBOT_RADIUS)[0])
+        self.min_clearance = min(self.min_clearance, clearance)
+        moved = math.hypot(x - self.last_position[0], y - self.last_position[1])
+        self.last_position = (x, y)
+        if clearance > 0.0:
+            return False
+        new = self.contact is None
+        if new:
+            self.contact = (float(x), float(y))
+            self.get_logger().warning(f'contact at ({x:.3f}, {y:.3f}): clearance '
+                                      f'{clearance:.3f} m')
+        if not self.contact_moving and moved >= STATIONARY_SPEED * self.period:
+            self.contact_moving = new = True
+        return new
 
     def publish_mocap(self, x: float, y: float, theta: float, now: float) -> None:
         """pose: the measurements the mocap model (noise, latency, dropouts) delivers now."""
@@ -304,7 +348,11 @@ class SimRobotNode(Node):
         values = {'sim_time_s': self.state.time, 'command_fresh': fresh,
                   'e1': diag.e[0], 'e2': diag.e[1], 'tau_r_nm': diag.tau[0],
                   'tau_l_nm': diag.tau[1], 'lyapunov_V': diag.V,
-                  'g_hat': list(ctrl.g_hat), 'b_hat': list(ctrl.b_hat)}
+                  'g_hat': list(ctrl.g_hat), 'b_hat': list(ctrl.b_hat),
+                  'contact': self.contact is not None, 'min_clearance_m': self.min_clearance,
+                  'contact_moving': self.contact_moving}
+        if self.contact is not None:
+            values.update(contact_x=self.contact[0], contact_y=self.contact[1])
         status = DiagnosticStatus(name='ripf_sim_robot: controller', hardware_id='ripf_sim_robot',
                                   level=DiagnosticStatus.OK if fresh else DiagnosticStatus.WARN,
                                   message='tracking' if fresh else 'command timeout: stopped')

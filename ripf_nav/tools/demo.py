@@ -11,13 +11,14 @@ reports NAVIGATING), waits for GOAL_REACHED or the timeout, stops the nodes with
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 import os
 from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -44,6 +45,10 @@ REQUIRED_SUBSCRIPTIONS = {'/pose': ('ripf_planner', 'ripf_recorder'),
 OBSTACLE_SOURCES = ('markers', 'scan')
 UNCONNECTED_OBSTACLES = 'unconnected_obstacles'
 GOAL_RESEND_PERIOD = 2.0  #: [s] wall
+#: [s] wall to wait after the run for the sim's diagnostics of its end (they go out once a
+#: second of simulated time, and at once on a contact)
+SIM_REPORT_WAIT = 10.0
+SIM_STATUS = 'ripf_sim_robot: controller'
 #: [s] simulated, from matching to the first goal: the recorder's queues drain first, so the
 #: bag logs every input in the order the planner saw it (replayable)
 GOAL_DELAY = 2.0
@@ -65,6 +70,14 @@ class DemoResult:
     bag: str
     exit_codes: Dict[str, int] = field(default_factory=dict)
     states: List[str] = field(default_factory=list)
+    #: the sim's smallest robot-body clearance to an obstacle or a wall [m] (None: no report)
+    min_clearance_m: Optional[float] = None
+    #: the robot touched an obstacle or a wall while moving (outcome ``collision``)
+    collision_moving: bool = False
+    #: it was touched only while standing (< 0.02 m/s)
+    collision_stationary: bool = False
+    #: (x, y) of the first contact [m], None without one
+    contact: Optional[Tuple[float, float]] = None
 
 
 def planner_parameter_file(scenario: Scenario, method: str, path: Path,
@@ -112,6 +125,9 @@ class DemoRunner:
         self.log = log or (lambda text: None)
         self.processes: Dict[str, subprocess.Popen] = {}
         self.states: List[str] = []
+        #: the sim's latest diagnostics key/values and their stamp [s] (sim time)
+        self.sim_report: Dict[str, str] = {}
+        self.sim_report_stamp = -math.inf
 
     def start(self, name: str, *ros_args: str) -> None:
         """Start one node process with ``--ros-args``; its output goes to ``out/NAME.log``."""
@@ -158,10 +174,21 @@ class DemoRunner:
             rclpy.try_shutdown(context=context)
             codes = self.stop_all()
         path_length = recorded_path_length(bag)
-        return DemoResult(outcome=outcome, sim_time_s=round(max(sim_end - sim_start, 0.0), 3),
+        report = self.sim_report
+        moving = report.get('contact_moving') == 'True'
+        touched = report.get('contact') == 'True'
+        clearance = float(report['min_clearance_m']) if 'min_clearance_m' in report else None
+        contact = ((float(report['contact_x']), float(report['contact_y']))
+                   if 'contact_x' in report else None)
+        return DemoResult(outcome='collision' if moving else outcome,
+                          sim_time_s=round(max(sim_end - sim_start, 0.0), 3),
                           wall_time_s=round(time.monotonic() - wall_start, 3),
                           path_length_m=round(path_length, 4), bag=str(bag),
-                          exit_codes=codes, states=self.states)
+                          exit_codes=codes, states=self.states,
+                          min_clearance_m=(round(clearance, 4) if clearance is not None
+                                           and math.isfinite(clearance) else None),
+                          collision_moving=moving, collision_stationary=touched and not moving,
+                          contact=contact)
 
     def navigate(self, node: Node, executor: SingleThreadedExecutor):
         """Wait for matching, send the goal, wait for GOAL_REACHED; returns (outcome, t0, t1)."""
@@ -204,16 +231,27 @@ class DemoRunner:
             if 'GOAL_REJECTED' in self.states:
                 outcome = 'rejected'
                 break
+            if self.sim_report.get('contact_moving') == 'True':
+                outcome = 'collision'
+                break
             if sim_start > 0.0 and sim_now(node) - sim_start > self.timeout:
                 break
             if now > wall_deadline:
                 break
             executor.spin_once(timeout_sec=0.02)
-        return outcome, sim_start, sim_now(node)
+        sim_end = sim_now(node)
+        # the sim's clearance and contacts up to the end: its first report stamped after it
+        report_deadline = time.monotonic() + SIM_REPORT_WAIT
+        while self.sim_report_stamp < sim_end and time.monotonic() < report_deadline:
+            executor.spin_once(timeout_sec=0.02)
+        return outcome, sim_start, sim_end
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
-        """Collect the planner's state changes."""
+        """Collect the planner's state changes and keep the sim's latest report."""
         for status in msg.status:
+            if status.name == SIM_STATUS:
+                self.sim_report = {kv.key: kv.value for kv in status.values}
+                self.sim_report_stamp = conversions.time_to_seconds(msg.header.stamp)
             if status.name == 'ripf_planner: navigation':
                 if not self.states or self.states[-1] != status.message:
                     self.states.append(status.message)
