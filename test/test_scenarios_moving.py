@@ -5,8 +5,10 @@ import json
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.simulation.bench_runs import world_variations
-from ripf_nav.core.simulation.offline_loop import OUTCOME_NAMES, simulate
+from ripf_nav.core.simulation.bench_runs import (BenchSetup, world_bench_report,
+                                                 world_variations)
+from ripf_nav.core.simulation.offline_loop import (COLLISION, OUTCOME_NAMES, RunResult,
+                                                   simulate, SUCCESS, TIMEOUT)
 from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario
@@ -45,6 +47,29 @@ def test_bench_on_a_moving_scenario_runs_seeded_variations():
         assert record['cycles'] == int(alone.cycles[0])
         assert record['min_clearance_m'] == pytest.approx(float(alone.min_clearance[0]),
                                                           abs=1e-12)
+
+
+def test_time_to_goal_statistics_are_over_the_successes():
+    """Median, mean and 90th percentile (linear between ranks) of cycles x dt, successes only."""
+    scenario = load_scenario('crossing')
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle'})
+    setup = BenchSetup(scenario, ('ri-apf',), (planner,), sim, trials=7, seed=0)
+    # successes after 100, 200, ..., 500 cycles; a collision and a timeout that must not count
+    outcome = np.array([SUCCESS] * 5 + [COLLISION, TIMEOUT])
+    cycles = np.array([300, 100, 500, 200, 400, 50, 9000])
+    run = RunResult(outcome, np.ones(7), cycles, np.tile(scenario.goal, (7, 1)), np.full(7, 0.3),
+                    None, np.zeros(7, bool))
+    (row,) = world_bench_report(setup, {'ri-apf': run}, 'digest')['results']
+    dt = sim.dt
+    assert row['time_to_goal_median_s'] == pytest.approx(300 * dt)
+    assert row['time_to_goal_mean_s'] == pytest.approx(300 * dt)
+    # rank 0.9 x 4 = 3.6: 400 + 0.6 x (500 - 400) cycles
+    assert row['time_to_goal_p90_s'] == pytest.approx(460 * dt)
+    none = RunResult(np.array([COLLISION, TIMEOUT]), np.ones(2), np.array([50, 9000]),
+                     np.zeros((2, 2)), np.full(2, 0.3), None, np.zeros(2, bool))
+    setup = BenchSetup(scenario, ('ri-apf',), (planner,), sim, trials=2, seed=0)
+    (row,) = world_bench_report(setup, {'ri-apf': none}, 'digest')['results']
+    assert row['time_to_goal_p90_s'] is None and row['time_to_goal_median_s'] is None
 
 
 def test_bench_moving_rejects_workers():

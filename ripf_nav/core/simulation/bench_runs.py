@@ -305,7 +305,8 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
     Extra per method: ``collision_moving`` / ``collision_stationary`` (the robot was hit
     standing, < 0.02 m/s), ``min_clearance_median_m`` / ``min_clearance_p5_m`` (robot body to
     the nearest true disc or wall, over the trials), ``time_to_goal_median_s`` /
-    ``time_to_goal_mean_s`` (successes, cycles x dt).
+    ``time_to_goal_mean_s`` / ``time_to_goal_p90_s`` (successes, cycles x dt; numpy's linear
+    percentile).
     """
     goal = np.asarray(setup.scenario.goal, float)
     rows: List[Dict[str, Any]] = []
@@ -325,6 +326,8 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
         times = run.cycles[run.outcome == SUCCESS] * setup.sim.dt
         row['time_to_goal_median_s'] = round(float(np.median(times)), 6) if times.size else None
         row['time_to_goal_mean_s'] = round(float(times.mean()), 6) if times.size else None
+        row['time_to_goal_p90_s'] = (round(float(np.percentile(times, 90)), 6)
+                                     if times.size else None)
         row['paper'] = None
         row['variations_sha256'] = digest
         if per_trial:
