@@ -5,8 +5,8 @@ import json
 from helpers import run_cli
 import numpy as np
 import pytest
-from ripf_nav.core.simulation.bench_runs import (BenchSetup, world_bench_report,
-                                                 world_variations)
+from ripf_nav.core.simulation.bench_runs import (BenchSetup, person_statistics,
+                                                 world_bench_report, world_variations)
 from ripf_nav.core.simulation.offline_loop import (COLLISION, OUTCOME_NAMES, RunResult,
                                                    simulate, SUCCESS, TIMEOUT)
 from ripf_nav.core.simulation.world import WorldBatch
@@ -88,3 +88,35 @@ def test_plan_from_the_simulated_scan_only():
     assert row['scans'] == row['cycles'] // 4 and row['scans_rejected'] == 0
     point = run_cli('plan', '--scenario', 'crossing', '--model', 'point', '--obstacles', 'scan')
     assert point.returncode == 2 and '--obstacles scan' in point.stderr
+
+
+def test_person_statistics_against_the_recorded_trace():
+    """
+    Person clearance and discomfort time equal what simulate's own trace shows.
+
+    pacing, 800 cycles: every trial times out (each cycle ends at its full step, as the trace
+    records it) after passing within 0.2 m of the pacing person.
+    """
+    scenario = load_scenario('pacing')
+    planner, sim = effective_params(scenario, overrides={'model': 'unicycle',
+                                                         'max_cycles': 800})
+    batch = WorldBatch(world_variations(scenario, 4, 0))
+    start = np.tile(scenario.start, (4, 1))
+    goal = np.tile(scenario.goal, (4, 1))
+    run = simulate(start, goal, None, None, planner, sim, world=batch, record=True)
+    assert (run.outcome == TIMEOUT).all()
+    positions, obstacles = run.trace['position'], run.trace['obstacles']   # (K + 1, T, ...)
+    people = batch.moving
+    for i in range(4):
+        gap = (np.linalg.norm(positions[:, i, None, :] - obstacles[:, i][:, people[i]], axis=-1)
+               - batch.radii[i][people[i]]).min(axis=1) - planner.robot_radius
+        assert run.person_clearance[i] == pytest.approx(gap.min(), abs=1e-9)
+        # the time counted is the cycles that end within 0.2 m (not the start)
+        assert run.discomfort_time[i] == pytest.approx((gap[1:] < 0.2).sum() * sim.dt,
+                                                       abs=1e-9)
+    assert (run.discomfort_time > 0.0).all()
+    stats = person_statistics(run, sim.dt)
+    assert stats['person_clearance_median_m'] == pytest.approx(
+        float(np.median(run.person_clearance)), abs=1e-6)
+    assert stats['discomfort_fraction'] == pytest.approx(
+        run.discomfort_time.sum() / (4 * 800 * sim.dt), abs=1e-6)

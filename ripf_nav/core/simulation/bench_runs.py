@@ -293,8 +293,32 @@ def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None
         results[method] = parts[0]._replace(**{
             name: np.concatenate([getattr(p, name) for p in parts])
             for name in ('outcome', 'path_length', 'cycles', 'final_position', 'min_clearance',
-                         'stationary')})
+                         'stationary', 'person_clearance', 'discomfort_time')})
     return results, digest.hexdigest()[:16]
+
+
+def person_statistics(run, dt: float) -> Dict[str, Any]:
+    """
+    Return a moving run's statistics against people (moving obstacles) only.
+
+    ``person_clearance_median_m`` / ``person_clearance_p5_m``: each trial's smallest robot body
+    to person surface distance, over the trials that have people; ``discomfort_fraction``: the
+    time within ``DISCOMFORT_DISTANCE`` (0.2 m, CrowdNav's) of a person's surface over the time
+    run, all trials together (cycles x ``dt``, sampled at each cycle's end).  None without
+    people (or without the per-person fields: a run from before them).
+    """
+    empty = {'person_clearance_median_m': None, 'person_clearance_p5_m': None,
+             'discomfort_fraction': None}
+    if run.person_clearance is None:
+        return empty
+    seen = run.person_clearance[np.isfinite(run.person_clearance)]
+    if not seen.size:
+        return empty
+    total = float(run.cycles.sum()) * dt
+    return {'person_clearance_median_m': round(float(np.median(seen)), 6),
+            'person_clearance_p5_m': round(float(np.percentile(seen, 5)), 6),
+            'discomfort_fraction': (round(float(run.discomfort_time.sum()) / total, 6)
+                                    if total > 0.0 else 0.0)}
 
 
 def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
@@ -306,7 +330,7 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
     standing, < 0.02 m/s), ``min_clearance_median_m`` / ``min_clearance_p5_m`` (robot body to
     the nearest true disc or wall, over the trials), ``time_to_goal_median_s`` /
     ``time_to_goal_mean_s`` / ``time_to_goal_p90_s`` (successes, cycles x dt; numpy's linear
-    percentile).
+    percentile), and against people only (:func:`person_statistics`).
     """
     goal = np.asarray(setup.scenario.goal, float)
     rows: List[Dict[str, Any]] = []
@@ -328,6 +352,7 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
         row['time_to_goal_mean_s'] = round(float(times.mean()), 6) if times.size else None
         row['time_to_goal_p90_s'] = (round(float(np.percentile(times, 90)), 6)
                                      if times.size else None)
+        row.update(person_statistics(run, setup.sim.dt))
         row['paper'] = None
         row['variations_sha256'] = digest
         if per_trial:

@@ -47,6 +47,8 @@ from ripf_nav.core.safety.guard import clearance_guard_batch, goal_approach_limi
 from ripf_nav.core.simulation.world import segment_entry, World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
+#: CrowdNav's discomfort distance: robot body within this of a person's surface [m]
+DISCOMFORT_DISTANCE = 0.2
 OUTCOME_NAMES = ('success', 'collision', 'timeout', 'running')
 
 
@@ -61,6 +63,10 @@ class RunResult(NamedTuple):
     trace: Optional[Dict[str, np.ndarray]]  #: per-cycle records (``record=True``), time first
     #: (T,) in a moving world: the collision happened while the robot stood (< 0.02 m/s)
     stationary: Optional[np.ndarray] = None
+    #: (T,) in a moving world: min robot body - person surface [m] (people: moving obstacles)
+    person_clearance: Optional[np.ndarray] = None
+    #: (T,) in a moving world: cycles that ended within DISCOMFORT_DISTANCE of a person [s]
+    discomfort_time: Optional[np.ndarray] = None
 
 
 def segment_distance(start: np.ndarray, step: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -234,6 +240,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     stationary = np.zeros(trials, bool)
     now = world.centres_at(0.0)
     clearance = world.clearance(pose[:, :2], now, robot)
+    person_clearance = world.person_clearance(pose[:, :2], now, robot)
+    discomfort = np.zeros(trials)
     start_collides = clearance <= 0.0
     start_at_goal = np.linalg.norm(goal - pose[:, :2], axis=-1) <= params.goal_tolerance
     outcome[start_collides] = COLLISION
@@ -294,6 +302,11 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         contact = np.isfinite(obstacle_t) & (obstacle_t <= goal_t)
         measured = np.where(contact, np.minimum(measured, 0.0), measured)
         clearance = np.where(running, np.minimum(clearance, measured), clearance)
+        near_person = world.person_clearance(event_pose[:, :2], at_event, robot)
+        person_clearance = np.where(running, np.minimum(person_clearance, near_person),
+                                    person_clearance)
+        discomfort = np.where(running & (near_person < DISCOMFORT_DISTANCE),
+                              discomfort + sim.dt, discomfort)
         cycles = np.where(running, cycles + 1, cycles)
         hit = running & np.isfinite(event_t)
         stationary |= (hit & contact
@@ -314,7 +327,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     return RunResult(outcome=outcome, path_length=length, cycles=cycles,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
                      trace={k: np.array(v) for k, v in trace.items()} if record else None,
-                     stationary=stationary)
+                     stationary=stationary, person_clearance=person_clearance,
+                     discomfort_time=discomfort)
 
 
 class ScanSensor:

@@ -457,6 +457,8 @@ class WorldBatch:
         self.per_trial = worlds[0].count
         self.stacked = stack_worlds(worlds)
         self.radii = self.stacked.radii.reshape(self.trials, self.per_trial)
+        #: (T, N) the obstacle moves (a person: VELOCITY or PATH), for person-only statistics
+        self.moving = (self.stacked.kind != STATIC).reshape(self.trials, self.per_trial)
         self.walls = self.stacked.walls
         self.wall_centres, self.wall_radii = self.stacked.wall_circles(wall_radius)
         edge = self.walls[:, 2:] - self.walls[:, :2]
@@ -512,6 +514,14 @@ class WorldBatch:
             best = np.minimum(best, capsule_entry(start, step, self.walls,
                                                   robot_radius).min(axis=1))
         return best
+
+    def person_clearance(self, positions: np.ndarray, centres: np.ndarray,
+                         robot_radius: float) -> np.ndarray:
+        """Return the robot-body clearance ``(T,)`` to the moving discs only (+inf: none)."""
+        if not self.per_trial or not self.moving.any():
+            return np.full(len(positions), np.inf)
+        gap = np.linalg.norm(positions[:, None, :] - centres, axis=-1) - self.radii
+        return np.where(self.moving, gap, np.inf).min(axis=1) - robot_radius
 
     def clearance(self, positions: np.ndarray, centres: np.ndarray,
                   robot_radius: float) -> np.ndarray:
