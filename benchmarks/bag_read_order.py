@@ -67,19 +67,24 @@ def heap(path: Path, topics):
             yield _message(connections, schema, channel, record)
 
 
+def _windowed(reader, starts, topics):
+    """Yield BagMessages one window [start, next start) at a time, each window sorted."""
+    connections = {}
+    for start, end in zip(starts, starts[1:] + [None]):
+        window = [_message(connections, schema, channel, record)
+                  for schema, channel, record in reader.iter_messages(
+                      topics=topics, log_time_order=False, starting_at=start,
+                      ending_before=end)]
+        window.sort(key=lambda m: m.log_time)
+        yield from window
+
+
 def windows(path: Path, topics):
     """Yield BagMessages one window per distinct chunk start time, each window sorted."""
     with open(path, 'rb') as stream:
         reader = make_reader(stream, validate_crcs=True)
         starts = sorted({c.message_start_time for c in reader.get_summary().chunk_indexes})
-        connections = {}
-        for start, end in zip(starts, starts[1:] + [None]):
-            window = [_message(connections, schema, channel, record)
-                      for schema, channel, record in reader.iter_messages(
-                          topics=topics, log_time_order=False, starting_at=start,
-                          ending_before=end)]
-            window.sort(key=lambda m: m.log_time)
-            yield from window
+        yield from _windowed(reader, starts, topics)
 
 
 def spans(path: Path, topics):
@@ -92,14 +97,7 @@ def spans(path: Path, topics):
             if reach is None or chunk.message_start_time > reach:
                 starts.append(chunk.message_start_time)
             reach = max(reach or 0, chunk.message_end_time)
-        connections = {}
-        for start, end in zip(starts, starts[1:] + [None]):
-            window = [_message(connections, schema, channel, record)
-                      for schema, channel, record in reader.iter_messages(
-                          topics=topics, log_time_order=False, starting_at=start,
-                          ending_before=end)]
-            window.sort(key=lambda m: m.log_time)
-            yield from window
+        yield from _windowed(reader, starts, topics)
 
 
 def recorder_layout(path: Path, out: Path) -> Path:

@@ -239,8 +239,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     cycles = np.zeros(trials, dtype=np.int64)
     stationary = np.zeros(trials, bool)
     now = world.centres_at(0.0)
-    clearance = world.clearance(pose[:, :2], now, robot)
-    person_clearance = world.person_clearance(pose[:, :2], now, robot)
+    clearance, person_clearance = world.clearance(pose[:, :2], now, robot)
     discomfort = np.zeros(trials)
     start_collides = clearance <= 0.0
     start_at_goal = np.linalg.norm(goal - pose[:, :2], axis=-1) <= params.goal_tolerance
@@ -297,12 +296,11 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         event_pose[:, :2] = pose[:, :2] + travelled[:, None] * step
         event_pose[:, 2] = new_pose[:, 2]
         at_event = now + travelled[:, None, None] * (after - now)
-        measured = world.clearance(event_pose[:, :2], at_event, robot)
+        measured, near_person = world.clearance(event_pose[:, :2], at_event, robot)
         # the contact itself is clearance 0 (the sample may straddle it by rounding)
         contact = np.isfinite(obstacle_t) & (obstacle_t <= goal_t)
         measured = np.where(contact, np.minimum(measured, 0.0), measured)
         clearance = np.where(running, np.minimum(clearance, measured), clearance)
-        near_person = world.person_clearance(event_pose[:, :2], at_event, robot)
         person_clearance = np.where(running, np.minimum(person_clearance, near_person),
                                     person_clearance)
         discomfort = np.where(running & (near_person < DISCOMFORT_DISTANCE),

@@ -515,22 +515,22 @@ class WorldBatch:
                                                   robot_radius).min(axis=1))
         return best
 
-    def person_clearance(self, positions: np.ndarray, centres: np.ndarray,
-                         robot_radius: float) -> np.ndarray:
-        """Return the robot-body clearance ``(T,)`` to the moving discs only (+inf: none)."""
-        if not self.per_trial or not self.moving.any():
-            return np.full(len(positions), np.inf)
-        gap = np.linalg.norm(positions[:, None, :] - centres, axis=-1) - self.radii
-        return np.where(self.moving, gap, np.inf).min(axis=1) - robot_radius
+    def clearance(self, positions: np.ndarray, centres: np.ndarray, robot_radius: float
+                  ) -> Tuple[np.ndarray, np.ndarray]:
+        """
+        Return the robot-body clearances ``(T,)``: to the discs and the walls, and to people.
 
-    def clearance(self, positions: np.ndarray, centres: np.ndarray,
-                  robot_radius: float) -> np.ndarray:
-        """Return the robot-body clearance ``(T,)`` to the discs at ``centres`` and the walls."""
+        People are the moving discs (:attr:`moving`); +inf where a trial has none.  One distance
+        matrix serves both.
+        """
         best = np.full(len(positions), np.inf)
+        people = best
         if self.per_trial:
             gap = np.linalg.norm(positions[:, None, :] - centres, axis=-1) - self.radii
             best = np.minimum(best, gap.min(axis=1) - robot_radius)
+            if self.moving.any():
+                people = np.where(self.moving, gap, np.inf).min(axis=1) - robot_radius
         if len(self.walls):
             best = np.minimum(best, point_segment_distance(positions, self.walls).min(axis=1)
                               - robot_radius)
-        return best
+        return best, people
