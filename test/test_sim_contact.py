@@ -47,7 +47,9 @@ def run_sim(tmp_path, speed, until):
         DiagnosticArray, 'diagnostics',
         lambda msg: reports.append(sim_values(msg)) if sim_values(msg) else None, COMMAND_QOS)
     command = peer.node.create_publisher(Twist, 'cmd_vel', COMMAND_QOS)
-    process = start_node('sim_robot_node', '-p', f'scenario:={path}', '-p', 'publish_scan:=false')
+    # the node's own time (publish_clock): fixed 10 ms ticks put the first contact within a tick
+    process = start_node('sim_robot_node', '-p', f'scenario:={path}', '-p', 'publish_scan:=false',
+                         '-p', 'publish_clock:=true')
     twist = Twist()
     twist.linear.x = speed
     try:

@@ -68,3 +68,34 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
     odom_stamps = [conversions.time_to_seconds(o.header.stamp) for o in odom]
     assert [t for t in odom_stamps if gap_start < t < gap_start + gap]   # odom goes on
     assert clock and conversions.time_to_seconds(clock[-1].clock) >= stamps[-1] - 0.05
+
+
+def test_on_the_wall_clock_a_late_tick_moves_the_robot_by_the_time_it_missed():
+    # a real node in this process, its ticks called by hand at known wall times: a timer a
+    # loaded machine fires late must not slow the simulated robot down (it once made
+    # test_faults' stop deadline fail: the robot decelerated by tick count, not by the clock)
+    import time
+    import rclpy
+    from rclpy.parameter import Parameter
+    from ripf_nav.ros.sim_node import MAX_STEP, SimRobotNode
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    node = SimRobotNode(context=context, parameter_overrides=[
+        Parameter('publish_scan', value=False), Parameter('command_timeout', value=5.0)])
+    try:
+        twist = Twist()
+        twist.linear.x = 0.2
+        node.on_command(twist)
+        node.on_tick()                          # the first tick steps one period
+        assert node.state.time == pytest.approx(node.period)
+        for pause in (0.05, 0.03, 0.3):         # late ticks, the last past MAX_STEP
+            before, last = node.state.time, node.last_tick
+            time.sleep(pause)
+            node.on_tick()
+            elapsed = node.last_tick - last
+            assert elapsed >= pause
+            assert node.state.time - before == pytest.approx(min(elapsed, MAX_STEP), abs=1e-9)
+        assert MAX_STEP < 0.3
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)

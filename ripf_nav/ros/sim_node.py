@@ -34,7 +34,10 @@ Parameters come from :class:`ripf_nav.core.simulation.sim_robot_params.SimParams
 units, ranges; all read-only); the pose noise, the random disturbance and the scan noise draw from
 three streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each
 tick advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
-simulated seconds pass per wall second.
+simulated seconds pass per wall second.  Without it the robot lives in the node's (wall) time:
+each tick advances the dynamics by the time since the last tick (at most :data:`MAX_STEP`), so a
+tick that a loaded machine runs late moves the robot as far as a real one would have gone, and a
+robot told to stop stops by the clock, not by the tick count.
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
 HISTORY = 2.0   #: [s] of true poses kept for the LiDAR's beams (a turn lasts 1 / rate)
 OBSTACLE_PERIOD = 0.1     #: [s] between obstacles messages while an obstacle moves (10 Hz)
 WALL_CIRCLE_RADIUS = 0.15  #: [m] largest circle of a wall's chain on obstacles
+MAX_STEP = 0.1  #: [s] longest catch-up of one late tick on the node's clock (a longer stall is lost)
 
 #: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
 #: lists, as ROS holds them).
@@ -169,6 +173,8 @@ class SimRobotNode(Node):
         self.history: Deque[Tuple[float, float, float, float]] = deque(
             maxlen=max(2, int(HISTORY * self.rate) + 1))
         self.ticks = 0
+        #: node time of the last tick (wall-clock mode: each tick steps by the time since it)
+        self.last_tick: Optional[float] = None
         wall_period = self.period / self.speed if self.publish_clock else self.period
         self.create_timer(wall_period, self.on_tick)
         self.get_logger().info(
@@ -235,13 +241,14 @@ class SimRobotNode(Node):
         now = self.sim_now()
         fresh = self.command_time is not None and now - self.command_time <= self.command_timeout
         command = self.command if fresh else (0.0, 0.0)
-        self.state, diag = tracking_step(self.state, command, self.period,
-                                         max(1, round(self.period / SUBSTEP)), self.setup)
+        step = self.tick_step(now)
+        self.state, diag = tracking_step(self.state, command, step,
+                                         max(1, round(step / SUBSTEP)), self.setup)
         now = self.sim_now()
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=conversions.seconds_to_time(now)))
         x, y, theta, v, omega = self.state.robot
-        report = self.check_contact(x, y, now)
+        report = self.check_contact(x, y, now, step)
         self.publish_mocap(x, y, theta, now)
         self.publish_odom(x, y, theta, v, omega, now)
         if now >= self.next_obstacles:
@@ -255,13 +262,29 @@ class SimRobotNode(Node):
         if report or self.ticks % max(1, int(self.rate)) == 0:
             self.publish_diagnostics(diag, fresh, now)
 
-    def check_contact(self, x: float, y: float, now: float) -> bool:
+    def tick_step(self, now: float) -> float:
+        """
+        Return how far this tick advances the dynamics [s].
+
+        With ``publish_clock`` one period (the node owns time).  On the node's clock the time
+        since the last tick, between one sub-step and :data:`MAX_STEP`: the first tick, and one
+        whose timer fired early, step a period or less.
+        """
+        if self.publish_clock:
+            return self.period
+        last, self.last_tick = self.last_tick, now
+        if last is None:
+            return self.period
+        return min(max(now - last, SUBSTEP), MAX_STEP)
+
+    def check_contact(self, x: float, y: float, now: float, step: float) -> bool:
         """
         Update the body clearance at this tick's true pose; True on a new kind of contact.
 
         Contact: the robot's disc (:data:`ROBOT_RADIUS`) touches or overlaps an obstacle or a
         wall (clearance <= 0).  It counts as moving unless the robot covered less than
-        :data:`STATIONARY_SPEED` times the tick since the last one (the offline rule).
+        :data:`STATIONARY_SPEED` times the tick's ``step`` [s] since the last one (the offline
+        rule).
         """
         position = np.array([[x, y]]) - self.offset
         clearance = float(self.contact_world.min_clearance(
@@ -276,7 +299,7 @@ class SimRobotNode(Node):
             self.contact = (float(x), float(y))
             self.get_logger().warning(f'contact at ({x:.3f}, {y:.3f}): clearance '
                                       f'{clearance:.3f} m')
-        if not self.contact_moving and moved >= STATIONARY_SPEED * self.period:
+        if not self.contact_moving and moved >= STATIONARY_SPEED * step:
             self.contact_moving = new = True
         return new
 
