@@ -75,7 +75,7 @@ SUBSTEP = 1e-3  #: controller/dynamics sub-step [s]
 HISTORY = 2.0   #: [s] of true poses kept for the LiDAR's beams (a turn lasts 1 / rate)
 OBSTACLE_PERIOD = 0.1     #: [s] between obstacles messages while an obstacle moves (10 Hz)
 WALL_CIRCLE_RADIUS = 0.15  #: [m] largest circle of a wall's chain on obstacles
-MAX_STEP = 0.1  #: [s] longest catch-up of one late tick on the node's clock (a longer stall is lost)
+MAX_STEP = 0.1  #: [s] longest catch-up of one late tick on the node clock (a longer stall is lost)
 
 #: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
 #: lists, as ROS holds them).
