@@ -62,3 +62,18 @@ ripf_planner:
     escape_time: 0.5
     safe_step_goal_relief: true
     rotation_dwell: 4.0           # ri-apf-plus: D of (15) kept this many d* / v_max once chosen
+    # passive safety among people (issue 18): the last layer on the command, after the clamp
+    safety_filter: true
+    stopping_model: measured      # the simulated closed loop's bound; constant_deceleration
+    stopping_deceleration: 2.5    # for a robot that tracks cmd_vel (Nav2's Turtlebot3 value)
+    person_max_accel: 2.0         # walking people (Helbing and Molnar 1995), README
+    person_min_speed: 0.1
+    track_sigma_scale: 2.0
+    max_track_speed: 3.0
+    safety_intervals: 4
+    safety_bisection_steps: 8
+    yield_horizon: 6.0
+    yield_margin: 0.1
+    yield_min_speed: 0.2
+    yield_intervals: 12
+    yield_turn_gain: 3.0

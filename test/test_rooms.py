@@ -24,7 +24,7 @@ ALLOWED = {
     'control': {'schema', 'params', 'planning'},
     'perception': {'schema', 'params'},
     # the passive-safety filter (next issue) reads the perception room's tracks
-    'safety': {'schema', 'params', 'planning', 'perception'},
+    'safety': {'params', 'planning', 'perception'},
     'simulation': {'schema', 'params', 'planning', 'control', 'perception', 'safety'},
     'session': {'params', 'planning', 'perception', 'safety'},
 }

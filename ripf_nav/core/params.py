@@ -62,6 +62,85 @@ class ScanParams:
         validate_fields(self)
 
 
+STOPPING_MODELS = ('measured', 'constant_deceleration')
+#: Nav2's Turtlebot3 configuration (velocity smoother and controller): the largest deceleration.
+MAX_DECELERATION = 2.5
+
+
+@dataclass(frozen=True)
+class StoppingParams:
+    """Which stopping model the safety filter assumes, and its deceleration."""
+
+    model: str = parameter('measured', 'Stopping model: measured (the bound of the simulated '
+                           'closed loop) or constant_deceleration (a robot that tracks cmd_vel)',
+                           choices=STOPPING_MODELS)
+    deceleration: float = parameter(MAX_DECELERATION, 'constant_deceleration: the braking '
+                                    'deceleration, > 0 and at most 2.5 (the Turtlebot3 value '
+                                    'of Nav2)', 'm/s^2', 0.0, MAX_DECELERATION)
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+        if not self.deceleration > 0.0:
+            raise ParameterError(f'deceleration = {self.deceleration!r}: must be > 0 (a robot '
+                                 f'that cannot brake never stops)')
+
+
+@dataclass(frozen=True)
+class SafetyFilterParams:
+    """The passive-safety filter's assumptions about people, its yielding and its search."""
+
+    person_max_accel: float = parameter(2.0, 'Largest acceleration of a tracked person (the '
+                                        'predicted disc grows by a t^2 / 2)', 'm/s^2', 0.0,
+                                        20.0)
+    sigma_scale: float = parameter(2.0, 'Predicted discs grow by this many position standard '
+                                   'deviations of the track', '', 0.0, 10.0)
+    person_min_speed: float = parameter(0.1, 'A track at least this fast is a person: its '
+                                        'disc grows with person_max_accel (slower ones are '
+                                        'static, as posts and walls)', 'm/s', 0.0, 3.0)
+    max_track_speed: float = parameter(3.0, 'Track velocities above this (or not finite) are '
+                                       'not believed: the track is static at its position',
+                                       'm/s', 0.0, 20.0)
+    intervals: int = parameter(4, 'Parts of [0, T] over which each obstacle sweeps',
+                               'intervals', 1, 64, integer=True)
+    bisection_steps: int = parameter(8, 'Bisection steps for the largest admissible speed',
+                                     'steps', 1, 40, integer=True)
+    yield_horizon: float = parameter(6.0, "Time over which a walking person's lane (sweep) is "
+                                     'predicted; the robot waits outside a lane it cannot '
+                                     'cross before she arrives and leaves one it stands in; '
+                                     '0 = no yielding', 's', 0.0, 30.0)
+    yield_margin: float = parameter(0.1, "Added to the person's and the robot's radii (and "
+                                    'the track uncertainty) across the lane', 'm', 0.0, 2.0)
+    yield_min_speed: float = parameter(0.2, 'Tracks slower than this have no lane (a person '
+                                       'standing, a post with a noisy velocity)', 'm/s',
+                                       0.0, 3.0)
+    yield_intervals: int = parameter(12, 'Parts of [0, yield_horizon] over which a crossing '
+                                     'is checked against the person', 'intervals', 1, 64,
+                                     integer=True)
+    yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
+                                       "the lane's exit while leaving it", '1/s', 0.0, 100.0)
+
+    def __post_init__(self) -> None:
+        validate_fields(self)
+
+
+def _field_of(schema: Any, name: str, prefix: str = '') -> Any:
+    """Declare a planner field for ``schema``'s ``name``: its default, unit, range, once."""
+    meta = field_map(schema)[name].metadata
+    return parameter(field_map(schema)[name].default, prefix + meta['description'],
+                     meta['unit'], meta['low'], meta['high'], meta['choices'],
+                     meta['length'], meta['runtime'], meta['integer'])
+
+
+#: PlannerParams field -> the SafetyFilterParams field it sets (see :func:`safety_params`).
+SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'person_min_speed',
+                 'track_sigma_scale': 'sigma_scale', 'max_track_speed': 'max_track_speed',
+                 'safety_intervals': 'intervals', 'safety_bisection_steps': 'bisection_steps',
+                 'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
+                 'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
+                 'yield_turn_gain': 'yield_turn_gain'}
+#: PlannerParams field -> the StoppingParams field it sets.
+STOPPING_FIELDS = {'stopping_model': 'model', 'stopping_deceleration': 'deceleration'}
+
 #: PlannerParams field -> the ScanParams field it sets (see :func:`scan_params`).
 SCAN_THRESHOLDS = {'scan_group_distance': 'group_distance',
                    'scan_group_proportion': 'group_proportion',
@@ -213,6 +292,27 @@ class PlannerParams:
                                             'goal the clearance shrinks as d / d* (d the '
                                             'goal distance), so a goal near an obstacle '
                                             'stays reachable; the disc itself stays closed')
+    # passive safety among people (issue 18): the last layer on the command
+    safety_filter: bool = parameter(True, 'After the clamp, keep only commands after which the '
+                                    'robot, stopping as stopping_model says, is at rest before '
+                                    "touching any obstacle's predicted disc; wait outside a "
+                                    "walking person's lane, leave one it stands in")
+    stopping_model: str = _field_of(StoppingParams, 'model', 'safety_filter: ')
+    stopping_deceleration: float = _field_of(StoppingParams, 'deceleration', 'safety_filter: ')
+    person_max_accel: float = _field_of(SafetyFilterParams, 'person_max_accel',
+                                        'safety_filter: ')
+    person_min_speed: float = _field_of(SafetyFilterParams, 'person_min_speed',
+                                        'safety_filter: ')
+    track_sigma_scale: float = _field_of(SafetyFilterParams, 'sigma_scale', 'safety_filter: ')
+    max_track_speed: float = _field_of(SafetyFilterParams, 'max_track_speed', 'safety_filter: ')
+    safety_intervals: int = _field_of(SafetyFilterParams, 'intervals', 'safety_filter: ')
+    safety_bisection_steps: int = _field_of(SafetyFilterParams, 'bisection_steps',
+                                            'safety_filter: ')
+    yield_horizon: float = _field_of(SafetyFilterParams, 'yield_horizon', 'safety_filter: ')
+    yield_margin: float = _field_of(SafetyFilterParams, 'yield_margin', 'safety_filter: ')
+    yield_min_speed: float = _field_of(SafetyFilterParams, 'yield_min_speed', 'safety_filter: ')
+    yield_intervals: int = _field_of(SafetyFilterParams, 'yield_intervals', 'safety_filter: ')
+    yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')
     rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '
@@ -221,6 +321,9 @@ class PlannerParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+        if not self.stopping_deceleration > 0.0:
+            raise ParameterError(f'stopping_deceleration = {self.stopping_deceleration!r}: '
+                                 'must be > 0 (a robot that cannot brake never stops)')
         bounds = self.workspace_bounds
         if bounds and (bounds[0] >= bounds[1] or bounds[2] >= bounds[3]):
             raise ParameterError(f'workspace_bounds = {list(bounds)!r}: need xmin < xmax and '
@@ -281,3 +384,11 @@ class SimulationParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
+
+
+def safety_params(params: PlannerParams) -> Tuple[SafetyFilterParams, StoppingParams]:
+    """Return the safety filter's and the stopping model's parameters the planner's define."""
+    return (SafetyFilterParams(**{target: getattr(params, name)
+                                  for name, target in SAFETY_FIELDS.items()}),
+            StoppingParams(**{target: getattr(params, name)
+                              for name, target in STOPPING_FIELDS.items()}))

@@ -83,6 +83,8 @@ class ReplayReport:
     duration_s: float = 0.0
     poses_unanswered: int = 0
     parameters_defaulted: List[str] = field(default_factory=list)
+    #: lacked by the bag and replayed as before they existed (:data:`AS_RECORDED_BEFORE`)
+    parameters_as_before: List[str] = field(default_factory=list)
     inputs_reordered: int = 0
 
     @property
@@ -107,6 +109,7 @@ class ReplayReport:
                 'poses_unanswered': self.poses_unanswered,
                 'inputs_reordered': self.inputs_reordered,
                 'parameters_defaulted': self.parameters_defaulted,
+                'parameters_as_before': self.parameters_as_before,
                 'first_mismatches': [dataclasses.asdict(m) for m in self.mismatches]}
 
 
@@ -171,8 +174,15 @@ def _snapshot_values(text: str) -> Dict[str, Any]:
     return ros_parameters_block(load_yaml(text), '~/parameters snapshot')
 
 
+#: Layers a bag recorded before their parameter existed ran without: a snapshot that lacks
+#: one replays with this value (so the reference bags of before issue 18 still pass).
+AS_RECORDED_BEFORE = {'safety_filter': False}
+
+
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:
-    (planner_values,) = split_by_schema({**values, **overrides}, (PlannerParams,), '--set')
+    before = {name: value for name, value in AS_RECORDED_BEFORE.items() if name not in values}
+    (planner_values,) = split_by_schema({**before, **values, **overrides}, (PlannerParams,),
+                                        '--set')
     return PlannerParams(**planner_values)
 
 
@@ -187,7 +197,9 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                           'the planner parameters are unknown')
     first = _snapshot_values(snapshots[0][2].data)
     session = NavigationSession(_parameters(first, overrides))
-    defaulted = sorted(set(field_map(PlannerParams)) - set(first) - set(overrides))
+    defaulted = sorted(set(field_map(PlannerParams)) - set(first) - set(overrides)
+                       - set(AS_RECORDED_BEFORE))
+    as_before = sorted(set(AS_RECORDED_BEFORE) - set(first) - set(overrides))
     produced: List[Tuple[float, Tuple[float, float]]] = []
     counts: Dict[str, int] = {}
     unanswered: List[Mismatch] = []
@@ -243,6 +255,7 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     report.poses_unanswered = len(unanswered)
     report.inputs_reordered = reordered
     report.parameters_defaulted = defaulted
+    report.parameters_as_before = as_before
     if not report.ok:   # a pose's command that matched nothing says where behaviour changed
         report.mismatches = (unanswered + report.mismatches)[:max_mismatches]
     return report

@@ -117,50 +117,15 @@ run (goal 2x; 1.9x with 3 tracks), the batched kernel about 20-25 us a trial at 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple, Tuple
 
 import numpy as np
 
-from ripf_nav.core.schema import parameter, validate_fields
+# the schema lives with the planner's (the node declares it as planner parameters)
+from ripf_nav.core.params import SafetyFilterParams  # noqa: F401 (re-exported)
 
 SAFETY_STATES = ('free', 'slowed', 'braking', 'yielding')
 FREE, SLOWED, BRAKING, YIELDING = range(4)
-
-
-@dataclass(frozen=True)
-class SafetyFilterParams:
-    """The passive-safety filter's assumptions about people, its yielding and its search."""
-
-    person_max_accel: float = parameter(2.0, 'Largest acceleration of a tracked person (the '
-                                        'predicted disc grows by a t^2 / 2)', 'm/s^2', 0.0,
-                                        20.0)
-    sigma_scale: float = parameter(2.0, 'Predicted discs grow by this many position standard '
-                                   'deviations of the track', '', 0.0, 10.0)
-    max_track_speed: float = parameter(3.0, 'Track velocities above this (or not finite) are '
-                                       'not believed: the track is static at its position',
-                                       'm/s', 0.0, 20.0)
-    intervals: int = parameter(4, 'Parts of [0, T] over which each obstacle sweeps',
-                               'intervals', 1, 64, integer=True)
-    bisection_steps: int = parameter(8, 'Bisection steps for the largest admissible speed',
-                                     'steps', 1, 40, integer=True)
-    yield_horizon: float = parameter(6.0, "Time over which a walking person's lane (sweep) is "
-                                     'predicted; the robot waits outside a lane it cannot '
-                                     'cross before she arrives and leaves one it stands in; '
-                                     '0 = no yielding', 's', 0.0, 30.0)
-    yield_margin: float = parameter(0.1, "Added to the person's and the robot's radii (and "
-                                    'the track uncertainty) across the lane', 'm', 0.0, 2.0)
-    yield_min_speed: float = parameter(0.2, 'Tracks slower than this have no lane (a person '
-                                       'standing, a post with a noisy velocity)', 'm/s',
-                                       0.0, 3.0)
-    yield_intervals: int = parameter(12, 'Parts of [0, yield_horizon] over which a crossing '
-                                     'is checked against the person', 'intervals', 1, 64,
-                                     integer=True)
-    yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
-                                       "the lane's exit while leaving it", '1/s', 0.0, 100.0)
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
 
 
 class Obstacles(NamedTuple):
@@ -223,3 +188,25 @@ def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
         return obstacles, bad
     return obstacles._replace(velocities=np.where(bad[..., None], 0.0, velocities),
                               moving=obstacles.moving | bad), bad
+
+
+def tracked_obstacles(centres, radii, velocities, position_std,
+                      params: SafetyFilterParams) -> Obstacles:
+    """
+    Return obstacles as the filter takes them, people told from posts by their speed.
+
+    The one rule of the session and the offline models: an obstacle whose velocity is at least
+    ``person_min_speed`` (or not finite: not believed, see :func:`sanitise_tracks`) is a person
+    (``moving``: the acceleration growth and, from ``yield_min_speed``, the lane); a slower one
+    (a standing person, a post whose track reads a little noise, a wall) is static and keeps its
+    velocity.  Shapes as :class:`Obstacles`: ``(N, ...)`` for one robot, ``(B, N, ...)`` for B
+    trials; ``velocities`` and ``position_std`` broadcast against ``radii``.
+    """
+    radii = np.asarray(radii, float)
+    centres = np.asarray(centres, float).reshape(radii.shape + (2,))
+    velocities = np.broadcast_to(np.asarray(velocities, float), radii.shape + (2,))
+    speed = np.sqrt(velocities[..., 0] * velocities[..., 0]
+                    + velocities[..., 1] * velocities[..., 1])
+    moving = ~(speed < params.person_min_speed)          # nan compares False: a person
+    return Obstacles(centres, radii, velocities,
+                     np.broadcast_to(np.asarray(position_std, float), radii.shape), moving)

@@ -22,17 +22,15 @@ Both are upper bounds looked up by the speed as measured; neither depends on the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
 from typing import Tuple
 
 import numpy as np
 
-from ripf_nav.core.schema import parameter, ParameterError, validate_fields
+# the schema lives with the planner's (the node declares it as planner parameters)
+from ripf_nav.core.params import (MAX_DECELERATION, STOPPING_MODELS,  # noqa: F401
+                                  StoppingParams)
 
-STOPPING_MODELS = ('measured', 'constant_deceleration')
-#: Nav2's Turtlebot3 configuration (velocity smoother and controller): the largest deceleration.
-MAX_DECELERATION = 2.5
 
 #: (speed <= [m/s], distance [m], settle time [s]): ``benchmarks/stopping_bound.py`` on
 #: 2026-12-23; a row bounds every measured stop at or below its speed (cumulative maximum).
@@ -43,24 +41,6 @@ MEASURED_BOUND: Tuple[Tuple[float, float, float], ...] = (
     (0.04, 0.0186, 0.77), (0.06, 0.027, 0.92), (0.08, 0.0326, 0.98),
     (0.10, 0.0397, 1.03), (0.12, 0.0462, 1.04), (0.14, 0.0526, 1.04), (0.16, 0.0548, 1.04),
     (0.18, 0.06, 1.04), (0.20, 0.0681, 1.04), (0.22, 0.0681, 1.04), (0.24, 0.0681, 1.04))
-
-
-@dataclass(frozen=True)
-class StoppingParams:
-    """Which stopping model the safety filter assumes, and its deceleration."""
-
-    model: str = parameter('measured', 'Stopping model: measured (the bound of the simulated '
-                           'closed loop) or constant_deceleration (a robot that tracks cmd_vel)',
-                           choices=STOPPING_MODELS)
-    deceleration: float = parameter(MAX_DECELERATION, 'constant_deceleration: the braking '
-                                    'deceleration, > 0 and at most 2.5 (the Turtlebot3 value '
-                                    'of Nav2)', 'm/s^2', 0.0, MAX_DECELERATION)
-
-    def __post_init__(self) -> None:
-        validate_fields(self)
-        if not self.deceleration > 0.0:
-            raise ParameterError(f'deceleration = {self.deceleration!r}: must be > 0 (a robot '
-                                 f'that cannot brake never stops)')
 
 
 _TABLE = np.asarray(MEASURED_BOUND)
