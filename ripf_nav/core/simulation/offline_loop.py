@@ -17,16 +17,19 @@ where it was at the last list, velocities estimated from the lists by
 points of closest approach (:func:`ripf_nav.core.perception.prediction.predicted_obstacles`, the
 robot's velocity from its last command) before the unchanged kernel :func:`plan_cycle` sees them.
 The unicycle and dynamics models then apply the node's safety layers, the goal-approach limit
-and the clearance guard (:mod:`ripf_nav.core.safety.guard`), as ``NavigationSession`` does.  A
+and the clearance guard (:mod:`ripf_nav.core.safety.guard`), as ``NavigationSession`` does, and
+last, with ``safety_filter``, the passive-safety filter (:class:`_SafetyLayer`: the batched
+kernel of :mod:`ripf_nav.core.safety.passive_filter` on the true pose, the speed estimated from
+the poses, the obstacles as perceived with their age, the wall chains).  A
 collision is the robot body touching a true disc (both moving linearly over the cycle) or a
 wall segment, and the clearance is measured at each cycle's end against each disc where it is
 then.  Without a world nothing changes: the static loop below is kept as it was (the
 benchmarks' numbers), and the moving loop, :func:`_simulate_world`, is its sibling rather than
 a branch inside it.
 
-The module is over 400 lines because the two loops and the two ways the world loop's planner
-perceives the world (obstacle lists, scans) belong together: each observer is a few dozen
-lines that only that loop calls.
+The module is over 400 lines because the two loops, the two ways the world loop's planner
+perceives the world (obstacle lists, scans) and the filter's view of it belong together: each
+is a few dozen lines that only that loop calls.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core.params import PlannerParams, SimulationParams
+from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
 from ripf_nav.core.perception.obstacle_tracks import (TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
 from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, track_scan_clusters
@@ -43,7 +46,9 @@ from ripf_nav.core.perception.prediction import predicted_obstacles
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
+from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
 from ripf_nav.core.safety.guard import clearance_guard_batch, goal_approach_limit_batch
+from ripf_nav.core.safety.passive_filter import Obstacles, SAFETY_STATES, tracked_obstacles
 from ripf_nav.core.simulation.world import segment_entry, World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
@@ -67,6 +72,9 @@ class RunResult(NamedTuple):
     person_clearance: Optional[np.ndarray] = None
     #: (T,) in a moving world: cycles that ended within DISCOMFORT_DISTANCE of a person [s]
     discomfort_time: Optional[np.ndarray] = None
+    #: (T, 4) with the safety filter (moving world, unicycle or dynamics): cycles in each
+    #: state of SAFETY_STATES (free, slowed, braking, yielding); None without it
+    safety_states: Optional[np.ndarray] = None
 
 
 def segment_distance(start: np.ndarray, step: np.ndarray, centres: np.ndarray) -> np.ndarray:
@@ -252,6 +260,10 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
     observer = MarkerObserver(world) if sensor is None else None
     speed = np.zeros(trials)            # the last command's v, for the robot's velocity
     tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
+    safety = (_SafetyLayer(world, trials, params, sim)
+              if sim.model != 'point' and params.safety_filter else None)
+    if safety is not None and record:
+        trace.update(safety=[], safety_in=[], measured_v=[])
     for k in range(sim.max_cycles):
         running = outcome == RUNNING
         if not running.any():
@@ -281,6 +293,17 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         if sim.model != 'point':
             cycle = _guarded(cycle, pose, goal, centres, radii, guard_centres, guard_radii,
                              params)
+            if safety is not None:
+                guarded = cycle.command
+                if sensor is None:
+                    view = (observer.positions, world.radii, velocities, time - observer.stamp)
+                else:
+                    view = sensor.filter_view(time)
+                cycle = cycle._replace(command=safety(cycle.command, pose, running, *view))
+                if record:
+                    trace['safety'].append(safety.last.state)
+                    trace['safety_in'].append(guarded)
+                    trace['measured_v'].append(safety.measured_v.copy())
             state = state._replace(previous_command=cycle.command)
             speed = cycle.command[:, 0]
         new_pose = move(pose, cycle, sim)
@@ -311,7 +334,10 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                        & (np.linalg.norm(step, axis=-1) < STATIONARY_SPEED * sim.dt))
         outcome = np.where(hit & (obstacle_t <= goal_t), COLLISION,
                            np.where(hit, SUCCESS, outcome))
-        pose = np.where(running[:, None], np.where(hit[:, None], event_pose, new_pose), pose)
+        moved = np.where(running[:, None], np.where(hit[:, None], event_pose, new_pose), pose)
+        if safety is not None:
+            safety.moved(pose, moved, sim.dt)
+        pose = moved
         now = after
         if record:
             trace['position'].append(pose[:, :2].copy())
@@ -326,7 +352,68 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                      final_position=pose[:, :2].copy(), min_clearance=clearance,
                      trace={k: np.array(v) for k, v in trace.items()} if record else None,
                      stationary=stationary, person_clearance=person_clearance,
-                     discomfort_time=discomfort)
+                     discomfort_time=discomfort,
+                     safety_states=None if safety is None else safety.states)
+
+
+class _SafetyLayer:
+    """
+    The passive-safety filter on the moving loop's commands, after :func:`_guarded`.
+
+    As ``NavigationSession`` applies it, batched
+    (:func:`ripf_nav.core.safety.filter_batched_kernel.safety_filter_batch`): the true pose
+    (exact offline, age 0), the forward speed estimated from the pose stream (the last cycle's
+    displacement projected on the heading now, over ``dt``; 0 before the first move), the
+    obstacles' age as the latency, ``dt`` as the period, and every obstacle the planner knows
+    told people from posts by :func:`ripf_nav.core.safety.passive_filter.tracked_obstacles`:
+    the observed discs with their estimated velocities and, with obstacle lists, every circle
+    of every wall's chain (static).  Counts each running trial's cycles per state.
+    """
+
+    def __init__(self, world: WorldBatch, trials: int, params: PlannerParams,
+                 sim: SimulationParams) -> None:
+        self.params, self.stopping = safety_params(params)
+        self.robot_radius = params.robot_radius
+        self.limits = (params.v_max, params.omega_max)
+        self.period = sim.dt
+        self.trials = trials
+        walls = len(world.wall_radii) if len(world.walls) else 0
+        self.wall_centres = np.broadcast_to(world.wall_centres.reshape(walls, 2),
+                                            (trials, walls, 2))
+        self.wall_radii = np.broadcast_to(world.wall_radii.reshape(walls), (trials, walls))
+        self.measured_v = np.zeros(trials)
+        self.states = np.zeros((trials, len(SAFETY_STATES)), np.int64)
+        self.last = None
+
+    def obstacles(self, centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
+                  with_walls: bool) -> Obstacles:
+        """Return ``(T, N [+ W])`` obstacles: the observed discs [and the wall chains]."""
+        centres = np.asarray(centres, float).reshape(self.trials, -1, 2)
+        radii = np.broadcast_to(np.asarray(radii, float), centres.shape[:2])
+        velocities = np.asarray(velocities, float).reshape(centres.shape)
+        if with_walls and self.wall_radii.shape[1]:
+            centres = np.concatenate([centres, self.wall_centres], axis=1)
+            radii = np.concatenate([radii, self.wall_radii], axis=1)
+            velocities = np.concatenate([velocities, np.zeros(self.wall_centres.shape)], axis=1)
+        return tracked_obstacles(centres, radii, velocities, 0.0, self.params)
+
+    def __call__(self, command: np.ndarray, pose: np.ndarray, running: np.ndarray,
+                 centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
+                 age, with_walls: bool = True) -> np.ndarray:
+        """Return the filtered ``(T, 2)`` commands; ``age`` [s] of the obstacles seen."""
+        self.last = safety_filter_batch(command, pose, self.measured_v, age, self.period,
+                                        self.obstacles(centres, radii, velocities, with_walls),
+                                        None, self.robot_radius, self.limits, self.stopping,
+                                        self.params)
+        self.states += running[:, None] & (self.last.state[:, None]
+                                           == np.arange(len(SAFETY_STATES)))
+        return np.column_stack([self.last.v, self.last.omega])
+
+    def moved(self, before: np.ndarray, after: np.ndarray, dt: float) -> None:
+        """Estimate the forward speed from one cycle's poses (as the node from its poses)."""
+        step = after[:, :2] - before[:, :2]
+        self.measured_v = (step[:, 0] * np.cos(after[:, 2])
+                           + step[:, 1] * np.sin(after[:, 2])) / dt
 
 
 class ScanSensor:
@@ -357,6 +444,7 @@ class ScanSensor:
         self.circles = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
         self.keys: Tuple[str, ...] = ()         # the track of each circle's cluster
         self.seen_at = 0.0                      # the circles' time: mid-sweep [s]
+        self.stamp = 0.0                        # the circles' scan's stamp: its start [s]
         self.tracks = TrackTable.empty()
         self.track_params = SCAN_TRACKS
         self.scans = 0
@@ -385,6 +473,7 @@ class ScanSensor:
             if seen.accepted:
                 self.circles = (seen.centres, seen.radii, seen.cluster)
                 self.seen_at = stamp + 0.5 * self.period
+                self.stamp = stamp
                 self._track(seen.centres, seen.cluster)
             else:
                 self.rejected += 1
@@ -417,6 +506,19 @@ class ScanSensor:
         if extrapolate:
             centres = centres + velocities * max(time - self.seen_at, 0.0)
         return centres, radii, velocities
+
+    def filter_view(self, time: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, bool]:
+        """
+        Return what the safety filter sees at ``time``: every circle of the last scan.
+
+        Centres ``(1, M, 2)`` as scanned, radii ``(1, M)``, velocities ``(1, M, 2)`` of their
+        clusters' tracks at ``time``, the scan's age ``time - stamp`` [s] (``time`` before the
+        first scan) and False: no walls beyond those the scan saw.
+        """
+        centres, radii, _ = self.circles
+        velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
+        return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
+                False)
 
 
 class MarkerObserver:
