@@ -37,10 +37,10 @@ def sim_values(array):
     return None
 
 
-def run_sim(tmp_path, speed, until):
+def run_sim(tmp_path, speed, until, scenario=SCENARIO):
     """Drive the sim at ``speed`` [m/s] until ``until(reports)``; return the last values."""
     path = tmp_path / 'post.yaml'
-    path.write_text(SCENARIO)
+    path.write_text(scenario)
     peer = Peer('contact_listener')
     reports = []
     peer.node.create_subscription(
@@ -78,3 +78,24 @@ def test_standing_clear_reports_no_contact_and_the_true_clearance(tmp_path):
     assert values['contact'] == 'False' and values['contact_moving'] == 'False'
     assert 'contact_x' not in values
     assert float(values['min_clearance_m']) == pytest.approx(0.5 - 0.1 - ROBOT_RADIUS, abs=2e-3)
+
+
+@pytest.mark.parametrize('post_x, moving', [(-0.15, False), (0.15, True)])
+def test_driving_out_of_a_disc_it_stands_in_is_not_a_moving_contact(tmp_path, post_x, moving):
+    # the robot starts inside a post's disc (as after a person walked into it at rest) and
+    # drives forward: out of a post behind it (the clearance grows: the contact stays
+    # stationary), into one ahead of it (deeper: a contact while moving)
+    scenario = SCENARIO.replace('{x: 0.5, y: 0.0, radius: 0.1}', f'{{x: {post_x}, y: 0.0, '
+                                'radius: 0.1}').replace('[[-0.6, -1.0, -0.6, 1.0]]', '[]')
+    def driven_two_seconds(reports):
+        # from the first report with the commands flowing (discovery may take seconds)
+        fresh = [float(r['sim_time_s']) for r in reports if r['command_fresh'] == 'True']
+        return reports[-1]['contact_moving'] == 'True' or (
+            bool(fresh) and float(reports[-1]['sim_time_s']) > fresh[0] + 2.0)
+
+    values = run_sim(tmp_path, 0.2, driven_two_seconds, scenario)
+    assert values['contact'] == 'True'
+    assert values['contact_moving'] == str(moving), {k: values[k] for k in (
+        'contact_x', 'min_clearance_m', 'command_fresh', 'sim_time_s')}
+    if not moving:   # it drove out (the controller's start-up creeps back about 1 cm first)
+        assert float(values['min_clearance_m']) > 0.15 - 0.1 - ROBOT_RADIUS - 0.02

@@ -26,6 +26,15 @@ guard sees every circle; goals are only checked against the known obstacles.  Pr
 (:mod:`ripf_nav.core.planning.progress`) is measured on every pose while navigating: state STUCK,
 and with ``stuck_action: stop`` a zero command and the goal dropped.
 
+With ``safety_filter`` (default) the clamped command passes the passive-safety filter last
+(:mod:`ripf_nav.core.safety.passive_filter`), so no later step softens its braking: the robot's
+speed is measured from the pose stream (the axle's displacement over the last
+:data:`SPEED_WINDOW`, projected on the heading; ``v_max`` until the poses span
+:data:`MIN_SPEED_SPAN`), the latency is the pose's age plus the oldest sighting of a person
+(:mod:`ripf_nav.core.safety.perceived`), the control period the time since the pose before
+(``pose_timeout`` at most, and for the first pose).  Every path that holds zero (no goal, goal
+reached, stale pose, cancel, stuck stop) returns before it.
+
 The module is over 400 lines because the states, the safety layers, the scan input and the
 progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint` copies
 whole for bag replay; the math they call lives in guard, perception and progress.
@@ -39,7 +48,7 @@ import math
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
-from ripf_nav.core.params import PlannerParams, scan_params
+from ripf_nav.core.params import PlannerParams, safety_params, scan_params
 from ripf_nav.core.perception.obstacle_tracks import TrackTable
 from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_view,
                                                     predict_scan_circles, track_scan_clusters,
@@ -48,7 +57,10 @@ from ripf_nav.core.perception.scan_circles import nearest_in_cluster, Scan, scan
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state
 from ripf_nav.core.planning.progress import Progress, start_progress, update_progress
 from ripf_nav.core.planning.scalar_kernel import _limit_slew as limit_slew_floats, FastCycle
+from ripf_nav.core.safety.filter_scalar_kernel import SafetyFilter
 from ripf_nav.core.safety.guard import clearance_guard, goal_approach_limit
+from ripf_nav.core.safety.passive_filter import SAFETY_STATES
+from ripf_nav.core.safety.perceived import perceived_obstacles
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
@@ -63,6 +75,10 @@ ZERO = (0.0, 0.0)
 #: Command stamps hold whole nanoseconds of a float time: two stamps may be up to this much
 #: closer than the two times they round [s]; the slew limit leaves it out of its dt.
 STAMP_RESOLUTION = 1e-9
+#: The safety filter's speed: the axle's displacement over the poses of this long [s] ...
+SPEED_WINDOW = 0.2
+#: ... once they span at least this long [s] (before: v_max, as fast as the robot may go)
+MIN_SPEED_SPAN = 0.05
 
 
 @dataclass(frozen=True)
@@ -126,6 +142,12 @@ class NavigationSession:
         self.scan_tracks = TrackTable.empty()
         self.scan_keys: Tuple[str, ...] = ()       # the track of each kept scan circle
         self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
+        self.safety_settings = safety_params(params)
+        self.passive_filter = SafetyFilter()       # keeps the obstacles prepared (no results)
+        self.safety_state = SAFETY_STATES[0]       # of the last filtered command
+        self.safety_limited_v = 0.0
+        # (stamp, x, y) of the axle over the last SPEED_WINDOW: the measured speed
+        self.speed_poses: Tuple[Tuple[float, float, float], ...] = ()
 
     # ------------------------------------------------------------------ inputs
 
@@ -134,6 +156,7 @@ class NavigationSession:
         self.params = params
         self.planner_state = initial_state(params)
         self.scan_settings = scan_params(params)
+        self.safety_settings = safety_params(params)
 
     def set_obstacles(self, centres: np.ndarray, radii: np.ndarray,
                       keys: Optional[Sequence[str]] = None,
@@ -235,12 +258,15 @@ class NavigationSession:
             self.pose_restart_note = (f'pose stamp {body.stamp:.6f} is {back:.3f} s before '
                                       f'{self.last_stamp:.6f} (more than pose_restart_threshold'
                                       f' {params.pose_restart_threshold:g} s)')
+        previous_receipt = self.last_pose_receipt
         self.last_pose = body
         self.last_stamp = body.stamp
         self.last_pose_receipt = now
         x, y, yaw = axle_pose(body, params.mocap_offset)
         if params.use_scan:
             self._remember_pose(body.stamp, (x, y, yaw))
+        if params.safety_filter:
+            self._remember_speed_pose(body.stamp, x, y)
         if self.goal is None:
             return None, None
         if self.state == STALE_POSE:
@@ -269,6 +295,10 @@ class NavigationSession:
         # the node clamps to the limits once more; clamped here, what is kept is what it sends
         command = (min(max(command[0], -params.v_max), params.v_max),
                    min(max(command[1], -params.omega_max), params.omega_max))
+        if params.safety_filter:
+            period = (params.pose_timeout if previous_receipt is None else
+                      min(max(now - previous_receipt, 0.0), params.pose_timeout))
+            command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, now)
         return self._publish(command, now), None
 
     def on_scan(self, scan: Scan, frame_id: str, now: float
@@ -373,6 +403,8 @@ class NavigationSession:
             'scan_age_s': float('inf') if self.scan_stamp is None else
             float(now - self.scan_stamp),
             'tracked_obstacles': len(self.known.tracks) + len(set(self.scan_keys)),
+            'safety': self.safety_state if self.params.safety_filter else 'off',
+            'safety_limited_v': float(self.safety_limited_v),
             **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
         }
 
@@ -398,6 +430,45 @@ class NavigationSession:
             start = len(times)
         self.pose_times = times[start:] + (stamp,)
         self.pose_history = history[start:] + (pose,)
+
+    def _remember_speed_pose(self, stamp: float, x: float, y: float) -> None:
+        """Keep the axle positions of the last :data:`SPEED_WINDOW` (a restart: from now)."""
+        poses = self.speed_poses
+        if poses and stamp < poses[-1][0]:
+            poses = ()
+        start = bisect.bisect_left([p[0] for p in poses], stamp - SPEED_WINDOW)
+        self.speed_poses = poses[start:] + ((stamp, x, y),)
+
+    def measured_speed(self, yaw: float) -> float:
+        """
+        Return the forward speed [m/s] the pose stream shows along ``yaw``.
+
+        ``((p_new - p_old) . (cos yaw, sin yaw)) / (t_new - t_old)`` over the poses kept
+        (:data:`SPEED_WINDOW`); ``v_max`` while they span less than :data:`MIN_SPEED_SPAN`.
+        """
+        poses = self.speed_poses
+        if len(poses) < 2 or poses[-1][0] - poses[0][0] < MIN_SPEED_SPAN:
+            return self.params.v_max
+        (t0, x0, y0), (t1, x1, y1) = poses[0], poses[-1]
+        return ((x1 - x0) * math.cos(yaw) + (y1 - y0) * math.sin(yaw)) / (t1 - t0)
+
+    def _safety_filtered(self, command: Tuple[float, float], pose: Tuple[float, float, float],
+                         stamp: float, period: float, now: float) -> Tuple[float, float]:
+        """Pass the clamped command through the passive-safety filter; keep its state."""
+        params = self.params
+        safety, stopping = self.safety_settings
+        centres, radii, _ = self.scan_circles(now)
+        scanned = bool(len(radii))
+        obstacles, age = perceived_obstacles(
+            self.known, centres, radii, self.scan_keys if scanned else (), self.scan_tracks,
+            self.scan_stamp if scanned else None, now, safety)
+        result = self.passive_filter(command, pose, self.measured_speed(pose[2]),
+                                     max(now - stamp, 0.0) + age, period, obstacles,
+                                     params.robot_radius, (params.v_max, params.omega_max),
+                                     stopping, safety)
+        self.safety_state = result.state
+        self.safety_limited_v = result.limited_v
+        return float(result.v), float(result.omega)
 
     def _reject_scan(self, kind: str, reason: str) -> Tuple[str, str]:
         self.scan_rejections = {**self.scan_rejections, kind: self.scan_rejections[kind] + 1}

@@ -160,6 +160,7 @@ class SimRobotNode(Node):
         #: a contact happened while the robot moved (>= STATIONARY_SPEED over the last tick)
         self.contact_moving = False
         self.last_position = tuple(self.state.robot[:2])
+        self.last_clearance = math.inf      #: at the last tick (a contact begins when it was > 0)
         #: sim time at which the scenario's clock started: the first moving command
         self.world_start: Optional[float] = None
         #: other simulated robots this one's LiDAR sees (set by the multi-robot launcher)
@@ -282,16 +283,23 @@ class SimRobotNode(Node):
         Update the body clearance at this tick's true pose; True on a new kind of contact.
 
         Contact: the robot's disc (:data:`ROBOT_RADIUS`) touches or overlaps an obstacle or a
-        wall (clearance <= 0).  It counts as moving unless the robot covered less than
-        :data:`STATIONARY_SPEED` times the tick's ``step`` [s] since the last one (the offline
-        rule).
+        wall (clearance <= 0).  It counts as moving when the robot drove into it: at the tick
+        the contact begins, it covered at least :data:`STATIONARY_SPEED` times the tick's
+        ``step`` [s] (the offline rule, judged where the offline models end a trial); while it
+        lasts (a person who walked into the robot at rest may stand in its disc), its own
+        motion of at least that much brought it deeper (the clearance at this pose below the
+        one at the last pose, the world at this time).  Driving out of a person who stands
+        in the robot's disc is not a collision while moving.
         """
+        world_time = self.world_time(np.array([now]))
         position = np.array([[x, y]]) - self.offset
-        clearance = float(self.contact_world.min_clearance(
-            position, self.world_time(np.array([now])), ROBOT_RADIUS)[0])
+        clearance = float(self.contact_world.min_clearance(position, world_time,
+                                                           ROBOT_RADIUS)[0])
         self.min_clearance = min(self.min_clearance, clearance)
-        moved = math.hypot(x - self.last_position[0], y - self.last_position[1])
+        last = self.last_position
+        moved = math.hypot(x - last[0], y - last[1])
         self.last_position = (x, y)
+        was_clear, self.last_clearance = self.last_clearance > 0.0, clearance
         if clearance > 0.0:
             return False
         new = self.contact is None
@@ -299,9 +307,16 @@ class SimRobotNode(Node):
             self.contact = (float(x), float(y))
             self.get_logger().warning(f'contact at ({x:.3f}, {y:.3f}): clearance '
                                       f'{clearance:.3f} m')
-        if not self.contact_moving and moved >= STATIONARY_SPEED * step:
-            self.contact_moving = new = True
-        return new
+        if self.contact_moving or moved < STATIONARY_SPEED * step:
+            return new
+        if not was_clear:       # in contact already: did the robot's own motion go deeper?
+            before = float(self.contact_world.min_clearance(
+                np.array([last]) - self.offset, world_time, ROBOT_RADIUS)[0])
+            if clearance >= before:
+                return new
+        self.contact_moving = True
+        self.get_logger().warning(f'contact while moving at ({x:.3f}, {y:.3f})')
+        return True
 
     def publish_mocap(self, x: float, y: float, theta: float, now: float) -> None:
         """pose: the measurements the mocap model (noise, latency, dropouts) delivers now."""

@@ -1,0 +1,82 @@
+"""
+What the node's safety filter checks: every obstacle the session perceives, and its age.
+
+The session (:mod:`ripf_nav.core.session`) hands the passive-safety filter
+(:mod:`ripf_nav.core.safety.passive_filter`) what it knows at a pose:
+
+* the known obstacles of the last ``obstacles`` list (wall chains included), where that list
+  saw them, with their tracks' velocities
+  (:data:`~ripf_nav.core.perception.obstacle_view.MARKER_TRACKS`; zero without tracks);
+* every circle of the scan in use, where the scan saw it, with its cluster's velocity
+  (:data:`~ripf_nav.core.perception.obstacle_view.SCAN_TRACKS`).
+
+People are told from posts by :func:`~ripf_nav.core.safety.passive_filter.tracked_obstacles`
+(the rule the offline models use too).  Neither tracker estimates a covariance, so the position
+standard deviation is 0; the discs grow with the acceleration bound from where they were seen.
+
+The filter's time origin is where the obstacles were seen, so the latency it adds to the robot's
+reach is the pose's age plus the oldest sighting of a person (:func:`perceived_obstacles`):
+over it the person may already have walked on, and the robot has driven on its last command.
+Static obstacles add no age: where they were seen is where they are.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+from ripf_nav.core.params import SafetyFilterParams
+from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at
+from ripf_nav.core.perception.obstacle_view import KnownObstacles, MARKER_TRACKS, SCAN_TRACKS
+from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
+
+
+def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_radii: np.ndarray,
+                        scan_keys: Sequence[str], scan_tracks: TrackTable,
+                        scan_stamp: Optional[float], now: float,
+                        params: SafetyFilterParams) -> Tuple[Obstacles, float]:
+    """
+    Return the obstacles for the safety filter at ``now`` [s], and the age of its people [s].
+
+    Parameters
+    ----------
+    known
+        The last ``obstacles`` list with its tracks.
+    scan_centres, scan_radii, scan_keys, scan_tracks
+        The circles of the scan in use (``(M, 2)``, ``(M,)``, a track key per circle) and
+        the scan clusters' tracks; empty when no scan is in use.
+    scan_stamp
+        The scan's stamp (its first beam: its earliest sighting) [s]; None without a scan.
+    now
+        The node's time [s].
+    params
+        The filter's parameters (``person_min_speed``: who is a person).
+
+    Returns
+    -------
+    tuple
+        ``(obstacles, age)``: :class:`~ripf_nav.core.safety.passive_filter.Obstacles` known
+        first, then the scan's; ``age`` the largest ``now`` minus sighting time of a person
+        (a marker's stamp, the scan's stamp), 0 when there is none, never negative.
+
+    """
+    known_velocities = np.zeros((len(known.radii), 2))
+    if known.keys and len(known.radii) and known.tracks.velocities.any():
+        known_velocities = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
+    scan_radii = np.asarray(scan_radii, float).reshape(-1)
+    scan_velocities = np.zeros((len(scan_radii), 2))
+    if len(scan_radii) and scan_tracks.velocities.any():
+        scan_velocities = velocities_at(scan_tracks, now, SCAN_TRACKS, list(scan_keys))
+    obstacles = tracked_obstacles(
+        np.concatenate([known.centres.reshape(-1, 2),
+                        np.asarray(scan_centres, float).reshape(-1, 2)]),
+        np.concatenate([known.radii, scan_radii]),
+        np.concatenate([known_velocities, scan_velocities]), 0.0, params)
+    count = len(known.radii)
+    ages = [0.0]
+    if obstacles.moving[:count].any():
+        stamps = known.stamps if len(known.stamps) == count else np.full(count, now)
+        ages.append(float(np.max(now - stamps[obstacles.moving[:count]])))
+    if scan_stamp is not None and obstacles.moving[count:].any():
+        ages.append(now - scan_stamp)
+    return obstacles, max(ages)
