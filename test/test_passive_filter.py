@@ -31,7 +31,7 @@ from ripf_nav.core.schema import ParameterError
 PARAMS = SafetyFilterParams()
 PASSIVE = SafetyFilterParams(yield_horizon=0.0)      # the passive rule alone
 MEASURED = StoppingParams()
-CONSTANT = StoppingParams(model='constant_deceleration')
+CONSTANT = StoppingParams(model='decel')
 ROBOT = 0.105
 LIMITS = (0.22, 2.84)
 
@@ -57,7 +57,7 @@ def both(command, pose, measured, latency, period, obstacles, stopping=MEASURED,
 @pytest.mark.parametrize('gap, latency, decel',
                          [(0.3, 0.1, 2.5), (0.05, 0.0, 2.5), (0.12, 0.2, 1.0), (0.02, 0.05, 0.5)])
 def test_largest_admissible_speed_is_the_closed_form(gap, latency, decel):
-    stopping = StoppingParams(model='constant_deceleration', deceleration=decel)
+    stopping = StoppingParams(model='decel', deceleration=decel)
     period = 0.05
     tau = latency + period
     wall = Obstacles.static([[ROBOT + gap + 0.2, 0.0]], [0.2])
@@ -155,7 +155,7 @@ def test_a_robot_that_assumes_a_constant_deceleration_it_lacks_hits_the_wall():
     """Why the measured bound is the default: the simulated Burger does not brake at 2.5."""
     wall = Obstacles.static([[1.2, 0.0]], [0.3])
     run = closed_loop(lambda t: (wall, (1.2, 0.0), 0.3),
-                      stopping=StoppingParams(model='constant_deceleration', deceleration=2.5))
+                      stopping=StoppingParams(model='decel', deceleration=2.5))
     assert run[:, 1].min() < -0.02
 
 
@@ -304,7 +304,7 @@ def test_the_scalar_filter_notices_an_obstacle_set_changed_in_place():
 
 @settings(max_examples=150, deadline=None)
 @given(st.floats(-1.0, 1.0), st.sampled_from([MEASURED, CONSTANT,
-                                              StoppingParams(model='constant_deceleration',
+                                              StoppingParams(model='decel',
                                                              deceleration=0.7)]))
 def test_the_float_stopping_lookups_are_the_models_to_the_bit(speed, stopping):
     assert stop_floats(speed, stopping) == (stopping_distance(speed, stopping),

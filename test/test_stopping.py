@@ -37,20 +37,20 @@ def test_the_controller_settles_so_a_constant_deceleration_predicts_too_short_a_
     stop = stopping_response((0.19, 0.0), 3.0)
     assert 0.17 < stop.speed < 0.21
     assert 0.6 < stop.peak_deceleration < 1.0            # about 0.8 m/s^2 at its peak
-    naive = StoppingParams(model='constant_deceleration', deceleration=0.8)
+    naive = StoppingParams(model='decel', deceleration=0.8)
     assert stop.distance > 2.0 * stopping_distance(stop.speed, naive)
     assert stop.settle_time > 2.0 * stopping_time(stop.speed, naive)
 
 
 def test_constant_deceleration_is_the_closed_form():
-    params = StoppingParams(model='constant_deceleration', deceleration=2.5)
+    params = StoppingParams(model='decel', deceleration=2.5)
     assert stopping_distance(0.22, params) == pytest.approx(0.22 ** 2 / 5.0)
     assert stopping_time(-0.22, params) == pytest.approx(0.22 / 2.5)
     assert np.allclose(stopping_distance(np.array([0.0, 0.1]), params), [0.0, 0.002])
 
 
 @given(st.floats(0.0, 0.5), st.floats(0.0, 0.5),
-       st.sampled_from(['measured', 'constant_deceleration']))
+       st.sampled_from(['closed_loop', 'decel']))
 def test_bounds_grow_with_speed_and_are_finite(a, b, model):
     params = StoppingParams(model=model, deceleration=1.0)
     low, high = sorted((a, b))

@@ -62,7 +62,7 @@ class ScanParams:
         validate_fields(self)
 
 
-STOPPING_MODELS = ('measured', 'constant_deceleration')
+STOPPING_MODELS = ('closed_loop', 'decel')
 #: Nav2's Turtlebot3 configuration (velocity smoother and controller): the largest deceleration.
 MAX_DECELERATION = 2.5
 
@@ -71,10 +71,11 @@ MAX_DECELERATION = 2.5
 class StoppingParams:
     """Which stopping model the safety filter assumes, and its deceleration."""
 
-    model: str = parameter('measured', 'Stopping model: measured (the bound of the simulated '
-                           'closed loop) or constant_deceleration (a robot that tracks cmd_vel)',
+    model: str = parameter('closed_loop', 'Stopping model: closed_loop (the measured bound of '
+                           'the simulated closed loop) or decel (a constant deceleration: a robot '
+                           'that tracks cmd_vel)',
                            choices=STOPPING_MODELS)
-    deceleration: float = parameter(MAX_DECELERATION, 'constant_deceleration: the braking '
+    deceleration: float = parameter(MAX_DECELERATION, 'decel: the braking '
                                     'deceleration, > 0 and at most 2.5 (the Turtlebot3 value '
                                     'of Nav2)', 'm/s^2', 0.0, MAX_DECELERATION)
 
@@ -139,7 +140,7 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
                  'yield_turn_gain': 'yield_turn_gain'}
 #: PlannerParams field -> the StoppingParams field it sets.
-STOPPING_FIELDS = {'stopping_model': 'model', 'stopping_deceleration': 'deceleration'}
+STOPPING_FIELDS = {'stopping_model': 'model', 'max_decel': 'deceleration'}
 
 #: PlannerParams field -> the ScanParams field it sets (see :func:`scan_params`).
 SCAN_THRESHOLDS = {'scan_group_distance': 'group_distance',
@@ -298,7 +299,7 @@ class PlannerParams:
                                     "touching any obstacle's predicted disc; wait outside a "
                                     "walking person's lane, leave one it stands in")
     stopping_model: str = _field_of(StoppingParams, 'model', 'safety_filter: ')
-    stopping_deceleration: float = _field_of(StoppingParams, 'deceleration', 'safety_filter: ')
+    max_decel: float = _field_of(StoppingParams, 'deceleration', 'safety_filter: ')
     person_max_accel: float = _field_of(SafetyFilterParams, 'person_max_accel',
                                         'safety_filter: ')
     person_min_speed: float = _field_of(SafetyFilterParams, 'person_min_speed',
@@ -321,8 +322,8 @@ class PlannerParams:
 
     def __post_init__(self) -> None:
         validate_fields(self)
-        if not self.stopping_deceleration > 0.0:
-            raise ParameterError(f'stopping_deceleration = {self.stopping_deceleration!r}: '
+        if not self.max_decel > 0.0:
+            raise ParameterError(f'max_decel = {self.max_decel!r}: '
                                  'must be > 0 (a robot that cannot brake never stops)')
         bounds = self.workspace_bounds
         if bounds and (bounds[0] >= bounds[1] or bounds[2] >= bounds[3]):

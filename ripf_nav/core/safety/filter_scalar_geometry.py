@@ -29,7 +29,7 @@ def stop_floats(speed: float, stopping: StoppingParams) -> Tuple[float, float]:
     :func:`~ripf_nav.core.safety.stopping.stopping_time` (equal to the bit).
     """
     v = abs(speed)
-    if stopping.model == 'constant_deceleration':
+    if stopping.model == 'decel':
         return v * v / (2.0 * stopping.deceleration), v / stopping.deceleration
     i = bisect_left(_EDGES, v)
     if i < len(_EDGES):

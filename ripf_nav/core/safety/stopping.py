@@ -3,7 +3,7 @@ Stopping models: how far and how long the robot takes to come to rest from a spe
 
 Two models (``StoppingParams.model``):
 
-``measured`` (default)
+``closed_loop`` (default)
     The closed-loop bound of the simulated Burger under the paper's adaptive controller
     (20)-(25) driving the uncertain dynamics (3): :data:`MEASURED_BOUND`, measured by
     ``python -m benchmarks.stopping_bound`` (990 stops: cruise commands 0.02-0.22 m/s at
@@ -11,7 +11,7 @@ Two models (``StoppingParams.model``):
     BENCHMARKS.md "Stopping bound").  The controller settles rather than brakes: from
     0.19 m/s it peaks at about 0.8 m/s^2 and needs up to 0.068 m and 1.04 s, where a constant
     0.8 m/s^2 would predict 0.023 m and 0.24 s.
-``constant_deceleration``
+``decel``
     ``v^2 / (2 a)`` and ``v / a`` for a robot whose firmware tracks ``cmd_vel`` at a bounded
     deceleration ``a`` (a real Burger; Nav2's Turtlebot3 configuration uses 2.5 m/s^2, the
     largest accepted here).
@@ -64,7 +64,7 @@ def stopping_distance(speed, params: StoppingParams):
     non-finite distances (the caller rejects them).
     """
     v = np.abs(np.asarray(speed, float))
-    if params.model == 'constant_deceleration':
+    if params.model == 'decel':
         out = v * v / (2.0 * params.deceleration)
     else:
         out = _measured(v, 1)
@@ -78,7 +78,7 @@ def stopping_time(speed, params: StoppingParams):
     As :func:`stopping_distance`: a float or an array, the sign ignored.
     """
     v = np.abs(np.asarray(speed, float))
-    if params.model == 'constant_deceleration':
+    if params.model == 'decel':
         out = v / params.deceleration
     else:
         out = _measured(v, 2)
