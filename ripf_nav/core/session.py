@@ -146,6 +146,7 @@ class NavigationSession:
         self.passive_filter = SafetyFilter()       # keeps the obstacles prepared (no results)
         self.safety_state = SAFETY_STATES[0]       # of the last filtered command
         self.safety_limited_v = 0.0
+        self.safety_view = None   # (Obstacles, latency) the filter last checked, for ~/markers
         # (stamp, x, y) of the axle over the last SPEED_WINDOW: the measured speed
         self.speed_poses: Tuple[Tuple[float, float, float], ...] = ()
 
@@ -462,8 +463,10 @@ class NavigationSession:
         obstacles, age = perceived_obstacles(
             self.known, centres, radii, self.scan_keys if scanned else (), self.scan_tracks,
             self.scan_stamp if scanned else None, now, safety)
+        latency = max(now - stamp, 0.0) + age
+        self.safety_view = (obstacles, latency)
         result = self.passive_filter(command, pose, self.measured_speed(pose[2]),
-                                     max(now - stamp, 0.0) + age, period, obstacles,
+                                     latency, period, obstacles,
                                      params.robot_radius, (params.v_max, params.omega_max),
                                      stopping, safety)
         self.safety_state = result.state

@@ -39,6 +39,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.safety.perceived import prediction_shapes
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
 from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession, STALE_POSE,
                                    STUCK)
@@ -71,6 +72,7 @@ LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WAR
           STUCK: DiagnosticStatus.WARN, INVALID_INPUT: DiagnosticStatus.ERROR}
 SCAN_MARKER_NAMESPACE = 'scan'   #: ~/markers namespace of the scan circles
 SCAN_MARKER_HEIGHT = 0.2         #: [m]
+PREDICTION_NAMESPACE = 'prediction'  #: ~/markers namespace of the filter's discs and lanes
 
 
 class PlannerNode(Node):
@@ -332,13 +334,47 @@ class PlannerNode(Node):
                 ('repulsion', cycle.repulsive, (0.0, 0.8, 0.0)),
                 ('total', cycle.force, (0.0, 0.3, 1.0)))):
             markers.markers.append(self.arrow(index, name, pose, vector, colour, now))
-        if self.params.use_scan:
+        if self.params.use_scan or self.params.safety_filter:
             # RViz's DELETEALL clears every namespace: first, so the arrows stay
             clear = Marker(ns=SCAN_MARKER_NAMESPACE, id=0, action=Marker.DELETEALL)
             clear.header.frame_id = self.params.frame_id
             markers.markers.insert(0, clear)
+        if self.params.use_scan:
             markers.markers.extend(self.scan_markers(now))
+        if self.params.safety_filter and self.session.safety_view is not None:
+            markers.markers.extend(self.prediction_markers(now))
         self.marker_pub.publish(markers)
+
+    def prediction_markers(self, now: float) -> List[Marker]:
+        """
+        Return the safety filter's people (namespace ``prediction``).
+
+        Each person's predicted disc (a cylinder where she may be now, grown by the
+        acceleration bound over the latency) and each lane the filter yields to (a flat box
+        along her velocity over ``yield_horizon``, ``2 rho`` wide).
+        """
+        obstacles, latency = self.session.safety_view
+        safety, _ = self.session.safety_settings
+        discs, lanes = prediction_shapes(obstacles, latency, self.params.robot_radius, safety)
+        array = conversions.obstacles_to_msg(discs[:, :2], discs[:, 2], self.params.frame_id,
+                                             now, PREDICTION_NAMESPACE, SCAN_MARKER_HEIGHT)
+        out = list(array.markers)
+        for marker in out:
+            marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.5, 0.0, 0.5
+        for index, (x0, y0, x1, y1, rho) in enumerate(lanes, start=len(out)):
+            marker = Marker(ns=PREDICTION_NAMESPACE, id=index, type=Marker.CUBE,
+                            action=Marker.ADD)
+            marker.header.frame_id = self.params.frame_id
+            marker.header.stamp = conversions.seconds_to_time(now)
+            yaw = math.atan2(y1 - y0, x1 - x0)
+            marker.pose.position.x, marker.pose.position.y = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+            marker.pose.orientation.z, marker.pose.orientation.w = (math.sin(yaw / 2.0),
+                                                                    math.cos(yaw / 2.0))
+            marker.scale.x = math.hypot(x1 - x0, y1 - y0) + 2.0 * rho
+            marker.scale.y, marker.scale.z = 2.0 * rho, 0.01
+            marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.8, 0.0, 0.25
+            out.append(marker)
+        return out
 
     def scan_markers(self, now: float) -> List[Marker]:
         """Return the scan circles in use as cylinders in ``frame_id`` (namespace ``scan``)."""

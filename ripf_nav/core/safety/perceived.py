@@ -80,3 +80,43 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
     if scan_stamp is not None and obstacles.moving[count:].any():
         ages.append(now - scan_stamp)
     return obstacles, max(ages)
+
+
+def prediction_shapes(obstacles: Obstacles, latency: float, robot_radius: float,
+                      params: SafetyFilterParams) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return what ``~/markers`` draws of the filter's view: people's discs and lanes.
+
+    Parameters
+    ----------
+    obstacles, latency
+        What :func:`perceived_obstacles` gave the filter, and its latency [s].
+    robot_radius
+        The robot's disc [m].
+    params
+        The filter's parameters.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``discs`` ``(K, 3)``: each person (``moving``) at ``c + u lam`` with radius ``r +
+        sigma_scale sigma + a lam^2 / 2`` (where she may be now, ``lam`` the latency); and
+        ``lanes`` ``(L, 5)``: ``x0, y0, x1, y1, rho`` of each sweep the filter yields to
+        (speed at least ``yield_min_speed``; ``[c, c + u H]``, ``rho = r + R + sigma_scale
+        sigma + yield_margin``, ``H = yield_horizon``; none when ``H`` is 0).
+
+    """
+    moving = obstacles.moving
+    centres, velocities = obstacles.centres[moving], obstacles.velocities[moving]
+    velocities = np.where(np.isfinite(velocities), velocities, 0.0)
+    spread = params.sigma_scale * obstacles.position_std[moving]
+    lam = max(float(latency), 0.0)
+    discs = np.column_stack([centres + velocities * lam, obstacles.radii[moving] + spread
+                             + 0.5 * params.person_max_accel * lam * lam])
+    speed = np.hypot(velocities[:, 0], velocities[:, 1])
+    walking = (speed >= params.yield_min_speed) & (speed > 0.0) & (params.yield_horizon > 0.0)
+    lanes = np.column_stack([centres[walking],
+                             centres[walking] + velocities[walking] * params.yield_horizon,
+                             obstacles.radii[moving][walking] + robot_radius + spread[walking]
+                             + params.yield_margin])
+    return discs.reshape(-1, 3), lanes.reshape(-1, 5)
