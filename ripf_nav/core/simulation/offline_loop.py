@@ -151,8 +151,9 @@ def simulate(start: np.ndarray, goal: np.ndarray, centres: np.ndarray, radii: np
     world
         Moving obstacles and walls of each trial; ``centres`` and ``radii`` are then unused.
     sensor
-        With ``world`` (one trial): the planner sees only what this :class:`ScanSensor`
-        reports, not the world's obstacles (collisions are still judged against the world).
+        With ``world``: the planner sees only what this :class:`ScanSensor` (one trial) or
+        :class:`ripf_nav.core.simulation.scan_batch.BatchScanSensor` (every trial) reports,
+        not the world's obstacles (collisions are still judged against the world).
 
     """
     if world is not None:
@@ -271,6 +272,10 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         time = k * sim.dt
         if sensor is None:
             seen, velocities = observer(time, params.moving_obstacles == 'predict')
+        elif hasattr(sensor, 'observe_batch'):       # scan_batch.BatchScanSensor: T trials
+            seen, radii, velocities = sensor.observe_batch(time, pose, running,
+                                                           params.distance_mode,
+                                                           params.moving_obstacles == 'predict')
         else:
             seen, radii, velocities = sensor.observe(time, pose[0], params.distance_mode,
                                                      params.moving_obstacles == 'predict')
