@@ -204,7 +204,7 @@ def _largest(fails, top, vm, steps):
 
 
 def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain):
-    """Return the leave command (b) of every trial from its earliest-arrival lane."""
+    """Return the leave command (b) of every trial from its earliest-arrival lane, and whose."""
     first = np.argmin(np.where(inside, arrival, math.inf), axis=1)[:, None]
 
     def pick(a):
@@ -223,7 +223,7 @@ def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain):
     off = np.where(left, left_off, right_off)
     cos_off = np.cos(off)
     error = np.arctan2(np.sin(off), cos_off)
-    return v_max * np.maximum(0.0, cos_off), np.clip(gain * error, -w_max, w_max)
+    return v_max * np.maximum(0.0, cos_off), np.clip(gain * error, -w_max, w_max), first[:, 0]
 
 
 def _meets(v, w, z: _Batch, lane: _Pairs, rho, stopping, params: SafetyFilterParams):
@@ -292,8 +292,13 @@ def _clean(poses, measured_v, latency, period, obstacles, valid, robot_radius, p
                   (moving | bad) & valid, valid), finite
 
 
-def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams) -> _Pairs:
-    """Return the pairs the passive check may meet at any speed tried (<= max(v_m, v_max))."""
+def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams, left) -> _Pairs:
+    """
+    Return the pairs the passive check may meet at any speed tried (<= max(v_m, v_max)).
+
+    ``left`` (B,) int: the obstacle whose lane the trial leaves (rule (b)), -1 for none; that
+    pair is checked with her nominal prediction (``moving`` cleared: no acceleration growth).
+    """
     fastest = np.maximum(np.maximum(z.vm, v_max), 0.0)
     reach = 2.0 * (fastest * z.tau + stopping_distance(fastest, stopping))
     rest = z.tau + stopping_time(fastest, stopping)
@@ -301,18 +306,24 @@ def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams) -> _Pairs:
     bound = ((reach[:, None] + z.base + z.g0 + np.where(z.moving, late[:, None], 0.0)
               + z.speed * rest[:, None]) * (1.0 + _PAD) + _PAD)
     dx, dy = z.px[:, None] - z.cx, z.py[:, None] - z.cy
-    return _gather(z, z.valid & (dx * dx + dy * dy <= bound * bound))[0]
+    near, n = _gather(z, z.valid & (dx * dx + dy * dy <= bound * bound))
+    return near._replace(moving=near.moving & (n != left[near.b]))
 
 
 def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams):
-    """Apply rules (b) and (a): return the command after leaving and waiting, and who yielded."""
+    """
+    Apply rules (b) and (a): the command after leaving and waiting, who yielded, whose lane.
+
+    Whose lane: (B,) the index of the obstacle whose lane each trial leaves, -1 for none.
+    """
     horizon = params.yield_horizon
     size = vc.size
     sweep = (z.moving & (z.speed > 0.0) & (z.speed >= params.yield_min_speed) & run[:, None])
     lane, n = _gather(z, sweep)
     yielded = np.zeros(size, bool)
+    left = np.full(size, -1)
     if lane.b.size == 0:
-        return vc, wc, yielded
+        return vc, wc, yielded, left
     b = lane.b
     rho = lane.base + lane.g0 + params.yield_margin
     lx, ly = lane.cx + lane.ux * horizon, lane.cy + lane.uy * horizon
@@ -333,8 +344,9 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
         full_rho = np.zeros(sweep.shape)
         full_rho[b, n] = rho
         leaving = full_inside.any(axis=1)
-        v_leave, w_leave = _leave(z, full_inside, full_arrival, full_rho, limits[0], limits[1],
-                                  params.yield_turn_gain)
+        v_leave, w_leave, first = _leave(z, full_inside, full_arrival, full_rho, limits[0],
+                                         limits[1], params.yield_turn_gain)
+        left = np.where(leaving, first, -1)
         vc = np.where(leaving, v_leave, vc)
         wc = np.where(leaving, w_leave, wc)
         yielded = leaving
@@ -345,7 +357,7 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
                          <= rho + widen[b])
     candidate = _fails(touched, b, size)[b] & outside
     if not candidate.any():
-        return vc, wc, yielded
+        return vc, wc, yielded, left
     meets = np.zeros(b.size, bool)
     meets[candidate] = _meets(vc, wc, z, _Pairs(*(f[candidate] for f in lane)), rho[candidate],
                               stopping, params)
@@ -358,7 +370,7 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
         return _lanes_fail(v, wc, rows, z, lanes, stopping)
     wait, _ = _largest(fails, vc, z.vm, params.bisection_steps)
     yielded = yielded | (waits & (wait < vc))
-    return np.where(waits, wait, vc), wc, yielded
+    return np.where(waits, wait, vc), wc, yielded, left
 
 
 def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles: Obstacles,
@@ -409,10 +421,10 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
     v_in = np.where(np.isfinite(v_in), v_in, 0.0)
     vc = np.minimum(np.where(run, v_in, 0.0), v_max)
     wc = np.clip(np.where(run, w_in, 0.0), -w_max, w_max)
-    yielded = np.zeros(size, bool)
+    yielded, left = np.zeros(size, bool), np.full(size, -1)
     if params.yield_horizon > 0.0 and z.cx.shape[1]:
-        vc, wc, yielded = _yield(vc, wc, run, z, (v_max, w_max), stopping, params)
-    near = _near(z, v_max, stopping, params)
+        vc, wc, yielded, left = _yield(vc, wc, run, z, (v_max, w_max), stopping, params)
+    near = _near(z, v_max, stopping, params, left)
 
     def fails(v, rows):
         return _passive_fails(v, wc, rows, z, near, stopping, params)

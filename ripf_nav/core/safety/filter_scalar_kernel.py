@@ -349,7 +349,7 @@ class SafetyFilter:
             if not (cross * cross > lane[8] or du < lane[9] or du > lane[10]):
                 arrival = _arrival(lane, dx, dy, du)   # None: outside (not within rho)
                 if arrival is not None:
-                    inside.append((arrival, len(inside), lane))   # a tie: the lower index
+                    inside.append((arrival, len(inside), lane, item))  # a tie: the lower index
                     continue
             lanes.append(lane)
             seen.append((dx, dy, du, cross))
@@ -362,9 +362,11 @@ class SafetyFilter:
         if prepared.lanes:
             horizon = params.yield_horizon
             if inside:          # (b): leave the lane of the earliest arrival
-                vc, wc = _leave(x, y, theta, min(inside)[2], v_max, w_max,
-                                params.yield_turn_gain)
+                _, _, lane, item = min(inside)
+                vc, wc = _leave(x, y, theta, lane, v_max, w_max, params.yield_turn_gain)
                 yielded = True
+                if item in near:    # her nominal prediction: no acceleration growth
+                    near[near.index(item)] = item[:6] + (False,)
             if vc > 0.0 and lanes:
                 waiting = self._waiting(vc, wc, x, y, theta, vm, tau, lanes, seen, horizon,
                                         params.yield_intervals, ha, stopping, memo)
@@ -533,14 +535,21 @@ def safety_filter(command: Tuple[float, float], pose: Tuple[float, float, float]
 def passive_admissible(v: float, omega: float, pose: Tuple[float, float, float],
                        measured_v: float, latency: float, period: float, obstacles: Obstacles,
                        robot_radius: float, stopping: StoppingParams,
-                       params: SafetyFilterParams) -> bool:
-    """``P(v)`` of the rule for one robot: the command leaves it at rest before any contact."""
+                       params: SafetyFilterParams, nominal: Optional[int] = None) -> bool:
+    """
+    ``P(v)`` of the rule for one robot: the command leaves it at rest before any contact.
+
+    ``nominal``: the index of the obstacle whose lane the robot leaves (rule (b)), checked with
+    her nominal prediction (no acceleration growth), or None (every obstacle in full).
+    """
     near = []
-    for c, u, r, s, m in zip(obstacles.centres.tolist(), obstacles.velocities.tolist(),
-                             obstacles.radii.tolist(), obstacles.position_std.tolist(),
-                             obstacles.moving.tolist()):
+    for j, (c, u, r, s, m) in enumerate(zip(
+            obstacles.centres.tolist(), obstacles.velocities.tolist(), obstacles.radii.tolist(),
+            obstacles.position_std.tolist(), obstacles.moving.tolist())):
         if not math.sqrt(u[0] * u[0] + u[1] * u[1]) <= params.max_track_speed:
             u, m = (0.0, 0.0), True
+        elif j == nominal:
+            m = False
         near.append((c[0], c[1], u[0], u[1], r + robot_radius, params.sigma_scale * s, m))
     return _passive_ok(float(v), float(omega), float(pose[0]), float(pose[1]), float(pose[2]),
                        float(measured_v), float(latency) + float(period), near,

@@ -44,17 +44,19 @@ Passive check ``P(v)``
     With ``t_k = T k / K`` (``K = intervals``), for every obstacle and ``k = 0 .. K-1``::
 
         dist(A(v), [c_j + u_j t_k, c_j + u_j t_k+1]) > r_j + R + (sigma_scale sigma_j
-                                                     + m_j a t_k+1^2 / 2) + w
+                                                     + g_j a t_k+1^2 / 2) + w
 
     ``a = person_max_accel``, ``dist`` the distance between segments: over part ``k`` the
     disc's centre sweeps that segment and its radius is at most the one at ``t_k+1`` (no
-    sampling gap).
+    sampling gap).  ``g_j = m_j``, except for the person whose lane the robot leaves (rule
+    (b)): ``g_j = 0``, her nominal prediction (why, under Guarantees).
 Sweeps (state ``yielding``)
     A track (``m_j``) with ``|u_j| > 0`` and ``|u_j| >= yield_min_speed`` has, over ``H =
     yield_horizon``, the lane ``L_j = [c_j, c_j + u_j H]`` and the sweep ``{q : dist(q, L_j) <=
     rho_j}``, ``rho_j = r_j + R + sigma_scale sigma_j + yield_margin``: where the person's disc
     goes if she walks on.  It does not grow with ``a t^2 / 2``: that worst case (9 m at 3 s)
-    covers the room and leaves no lane to step out of; the worst case stays ``P``'s.  The robot
+    covers the room and leaves no lane to step out of; the worst case stays ``P``'s (but for
+    the person being left, (b)).  The robot
     is inside when ``dist(p, L_j) <= rho_j``; the person arrives at ``p`` at the earliest ``t
     >= 0`` with ``|p - c_j - u_j t| = rho_j`` (0 when already within).
 (b) Leave
@@ -68,7 +70,10 @@ Sweeps (state ``yielding``)
 
     with ``wrap(a) = atan2(sin a, cos a)``, ``g = yield_turn_gain``: forward at up to
     ``v_max``, turning in place while the exit is more than 90 deg off.  The one case where
-    the filter may raise the speed (a zero command moves, unless ``hold``).
+    the filter may raise the speed (a zero command moves, unless ``hold``).  While it leaves,
+    ``P`` checks THAT person with her nominal prediction: her disc moves at ``u_j`` and grows
+    with ``sigma_j`` but not with ``a t^2 / 2`` (``g_j = 0``); every other obstacle keeps the
+    full check.  If even that fails at every ``v > 0``, it stops (``v = 0``, turning kept).
 (a) Wait outside
     The crossing test: the robot, driving ``(v_c, w_c)``, ``v_c > 0``, for ``H``, meets the
     person when it comes where the passive check would stop it in her way.  With ``t_i = H i
@@ -99,15 +104,38 @@ State
     ``0 <= v <= v_max``, ``|w| <= w_max``, finite; outside ``yielding`` also ``v <= max(v_in,
     0)`` and ``|w| <= |w_in|``, so ``v_in <= 0`` gives ``v = 0``.
 
+Guarantees (README, "Among people", quotes them)
+    Assumptions: people accelerate within ``person_max_accel``, every obstacle is seen (its
+    track within ``sigma_scale sigma_j``), the robot stops within the stopping model.
+    Outside rule (b): passive safety against every obstacle: if a contact happens, the robot
+    is at rest.  While leaving the lane of person ``j`` (rule (b)): passive safety against
+    every other obstacle as above, and against ``j``'s nominal motion only: if she walks on
+    at her tracked velocity, no contact happens while the robot moves; if she swerves towards
+    a robot stepping out of her way (up to ``a`` towards it), a contact may come while it
+    moves.  That is a choice, not an oversight: her worst case is exactly what would freeze
+    the robot where she will certainly walk.  Over ``T = tau + t_stop`` (the measured model:
+    >= 0.77 s even from 0.04 m/s, 1.04 s from 0.2) her disc grows by ``a T^2 / 2`` >= 0.6-1.2
+    m, plus ``u_j T``, so the full ``P`` stops the leave once she is within about 2-2.6 m and
+    she walks into a robot at rest in her lane (a person from 3 m at 0.8 m/s: at rest from
+    1.8 s, contact at 3.3 s).  A robot standing in her lane is hit if she walks on; one
+    leaving it only if she swerves at it.  What stays: if its body (with ``sigma_scale
+    sigma_j``) is still in her nominal path when she is within ``u_j T`` of it, no speed is
+    passive-safe even against her nominal motion; it stops there, and she may walk into it
+    at rest (a person who turns round next to the robot: the lane it was outside of flips
+    onto it).
+
 ``person_max_accel`` = 2.0 m/s^2: pedestrians' acceleration towards their desired speed in the
 social-force model relaxes with tau = 0.5 s (Helbing and Molnar, Phys. Rev. E 51, 1995) at
 walking speeds of about 1.0-1.3 m/s, i.e. 2.0-2.6 m/s^2 at the start of a step; walking people
 do not sustain more.  A person who runs at the robot exceeds it (README, "Among people").
 
 ``yield_horizon`` = 6 s: a robot standing in a lane must be out of it (``rho`` across, after
-turning up to 90 deg: about 3.3 s for the Burger) before the passive check stops it, which it
-does once a person walking at it at 1.0-1.3 m/s is within about 3 m (2.4-2.9 s away): 3.3 +
-2.9 s, rounded up (``test/test_yielding.py`` closes the loop at 1.0 and 1.3 m/s).
+turning up to 90 deg: about 3.3 s for the Burger) before the passive check stops it.  With her
+worst case that was once a person walking at it at 1.0-1.3 m/s is within about 3 m (2.4-2.9 s
+away): 3.3 + 2.9 s, rounded up.  With her nominal prediction in (b) it stops only while its
+body is still in her path when she is within ``u_j T`` plus the radii (about 1.5 s away at
+1.3 m/s), so 6 s keeps about 1 s to spare (``test/test_yielding.py`` closes the loop at 0.8,
+1.0 and 1.3 m/s).
 
 Status (issue 18): not yet wired into the session, the offline models or the sim.  Cost
 (``python -m benchmarks.safety_filter_cost``, 2026-12-23, 2 shared cores): the scalar filter
