@@ -47,8 +47,10 @@ from ripf_nav.core.perception.scan_circles import nearest_in_cluster
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
 from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
+from ripf_nav.core.safety.filter_scalar_kernel import SafetyFilter
 from ripf_nav.core.safety.guard import clearance_guard_batch, goal_approach_limit_batch
-from ripf_nav.core.safety.passive_filter import Obstacles, SAFETY_STATES, tracked_obstacles
+from ripf_nav.core.safety.passive_filter import (BatchFilterResult, Obstacles, SAFETY_STATES,
+                                                 tracked_obstacles)
 from ripf_nav.core.simulation.world import segment_entry, World, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
@@ -365,51 +367,62 @@ class _SafetyLayer:
     """
     The passive-safety filter on the moving loop's commands, after :func:`_guarded`.
 
-    As ``NavigationSession`` applies it, batched
-    (:func:`ripf_nav.core.safety.filter_batched_kernel.safety_filter_batch`): the true pose
-    (exact offline, age 0), the forward speed estimated from the pose stream (the last cycle's
-    displacement projected on the heading now, over ``dt``; 0 before the first move), the
-    obstacles' age as the latency, ``dt`` as the period, and every obstacle the planner knows
+    As ``NavigationSession`` applies it: the true pose (exact offline, age 0), the forward
+    speed from the poses (the last cycle's displacement on the heading now, over ``dt``; 0 at
+    first), the obstacles' age as the latency, ``dt`` as the period, and what the planner knows
     told people from posts by :func:`ripf_nav.core.safety.passive_filter.tracked_obstacles`:
-    the observed discs with their estimated velocities and, with obstacle lists, every circle
-    of every wall's chain (static).  Counts each running trial's cycles per state.
+    the discs seen with their estimated velocities and, with obstacle lists, every circle of
+    every wall's chain.  Batched (:mod:`ripf_nav.core.safety.filter_batched_kernel`); one trial
+    (dynamics, scan) through the node's scalar kernel, bit for bit the same and about 50 times
+    cheaper there.  Counts running cycles per state.
     """
 
     def __init__(self, world: WorldBatch, trials: int, params: PlannerParams,
                  sim: SimulationParams) -> None:
         self.params, self.stopping = safety_params(params)
-        self.robot_radius = params.robot_radius
+        self.robot_radius, self.period, self.trials = params.robot_radius, sim.dt, trials
         self.limits = (params.v_max, params.omega_max)
-        self.period = sim.dt
-        self.trials = trials
         walls = len(world.wall_radii) if len(world.walls) else 0
-        self.wall_centres = np.broadcast_to(world.wall_centres.reshape(walls, 2),
-                                            (trials, walls, 2))
-        self.wall_radii = np.broadcast_to(world.wall_radii.reshape(walls), (trials, walls))
+        self.walls = (np.broadcast_to(world.wall_centres.reshape(walls, 2), (trials, walls, 2)),
+                      np.broadcast_to(world.wall_radii.reshape(walls), (trials, walls)))
         self.measured_v = np.zeros(trials)
         self.states = np.zeros((trials, len(SAFETY_STATES)), np.int64)
         self.last = None
-
-    def obstacles(self, centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
-                  with_walls: bool) -> Obstacles:
-        """Return ``(T, N [+ W])`` obstacles: the observed discs [and the wall chains]."""
-        centres = np.asarray(centres, float).reshape(self.trials, -1, 2)
-        radii = np.broadcast_to(np.asarray(radii, float), centres.shape[:2])
-        velocities = np.asarray(velocities, float).reshape(centres.shape)
-        if with_walls and self.wall_radii.shape[1]:
-            centres = np.concatenate([centres, self.wall_centres], axis=1)
-            radii = np.concatenate([radii, self.wall_radii], axis=1)
-            velocities = np.concatenate([velocities, np.zeros(self.wall_centres.shape)], axis=1)
-        return tracked_obstacles(centres, radii, velocities, 0.0, self.params)
+        self.scalar = SafetyFilter() if trials == 1 else None
 
     def __call__(self, command: np.ndarray, pose: np.ndarray, running: np.ndarray,
                  centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
-                 age, with_walls: bool = True) -> np.ndarray:
-        """Return the filtered ``(T, 2)`` commands; ``age`` [s] of the obstacles seen."""
-        self.last = safety_filter_batch(command, pose, self.measured_v, age, self.period,
-                                        self.obstacles(centres, radii, velocities, with_walls),
-                                        None, self.robot_radius, self.limits, self.stopping,
-                                        self.params)
+                 age, with_walls: bool = True, valid: Optional[np.ndarray] = None
+                 ) -> np.ndarray:
+        """
+        Return the filtered ``(T, 2)`` commands.
+
+        ``centres`` ``(T, N, 2)``, ``radii`` ``(T, N)``, ``velocities`` ``(T, N, 2)`` of the
+        discs seen, ``age`` [s] (scalar or ``(T,)``) their age; ``valid`` ``(T, N)`` marks
+        the real entries of padded rows (None: all).
+        """
+        centres = np.asarray(centres, float).reshape(self.trials, -1, 2)
+        radii = np.broadcast_to(np.asarray(radii, float), centres.shape[:2])
+        velocities = np.asarray(velocities, float).reshape(centres.shape)
+        if with_walls and self.walls[1].shape[1]:
+            centres = np.concatenate([centres, self.walls[0]], axis=1)
+            radii = np.concatenate([radii, self.walls[1]], axis=1)
+            velocities = np.concatenate([velocities, np.zeros(self.walls[0].shape)], axis=1)
+            if valid is not None:
+                valid = np.concatenate([valid, np.ones(self.walls[1].shape, bool)], axis=1)
+        obstacles = tracked_obstacles(centres, radii, velocities, 0.0, self.params)
+        if self.scalar is not None:
+            keep = slice(None) if valid is None else np.asarray(valid[0], bool)
+            one = self.scalar(tuple(command[0]), tuple(pose[0]), self.measured_v[0],
+                              float(np.reshape(age, -1)[0]), self.period,
+                              Obstacles(*(np.ascontiguousarray(a[0][keep]) for a in obstacles)),
+                              self.robot_radius, self.limits, self.stopping, self.params)
+            self.last = BatchFilterResult(*(np.array([x]) for x in (
+                one.v, one.omega, np.int8(SAFETY_STATES.index(one.state)), one.limited_v)))
+        else:
+            self.last = safety_filter_batch(command, pose, self.measured_v, age, self.period,
+                                            obstacles, valid, self.robot_radius, self.limits,
+                                            self.stopping, self.params)
         self.states += running[:, None] & (self.last.state[:, None]
                                            == np.arange(len(SAFETY_STATES)))
         return np.column_stack([self.last.v, self.last.omega])
@@ -518,7 +531,8 @@ class ScanSensor:
 
         Centres ``(1, M, 2)`` as scanned, radii ``(1, M)``, velocities ``(1, M, 2)`` of their
         clusters' tracks at ``time``, the scan's age ``time - stamp`` [s] (``time`` before the
-        first scan) and False: no walls beyond those the scan saw.
+        first scan), False: no walls but those scanned (:class:`_SafetyLayer`'s arguments; T
+        trials: ages ``(T,)`` and a ``(T, M)`` valid mask may follow).
         """
         centres, radii, _ = self.circles
         velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
