@@ -229,14 +229,35 @@ trial = st.tuples(st.floats(-0.5, 0.4), st.floats(-4.0, 4.0),                   
                   st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-4, 4)),  # pose
                   st.floats(-0.1, 0.3), st.floats(0.0, 0.4), st.booleans(),           # v_m, lag
                   st.lists(disc, max_size=7))
+# a person whose lane holds the robot: (time to it [s], across [m], speed, heading, r, sigma)
+lane = st.tuples(st.floats(0.0, 5.0), st.floats(-0.6, 0.6), st.floats(0.2, 1.6),
+                 st.floats(-math.pi, math.pi), st.floats(0.05, 0.4), st.floats(0.0, 0.1))
+
+
+def in_lane(pose, ahead, across, speed, heading, radius, std):
+    """Return the disc (as ``disc`` draws) of a person ``ahead`` s from the pose, off by across."""
+    ux, uy = speed * math.cos(heading), speed * math.sin(heading)
+    return (pose[0] - ux * ahead - across * uy / speed, pose[1] - uy * ahead + across * ux / speed,
+            radius, ux, uy, std, True)
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(trial, min_size=1, max_size=6), st.sampled_from([MEASURED, CONSTANT]),
+@given(st.lists(st.tuples(trial, st.lists(lane, max_size=2), st.booleans()), min_size=1,
+                max_size=6),
+       st.sampled_from([MEASURED, CONSTANT]),
        st.sampled_from([PARAMS, PASSIVE, SafetyFilterParams(intervals=1, yield_intervals=3,
                                                             yield_min_speed=0.0)]))
-def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(trials, stopping, params):
-    """Same decisions and the same bits: both bisect identically in float64."""
+def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(drawn, stopping, params):
+    """
+    Same decisions and the same bits: both bisect identically in float64.
+
+    Each trial may hold up to two people whose lanes hold the robot (rule (b): it leaves the
+    one she reaches first, checking her with her nominal prediction), before or after the rest.
+    """
+    trials = []
+    for (*head, discs), lanes, first in drawn:
+        people = [in_lane(head[2], *person) for person in lanes]
+        trials.append((*head, people + discs if first else discs + people))
     width = max(len(t[6]) for t in trials) + 1          # padding, garbage in it
     size = len(trials)
     centres = np.full((size, width, 2), np.nan)
@@ -264,20 +285,40 @@ def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(trials, stop
 
 
 def test_the_kernels_agree_on_many_random_crowded_scenes():
-    """Dense scenes reach every state and branch (the hypothesis test keeps to small ones)."""
+    """
+    Dense scenes reach every state and branch (the hypothesis test keeps to small ones).
+
+    In 400 more, one or two people's lanes hold the robot (in obstacle slots 0 and 1): the
+    kernels must agree on whom it leaves and check her, and only her, with her nominal
+    prediction.  Oracle of that rule: :func:`passive_admissible` with ``nominal``.
+    """
     rng = np.random.default_rng(1)
-    size, count = 600, 8
-    commands = np.c_[rng.uniform(-0.1, 0.3, size), rng.uniform(-3, 3, size)]
-    poses = np.c_[rng.uniform(-1, 1, (size, 2)), rng.uniform(-4, 4, size)]
-    measured, latency = rng.uniform(-0.05, 0.25, size), rng.uniform(0, 0.3, size)
-    obstacles = Obstacles(rng.uniform(-4, 4, (size, count, 2)),
-                          rng.uniform(0.05, 0.5, (size, count)),
-                          rng.uniform(-1.5, 1.5, (size, count, 2)),
-                          rng.uniform(0, 0.1, (size, count)), rng.random((size, count)) < 0.5)
-    valid = rng.random((size, count)) < 0.8
+    parts, count = [], 8
+    for size in (600, 400):
+        commands = np.c_[rng.uniform(-0.1, 0.3, size), rng.uniform(-3, 3, size)]
+        poses = np.c_[rng.uniform(-1, 1, (size, 2)), rng.uniform(-4, 4, size)]
+        measured, latency = rng.uniform(-0.05, 0.25, size), rng.uniform(0, 0.3, size)
+        obstacles = Obstacles(rng.uniform(-4, 4, (size, count, 2)),
+                              rng.uniform(0.05, 0.5, (size, count)),
+                              rng.uniform(-1.5, 1.5, (size, count, 2)),
+                              rng.uniform(0, 0.1, (size, count)), rng.random((size, count)) < 0.5)
+        valid = rng.random((size, count)) < 0.8
+        parts.append((commands, poses, measured, latency, *obstacles, valid))
+    commands, poses, measured, latency, *fields, valid = (np.concatenate(f) for f in zip(*parts))
+    obstacles = Obstacles(*fields)
+    size = len(commands)
+    lanes = np.where(np.arange(size) < 600, 0, 1 + np.arange(size) % 2)
+    for b in range(size):
+        for j in range(lanes[b]):
+            c = in_lane(poses[b], rng.uniform(0.0, 4.0), rng.uniform(-0.6, 0.6),
+                        rng.uniform(0.3, 1.5), rng.uniform(-math.pi, math.pi),
+                        rng.uniform(0.1, 0.3), rng.uniform(0.0, 0.1))
+            obstacles.centres[b, j], obstacles.radii[b, j] = c[:2], c[2]
+            obstacles.velocities[b, j], obstacles.position_std[b, j] = c[3:5], c[5]
+            obstacles.moving[b, j], valid[b, j] = True, True
     got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, valid, ROBOT,
                               LIMITS, MEASURED, PARAMS)
-    states = []
+    states, decisive, chosen = [], 0, 0
     for b in range(size):
         own = Obstacles(*(f[b][valid[b]] for f in obstacles))
         want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
@@ -285,8 +326,17 @@ def test_the_kernels_agree_on_many_random_crowded_scenes():
         assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
             want.state, want.v, want.omega, want.limited_v), b
         states.append(want.state)
+        if lanes[b] and want.state == 'yielding' and want.v > 0.0:
+            args = (poses[b], measured[b], latency[b], 0.05, own, ROBOT, MEASURED, PARAMS)
+            full = passive_admissible(want.v, want.omega, *args)
+            ok = [passive_admissible(want.v, want.omega, *args, nominal=j)
+                  for j in np.flatnonzero(own.moving)]
+            assert full or any(ok)                      # admissible, one person nominal
+            decisive += not full
+            chosen += not full and not all(ok)          # and only with the one it leaves
     assert set(states) == set(SAFETY_STATES)
     assert min(states.count(s) for s in SAFETY_STATES) >= 15
+    assert decisive >= 20 and chosen >= 20, (decisive, chosen)
 
 
 def test_the_scalar_filter_notices_an_obstacle_set_changed_in_place():

@@ -16,10 +16,13 @@ import numpy as np
 import pytest
 from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
                                                      tracking_step)
+from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
-from ripf_nav.core.safety.filter_scalar_kernel import safety_filter, SafetyFilter
+from ripf_nav.core.safety.filter_scalar_kernel import (passive_admissible, safety_filter,
+                                                       SafetyFilter)
 from ripf_nav.core.safety.passive_filter import Obstacles, SAFETY_STATES, SafetyFilterParams
 from ripf_nav.core.safety.stopping import StoppingParams
+from ripf_nav.core.session import NavigationSession, Pose2D
 
 PARAMS = SafetyFilterParams()
 OFF = dataclasses.replace(PARAMS, yield_horizon=0.0)
@@ -29,8 +32,8 @@ LIMITS = (0.22, 2.84)
 PERIOD = 0.05
 
 
-def person(centre, velocity):
-    return Obstacles(np.array([centre], float), np.array([PERSON]), np.array([velocity], float),
+def person(centre, velocity, radius=PERSON):
+    return Obstacles(np.array([centre], float), np.array([radius]), np.array([velocity], float),
                      np.array([0.05]), np.array([True]))
 
 
@@ -49,17 +52,36 @@ def towards(goal):
     return command
 
 
-def run(pose, command, walk, seconds, params, check_batched=False):
-    """Return per 10 ms tick (t, x, y, speed, body-to-surface gap) and the filter's states."""
+class Unicycle:
+    """The ideal robot: the command is its velocity (as test_session_safety closes the loop)."""
+
+    def __init__(self, pose):
+        self.robot = (float(pose[0]), float(pose[1]), float(pose[2]), 0.0, 0.0)
+
+    def step(self, command, dt):
+        x, y, yaw, _, _ = self.robot
+        v, omega = command
+        self.robot = (x + v * math.cos(yaw) * dt, y + v * math.sin(yaw) * dt, yaw + omega * dt,
+                      v, omega)
+
+
+def run(pose, command, walk, seconds, params, check_batched=False, ideal=False, radius=PERSON,
+        log=None):
+    """
+    Return per 10 ms tick (t, x, y, speed, body-to-surface gap) and the filter's states.
+
+    The uncertain robot under the adaptive controller, or with ``ideal`` the unicycle; ``log``
+    (a list) receives each cycle's (filter inputs, result).
+    """
     setup = make_tracking_setup(duration=seconds + 1.0)
-    state = initial_tracking_state(setup, pose=pose)
+    state = Unicycle(pose) if ideal else initial_tracking_state(setup, pose=pose)
     shield = SafetyFilter()
     samples, states = [], []
     for k in range(int(round(seconds / PERIOD))):
         t = k * PERIOD
         x, y, yaw, v, _ = state.robot
         centre, velocity = walk(t)
-        seen = person(centre, velocity)
+        seen = person(centre, velocity, radius)
         incoming = command(x, y, yaw)
         result = shield(incoming, (x, y, yaw), v, 0.0, PERIOD, seen, ROBOT, LIMITS, STOPPING,
                         params)
@@ -69,14 +91,19 @@ def run(pose, command, walk, seconds, params, check_batched=False):
                                         STOPPING, params)
             assert (result.v, result.omega, result.state) == (
                 batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]])
+        if log is not None:
+            log.append(((x, y, yaw), v, seen, result))
         assert result.v >= 0.0                     # never backwards
         states.append(result.state)
         for _ in range(5):
-            state, _ = tracking_step(state, (result.v, result.omega), PERIOD / 5, 10, setup)
+            if ideal:
+                state.step((result.v, result.omega), PERIOD / 5)
+            else:
+                state, _ = tracking_step(state, (result.v, result.omega), PERIOD / 5, 10, setup)
             t += PERIOD / 5
             x, y, _, v, _ = state.robot
             centre, _ = walk(t)
-            samples.append((t, x, y, v, math.hypot(x - centre[0], y - centre[1]) - PERSON
+            samples.append((t, x, y, v, math.hypot(x - centre[0], y - centre[1]) - radius
                             - ROBOT))
     return np.array(samples), states
 
@@ -141,3 +168,66 @@ def test_a_robot_approaching_a_lane_a_person_will_sweep_waits_outside(start, spe
     alone, _ = run((-0.9, 0.0, 0.0), towards((2.0, 0.0)), walk, passes + 8.0, OFF)
     contact = np.flatnonzero(alone[:, 4] <= 0.0)
     assert contact.size and abs(alone[contact[0], 3]) < 0.02
+
+
+# ------------------------------------------- leaving a lane: her nominal prediction (rule (b))
+
+def test_a_person_walking_straight_at_the_robot_from_3_m_finds_it_out_of_her_lane():
+    """
+    The node's session on the unicycle; she walks from 3 m at 0.8 m/s straight at it.
+
+    She is a 10 Hz ``obstacles`` marker (r 0.2 m); it heads for a goal behind her (issue 18,
+    item 3).  Checked against her worst case in (b), the leave slowed to 0 from 1.8 s (she 1.2
+    m away) and she walked into the robot at rest in her lane at 3.3 s.
+    """
+    radius = 0.2
+    session = NavigationSession(PlannerParams(method='ri-apf'))
+    assert session.set_goal(4.0, 0.0, 'world', 0.0) is None
+    robot = Unicycle((0.0, 0.0, 0.0))
+    start, velocity = np.array([3.0, 0.0]), np.array([-0.8, 0.0])
+    rows, states = [], set()
+    for k in range(600):                              # 6 s of poses at 100 Hz
+        t = k * 0.01
+        if k % 10 == 0:
+            assert session.set_obstacles((start + velocity * t)[None], [radius], ['people/0'],
+                                         np.array([t])) is None
+        x, y, yaw, _, _ = robot.robot
+        command, rejection = session.on_pose(Pose2D(x, y, yaw, t), 'world', t)
+        assert rejection is None and command is not None
+        assert command[0] >= 0.0                      # forward only
+        states.add(session.safety_state)
+        her = start + velocity * t
+        rows.append((t, x, y, command[0], math.hypot(x - her[0], y - her[1]) - radius - ROBOT))
+        robot.step(command, 0.01)
+    rows = np.array(rows)
+    assert 'yielding' in states
+    assert rows[:, 4].min() > 0.05                    # no contact, at rest or moving
+    # out of her path when she comes level with it (not merely missed)
+    level = np.flatnonzero(start[0] + velocity[0] * rows[:, 0] <= rows[:, 1])[0]
+    assert abs(rows[level, 2]) > radius + ROBOT
+
+
+def test_leaving_her_lane_the_passive_check_takes_her_nominal_motion_not_her_worst_case():
+    """
+    The same meeting, filter only, on the unicycle with her true track.
+
+    It leaves her lane at speeds her worst case (``person_max_accel``) forbids and her
+    nominal motion allows, and is out of her path before she arrives.  The batched kernel
+    agrees on every command.
+    """
+    walk = walker((3.0, 0.0), (-0.8, 0.0))
+    log = []
+    samples, states = run((0.0, 0.0, 0.0), towards((4.0, 0.0)), walk, 6.0, PARAMS,
+                          check_batched=True, ideal=True, radius=0.2, log=log)
+    assert samples[:, 4].min() > 0.05                 # no contact
+    level = np.flatnonzero(walk(samples[:, 0])[0][0] <= samples[:, 1])[0]
+    assert abs(samples[level, 2]) > 0.2 + ROBOT      # out of her path when she is level
+    worst, nominal = 0, 0
+    for pose, v_m, seen, result in log:
+        if result.state != 'yielding' or result.v <= 0.0:
+            continue
+        args = (pose, v_m, 0.0, PERIOD, seen, ROBOT, STOPPING, PARAMS)
+        nominal += passive_admissible(result.v, result.omega, *args, nominal=0)
+        worst += not passive_admissible(result.v, result.omega, *args)
+    assert nominal == sum(r.state == 'yielding' and r.v > 0.0 for *_, r in log)
+    assert worst >= 10                                # cycles her worst case would have stopped
