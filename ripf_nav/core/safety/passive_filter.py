@@ -137,10 +137,11 @@ body is still in her path when she is within ``u_j T`` plus the radii (about 1.5
 1.3 m/s), so 6 s keeps about 1 s to spare (``test/test_yielding.py`` closes the loop at 0.8,
 1.0 and 1.3 m/s).
 
-Status (issue 18): not yet wired into the session, the offline models or the sim.  Cost
-(``python -m benchmarks.safety_filter_cost``, 2026-12-23, 2 shared cores): the scalar filter
-at 30 discs + 10 walking tracks in the ward about 2.4x the scalar planner cycle of the same
-run (goal 2x; 1.9x with 3 tracks), the batched kernel about 20-25 us a trial at B = 200.
+Status (issue 18): the last layer of the node's session and of the offline unicycle and
+dynamics models.  Cost (``python -m benchmarks.safety_filter_cost``, 2026-12-24, 2 shared cores
+at load 6-7): the scalar filter at 30 discs + 10 walking tracks in the ward 37-41 us, 2.35-2.44x
+the scalar planner cycle of the same run (goal 2x; 28-31 us with 3 tracks), as before (b)'s
+nominal prediction (37 us, 2.39-2.43x); the batched kernel 34 us a trial at B = 200.
 """
 
 from __future__ import annotations
