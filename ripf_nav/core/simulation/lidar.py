@@ -7,7 +7,9 @@ How the sim uses it (one call per scan period, 5 Hz for the LDS-01)::
 
 ``pose_at(times) -> (B, 3)`` gives the axle pose and ``centres_at(times) -> (B, N, 2)`` the
 obstacle centres at each beam's time (or pass a fixed ``(3,)`` pose and ``(N, 2)`` centres),
-so a turning robot and moving obstacles are swept as a real scanner sweeps them.  Other
+so a turning robot and moving obstacles are swept as a real scanner sweeps them.
+:func:`simulate_scans` sweeps ``T`` trials' LiDARs in one ray cast, each trial with its own
+generator (the Monte-Carlo's scan sensor, :mod:`ripf_nav.core.simulation.scan_batch`).  Other
 robots are simply more circles.  Beam i is at angle ``angle_min + i angle_increment`` in the
 LiDAR frame and time ``stamp + i time_increment`` (the stamp is the first beam's time, as in
 sensor_msgs/LaserScan).
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Optional, Tuple, Union
+from typing import Callable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -87,7 +89,7 @@ def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
     centres
         ``(N, 2)`` circle centres, or ``(B, N, 2)`` per ray (moving circles) [m].
     radii
-        ``(N,)`` circle radii [m].
+        ``(N,)`` circle radii, or ``(B, N)`` per ray [m].
     walls
         ``(W, 4)`` segments x1, y1, x2, y2 [m].
     max_range
@@ -104,9 +106,11 @@ def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
     angles = np.asarray(angles, float).reshape(-1)
     dx, dy = np.cos(angles), np.sin(angles)
     best = np.full(len(angles), np.inf)
-    radii = np.asarray(radii, float).reshape(-1)
+    radii = np.asarray(radii, float)
+    if radii.ndim != 2:
+        radii = radii.reshape(-1)
     centres = np.asarray(centres, float)
-    if radii.size and max_range is not None and centres.ndim == 2:
+    if radii.size and max_range is not None and centres.ndim == 2 and radii.ndim == 1:
         # circles out of reach of every origin cannot be hit within max_range
         middle = origins.mean(axis=0)
         reach = max_range + np.max(np.hypot(*(origins - middle).T)) + radii
@@ -164,24 +168,95 @@ def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np
         Ranges with REP 117 out-of-range values and the LaserScan fields.
 
     """
-    count = params.beams
-    if params.model == 'lds-02' and params.beam_jitter:
-        count += int(rng.integers(-params.beam_jitter, params.beam_jitter + 1))
-    increment = 2.0 * math.pi / count
-    scan_time = 1.0 / params.rate
-    time_increment = scan_time / count
+    count, increment, time_increment = _beam_layout(params, rng)
     times = stamp + np.arange(count) * time_increment
     axle = np.asarray(pose(times) if callable(pose) else
                       np.broadcast_to(np.asarray(pose, float), (count, 3)), float)
     radii = np.asarray(radii, float).reshape(-1)
     circles = (np.asarray(centres(times), float) if callable(centres)
                else np.asarray(centres, float).reshape(-1, 2))
-    ox, oy, oyaw = params.scan_offset
-    c, s = np.cos(axle[:, 2]), np.sin(axle[:, 2])
-    origins = np.stack([axle[:, 0] + c * ox - s * oy, axle[:, 1] + s * ox + c * oy], axis=1)
     beam = params.angle_min + np.arange(count) * increment
-    distance = cast_rays(origins, axle[:, 2] + oyaw + beam, circles, radii, walls,
-                         params.range_max)
+    distance = cast_rays(_lidar_positions(axle, params), axle[:, 2] + params.scan_offset[2] + beam,
+                         circles, radii, walls, params.range_max)
+    return _readings(stamp, distance, increment, time_increment, params, rng)
+
+
+def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
+                   centres: Callable[[np.ndarray], np.ndarray], radii: np.ndarray,
+                   walls: np.ndarray, params: LidarParams,
+                   rngs: Sequence[np.random.Generator]) -> List[Scan]:
+    """
+    Simulate one LiDAR turn of ``T`` robots (trials) at once, all beams in one ray cast.
+
+    Trial i's scan is :func:`simulate_scan` of its own pose and centres with ``rngs[i]``, bit
+    for bit: every trial draws its beam count, noise and NaN bins from its own generator in
+    the same order, and the ray cast is elementwise (the trials' ``T x C`` beams are one ray
+    axis of :func:`cast_rays`).  On the lds-02 the beam counts differ; the beams of the
+    shorter turns are cast on a ``C = max`` grid and dropped.
+
+    Parameters
+    ----------
+    stamp
+        Time of every trial's first beam [s].
+    poses
+        Function of ``(T, C)`` beam times giving the axle poses ``(T, C, 3)``.
+    centres
+        Function of ``(T, C)`` beam times giving the circle centres ``(T, C, N, 2)`` [m].
+    radii
+        ``(T, N)`` circle radii [m].
+    walls
+        ``(W, 4)`` wall segments, shared by the trials [m].
+    params
+        The LiDAR.
+    rngs
+        ``T`` generators, one per trial.
+
+    Returns
+    -------
+    list of Scan
+        One per trial.
+
+    """
+    layouts = [_beam_layout(params, rng) for rng in rngs]
+    trials = len(layouts)
+    counts = [count for count, _, _ in layouts]
+    index = np.arange(max(counts))
+    increment = np.array([inc for _, inc, _ in layouts])
+    time_increment = np.array([step for _, _, step in layouts])
+    times = stamp + index * time_increment[:, None]
+    axle = np.asarray(poses(times), float)
+    circles = np.asarray(centres(times), float)
+    radii = np.asarray(radii, float).reshape(trials, 1, -1)
+    rays, discs = times.size, radii.shape[-1]
+    beam = params.angle_min + index * increment[:, None]
+    distance = cast_rays(_lidar_positions(axle, params).reshape(rays, 2),
+                         (axle[..., 2] + params.scan_offset[2] + beam).reshape(rays),
+                         circles.reshape(rays, discs, 2),
+                         np.broadcast_to(radii, times.shape + (discs,)).reshape(rays, discs),
+                         walls).reshape(times.shape)
+    return [_readings(stamp, distance[i, :count], inc, step, params, rng)
+            for i, ((count, inc, step), rng) in enumerate(zip(layouts, rngs))]
+
+
+def _beam_layout(params: LidarParams, rng: np.random.Generator) -> Tuple[int, float, float]:
+    """Return a turn's beam count, angle increment [rad] and time increment [s] (lds-02: drawn)."""
+    count = params.beams
+    if params.model == 'lds-02' and params.beam_jitter:
+        count += int(rng.integers(-params.beam_jitter, params.beam_jitter + 1))
+    return count, 2.0 * math.pi / count, (1.0 / params.rate) / count
+
+
+def _lidar_positions(axle: np.ndarray, params: LidarParams) -> np.ndarray:
+    """Return the LiDAR's position ``(..., 2)`` for axle poses ``(..., 3)`` (``scan_offset``)."""
+    ox, oy, _ = params.scan_offset
+    c, s = np.cos(axle[..., 2]), np.sin(axle[..., 2])
+    return np.stack([axle[..., 0] + c * ox - s * oy, axle[..., 1] + s * ox + c * oy], axis=-1)
+
+
+def _readings(stamp: float, distance: np.ndarray, increment: float, time_increment: float,
+              params: LidarParams, rng: np.random.Generator) -> Scan:
+    """Turn one turn's true distances into a :class:`Scan`: noise, REP 117, lds-02 NaN bins."""
+    count = len(distance)
     hit = np.isfinite(distance)
     noisy = distance + np.where(hit, rng.normal(0.0, params.noise_sigma, count), 0.0)
     ranges = np.where(noisy > params.range_max, np.inf, noisy)
@@ -191,7 +266,7 @@ def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np
     if params.model == 'lds-02':
         ranges = np.where(rng.random(count) < params.nan_fraction, np.nan, ranges)
         range_max = 100.0
-    return Scan(angle_min=params.angle_min, angle_increment=increment,
-                time_increment=time_increment, scan_time=scan_time,
+    return Scan(angle_min=params.angle_min, angle_increment=float(increment),
+                time_increment=float(time_increment), scan_time=1.0 / params.rate,
                 range_min=params.range_min, range_max=range_max, ranges=ranges,
                 intensities=intensities, stamp=float(stamp))

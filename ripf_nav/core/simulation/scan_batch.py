@@ -1,0 +1,339 @@
+"""
+The LiDAR-only view of ``T`` trials at once: the Monte-Carlo's batched scan sensor.
+
+:class:`BatchScanSensor` is :class:`ripf_nav.core.simulation.offline_loop.ScanSensor` (one
+robot, ``plan --obstacles scan``) for a batch of trials, each with its own world and its own
+random stream, and gives trial i what the one-trial sensor gives it with the same seed, bit for
+bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
+
+* every ``1 / rate`` s the trials' sweeps are cast in one call
+  (:func:`ripf_nav.core.simulation.lidar.simulate_scans`: the ``T x 360`` beams are one ray
+  axis, each trial's noise drawn from its own generator), the moving discs evaluated at every
+  beam's time for all trials at once;
+* each trial's scan becomes circles (:func:`ripf_nav.core.perception.scan_circles.scan_to_circles`,
+  one call per trial: its clustering and fit are per scan), with that trial's pose history;
+* the clusters of every trial are tracked in one pass: the clusters' mean centres, the
+  association with the trial's previous clusters (:func:`associate_batch`, the rule of
+  :func:`ripf_nav.core.perception.obstacle_tracks.associate` over the pairs of one trial only)
+  and one :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks` over all trials' rows
+  (its arithmetic is row by row), as
+  :func:`ripf_nav.core.perception.obstacle_view.track_scan_clusters` does for one;
+* each cycle the nearest circle of every cluster, its track's velocity and the ``predict``
+  extrapolation for all trials in a few array operations.
+
+Trials hold different numbers of circles: the ``(T, M, ...)`` arrays the planner sees are
+padded with circles of radius 0 at :data:`PAD_CENTRE`, far beyond any influence range, which add
+nothing to the repulsion sum (a zero term after the trial's own), never bind the clearance guard
+and are outside every pair the safety filter gathers.  Finished trials (``running`` False) are
+not scanned any more: their streams stop where a trial run alone would stop.
+"""
+
+from __future__ import annotations
+
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ripf_nav.core.params import ScanParams
+from ripf_nav.core.perception.obstacle_tracks import TrackTable, update_tracks, velocities_at
+from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS
+from ripf_nav.core.perception.scan_circles import scan_to_circles
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans
+from ripf_nav.core.simulation.world import stack_worlds, World
+
+#: Centre [m] of the padding circles (radius 0, velocity 0): beyond every range.
+PAD_CENTRE = 1.0e6
+
+
+def associate_batch(owner: np.ndarray, centres: np.ndarray, previous_owner: np.ndarray,
+                    previous: np.ndarray, gate: float) -> np.ndarray:
+    """
+    Match each cluster to its trial's previous cluster where that is unambiguous.
+
+    The rule of :func:`ripf_nav.core.perception.obstacle_tracks.associate`, for the clusters of
+    many trials at once: cluster ``i`` and previous cluster ``j`` of the same trial match
+    exactly when ``|centres[i] - previous[j]| <= gate`` and neither has another candidate of its
+    trial within the gate.
+
+    Parameters
+    ----------
+    owner, previous_owner
+        ``(N,)`` and ``(M,)`` trial of each cluster, ascending.
+    centres, previous
+        ``(N, 2)`` and ``(M, 2)`` [m].
+    gate
+        Largest matching distance [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N,)`` int64: the index into ``previous`` of each cluster's match, or -1.
+
+    """
+    match = np.full(len(owner), -1, np.int64)
+    if not len(owner) or not len(previous_owner):
+        return match
+    trials = int(max(owner.max(), previous_owner.max())) + 1
+    first = np.searchsorted(previous_owner, np.arange(trials))
+    count = np.bincount(previous_owner, minlength=trials)
+    per = count[owner]                                   # candidates of each cluster's trial
+    cluster = np.repeat(np.arange(len(owner)), per)
+    start = np.cumsum(per) - per
+    prior = np.repeat(first[owner] - start, per) + np.arange(len(cluster))
+    near = np.hypot(centres[cluster, 0] - previous[prior, 0],
+                    centres[cluster, 1] - previous[prior, 1]) <= gate
+    cluster, prior = cluster[near], prior[near]
+    only = ((np.bincount(cluster, minlength=len(owner)) == 1)[cluster]
+            & (np.bincount(prior, minlength=len(previous_owner)) == 1)[prior])
+    match[cluster[only]] = prior[only]
+    return match
+
+
+class BatchScanSensor:
+    """
+    ``T`` trials' planners seeing their worlds only through their simulated LiDARs.
+
+    Trial i with ``seeds[i]`` sees what ``ScanSensor(worlds[i], seed=seeds[i])`` shows its
+    planner (module docstring).  :meth:`observe_batch` is called once per cycle with every
+    trial's pose; :meth:`filter_view` gives the safety filter every circle of each trial's last
+    scan.  ``scans`` and ``rejected`` count each trial's scans.
+    """
+
+    def __init__(self, worlds: Sequence[World], seeds: Sequence[int],
+                 lidar: Optional[LidarParams] = None,
+                 scan_params: Optional[ScanParams] = None) -> None:
+        self.trials = len(worlds)
+        if len(seeds) != self.trials:
+            raise ValueError(f'{len(seeds)} seeds for {self.trials} worlds: need one per world')
+        walls = worlds[0].walls
+        if any(w.walls.shape != walls.shape or np.any(w.walls != walls) for w in worlds):
+            raise ValueError('worlds: the trials of one batch must share their walls')
+        self.walls = walls
+        self.stacked = stack_worlds(worlds)
+        self.per_trial = worlds[0].count
+        self.world_radii = self.stacked.radii.reshape(self.trials, self.per_trial)
+        self.lidar = lidar if lidar is not None else LidarParams()
+        self.scan_params = scan_params if scan_params is not None else ScanParams()
+        self.rngs = [np.random.default_rng(seed) for seed in seeds]
+        self.period = 1.0 / self.lidar.rate
+        self.next_scan = self.period
+        self.times: List[float] = []
+        self.history = np.zeros((self.trials, 64, 3))       # poses of the cycles so far
+        # every trial's circles of its last accepted scan, in trial order
+        self.owner = np.zeros(0, np.int64)
+        self.centres = np.zeros((0, 2))
+        self.radii = np.zeros(0)
+        self.cluster = np.zeros(0, np.int64)
+        self.track = np.zeros(0, np.int64)                   # row in ``tracks`` of the cluster
+        # one track per cluster of those scans, in trial order
+        self.tracks = TrackTable.empty()
+        self.track_owner = np.zeros(0, np.int64)
+        self.serial = 0
+        self.seen_at = np.zeros(self.trials)                 # the circles' mid-sweep time [s]
+        self.stamp = np.zeros(self.trials)                   # their scan's stamp [s]
+        self.scans = np.zeros(self.trials, np.int64)
+        self.rejected = np.zeros(self.trials, np.int64)
+
+    # ------------------------------------------------------------------ scans
+
+    def _poses_at(self, active: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Return ``(A, C, 3)`` poses of the active trials at ``(A, C)`` beam times."""
+        count = len(self.times)
+        clock = np.asarray(self.times)
+        history = self.history[active, :count]
+        yaw = np.unwrap(history[..., 2], axis=1)
+        out = np.empty(times.shape + (3,))
+        for j in range(len(active)):
+            out[j, :, 0] = np.interp(times[j], clock, history[j, :, 0])
+            out[j, :, 1] = np.interp(times[j], clock, history[j, :, 1])
+            out[j, :, 2] = np.interp(times[j], clock, yaw[j])
+        return out
+
+    def _centres_at(self, active: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """Return ``(A, C, N, 2)`` disc centres of the active trials at their beam times."""
+        shape = (self.trials, self.per_trial, 2)
+        if np.all(times == times[:1]):          # one beam clock (LDS-01): one evaluation
+            every = self.stacked.centres_at(times[0]).reshape((-1,) + shape)
+            return every[:, active].transpose(1, 0, 2, 3)
+        out = np.empty(times.shape + shape[1:])
+        for j, trial in enumerate(active):
+            out[j] = self.stacked.centres_at(times[j]).reshape((-1,) + shape)[:, trial]
+        return out
+
+    def _scan(self, time: float, active: np.ndarray) -> None:
+        """Simulate and read the sweep that ended at ``time`` for the active trials."""
+        stamp = time - self.period
+        scans = simulate_scans(stamp, lambda t: self._poses_at(active, t),
+                               lambda t: self._centres_at(active, t), self.world_radii[active],
+                               self.walls, self.lidar, [self.rngs[i] for i in active])
+        clock = np.asarray(self.times)
+        count = len(self.times)
+        accepted, circles = [], []
+        for trial, scan in zip(active, scans):
+            seen = scan_to_circles(scan, clock, self.history[trial, :count], self.scan_params)
+            self.scans[trial] += 1
+            if seen.accepted:
+                accepted.append(trial)
+                circles.append(seen)
+            else:
+                self.rejected[trial] += 1
+        if accepted:
+            accepted = np.array(accepted, np.int64)
+            self.seen_at[accepted] = stamp + 0.5 * self.period
+            self.stamp[accepted] = stamp
+            self._replace(accepted, circles, stamp + 0.5 * self.period)
+
+    def _replace(self, accepted: np.ndarray, circles, seen_at: float) -> None:
+        """Replace the accepted trials' circles and track their clusters (one pass)."""
+        owner = np.concatenate([np.full(len(c.radii), t, np.int64)
+                                for t, c in zip(accepted, circles)])
+        centres = np.concatenate([c.centres for c in circles]).reshape(-1, 2)
+        radii = np.concatenate([c.radii for c in circles])
+        cluster = np.concatenate([c.cluster for c in circles]).astype(np.int64)
+        # each cluster's mean centre (track_scan_clusters), trial by trial in cluster order
+        width = int(cluster.max(initial=0)) + 1
+        names, inverse = np.unique(owner * width + cluster, return_inverse=True)
+        group_owner = names // width
+        means = np.zeros((len(names), 2))
+        np.add.at(means, inverse, centres)
+        means /= np.maximum(np.bincount(inverse, minlength=len(names)), 1)[:, None]
+        # the previous clusters' tracks of these trials, moved on to this scan (track_circles)
+        mine = np.isin(self.track_owner, accepted)
+        prior = np.flatnonzero(mine)
+        table = self._rows(prior)
+        lead = np.clip(seen_at - table.stamps, 0.0, None)[:, None]
+        predicted = table.positions + velocities_at(table, seen_at, SCAN_TRACKS) * lead
+        match = associate_batch(group_owner, means, self.track_owner[prior], predicted,
+                                SCAN_TRACKS.association_gate)
+        keys = []
+        for j in match:
+            if j >= 0:
+                keys.append(table.keys[j])
+            else:
+                keys.append(f'scan/{self.serial}')
+                self.serial += 1
+        base = self._rows(prior[match[match >= 0]])
+        fresh, _, _ = update_tracks(base, seen_at, keys, means, SCAN_TRACKS)
+        # merge: the other trials' tracks and circles stay, in trial order
+        kept, kept_circles = np.flatnonzero(~mine), np.flatnonzero(~np.isin(self.owner, accepted))
+        track_owner = np.concatenate([self.track_owner[kept], group_owner])
+        order = np.argsort(track_owner, kind='stable')
+        rows = np.empty(len(order), np.int64)
+        rows[order] = np.arange(len(order))        # new row of each (kept, then fresh) track
+        old = self._rows(kept)
+        self.tracks = TrackTable(
+            tuple((old.keys + fresh.keys)[i] for i in order),
+            *(np.concatenate([getattr(old, name), getattr(fresh, name)])[order]
+              for name in ('positions', 'stamps', 'anchors', 'last_change', 'velocities')),
+            self.serial)
+        self.track_owner = track_owner[order]
+        circle_owner = np.concatenate([self.owner[kept_circles], owner])
+        circle_order = np.argsort(circle_owner, kind='stable')
+        old_track = rows[np.searchsorted(kept, self.track[kept_circles])]
+        self.owner = circle_owner[circle_order]
+        self.centres = np.concatenate([self.centres[kept_circles], centres])[circle_order]
+        self.radii = np.concatenate([self.radii[kept_circles], radii])[circle_order]
+        self.cluster = np.concatenate([self.cluster[kept_circles], cluster])[circle_order]
+        self.track = np.concatenate([old_track, rows[len(kept) + inverse]])[circle_order]
+
+    def _rows(self, rows: np.ndarray) -> TrackTable:
+        t = self.tracks
+        return TrackTable(tuple(t.keys[i] for i in rows), t.positions[rows], t.stamps[rows],
+                          t.anchors[rows], t.last_change[rows], t.velocities[rows], t.serial)
+
+    # ------------------------------------------------------------------ per cycle
+
+    def _record(self, time: float, poses: np.ndarray) -> None:
+        count = len(self.times)
+        if count == self.history.shape[1]:
+            grown = np.zeros((self.trials, 2 * count, 3))
+            grown[:, :count] = self.history
+            self.history = grown
+        self.history[:, count] = np.asarray(poses, float)[:, :3]
+        self.times.append(float(time))
+
+    def _padded(self, rows: np.ndarray, *values: np.ndarray) -> Tuple[np.ndarray, ...]:
+        """Spread per-circle ``values`` of ``rows`` (trial order) over ``(T, M, ...)``."""
+        owner = self.owner[rows]
+        counts = np.bincount(owner, minlength=self.trials)
+        width = int(counts.max(initial=0))
+        slot = np.arange(len(rows)) - (np.cumsum(counts) - counts)[owner]
+        out = []
+        for value, fill in zip(values, (PAD_CENTRE, 0.0, 0.0)):
+            array = np.full((self.trials, width) + value.shape[1:], fill)
+            array[owner, slot] = value
+            out.append(array)
+        return tuple(out)
+
+    def observe_batch(self, time: float, poses: np.ndarray, running: Optional[np.ndarray] = None,
+                      distance_mode: str = 'center', extrapolate: bool = False
+                      ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Record the poses at ``time`` [s]; return what each trial's planner knows then.
+
+        As ``ScanSensor.observe`` for every trial: the nearest circle of each cluster of the
+        trial's last scan (``distance_mode`` as the planner's), its radius and its cluster's
+        track velocity at ``time``, moved on from mid-sweep to ``time`` with ``extrapolate``.
+
+        Parameters
+        ----------
+        time
+            Cycle time [s].
+        poses
+            ``(T, 3)`` axle poses x, y, yaw [m, m, rad].
+        running
+            ``(T,)`` bool, the trials still running (None: all); the others are not scanned
+            and see nothing.
+        distance_mode, extrapolate
+            ``PlannerParams.distance_mode``; ``moving_obstacles == 'predict'``.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Centres ``(T, M, 2)`` [m], radii ``(T, M)`` [m], velocities ``(T, M, 2)`` [m/s],
+            padded (module docstring).
+
+        """
+        running = (np.ones(self.trials, bool) if running is None
+                   else np.asarray(running, bool).reshape(self.trials))
+        self._record(time, poses)
+        if time >= self.next_scan - 1e-9:
+            active = np.flatnonzero(running)
+            if len(active):
+                self._scan(time, active)
+            self.next_scan += self.period
+        rows = np.flatnonzero(running[self.owner])
+        owner = self.owner[rows]
+        position = np.asarray(poses, float)[owner]
+        rho = np.hypot(self.centres[rows, 0] - position[:, 0],
+                       self.centres[rows, 1] - position[:, 1])
+        if distance_mode == 'surface':
+            rho = rho - self.radii[rows]
+        order = np.lexsort((rho, self.cluster[rows], owner))     # nearest_in_cluster
+        group = owner[order] * (int(self.cluster.max(initial=0)) + 1) + self.cluster[rows][order]
+        first = np.empty(len(order), bool)
+        first[:1] = True
+        np.not_equal(group[1:], group[:-1], out=first[1:])
+        keep = rows[order[first]]
+        velocities = velocities_at(self.tracks, time, SCAN_TRACKS)[self.track[keep]]
+        centres = self.centres[keep]
+        if extrapolate:
+            centres = centres + velocities * np.maximum(time - self.seen_at[self.owner[keep]],
+                                                        0.0)[:, None]
+        return self._padded(keep, centres, self.radii[keep], velocities)
+
+    def filter_view(self, time: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                bool]:
+        """
+        Return what the safety filter sees at ``time``: every circle of each trial's last scan.
+
+        As ``ScanSensor.filter_view``: centres ``(T, M, 2)`` as scanned, radii ``(T, M)``,
+        their clusters' track velocities at ``time`` ``(T, M, 2)`` (padded), each scan's age
+        ``time - stamp`` ``(T,)`` [s] (a float for one trial, as the one-trial sensor's) and
+        False (no walls beyond those the scans saw).
+        """
+        velocities = velocities_at(self.tracks, time, SCAN_TRACKS)[self.track]
+        rows = np.arange(len(self.owner))
+        age = time - self.stamp
+        return (*self._padded(rows, self.centres, self.radii, velocities),
+                age if self.trials > 1 else float(age[0]), False)

@@ -1,0 +1,173 @@
+"""
+The batched scan sensor: trial i sees what the one-trial ScanSensor shows it, bit for bit.
+
+The oracle is the one-trial pipeline (``simulate_scan``, ``ScanSensor``, ``associate``): the
+batched ray cast, tracker and per-cycle view must reproduce it for every trial whatever the
+other trials of the batch, including trials that have finished.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from ripf_nav.core.perception.obstacle_tracks import associate
+from ripf_nav.core.simulation.bench_runs import world_variations
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
+from ripf_nav.core.simulation.offline_loop import ScanSensor
+from ripf_nav.core.simulation.scan_batch import associate_batch, BatchScanSensor, PAD_CENTRE
+from ripf_nav.io.scenarios import load_scenario
+
+TRIALS = 4
+
+
+@pytest.fixture(scope='module')
+def worlds():
+    """Four jittered ward variations: three walking people, a cart, 23 wall segments."""
+    return world_variations(load_scenario('ward'), TRIALS, 0)
+
+
+def drive(trial, time):
+    """Return a pose per trial that moves and turns (through +-pi: the yaw unwraps)."""
+    t = np.asarray(time, float)
+    return np.stack([1.0 + 0.15 * t + 0.2 * trial, 3.0 + 0.3 * np.sin(0.7 * t + trial),
+                     math.pi - 0.4 + 0.9 * t - 0.3 * trial], axis=-1)
+
+
+@pytest.mark.parametrize('model', ['lds-01', 'lds-02'])
+def test_batched_sweeps_equal_one_trial_sweeps(worlds, model):
+    params = LidarParams(model=model)
+    stamp = 4.3
+    radii = np.stack([w.radii for w in worlds])
+
+    def sweep(trials):
+        def poses(times):
+            return np.stack([drive(i, t) for i, t in zip(trials, times)])
+
+        def centres(times):
+            return np.stack([worlds[i].centres_at(t) for i, t in zip(trials, times)])
+
+        return simulate_scans(stamp, poses, centres, radii[trials], worlds[0].walls, params,
+                              [np.random.default_rng([7, i]) for i in trials])
+
+    batch, alone = sweep(list(range(TRIALS))), sweep([2])
+    hits = 0
+    for i, world in enumerate(worlds):
+        one = simulate_scan(stamp, lambda t, i=i: drive(i, t), world.centres_at, world.radii,
+                            world.walls, params, np.random.default_rng([7, i]))
+        np.testing.assert_array_equal(batch[i].ranges, one.ranges)
+        assert (batch[i].angle_increment, batch[i].time_increment, batch[i].range_max) == (
+            one.angle_increment, one.time_increment, one.range_max)
+        hits += np.count_nonzero(np.isfinite(one.ranges))
+    np.testing.assert_array_equal(alone[0].ranges, batch[2].ranges)
+    assert hits > 150 * TRIALS                       # the room's walls and people were seen
+    if model == 'lds-02':
+        assert len({len(s.ranges) for s in batch}) > 1   # the counts differ between trials
+
+
+def test_association_of_many_trials_is_each_trials_own(worlds):
+    rng = np.random.default_rng(3)
+    owner = np.sort(rng.integers(0, 5, 40))
+    previous_owner = np.sort(rng.integers(0, 5, 30))
+    centres = rng.uniform(0.0, 4.0, (40, 2))
+    previous = centres[rng.integers(0, 40, 30)] + rng.normal(0.0, 0.15, (30, 2))
+    got = associate_batch(owner, centres, previous_owner, previous, 0.4)
+    matched = 0
+    for trial in range(5):
+        mine, theirs = np.flatnonzero(owner == trial), np.flatnonzero(previous_owner == trial)
+        expected = associate(previous[theirs], centres[mine], 0.4)
+        want = np.where(expected >= 0, theirs[np.maximum(expected, 0)], -1)
+        np.testing.assert_array_equal(got[mine], want)
+        matched += np.count_nonzero(expected >= 0)
+    # the rule leaves some ambiguous clusters unmatched and matches others
+    assert 5 < matched < 40
+
+
+def unpadded(array, trial, count):
+    return array[trial, :count]
+
+
+def test_batch_sensor_equals_the_one_trial_sensor(worlds):
+    """Every cycle's view and filter view of each trial, alone, in a batch, and once finished."""
+    seeds = [(5, i) for i in range(TRIALS)]
+    batch = BatchScanSensor(worlds, seeds)
+    alone = BatchScanSensor(worlds[1:2], seeds[1:2])
+    single = [ScanSensor(w, seed=s) for w, s in zip(worlds, seeds)]
+    stop = 30                     # trial 3 finishes after this cycle: no scans, no view
+    moving_seen = 0
+    for k in range(64):
+        time = 0.05 * k
+        poses = np.stack([drive(i, time) for i in range(TRIALS)])
+        running = np.array([True, True, True, k <= stop])
+        mode = 'surface' if k % 2 else 'center'
+        got = batch.observe_batch(time, poses, running, mode, extrapolate=True)
+        one = alone.observe_batch(time, poses[1:2], None, mode, extrapolate=True)
+        view = batch.filter_view(time)
+        for i in range(TRIALS):
+            if not running[i]:
+                assert got[1].shape[1] == 0 or np.all(got[0][i] == PAD_CENTRE)
+                continue
+            want = single[i].observe(time, poses[i], mode, extrapolate=True)
+            count = want[1].shape[1]
+            for a, b in zip(got, want):
+                np.testing.assert_array_equal(unpadded(a, i, count), b[0])
+            assert np.all(got[0][i, count:] == PAD_CENTRE) and np.all(got[1][i, count:] == 0.0)
+            if i == 1:
+                for a, b in zip(one, want):
+                    np.testing.assert_array_equal(a[0], b[0])
+                assert alone.filter_view(time)[3] == single[1].filter_view(time)[3]
+            every = single[i].filter_view(time)
+            count = every[1].shape[1]
+            for a, b in zip(view[:3], every[:3]):
+                np.testing.assert_array_equal(unpadded(a, i, count), b[0])
+            assert view[3][i] == every[3] and view[4] is every[4] is False
+            moving_seen += np.count_nonzero(np.hypot(*want[2][0].T) > 0.1)
+    assert list(batch.scans) == [s.scans for s in single[:3]] + [stop // 4]
+    assert single[0].scans == 15 and list(batch.rejected) == [0] * TRIALS
+    assert moving_seen > 20          # tracks with a walking speed were compared
+
+
+def test_padding_circles_change_no_layer_of_the_loop():
+    """Planner, prediction, guard and safety filter of a padded batch = each trial alone."""
+    from ripf_nav.core.params import PlannerParams, safety_params
+    from ripf_nav.core.perception.prediction import predicted_obstacles
+    from ripf_nav.core.planning.batched_kernel import initial_state, plan_cycle
+    from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
+    from ripf_nav.core.safety.guard import clearance_guard_batch
+    from ripf_nav.core.safety.passive_filter import tracked_obstacles
+    params = PlannerParams(distance_mode='surface', d_safe=0.8)
+    filter_params, stopping = safety_params(params)
+    position = np.array([[1.3, 1.0], [0.6, 1.2]])
+    heading = np.array([0.3, -0.2])
+    goal = np.array([[4.0, 1.0], [3.0, 3.0]])
+    # trial 0: a person walking at it and two posts; trial 1: one post, padded to three
+    centres = np.array([[[1.9, 1.2], [1.3, 1.6], [2.5, 0.4]],
+                        [[1.1, 1.8], [PAD_CENTRE, PAD_CENTRE], [PAD_CENTRE, PAD_CENTRE]]])
+    radii = np.array([[0.25, 0.1, 0.2], [0.15, 0.0, 0.0]])
+    velocity = np.zeros((2, 3, 2))
+    velocity[0, 0] = (-0.8, 0.1)
+    counts = (3, 1)
+
+    def layers(c, r, v, p, h, g):
+        own = 0.15 * np.column_stack([np.cos(h), np.sin(h)])
+        placed = predicted_obstacles(p, own, c, v, params.prediction_horizon)
+        _, cycle = plan_cycle(initial_state(params, (len(p),)), p, h, g, placed, r, params,
+                              dt=0.05, now=0.0)
+        guarded, _ = clearance_guard_batch(cycle.command, p, h, np.concatenate([placed, c], 1),
+                                           np.concatenate([r, r], 1), params)
+        poses = np.column_stack([p, h])
+        safe = safety_filter_batch(guarded, poses, np.full(len(p), 0.15), 0.2, 0.05,
+                                   tracked_obstacles(c, r, v, 0.0, filter_params), None,
+                                   params.robot_radius, (params.v_max, params.omega_max),
+                                   stopping, filter_params)
+        return (placed, cycle.command, cycle.force, cycle.free_distance, guarded,
+                np.column_stack([safe.v, safe.omega, safe.state]))
+
+    batch = layers(centres, radii, velocity, position, heading, goal)
+    for i, count in enumerate(counts):
+        alone = layers(centres[i:i + 1, :count], radii[i:i + 1, :count],
+                       velocity[i:i + 1, :count], position[i:i + 1], heading[i:i + 1],
+                       goal[i:i + 1])
+        np.testing.assert_array_equal(batch[0][i, :count], alone[0][0])
+        for a, b in zip(batch[1:], alone[1:]):
+            np.testing.assert_array_equal(a[i], b[0])
+    assert batch[-1][0, 2] != 0          # the person near trial 0 made the filter act
