@@ -310,6 +310,8 @@ def test_bench_writes_files_and_workers_flag(tmp_path):
     (['--set', 'k_att=-1'], 'k_att'),
     (['--scenario', 'nowhere'], 'nowhere'),
     (['--seed', '-1'], '--seed'),
+    (['--obstacles', 'scan'], '--obstacles scan'),        # a static map: no scan bench
+    (['--scenario', 'crossing', '--model', 'point', '--obstacles', 'scan'], '--obstacles scan'),
 ])
 def test_bad_input_exits_2_with_one_line(args, names):
     result = run_cli('bench', *args)

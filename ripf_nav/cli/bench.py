@@ -2,10 +2,14 @@
 ``ripf-nav bench`` and ``ripf-nav reproduce``: the paper's Monte-Carlo table and figures.
 
 ``bench [--scenario random_dense] [--trials 100] [--seed S] [--method ...] [--model M]
-[--workers N] [--params FILE] [--set NAME=VALUE] [--per-trial] [--json] [--out DIR]``
+[--obstacles markers|scan] [--workers N] [--params FILE] [--set NAME=VALUE] [--per-trial]
+[--json] [--out DIR]``
     Every method on the same seeded maps (:mod:`ripf_nav.core.simulation.monte_carlo`); a table of
     successes, collisions, timeouts and the path length of the successes (mean, sample std), with
-    the paper's Table 2 beside it on ``random_dense``.
+    the paper's Table 2 beside it on ``random_dense``.  On a moving scenario: seeded jittered
+    variations, seen through obstacle lists or the simulated LiDAR (``--obstacles``), every model
+    batched over the trials; ``--model dynamics --obstacles scan`` is the deployment
+    configuration.
 ``reproduce [--out DIR] [--trials 100] [--seeds 5] [--workers N] [--skip-sensitivity]``
     Table 2, Fig. 3, Fig. 9, Fig. 10 and the sensitivity tables as PNGs and one JSON summary
     (:mod:`ripf_nav.report.reproduce`).
@@ -122,6 +126,10 @@ def command_bench(args: argparse.Namespace) -> int:
     setup = bench_setup(args)
     if setup.scenario.dynamic:
         return command_bench_world(args, setup)
+    if args.obstacles != 'markers':
+        raise UsageError(f'--obstacles {args.obstacles}: only for scenarios with moving obstacles '
+                         f'or walls ({setup.scenario.name} is a static map: the planner knows '
+                         'every circle)')
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
@@ -157,33 +165,40 @@ def command_bench_world(args: argparse.Namespace, setup) -> int:
     Run ``bench`` on a scenario with moving obstacles or walls: seeded jittered variations.
 
     Trial i runs on the i-th ``world.jittered(rng)`` of ``numpy.random.default_rng(seed)``;
-    every method sees the same variations.
+    every method, obstacle source and worker count sees the same variations, and with
+    ``--obstacles scan`` trial i's LiDAR noise is its own stream
+    (:func:`ripf_nav.core.simulation.bench_runs.lidar_seed`), so the rows do not depend on
+    ``--workers``.
     """
     from ripf_nav.core.schema import as_dict
     from ripf_nav.core.simulation.bench_runs import (machine_info, run_world_methods,
-                                                     world_bench_report)
+                                                     world_bench_report, world_progress_total)
     if setup.scenario.random is not None:
         raise UsageError(f'--scenario {args.scenario}: moving obstacles with a random block are '
                          'not supported by bench')
-    if args.workers != 1:
-        raise UsageError(f'--workers {args.workers}: moving scenarios run in one process')
     if args.out:
         raise UsageError('--out: not supported for moving scenarios (use --json)')
-    total = setup.sim.max_cycles * len(setup.methods) * (
-        setup.trials if setup.sim.model == 'dynamics' else 1)
+    if args.obstacles == 'scan' and setup.sim.model == 'point':
+        raise UsageError('--obstacles scan: needs --model unicycle or dynamics (the LiDAR turns '
+                         'with the robot; the point model has no heading to scan from)')
+    workers = args.workers
     started = time.perf_counter()
-    with progress_bar(total, f'bench {setup.scenario.name}') as update:
-        results, digest = run_world_methods(setup, progress=update)
+    with progress_bar(world_progress_total(setup, workers), f'bench {setup.scenario.name}'
+                      ) as update:
+        results, digest = run_world_methods(setup, progress=update, obstacles=args.obstacles,
+                                            workers=workers)
     wall = time.perf_counter() - started
-    report = world_bench_report(setup, results, digest, per_trial=args.per_trial)
+    report = world_bench_report(setup, results, digest, per_trial=args.per_trial,
+                                obstacles=args.obstacles)
     parameters = as_dict(setup.params[0])
     parameters.pop('method')
-    report.update(wall_time_s=round(wall, 3), workers=1,
+    report.update(wall_time_s=round(wall, 3), workers=workers,
                   parameters={**parameters, **as_dict(setup.sim)},
                   overrides=list(args.set), machine=machine_info())
     out = human_stream(args)
     print(f"{report['scenario']}: {report['trials']} jittered variations (seed "
-          f"{report['seed']}), {report['model']} model, {wall:.2f} s wall", file=out)
+          f"{report['seed']}), {report['model']} model, {args.obstacles}, {wall:.2f} s wall, "
+          f'{workers} worker(s)', file=out)
     print(f"{'method':<12}{'success':>8}{'collision':>10}{'(standing)':>11}{'timeout':>8}"
           f"{'clearance median / p5 [m]':>28}{'time to goal median [s]':>25}", file=out)
     for row in report['results']:
@@ -252,8 +267,12 @@ def add_bench_subcommands(subparsers) -> List[argparse.ArgumentParser]:
     bench.add_argument('--model', choices=('point', 'unicycle', 'dynamics'),
                        help="motion model (default: the scenario's, else point); point and "
                        'unicycle run all trials as one batch; dynamics (the adaptive controller '
-                       'and uncertain dynamics, a single-robot model) loops over the trials, a '
-                       'few seconds each')
+                       'and uncertain dynamics) loops over the trials of a static map, a few '
+                       "seconds each, and runs a moving scenario's trials as one batch")
+    bench.add_argument('--obstacles', choices=('markers', 'scan'), default='markers',
+                       help='moving scenarios: what the planner sees, the 10 Hz obstacles lists '
+                       '(markers, default) or the simulated LDS-01 only (scan); --model dynamics '
+                       '--obstacles scan is the deployment configuration')
     bench.add_argument('--workers', type=int, default=1,
                        help='worker processes; the trials are split between them and the '
                        'results are identical to --workers 1 (default 1)')

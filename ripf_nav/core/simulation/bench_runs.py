@@ -4,6 +4,13 @@ Benchmark runs: every method on the same seeded maps or jittered worlds, and the
 ``ripf-nav bench``, ``reproduce`` and the sweep tasks share this pipeline: the maps of a seed
 (:func:`bench_maps`), a batch split over worker processes (:func:`run_batch`, results do not
 depend on the split), and the ``bench`` JSON (:func:`bench_report`, :func:`world_bench_report`).
+A moving scenario's variations (:func:`run_world_methods`) run in batches of trials too, every
+model and obstacle source (the deployment configuration: the dynamics model seeing only the
+simulated LiDAR) batched and split over workers the same way.
+
+The module is over 400 lines because the static maps' and the moving worlds' benchmarks share
+their setup, their split over workers and their report: each half is a few functions that the
+other's callers (``bench``, the sweep, the benchmarks) use beside it.
 """
 
 from __future__ import annotations
@@ -255,18 +262,99 @@ def world_variations(scenario: Scenario, trials: int, seed: int) -> List[Any]:
     return [base.jittered(rng) for _ in range(trials)]
 
 
-def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None
+#: Obstacle sources of a moving bench: 10 Hz ``obstacles`` lists, or the simulated LiDAR only.
+OBSTACLE_SOURCES = ('markers', 'scan')
+
+#: Most trials in one batch of a moving bench (a worker runs its share in such batches).
+WORLD_BATCH = 256
+
+#: The RunResult fields of one trial each, joined along the trial axis.
+RUN_FIELDS = ('outcome', 'path_length', 'cycles', 'final_position', 'min_clearance',
+              'stationary', 'person_clearance', 'discomfort_time', 'safety_states')
+
+
+def lidar_seed(seed: int, trial: int) -> Tuple[int, int]:
+    """
+    Return the seed of trial ``trial``'s LiDAR noise: ``numpy.random.default_rng([seed, trial])``.
+
+    One stream per trial (never one shared by a batch), distinct from the variations'
+    ``default_rng(seed)``: trial i's scans do not depend on how the trials are batched or split
+    over workers, and no two trials or seeds share a stream.
+    """
+    return (int(seed), int(trial))
+
+
+def concatenate_runs(parts: Sequence[Any]) -> Any:
+    """Join :class:`RunResult` s of consecutive trials along the trial axis (no trace)."""
+    return parts[0]._replace(trace=None, **{
+        name: np.concatenate([getattr(p, name) for p in parts])
+        for name in RUN_FIELDS if getattr(parts[0], name) is not None})
+
+
+def run_world_chunk(worlds: Sequence[Any], trials: np.ndarray, start: np.ndarray,
+                    goal: np.ndarray, params: PlannerParams, sim: SimulationParams,
+                    obstacles: str, seed: int) -> Any:
+    """
+    Run trials ``trials`` (their ``worlds``) of a moving bench as one batch; a RunResult.
+
+    The planner sees the world through 10 Hz ``obstacles`` lists (markers) or the simulated
+    LiDAR only (scan: :class:`ripf_nav.core.simulation.scan_batch.BatchScanSensor`, trial i's
+    noise from :func:`lidar_seed`); the unicycle and point models are
+    :func:`ripf_nav.core.simulation.offline_loop.simulate`'s own, the dynamics model is
+    :class:`ripf_nav.core.control.batched_tracking.BatchedDynamicsMotion` (the closed loop of
+    ``plan --model dynamics`` for every trial at once).
+    """
+    from ripf_nav.core.simulation.world import WorldBatch
+    motion = sensor = None
+    if sim.model == 'dynamics':
+        from ripf_nav.core.control.batched_tracking import BatchedDynamicsMotion
+        one = dynamics_motion_factory(start[0], params, sim)
+        motion = BatchedDynamicsMotion(start, one.setup, one.substep)
+    if obstacles == 'scan':
+        from ripf_nav.core.simulation.scan_batch import BatchScanSensor
+        sensor = BatchScanSensor(worlds, [lidar_seed(seed, i) for i in trials])
+    return simulate(start, goal, None, None, params, sim, motion=motion,
+                    world=WorldBatch(worlds), sensor=sensor)
+
+
+def _run_world_task(args: Tuple) -> Any:
+    return run_world_chunk(*args)
+
+
+def world_chunks(trials: int, workers: int) -> List[slice]:
+    """
+    Split ``trials`` into contiguous chunks: at least one per worker, none over WORLD_BATCH.
+
+    Results do not depend on the split (every array of a moving run is per trial).
+    """
+    workers = max(1, min(int(workers), trials))
+    count = max(workers, -(-trials // WORLD_BATCH))
+    count = -(-count // workers) * workers          # a whole number of chunks per worker
+    count = min(count, trials)
+    bounds = np.linspace(0, trials, count + 1).round().astype(int)
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+def world_progress_total(setup: BenchSetup, workers: int = 1) -> int:
+    """Total that :func:`run_world_methods`'s progress callback counts up to."""
+    return setup.sim.max_cycles * len(setup.methods) * len(world_chunks(setup.trials, workers))
+
+
+def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None,
+                      obstacles: str = 'markers', workers: int = 1
                       ) -> Tuple[Dict[str, Any], str]:
     """
     Every method on the same jittered variations of a moving scenario (one per trial).
 
-    Point and unicycle models run each method's trials as one batch of
-    :func:`ripf_nav.core.simulation.offline_loop.simulate` in a moving world; the dynamics model
-    runs them one by one.  Returns per-method
-    :class:`ripf_nav.core.simulation.offline_loop.RunResult` and a digest of the variations (start
-    times and speeds of every trial's obstacles).
+    Each method's trials run in batches (:func:`world_chunks`, :func:`run_world_chunk`), split
+    over ``workers`` processes; every model and obstacle source is batched over the trials and
+    a trial's result does not depend on the batch or the split.  ``progress`` receives
+    ``sim.max_cycles`` per batch done.  Returns per-method
+    :class:`ripf_nav.core.simulation.offline_loop.RunResult` (trials in order) and a digest of
+    the variations (start times and speeds of every trial's obstacles).
     """
-    from ripf_nav.core.simulation.world import WorldBatch
+    if obstacles not in OBSTACLE_SOURCES:
+        raise ValueError(f'obstacles = {obstacles!r}: must be one of {OBSTACLE_SOURCES}')
     worlds = world_variations(setup.scenario, setup.trials, setup.seed)
     digest = hashlib.sha256()
     for world in worlds:
@@ -275,25 +363,26 @@ def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None
         digest.update(np.ascontiguousarray(world.velocity).tobytes())
     start = np.tile(np.asarray(setup.scenario.start, float), (setup.trials, 1))
     goal = np.tile(np.asarray(setup.scenario.goal, float), (setup.trials, 1))
-    results: Dict[str, Any] = {}
-    for method, params in zip(setup.methods, setup.params):
-        if setup.sim.model != 'dynamics':
-            results[method] = simulate(start, goal, None, None, params, setup.sim,
-                                       world=WorldBatch(worlds))
-            if progress is not None:
-                progress(setup.sim.max_cycles)
-            continue
+    chunks = world_chunks(setup.trials, workers)
+    index = np.arange(setup.trials)
+    tasks = [(worlds[c], index[c], start[c], goal[c], params, setup.sim, obstacles, setup.seed)
+             for params in setup.params for c in chunks]
+    if min(int(workers), setup.trials) <= 1:
         parts = []
-        for i, world in enumerate(worlds):
-            motion = dynamics_motion_factory(start[i], params, setup.sim)
-            parts.append(simulate(start[i:i + 1], goal[i:i + 1], None, None, params, setup.sim,
-                                  motion=motion, world=WorldBatch([world])))
+        for task in tasks:
+            parts.append(run_world_chunk(*task))
             if progress is not None:
                 progress(setup.sim.max_cycles)
-        results[method] = parts[0]._replace(**{
-            name: np.concatenate([getattr(p, name) for p in parts])
-            for name in ('outcome', 'path_length', 'cycles', 'final_position', 'min_clearance',
-                         'stationary', 'person_clearance', 'discomfort_time')})
+    else:
+        from concurrent.futures import as_completed, ProcessPoolExecutor
+        with ProcessPoolExecutor(min(int(workers), len(tasks))) as pool:
+            futures = [pool.submit(_run_world_task, task) for task in tasks]
+            for future in as_completed(futures):
+                if progress is not None:
+                    progress(setup.sim.max_cycles)
+            parts = [future.result() for future in futures]
+    results = {method: concatenate_runs(parts[m * len(chunks):(m + 1) * len(chunks)])
+               for m, method in enumerate(setup.methods)}
     return results, digest.hexdigest()[:16]
 
 
@@ -322,7 +411,7 @@ def person_statistics(run, dt: float) -> Dict[str, Any]:
 
 
 def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
-                       per_trial: bool = False) -> Dict[str, Any]:
+                       per_trial: bool = False, obstacles: str = 'markers') -> Dict[str, Any]:
     """
     Build the ``bench`` JSON of a moving scenario: the bench fields plus the moving ones.
 
@@ -330,13 +419,14 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
     standing, < 0.02 m/s), ``min_clearance_median_m`` / ``min_clearance_p5_m`` (robot body to
     the nearest true disc or wall, over the trials), ``time_to_goal_median_s`` /
     ``time_to_goal_mean_s`` / ``time_to_goal_p90_s`` (successes, cycles x dt; numpy's linear
-    percentile), and against people only (:func:`person_statistics`).
+    percentile), and against people only (:func:`person_statistics`); ``obstacles``: what the
+    planner saw (markers or scan), in the report and in every row.
     """
     goal = np.asarray(setup.scenario.goal, float)
     rows: List[Dict[str, Any]] = []
     for method, params in zip(setup.methods, setup.params):
         run = results[method]
-        row: Dict[str, Any] = {'method': method}
+        row: Dict[str, Any] = {'method': method, 'obstacles': obstacles}
         row.update(summarize(TrialResults(run.outcome, run.path_length, run.cycles,
                                           run.final_position), goal, params.d_safe))
         collided = run.outcome == COLLISION
@@ -364,4 +454,5 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
                                                         run.stationary))]
         rows.append(row)
     return {'scenario': setup.scenario.name, 'trials': setup.trials, 'seed': setup.seed,
-            'model': setup.sim.model, 'variations': 'jitter', 'results': rows}
+            'model': setup.sim.model, 'obstacles': obstacles, 'variations': 'jitter',
+            'results': rows}
