@@ -93,19 +93,26 @@ def test_the_planner_sees_10_hz_lists_and_estimated_velocities():
 
 
 def test_the_offline_world_applies_the_nodes_clearance_guard():
-    """No repulsion, an obstacle on the line to the goal: the guard stops the robot short."""
+    """
+    No repulsion, an obstacle on the line to the goal: the guard stops the robot short.
+
+    The guard alone (the safety filter off); the filter alone stops it too.
+    """
     scenario = parse_scenario({**BASE, 'obstacles': [{'x': 2.0, 'y': 0.0, 'radius': 0.3}]})
-    for guard, expected in ((True, 'stops'), (False, 'hits')):
+    for guard, safety, expected in ((True, False, 'stops'), (False, False, 'hits'),
+                                    (False, True, 'stops')):
         planner, sim = effective_params(scenario, overrides={
             'model': 'unicycle', 'method': 'ri-apf', 'k_rep': 0.0, 'max_cycles': 600,
-            'clearance_guard': guard})
+            'clearance_guard': guard, 'safety_filter': safety})
         result = simulate(np.zeros((1, 3)), np.array([[4.0, 0.0]]), None, None, planner, sim,
                           world=WorldBatch([scenario.world]))
         if expected == 'hits':
             assert result.outcome[0] == COLLISION
         else:
             assert result.outcome[0] != COLLISION, 'the guard did not act offline'
-            assert 0.0 < result.min_clearance[0] < planner.clearance_margin
+            assert 0.0 < result.min_clearance[0]
+            if guard:
+                assert result.min_clearance[0] < planner.clearance_margin
 
 
 def test_batched_guard_layers_match_the_nodes_scalar_ones():
@@ -132,7 +139,12 @@ def test_batched_guard_layers_match_the_nodes_scalar_ones():
 
 
 def test_predict_collides_less_than_static_on_crossing_variations():
-    """ri-apf, unicycle, 24 variations: static is hit most times, predict never (measured)."""
+    """
+    ri-apf, unicycle, 24 variations: static is hit most times, predict never (measured).
+
+    The planner's own layers (the safety filter off); with the filter, static is never hit
+    while the robot moves.
+    """
     scenario = load_scenario('crossing')
     worlds = world_variations(scenario, 24, 0)
     start = np.tile(np.asarray(scenario.start, float), (24, 1))
@@ -140,13 +152,18 @@ def test_predict_collides_less_than_static_on_crossing_variations():
     collisions = {}
     for mode in ('static', 'predict'):
         planner, sim = effective_params(scenario, overrides={
-            'model': 'unicycle', 'method': 'ri-apf', 'moving_obstacles': mode})
+            'model': 'unicycle', 'method': 'ri-apf', 'moving_obstacles': mode,
+            'safety_filter': False})
         run = simulate(start, goal, None, None, planner, sim, world=WorldBatch(worlds))
         collisions[mode] = int((run.outcome == COLLISION).sum())
         if mode == 'predict':
             assert (run.outcome == SUCCESS).sum() >= 22, run.outcome
     assert collisions['static'] >= 8, collisions
     assert collisions['predict'] <= 1, collisions
+    planner, sim = effective_params(scenario, overrides={
+        'model': 'unicycle', 'method': 'ri-apf', 'moving_obstacles': 'static'})
+    run = simulate(start, goal, None, None, planner, sim, world=WorldBatch(worlds))
+    assert not ((run.outcome == COLLISION) & ~run.stationary).any(), run.outcome
 
 
 def test_bad_mode_and_horizon_are_rejected_by_name():

@@ -338,6 +338,7 @@ class PlannerNode(Node):
             # RViz's DELETEALL clears every namespace: first, so the arrows stay
             clear = Marker(ns=SCAN_MARKER_NAMESPACE, id=0, action=Marker.DELETEALL)
             clear.header.frame_id = self.params.frame_id
+            clear.header.stamp = conversions.seconds_to_time(now)
             markers.markers.insert(0, clear)
         if self.params.use_scan:
             markers.markers.extend(self.scan_markers(now))

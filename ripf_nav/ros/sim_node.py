@@ -38,6 +38,10 @@ simulated seconds pass per wall second.  Without it the robot lives in the node'
 each tick advances the dynamics by the time since the last tick (at most :data:`MAX_STEP`), so a
 tick that a loaded machine runs late moves the robot as far as a real one would have gone, and a
 robot told to stop stops by the clock, not by the tick count.
+
+The module is over 400 lines because one node class holds the whole simulated world's
+outputs (mocap, odometry, LiDAR, obstacles, clock, goal, contact and diagnostics) on one tick;
+the models they call (dynamics, mocap, LiDAR, walkers, world) live in core/.
 """
 
 from __future__ import annotations
