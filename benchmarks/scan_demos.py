@@ -1,15 +1,18 @@
 """
 The loop over DDS with the planner seeing only the LiDAR, run as ``ripf-nav demo`` runs it.
 
-``python -m benchmarks.scan_demos [--scenario S ...] [--speed X] [--sim-set NAME=VALUE ...]
-[--out DIR] [--json]`` (default scenarios: ``fixed_local_minima`` and ``crossing``)
+``python -m benchmarks.scan_demos [--scenario S ...] [--seeds K] [--speed X]
+[--sim-set NAME=VALUE ...] [--out DIR] [--json]`` (default scenarios: ``fixed_local_minima`` and
+``crossing``; issue 18's check: ``--scenario ward --seeds 5``)
 
 Each scenario runs ``ripf-nav demo --scenario S --obstacles scan --speed X --json``: sim,
 planner (``use_scan``, its ``obstacles`` topic unconnected) and recorder as processes.  A run
 passes when the demo says ``success`` and the bag, read with mcap-ros2-support (not the
 package's reader), shows the Burger's footprint clear of every obstacle: each recorded pose
 against every obstacle where the sim's ``obstacles`` message (10 Hz, its header stamp) put it
-then, interpolated in time (:func:`min_clearance`).  Prints one line per run and, with
+then, interpolated in time (:func:`min_clearance`), and the bag replays exactly
+(``ripf-nav replay BAG --check``).  ``--seeds K`` runs each scenario with the sim's seeds
+0 .. K-1 (its pose noise, disturbance and scan noise).  Prints one line per run and, with
 ``--json``, one JSON document; exit 0 when every run passed.
 
 ``test/test_scan_loop.py`` runs ``crossing`` in CI (a person walks across the route); the
@@ -90,10 +93,19 @@ def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float 
     return {**report, 'exit_code': result.returncode, 'wall_s': wall}
 
 
+def replays(bag) -> bool:
+    """Return whether ``ripf-nav replay BAG --check`` reproduces the recorded commands."""
+    result = subprocess.run([str(Path(sys.executable).parent / 'ripf-nav'), 'replay', str(bag),
+                             '--check'], capture_output=True, text=True, env=dict(os.environ))
+    return result.returncode == 0
+
+
 def main(argv=None) -> int:
     """Run each scenario's scan-only demo, judge it from its bag, print lines and JSON."""
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--scenario', action='append', dest='scenarios')
+    parser.add_argument('--seeds', type=int, default=0,
+                        help='run each scenario with sim seeds 0 .. K-1 (0: the default seed)')
     parser.add_argument('--speed', type=float, default=3.0)
     parser.add_argument('--sim-set', action='append', default=[], metavar='NAME=VALUE')
     parser.add_argument('--out', type=Path)
@@ -104,21 +116,28 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
-        for scenario in scenarios:
-            report = run_demo(scenario, root / scenario, args.speed, args.sim_set)
-            clearance = None
+        runs = [(scenario, seed) for scenario in scenarios
+                for seed in (range(args.seeds) if args.seeds else [None])]
+        for scenario, seed in runs:
+            settings = list(args.sim_set) + ([] if seed is None else [f'seed={seed}'])
+            name = scenario if seed is None else f'{scenario}_seed{seed}'
+            report = run_demo(scenario, root / name, args.speed, settings)
+            clearance, replayed = None, False
             if report.get('bag'):
                 poses, lists = recorded(report['bag'])
                 clearance = min_clearance(poses, lists) if lists and len(poses) else None
+                replayed = replays(report['bag'])
             ok = (report['exit_code'] == 0 and report.get('outcome') == 'success'
-                  and clearance is not None and clearance > 0.0)
-            rows.append({'scenario': scenario, 'outcome': report.get('outcome'),
+                  and clearance is not None and clearance > 0.0 and replayed)
+            rows.append({'scenario': scenario, 'seed': seed, 'outcome': report.get('outcome'),
                          'exit_code': report['exit_code'], 'wall_s': round(report['wall_s'], 2),
-                         'min_clearance_m': clearance, 'passed': ok})
-            sys.stderr.write(f"{scenario:22s} {report.get('outcome')!s:10s} exit "
+                         'min_clearance_m': clearance,
+                         'sim_min_clearance_m': report.get('min_clearance_m'),
+                         'replays': replayed, 'passed': ok})
+            sys.stderr.write(f"{name:22s} {report.get('outcome')!s:10s} exit "
                              f"{report['exit_code']} wall {report['wall_s']:6.1f} s clearance "
                              f'{clearance if clearance is None else round(clearance, 3)} m '
-                             + ('PASS\n' if ok else 'FAIL\n'))
+                             f'replays {replayed} ' + ('PASS\n' if ok else 'FAIL\n'))
     if args.json:
         print(json.dumps({'benchmark': 'scan_demos', 'speed': args.speed, 'rows': rows,
                           'machine': machine_info()}, indent=2))
