@@ -65,14 +65,14 @@ def moving_contacts(rows):
     return rows[(rows[:, 4] <= 0.0) & (rows[:, 3] > 0.02)]
 
 
-def test_a_person_walking_at_the_robot_from_close_only_touches_it_at_rest():
-    # from 3 m at 0.8 m/s she is on it before it can turn out of her lane (about 2.4 s);
-    # passive safety: it is at rest when she arrives.  The planner alone, seeing her where she
-    # was last seen (moving_obstacles static), drives into her.
+def test_a_person_walking_at_the_robot_from_close_is_never_touched_while_it_moves():
+    # from 3 m at 0.8 m/s: it turns out of her lane (about 2.4 s), checked against her
+    # nominal walk while leaving (rule (b)); the planner alone, seeing her where she was last
+    # seen (moving_obstacles static), drives into her
     params = PlannerParams(method='ri-apf', moving_obstacles='static')
     rows, _ = drive(params, (3.0, 0.0), (-0.8, 0.0), seconds=25.0)
     assert len(moving_contacts(rows)) == 0
-    assert rows[:, 4].min() < 0.0                       # she did walk into it, standing
+    assert rows[:, 4].min() > 0.0, rows[:, 4].min()
     off, _ = drive(replace(params, safety_filter=False), (3.0, 0.0), (-0.8, 0.0), seconds=25.0)
     assert len(moving_contacts(off)) > 0                # the same run without the filter
 
