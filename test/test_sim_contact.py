@@ -87,6 +87,7 @@ def test_driving_out_of_a_disc_it_stands_in_is_not_a_moving_contact(tmp_path, po
     # stationary), into one ahead of it (deeper: a contact while moving)
     scenario = SCENARIO.replace('{x: 0.5, y: 0.0, radius: 0.1}', f'{{x: {post_x}, y: 0.0, '
                                 'radius: 0.1}').replace('[[-0.6, -1.0, -0.6, 1.0]]', '[]')
+
     def driven_two_seconds(reports):
         # from the first report with the commands flowing (discovery may take seconds)
         fresh = [float(r['sim_time_s']) for r in reports if r['command_fresh'] == 'True']
