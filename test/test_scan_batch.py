@@ -171,3 +171,42 @@ def test_padding_circles_change_no_layer_of_the_loop():
         for a, b in zip(batch[1:], alone[1:]):
             np.testing.assert_array_equal(a[i], b[0])
     assert batch[-1][0, 2] != 0          # the person near trial 0 made the filter act
+
+
+def test_culled_sweeps_cast_what_every_pair_casts():
+    """Walls and moving discs against every ray (cast_rays) or only where they may meet."""
+    from ripf_nav.core.simulation.lidar import (cast_rays, swept_disc_distances,
+                                                swept_wall_distances, SweptDiscs)
+    rng = np.random.default_rng(8)
+    walls = np.array([[0, 0, 8, 0], [8, 0, 8, 6], [8, 6, 0, 6], [0, 6, 0, 0],
+                      [1.5, 2.0, 2.4, 2.0], [2.4, 0.0, 2.4, 2.0], [4.0, 4.0, 4.9, 4.0]], float)
+    trials, count = 60, 360
+    start = np.column_stack([rng.uniform(0.1, 7.9, trials), rng.uniform(0.1, 5.9, trials)])
+    start[:8, 0], start[:8, 1] = 2.4 + rng.uniform(-0.01, 0.01, 8), 1.0   # touching a wall
+    speed, turn = rng.uniform(-0.25, 0.25, trials), rng.uniform(-3.0, 3.0, trials)
+    times = 3.0 + np.arange(count) * (0.2 / count) + np.zeros((trials, 1))
+    yaw = rng.uniform(-4.0, 4.0, trials)[:, None] + turn[:, None] * (times - 3.0)
+    origins = np.stack([start[:, :1] + speed[:, None] * (times - 3.0) * np.cos(yaw),
+                        start[:, 1:] + speed[:, None] * (times - 3.0) * np.sin(yaw)], -1)
+    angles = yaw + np.arange(count) * (2 * math.pi / count)
+    angles[-1] = angles[-1, ::-1]                      # one sweep whose angles decrease
+    # discs: a post, a walker at 1 m/s, and around the first eight robots one more
+    inside = np.where(np.arange(trials)[:, None] < 8, start + (0.05, 0.0), 100.0)
+    base = np.stack([start + (0.9, 0.4), start + (-1.5, 0.2), inside], axis=1)   # (T, 3, 2)
+    velocity = np.array([(0.0, 0.0), (1.0, 0.0), (0.3, -0.3)])
+    radii = np.tile([0.3, 0.25, 0.2], (trials, 1))
+
+    def at(trial, disc, time):
+        return base[trial, disc] + (time - 3.0)[:, None] * velocity[disc]
+
+    discs = SweptDiscs(base, np.tile(np.hypot(*velocity.T) * 0.2 + 1e-9, (trials, 1)), at)
+    dense_walls = cast_rays(origins.reshape(-1, 2), angles.reshape(-1), np.zeros((0, 2)),
+                            np.zeros(0), walls).reshape(trials, count)
+    moving = base[:, None] + (times - 3.0)[..., None, None] * velocity
+    dense_discs = cast_rays(origins.reshape(-1, 2), angles.reshape(-1),
+                            moving.reshape(-1, 3, 2), np.repeat(radii, count, 0),
+                            np.zeros((0, 4))).reshape(trials, count)
+    np.testing.assert_array_equal(swept_wall_distances(origins, angles, walls), dense_walls)
+    np.testing.assert_array_equal(swept_disc_distances(origins, angles, times, discs, radii),
+                                  dense_discs)
+    assert np.isfinite(dense_discs[8:]).sum() > trials * 30 and np.all(dense_discs[:8] == 0.0)

@@ -9,7 +9,8 @@ How the sim uses it (one call per scan period, 5 Hz for the LDS-01)::
 obstacle centres at each beam's time (or pass a fixed ``(3,)`` pose and ``(N, 2)`` centres),
 so a turning robot and moving obstacles are swept as a real scanner sweeps them.
 :func:`simulate_scans` sweeps ``T`` trials' LiDARs in one ray cast, each trial with its own
-generator (the Monte-Carlo's scan sensor, :mod:`ripf_nav.core.simulation.scan_batch`).  Other
+generator (the Monte-Carlo's scan sensor, :mod:`ripf_nav.core.simulation.scan_batch`),
+casting each ray only against the walls and discs it can meet.  Other
 robots are simply more circles.  Beam i is at angle ``angle_min + i angle_increment`` in the
 LiDAR frame and time ``stamp + i time_increment`` (the stamp is the first beam's time, as in
 sensor_msgs/LaserScan).
@@ -19,13 +20,17 @@ closer than ``range_min`` reads -inf; hits get Gaussian noise of ``noise_sigma``
 injected generator.  ``model = lds-02`` adds what the LDS-02 driver does: a beam count that
 varies from scan to scan (``beam_jitter``), NaN bins (``nan_fraction``) and ``range_max``
 reported as 100 m.
+
+The module is over 400 lines because the one-trial sweep and the batched sweeps share the ray
+kernels (:func:`cast_rays`'s circle and segment expressions): the batched sweeps' culling of
+(ray, obstacle) pairs only decides where those kernels run, and sits beside them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Callable, List, Optional, Sequence, Tuple, Union
+from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -117,27 +122,200 @@ def cast_rays(origins: np.ndarray, angles: np.ndarray, centres: np.ndarray,
         near = np.hypot(*(centres - middle).T) <= reach
         centres, radii = centres[near], radii[near]
     if radii.size:
-        fx = origins[:, 0:1] - centres[..., 0]
-        fy = origins[:, 1:2] - centres[..., 1]
-        b = fx * dx[:, None] + fy * dy[:, None]
-        cc = fx * fx + fy * fy - radii * radii
-        disc = b * b - cc
-        root = np.sqrt(np.maximum(disc, 0.0))
-        t = np.where(cc <= 0.0, 0.0, -b - root)
-        t = np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
-        best = np.minimum(best, t.min(axis=1))
+        best = np.minimum(best, _circle_hits(origins[:, 0:1], origins[:, 1:2], dx[:, None],
+                                             dy[:, None], centres[..., 0], centres[..., 1],
+                                             radii).min(axis=1))
     walls = np.asarray(walls, float).reshape(-1, 4)
     if len(walls):
         ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
-        wx = walls[:, 0] - origins[:, 0:1]
-        wy = walls[:, 1] - origins[:, 1:2]
-        denom = dx[:, None] * ey - dy[:, None] * ex
-        safe = np.where(denom != 0.0, denom, 1.0)
-        t = (wx * ey - wy * ex) / safe
-        u = (wx * dy[:, None] - wy * dx[:, None]) / safe
-        hit = (denom != 0.0) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
-        best = np.minimum(best, np.where(hit, t, np.inf).min(axis=1))
+        best = np.minimum(best, _segment_hits(origins[:, 0:1], origins[:, 1:2], dx[:, None],
+                                              dy[:, None], walls[:, 0], walls[:, 1], ex,
+                                              ey).min(axis=1))
     return best
+
+
+def _circle_hits(ox, oy, dx, dy, cx, cy, radius):
+    """Return the distance along rays (o, d) to circles (c, R) (0 inside, inf: none)."""
+    fx = ox - cx
+    fy = oy - cy
+    b = fx * dx + fy * dy
+    cc = fx * fx + fy * fy - radius * radius
+    disc = b * b - cc
+    root = np.sqrt(np.maximum(disc, 0.0))
+    t = np.where(cc <= 0.0, 0.0, -b - root)
+    return np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
+
+
+def _segment_hits(ox, oy, dx, dy, x1, y1, ex, ey):
+    """Return the distance along rays (o, d) to segments p1 + u e, u in [0, 1] (inf: none)."""
+    wx = x1 - ox
+    wy = y1 - oy
+    denom = dx * ey - dy * ex
+    safe = np.where(denom != 0.0, denom, 1.0)
+    t = (wx * ey - wy * ex) / safe
+    u = (wx * dy - wy * dx) / safe
+    hit = (denom != 0.0) & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    return np.where(hit, t, np.inf)
+
+
+class SweptDiscs(NamedTuple):
+    """
+    The moving circles of ``T`` sweeps, for :func:`simulate_scans` to evaluate sparingly.
+
+    ``at(trial, disc, time)`` gives the centres ``(P, 2)`` [m] of discs ``disc`` of trials
+    ``trial`` at ``time`` [s] (``(P,)`` each), exactly as the world places them; ``start``
+    ``(T, N, 2)`` [m] are the centres at the sweeps' first beam and ``reach`` ``(T, N)`` [m]
+    bounds how far each centre moves during a sweep.
+    """
+
+    start: np.ndarray
+    reach: np.ndarray
+    at: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _window_pairs(angles: np.ndarray, low: np.ndarray, span: np.ndarray,
+                  every: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return the (ray, item) pairs whose ray angle lies in the item's interval, modulo 2 pi.
+
+    ``angles`` ``(T, C)`` increase along each sweep; item k of sweep t covers
+    ``[low, low + span]`` ``(T, K)`` [rad] (every ray where ``every``, and for a sweep whose
+    angles do not increase).  Returns flat ray indices ``t C + j`` and item indices ``(P,)``.
+    """
+    trials, count = angles.shape
+    first = angles[:, :1]
+    low = first + np.mod(low - first, 2.0 * math.pi)
+    turns = np.array([-2.0 * math.pi, 0.0, 2.0 * math.pi])
+    lows = low[..., None] + turns                                            # (T, K, 3)
+    highs = lows + span[..., None]
+    increasing = np.all(angles[:, 1:] > angles[:, :-1], axis=1)
+    every = every | ~increasing[:, None]
+    lows[every, 0], highs[every, 0] = -np.inf, np.inf
+    lows[every, 1:], highs[every, 1:] = np.inf, -np.inf                     # one range only
+    begin = np.empty(lows.shape, np.int64)
+    stop = np.empty(lows.shape, np.int64)
+    for t in range(trials):
+        begin[t] = np.searchsorted(angles[t], lows[t], 'left')
+        stop[t] = np.searchsorted(angles[t], highs[t], 'right')
+    size = np.maximum(stop - begin, 0).ravel()
+    first_ray = (begin + (np.arange(trials) * count)[:, None, None]).ravel()
+    item = np.broadcast_to(np.arange(lows.shape[1])[None, :, None], lows.shape).ravel()
+    pairs = np.repeat(np.arange(len(size)), size)
+    ray = first_ray[pairs] + np.arange(len(pairs)) - np.repeat(np.cumsum(size) - size, size)
+    return ray, item[pairs]
+
+
+def _spread(origins: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Return each sweep's mean ray origin ``(T, 2)`` and the largest distance to it ``(T,)``."""
+    centre = origins.mean(axis=1)
+    offset = origins - centre[:, None, :]
+    return centre, np.sqrt(offset[..., 0] ** 2 + offset[..., 1] ** 2).max(axis=1)
+
+
+def swept_wall_distances(origins: np.ndarray, angles: np.ndarray,
+                         walls: np.ndarray) -> np.ndarray:
+    """
+    Return :func:`cast_rays`'s wall distances of ``T`` sweeps, each ray against its few walls.
+
+    Every ray of a sweep starts within ``s`` (the largest distance to the sweep's mean origin
+    ``c``) of ``c``, so a ray that meets a wall points into the wall's bearing interval seen
+    from ``c`` widened by ``asin(s / d)`` (``d`` the wall's distance to ``c``; every ray when
+    ``d <= s``) and 1e-9 rad.  A sweep's ray angles increase (the beams turn faster than the
+    robot), so each interval is a range of rays found by ``searchsorted``; only those (ray,
+    wall) pairs are evaluated, with the same expression as :func:`cast_rays`, so the distances
+    are its own, bit for bit, from a tenth of the pairs (a sweep whose angles do not increase
+    is cast against every wall).
+
+    Parameters
+    ----------
+    origins
+        ``(T, C, 2)`` ray origins [m].
+    angles
+        ``(T, C)`` ray directions [rad], increasing along each sweep.
+    walls
+        ``(W, 4)`` segments x1, y1, x2, y2 [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(T, C)`` distances [m]; +inf where a ray meets no wall.
+
+    """
+    trials, count = angles.shape
+    best = np.full(trials * count, np.inf)
+    walls = np.asarray(walls, float).reshape(-1, 4)
+    if not len(walls) or not count:
+        return best.reshape(trials, count)
+    centre, spread = _spread(origins)
+    ends = walls.reshape(-1, 2, 2)[None] - centre[:, None, None, :]        # (T, W, 2, 2)
+    bearing = np.arctan2(ends[..., 1], ends[..., 0])                      # (T, W, 2)
+    width = np.mod(bearing[..., 1] - bearing[..., 0] + math.pi, 2.0 * math.pi) - math.pi
+    start = np.where(width >= 0.0, bearing[..., 0], bearing[..., 1])
+    edge = ends[..., 1, :] - ends[..., 0, :]
+    along = np.clip(-(ends[..., 0, 0] * edge[..., 0] + ends[..., 0, 1] * edge[..., 1])
+                    / np.maximum(edge[..., 0] ** 2 + edge[..., 1] ** 2, 1e-300), 0.0, 1.0)
+    gap = np.hypot(ends[..., 0, 0] + along * edge[..., 0], ends[..., 0, 1] + along * edge[..., 1])
+    widen = np.arcsin(np.minimum(spread[:, None] / np.maximum(gap, 1e-300), 1.0)) + 1e-9
+    ray, wall = _window_pairs(angles, start - widen, np.abs(width) + 2.0 * widen,
+                              gap <= spread[:, None] + 1e-6)
+    flat = angles.reshape(-1)
+    ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
+    hits = _segment_hits(origins[..., 0].reshape(-1)[ray], origins[..., 1].reshape(-1)[ray],
+                         np.cos(flat)[ray], np.sin(flat)[ray], walls[wall, 0], walls[wall, 1],
+                         ex[wall], ey[wall])
+    np.minimum.at(best, ray, hits)
+    return best.reshape(trials, count)
+
+
+def swept_disc_distances(origins: np.ndarray, angles: np.ndarray, times: np.ndarray,
+                         discs: SweptDiscs, radii: np.ndarray) -> np.ndarray:
+    """
+    Return :func:`cast_rays`'s circle distances of ``T`` sweeps of moving discs, sparingly.
+
+    A disc that starts a sweep at ``p`` and moves at most ``L`` during it is met only by rays
+    within ``asin((R + L) / (d - s)) + asin(s / d)`` (+ 1e-9 rad) of its bearing from the
+    sweep's mean origin (``d = |p - c|``, ``s`` the origins' spread; every ray when
+    ``d - s <= R + L``).  Only those (ray, disc) pairs are evaluated: the disc where it is at
+    that beam's time (``discs.at``) and the ray-circle expression of :func:`cast_rays`.
+
+    Parameters
+    ----------
+    origins, angles, times
+        ``(T, C, 2)`` ray origins [m], ``(T, C)`` directions [rad] (increasing along each
+        sweep) and beam times [s].
+    discs
+        :class:`SweptDiscs` of the ``T`` sweeps, ``N`` discs each.
+    radii
+        ``(T, N)`` [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(T, C)`` distances [m]; +inf where a ray meets no disc.
+
+    """
+    trials, count = angles.shape
+    best = np.full(trials * count, np.inf)
+    radii = np.asarray(radii, float).reshape(trials, -1)
+    if not radii.size or not count:
+        return best.reshape(trials, count)
+    centre, spread = _spread(origins)
+    offset = discs.start - centre[:, None, :]
+    distance = np.hypot(offset[..., 0], offset[..., 1])                    # (T, N)
+    motion = radii + discs.reach
+    clear = distance - spread[:, None]
+    half = (np.arcsin(np.minimum(motion / np.maximum(clear, 1e-300), 1.0))
+            + np.arcsin(np.minimum(spread[:, None] / np.maximum(distance, 1e-300), 1.0)) + 1e-9)
+    ray, disc = _window_pairs(angles, np.arctan2(offset[..., 1], offset[..., 0]) - half,
+                              2.0 * half, clear <= motion + 1e-9)
+    trial = ray // count
+    where = np.asarray(discs.at(trial, disc, times.reshape(-1)[ray]), float).reshape(-1, 2)
+    flat = angles.reshape(-1)
+    hits = _circle_hits(origins[..., 0].reshape(-1)[ray], origins[..., 1].reshape(-1)[ray],
+                        np.cos(flat)[ray], np.sin(flat)[ray], where[:, 0], where[:, 1],
+                        radii[trial, disc])
+    np.minimum.at(best, ray, hits)
+    return best.reshape(trials, count)
 
 
 def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np.ndarray,
@@ -182,7 +360,8 @@ def simulate_scan(stamp: float, pose: PoseSource, centres: PoseSource, radii: np
 
 
 def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
-                   centres: Callable[[np.ndarray], np.ndarray], radii: np.ndarray,
+                   centres: Union[Callable[[np.ndarray], np.ndarray], SweptDiscs],
+                   radii: np.ndarray,
                    walls: np.ndarray, params: LidarParams,
                    rngs: Sequence[np.random.Generator]) -> List[Scan]:
     """
@@ -190,9 +369,11 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
 
     Trial i's scan is :func:`simulate_scan` of its own pose and centres with ``rngs[i]``, bit
     for bit: every trial draws its beam count, noise and NaN bins from its own generator in
-    the same order, and the ray cast is elementwise (the trials' ``T x C`` beams are one ray
-    axis of :func:`cast_rays`).  On the lds-02 the beam counts differ; the beams of the
-    shorter turns are cast on a ``C = max`` grid and dropped.
+    the same order, and the ray cast is elementwise: the trials' ``T x C`` beams are one ray
+    axis, and :func:`swept_wall_distances` (and :func:`swept_disc_distances` for
+    :class:`SweptDiscs`) evaluate :func:`cast_rays`'s expressions on the (ray, obstacle) pairs
+    that can meet, which gives its distances.  On the lds-02 the beam counts differ; the beams
+    of the shorter turns are cast on a ``C = max`` grid and dropped.
 
     Parameters
     ----------
@@ -201,7 +382,9 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
     poses
         Function of ``(T, C)`` beam times giving the axle poses ``(T, C, 3)``.
     centres
-        Function of ``(T, C)`` beam times giving the circle centres ``(T, C, N, 2)`` [m].
+        Function of ``(T, C)`` beam times giving the circle centres ``(T, C, N, 2)`` [m], or
+        :class:`SweptDiscs`: then each disc is placed (and cast) only at the beams that may
+        meet it (:func:`swept_disc_distances`), with the same distances.
     radii
         ``(T, N)`` circle radii [m].
     walls
@@ -225,15 +408,20 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
     time_increment = np.array([step for _, _, step in layouts])
     times = stamp + index * time_increment[:, None]
     axle = np.asarray(poses(times), float)
-    circles = np.asarray(centres(times), float)
-    radii = np.asarray(radii, float).reshape(trials, 1, -1)
-    rays, discs = times.size, radii.shape[-1]
+    radii = np.asarray(radii, float).reshape(trials, -1)
     beam = params.angle_min + index * increment[:, None]
-    distance = cast_rays(_lidar_positions(axle, params).reshape(rays, 2),
-                         (axle[..., 2] + params.scan_offset[2] + beam).reshape(rays),
-                         circles.reshape(rays, discs, 2),
-                         np.broadcast_to(radii, times.shape + (discs,)).reshape(rays, discs),
-                         walls).reshape(times.shape)
+    origins = _lidar_positions(axle, params)
+    angles = axle[..., 2] + params.scan_offset[2] + beam
+    if isinstance(centres, SweptDiscs):
+        circles = swept_disc_distances(origins, angles, times, centres, radii)
+    else:
+        rays, discs = times.size, radii.shape[-1]
+        circles = cast_rays(origins.reshape(rays, 2), angles.reshape(rays),
+                            np.asarray(centres(times), float).reshape(rays, discs, 2),
+                            np.broadcast_to(radii[:, None, :], times.shape + (discs,)
+                                            ).reshape(rays, discs),
+                            np.zeros((0, 4))).reshape(times.shape)
+    distance = np.minimum(circles, swept_wall_distances(origins, angles, walls))
     return [_readings(stamp, distance[i, :count], inc, step, params, rng)
             for i, ((count, inc, step), rng) in enumerate(zip(layouts, rngs))]
 

@@ -38,11 +38,15 @@ from ripf_nav.core.params import ScanParams
 from ripf_nav.core.perception.obstacle_tracks import TrackTable, update_tracks, velocities_at
 from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS
 from ripf_nav.core.perception.scan_circles import scan_to_circles
-from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans
-from ripf_nav.core.simulation.world import stack_worlds, World
+from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
+from ripf_nav.core.simulation.walkers import make_walks, walk_state
+from ripf_nav.core.simulation.world import stack_worlds, VELOCITY, World
 
 #: Centre [m] of the padding circles (radius 0, velocity 0): beyond every range.
 PAD_CENTRE = 1.0e6
+
+#: A sweep's walkers are placed in groups by how many beams may meet them (at most this many).
+WALK_GROUPS = (24, 96)
 
 
 def associate_batch(owner: np.ndarray, centres: np.ndarray, previous_owner: np.ndarray,
@@ -114,6 +118,13 @@ class BatchScanSensor:
         self.world_radii = self.stacked.radii.reshape(self.trials, self.per_trial)
         self.lidar = lidar if lidar is not None else LidarParams()
         self.scan_params = scan_params if scan_params is not None else ScanParams()
+        # how far each disc may move during a sweep: its path speed or velocity, bounded
+        stacked = self.stacked
+        top = np.maximum(stacked.speed, np.hypot(stacked.velocity[:, 0], stacked.velocity[:, 1]))
+        self.reach = (top * (1.0 / self.lidar.rate) * (1.0 + 1e-9) + 1e-9).reshape(
+            self.trials, self.per_trial)
+        self.walker_row = np.full(len(stacked.radii), -1, np.int64)
+        self.walker_row[stacked.walkers] = np.arange(len(stacked.walkers))
         self.rngs = [np.random.default_rng(seed) for seed in seeds]
         self.period = 1.0 / self.lidar.rate
         self.next_scan = self.period
@@ -149,22 +160,61 @@ class BatchScanSensor:
             out[j, :, 2] = np.interp(times[j], clock, yaw[j])
         return out
 
-    def _centres_at(self, active: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """Return ``(A, C, N, 2)`` disc centres of the active trials at their beam times."""
-        shape = (self.trials, self.per_trial, 2)
-        if np.all(times == times[:1]):          # one beam clock (LDS-01): one evaluation
-            every = self.stacked.centres_at(times[0]).reshape((-1,) + shape)
-            return every[:, active].transpose(1, 0, 2, 3)
-        out = np.empty(times.shape + shape[1:])
-        for j, trial in enumerate(active):
-            out[j] = self.stacked.centres_at(times[j]).reshape((-1,) + shape)[:, trial]
+    def _discs(self, active: np.ndarray, stamp: float) -> SweptDiscs:
+        """Return the active trials' discs for one sweep from ``stamp`` (placed on demand)."""
+        start = self.stacked.centres_at([stamp]).reshape(self.trials, self.per_trial, 2)
+
+        def at(trial: np.ndarray, disc: np.ndarray, times: np.ndarray) -> np.ndarray:
+            return self._place(active[trial] * self.per_trial + disc, times)
+
+        return SweptDiscs(start[active], self.reach[active], at)
+
+    def _place(self, column: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """
+        Return obstacles ``column`` of the stacked world at ``times``: ``(P, 2)`` [m].
+
+        ``World.centres_at`` at one time per obstacle: a static disc where it is, a linear one
+        moved on since its start, a walker by :func:`ripf_nav.core.simulation.walkers.walk_state`
+        (its tables alone, the walkers that need few beams apart from those that need many).
+        """
+        world = self.stacked
+        tau = np.maximum(times - world.start_time[column], 0.0)
+        linear = (world.kind[column] == VELOCITY)[:, None]
+        out = np.where(linear, world.centres[column] + tau[:, None] * world.velocity[column],
+                       world.centres[column])
+        row = self.walker_row[column]
+        walking = np.flatnonzero(row >= 0)
+        if not len(walking):
+            return out
+        order = walking[np.argsort(row[walking], kind='stable')]      # pairs by walker
+        names, first, count = np.unique(row[order], return_index=True, return_counts=True)
+        walks = world.walks
+        low = 0
+        for high in WALK_GROUPS + (int(count.max()),):
+            group = np.flatnonzero((count > low) & (count <= high))
+            low = high
+            if not len(group):
+                continue
+            members = names[group]
+            table = make_walks([walks.knots[r] for r in members],
+                               [walks.pieces[r] for r in members], walks.cycle[members],
+                               walks.after[members])
+            # one column per walker, its times down the rows (padded with its first)
+            size = count[group]
+            pairs = np.concatenate([order[first[g]:first[g] + count[g]] for g in group])
+            member = np.repeat(np.arange(len(group)), size)
+            depth = np.arange(len(pairs)) - np.repeat(np.cumsum(size) - size, size)
+            taus = np.repeat(tau[order[first[group]]][None], int(size.max()), axis=0)
+            taus[depth, member] = tau[pairs]
+            position, _ = walk_state(taus, table)
+            out[pairs] = position[depth, member]
         return out
 
     def _scan(self, time: float, active: np.ndarray) -> None:
         """Simulate and read the sweep that ended at ``time`` for the active trials."""
         stamp = time - self.period
         scans = simulate_scans(stamp, lambda t: self._poses_at(active, t),
-                               lambda t: self._centres_at(active, t), self.world_radii[active],
+                               self._discs(active, stamp), self.world_radii[active],
                                self.walls, self.lidar, [self.rngs[i] for i in active])
         clock = np.asarray(self.times)
         count = len(self.times)
