@@ -64,6 +64,7 @@ ripf_planner:
     rotation_dwell: 4.0           # ri-apf-plus: D of (15) kept this many d* / v_max once chosen
     # passive safety among people (issue 18): the last layer on the command, after the clamp
     safety_filter: true
+    pose_latency: 0.02            # the filter's bound on a pose's age at arrival
     stopping_model: closed_loop   # the simulated closed loop's measured bound; decel: a
     max_decel: 2.5                # robot that tracks cmd_vel (Nav2's Turtlebot3 value)
     person_max_accel: 2.0         # walking people (Helbing and Molnar 1995), README

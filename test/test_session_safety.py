@@ -22,13 +22,14 @@ MARKER_RATE = 10.0
 
 
 def drive(params, person_start, person_velocity, seconds=12.0, marker_delay=0.0,
-          goal=(4.0, 0.0)):
+          goal=(4.0, 0.0), receipt_delay=None):
     """
     Run the session on a unicycle towards ``goal`` with one walking person; return the log.
 
     The person is an ``obstacles`` marker (``people/0``) sent at 10 Hz, stamped when seen and
-    received ``marker_delay`` later.  Returns rows (t, x, y, v_command, gap) with gap the
-    robot body to person surface distance, and the session.
+    received ``marker_delay`` later; each pose is received ``receipt_delay[k]`` after its
+    stamp (default 0).  Returns rows (t, x, y, v_command, gap) with gap the robot body to
+    person surface distance, and the session.
     """
     session = NavigationSession(params)
     assert session.set_goal(*goal, 'world', 0.0) is None
@@ -45,7 +46,8 @@ def drive(params, person_start, person_velocity, seconds=12.0, marker_delay=0.0,
             centre = person_start + person_velocity * seen
             assert session.set_obstacles(centre[None], [PERSON], ['people/0'],
                                          np.array([seen])) is None
-        command, rejection = session.on_pose(Pose2D(x, y, yaw, t), 'world', t)
+        now = t if receipt_delay is None else t + receipt_delay[k]
+        command, rejection = session.on_pose(Pose2D(x, y, yaw, t), 'world', now)
         assert rejection is None
         if command is None:
             break
@@ -140,3 +142,14 @@ def test_off_is_the_session_of_before_and_says_so():
     assert session_off.diagnostics(3.0)['safety'] == 'off'
     assert session_on.diagnostics(3.0)['safety'] == 'free'
     assert session_on.diagnostics(3.0)['safety_limited_v'] == 0.0
+
+
+def test_the_filter_depends_on_stamps_not_on_when_the_poses_arrive():
+    # bag replay feeds the recorder's receipt times, a few ms off the planner's: the filter
+    # must take the same decisions whatever the receipt times (within pose_latency)
+    params = PlannerParams(method='ri-apf', moving_obstacles='static')
+    rng = np.random.default_rng(5)
+    runs = [drive(params, (3.0, 0.0), (-0.8, 0.0), seconds=8.0,
+                  receipt_delay=rng.uniform(0.0, 0.015, 800))[0] for _ in range(2)]
+    assert np.array_equal(runs[0], runs[1])
+    assert (runs[0][:, 3] < 0.9 * params.v_max).sum() > 50      # and the filter did act

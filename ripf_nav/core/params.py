@@ -298,6 +298,11 @@ class PlannerParams:
                                     'robot, stopping as stopping_model says, is at rest before '
                                     "touching any obstacle's predicted disc; wait outside a "
                                     "walking person's lane, leave one it stands in")
+    pose_latency: float = parameter(0.02, "safety_filter: bound on a pose's age when it "
+                                    'arrives (mocap pipeline and transport); assumed, not '
+                                    'measured, so bag replay reproduces the filter; poses '
+                                    'that arrive older are counted (diagnostics poses_late)',
+                                    's', 0.0, 1.0)
     stopping_model: str = _field_of(StoppingParams, 'model', 'safety_filter: ')
     max_decel: float = _field_of(StoppingParams, 'deceleration', 'safety_filter: ')
     person_max_accel: float = _field_of(SafetyFilterParams, 'person_max_accel',

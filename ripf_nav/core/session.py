@@ -30,9 +30,11 @@ With ``safety_filter`` (default) the clamped command passes the passive-safety f
 (:mod:`ripf_nav.core.safety.passive_filter`), so no later step softens its braking: the robot's
 speed is measured from the pose stream (the axle's displacement over the last
 :data:`SPEED_WINDOW`, projected on the heading; ``v_max`` until the poses span
-:data:`MIN_SPEED_SPAN`), the latency is the pose's age plus the oldest sighting of a person
-(:mod:`ripf_nav.core.safety.perceived`), the control period the time since the pose before
-(``pose_timeout`` at most, and for the first pose).  Every path that holds zero (no goal, goal
+:data:`MIN_SPEED_SPAN`), the latency is ``pose_latency`` (the pose's age when it arrives, a
+bound: poses that arrive older are counted in diagnostics, ``poses_late``) plus the age of the
+oldest sighting of a person at the pose's stamp (:mod:`ripf_nav.core.safety.perceived`), the
+control period the stamp difference to the pose before (``pose_timeout`` at most, and for the
+first pose).  Only stamps enter it, so bag replay reproduces it bit for bit.  Every path that holds zero (no goal, goal
 reached, stale pose, cancel, stuck stop) returns before it.
 
 The module is over 400 lines because the states, the safety layers, the scan input and the
@@ -147,6 +149,7 @@ class NavigationSession:
         self.safety_state = SAFETY_STATES[0]       # of the last filtered command
         self.safety_limited_v = 0.0
         self.safety_view = None   # (Obstacles, latency) the filter last checked, for ~/markers
+        self.poses_late = 0       # poses received more than pose_latency after their stamp
         # (stamp, x, y) of the axle over the last SPEED_WINDOW: the measured speed
         self.speed_poses: Tuple[Tuple[float, float, float], ...] = ()
 
@@ -259,7 +262,7 @@ class NavigationSession:
             self.pose_restart_note = (f'pose stamp {body.stamp:.6f} is {back:.3f} s before '
                                       f'{self.last_stamp:.6f} (more than pose_restart_threshold'
                                       f' {params.pose_restart_threshold:g} s)')
-        previous_receipt = self.last_pose_receipt
+        previous_stamp = self.last_stamp
         self.last_pose = body
         self.last_stamp = body.stamp
         self.last_pose_receipt = now
@@ -297,8 +300,10 @@ class NavigationSession:
         command = (min(max(command[0], -params.v_max), params.v_max),
                    min(max(command[1], -params.omega_max), params.omega_max))
         if params.safety_filter:
-            period = (params.pose_timeout if previous_receipt is None else
-                      min(max(now - previous_receipt, 0.0), params.pose_timeout))
+            period = (params.pose_timeout if previous_stamp is None else
+                      min(max(body.stamp - previous_stamp, 0.0), params.pose_timeout))
+            if now - body.stamp > params.pose_latency:
+                self.poses_late += 1
             command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, now)
         return self._publish(command, now), None
 
@@ -406,6 +411,7 @@ class NavigationSession:
             'tracked_obstacles': len(self.known.tracks) + len(set(self.scan_keys)),
             'safety': self.safety_state if self.params.safety_filter else 'off',
             'safety_limited_v': float(self.safety_limited_v),
+            'poses_late': self.poses_late,
             **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
         }
 
@@ -455,15 +461,22 @@ class NavigationSession:
 
     def _safety_filtered(self, command: Tuple[float, float], pose: Tuple[float, float, float],
                          stamp: float, period: float, now: float) -> Tuple[float, float]:
-        """Pass the clamped command through the passive-safety filter; keep its state."""
+        """
+        Pass the clamped command through the passive-safety filter; keep its state.
+
+        Its times are the stamps' (the pose's, the markers', the scan's) and ``pose_latency``,
+        never a receipt time, so bag replay reproduces every decision (a receipt time differs
+        by milliseconds between the planner and the recorder, and the filter's decisions are
+        not continuous in it): the people's ages are taken at the pose's stamp.
+        """
         params = self.params
         safety, stopping = self.safety_settings
         centres, radii, _ = self.scan_circles(now)
         scanned = bool(len(radii))
         obstacles, age = perceived_obstacles(
             self.known, centres, radii, self.scan_keys if scanned else (), self.scan_tracks,
-            self.scan_stamp if scanned else None, now, safety)
-        latency = max(now - stamp, 0.0) + age
+            self.scan_stamp if scanned else None, stamp, safety)
+        latency = params.pose_latency + age
         self.safety_view = (obstacles, latency)
         result = self.passive_filter(command, pose, self.measured_speed(pose[2]),
                                      latency, period, obstacles,

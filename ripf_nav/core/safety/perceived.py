@@ -36,7 +36,7 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
                         scan_stamp: Optional[float], now: float,
                         params: SafetyFilterParams) -> Tuple[Obstacles, float]:
     """
-    Return the obstacles for the safety filter at ``now`` [s], and the age of its people [s].
+    Return the obstacles for the safety filter seen from ``now`` [s], and its people's age [s].
 
     Parameters
     ----------
@@ -48,7 +48,8 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
     scan_stamp
         The scan's stamp (its first beam: its earliest sighting) [s]; None without a scan.
     now
-        The node's time [s].
+        The time the filter looks from [s]: the session passes the pose's stamp (stamps
+        only, so bag replay reproduces the filter).
     params
         The filter's parameters (``person_min_speed``: who is a person).
 
