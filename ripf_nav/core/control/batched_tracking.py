@@ -167,15 +167,26 @@ def tracking_step_batch(state: BatchTrackingState, commands: np.ndarray, dt: flo
     c = _constants(setup, h)
     adaptive, oracle = k.mode == 'adaptive', k.mode == 'oracle'
     project = bool(np.isfinite(c.b_limit).any())
-    xy, base = state.robot[:2].copy(), state.robot[2:5].copy()     # base: theta, v, omega
-    u_d, g12, g3, b_hat = state.u_d, state.g_hat[:2], state.g_hat[2], state.b_hat
+    robot = state.robot.copy()                  # x, y, theta, v, omega
+    base = robot[2:5]                           # theta, v, omega: the RK4 stages' variables
+    u_d, g12, b_hat = state.u_d.copy(), state.g_hat[:2].copy(), state.b_hat.copy()
+    g3 = state.g_hat[2].copy()
     rho_int, t = state.rho_integral, state.time
-    trials = base.shape[1]
-    tau = np.empty((2, trials))
-    accel = np.empty((2, trials))
+    trials = robot.shape[1]
+    ud_dot, e, y, s, tau_bar, scratch, tau, accel, phi, force, drag = (
+        np.empty((2, trials)) for _ in range(11))
+    one, other = np.empty(trials), np.empty(trials)
     stages = [base] + [np.empty((3, trials)) for _ in range(3)]
-    slopes = [np.empty((3, trials)) for _ in range(4)]
-    heading = [np.empty((2, trials)) for _ in range(4)]
+    # each stage's slope: x, y (v cos theta, v sin theta), theta (omega), v, omega
+    slopes = [np.empty((5, trials)) for _ in range(4)]
+    # the views the loop reads and writes, made once: (theta, v, omega, (v, omega), (omega, v))
+    views = [(st[0], st[1], st[2], st[1:], st[2:0:-1]) for st in stages]
+    heads = [(sl[0], sl[1], sl[:2], sl[2], sl[3:]) for sl in slopes]
+    moves = [None] + [sl[2:] for sl in slopes[:3]]
+    step3, total = np.empty((3, trials)), np.empty((5, trials))
+    v_w, omega, u_d_swapped = base[1:], base[2], u_d[::-1]
+    tau_r, tau_l, accel_v, accel_w = tau[0], tau[1], accel[0], accel[1]
+    phi_r, phi_l, bar_v, bar_w = phi[0], phi[1], tau_bar[0], tau_bar[1]
     lim, half_step, sixth = plant.max_torque, 0.5 * h, h / 6.0
     tau_d1 = tau_d2 = 0.0
     for _ in range(n_substeps):
@@ -183,61 +194,73 @@ def tracking_step_batch(state: BatchTrackingState, commands: np.ndarray, dt: flo
             tau_d1, tau_d2 = disturbance(t, unc, setup.table)
         # controller (20)-(25)
         rho_now, rho_int_next = _rho(t, h, k)
-        ud_dot = (cmd - u_d) / k.filter_time_constant              # exact filter derivative
-        e = base[1:] - u_d                                            # (20)
-        y = (base[2] * u_d[::-1]) * c.sign                            # regressor (21)
-        s = np.sqrt(e * e + rho_now * rho_now)
+        np.divide(np.subtract(cmd, u_d, out=ud_dot), k.filter_time_constant, out=ud_dot)
+        np.subtract(v_w, u_d, out=e)                                   # (20)
+        np.multiply(np.multiply(u_d_swapped, omega, out=y), c.sign, out=y)   # regressor (21)
+        np.sqrt(np.add(np.multiply(e, e, out=s), rho_now * rho_now, out=s), out=s)
         if oracle:
-            tau_bar = (ud_dot * c.g_true + y * k.g_true[2] + c.friction_true * base[1:]
-                       - c.kd * e)
-        else:
-            tau_bar = ud_dot * g12 + y * g3 - b_hat * e / s - c.kd * e     # (23), (24)
-        left = k.half_radius * tau_bar[0]
-        right = k.half_radius_over_b * tau_bar[1]
-        np.add(left, right, out=tau[0])                               # (22)
-        np.subtract(left, right, out=tau[1])
-        if adaptive:
-            g12 = g12 + c.gain12 * ud_dot * e                         # (25)
-            g3 = g3 + c.gain3 * (y[0] * e[0] + y[1] * e[1])
-            b_hat = b_hat + c.kappa * e * e / s
+            np.multiply(ud_dot, c.g_true, out=tau_bar)
+            tau_bar += np.multiply(y, k.g_true[2], out=scratch)
+            tau_bar += np.multiply(c.friction_true, v_w, out=scratch)
+        else:                                                          # (23), (24)
+            np.multiply(ud_dot, g12, out=tau_bar)
+            tau_bar += np.multiply(y, g3, out=scratch)
+            tau_bar -= np.divide(np.multiply(b_hat, e, out=scratch), s, out=scratch)
+        tau_bar -= np.multiply(c.kd, e, out=scratch)
+        np.multiply(bar_v, k.half_radius, out=one)
+        np.multiply(bar_w, k.half_radius_over_b, out=other)
+        np.add(one, other, out=tau_r)                                 # (22)
+        np.subtract(one, other, out=tau_l)
+        if adaptive:                                                   # (25)
+            g12 += np.multiply(np.multiply(c.gain12, ud_dot, out=scratch), e, out=scratch)
+            np.multiply(y, e, out=scratch)
+            g3 += np.multiply(np.add(scratch[0], scratch[1], out=one), c.gain3, out=one)
+            b_hat += np.divide(np.multiply(np.multiply(c.kappa, e, out=scratch), e,
+                                           out=scratch), s, out=scratch)
             if project:
-                b_hat = np.where(b_hat > c.b_limit, c.b_limit, b_hat)
-        u_d = cmd + (u_d - cmd) * c.fade
+                np.copyto(b_hat, c.b_limit, where=b_hat > c.b_limit)
+        np.add(cmd, np.multiply(np.subtract(u_d, cmd, out=scratch), c.fade, out=scratch),
+               out=u_d)
         rho_int, t = rho_int_next, t + h
         # dynamics (1), (3): RK4 with the torque held, then the wheel speed governor
         np.minimum(np.maximum(tau, -lim, out=tau), lim, out=tau)
-        np.multiply(np.add(tau[0], tau[1], out=accel[0]), plant.inv_radius, out=accel[0])
-        np.multiply(np.subtract(accel[0], tau_d1, out=accel[0]), plant.inv_mass, out=accel[0])
-        np.multiply(plant.half_axle * (tau[0] - tau[1]) * plant.inv_radius - tau_d2,
-                    plant.inv_inertia, out=accel[1])
+        np.multiply(np.add(tau_r, tau_l, out=accel_v), plant.inv_radius, out=accel_v)
+        np.multiply(np.subtract(accel_v, tau_d1, out=accel_v), plant.inv_mass, out=accel_v)
+        np.multiply(np.subtract(tau_r, tau_l, out=accel_w), plant.half_axle, out=accel_w)
+        np.multiply(accel_w, plant.inv_radius, out=accel_w)
+        np.multiply(np.subtract(accel_w, tau_d2, out=accel_w), plant.inv_inertia, out=accel_w)
         for i in range(4):
-            stage, slope = stages[i], slopes[i]
+            theta, speed, turn, rates, swapped = views[i]
+            cos, sin, ground, heading, derivative = heads[i]
             if i:
-                np.add(base, (h if i == 3 else half_step) * slopes[i - 1], out=stage)
-            # [omega, v_dot, omega_dot]: a_v + cv w w - fv v, a_w + cw w v - fw w
-            slope[0] = stage[2]
-            np.subtract(accel + (c.coupling * stage[2]) * stage[2:0:-1],
-                        c.friction * stage[1:], out=slope[1:])
-            np.cos(stage[0], out=heading[i][0])
-            np.sin(stage[0], out=heading[i][1])
-        speed = [stage[1] for stage in stages]
-        xy = xy + sixth * (speed[0] * heading[0]
-                           + 2.0 * (speed[1] * heading[1] + speed[2] * heading[2])
-                           + speed[3] * heading[3])
-        base = base + sixth * (slopes[0] + 2.0 * (slopes[1] + slopes[2]) + slopes[3])
-        stages[0] = base
-        v, w = base[1], base[2]
-        bw = plant.half_axle * w
-        phi_r, phi_l = (v + bw) * plant.inv_radius, (v - bw) * plant.inv_radius
+                np.multiply(moves[i], h if i == 3 else half_step, out=step3)
+                np.add(base, step3, out=stages[i])
+            np.cos(theta, out=cos)
+            np.sin(theta, out=sin)
+            ground *= speed
+            heading[...] = turn
+            # v_dot = a_v + cv w w - fv v, omega_dot = a_w + cw w v - fw w
+            np.multiply(np.multiply(c.coupling, turn, out=force), swapped, out=force)
+            np.multiply(c.friction, rates, out=drag)
+            np.subtract(np.add(accel, force, out=force), drag, out=derivative)
+        np.add(slopes[1], slopes[2], out=total)
+        total *= 2.0
+        np.add(slopes[0], total, out=total)
+        total += slopes[3]
+        total *= sixth
+        robot += total
+        np.multiply(omega, plant.half_axle, out=one)
+        np.multiply(np.add(base[1], one, out=phi_r), plant.inv_radius, out=phi_r)
+        np.multiply(np.subtract(base[1], one, out=phi_l), plant.inv_radius, out=phi_l)
         wheel = plant.max_wheel_speed
-        over = (np.abs(phi_r) > wheel) | (np.abs(phi_l) > wheel)
-        if over.any():
-            phi_r = np.minimum(np.maximum(phi_r, -wheel), wheel)
-            phi_l = np.minimum(np.maximum(phi_l, -wheel), wheel)
-            base[1] = np.where(over, 0.5 * plant.radius * (phi_r + phi_l), v)
-            base[2] = np.where(over, 0.5 * plant.radius * (phi_r - phi_l) / plant.half_axle, w)
-    return BatchTrackingState(np.vstack([xy, base]), u_d, np.vstack([g12, g3[None]]), b_hat,
-                              rho_int, t)
+        if np.abs(phi).max(initial=0.0) > wheel:
+            v, w = base[1].copy(), omega.copy()
+            over = (np.abs(phi_r) > wheel) | (np.abs(phi_l) > wheel)
+            clipped = np.minimum(np.maximum(phi, -wheel), wheel)
+            base[1] = np.where(over, 0.5 * plant.radius * (clipped[0] + clipped[1]), v)
+            base[2] = np.where(over, 0.5 * plant.radius * (clipped[0] - clipped[1])
+                               / plant.half_axle, w)
+    return BatchTrackingState(robot, u_d, np.vstack([g12, g3[None]]), b_hat, rho_int, t)
 
 
 class BatchedDynamicsMotion:
