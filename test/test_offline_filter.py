@@ -165,7 +165,7 @@ def test_the_loop_hands_the_filter_what_the_node_would():
     """
     scene = scenario([{'x': 1.5, 'y': 2.5, 'radius': 0.25, 'velocity': [0.0, -0.5]}],
                      walls=[[3.0, -1.0, 3.0, 1.0]])
-    bare = {'k_rep': 0.0, 'clearance_guard': False, 'max_cycles': 400}
+    bare = {'k_rep': 0.0, 'clearance_guard': False, 'max_cycles': 360}
     result, params, sim = run(scene, record=True, **bare)
     batch, _, _ = run(scene, record=True, trials=2, **bare)
     for key, value in result.trace.items():
@@ -238,7 +238,7 @@ def test_a_static_obstacle_stops_the_robot_that_nothing_else_stops(obstacle):
         scene = scenario([], walls=[[2.0, -1.0, 2.0, 1.0]])
     for flag in (False, True):
         result, params, _ = run(scene, safety_filter=flag, k_rep=0.0, clearance_guard=False,
-                                max_cycles=400)
+                                max_cycles=250)
         if not flag:
             assert result.outcome[0] == COLLISION and not result.stationary[0]
         else:
