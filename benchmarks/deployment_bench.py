@@ -111,9 +111,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         'row': row, 'machine': before,
         'load_after_1_5_15min': [round(v, 2) for v in os.getloadavg()],
     }
-    print(f"loop: {args.loop_trials} trials one at a time, {loop_wall:.1f} s "
-          f"({report['loop_s_per_trial']:.2f} s a trial; {scaled:.0f} s for {args.trials})",
-          file=human)
+    per_trial = report['loop_s_per_trial']
+    print(f'loop: {args.loop_trials} trials one at a time, {loop_wall:.1f} s '
+          f'({per_trial:.2f} s a trial; {scaled:.0f} s for {args.trials})', file=human)
     print(f"speed-up {report['speedup_vs_loop_one_process']}x; the loop's trials equal the "
           f"batched run's: {equal}; cycles run {report['cycles_run']} (mean "
           f"{report['cycles_mean']:.0f}); {row['success']} ok, {row['collision_moving']} "
