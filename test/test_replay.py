@@ -331,8 +331,19 @@ def without_parameters(bag, names, out):
     """
     Write a copy of ``bag`` whose ``~/parameters`` snapshots lack ``names``; return its path.
 
-    As a bag recorded before those parameters existed; rewritten record by record with mcap's
-    reader and writer and rosbags' CDR serialiser.
+    As a bag recorded before those parameters existed.
+    """
+    def edit(block):
+        for name in names:
+            del block['ripf_planner']['ros__parameters'][name]
+    return with_snapshot(bag, edit, out)
+
+
+def with_snapshot(bag, edit, out):
+    """
+    Write a copy of ``bag`` with ``edit(block)`` applied to each ``~/parameters`` snapshot.
+
+    Rewritten record by record with mcap's reader and writer and rosbags' CDR serialiser.
     """
     import shutil
     import yaml
@@ -359,14 +370,36 @@ def without_parameters(bag, names, out):
             if channel.topic == '/ripf_planner/parameters':
                 text = typestore.deserialize_cdr(data, schema.name).data
                 block = yaml.safe_load(text)
-                for name in names:
-                    del block['ripf_planner']['ros__parameters'][name]
+                edit(block)
                 msg = typestore.types['std_msgs/msg/String'](data=yaml.safe_dump(block))
                 data = bytes(typestore.serialize_cdr(msg, schema.name))
             writer.add_message(channels[channel.id], message.log_time, data,
                                message.publish_time, message.sequence)
         writer.finish()
     return out
+
+
+@pytest.mark.parametrize('obstacles, matches', [('/obstacles', True),
+                                                ('/unconnected_obstacles', False)])
+def test_replay_feeds_the_planner_the_topics_it_resolved(tmp_path, obstacles, matches):
+    """
+    Check that replay takes the planner's inputs from the topics its snapshot names.
+
+    ``~/parameters`` carries ``ripf_planner_topics`` (each input as the node resolved it):
+    a planner whose ``obstacles`` were remapped away (``demo --obstacles scan``) never saw the
+    recorded ``/obstacles``, and its replay must not feed them.  The reference bag's planner
+    did take them: named as they were it replays exactly; named elsewhere it plans without
+    the obstacles and fails.
+    """
+    topics = {'pose': '/pose', 'goal_pose': '/goal_pose', 'obstacles': obstacles,
+              'scan': '/scan', 'cmd_vel': '/cmd_vel', 'diagnostics': '/diagnostics'}
+
+    def edit(block):
+        block['ripf_planner_topics'] = topics
+    bag = with_snapshot(REPO / 'bags' / 'fixed_local_minima_ri_apf', edit, tmp_path / 'bag')
+    result = run_cli('replay', bag, '--check', '--json')
+    assert (result.returncode == 0) == matches, result.stderr[-500:]
+    assert json.loads(result.stdout)['inputs'].get('obstacles', 0) == (1 if matches else 0)
 
 
 def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):

@@ -73,6 +73,8 @@ LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WAR
 SCAN_MARKER_NAMESPACE = 'scan'   #: ~/markers namespace of the scan circles
 SCAN_MARKER_HEIGHT = 0.2         #: [m]
 PREDICTION_NAMESPACE = 'prediction'  #: ~/markers namespace of the filter's discs and lanes
+#: The node's inputs and its command, as named in ``~/parameters``' ``ripf_planner_topics``
+PLANNER_TOPICS = ('pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'diagnostics')
 
 
 class PlannerNode(Node):
@@ -284,8 +286,17 @@ class PlannerNode(Node):
             v, omega, self.params.enable_stamped_cmd_vel, now))
 
     def publish_parameters(self) -> None:
-        """~/parameters: YAML of the effective parameters (transient local)."""
-        block = {'ripf_planner': {'ros__parameters': as_dict(self.params)}}
+        """
+        ~/parameters: YAML of the effective parameters (transient local), and the topics.
+
+        ``ripf_planner_topics`` beside the parameters block: each input's and output's topic as
+        this node resolves it (namespace and remapping), so bag replay feeds the planner what
+        it took (``demo --obstacles scan`` records ``obstacles`` that the planner, remapped
+        to another topic, never saw).
+        """
+        topics = {name: self.resolve_topic_name(name) for name in PLANNER_TOPICS}
+        block = {'ripf_planner': {'ros__parameters': as_dict(self.params)},
+                 'ripf_planner_topics': topics}
         self.params_pub.publish(String(data=yaml.safe_dump(block, sort_keys=False)))
 
     def publish_diagnostics(self, shutting_down: bool = False) -> None:

@@ -44,6 +44,7 @@ from ripf_nav.io import messages as conversions
 from ripf_nav.io.bag.reader import BagReader, load_yaml
 from ripf_nav.io.config import ros_parameters_block
 from rosbags.serde import SerdeError
+import yaml
 
 TOLERANCE = 1e-6
 #: [s] inputs logged this close to a pose may have reached the planner on either side of it
@@ -135,6 +136,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
              _topic(namespace, 'cmd_vel'): 'command'}
     try:
         reader = BagReader(bag)
+        names = _planner_topics(reader, names, _topic(namespace, 'ripf_planner/parameters'))
         messages = reader.messages(names)
         events, commands = [], []
         for message in messages:
@@ -144,6 +146,36 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
     except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
     return events, commands
+
+
+#: ``ripf_planner_topics`` key (planner_node.PLANNER_TOPICS) -> event kind
+TOPIC_KINDS = {'pose': 'pose', 'goal_pose': 'goal', 'obstacles': 'obstacles', 'scan': 'scan',
+               'cmd_vel': 'command', 'diagnostics': 'diagnostics'}
+
+
+def _planner_topics(reader: BagReader, names: Dict[str, str], snapshot: str) -> Dict[str, str]:
+    """
+    Return ``{topic: kind}`` as the recorded planner resolved its topics.
+
+    Its first ``~/parameters`` snapshot names them (``ripf_planner_topics``); bags recorded
+    before the node wrote that keep the default names.  A planner whose ``obstacles`` were
+    remapped away (``demo --obstacles scan``) then gets none of the recorded ``obstacles``.
+    """
+    for message in reader.messages([snapshot]):
+        try:
+            data = load_yaml(reader.deserialize(message).data)
+        except (yaml.YAMLError, SerdeError):
+            return names          # replay() reports the snapshot itself
+        topics = data.get('ripf_planner_topics') if isinstance(data, Mapping) else None
+        if not isinstance(topics, Mapping):
+            return names
+        resolved = {snapshot: 'parameters'}
+        for key, kind in TOPIC_KINDS.items():
+            topic = topics.get(key)
+            resolved[topic if isinstance(topic, str) else
+                     next(t for t, k in names.items() if k == kind)] = kind
+        return resolved
+    return names
 
 
 def _decode(reader: BagReader, message, kind: str):
