@@ -72,9 +72,10 @@ def test_time_to_goal_statistics_are_over_the_successes():
     assert row['time_to_goal_p90_s'] is None and row['time_to_goal_median_s'] is None
 
 
-def test_bench_moving_rejects_workers():
-    result = run_cli('bench', '--scenario', 'crossing', '--trials', '2', '--workers', '2')
-    assert result.returncode == 2 and '--workers 2' in result.stderr
+def test_bench_moving_refuses_zero_workers():
+    # --workers N splits a moving scenario's trials (test_deployment_bench: rows equal)
+    result = run_cli('bench', '--scenario', 'crossing', '--trials', '2', '--workers', '0')
+    assert result.returncode == 2 and '--workers' in result.stderr
 
 
 def test_plan_from_the_simulated_scan_only():
@@ -99,7 +100,8 @@ def test_person_statistics_against_the_recorded_trace():
     """
     scenario = load_scenario('pacing')
     planner, sim = effective_params(scenario, overrides={'model': 'unicycle',
-                                                         'max_cycles': 800})
+                                                         'max_cycles': 800,
+                                                         'safety_filter': False})
     batch = WorldBatch(world_variations(scenario, 4, 0))
     start = np.tile(scenario.start, (4, 1))
     goal = np.tile(scenario.goal, (4, 1))
