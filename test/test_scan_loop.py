@@ -32,3 +32,20 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     assert np.ptp(person[:, 1]) > 2.0          # the person did walk across the room
     clearance = min_clearance(poses, lists)
     assert clearance > 0.0, clearance
+    # the planner says which scans it took (~/scan_taken: their headers), for bag replay
+    from pathlib import Path
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    (mcap_file,) = list(Path(report['bag']).glob('*.mcap'))
+    stamps = {'/scan': [], '/ripf_planner/scan_taken': []}
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=list(stamps)):
+            header = msg.header if channel.topic == '/scan' else msg
+            stamps[channel.topic].append((header.stamp.sec, header.stamp.nanosec))
+    scans, taken = stamps['/scan'], stamps['/ripf_planner/scan_taken']
+    assert len(scans) > 50 and set(taken) <= set(scans)
+    assert len(set(taken)) >= 0.9 * len(scans), (len(taken), len(scans))
+    # and replay feeds those, no other (a scan the planner lost never reached it)
+    replayed = run_cli('replay', report['bag'], '--json', timeout=300)
+    assert json.loads(replayed.stdout)['inputs']['scan'] == len(taken), replayed.stderr[-500:]

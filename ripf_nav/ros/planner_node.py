@@ -50,7 +50,7 @@ from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS, SCAN_QOS
 from ripf_nav.ros.runner import run_node
 from sensor_msgs.msg import LaserScan
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 import yaml
@@ -98,6 +98,9 @@ class PlannerNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', COMMAND_QOS)
         self.path_pub = self.create_publisher(Path, '~/path', COMMAND_QOS)
         self.params_pub = self.create_publisher(String, '~/parameters', LATCHED_QOS)
+        # the header of every scan handed to the session, when it was: bag replay feeds the
+        # scans the planner took, in its order (best-effort scans may be lost on the way)
+        self.scan_taken_pub = self.create_publisher(Header, '~/scan_taken', COMMAND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
         # (see BENCHMARKS.md)
@@ -208,6 +211,7 @@ class PlannerNode(Node):
         now = self.now()
         scan, frame = conversions.scan_from_msg(msg)
         rejection = self.session.on_scan(scan, frame, now)
+        self.scan_taken_pub.publish(msg.header)
         if rejection is not None:
             kind, reason = rejection
             self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')

@@ -70,7 +70,8 @@ NODE_NAME = 'ripf_recorder'
 #: Every topic of the navigation loop (relative names; ``/clock`` is global). Not ``/rosout``.
 LOOP_TOPICS = (
     'pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'odom', 'diagnostics',
-    'ripf_planner/markers', 'ripf_planner/path', 'ripf_planner/parameters', '/clock',
+    'ripf_planner/markers', 'ripf_planner/path', 'ripf_planner/parameters',
+    'ripf_planner/scan_taken', '/clock',
 )
 
 #: Subscription depth floor: 0.1 s of a 1 kHz topic with room to spare.

@@ -137,6 +137,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
     try:
         reader = BagReader(bag)
         names = _planner_topics(reader, names, _topic(namespace, 'ripf_planner/parameters'))
+        names[_topic(namespace, 'ripf_planner/scan_taken')] = 'scan_taken'
         messages = reader.messages(names)
         events, commands = [], []
         for message in messages:
@@ -145,7 +146,36 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
             (commands if kind == 'command' else events).append(entry)
     except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
-    return events, commands
+    return _scans_as_taken(events), commands
+
+
+def _scans_as_taken(events: List[tuple]) -> List[tuple]:
+    """
+    Return the events with only the scans the planner took.
+
+    The planner publishes the header of every scan it hands to its session on
+    ``~/scan_taken``; in a bag that has those, a scan without one (by stamp and frame) is
+    dropped: a best-effort scan the recorder got and the planner lost.  The scans taken stay
+    where they were logged (the ``scan_taken`` is logged after the planner's next poses, so
+    moving a scan there would place it with poses the planner did not have yet).  Bags
+    without ``scan_taken`` (recorded before it existed) keep every scan.
+    """
+    taken = {}
+    for time_s, kind, message in events:
+        if kind == 'scan_taken':
+            taken.setdefault((message.stamp.sec, message.stamp.nanosec, message.frame_id),
+                             time_s)
+    if not taken:
+        return [e for e in events if e[1] != 'scan_taken']
+    out = []
+    for event in events:
+        kind, message = event[1], event[2]
+        if kind == 'scan_taken' or kind == 'scan' and (
+                message.header.stamp.sec, message.header.stamp.nanosec,
+                message.header.frame_id) not in taken:
+            continue
+        out.append(event)
+    return out
 
 
 #: ``ripf_planner_topics`` key (planner_node.PLANNER_TOPICS) -> event kind
