@@ -44,8 +44,10 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
             header = msg.header if channel.topic == '/scan' else msg
             stamps[channel.topic].append((header.stamp.sec, header.stamp.nanosec))
     scans, taken = stamps['/scan'], stamps['/ripf_planner/scan_taken']
-    assert len(scans) > 50 and set(taken) <= set(scans)
-    assert len(set(taken)) >= 0.9 * len(scans), (len(taken), len(scans))
+    # the planner may take scans before the recorder has matched /scan: from its first one
+    taken = {stamp for stamp in taken if stamp >= min(scans)}
+    assert len(scans) > 50 and taken <= set(scans)
+    assert len(taken) >= 0.9 * len(scans), (len(taken), len(scans))
     # and replay feeds those, no other (a scan the planner lost never reached it)
     replayed = run_cli('replay', report['bag'], '--json', timeout=300)
     assert json.loads(replayed.stdout)['inputs']['scan'] == len(taken), replayed.stderr[-500:]

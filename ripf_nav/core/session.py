@@ -34,8 +34,8 @@ speed is measured from the pose stream (the axle's displacement over the last
 bound: poses that arrive older are counted in diagnostics, ``poses_late``) plus the age of the
 oldest sighting of a person at the pose's stamp (:mod:`ripf_nav.core.safety.perceived`), the
 control period the stamp difference to the pose before (``pose_timeout`` at most, and for the
-first pose).  Only stamps enter it, so bag replay reproduces it bit for bit.  Every path that holds zero (no goal, goal
-reached, stale pose, cancel, stuck stop) returns before it.
+first pose).  Only stamps enter it, so bag replay reproduces it bit for bit.  Every path that
+holds zero (no goal, goal reached, stale pose, cancel, stuck stop) returns before it.
 
 The module is over 400 lines because the states, the safety layers, the scan input and the
 progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint` copies

@@ -98,9 +98,9 @@ class PlannerNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', COMMAND_QOS)
         self.path_pub = self.create_publisher(Path, '~/path', COMMAND_QOS)
         self.params_pub = self.create_publisher(String, '~/parameters', LATCHED_QOS)
-        # the header of every scan handed to the session, when it was: bag replay feeds the
-        # scans the planner took, in its order (best-effort scans may be lost on the way)
-        self.scan_taken_pub = self.create_publisher(Header, '~/scan_taken', COMMAND_QOS)
+        # with use_scan, the header of every scan handed to the session: bag replay feeds the
+        # scans the planner took (best-effort scans may be lost on the way)
+        self.scan_taken_pub = None
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
         # (see BENCHMARKS.md)
@@ -211,7 +211,8 @@ class PlannerNode(Node):
         now = self.now()
         scan, frame = conversions.scan_from_msg(msg)
         rejection = self.session.on_scan(scan, frame, now)
-        self.scan_taken_pub.publish(msg.header)
+        if self.scan_taken_pub is not None:
+            self.scan_taken_pub.publish(msg.header)
         if rejection is not None:
             kind, reason = rejection
             self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')
@@ -219,6 +220,8 @@ class PlannerNode(Node):
     def update_scan_subscription(self) -> None:
         """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""
         if self.params.use_scan and self.scan_sub is None:
+            if self.scan_taken_pub is None:
+                self.scan_taken_pub = self.create_publisher(Header, '~/scan_taken', COMMAND_QOS)
             self.scan_sub = self.create_subscription(LaserScan, 'scan', self.on_scan, SCAN_QOS)
             self.get_logger().info(f'use_scan: obstacles also from {self.scan_sub.topic_name} '
                                    f'(frame {self.params.scan_frame_id})')

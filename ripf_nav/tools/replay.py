@@ -25,6 +25,14 @@ obstacles at 10 Hz make that order matter).  Before a pose counts as unanswered 
 tries those inputs on its other side; a pose answered that way counts in ``inputs_reordered``
 (the decision then depended on arrival order only, which the bag cannot settle closer than a
 tick).
+
+The planner's ``~/parameters`` snapshot also names the topics it resolved
+(``ripf_planner_topics``): each input is read from the topic the planner took it from.  Its
+``~/scan_taken`` names the scans it took: the others (best effort, lost) are not fed.
+
+The module is over 400 lines because reading the inputs as the planner took them (topics,
+taken scans, reordering within a tick, unanswered poses) and the report share one pass over
+the bag; the decisions themselves are the session's.
 """
 
 from __future__ import annotations
