@@ -74,7 +74,9 @@ def long_reference(tmp_path_factory):
 
 @pytest.mark.parametrize('edit,message', [
     ({'scenario': 'no_such_scenario'}, 'no_such_scenario'),
-    ({'scenario': 'crossing'}, 'moving obstacles'),
+    ({'obstacles': 'scan'}, 'obstacles scan: needs a scenario with moving obstacles'),
+    ({'obstacles': 'lidar'}, "obstacles 'lidar': must be one of markers, scan"),
+    ({'scenario': 'crossing', 'model': 'point', 'obstacles': 'scan'}, 'the unicycle or dynamics'),
     ({'model': 'car'}, "model 'car': must be one of"),
     ({'methods': []}, 'methods []: expected a non-empty list'),
     ({'methods': ['apf']}, "method = 'apf': must be one of"),
@@ -173,6 +175,28 @@ def test_rows_equal_bench_json(tmp_path, reference, capsys):
             for name in ('success', 'collision', 'timeout', 'timeout_near_goal',
                          'path_length_mean_m', 'path_length_std_m', 'maps_sha256'):
                 assert row[name] == result[name], (name, row, result)
+
+
+@pytest.mark.parametrize('obstacles, trials, cycles', [('markers', 2, 300), ('scan', 1, 200)])
+def test_a_moving_scenario_sweeps_to_bench_rows(tmp_path, capsys, obstacles, trials, cycles):
+    """A moving scenario's row at a grid point = ``bench --scenario S --set ... --json``'s."""
+    from ripf_nav.core.simulation.sweep_tasks import MOVING_ROW_FIELDS
+    spec = {'scenario': 'crossing', 'model': 'unicycle', 'obstacles': obstacles,
+            'methods': ['ri-apf'], 'trials': trials, 'seeds': [0],
+            'grid': {'clearance_margin': [0.05, 0.2]}, 'set': {'max_cycles': cycles}}
+    summary = run_sweep(load_sweep_spec(str(write_spec(tmp_path, spec))), tmp_path / 'out')
+    assert len(summary['rows']) == 2
+    header = read_csv(tmp_path / 'out' / RESULTS)[0]
+    assert list(header)[3:] == list(MOVING_ROW_FIELDS)
+    for margin in (0.05, 0.2):
+        assert cli_main(['bench', '--scenario', 'crossing', '--model', 'unicycle',
+                         '--obstacles', obstacles, '--trials', str(trials), '--method',
+                         'ri-apf', '--set', f'clearance_margin={margin}', '--set',
+                         f'max_cycles={cycles}', '--json']) == 0
+        (result,) = json.loads(capsys.readouterr().out)['results']
+        (row,) = [r for r in summary['rows'] if r['params'] == {'clearance_margin': margin}]
+        for name in MOVING_ROW_FIELDS[1:]:
+            assert row[name] == result[name], (name, row, result)
 
 
 # --------------------------------------------------------------------------- process backend

@@ -18,17 +18,18 @@ from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 from ripf_nav.core.params import METHODS, PlannerParams, SimulationParams
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
-from ripf_nav.core.simulation.bench_runs import bench_maps
+from ripf_nav.core.simulation.bench_runs import (bench_maps, OBSTACLE_SOURCES, variations_digest,
+                                                 world_variations)
 from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.core.simulation.sweep_tasks import SweepTask
 from ripf_nav.core.simulation.trial_stats import maps_digest
 from ripf_nav.io.config import effective_params, read_yaml_file
 from ripf_nav.io.scenarios import load_scenario
 
-SWEEP_FIELDS = ('scenario', 'model', 'methods', 'trials', 'seeds', 'grid', 'set')
+SWEEP_FIELDS = ('scenario', 'model', 'obstacles', 'methods', 'trials', 'seeds', 'grid', 'set')
 MODELS = ('point', 'unicycle', 'dynamics')
 #: parameters a spec sets through its own fields, never through ``grid`` or ``set``
-RESERVED = ('method', 'model')
+RESERVED = ('method', 'model', 'obstacles')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,13 +45,17 @@ class SweepSpec:
     grid: Tuple[Tuple[str, Tuple[Any, ...]], ...]
     fixed: Tuple[Tuple[str, Any], ...]
     source: str = ''
+    obstacles: str = 'markers'       #: a moving scenario's obstacle source (markers or scan)
 
     def as_dict(self) -> Dict[str, Any]:
         """Return the canonical JSON form of the spec (what :meth:`sha256` hashes)."""
-        return {'scenario': self.scenario_name, 'model': self.model,
+        spec = {'scenario': self.scenario_name, 'model': self.model,
                 'methods': list(self.methods), 'trials': self.trials, 'seeds': list(self.seeds),
                 'grid': {name: list(values) for name, values in self.grid},
                 'set': dict(self.fixed)}
+        if self.scenario.dynamic:        # static specs keep their key (resumable as before)
+            spec['obstacles'] = self.obstacles
+        return spec
 
     def sha256(self) -> str:
         """
@@ -64,7 +69,9 @@ class SweepSpec:
                   'effective': [[as_dict(part) for part in self.effective(method, point)]
                                 for method in self.methods for point in self.grid_points()],
                   'start_goal': [list(self.scenario.start), list(self.scenario.goal)],
-                  'maps': [maps_digest(*bench_maps(self.scenario, self.trials, seed)[2:])
+                  'maps': [variations_digest(world_variations(self.scenario, self.trials, seed))
+                           if self.scenario.dynamic else
+                           maps_digest(*bench_maps(self.scenario, self.trials, seed)[2:])
                            for seed in self.seeds]}
         text = json.dumps(inputs, sort_keys=False, separators=(',', ':'))
         return hashlib.sha256(text.encode()).hexdigest()
@@ -84,7 +91,8 @@ class SweepSpec:
                 for seed in self.seeds:
                     tasks.append(SweepTask(index=len(tasks), method=method, point=point,
                                            seed=seed, trials=self.trials,
-                                           scenario=self.scenario, planner=planner, sim=sim))
+                                           scenario=self.scenario, planner=planner, sim=sim,
+                                           obstacles=self.obstacles))
         return tasks
 
     def effective(self, method: str, point: Sequence[Tuple[str, Any]]
@@ -135,12 +143,16 @@ def parse_sweep_spec(data: Any, source: str = 'sweep spec') -> SweepSpec:
         scenario = load_scenario(data['scenario'])
     except ValueError as error:                 # ScenarioError: the file or a field of it
         raise ParameterError(f'{source}: {error}') from None
-    if scenario.dynamic:
-        raise ParameterError(f'{source}: scenario {data["scenario"]!r} has moving obstacles or '
-                             'walls: sweep runs static seeded maps only (use ripf-nav bench)')
     model = data.get('model', 'point')
     if model not in MODELS:
         raise ParameterError(f'{source}: model {model!r}: must be one of {", ".join(MODELS)}')
+    obstacles = data.get('obstacles', 'markers')
+    if obstacles not in OBSTACLE_SOURCES:
+        raise ParameterError(f'{source}: obstacles {obstacles!r}: must be one of '
+                             f'{", ".join(OBSTACLE_SOURCES)}')
+    if obstacles == 'scan' and (not scenario.dynamic or model == 'point'):
+        raise ParameterError(f'{source}: obstacles scan: needs a scenario with moving obstacles '
+                             'or walls and the unicycle or dynamics model (as bench)')
     methods = data['methods']
     if isinstance(methods, str):
         methods = list(METHODS) if methods == 'all' else [methods]
@@ -183,7 +195,7 @@ def parse_sweep_spec(data: Any, source: str = 'sweep spec') -> SweepSpec:
     spec = SweepSpec(scenario_name=data['scenario'], scenario=scenario, model=model,
                      methods=tuple(str(m) for m in methods), trials=trials, seeds=tuple(seeds),
                      grid=grid, fixed=tuple((str(k), v) for k, v in fixed.items()),
-                     source=source)
+                     source=source, obstacles=obstacles)
     known = set(field_map(PlannerParams)) | set(field_map(SimulationParams))
     for name in list(dict(grid)) + [k for k, _ in spec.fixed]:
         if name not in known:

@@ -32,8 +32,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 from ripf_nav import __version__
-from ripf_nav.core.simulation.sweep_tasks import (ROW_FIELDS, run_task, sort_rows, SweepTask,
-                                                  task_key)
+from ripf_nav.core.simulation.sweep_tasks import (ROW_FIELDS, row_fields, run_task, sort_rows,
+                                                  SweepTask, task_key)
 
 JOURNAL = 'journal.jsonl'
 RESULTS = 'results.csv'
@@ -125,14 +125,15 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def results_csv(rows: Sequence[Dict[str, Any]], grid_names: Sequence[str]) -> str:
+def results_csv(rows: Sequence[Dict[str, Any]], grid_names: Sequence[str],
+                fields: Sequence[str] = ROW_FIELDS) -> str:
     """Return the CSV text of sorted rows: method, ``param.NAME`` per grid name, seed, results."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator='\n')
-    writer.writerow(['method', *(f'param.{name}' for name in grid_names), 'seed', *ROW_FIELDS])
+    writer.writerow(['method', *(f'param.{name}' for name in grid_names), 'seed', *fields])
     for row in rows:
         writer.writerow([row['method'], *(_cell(row['params'][n]) for n in grid_names),
-                         row['seed'], *(_cell(row[name]) for name in ROW_FIELDS)])
+                         row['seed'], *(_cell(row[name]) for name in fields)])
     return buffer.getvalue()
 
 
@@ -329,7 +330,7 @@ def run_sweep(spec, out: Path, backend: str = 'process', workers: int = 1,
             run_dask(pending, on_row, address, workers, key_prefix=f'ripf-sweep-{sha[:12]}')
     finally:                                    # from the journal: what is on disk counts
         rows = sort_rows(journal_rows(out), tasks)
-        write_atomic(out / RESULTS, results_csv(rows, grid_names))
+        write_atomic(out / RESULTS, results_csv(rows, grid_names, row_fields(spec.scenario)))
     wall = time.perf_counter() - started
     from ripf_nav.core.simulation.bench_runs import machine_info
     summary = {'spec': spec.as_dict(), 'spec_sha256': sha, 'spec_file': spec_file,

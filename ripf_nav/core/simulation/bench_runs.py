@@ -356,11 +356,6 @@ def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None,
     if obstacles not in OBSTACLE_SOURCES:
         raise ValueError(f'obstacles = {obstacles!r}: must be one of {OBSTACLE_SOURCES}')
     worlds = world_variations(setup.scenario, setup.trials, setup.seed)
-    digest = hashlib.sha256()
-    for world in worlds:
-        digest.update(np.ascontiguousarray(world.start_time).tobytes())
-        digest.update(np.ascontiguousarray(world.speed).tobytes())
-        digest.update(np.ascontiguousarray(world.velocity).tobytes())
     start = np.tile(np.asarray(setup.scenario.start, float), (setup.trials, 1))
     goal = np.tile(np.asarray(setup.scenario.goal, float), (setup.trials, 1))
     chunks = world_chunks(setup.trials, workers)
@@ -383,7 +378,17 @@ def run_world_methods(setup: BenchSetup, progress: Optional[Progress] = None,
             parts = [future.result() for future in futures]
     results = {method: concatenate_runs(parts[m * len(chunks):(m + 1) * len(chunks)])
                for m, method in enumerate(setup.methods)}
-    return results, digest.hexdigest()[:16]
+    return results, variations_digest(worlds)
+
+
+def variations_digest(worlds: Sequence[Any]) -> str:
+    """Return the digest of jittered variations: start times and speeds of their obstacles."""
+    digest = hashlib.sha256()
+    for world in worlds:
+        digest.update(np.ascontiguousarray(world.start_time).tobytes())
+        digest.update(np.ascontiguousarray(world.speed).tobytes())
+        digest.update(np.ascontiguousarray(world.velocity).tobytes())
+    return digest.hexdigest()[:16]
 
 
 def person_statistics(run, dt: float) -> Dict[str, Any]:
