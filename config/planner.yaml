@@ -48,6 +48,7 @@ ripf_planner:
     scan_group_proportion: 0.05
     scan_max_radius: 0.25
     scan_max_range: 3.5
+    scan_track_inherit: true    # a re-keyed person keeps her velocity
     # progress monitor: state STUCK
     progress_timeout: 10.0
     progress_distance: 0.1

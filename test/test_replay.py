@@ -425,12 +425,14 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
         _, _, raw = next(reader.messages(connections=[connection]))
     snapshot = yaml.safe_load(typestore.deserialize_cdr(raw, connection.msgtype).data)
     lacked = listed - set(snapshot['ripf_planner']['ros__parameters'])
-    # safety_filter came after the bag: it replays off, as recorded (not today's default)
-    expected = sorted(lacked - {'safety_filter'})
+    # safety_filter and scan_track_inherit came after the bag: they replay as recorded then
+    # (off), not with today's defaults
+    before = {'safety_filter', 'scan_track_inherit'}
+    expected = sorted(lacked - before)
     assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
-    assert 'safety_filter' in lacked
+    assert before <= lacked
     assert json.loads(result.stdout)['parameters_defaulted'] == expected
-    assert json.loads(result.stdout)['parameters_as_before'] == ['safety_filter']
+    assert json.loads(result.stdout)['parameters_as_before'] == sorted(before)
     assert f"lack {', '.join(expected)}: today's defaults" in result.stderr
     assert run_cli('replay', bag, '--check').returncode == 0     # same bag, same defaults
 

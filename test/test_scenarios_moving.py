@@ -86,7 +86,8 @@ def test_plan_from_the_simulated_scan_only():
     (row,) = json.loads(result.stdout)
     assert row['outcome'] == 'success' and row['obstacles'] == 'scan'
     assert row['min_clearance_m'] > 0.0
-    assert row['scans'] == row['cycles'] // 4 and row['scans_rejected'] == 0
+    # a 5 Hz turn ends every 4 cycles of 0.05 s: at cycles 4, 8, ... before the last one
+    assert row['scans'] == (row['cycles'] - 1) // 4 and row['scans_rejected'] == 0
     point = run_cli('plan', '--scenario', 'crossing', '--model', 'point', '--obstacles', 'scan')
     assert point.returncode == 2 and '--obstacles scan' in point.stderr
 

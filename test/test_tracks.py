@@ -287,3 +287,29 @@ def test_simulated_scans_give_still_posts_no_speed_and_the_person_its_velocity(m
     assert all(r['post_speed'] == 0.0 for r in results), [r['post_speed'] for r in results]
     errors = np.concatenate([r['person_err'] for r in results])
     assert len(errors) > 20 and np.median(errors) < 0.1 and errors.max() < 0.35, errors
+
+
+@pytest.mark.parametrize('inherit', [True, False])
+def test_a_person_whose_cluster_splits_keeps_her_velocity(inherit):
+    # her cluster walks -x at 0.5 m/s for five 5 Hz scans, then splits in two (both within the
+    # gate of her track: an ambiguous association starts two new tracks) as a post comes into
+    # view far away; the new tracks near her take her track's velocity at the new scan's time,
+    # the post keeps zero
+    from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS
+    table = TrackTable.empty()
+    for k in range(5):
+        t = 0.2 * k
+        table, keys, _, _ = track_circles(table, t, np.array([[2.0 - 0.5 * t, 0.0]]),
+                                          SCAN_TRACKS, inherit=inherit)
+    (person,) = keys
+    hers = velocities_at(table, 1.0, SCAN_TRACKS, [person])[0]
+    assert hers[0] < -0.3
+    split = np.array([[1.5, 0.08], [1.5, -0.08], [3.0, 3.0]])
+    table, keys, velocities, _ = track_circles(table, 1.0, split, SCAN_TRACKS, inherit=inherit)
+    assert person not in keys                     # ambiguous: new tracks
+    np.testing.assert_array_equal(velocities_at(table, 1.0, SCAN_TRACKS, keys), velocities)
+    if inherit:
+        np.testing.assert_array_equal(velocities[:2], [hers, hers])
+    else:
+        assert not velocities[:2].any()           # as before: she reads 0 m/s
+    assert not velocities[2].any()                # the post: zero either way

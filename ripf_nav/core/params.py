@@ -4,6 +4,10 @@ Parameter schemas of the planner and of the offline simulations.
 Names, defaults and meanings follow ``INTERFACES.md``; defaults are ``config/planner.yaml``
 (the paper's Table 3, fixed local-minima map) and SPEC.md sections 5 and 9 where the paper is
 silent ([OURS] choices).
+
+The module is over 400 lines because the planner's schema is one flat dataclass (the node
+declares every field as a ROS parameter) and the safety filter's, the stopping model's and the
+scan thresholds' schemas it declares from live here too, so params imports no room.
 """
 
 from __future__ import annotations
@@ -261,6 +265,9 @@ class PlannerParams:
     scan_group_proportion: float = _scan_threshold('group_proportion')
     scan_max_radius: float = _scan_threshold('max_radius')
     scan_max_range: float = _scan_threshold('max_range')
+    scan_track_inherit: bool = parameter(True, 'A scan track an ambiguous association starts '
+                                         "takes its nearest moving predecessor's velocity "
+                                         '(else a person reads 0 m/s for two scans)')
     progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
                                         'in this long: state STUCK', 's', 1e-3, 1e6)
     progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '

@@ -47,6 +47,7 @@ naming share one table and one set of input checks; about half of it is docstrin
 from __future__ import annotations
 
 from collections import Counter
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import List, Optional, Sequence, Tuple
@@ -352,7 +353,7 @@ def associate(previous_centres: np.ndarray, centres: np.ndarray, gate: float) ->
 
 
 def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: TrackParams,
-                  prefix: str = 'scan'
+                  prefix: str = 'scan', inherit: bool = True
                   ) -> Tuple[TrackTable, Tuple[str, ...], np.ndarray, Tuple[str, ...]]:
     """
     Name one scan's clusters by association with the previous scan's, then update the tracks.
@@ -376,6 +377,9 @@ def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: 
         Filter and gates; see :class:`TrackParams` for scan values.
     prefix
         Key prefix of scan tracks.
+    inherit
+        A track an ambiguous association starts takes its nearest moving predecessor's
+        velocity (:func:`inherit_velocities`); False: zero, as before issue 18.
 
     Returns
     -------
@@ -410,4 +414,48 @@ def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: 
                       table.stamps[stay], table.anchors[stay], table.last_change[stay],
                       table.velocities[stay], serial)
     new_table, velocities, events = update_tracks(base, stamp, keys, current, params)
+    if inherit:
+        new_table = inherit_velocities(new_table, match < 0, current, predicted[prior],
+                                       velocities_at(table, stamp, params)[prior],
+                                       np.zeros(len(match), np.int64),
+                                       np.zeros(len(prior), np.int64), stamp, params)
+        started = match < 0
+        velocities = velocities.copy()
+        velocities[started] = new_table.velocities[:len(keys)][started]
     return new_table, tuple(keys), velocities, events
+
+
+def inherit_velocities(table: TrackTable, started: np.ndarray, centres: np.ndarray,
+                       prior_centres: np.ndarray, prior_velocities: np.ndarray,
+                       groups: np.ndarray, prior_groups: np.ndarray, stamp: float,
+                       params: TrackParams) -> TrackTable:
+    """
+    Give each track a cluster started its nearest moving predecessor's velocity.
+
+    An ambiguous association (a person's cluster split in two, or two clusters within the
+    gate of her track) starts new tracks at zero velocity: she would read as standing still
+    for the scans a new track needs to measure her.  A started track (``started``, the first
+    rows of ``table`` in cluster order) with a predecessor of the same group (trial) moving
+    (non-zero velocity at ``stamp``) whose predicted centre ``prior_centres`` lies within
+    ``association_gate`` of the cluster's ``centres`` takes the nearest such velocity,
+    measured from here on (anchored at the cluster, ``last_change`` = ``stamp``).  A new track
+    with no moving predecessor nearby (a post, a wall coming into view) keeps its zero.
+    """
+    started = np.flatnonzero(started)
+    moving = np.flatnonzero(prior_velocities.any(axis=1))
+    if not len(started) or not len(moving):
+        return table
+    gap = np.linalg.norm(centres[started][:, None, :] - prior_centres[moving][None, :, :],
+                         axis=-1)
+    gap = np.where(groups[started][:, None] == prior_groups[moving][None, :], gap, np.inf)
+    nearest = np.argmin(gap, axis=1)
+    near = gap[np.arange(len(started)), nearest] <= params.association_gate
+    if not near.any():
+        return table
+    rows = started[near]
+    velocities = table.velocities.copy()
+    velocities[rows] = prior_velocities[moving[nearest[near]]]
+    anchors, changed = table.anchors.copy(), table.last_change.copy()
+    anchors[rows], changed[rows] = table.positions[rows], stamp
+    return dataclasses.replace(table, anchors=anchors, last_change=changed,
+                               velocities=velocities)

@@ -140,21 +140,23 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
 
 
 def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
-                        cluster: np.ndarray) -> Tuple[TrackTable, Tuple[str, ...]]:
+                        cluster: np.ndarray, inherit: bool = True
+                        ) -> Tuple[TrackTable, Tuple[str, ...]]:
     """
     Track one scan's clusters between scans; return the tracks and each circle's track key.
 
     Each cluster is tracked by its mean centre at ``seen_at`` (the sweep's middle) with
     :func:`ripf_nav.core.perception.obstacle_tracks.track_circles` and :data:`SCAN_TRACKS`: a
     cluster keeps its track only where the association with the previous scan's is unambiguous,
-    otherwise it starts a new one at zero velocity.  Used by the node's session and by the offline
-    models' scan sensor alike.
+    otherwise it starts a new one, at its nearest moving predecessor's velocity (``inherit``,
+    :func:`~ripf_nav.core.perception.obstacle_tracks.inherit_velocities`) or zero.  Used by
+    the node's session and by the offline models' scan sensor alike.
     """
     names, inverse = np.unique(np.asarray(cluster), return_inverse=True)
     means = np.zeros((len(names), 2))
     np.add.at(means, inverse, np.asarray(centres, float).reshape(-1, 2))
     means /= np.maximum(np.bincount(inverse, minlength=len(names)), 1)[:, None]
-    tracks, keys, _, _ = track_circles(tracks, seen_at, means, SCAN_TRACKS)
+    tracks, keys, _, _ = track_circles(tracks, seen_at, means, SCAN_TRACKS, inherit=inherit)
     return tracks, tuple(keys[i] for i in inverse)
 
 

@@ -35,7 +35,8 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 from ripf_nav.core.params import ScanParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable, update_tracks, velocities_at
+from ripf_nav.core.perception.obstacle_tracks import (inherit_velocities, TrackTable,
+                                                      update_tracks, velocities_at)
 from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS
 from ripf_nav.core.perception.scan_circles import scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
@@ -264,6 +265,9 @@ class BatchScanSensor:
                 self.serial += 1
         base = self._rows(prior[match[match >= 0]])
         fresh, _, _ = update_tracks(base, seen_at, keys, means, SCAN_TRACKS)
+        fresh = inherit_velocities(fresh, match < 0, means, predicted,
+                                   velocities_at(table, seen_at, SCAN_TRACKS), group_owner,
+                                   self.track_owner[prior], seen_at, SCAN_TRACKS)
         # merge: the other trials' tracks and circles stay, in trial order
         kept, kept_circles = np.flatnonzero(~mine), np.flatnonzero(~np.isin(self.owner, accepted))
         track_owner = np.concatenate([self.track_owner[kept], group_owner])
