@@ -61,6 +61,12 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+#: The planner node's topics (relative names) and the replay's kind of each: the node names them
+#: as it resolved them in ``~/parameters`` (``ripf_planner_topics``), the replay reads them so.
+PLANNER_TOPIC_KINDS = {'pose': 'pose', 'goal_pose': 'goal', 'obstacles': 'obstacles',
+                       'scan': 'scan', 'cmd_vel': 'command', 'diagnostics': 'diagnostics'}
+
+
 def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
     """(x, y, z, w) of a rotation about z by ``yaw`` [rad]."""
     return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)

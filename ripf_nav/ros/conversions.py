@@ -14,7 +14,8 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 import numpy as np
 from ripf_nav.io.messages import (command_from_msg, ConversionError, goal_from_msg,
-                                  obstacles_from_msg, obstacles_from_rows, pose_from_fields,
+                                  obstacles_from_msg, obstacles_from_rows, PLANNER_TOPIC_KINDS,
+                                  pose_from_fields,
                                   pose_from_msg, quaternion_from_yaw, QUATERNION_NORM_RANGE,
                                   scan_from_msg, seconds_to_stamp, time_to_seconds,
                                   tracked_obstacles_from_msg, tracked_obstacles_from_rows,
@@ -25,7 +26,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 __all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'command_to_msg',
            'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
-           'obstacles_to_msg', 'pose_from_fields', 'pose_from_msg', 'pose_to_msg',
+           'obstacles_to_msg', 'PLANNER_TOPIC_KINDS', 'pose_from_fields', 'pose_from_msg',
+           'pose_to_msg',
            'quaternion_from_yaw', 'scan_from_msg', 'scan_to_msg', 'seconds_to_stamp',
            'seconds_to_time', 'time_to_seconds', 'tracked_obstacles_from_msg',
            'tracked_obstacles_from_rows', 'yaw_from_quaternion']

@@ -73,8 +73,6 @@ LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WAR
 SCAN_MARKER_NAMESPACE = 'scan'   #: ~/markers namespace of the scan circles
 SCAN_MARKER_HEIGHT = 0.2         #: [m]
 PREDICTION_NAMESPACE = 'prediction'  #: ~/markers namespace of the filter's discs and lanes
-#: The node's inputs and its command, as named in ``~/parameters``' ``ripf_planner_topics``
-PLANNER_TOPICS = ('pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'diagnostics')
 
 
 class PlannerNode(Node):
@@ -301,7 +299,8 @@ class PlannerNode(Node):
         it took (``demo --obstacles scan`` records ``obstacles`` that the planner, remapped
         to another topic, never saw).
         """
-        topics = {name: self.resolve_topic_name(name) for name in PLANNER_TOPICS}
+        topics = {name: self.resolve_topic_name(name)
+                  for name in conversions.PLANNER_TOPIC_KINDS}
         block = {'ripf_planner': {'ros__parameters': as_dict(self.params)},
                  'ripf_planner_topics': topics}
         self.params_pub.publish(String(data=yaml.safe_dump(block, sort_keys=False)))
@@ -385,10 +384,10 @@ class PlannerNode(Node):
                             action=Marker.ADD)
             marker.header.frame_id = self.params.frame_id
             marker.header.stamp = conversions.seconds_to_time(now)
-            yaw = math.atan2(y1 - y0, x1 - x0)
             marker.pose.position.x, marker.pose.position.y = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-            marker.pose.orientation.z, marker.pose.orientation.w = (math.sin(yaw / 2.0),
-                                                                    math.cos(yaw / 2.0))
+            (marker.pose.orientation.x, marker.pose.orientation.y, marker.pose.orientation.z,
+             marker.pose.orientation.w) = conversions.quaternion_from_yaw(
+                math.atan2(y1 - y0, x1 - x0))
             marker.scale.x = math.hypot(x1 - x0, y1 - y0) + 2.0 * rho
             marker.scale.y, marker.scale.z = 2.0 * rho, 0.01
             marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.8, 0.0, 0.25

@@ -136,12 +136,9 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
     node decodes them, by :mod:`ripf_nav.io.cdr` (rosbags for any other layout, as the node
     falls back to rclpy); everything else by rosbags.  No rclpy needed.
     """
-    names = {_topic(namespace, 'pose'): 'pose', _topic(namespace, 'goal_pose'): 'goal',
-             _topic(namespace, 'obstacles'): 'obstacles',
-             _topic(namespace, 'scan'): 'scan',
-             _topic(namespace, 'ripf_planner/parameters'): 'parameters',
-             _topic(namespace, 'diagnostics'): 'diagnostics',
-             _topic(namespace, 'cmd_vel'): 'command'}
+    names = {_topic(namespace, name): kind
+             for name, kind in conversions.PLANNER_TOPIC_KINDS.items()}
+    names[_topic(namespace, 'ripf_planner/parameters')] = 'parameters'
     try:
         reader = BagReader(bag)
         names = _planner_topics(reader, names, _topic(namespace, 'ripf_planner/parameters'))
@@ -186,11 +183,6 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
     return out
 
 
-#: ``ripf_planner_topics`` key (planner_node.PLANNER_TOPICS) -> event kind
-TOPIC_KINDS = {'pose': 'pose', 'goal_pose': 'goal', 'obstacles': 'obstacles', 'scan': 'scan',
-               'cmd_vel': 'command', 'diagnostics': 'diagnostics'}
-
-
 def _planner_topics(reader: BagReader, names: Dict[str, str], snapshot: str) -> Dict[str, str]:
     """
     Return ``{topic: kind}`` as the recorded planner resolved its topics.
@@ -208,7 +200,7 @@ def _planner_topics(reader: BagReader, names: Dict[str, str], snapshot: str) -> 
         if not isinstance(topics, Mapping):
             return names
         resolved = {snapshot: 'parameters'}
-        for key, kind in TOPIC_KINDS.items():
+        for key, kind in conversions.PLANNER_TOPIC_KINDS.items():
             topic = topics.get(key)
             resolved[topic if isinstance(topic, str) else
                      next(t for t, k in names.items() if k == kind)] = kind

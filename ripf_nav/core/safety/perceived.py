@@ -15,9 +15,10 @@ People are told from posts by :func:`~ripf_nav.core.safety.passive_filter.tracke
 standard deviation is 0; the discs grow with the acceleration bound from where they were seen.
 
 The filter's time origin is where the obstacles were seen, so the latency it adds to the robot's
-reach is the pose's age plus the oldest sighting of a person (:func:`perceived_obstacles`):
-over it the person may already have walked on, and the robot has driven on its last command.
-Static obstacles add no age: where they were seen is where they are.
+reach is ``pose_latency`` plus the age of the oldest sighting of a person at the pose's stamp
+(:func:`perceived_obstacles`): over it the person may already have walked on, and the robot
+has driven on its last command.  Static obstacles add no age: where they were seen is where
+they are.
 """
 
 from __future__ import annotations
