@@ -120,16 +120,16 @@ def format_table(report: Dict[str, Any]) -> str:
 def command_bench(args: argparse.Namespace) -> int:
     """Run ``ripf-nav bench``: Monte-Carlo runs on seeded maps, every method on the same maps."""
     from ripf_nav.core.schema import as_dict
-    from ripf_nav.core.simulation.bench_runs import (bench_report, machine_info, progress_total,
+    from ripf_nav.core.simulation.bench_runs import (bench_report, machine_info,
+                                                     obstacle_source_problem, progress_total,
                                                      run_methods)
     workers = _positive('--workers', args.workers)
     setup = bench_setup(args)
     if setup.scenario.dynamic:
         return command_bench_world(args, setup)
-    if args.obstacles != 'markers':
-        raise UsageError(f'--obstacles {args.obstacles}: only for scenarios with moving obstacles '
-                         f'or walls ({setup.scenario.name} is a static map: the planner knows '
-                         'every circle)')
+    problem = obstacle_source_problem(setup.scenario, setup.sim.model, args.obstacles)
+    if problem:
+        raise UsageError(f'--obstacles {args.obstacles}: {problem}')
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UsageError(f'--out {args.out}: exists and is not a directory')
@@ -171,16 +171,17 @@ def command_bench_world(args: argparse.Namespace, setup) -> int:
     ``--workers``.
     """
     from ripf_nav.core.schema import as_dict
-    from ripf_nav.core.simulation.bench_runs import (machine_info, run_world_methods,
-                                                     world_bench_report, world_progress_total)
+    from ripf_nav.core.simulation.bench_runs import (machine_info, obstacle_source_problem,
+                                                     run_world_methods, world_bench_report,
+                                                     world_progress_total)
     if setup.scenario.random is not None:
         raise UsageError(f'--scenario {args.scenario}: moving obstacles with a random block are '
                          'not supported by bench')
     if args.out:
         raise UsageError('--out: not supported for moving scenarios (use --json)')
-    if args.obstacles == 'scan' and setup.sim.model == 'point':
-        raise UsageError('--obstacles scan: needs --model unicycle or dynamics (the LiDAR turns '
-                         'with the robot; the point model has no heading to scan from)')
+    problem = obstacle_source_problem(setup.scenario, setup.sim.model, args.obstacles)
+    if problem:
+        raise UsageError(f'--obstacles {args.obstacles}: {problem}')
     workers = args.workers
     started = time.perf_counter()
     with progress_bar(world_progress_total(setup, workers), f'bench {setup.scenario.name}'

@@ -18,7 +18,8 @@ from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 from ripf_nav.core.params import METHODS, PlannerParams, SimulationParams
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
-from ripf_nav.core.simulation.bench_runs import (bench_maps, OBSTACLE_SOURCES, variations_digest,
+from ripf_nav.core.simulation.bench_runs import (bench_maps, obstacle_source_problem,
+                                                 OBSTACLE_SOURCES, variations_digest,
                                                  world_variations)
 from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.core.simulation.sweep_tasks import SweepTask
@@ -150,9 +151,9 @@ def parse_sweep_spec(data: Any, source: str = 'sweep spec') -> SweepSpec:
     if obstacles not in OBSTACLE_SOURCES:
         raise ParameterError(f'{source}: obstacles {obstacles!r}: must be one of '
                              f'{", ".join(OBSTACLE_SOURCES)}')
-    if obstacles == 'scan' and (not scenario.dynamic or model == 'point'):
-        raise ParameterError(f'{source}: obstacles scan: needs a scenario with moving obstacles '
-                             'or walls and the unicycle or dynamics model (as bench)')
+    problem = obstacle_source_problem(scenario, model, obstacles)
+    if problem:
+        raise ParameterError(f'{source}: obstacles {obstacles}: {problem}')
     methods = data['methods']
     if isinstance(methods, str):
         methods = list(METHODS) if methods == 'all' else [methods]

@@ -265,6 +265,25 @@ def world_variations(scenario: Scenario, trials: int, seed: int) -> List[Any]:
 #: Obstacle sources of a moving bench: 10 Hz ``obstacles`` lists, or the simulated LiDAR only.
 OBSTACLE_SOURCES = ('markers', 'scan')
 
+
+def obstacle_source_problem(scenario: Scenario, model: str, obstacles: str) -> Optional[str]:
+    """
+    Return why ``obstacles`` cannot be seen on ``scenario`` with ``model``, or None.
+
+    The rule of ``bench --obstacles`` and of a sweep spec's ``obstacles``: the LiDAR only on a
+    scenario with moving obstacles or walls, and only for a model with a heading.
+    """
+    if obstacles == 'markers':
+        return None
+    if not scenario.dynamic:
+        return (f'needs a scenario with moving obstacles or walls ({scenario.name} is a static '
+                'map: the planner knows every circle)')
+    if model == 'point':
+        return ('needs the unicycle or dynamics model (the LiDAR turns with the robot; the '
+                'point model has no heading to scan from)')
+    return None
+
+
 #: Most trials in one batch of a moving bench (a worker runs its share in such batches).
 WORLD_BATCH = 256
 
