@@ -36,7 +36,8 @@ from ripf_nav.core.simulation.bench_runs import (BenchSetup, concatenate_runs,
                                                  dynamics_motion_factory, lidar_seed,
                                                  machine_info, RUN_FIELDS, run_world_methods,
                                                  world_bench_report, world_variations)
-from ripf_nav.core.simulation.offline_loop import ScanSensor, simulate
+from ripf_nav.core.simulation.offline_loop import simulate
+from ripf_nav.core.simulation.scan_sensor import ScanSensor
 from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params
 from ripf_nav.io.scenarios import load_scenario

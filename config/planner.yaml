@@ -49,6 +49,7 @@ ripf_planner:
     scan_max_radius: 0.25
     scan_max_range: 3.5
     scan_track_inherit: true    # a re-keyed person keeps her velocity
+    scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
     # progress monitor: state STUCK
     progress_timeout: 10.0
     progress_distance: 0.1

@@ -18,8 +18,8 @@ from ripf_nav.core.safety.passive_filter import (BRAKING, Obstacles, SAFETY_STAT
                                                  tracked_obstacles, YIELDING)
 from ripf_nav.core.simulation.bench_runs import (bench_maps, BenchSetup, run_methods,
                                                  world_variations)
-from ripf_nav.core.simulation.offline_loop import (COLLISION, OBSTACLE_RATE, ScanSensor,
-                                                   simulate)
+from ripf_nav.core.simulation.offline_loop import COLLISION, OBSTACLE_RATE, simulate
+from ripf_nav.core.simulation.scan_sensor import ScanSensor
 from ripf_nav.core.simulation.scenarios import parse_scenario
 from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params

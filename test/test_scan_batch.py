@@ -13,8 +13,8 @@ import pytest
 from ripf_nav.core.perception.obstacle_tracks import associate
 from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
-from ripf_nav.core.simulation.offline_loop import ScanSensor
 from ripf_nav.core.simulation.scan_batch import associate_batch, BatchScanSensor, PAD_CENTRE
+from ripf_nav.core.simulation.scan_sensor import ScanSensor
 from ripf_nav.io.scenarios import load_scenario
 
 TRIALS = 4

@@ -12,7 +12,8 @@ from ripf_nav.cli.common import add_common_options, human_stream, parse_methods,
 from ripf_nav.core.control.closed_loop import DynamicsMotion
 from ripf_nav.core.control.controller import CONTROLLER_MODES, ControllerParams
 from ripf_nav.core.control.velocity_tracking import make_tracking_setup
-from ripf_nav.core.simulation.offline_loop import OUTCOME_NAMES, ScanSensor, simulate
+from ripf_nav.core.simulation.offline_loop import OUTCOME_NAMES, simulate
+from ripf_nav.core.simulation.scan_sensor import ScanSensor
 from ripf_nav.core.simulation.world import WorldBatch
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario

@@ -268,6 +268,10 @@ class PlannerParams:
     scan_track_inherit: bool = parameter(True, 'A scan track an ambiguous association starts '
                                          "takes its nearest moving predecessor's velocity "
                                          '(else a person reads 0 m/s for two scans)')
+    scan_surface_length: float = parameter(1.0, 'A scan cluster longer than this (its '
+                                           "bounding box's larger side) is a surface, a wall, "
+                                           'whose track has no velocity (its part in view '
+                                           'slides with the robot); 0: none', 'm', 0.0, 100.0)
     progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
                                         'in this long: state STUCK', 's', 1e-3, 1e6)
     progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '

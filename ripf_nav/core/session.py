@@ -339,7 +339,8 @@ class NavigationSession:
         sweep = scan.scan_time if math.isfinite(scan.scan_time) and scan.scan_time > 0 else 0.0
         self.scan_seen_at = seen.stamp + 0.5 * sweep
         self.scan_tracks, self.scan_keys = track_scan_clusters(
-            self.scan_tracks, self.scan_seen_at, centres, cluster, params.scan_track_inherit)
+            self.scan_tracks, self.scan_seen_at, centres, cluster, params.scan_track_inherit,
+            radii, params.scan_surface_length)
         return None
 
     def scan_circles(self, now: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -459,3 +459,12 @@ def inherit_velocities(table: TrackTable, started: np.ndarray, centres: np.ndarr
     anchors[rows], changed[rows] = table.positions[rows], stamp
     return dataclasses.replace(table, anchors=anchors, last_change=changed,
                                velocities=velocities)
+
+
+def at_rest(table: TrackTable, keys: Sequence[str]) -> TrackTable:
+    """Return ``table`` with the velocity of the tracks named ``keys`` set to zero."""
+    wanted = set(keys)
+    rest = np.array([key in wanted for key in table.keys], bool)
+    if not rest.any():
+        return table
+    return dataclasses.replace(table, velocities=np.where(rest[:, None], 0.0, table.velocities))

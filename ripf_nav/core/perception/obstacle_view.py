@@ -30,8 +30,9 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.perception.obstacle_tracks import (track_circles, TrackParams, TrackTable,
-                                                      update_tracks, velocities_at)
+from ripf_nav.core.perception.obstacle_tracks import (at_rest, track_circles, TrackParams,
+                                                      TrackTable, update_tracks,
+                                                      velocities_at)
 from ripf_nav.core.perception.prediction import closest_approach
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster
 
@@ -139,8 +140,30 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
     return cycle_centres, radii, guard_centres, guard_radii
 
 
+def surface_clusters(centres: np.ndarray, radii: np.ndarray, inverse: np.ndarray,
+                     groups: int, max_length: float) -> np.ndarray:
+    """
+    Return which of ``groups`` clusters are surfaces: longer than ``max_length`` [m].
+
+    A cluster's length is the larger side of the bounding box of its circles (``centres``
+    ``(M, 2)``, ``radii`` ``(M,)``, cluster index ``inverse`` ``(M,)`` in ``range(groups)``):
+    one circle of radius r is 2 r long, a wall seen along x or y its visible length, a wall at
+    45 degrees ``1 / sqrt(2)`` of it.  ``max_length`` 0: no cluster is a surface.
+    """
+    if max_length <= 0.0 or not groups:
+        return np.zeros(groups, bool)
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    reach = np.asarray(radii, float).reshape(-1, 1)
+    low = np.full((groups, 2), np.inf)
+    high = np.full((groups, 2), -np.inf)
+    np.minimum.at(low, inverse, centres - reach)
+    np.maximum.at(high, inverse, centres + reach)
+    return np.max(high - low, axis=1) > max_length
+
+
 def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
-                        cluster: np.ndarray, inherit: bool = True
+                        cluster: np.ndarray, inherit: bool = True,
+                        radii: Optional[np.ndarray] = None, surface_length: float = 0.0
                         ) -> Tuple[TrackTable, Tuple[str, ...]]:
     """
     Track one scan's clusters between scans; return the tracks and each circle's track key.
@@ -149,14 +172,25 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
     :func:`ripf_nav.core.perception.obstacle_tracks.track_circles` and :data:`SCAN_TRACKS`: a
     cluster keeps its track only where the association with the previous scan's is unambiguous,
     otherwise it starts a new one, at its nearest moving predecessor's velocity (``inherit``,
-    :func:`~ripf_nav.core.perception.obstacle_tracks.inherit_velocities`) or zero.  Used by
-    the node's session and by the offline models' scan sensor alike.
+    :func:`~ripf_nav.core.perception.obstacle_tracks.inherit_velocities`) or zero.
+
+    A cluster longer than ``surface_length`` (:func:`surface_clusters` of the circles and their
+    ``radii``; 0: none, as before) is a surface, a wall or a bed's side: its track's velocity
+    is set to zero at every scan (:func:`~ripf_nav.core.perception.obstacle_tracks.at_rest`).
+    The part of a wall in view slides with the robot, so its mean centre moves at about the
+    robot's speed: as a track it reads as a person walking beside the robot.  A person is at
+    most about 0.6 m wide from any side, so one standing apart from walls keeps her velocity;
+    one whose cluster merges with a wall's is the wall's, at rest.  Used by the node's session
+    and by the offline models' scan sensors alike.
     """
     names, inverse = np.unique(np.asarray(cluster), return_inverse=True)
     means = np.zeros((len(names), 2))
     np.add.at(means, inverse, np.asarray(centres, float).reshape(-1, 2))
     means /= np.maximum(np.bincount(inverse, minlength=len(names)), 1)[:, None]
     tracks, keys, _, _ = track_circles(tracks, seen_at, means, SCAN_TRACKS, inherit=inherit)
+    if radii is not None:
+        surface = surface_clusters(centres, radii, inverse, len(names), surface_length)
+        tracks = at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
     return tracks, tuple(keys[i] for i in inverse)
 
 

@@ -12,7 +12,8 @@ optional: cycle k runs at time k dt (every model, the point model too).  The pla
 as the planner node would: through 10 Hz ``obstacles`` lists (:class:`MarkerObserver`: each disc
 where it was at the last list, velocities estimated from the lists by
 :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`) or through the simulated LiDAR
-(:class:`ScanSensor`, scan tracks), and each wall as the nearest circle of its chain.  With
+(:class:`~ripf_nav.core.simulation.scan_sensor.ScanSensor`, scan tracks), and each wall as the
+nearest circle of its chain.  With
 ``moving_obstacles: predict`` the discs are moved on to the cycle's time and then to their
 points of closest approach (:func:`ripf_nav.core.perception.prediction.predicted_obstacles`, the
 robot's velocity from its last command) before the unchanged kernel :func:`plan_cycle` sees them.
@@ -41,9 +42,7 @@ import numpy as np
 from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
 from ripf_nav.core.perception.obstacle_tracks import (TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
-from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, track_scan_clusters
 from ripf_nav.core.perception.prediction import predicted_obstacles
-from ripf_nav.core.perception.scan_circles import nearest_in_cluster
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
 from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
@@ -51,7 +50,8 @@ from ripf_nav.core.safety.filter_scalar_kernel import SafetyFilter
 from ripf_nav.core.safety.guard import clearance_guard_batch, goal_approach_limit_batch
 from ripf_nav.core.safety.passive_filter import (BatchFilterResult, Obstacles, SAFETY_STATES,
                                                  tracked_obstacles)
-from ripf_nav.core.simulation.world import segment_entry, World, WorldBatch
+from ripf_nav.core.simulation.scan_sensor import ScanSensor
+from ripf_nav.core.simulation.world import segment_entry, WorldBatch
 
 SUCCESS, COLLISION, TIMEOUT, RUNNING = 0, 1, 2, 3
 #: CrowdNav's discomfort distance: robot body within this of a person's surface [m]
@@ -261,6 +261,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                                           'command': [], 'attractive': [], 'repulsive': [],
                                           'alpha': [], 'obstacles': [now]}
     observer = MarkerObserver(world) if sensor is None else None
+    if sensor is not None and hasattr(sensor, 'follow'):
+        sensor.follow(params)
     speed = np.zeros(trials)            # the last command's v, for the robot's velocity
     tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
     safety = (_SafetyLayer(world, trials, params, sim)
@@ -432,112 +434,6 @@ class _SafetyLayer:
         step = after[:, :2] - before[:, :2]
         self.measured_v = (step[:, 0] * np.cos(after[:, 2])
                            + step[:, 1] * np.sin(after[:, 2])) / dt
-
-
-class ScanSensor:
-    """
-    The planner's obstacles from a simulated LiDAR only (``plan --obstacles scan``, one robot).
-
-    Every ``1 / rate`` s the sweep that has just ended is simulated
-    (:func:`ripf_nav.core.simulation.lidar.simulate_scan`, beams at their own times against the
-    world's discs where they were then and its walls, the robot's pose interpolated from the poses
-    of the cycles so far) and turned into circles
-    (:func:`ripf_nav.core.perception.scan_circles.scan_to_circles` with those poses); until the
-    next scan the planner repels from the nearest circle of each cluster
-    (:func:`ripf_nav.core.perception.scan_circles.nearest_in_cluster`).  No scan before the first
-    sweep has ended: no obstacles.
-    """
-
-    def __init__(self, world: World, seed: int = 0, lidar=None, scan_params=None) -> None:
-        from ripf_nav.core.perception.scan_circles import ScanParams
-        from ripf_nav.core.simulation.lidar import LidarParams
-        self.world = world
-        self.lidar = lidar if lidar is not None else LidarParams()
-        self.scan_params = scan_params if scan_params is not None else ScanParams()
-        self.rng = np.random.default_rng(seed)
-        self.period = 1.0 / self.lidar.rate
-        self.times: List[float] = []
-        self.poses: List[np.ndarray] = []
-        self.next_scan = self.period
-        self.circles = (np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
-        self.keys: Tuple[str, ...] = ()         # the track of each circle's cluster
-        self.seen_at = 0.0                      # the circles' time: mid-sweep [s]
-        self.stamp = 0.0                        # the circles' scan's stamp: its start [s]
-        self.tracks = TrackTable.empty()
-        self.track_params = SCAN_TRACKS
-        self.scans = 0
-        self.rejected = 0
-
-    def _pose_at(self, times: np.ndarray) -> np.ndarray:
-        t = np.asarray(self.times)
-        poses = np.asarray(self.poses)
-        yaw = np.unwrap(poses[:, 2])
-        return np.stack([np.interp(times, t, poses[:, 0]), np.interp(times, t, poses[:, 1]),
-                         np.interp(times, t, yaw)], axis=1)
-
-    def __call__(self, time: float, pose: np.ndarray, distance_mode: str = 'center'):
-        """Record the pose at ``time`` [s]; return ``(1, M, 2)`` centres, ``(1, M)`` radii."""
-        from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
-        from ripf_nav.core.simulation.lidar import simulate_scan
-        self.times.append(float(time))
-        self.poses.append(np.asarray(pose, float)[:3].copy())
-        if time >= self.next_scan - 1e-9:
-            stamp = time - self.period
-            scan = simulate_scan(stamp, self._pose_at, self.world.centres_at, self.world.radii,
-                                 self.world.walls, self.lidar, self.rng)
-            seen = scan_to_circles(scan, np.asarray(self.times), np.asarray(self.poses),
-                                   self.scan_params)
-            self.scans += 1
-            if seen.accepted:
-                self.circles = (seen.centres, seen.radii, seen.cluster)
-                self.seen_at = stamp + 0.5 * self.period
-                self.stamp = stamp
-                self._track(seen.centres, seen.cluster)
-            else:
-                self.rejected += 1
-            self.next_scan += self.period
-        centres, radii, cluster = self.circles
-        keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
-                                  distance_mode)
-        return centres[keep][None], radii[keep][None]
-
-    def _track(self, centres: np.ndarray, cluster: np.ndarray) -> None:
-        """Track one scan's clusters (their mean centres) and name each circle's track."""
-        self.tracks, self.keys = track_scan_clusters(self.tracks, self.seen_at, centres,
-                                                     cluster)
-
-    def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
-                extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """
-        Return what the planner knows at ``time``: the circles, radii and velocities.
-
-        As :meth:`__call__`, with each circle's velocity that of its cluster's track
-        (:func:`ripf_nav.core.perception.obstacle_tracks.track_circles` with
-        :meth:`TrackParams.for_scans`, decayed to ``time``); ``extrapolate`` moves the circles on
-        from the scan's mid-sweep time to ``time`` with those velocities (``predict``).  Shapes
-        ``(1, M, 2)``, ``(1, M)``, ``(1, M, 2)``.
-        """
-        centres, radii = self(time, pose, distance_mode)
-        keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode)
-        keys = [self.keys[int(i)] for i in keep]
-        velocities = velocities_at(self.tracks, time, self.track_params, keys=keys)[None]
-        if extrapolate:
-            centres = centres + velocities * max(time - self.seen_at, 0.0)
-        return centres, radii, velocities
-
-    def filter_view(self, time: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, bool]:
-        """
-        Return what the safety filter sees at ``time``: every circle of the last scan.
-
-        Centres ``(1, M, 2)`` as scanned, radii ``(1, M)``, velocities ``(1, M, 2)`` of their
-        clusters' tracks at ``time``, the scan's age ``time - stamp`` [s] (``time`` before the
-        first scan), False: no walls but those scanned (:class:`_SafetyLayer`'s arguments; T
-        trials: ages ``(T,)`` and a ``(T, M)`` valid mask may follow).
-        """
-        centres, radii, _ = self.circles
-        velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
-        return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
-                False)
 
 
 class MarkerObserver:

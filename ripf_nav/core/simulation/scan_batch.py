@@ -1,7 +1,7 @@
 """
 The LiDAR-only view of ``T`` trials at once: the Monte-Carlo's batched scan sensor.
 
-:class:`BatchScanSensor` is :class:`ripf_nav.core.simulation.offline_loop.ScanSensor` (one
+:class:`BatchScanSensor` is :class:`ripf_nav.core.simulation.scan_sensor.ScanSensor` (one
 robot, ``plan --obstacles scan``) for a batch of trials, each with its own world and its own
 random stream, and gives trial i what the one-trial sensor gives it with the same seed, bit for
 bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
@@ -16,7 +16,8 @@ bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
   association with the trial's previous clusters (:func:`associate_batch`, the rule of
   :func:`ripf_nav.core.perception.obstacle_tracks.associate` over the pairs of one trial only)
   and one :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks` over all trials' rows
-  (its arithmetic is row by row), as
+  (its arithmetic is row by row), then the surfaces put at rest
+  (:func:`ripf_nav.core.perception.obstacle_view.surface_clusters` over all trials' groups), as
   :func:`ripf_nav.core.perception.obstacle_view.track_scan_clusters` does for one;
 * each cycle the nearest circle of every cluster, its track's velocity and the ``predict``
   extrapolation for all trials in a few array operations.
@@ -26,6 +27,9 @@ padded with circles of radius 0 at :data:`PAD_CENTRE`, far beyond any influence 
 nothing to the repulsion sum (a zero term after the trial's own), never bind the clearance guard
 and are outside every pair the safety filter gathers.  Finished trials (``running`` False) are
 not scanned any more: their streams stop where a trial run alone would stop.
+
+The module is over 400 lines because the batched scan, the batched tracking and the per-cycle
+view share the padded per-trial arrays; a third of it is docstrings.
 """
 
 from __future__ import annotations
@@ -34,10 +38,10 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ripf_nav.core.params import ScanParams
-from ripf_nav.core.perception.obstacle_tracks import (inherit_velocities, TrackTable,
+from ripf_nav.core.params import PlannerParams, ScanParams
+from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities, TrackTable,
                                                       update_tracks, velocities_at)
-from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS
+from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, surface_clusters
 from ripf_nav.core.perception.scan_circles import scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
@@ -145,6 +149,12 @@ class BatchScanSensor:
         self.stamp = np.zeros(self.trials)                   # their scan's stamp [s]
         self.scans = np.zeros(self.trials, np.int64)
         self.rejected = np.zeros(self.trials, np.int64)
+        self.follow(PlannerParams())
+
+    def follow(self, params: PlannerParams) -> None:
+        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``)."""
+        self.inherit, self.surface_length = (params.scan_track_inherit,
+                                             params.scan_surface_length)
 
     # ------------------------------------------------------------------ scans
 
@@ -265,9 +275,12 @@ class BatchScanSensor:
                 self.serial += 1
         base = self._rows(prior[match[match >= 0]])
         fresh, _, _ = update_tracks(base, seen_at, keys, means, SCAN_TRACKS)
-        fresh = inherit_velocities(fresh, match < 0, means, predicted,
-                                   velocities_at(table, seen_at, SCAN_TRACKS), group_owner,
-                                   self.track_owner[prior], seen_at, SCAN_TRACKS)
+        if self.inherit:
+            fresh = inherit_velocities(fresh, match < 0, means, predicted,
+                                       velocities_at(table, seen_at, SCAN_TRACKS), group_owner,
+                                       self.track_owner[prior], seen_at, SCAN_TRACKS)
+        surface = surface_clusters(centres, radii, inverse, len(names), self.surface_length)
+        fresh = at_rest(fresh, [key for key, flat in zip(keys, surface) if flat])
         # merge: the other trials' tracks and circles stay, in trial order
         kept, kept_circles = np.flatnonzero(~mine), np.flatnonzero(~np.isin(self.owner, accepted))
         track_owner = np.concatenate([self.track_owner[kept], group_owner])
