@@ -10,6 +10,16 @@ POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 SCAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                       reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
+#: Odometry: sensor data, best effort, depth 5 (rclpy's qos_profile_sensor_data; a best-effort
+#: subscriber also matches the Turtlebot3 bringup's reliable odom publisher).
+ODOM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+#: amcl_pose as nav2_amcl publishes it: KeepLast(1), reliable, transient local (a late
+#: subscriber gets the last pose).
+AMCL_POSE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Goals: reliable, volatile, depth 5 (as RViz publishes them).
 GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                       reliability=ReliabilityPolicy.RELIABLE,
@@ -18,7 +28,7 @@ GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-#: Commands, odometry, diagnostics, markers: reliable, depth 10.
+#: Commands, diagnostics, markers: reliable, depth 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
