@@ -37,6 +37,11 @@ ripf_planner:
     workspace_bounds: []
     mocap_offset: [0.0, 0.0, 0.0]
     frame_id: world
+    # pose from odometry (frame_id odom) or from odometry corrected by AMCL (frame_id map)
+    pose_source: pose
+    use_odom_velocity: false      # pose_source pose: the filter's measured velocity from odom
+    pose_max_std: 0.1             # amcl: poses with a larger position std are not used [m]
+    max_pose_jump: 0.2            # a larger odometry step moved the origin (restart) [m]
     enable_stamped_cmd_vel: false
     # obstacles from the LiDAR (scan) besides the obstacles topic; off reproduces the paper
     use_scan: false

@@ -26,6 +26,7 @@ ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
 MOVING_OBSTACLE_MODES = ('static', 'predict')
 STUCK_ACTIONS = ('report', 'stop')
+POSE_SOURCES = ('pose', 'odometry', 'amcl')
 
 
 @dataclass(frozen=True)
@@ -246,6 +247,27 @@ class PlannerParams:
                                                 -100.0, 100.0, length=(3,))
     frame_id: str = parameter('world', 'Frame of poses, goals and obstacles; others rejected',
                               runtime=False)
+    # pose from odometry or AMCL (issue 19): ripf_nav.core.perception.pose_sources
+    pose_source: str = parameter('pose', 'Where the pose comes from: pose (PoseStamped on pose, '
+                                 'motion capture), odometry (nav_msgs/Odometry on odom; its '
+                                 'frame is frame_id, e.g. odom; mocap_offset does not apply) '
+                                 'or amcl (odometry corrected by amcl_pose, frame_id map)',
+                                 choices=POSE_SOURCES, runtime=False)
+    use_odom_velocity: bool = parameter(False, 'pose_source pose: the safety filter takes the '
+                                        'measured velocity from the twist on odom (a twist '
+                                        'older than pose_timeout: from the poses); odometry and '
+                                        'amcl always do')
+    # 0.105 m, the Burger's radius: a 1-sigma error of a body's radius puts obstacles a body
+    # off; RViz's 2D Pose Estimate (std 0.5 m) is not used until AMCL has converged
+    pose_max_std: float = parameter(0.1, 'amcl: an amcl_pose whose position standard deviation '
+                                    '(square root of the largest eigenvalue of its x-y '
+                                    'covariance) is larger is not used', 'm', 0.0, 100.0)
+    # one 100 Hz step at 0.22 m/s is 2.2 mm, pose_timeout (0.25 s) at v_max 0.055 m; a
+    # bringup restart jumps back to (0, 0, 0) from wherever the robot drove
+    max_pose_jump: float = parameter(0.2, 'odometry and amcl: an odometry pose more than this '
+                                     'from the one before has moved its origin (a bringup '
+                                     'restart): odometry drops the goal, amcl the correction',
+                                     'm', 1e-3, 1e3)
     enable_stamped_cmd_vel: bool = parameter(False, 'Publish TwistStamped (real Jazzy Turtlebot3 '
                                              'bringup) instead of Twist', runtime=False)
     use_scan: bool = parameter(False, 'Obstacles also from scan (sensor_msgs/LaserScan), fused '
