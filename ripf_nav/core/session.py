@@ -26,26 +26,30 @@ guard sees every circle; goals are only checked against the known obstacles.  Pr
 (:mod:`ripf_nav.core.planning.progress`) is measured on every pose while navigating: state STUCK,
 and with ``stuck_action: stop`` a zero command and the goal dropped.
 
+``pose_source`` (:mod:`ripf_nav.core.perception.pose_sources`): ``pose`` takes PoseStamped,
+``odometry`` Odometry, ``amcl`` odometry corrected by ``amcl_pose`` (state POOR_LOCALIZATION,
+zero once, until a correction is usable).  An odometry jump above ``max_pose_jump`` drops the
+goal (``odometry``) or the correction (``amcl``).
+
 With ``safety_filter`` (default) the clamped command passes the passive-safety filter last
 (:mod:`ripf_nav.core.safety.passive_filter`), so no later step softens its braking: the robot's
-speed is measured from the pose stream (the axle's displacement over the last
-:data:`SPEED_WINDOW`, projected on the heading; ``v_max`` until the poses span
-:data:`MIN_SPEED_SPAN`), the latency is ``pose_latency`` (the pose's age when it arrives, a
-bound: poses that arrive older are counted in diagnostics, ``poses_late``) plus the age of the
-oldest sighting of a person at the pose's stamp (:mod:`ripf_nav.core.safety.perceived`), the
-control period the stamp difference to the pose before (``pose_timeout`` at most, and for the
-first pose).  Only stamps enter it, so bag replay reproduces it bit for bit.  Every path that
-holds zero (no goal, goal reached, stale pose, cancel, stuck stop) returns before it.
+speed is odometry's twist (``odometry``, ``amcl``; ``use_odom_velocity``: the newest stamped
+before the pose, unless older than ``pose_timeout``) or the pose stream's (the axle's
+displacement over the last :data:`SPEED_WINDOW`, projected on the heading; ``v_max`` until the
+poses span :data:`MIN_SPEED_SPAN`), the latency is ``pose_latency`` (the pose's age when it
+arrives, a bound: poses that arrive older are counted in diagnostics, ``poses_late``) plus the
+age of the oldest sighting of a person at the pose's stamp (:mod:`ripf_nav.core.safety.perceived`),
+the control period the stamp difference to the pose before (``pose_timeout`` at most, and for
+the first pose).  Only stamps enter it, so bag replay reproduces it bit for bit.  Every path
+that holds zero (no goal, goal reached, stale pose, cancel, stuck stop) returns before it.
 
-The module is over 400 lines because the states, the safety layers, the scan input and the
-progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint` copies
-whole for bag replay; the math they call lives in guard, perception and progress.
+The module is over 400 lines because the states, the safety layers, the pose and scan inputs
+and the progress monitor share one set of attributes, which :meth:`NavigationSession.checkpoint`
+copies whole for bag replay; the math they call lives in guard, perception and progress.
 """
 
 from __future__ import annotations
 
-import bisect
-from dataclasses import dataclass
 import math
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -55,6 +59,10 @@ from ripf_nav.core.perception.obstacle_tracks import TrackTable
 from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_view,
                                                     predict_scan_circles, track_scan_clusters,
                                                     update_known)
+from ripf_nav.core.perception.pose_sources import (
+    amcl_message, AmclPoseMessage, axle_pose, check_pose, odometry_message, odometry_step,
+    OdometryMessage, OdometrySample, Pose2D, pose_stream_speed, PoseInputs, reexpress,
+    remember_pose, remember_speed_pose, stamp_order, twist_before)
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state
 from ripf_nav.core.planning.progress import Progress, start_progress, update_progress
@@ -66,7 +74,7 @@ from ripf_nav.core.safety.perceived import perceived_obstacles
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
 STALE_POSE, INVALID_INPUT, GOAL_REJECTED = 'STALE_POSE', 'INVALID_INPUT', 'GOAL_REJECTED'
-STUCK = 'STUCK'
+STUCK, POOR_LOCALIZATION = 'STUCK', 'POOR_LOCALIZATION'
 #: Kinds of rejected scan, each counted in diagnostics as ``scan_rejected_<kind>``.
 SCAN_REJECTION_KINDS = ('frame', 'pose', 'stamp', 'fields')
 #: Pose history kept for placing scans: poses this much older than the newest are dropped [s]
@@ -83,24 +91,6 @@ SPEED_WINDOW = 0.2
 MIN_SPEED_SPAN = 0.05
 
 
-@dataclass(frozen=True)
-class Pose2D:
-    """A planar pose of the tracked body: x, y [m], yaw [rad], stamp [s] (header time)."""
-
-    x: float
-    y: float
-    yaw: float
-    stamp: float
-
-
-def axle_pose(body: Pose2D,
-              mocap_offset: Tuple[float, float, float]) -> Tuple[float, float, float]:
-    """Axle midpoint from the tracked body pose: p = p_body + R(yaw) [ox, oy], yaw + oyaw."""
-    ox, oy, oyaw = mocap_offset
-    c, s = math.cos(body.yaw), math.sin(body.yaw)
-    return body.x + c * ox - s * oy, body.y + s * ox + c * oy, body.yaw + oyaw
-
-
 class NavigationSession:
     """
     State machine of one planner, its states as INTERFACES.md defines them.
@@ -113,8 +103,8 @@ class NavigationSession:
 
     def __init__(self, params: PlannerParams) -> None:
         self.params = params
-        self.state = IDLE
-        self.reason = ''
+        self.state = POOR_LOCALIZATION if params.pose_source == 'amcl' else IDLE
+        self.reason = 'no amcl_pose yet' if params.pose_source == 'amcl' else ''
         self.goal: Optional[Tuple[float, float]] = None
         self.centres = np.zeros((0, 2))
         self.radii = np.zeros(0)
@@ -152,6 +142,8 @@ class NavigationSession:
         self.poses_late = 0       # poses received more than pose_latency after their stamp
         # (stamp, x, y) of the axle over the last SPEED_WINDOW: the measured speed
         self.speed_poses: Tuple[Tuple[float, float, float], ...] = ()
+        self.pose_inputs = PoseInputs()            # odometry and amcl_pose (pose_sources)
+        self.measured_from = ''                    # the filter's last measured speed: odom, poses
 
     # ------------------------------------------------------------------ inputs
 
@@ -191,7 +183,9 @@ class NavigationSession:
         params = self.params
         reason = None
         if frame_id != params.frame_id:
-            reason = f'goal frame {frame_id!r} is not {params.frame_id!r}'
+            reason = f'goal frame {frame_id!r} is not {params.frame_id!r}' + (
+                '' if params.pose_source == 'pose' else
+                f' (frame_id, the frame of pose_source {params.pose_source})')
         elif not (math.isfinite(x) and math.isfinite(y)):
             reason = f'goal ({x}, {y}) is not finite'
         elif params.workspace_bounds and not (
@@ -212,7 +206,9 @@ class NavigationSession:
         self.planner_state = initial_state(params)
         self.last_stamp = None
         self.progress = None
-        self._enter(NAVIGATING, '')
+        poor = params.pose_source == 'amcl' and self.pose_inputs.source.correction is None
+        self._enter(*((POOR_LOCALIZATION, 'goal kept; no usable amcl_pose') if poor else
+                      (NAVIGATING, '')))
         return None
 
     def cancel(self, now: Optional[float] = None) -> Tuple[float, float]:
@@ -241,38 +237,107 @@ class NavigationSession:
 
     def on_pose(self, body: Pose2D, frame_id: str, now: float
                 ) -> Tuple[Optional[Tuple[float, float]], Optional[str]]:
-        """Handle one pose received at ``now``: ``(command or None, rejection or None)``."""
+        """Handle a pose received at ``now``: ``(command, rejection)``; only with ``pose``."""
         params = self.params
-        rejection = None
-        if frame_id != params.frame_id:
-            rejection = f'pose frame {frame_id!r} is not {params.frame_id!r}'
-        elif not (math.isfinite(body.x) and math.isfinite(body.y) and math.isfinite(body.yaw)
-                  and math.isfinite(body.stamp)):
-            rejection = 'pose has a non-finite value'
+        if params.pose_source != 'pose':
+            return None, None
+        rejection = check_pose(body, frame_id, params.frame_id)
         if rejection is not None:
             if self.goal is None:
                 self._enter(INVALID_INPUT, rejection)
             return None, rejection
-        if self.last_stamp is not None and body.stamp <= self.last_stamp:
-            back = self.last_stamp - body.stamp
-            if back <= params.pose_restart_threshold:
-                return None, (f'pose stamp {body.stamp:.6f} is not after {self.last_stamp:.6f}'
-                              ' (out of order, dropped)')
-            self.pose_restarts += 1
-            self.pose_restart_note = (f'pose stamp {body.stamp:.6f} is {back:.3f} s before '
-                                      f'{self.last_stamp:.6f} (more than pose_restart_threshold'
-                                      f' {params.pose_restart_threshold:g} s)')
-        previous_stamp = self.last_stamp
-        self.last_pose = body
-        self.last_stamp = body.stamp
-        self.last_pose_receipt = now
-        x, y, yaw = axle_pose(body, params.mocap_offset)
-        if params.use_scan:
-            self._remember_pose(body.stamp, (x, y, yaw))
-        if params.safety_filter:
-            self._remember_speed_pose(body.stamp, x, y)
-        if self.goal is None:
+        rejection = self._check_order(body.stamp)
+        if rejection is not None:
+            return None, rejection
+        twist = (twist_before(self.pose_inputs.source, body.stamp, params.pose_timeout)
+                 if params.use_odom_velocity else None)
+        return self._take_pose(body, axle_pose(body, params.mocap_offset), now,
+                               None if twist is None else twist[1]), None
+
+    def on_odometry(self, msg: OdometryMessage, now: float
+                    ) -> Tuple[Optional[Tuple[float, float]], Optional[Tuple[str, str]]]:
+        """
+        Handle an odometry received at ``now``: ``(command, (kind, reason) of a rejection)``.
+
+        With ``pose_source`` odometry or amcl it is the pose, its twist the measured speed;
+        with ``pose`` and ``use_odom_velocity`` its twist is kept; else ignored.
+        """
+        params = self.params
+        driving = params.pose_source != 'pose'
+        if not (driving or params.use_odom_velocity):
             return None, None
+        self.pose_inputs, sample, rejection = odometry_message(self.pose_inputs, msg, params)
+        if rejection is None and driving:
+            order = self._check_order(sample.stamp)
+            if order is not None:
+                self.pose_inputs = self.pose_inputs.counted('odom', 'stamp')
+                return None, ('stamp', order)
+        if rejection is not None:
+            if driving and self.goal is None:
+                self._enter(INVALID_INPUT, rejection[1])
+            return None, rejection
+        return (self._take_odometry(sample, now) if driving else None), None
+
+    def on_amcl_pose(self, msg: AmclPoseMessage, now: float) -> Optional[Tuple[str, str]]:
+        """Take one amcl_pose (judged by its stamp): None, or ``(kind, reason)`` (counted)."""
+        if self.params.pose_source != 'amcl':
+            return None
+        before = self.pose_inputs.relocalisations
+        self.pose_inputs, rejection, change = amcl_message(self.pose_inputs, msg, self.params)
+        self._relocalised(change, before)
+        return rejection
+
+    def _take_odometry(self, sample: OdometrySample, now: float
+                       ) -> Optional[Tuple[float, float]]:
+        """Run the cycle on one checked odometry in order (pose_source odometry or amcl)."""
+        before = self.pose_inputs.relocalisations
+        self.pose_inputs, step = odometry_step(self.pose_inputs, sample, self.params,
+                                               self.goal is not None)
+        self._relocalised(step.correction_change, before)
+        dropped = (step.jump is not None and self.params.pose_source == 'odometry'
+                   and self.goal is not None)
+        if step.jump is not None:                  # poses kept in the old origin go
+            self.speed_poses, self.pose_times, self.pose_history, self.progress = (), (), (), None
+        if dropped:                                # the goal names another place now
+            self.goal = None
+            self._enter(IDLE, self.pose_inputs.jump_note)
+        if step.pose is None:                      # amcl without a usable correction
+            self.last_pose_receipt, self.last_stamp = now, sample.stamp   # alive: not stale
+            if self.state == POOR_LOCALIZATION:
+                return None
+            held = self.goal is not None and self.state != STALE_POSE
+            self._enter(POOR_LOCALIZATION, self.pose_inputs.jump_note if step.jump is not None
+                        else 'no usable amcl_pose')
+            return self._publish(ZERO, now) if held else None
+        if self.state == POOR_LOCALIZATION:
+            self._enter(NAVIGATING if self.goal is not None else IDLE, 'localised')
+            self.progress = None
+        command = self._take_pose(Pose2D(*step.pose, sample.stamp), step.pose, now, sample.v)
+        return self._publish(ZERO, now) if dropped else command
+
+    def _check_order(self, stamp: float) -> Optional[str]:
+        """Return why a pose stamped ``stamp`` is out of order, or None (a restart: noted)."""
+        problem, restart = stamp_order(self.last_stamp, stamp, self.params.pose_restart_threshold)
+        if restart is not None:
+            self.pose_restarts, self.pose_restart_note = self.pose_restarts + 1, restart
+        return problem
+
+    def _take_pose(self, body: Pose2D, pose: Tuple[float, float, float], now: float,
+                   measured: Optional[float]) -> Optional[Tuple[float, float]]:
+        """Run the cycle on a pose in order (``pose``: the axle's; ``measured`` None: poses')."""
+        params = self.params
+        previous_stamp = self.last_stamp
+        self.last_pose, self.last_stamp, self.last_pose_receipt = body, body.stamp, now
+        x, y, yaw = pose
+        if params.use_scan:
+            self.pose_times, self.pose_history = remember_pose(
+                self.pose_times, self.pose_history, body.stamp, pose, POSE_HISTORY_SECONDS,
+                POSE_HISTORY_LENGTH)
+        if params.safety_filter:
+            self.speed_poses = remember_speed_pose(self.speed_poses, body.stamp, x, y,
+                                                   SPEED_WINDOW)
+        if self.goal is None:
+            return None
         if self.state == STALE_POSE:
             self._enter(NAVIGATING, 'pose resumed')
             self.progress = None                  # no command while stale: measure anew
@@ -285,10 +350,10 @@ class NavigationSession:
         if bool(cycle.at_goal):
             self.goal = None
             self._enter(GOAL_REACHED, '')
-            return self._publish(ZERO, now), None
+            return self._publish(ZERO, now)
         if self._check_progress((x, y), now):
             self.goal = None                      # stuck_action stop
-            return self._publish(ZERO, now), None
+            return self._publish(ZERO, now)
         command = (float(cycle.command[0]), float(cycle.command[1]))
         if any(params.max_accel):
             command = limit_slew_floats(self.last_command, command[0], command[1],
@@ -304,8 +369,11 @@ class NavigationSession:
                       min(max(body.stamp - previous_stamp, 0.0), params.pose_timeout))
             if now - body.stamp > params.pose_latency:
                 self.poses_late += 1
-            command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, now)
-        return self._publish(command, now), None
+            self.measured_from = 'poses' if measured is None else 'odom'
+            command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, now,
+                                            self.measured_speed(yaw) if measured is None
+                                            else measured)
+        return self._publish(command, now)
 
     def on_scan(self, scan: Scan, frame_id: str, now: float
                 ) -> Optional[Tuple[str, str]]:
@@ -414,6 +482,9 @@ class NavigationSession:
             'safety_limited_v': float(self.safety_limited_v),
             'poses_late': self.poses_late,
             **{f'scan_rejected_{kind}': n for kind, n in self.scan_rejections.items()},
+            'pose_source': self.params.pose_source,
+            'measured_v_from': self.measured_from,
+            **self.pose_inputs.diagnostics(),
         }
 
     def checkpoint(self) -> dict:
@@ -429,39 +500,13 @@ class NavigationSession:
         """Go back to a :meth:`checkpoint`."""
         self.__dict__.update(checkpoint)
 
-    def _remember_pose(self, stamp: float, pose: Tuple[float, float, float]) -> None:
-        """Append an axle pose to the bounded history (replacing the tuples, see checkpoint)."""
-        times, history = self.pose_times, self.pose_history
-        start = max(bisect.bisect_left(times, stamp - POSE_HISTORY_SECONDS),
-                    len(times) + 1 - POSE_HISTORY_LENGTH, 0)
-        if times and stamp < times[-1]:            # a restarted source: its old poses go
-            start = len(times)
-        self.pose_times = times[start:] + (stamp,)
-        self.pose_history = history[start:] + (pose,)
-
-    def _remember_speed_pose(self, stamp: float, x: float, y: float) -> None:
-        """Keep the axle positions of the last :data:`SPEED_WINDOW` (a restart: from now)."""
-        poses = self.speed_poses
-        if poses and stamp < poses[-1][0]:
-            poses = ()
-        start = bisect.bisect_left([p[0] for p in poses], stamp - SPEED_WINDOW)
-        self.speed_poses = poses[start:] + ((stamp, x, y),)
-
     def measured_speed(self, yaw: float) -> float:
-        """
-        Return the forward speed [m/s] the pose stream shows along ``yaw``.
-
-        ``((p_new - p_old) . (cos yaw, sin yaw)) / (t_new - t_old)`` over the poses kept
-        (:data:`SPEED_WINDOW`); ``v_max`` while they span less than :data:`MIN_SPEED_SPAN`.
-        """
-        poses = self.speed_poses
-        if len(poses) < 2 or poses[-1][0] - poses[0][0] < MIN_SPEED_SPAN:
-            return self.params.v_max
-        (t0, x0, y0), (t1, x1, y1) = poses[0], poses[-1]
-        return ((x1 - x0) * math.cos(yaw) + (y1 - y0) * math.sin(yaw)) / (t1 - t0)
+        """Return the forward speed [m/s] the pose stream shows along ``yaw`` (pose_sources)."""
+        return pose_stream_speed(self.speed_poses, yaw, self.params.v_max, MIN_SPEED_SPAN)
 
     def _safety_filtered(self, command: Tuple[float, float], pose: Tuple[float, float, float],
-                         stamp: float, period: float, now: float) -> Tuple[float, float]:
+                         stamp: float, period: float, now: float,
+                         measured: float) -> Tuple[float, float]:
         """
         Pass the clamped command through the passive-safety filter; keep its state.
 
@@ -479,8 +524,7 @@ class NavigationSession:
             self.scan_stamp if scanned else None, stamp, safety)
         latency = params.pose_latency + age
         self.safety_view = (obstacles, latency)
-        result = self.passive_filter(command, pose, self.measured_speed(pose[2]),
-                                     latency, period, obstacles,
+        result = self.passive_filter(command, pose, measured, latency, period, obstacles,
                                      params.robot_radius, (params.v_max, params.omega_max),
                                      stopping, safety)
         self.safety_state = result.state
@@ -519,6 +563,14 @@ class NavigationSession:
         return (np.concatenate([known[0], placed]), np.concatenate([known[1], radii[nearest]]),
                 np.concatenate([known[2], guard_centres]),
                 np.concatenate([known[3], guard_radii]))
+
+    def _relocalised(self, change, relocalisations: int) -> None:
+        """Re-express the kept poses in a new correction; restart progress on a relocalisation."""
+        if change is not None:
+            self.pose_history, self.speed_poses = reexpress(change, self.pose_history,
+                                                            self.speed_poses)
+        if self.pose_inputs.relocalisations != relocalisations:
+            self.progress = None
 
     def _check_progress(self, position: Tuple[float, float], now: float) -> bool:
         """Update the progress monitor; enter or leave STUCK; True when the goal must go."""

@@ -15,12 +15,10 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
+from ripf_nav.core.perception.pose_sources import (AmclPoseMessage, OdometryMessage, Pose2D,
+                                                   QUATERNION_NORM_RANGE)
 from ripf_nav.core.perception.scan_circles import Scan
-from ripf_nav.core.session import Pose2D
 from ripf_nav.io.cdr import MarkerRow, MarkerTrackRow
-
-#: Quaternions with a norm in this range are normalised; others are rejected.
-QUATERNION_NORM_RANGE = (0.5, 2.0)
 
 #: ``visualization_msgs/msg/Marker`` constants an obstacle list uses (checked against the
 #: message package in ``test/test_ros_free.py``).
@@ -64,7 +62,8 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
 #: The planner node's topics (relative names) and the replay's kind of each: the node names them
 #: as it resolved them in ``~/parameters`` (``ripf_planner_topics``), the replay reads them so.
 PLANNER_TOPIC_KINDS = {'pose': 'pose', 'goal_pose': 'goal', 'obstacles': 'obstacles',
-                       'scan': 'scan', 'cmd_vel': 'command', 'diagnostics': 'diagnostics'}
+                       'scan': 'scan', 'odom': 'odom', 'amcl_pose': 'amcl',
+                       'cmd_vel': 'command', 'diagnostics': 'diagnostics'}
 
 
 def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
@@ -87,6 +86,37 @@ def pose_from_fields(x: float, y: float, qx: float, qy: float, qz: float, qw: fl
     :func:`ripf_nav.io.cdr.decode_pose_stamped` reads these straight from the CDR bytes.
     """
     return Pose2D(x, y, yaw_from_quaternion(qx, qy, qz, qw), sec + nanosec * 1e-9), frame_id
+
+
+def _xyz(vector) -> Tuple[float, float, float]:
+    return float(vector.x), float(vector.y), float(vector.z)
+
+
+def _pose_fields(pose) -> tuple:
+    q = pose.orientation
+    return _xyz(pose.position), (float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def odometry_from_msg(msg) -> OdometryMessage:
+    """
+    Convert a nav_msgs/Odometry to the core's unchecked fields.
+
+    Nothing is checked here: :func:`ripf_nav.core.perception.pose_sources.check_odometry`
+    rejects a bad one with a reason.
+    """
+    position, orientation = _pose_fields(msg.pose.pose)
+    return OdometryMessage(time_to_seconds(msg.header.stamp), msg.header.frame_id,
+                           msg.child_frame_id, position, orientation,
+                           _xyz(msg.twist.twist.linear), _xyz(msg.twist.twist.angular),
+                           tuple(float(c) for c in msg.pose.covariance),
+                           tuple(float(c) for c in msg.twist.covariance))
+
+
+def amcl_pose_from_msg(msg) -> AmclPoseMessage:
+    """Convert a geometry_msgs/PoseWithCovarianceStamped to the core's unchecked fields."""
+    position, orientation = _pose_fields(msg.pose.pose)
+    return AmclPoseMessage(time_to_seconds(msg.header.stamp), msg.header.frame_id, position,
+                           orientation, tuple(float(c) for c in msg.pose.covariance))
 
 
 def goal_from_msg(msg) -> Tuple[float, float, str]:

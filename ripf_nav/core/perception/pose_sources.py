@@ -1,0 +1,581 @@
+"""
+The planner's pose from odometry, or from odometry corrected by AMCL (``pose_source``).
+
+``pose_source`` (:class:`ripf_nav.core.params.PlannerParams`):
+
+``pose``
+    A PoseStamped from motion capture (:class:`Pose2D`, :func:`axle_pose` with
+    ``mocap_offset``); the measured speed from the pose stream (:func:`pose_stream_speed`).
+    With ``use_odom_velocity`` the odometry twists are kept (:func:`remember_twist`) and a
+    pose takes the newest one stamped before it (:func:`twist_before`).
+``odometry``
+    A nav_msgs/Odometry: its pose is the robot's pose, in its own frame (``odom``), its twist
+    the measured velocity.
+``amcl``
+    Odometry corrected as TF's map -> odom would do it.  An ``amcl_pose`` ``A`` stamped ``t``
+    sets the correction ``C = A O(t)^-1`` (SE(2)), ``O(t)`` the odometry pose at ``t``,
+    interpolated in the odometry history (linear in x, y; yaw along the shorter arc); the
+    pose is then ``C O`` for every odometry ``O`` stamped after ``t``.  An ``amcl_pose``
+    stamped after the newest odometry waits for it (at most ``pose_timeout`` ahead); one
+    stamped before the history (a latched pose from before the planner started) is not
+    used: the odometry at its stamp is unknown.  A pose whose position standard deviation
+    (:func:`position_std`) exceeds ``pose_max_std`` is not used.
+
+Checks (:func:`check_odometry`, :func:`check_amcl_pose`): NaN or inf in the pose or the
+twist, a quaternion whose norm is outside :data:`QUATERNION_NORM_RANGE` (0 included), a
+covariance with NaN or a negative variance: rejected with a kind (counted in diagnostics) and
+a reason.
+
+Jumps (:func:`take_odometry`): an odometry position more than ``max_pose_jump`` from the one
+before (a bringup restart) has moved its origin.  The history starts over from it and the
+AMCL correction, which mapped the old origin, is dropped; the session drops the goal with
+``odometry`` (it names another place now) and keeps it with ``amcl`` (in ``map``).  An AMCL
+relocalisation only changes the correction (:func:`take_amcl_pose` reports how far the pose
+moved).
+
+Everything is a function of the messages' stamps and of their order, never of a clock, so bag
+replay reproduces it.  States are frozen and replaced, never mutated (the session's
+checkpoint copies them by reference).
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass, field, replace
+import math
+from typing import Mapping, Optional, Sequence, Tuple
+
+from ripf_nav.core.params import PlannerParams
+
+#: x [m], y [m], yaw [rad]: a planar pose, or an SE(2) transform
+Planar = Tuple[float, float, float]
+#: (kind, reason) of a rejected message
+Rejection = Tuple[str, str]
+
+#: Quaternions with a norm in this range are normalised; others are rejected.
+QUATERNION_NORM_RANGE = (0.5, 2.0)
+#: Kinds of rejected odometry, each counted in diagnostics as ``odom_rejected_<kind>``.
+ODOMETRY_REJECTION_KINDS = ('frame', 'stamp', 'pose', 'quaternion', 'twist', 'covariance')
+#: Kinds of rejected amcl_pose, each counted as ``amcl_rejected_<kind>``; ``poor``: its
+#: position standard deviation is above ``pose_max_std``.
+AMCL_REJECTION_KINDS = ('frame', 'stamp', 'pose', 'quaternion', 'covariance', 'poor')
+#: Odometry kept for the AMCL correction: this much older than the newest is dropped [s] ...
+HISTORY_SECONDS = 3.0
+#: ... and at most this many (a 500 Hz source for 3 s, a 100 Hz one for 20 s)
+HISTORY_LENGTH = 1500
+#: Twists kept for ``use_odom_velocity`` (pose_source pose), the newest ones
+TWIST_HISTORY_LENGTH = 64
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose of the tracked body: x, y [m], yaw [rad], stamp [s] (header time)."""
+
+    x: float
+    y: float
+    yaw: float
+    stamp: float
+
+
+def axle_pose(body: Pose2D,
+              mocap_offset: Tuple[float, float, float]) -> Tuple[float, float, float]:
+    """Axle midpoint from the tracked body pose: p = p_body + R(yaw) [ox, oy], yaw + oyaw."""
+    ox, oy, oyaw = mocap_offset
+    c, s = math.cos(body.yaw), math.sin(body.yaw)
+    return body.x + c * ox - s * oy, body.y + s * ox + c * oy, body.yaw + oyaw
+
+
+def check_pose(body: Pose2D, frame_id: str, expected: str) -> Optional[str]:
+    """Return why a motion-capture pose in ``frame_id`` is unusable (frame, NaN), or None."""
+    if frame_id != expected:
+        return f'pose frame {frame_id!r} is not {expected!r}'
+    if not _finite((body.x, body.y, body.yaw, body.stamp)):
+        return 'pose has a non-finite value'
+    return None
+
+
+def remember_speed_pose(poses: Tuple[Tuple[float, float, float], ...], stamp: float, x: float,
+                        y: float, window: float) -> Tuple[Tuple[float, float, float], ...]:
+    """Return the axle positions ``(stamp, x, y)`` of the last ``window`` [s] (a restart: anew)."""
+    if poses and stamp < poses[-1][0]:
+        poses = ()
+    start = bisect.bisect_left([p[0] for p in poses], stamp - window)
+    return poses[start:] + ((stamp, x, y),)
+
+
+def pose_stream_speed(poses: Sequence[Tuple[float, float, float]], yaw: float, v_max: float,
+                      min_span: float) -> float:
+    """
+    Return the forward speed [m/s] the pose stream shows along ``yaw``.
+
+    ``((p_new - p_old) . (cos yaw, sin yaw)) / (t_new - t_old)`` over ``poses`` (of
+    :func:`remember_speed_pose`); ``v_max`` while they span less than ``min_span`` [s].
+    """
+    if len(poses) < 2 or poses[-1][0] - poses[0][0] < min_span:
+        return v_max
+    (t0, x0, y0), (t1, x1, y1) = poses[0], poses[-1]
+    return ((x1 - x0) * math.cos(yaw) + (y1 - y0) * math.sin(yaw)) / (t1 - t0)
+
+
+@dataclass(frozen=True)
+class OdometryMessage:
+    """The fields of a nav_msgs/Odometry, unchecked (stamp [s], SI units, row-major 6x6)."""
+
+    stamp: float
+    frame_id: str
+    child_frame_id: str
+    position: Tuple[float, float, float]
+    orientation: Tuple[float, float, float, float]   # x, y, z, w
+    linear: Tuple[float, float, float]               # in child_frame_id [m/s]
+    angular: Tuple[float, float, float]              # [rad/s]
+    pose_covariance: Tuple[float, ...]               # 36
+    twist_covariance: Tuple[float, ...]              # 36
+
+
+@dataclass(frozen=True)
+class AmclPoseMessage:
+    """The fields of a geometry_msgs/PoseWithCovarianceStamped, unchecked."""
+
+    stamp: float
+    frame_id: str
+    position: Tuple[float, float, float]
+    orientation: Tuple[float, float, float, float]
+    covariance: Tuple[float, ...]                    # 36
+
+
+@dataclass(frozen=True)
+class OdometrySample:
+    """A checked odometry: planar pose, forward speed v [m/s], turn rate omega [rad/s]."""
+
+    stamp: float
+    x: float
+    y: float
+    yaw: float
+    v: float
+    omega: float
+
+    @property
+    def pose(self) -> Planar:
+        """Return the planar pose: x, y, yaw."""
+        return self.x, self.y, self.yaw
+
+
+@dataclass(frozen=True)
+class PoseSourceState:
+    """The odometry history, the AMCL correction and the twists kept (frozen, replaced)."""
+
+    times: Tuple[float, ...] = ()          # odometry stamps, increasing
+    poses: Tuple[Planar, ...] = ()         # the raw odometry pose at each
+    correction: Optional[Planar] = None    # map <- odom of the amcl_pose in use
+    correction_stamp: float = -math.inf    # that amcl_pose's stamp
+    pending: Optional[Tuple[float, Planar]] = None   # an amcl_pose ahead of the odometry
+    twists: Tuple[Tuple[float, float, float], ...] = ()   # (stamp, v, omega)
+
+
+@dataclass(frozen=True)
+class OdometryStep:
+    """
+    What one odometry did (:func:`take_odometry`).
+
+    ``pose``: the robot's pose (``C O`` with amcl; None: no correction yet); ``jump``: how
+    far it jumped [m] (None: no jump); ``amcl_rejection``: a waiting amcl_pose it settled as
+    unusable; ``relocalised``: how far a waiting amcl_pose it settled moved the pose [m].
+    """
+
+    pose: Optional[Planar]
+    jump: Optional[float] = None
+    amcl_rejection: Optional[Rejection] = None
+    relocalised: Optional[float] = None
+    correction_change: Optional[Planar] = None   # new C * old C^-1, when it changed
+
+
+# ---------------------------------------------------------------------- SE(2)
+
+
+def wrap_angle(angle: float) -> float:
+    """Return ``angle`` [rad] in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def compose(a: Planar, b: Planar) -> Planar:
+    """Return ``a b``: ``(a.x + R(a.yaw) b.xy, a.yaw + b.yaw)``."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2])
+
+
+def inverse(a: Planar) -> Planar:
+    """Return ``a^-1``: ``(-R(a.yaw)^T a.xy, -a.yaw)``."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2])
+
+
+def interpolate(times: Sequence[float], poses: Sequence[Planar], t: float
+                ) -> Optional[Planar]:
+    """
+    Return the pose at ``t`` [s] between the two poses stamped around it, or None outside.
+
+    x and y linear in time, yaw along the shorter arc.
+    """
+    if not times or not times[0] <= t <= times[-1]:
+        return None
+    k = bisect.bisect_left(times, t)
+    if times[k] == t:
+        return poses[k]
+    (t0, p0), (t1, p1) = (times[k - 1], poses[k - 1]), (times[k], poses[k])
+    f = (t - t0) / (t1 - t0)
+    return (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1]),
+            wrap_angle(p0[2] + f * wrap_angle(p1[2] - p0[2])))
+
+
+# ---------------------------------------------------------------------- checks
+
+
+def quaternion_yaw(q: Sequence[float]) -> Optional[float]:
+    """Return the yaw [rad] of quaternion ``(x, y, z, w)``, normalised; None for a bad norm."""
+    x, y, z, w = q
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not (math.isfinite(norm)
+            and QUATERNION_NORM_RANGE[0] <= norm <= QUATERNION_NORM_RANGE[1]):
+        return None
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def covariance_problem(covariance: Sequence[float], name: str) -> Optional[str]:
+    """Return why a 6x6 covariance (36 numbers) is unusable (NaN, negative variance), or None."""
+    if len(covariance) != 36:
+        return f'{name} has {len(covariance)} numbers, not 36'
+    if any(math.isnan(c) for c in covariance):
+        return f'{name} has NaN'
+    negative = [k for k in range(6) if covariance[7 * k] < 0.0]
+    if negative:
+        return f'{name} has a negative variance {covariance[7 * negative[0]]!r} ' \
+               f'(diagonal {negative[0]})'
+    return None
+
+
+def position_std(covariance: Sequence[float]) -> float:
+    """
+    Return the largest position standard deviation [m] of a 6x6 pose covariance.
+
+    The square root of the larger eigenvalue of its x-y block ``[[a, b], [b, d]]`` (``b`` the
+    mean of the two off-diagonal entries): ``sqrt((a + d) / 2 + hypot((a - d) / 2, b))``.
+    """
+    a, d = covariance[0], covariance[7]
+    b = 0.5 * (covariance[1] + covariance[6])
+    return math.sqrt(max(0.5 * (a + d) + math.hypot(0.5 * (a - d), b), 0.0))
+
+
+def _finite(values: Sequence[float]) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def _pose_problem(kind_of: str, stamp: float, position, orientation
+                  ) -> Tuple[Optional[float], Optional[Rejection]]:
+    """Return (yaw, None) of a finite pose with a usable quaternion, or (None, rejection)."""
+    if not math.isfinite(stamp):
+        return None, ('stamp', f'{kind_of} stamp is not finite')
+    if not (_finite(position) and _finite(orientation)):
+        return None, ('pose', f'{kind_of} pose has a non-finite value')
+    yaw = quaternion_yaw(orientation)
+    if yaw is None:
+        norm = math.sqrt(sum(q * q for q in orientation))
+        return None, ('quaternion', f'{kind_of} quaternion norm {norm:.3g} outside '
+                      f'{list(QUATERNION_NORM_RANGE)}')
+    return yaw, None
+
+
+def check_odometry(msg: OdometryMessage
+                   ) -> Tuple[Optional[OdometrySample], Optional[Rejection]]:
+    """
+    Return the sample of a usable odometry, or ``(None, (kind, reason))``.
+
+    ``kind`` is one of :data:`ODOMETRY_REJECTION_KINDS` (not ``frame``: the session checks
+    frames).  v is the twist's linear x, omega its angular z (both in the child frame).
+    """
+    yaw, rejection = _pose_problem('odometry', msg.stamp, msg.position, msg.orientation)
+    if rejection is not None:
+        return None, rejection
+    if not (_finite(msg.linear) and _finite(msg.angular)):
+        return None, ('twist', 'odometry twist has a non-finite value')
+    for covariance, name in ((msg.pose_covariance, 'odometry pose covariance'),
+                             (msg.twist_covariance, 'odometry twist covariance')):
+        problem = covariance_problem(covariance, name)
+        if problem is not None:
+            return None, ('covariance', problem)
+    return OdometrySample(msg.stamp, float(msg.position[0]), float(msg.position[1]), yaw,
+                          float(msg.linear[0]), float(msg.angular[2])), None
+
+
+def check_amcl_pose(msg: AmclPoseMessage, max_std: float
+                    ) -> Tuple[Optional[Planar], Optional[Rejection]]:
+    """
+    Return the planar pose of a usable amcl_pose, or ``(None, (kind, reason))``.
+
+    ``kind`` is one of :data:`AMCL_REJECTION_KINDS` (not ``frame`` nor the stamp's place in
+    the odometry: :func:`take_amcl_pose`); ``poor`` when :func:`position_std` > ``max_std``.
+    """
+    yaw, rejection = _pose_problem('amcl_pose', msg.stamp, msg.position, msg.orientation)
+    if rejection is not None:
+        return None, rejection
+    problem = covariance_problem(msg.covariance, 'amcl_pose covariance')
+    if problem is not None:
+        return None, ('covariance', problem)
+    std = position_std(msg.covariance)
+    if not std <= max_std:
+        return None, ('poor', f'amcl_pose position std {std:.3f} m is above pose_max_std '
+                      f'{max_std:g} m')
+    return (float(msg.position[0]), float(msg.position[1]), yaw), None
+
+
+# ---------------------------------------------------------------------- the sources
+
+
+def remember_twist(state: PoseSourceState, sample: OdometrySample) -> PoseSourceState:
+    """Keep the sample's twist (the newest :data:`TWIST_HISTORY_LENGTH`; a restart: anew)."""
+    twists = state.twists
+    if twists and sample.stamp <= twists[-1][0]:
+        twists = () if sample.stamp < twists[-1][0] else twists[:-1]
+    twists = twists[-(TWIST_HISTORY_LENGTH - 1):] + ((sample.stamp, sample.v, sample.omega),)
+    return replace(state, twists=twists)
+
+
+def twist_before(state: PoseSourceState, stamp: float, timeout: float
+                 ) -> Optional[Tuple[float, float, float]]:
+    """
+    Return the newest twist ``(stamp, v, omega)`` stamped before ``stamp``, or None.
+
+    Strictly before: an odometry stamped with the pose (a simulator publishes both on one
+    tick) is not taken, so the answer does not depend on which of the two arrived first.
+    None when that twist is more than ``timeout`` [s] older than ``stamp``.
+    """
+    twists = state.twists
+    k = bisect.bisect_left([t[0] for t in twists], stamp)
+    if k == 0 or stamp - twists[k - 1][0] > timeout:
+        return None
+    return twists[k - 1]
+
+
+def _remember(state: PoseSourceState, stamp: float, pose: Planar) -> PoseSourceState:
+    times, poses = remember_pose(state.times, state.poses, stamp, pose, HISTORY_SECONDS,
+                                 HISTORY_LENGTH)
+    return replace(state, times=times, poses=poses)
+
+
+def _corrected(state: PoseSourceState, pose: Planar) -> Optional[Planar]:
+    return None if state.correction is None else compose(state.correction, pose)
+
+
+def _set_correction(state: PoseSourceState, stamp: float, target: Planar, odometry: Planar,
+                    ) -> Tuple[PoseSourceState, Optional[float], Optional[Planar]]:
+    """Install ``C = target odometry^-1``; return (state, distance moved, C C_old^-1)."""
+    correction = compose(target, inverse(odometry))
+    moved = change = None
+    if state.correction is not None and state.poses:
+        newest = state.poses[-1]
+        before, after = compose(state.correction, newest), compose(correction, newest)
+        moved = math.hypot(after[0] - before[0], after[1] - before[1])
+        change = compose(correction, inverse(state.correction))
+    return (replace(state, correction=correction, correction_stamp=stamp, pending=None),
+            moved, change)
+
+
+def take_amcl_pose(state: PoseSourceState, stamp: float, pose: Planar,
+                   params: PlannerParams
+                   ) -> Tuple[PoseSourceState, Optional[Rejection], Optional[float],
+                              Optional[Planar]]:
+    """
+    Take a checked amcl_pose stamped ``stamp`` [s].
+
+    Returns
+    -------
+    tuple
+        ``(state, rejection or None, moved, change)``: ``moved`` how far the new correction
+        moved the newest pose [m] (None: no correction before, or the pose waits for the
+        odometry at its stamp), ``change`` the new correction times the old one's inverse.
+
+    """
+    if stamp <= state.correction_stamp:
+        return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is not after the one in use '
+                       f'({state.correction_stamp:.6f})'), None, None
+    times = state.times
+    if not times or stamp > times[-1]:      # settled by the first odometry stamped after it
+        if times and stamp - times[-1] > params.pose_timeout:
+            return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is {stamp - times[-1]:.3f}'
+                           f' s after the newest odometry (more than pose_timeout '
+                           f'{params.pose_timeout:g} s)'), None, None
+        return replace(state, pending=(stamp, pose)), None, None, None
+    odometry = interpolate(times, state.poses, stamp)
+    if odometry is None:
+        return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is before the odometry kept '
+                       f'(from {times[0]:.6f}): the odometry at its stamp is unknown'), \
+            None, None
+    state, moved, change = _set_correction(state, stamp, pose, odometry)
+    return state, None, moved, change
+
+
+def take_odometry(state: PoseSourceState, sample: OdometrySample, params: PlannerParams
+                  ) -> Tuple[PoseSourceState, OdometryStep]:
+    """
+    Take a checked odometry whose stamp is after the one before (or a restart's).
+
+    Remembers it, applies the jump rule (``max_pose_jump``), settles a waiting amcl_pose
+    once an odometry stamped after it arrives (a correction applies to the odometry stamped
+    after its amcl_pose, whichever arrived first), and returns the pose: the odometry's with
+    ``pose_source: odometry``, the corrected one with ``amcl`` (None without a correction).
+    A restart (a stamp before the last one's) starts the history and the correction anew.
+    """
+    pose = sample.pose
+    jump = None
+    if state.poses:
+        last = state.poses[-1]
+        distance = math.hypot(pose[0] - last[0], pose[1] - last[1])
+        if distance > params.max_pose_jump:
+            jump = distance
+    if jump is not None or state.times and sample.stamp < state.times[-1]:
+        # the origin moved, or the source restarted (its stamps went back): all anew
+        state = PoseSourceState(twists=state.twists)
+    state = _remember(state, sample.stamp, pose)
+    if params.pose_source != 'amcl':
+        return state, OdometryStep(pose, jump)
+    rejection = moved = change = None
+    # strictly after: the odometry stamped with the amcl_pose still takes the old correction,
+    # as it did when it arrived before the amcl_pose (the order within a tick does not matter)
+    if state.pending is not None and sample.stamp > state.pending[0]:
+        stamp, target = state.pending
+        state, rejection, moved, change = take_amcl_pose(replace(state, pending=None), stamp,
+                                                         target, params)
+    return state, OdometryStep(_corrected(state, pose), jump, rejection, moved, change)
+
+
+def reexpress(change: Planar, poses: Sequence[Planar],
+              positions: Sequence[Tuple[float, float, float]]):
+    """
+    Return poses and ``(stamp, x, y)`` positions made with the old correction in the new one.
+
+    ``change`` is the new correction times the old one's inverse: ``change pose`` each.
+    """
+    return (tuple(compose(change, pose) for pose in poses),
+            tuple((t,) + compose(change, (x, y, 0.0))[:2] for t, x, y in positions))
+
+
+def stamp_order(last: Optional[float], stamp: float, restart_threshold: float
+                ) -> Tuple[Optional[str], Optional[str]]:
+    """
+    Return ``(why out of order or None, restart note or None)`` of a pose stamped ``stamp``.
+
+    Stamps must increase; one more than ``restart_threshold`` [s] before ``last`` is a
+    restart of the source (accepted, noted); smaller steps back are out of order (dropped).
+    """
+    if last is None or stamp > last:
+        return None, None
+    back = last - stamp
+    if back <= restart_threshold:
+        return f'pose stamp {stamp:.6f} is not after {last:.6f} (out of order, dropped)', None
+    return None, (f'pose stamp {stamp:.6f} is {back:.3f} s before {last:.6f} (more than '
+                  f'pose_restart_threshold {restart_threshold:g} s)')
+
+
+def remember_pose(times: Tuple[float, ...], poses: Tuple[Planar, ...], stamp: float,
+                  pose: Planar, seconds: float, length: int
+                  ) -> Tuple[Tuple[float, ...], Tuple[Planar, ...]]:
+    """Return the bounded history with ``pose`` appended (the last ``seconds``, ``length``)."""
+    start = max(bisect.bisect_left(times, stamp - seconds), len(times) + 1 - length, 0)
+    if times and stamp < times[-1]:            # a restarted source: its old poses go
+        start = len(times)
+    return times[start:] + (stamp,), poses[start:] + (pose,)
+
+
+# ---------------------------------------------------------------------- the session's inputs
+
+
+@dataclass(frozen=True)
+class PoseInputs:
+    """What the session keeps of odometry and amcl_pose: state, counts, notes (replaced)."""
+
+    source: PoseSourceState = PoseSourceState()
+    odom_rejected: Mapping[str, int] = field(
+        default_factory=lambda: dict.fromkeys(ODOMETRY_REJECTION_KINDS, 0))
+    amcl_rejected: Mapping[str, int] = field(
+        default_factory=lambda: dict.fromkeys(AMCL_REJECTION_KINDS, 0))
+    jumps: int = 0                 # odometry jumps (origin moved)
+    jump_note: str = ''            # the last one, for the log
+    relocalisations: int = 0       # amcl_poses that moved the pose more than max_pose_jump
+    relocalisation_note: str = ''
+
+    def diagnostics(self) -> dict:
+        """Return the diagnostics values: jumps, relocalisations, rejections per kind."""
+        return {'pose_jumps': self.jumps, 'relocalisations': self.relocalisations,
+                **{f'odom_rejected_{kind}': n for kind, n in self.odom_rejected.items()},
+                **{f'amcl_rejected_{kind}': n for kind, n in self.amcl_rejected.items()}}
+
+    def counted(self, which: str, kind: str) -> 'PoseInputs':
+        """Return these inputs with one more ``which`` (odom, amcl) rejection of ``kind``."""
+        name = f'{which}_rejected'
+        counts = getattr(self, name)
+        return replace(self, **{name: {**counts, kind: counts[kind] + 1}})
+
+
+def odometry_message(inputs: PoseInputs, msg: OdometryMessage, params: PlannerParams
+                     ) -> Tuple[PoseInputs, Optional[OdometrySample], Optional[Rejection]]:
+    """
+    Check one odometry: ``(inputs, sample or None, rejection or None)``, a rejection counted.
+
+    With ``pose_source: odometry`` its frame must be ``frame_id``; with ``pose`` (and
+    ``use_odom_velocity``) its twist is kept for :func:`twist_before`.
+    """
+    sample, rejection = check_odometry(msg)
+    if rejection is None and params.pose_source == 'odometry' \
+            and msg.frame_id != params.frame_id:
+        rejection = ('frame', f'odometry frame {msg.frame_id!r} is not {params.frame_id!r} '
+                     '(frame_id, the frame of pose_source odometry)')
+    if rejection is not None:
+        return inputs.counted('odom', rejection[0]), None, rejection
+    if params.pose_source == 'pose':
+        inputs = replace(inputs, source=remember_twist(inputs.source, sample))
+    return inputs, sample, None
+
+
+def _noted(inputs: PoseInputs, moved: Optional[float], params: PlannerParams) -> PoseInputs:
+    if moved is None or moved <= params.max_pose_jump:
+        return inputs
+    return replace(inputs, relocalisations=inputs.relocalisations + 1,
+                   relocalisation_note=f'amcl_pose moved the pose {moved:.3f} m (more than '
+                   f'max_pose_jump {params.max_pose_jump:g} m): relocalised, the goal kept')
+
+
+def odometry_step(inputs: PoseInputs, sample: OdometrySample, params: PlannerParams,
+                  goal_held: bool) -> Tuple[PoseInputs, OdometryStep]:
+    """Do :func:`take_odometry` on a checked sample in order; count and note what happened."""
+    source, step = take_odometry(inputs.source, sample, params)
+    inputs = replace(inputs, source=source)
+    if step.amcl_rejection is not None:
+        inputs = inputs.counted('amcl', step.amcl_rejection[0])
+    if step.jump is not None:
+        dropped = ('the amcl correction is dropped, the goal kept'
+                   if params.pose_source == 'amcl' else
+                   'the goal is dropped' if goal_held else 'no goal held')
+        inputs = replace(inputs, jumps=inputs.jumps + 1, jump_note=(
+            f'odometry jumped {step.jump:.3f} m in one message (more than max_pose_jump '
+            f'{params.max_pose_jump:g} m): its origin moved; {dropped}'))
+    return _noted(inputs, step.relocalised, params), step
+
+
+def amcl_message(inputs: PoseInputs, msg: AmclPoseMessage, params: PlannerParams
+                 ) -> Tuple[PoseInputs, Optional[Rejection], Optional[Planar]]:
+    """
+    Take one amcl_pose: ``(inputs, rejection or None, correction change or None)``.
+
+    Its frame must be ``frame_id``; then :func:`check_amcl_pose` and :func:`take_amcl_pose`.
+    The change (new correction times the old one's inverse) re-expresses poses kept.
+    """
+    pose, rejection = check_amcl_pose(msg, params.pose_max_std)
+    if rejection is None and msg.frame_id != params.frame_id:
+        rejection = ('frame', f'amcl_pose frame {msg.frame_id!r} is not {params.frame_id!r} '
+                     '(frame_id, the frame of pose_source amcl)')
+    if rejection is None:
+        source, rejection, moved, change = take_amcl_pose(inputs.source, msg.stamp, pose,
+                                                          params)
+    if rejection is not None:
+        return inputs.counted('amcl', rejection[0]), rejection, None
+    return _noted(replace(inputs, source=source), moved, params), None, change
