@@ -15,7 +15,7 @@ import pytest
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
-from ros_helpers import Peer, start_node, stop_node
+from ros_helpers import OBSERVER_POSE_QOS, Peer, start_node, stop_node
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
@@ -32,7 +32,8 @@ class Loop:
         self.poses, self.odom, self.commands, self.states = [], [], [], []
         node = peer.node
         node.create_subscription(PoseStamped, 'pose', self.poses.append, POSE_QOS)
-        node.create_subscription(Odometry, 'odom', self.odom.append, COMMAND_QOS)
+        # odom is sensor data (best effort): a deep best-effort reader keeps every message
+        node.create_subscription(Odometry, 'odom', self.odom.append, OBSERVER_POSE_QOS)
         node.create_subscription(Twist, 'cmd_vel',
                                  lambda m: self.commands.append((peer.now(), m)), COMMAND_QOS)
         node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diagnostics,

@@ -24,7 +24,7 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
                      '-p', 'dropout_start:=3.0', '-p', 'dropout_duration:=1.0')
     poses, odom, obstacles, clock = [], [], [], []
     peer.node.create_subscription(PoseStamped, 'pose', poses.append, OBSERVER_POSE_QOS)
-    peer.node.create_subscription(Odometry, 'odom', odom.append, COMMAND_QOS)
+    peer.node.create_subscription(Odometry, 'odom', odom.append, OBSERVER_POSE_QOS)  # best effort
     peer.node.create_subscription(MarkerArray, 'obstacles', obstacles.append, LATCHED_QOS)
     peer.node.create_subscription(Clock, '/clock', clock.append, CLOCK_QOS)
     cmd = peer.node.create_publisher(Twist, 'cmd_vel', COMMAND_QOS)

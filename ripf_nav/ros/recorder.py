@@ -68,8 +68,9 @@ from rosbags.interfaces import (
 NODE_NAME = 'ripf_recorder'
 
 #: Every topic of the navigation loop (relative names; ``/clock`` is global). Not ``/rosout``.
+#: ``amcl_pose`` (a real AMCL, or the sim's with ``publish_amcl_pose``) is recorded when present.
 LOOP_TOPICS = (
-    'pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'odom', 'diagnostics',
+    'pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'odom', 'amcl_pose', 'diagnostics',
     'ripf_planner/markers', 'ripf_planner/path', 'ripf_planner/parameters',
     'ripf_planner/scan_taken', '/clock',
 )

@@ -7,10 +7,22 @@ Each timer tick (at ``mocap_rate``) holds the latest ``cmd_vel`` (zero after
 publishes the pose as a motion-capture system would (frame ``world``, optional noise, latency and
 dropouts:
 :func:`ripf_nav.core.simulation.mocap.mocap_step`), ``odom``, and the controller state on
-``diagnostics``.  Each tick also checks the robot's body (:data:`ROBOT_RADIUS`) against the true
-obstacles and walls (:meth:`World.min_clearance`); ``diagnostics`` carry ``contact`` (latched),
-``min_clearance_m`` (smallest so far), ``contact_moving`` and the first contact's
+``diagnostics``.  Each tick also checks the robot's body (:data:`ROBOT_RADIUS`) against the
+true obstacles and walls (:meth:`World.min_clearance`); ``diagnostics`` carry ``contact``
+(latched), ``min_clearance_m`` (smallest so far), ``contact_moving`` and the first contact's
 ``contact_x``/``contact_y``, and go out at once on a first contact of each kind.
+
+Odometry and AMCL
+    ``odom`` is the Burger's wheel odometry, not the truth: the true motion of each tick rolls
+    the wheels, whose encoders read it with ``odom_drift``'s seeded scale error and slip
+    (:func:`ripf_nav.core.simulation.odometry.wheel_odometry_step`), integrated from (0, 0, 0)
+    in frame ``odom``, child ``base_footprint``, the twist the measured body velocity (sensor
+    data QoS, as the planner subscribes it).  ``pose`` stays the truth (motion capture).  With
+    ``publish_amcl_pose`` the node also publishes ``amcl_pose`` as nav2_amcl would
+    (:func:`ripf_nav.core.simulation.odometry.amcl_step`): checked at each LiDAR turn (whether
+    or not the scan is published), once at start-up, then only after 0.25 m in x or y or
+    0.2 rad of odometry motion, the true pose in ``frame_id`` (the map) with seeded noise of
+    ``amcl_noise`` and that covariance; reliable, transient local, depth 1.
 
 World
     The scenario's obstacles and walls (each wall a chain of circles in its own marker namespace)
@@ -32,16 +44,17 @@ LiDAR
 
 Parameters come from :class:`ripf_nav.core.simulation.sim_robot_params.SimParams` (descriptions,
 units, ranges; all read-only); the pose noise, the random disturbance and the scan noise draw from
-three streams spawned from ``seed``.  With ``publish_clock`` the node owns simulated time: each
-tick advances it by 1 / mocap_rate and publishes ``/clock``, and ``sim_speed`` sets how many
-simulated seconds pass per wall second.  Without it the robot lives in the node's (wall) time:
-each tick advances the dynamics by the time since the last tick (at most :data:`MAX_STEP`), so a
-tick that a loaded machine runs late moves the robot as far as a real one would have gone, and a
-robot told to stop stops by the clock, not by the tick count.
+three streams spawned from ``seed``, the odometry and the AMCL noise from two more.  With
+``publish_clock`` the node owns simulated time: each tick advances it by 1 / mocap_rate and
+publishes ``/clock``, and ``sim_speed`` sets how many simulated seconds pass per wall second.
+Without it the robot lives in the node's (wall) time: each tick advances the dynamics by the time
+since the last tick (at most :data:`MAX_STEP`), so a tick that a loaded machine runs late moves
+the robot as far as a real one would have gone, and a robot told to stop stops by the clock, not
+by the tick count.
 
 The module is over 400 lines because one node class holds the whole simulated world's
-outputs (mocap, odometry, LiDAR, obstacles, clock, goal, contact and diagnostics) on one tick;
-the models they call (dynamics, mocap, LiDAR, walkers, world) live in core/.
+outputs (mocap, odometry, AMCL, LiDAR, obstacles, clock, goal, contact and diagnostics) on one
+tick; the models they call (dynamics, mocap, odometry, LiDAR, walkers, world) live in core/.
 """
 
 from __future__ import annotations
@@ -53,7 +66,7 @@ import time
 from typing import Deque, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
@@ -63,13 +76,18 @@ from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, mak
 from ripf_nav.core.perception.scan_circles import poses_at
 from ripf_nav.core.simulation.lidar import simulate_scan
 from ripf_nav.core.simulation.mocap import mocap_step, MocapState
+from ripf_nav.core.simulation.odometry import (amcl_covariance, amcl_step, AmclState,
+                                               measured_twist, odometry_covariance,
+                                               start_wheel_odometry, wheel_odometry_step)
 from ripf_nav.core.simulation.offline_loop import STATIONARY_SPEED
-from ripf_nav.core.simulation.sim_robot_params import ROBOT_RADIUS, sim_streams, SimParams
+from ripf_nav.core.simulation.sim_robot_params import (odometry_streams, ROBOT_RADIUS, sim_streams,
+                                                       SimParams)
 from ripf_nav.core.simulation.world import point_segment_distance, World
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema
-from ripf_nav.ros.qos import CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS, SCAN_QOS
+from ripf_nav.ros.qos import (AMCL_POSE_QOS, CLOCK_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS,
+                              ODOM_QOS, POSE_QOS, SCAN_QOS)
 from ripf_nav.ros.runner import run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
@@ -80,6 +98,7 @@ HISTORY = 2.0   #: [s] of true poses kept for the LiDAR's beams (a turn lasts 1 
 OBSTACLE_PERIOD = 0.1     #: [s] between obstacles messages while an obstacle moves (10 Hz)
 WALL_CIRCLE_RADIUS = 0.15  #: [m] largest circle of a wall's chain on obstacles
 MAX_STEP = 0.1  #: [s] longest catch-up of one late tick on the node clock (a longer stall is lost)
+ODOM_FRAME, BASE_FRAME = 'odom', 'base_footprint'   #: odom's frames, as the Burger's bringup
 
 #: ``(name, default, description)`` of every parameter, from :class:`SimParams` (tuples as
 #: lists, as ROS holds them).
@@ -129,9 +148,18 @@ class SimRobotNode(Node):
         self.command = (0.0, 0.0)
         self.command_time: Optional[float] = None
         self.mocap = MocapState()
+        self.odometry_params, self.amcl_params = params.wheel_odometry, params.amcl
+        self.odometry_rng, self.amcl_rng = odometry_streams(params.seed)
+        self.odometry = start_wheel_odometry(self.odometry_params, self.odometry_rng)
+        self.amcl = AmclState()
+        #: node time of the next AMCL check (one per LiDAR turn); None: at the first tick
+        self.next_amcl: Optional[float] = None
 
         self.pose_pub = self.create_publisher(PoseStamped, 'pose', POSE_QOS)
-        self.odom_pub = self.create_publisher(Odometry, 'odom', COMMAND_QOS)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self.amcl_pub = (self.create_publisher(PoseWithCovarianceStamped, 'amcl_pose',
+                                               AMCL_POSE_QOS)
+                         if params.publish_amcl_pose else None)
         self.obstacle_pub = self.create_publisher(MarkerArray, 'obstacles', LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         self.clock_pub = (self.create_publisher(Clock, '/clock', CLOCK_QOS)
@@ -247,6 +275,7 @@ class SimRobotNode(Node):
         fresh = self.command_time is not None and now - self.command_time <= self.command_timeout
         command = self.command if fresh else (0.0, 0.0)
         step = self.tick_step(now)
+        before = tuple(float(q) for q in self.state.robot[:3])
         self.state, diag = tracking_step(self.state, command, step,
                                          max(1, round(step / SUBSTEP)), self.setup)
         now = self.sim_now()
@@ -255,7 +284,11 @@ class SimRobotNode(Node):
         x, y, theta, v, omega = self.state.robot
         report = self.check_contact(x, y, now, step)
         self.publish_mocap(x, y, theta, now)
-        self.publish_odom(x, y, theta, v, omega, now)
+        self.odometry = wheel_odometry_step(self.odometry, before, (x, y, theta),
+                                            self.odometry_params, self.odometry_rng)
+        self.publish_odom(v, omega, now)
+        if self.amcl_pub is not None:
+            self.publish_amcl(x, y, theta, now)
         if now >= self.next_obstacles:
             self.publish_obstacles(now)
         if self.scan_pub is not None:
@@ -374,15 +407,36 @@ class SimRobotNode(Node):
                                    f'{gy + self.offset[1]:.3f}) sent on goal_pose')
         self.goal_subscribers = count
 
-    def publish_odom(self, x, y, theta, v, omega, now: float) -> None:
-        """odom: the true pose and body velocities (frame_id -> base_link)."""
+    def publish_odom(self, v: float, omega: float, now: float) -> None:
+        """odom: the wheel odometry (odom -> base_footprint), the twist the measured velocity."""
         msg = Odometry()
         msg.header.stamp = conversions.seconds_to_time(now)
-        msg.header.frame_id = self.frame_id
-        msg.child_frame_id = 'base_link'
-        msg.pose.pose = conversions.pose_to_msg(x, y, theta, now, self.frame_id).pose
-        msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(omega)
+        msg.header.frame_id = ODOM_FRAME
+        msg.child_frame_id = BASE_FRAME
+        msg.pose.pose = conversions.pose_to_msg(*self.odometry.pose, now, ODOM_FRAME).pose
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = measured_twist(
+            self.odometry, float(v), float(omega), self.odometry_params)
+        msg.pose.covariance, msg.twist.covariance = odometry_covariance(
+            self.odometry, float(v), float(omega), self.odometry_params)
         self.odom_pub.publish(msg)
+
+    def publish_amcl(self, x: float, y: float, theta: float, now: float) -> None:
+        """amcl_pose: at each LiDAR turn, what nav2_amcl would publish (often nothing)."""
+        if self.next_amcl is not None and now < self.next_amcl:
+            return
+        period = 1.0 / self.params.lidar.rate
+        self.next_amcl = now + period if self.next_amcl is None else self.next_amcl + period
+        if self.next_amcl <= now:             # a stall: the next turn starts from now
+            self.next_amcl = now + period
+        self.amcl, pose = amcl_step(self.amcl, self.odometry.pose, (x, y, theta),
+                                    self.amcl_params, self.amcl_rng)
+        if pose is None:
+            return
+        stamped = conversions.pose_to_msg(*pose, now, self.frame_id)
+        msg = PoseWithCovarianceStamped(header=stamped.header)
+        msg.pose.pose = stamped.pose
+        msg.pose.covariance = amcl_covariance(self.amcl_params)
+        self.amcl_pub.publish(msg)
 
     def publish_diagnostics(self, diag, fresh: bool, now: float) -> None:
         """diagnostics: controller state once a second."""

@@ -19,6 +19,7 @@ from ripf_nav.core.control.controller import CONTROLLER_MODES
 from ripf_nav.core.schema import parameter, validate_fields
 from ripf_nav.core.simulation.lidar import LIDAR_MODELS, LidarParams
 from ripf_nav.core.simulation.mocap import MocapParams
+from ripf_nav.core.simulation.odometry import AmclParams, WheelOdometryParams
 
 #: Seeds are stored in ROS integer parameters and fed to numpy's SeedSequence.
 MAX_SEED = 2**63 - 1
@@ -53,7 +54,8 @@ class SimParams:
     seed: int = parameter(0, 'Seed of the pose noise and of the random disturbance (two '
                           'independent streams spawned from it)', '', 0, MAX_SEED,
                           integer=True, runtime=False)
-    frame_id: str = parameter('world', 'Frame of pose, odom, obstacles and goal', runtime=False)
+    frame_id: str = parameter('world', 'Frame of pose, amcl_pose, obstacles and goal (the map; '
+                              'odom is in frame odom)', runtime=False)
     enable_stamped_cmd_vel: bool = parameter(False, 'Subscribe TwistStamped instead of Twist on '
                                              'cmd_vel', runtime=False)
     controller_mode: str = parameter('adaptive', 'Tracking controller: adaptive (22)-(25), fixed '
@@ -80,8 +82,31 @@ class SimParams:
                                                'm, m, rad', -100.0, 100.0, length=(3,),
                                                runtime=False)
 
+    odom_drift: float = parameter(0.0, "Wheel odometry on odom: std of each wheel's relative "
+                                  'travel error over 1 m, a seeded scale error plus as much '
+                                  'slip (0: exact; 0.001, a guess, gives the 1-2 % of distance '
+                                  'often quoted for a hard floor over 2-5 m)', '', 0.0, 0.5,
+                                  runtime=False)
+    publish_amcl_pose: bool = parameter(False, 'Publish amcl_pose as nav2_amcl does: at start-up, '
+                                        'then at a LiDAR turn after 0.25 m (in x or y) or '
+                                        '0.2 rad of odometry motion; reliable, transient local',
+                                        runtime=False)
+    amcl_noise: Tuple[float, ...] = parameter((0.05, 0.03), 'Std of the position (per axis) and '
+                                              'yaw error of amcl_pose, also its covariance',
+                                              'm, rad', 0.0, 10.0, length=(2,), runtime=False)
+
     def __post_init__(self) -> None:
         validate_fields(self)
+
+    @property
+    def wheel_odometry(self) -> WheelOdometryParams:
+        """Return the wheel odometry's part of the parameters (the Burger's wheels)."""
+        return WheelOdometryParams(drift=self.odom_drift)
+
+    @property
+    def amcl(self) -> AmclParams:
+        """Return the AMCL-like publisher's part of the parameters (nav2_amcl's thresholds)."""
+        return AmclParams(noise_xy=self.amcl_noise[0], noise_yaw=self.amcl_noise[1])
 
     @property
     def lidar(self) -> LidarParams:
@@ -116,3 +141,23 @@ def sim_streams(seed: int) -> Tuple[np.random.Generator, ...]:
     noise, disturbance, scan = np.random.SeedSequence(seed).spawn(3)
     return (np.random.default_rng(noise), np.random.default_rng(disturbance),
             np.random.default_rng(scan))
+
+
+def odometry_streams(seed: int) -> Tuple[np.random.Generator, np.random.Generator]:
+    """
+    Random streams of the wheel odometry and of the AMCL-like poses, from the sim's seed.
+
+    Parameters
+    ----------
+    seed : int
+        ``SimParams.seed``.
+
+    Returns
+    -------
+    (numpy.random.Generator, numpy.random.Generator)
+        ``(odometry, amcl)``: children 3 and 4 of ``SeedSequence(seed)``, independent of
+        :func:`sim_streams`' three (children 0-2), which they leave as they were.
+
+    """
+    odometry, amcl = np.random.SeedSequence(seed).spawn(5)[3:]
+    return np.random.default_rng(odometry), np.random.default_rng(amcl)
