@@ -11,9 +11,15 @@ with ``pose_source: odometry`` that ``replay --check`` reproduces.
 """
 
 import math
+import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.perception.pose_sources import (AMCL_REJECTION_KINDS, AmclPoseMessage,
                                                    HISTORY_SECONDS, ODOMETRY_REJECTION_KINDS,
@@ -21,6 +27,9 @@ from ripf_nav.core.perception.pose_sources import (AMCL_REJECTION_KINDS, AmclPos
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.session import (GOAL_REJECTED, IDLE, INVALID_INPUT, NAVIGATING,
                                    NavigationSession, POOR_LOCALIZATION, Pose2D, STALE_POSE)
+from ripf_nav.ros import conversions
+from ripf_nav.ros.qos import AMCL_POSE_QOS, COMMAND_QOS, GOAL_QOS, ODOM_QOS
+from ros_helpers import Peer, start_node, stop_node
 
 RATE = 100.0                   # odometry [Hz], as the Burger's bringup and the sim
 ZERO_COVARIANCE = (0.0,) * 36  # the Turtlebot3 bringup publishes zeros
@@ -236,7 +245,9 @@ def test_an_odometry_jump_drops_the_goal_once_and_a_step_below_max_pose_jump_doe
     command, rejection = s.on_odometry(odom(0.04, 0.0, 0.0, 0.0), 0.04)
     assert rejection is None and command == (0.0, 0.0)          # zero once
     assert s.goal is None and s.state == IDLE
-    assert s.reason.startswith('odometry jumped 0.380 m') and 'the goal is dropped' in s.reason
+    assert s.pose_inputs.jump_note.startswith('odometry jumped 0.380 m in one message') and \
+        s.pose_inputs.jump_note.endswith('the goal is dropped')
+    assert s.reason == 'goal dropped: the odometry origin moved (max_pose_jump)'  # not again
     follow = [s.on_odometry(odom(0.05 + 0.01 * k, 0.001 * k, 0.0, 0.0), 0.05 + 0.01 * k)
               for k in range(50)]
     assert all(c is None and r is None for c, r in follow)
@@ -443,3 +454,187 @@ def test_use_odom_velocity_takes_the_twist_stamped_before_the_pose_and_not_a_sta
     # a twist just within pose_timeout is used
     recent, _ = run(True, twist_age=PlannerParams().pose_timeout - 0.02)
     assert recent.passive_filter.measured[-1] == 0.22
+
+
+# ---------------------------------------------------------------------- over DDS
+
+NAVIGATION = 'ripf_planner: navigation'
+
+
+class OdomPeer:
+    """A test peer for a planner process: odometry, amcl_pose, goals out; commands, states in."""
+
+    def __init__(self, peer, frame='odom'):
+        self.peer, self.frame = peer, frame
+        node = peer.node
+        self.commands, self.diagnostics = [], []
+        node.create_subscription(TwistStamped, 'cmd_vel', self.commands.append, COMMAND_QOS)
+        node.create_subscription(DiagnosticArray, 'diagnostics', self.on_diagnostics,
+                                 COMMAND_QOS)
+        self.odom_pub = node.create_publisher(Odometry, 'odom', ODOM_QOS)
+        self.amcl_pub = node.create_publisher(PoseWithCovarianceStamped, 'amcl_pose',
+                                              AMCL_POSE_QOS)
+        self.goal_pub = node.create_publisher(PoseStamped, 'goal_pose', GOAL_QOS)
+        self.x = 0.0
+
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == NAVIGATION:
+                self.diagnostics.append((status.level, status.message,
+                                         {kv.key: kv.value for kv in status.values}))
+
+    def odometry(self, x=None, **fields):
+        """Publish the robot's odometry along +x now (``x`` None: 2 mm on); spin 20 ms."""
+        self.x = self.x + 0.002 if x is None else x
+        msg = conversions.odometry_to_msg(self.x, 0.0, 0.0, 0.1, 0.0, self.peer.now(),
+                                          self.frame)
+        for name, value in fields.items():            # break a field: 'pose.pose.position.x'
+            *path, last = name.split('.')
+            target = msg
+            for part in path:
+                target = getattr(target, part)
+            setattr(target, last, value)
+        self.odom_pub.publish(msg)
+        self.peer.spin_for(0.02)
+
+    def odometry_until(self, condition, timeout=10.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.odometry()
+            if condition():
+                return True
+        return condition()
+
+    def state(self):
+        return self.diagnostics[-1][1] if self.diagnostics else None
+
+    def value(self, key):
+        return next((v[key] for _, _, v in reversed(self.diagnostics) if key in v), None)
+
+    def moving(self):
+        return [c for c in self.commands if c.twist.linear.x > 0.0]
+
+
+@pytest.fixture
+def ros_peer():
+    peer = Peer('pose_source_peer')
+    yield peer
+    peer.close()
+
+
+def start_planner(*params):
+    args = ['-p', 'enable_stamped_cmd_vel:=true']
+    for param in params:
+        args += ['-p', param]
+    return start_node('planner_node', *args)
+
+
+@pytest.mark.ros
+def test_node_refuses_an_unknown_pose_source_with_the_list():
+    process = start_planner('pose_source:=gps')
+    code, output = stop_node(process, timeout=20.0) if process.wait(timeout=20) is None else (
+        process.returncode, process.stdout.read())
+    assert code == 2, output
+    assert 'must be one of pose, odometry, amcl' in output and 'Traceback' not in output
+
+
+@pytest.mark.ros
+def test_node_with_amcl_waits_in_poor_localization_judges_a_latched_pose_by_its_stamp(ros_peer):
+    """
+    Take the latched amcl_pose stamped 5 s before the planner started, then odometry, a goal.
+
+    The planner has no odometry at that stamp: not used (counted), state POOR_LOCALIZATION
+    (WARN) and no moving command, also after a poor pose (std 0.5 m); a NaN odometry is counted
+    and the node goes on; a fresh pose localises it: NAVIGATING in map, moving commands.
+    """
+    loop = OdomPeer(ros_peer)
+    latched = conversions.amcl_pose_to_msg(0.5, 0.5, 0.0, ros_peer.now() - 5.0, 0.05)
+    loop.amcl_pub.publish(latched)
+    process = start_planner('pose_source:=amcl', 'frame_id:=map')
+    try:
+        assert ros_peer.wait_matched((loop.odom_pub, loop.goal_pub, loop.amcl_pub),
+                                     publishers_on={'/cmd_vel': 1}), stop_node(process)[1]
+        assert ros_peer.node.count_subscribers('/pose') == 0        # not subscribed
+        assert loop.odometry_until(lambda: loop.state() == POOR_LOCALIZATION
+                                   and int(loop.value('amcl_rejected_stamp')) == 1)
+        assert loop.diagnostics[-1][0] == DiagnosticStatus.WARN
+        log = ros_peer.watch_log('ripf_planner')
+        while not any(line.startswith('goal accepted') for line in log):
+            loop.goal_pub.publish(conversions.pose_to_msg(2.0, 0.5, 0.0, ros_peer.now(), 'map'))
+            assert loop.odometry_until(lambda: any(line.startswith('goal accepted')
+                                                   for line in log), 2.0) or log
+        loop.amcl_pub.publish(conversions.amcl_pose_to_msg(0.5, 0.5, 0.0, ros_peer.now() - 0.05,
+                                                           0.5))
+        assert loop.odometry_until(lambda: int(loop.value('amcl_rejected_poor') or 0) == 1)
+        loop.odometry(**{'pose.pose.position.x': float('nan')})
+        assert loop.odometry_until(lambda: int(loop.value('odom_rejected_pose') or 0) == 1)
+        assert loop.state() == POOR_LOCALIZATION and not loop.moving()
+        loop.amcl_pub.publish(conversions.amcl_pose_to_msg(0.5, 0.5, 0.0, ros_peer.now() - 0.05,
+                                                           0.05))
+        assert loop.odometry_until(lambda: len(loop.moving()) >= 10 and loop.state() ==
+                                   NAVIGATING)
+    finally:
+        code, output = stop_node(process)
+    assert code == 0, output
+    assert all(0.0 <= c.twist.linear.x <= 0.22 for c in loop.commands)
+    assert 'Traceback' not in output
+
+
+@pytest.mark.ros
+def test_node_with_odometry_drops_the_goal_on_a_jump_and_logs_it_once(ros_peer):
+    loop = OdomPeer(ros_peer)
+    process = start_planner('pose_source:=odometry', 'frame_id:=odom')
+    try:
+        assert ros_peer.wait_matched((loop.odom_pub, loop.goal_pub),
+                                     publishers_on={'/cmd_vel': 1}), stop_node(process)[1]
+        assert ros_peer.node.count_subscribers('/amcl_pose') == 0
+        log = ros_peer.watch_log('ripf_planner')
+        loop.goal_pub.publish(conversions.pose_to_msg(2.0, 0.0, 0.0, ros_peer.now(), 'world'))
+        assert loop.odometry_until(lambda: any('goal rejected' in line for line in log))
+        while not any(line.startswith('goal accepted') for line in log):
+            loop.goal_pub.publish(conversions.pose_to_msg(2.0, 0.0, 0.0, ros_peer.now(), 'odom'))
+            assert loop.odometry_until(lambda: any(line.startswith('goal accepted')
+                                                   for line in log), 2.0) or log
+        assert loop.odometry_until(lambda: len(loop.moving()) >= 10)
+        ros_peer.spin_until(lambda: False, 0.1)      # the commands so far arrive
+        jumped = len(loop.commands)
+        loop.odometry(x=-1.0)                       # a bringup restart elsewhere
+        assert loop.odometry_until(lambda: loop.state() == IDLE and
+                                   int(loop.value('pose_jumps')) == 1)
+        for _ in range(25):                          # odometry goes on: no goal, no command
+            loop.odometry()
+    finally:
+        code, output = stop_node(process)
+    assert code == 0, output
+    after = loop.commands[jumped:]
+    assert after and all(c.twist.linear.x == 0.0 and c.twist.angular.z == 0.0 for c in after)
+    assert output.count('odometry jumped') == 1, output
+    assert "goal frame 'world' is not 'odom'" in output
+
+
+@pytest.mark.ros
+def test_node_subscribes_odom_while_use_odom_velocity_is_set_at_run_time(ros_peer):
+    loop = OdomPeer(ros_peer)
+    process = start_planner()
+    try:
+        assert ros_peer.wait_matched(publishers_on={'/cmd_vel': 1}, subscribers={'/pose': 1}), \
+            stop_node(process)[1]
+        assert loop.odom_pub.get_subscription_count() == 0
+        client = ros_peer.node.create_client(SetParameters, '/ripf_planner/set_parameters')
+        assert ros_peer.spin_until(client.service_is_ready, 10.0)
+        for value, count in ((True, 1), (False, 0)):
+            future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(
+                name='use_odom_velocity', value=ParameterValue(
+                    type=ParameterType.PARAMETER_BOOL, bool_value=value))]))
+            assert ros_peer.spin_until(future.done, 10.0) and \
+                future.result().results[0].successful
+            assert ros_peer.spin_until(lambda: loop.odom_pub.get_subscription_count() == count,
+                                       10.0), value
+        future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(
+            name='pose_source', value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                     string_value='odometry'))]))
+        assert ros_peer.spin_until(future.done, 10.0)
+        assert not future.result().results[0].successful       # read-only, as frame_id
+    finally:
+        code, output = stop_node(process)
+    assert code == 0, output

@@ -300,14 +300,14 @@ class NavigationSession:
             self.speed_poses, self.pose_times, self.pose_history, self.progress = (), (), (), None
         if dropped:                                # the goal names another place now
             self.goal = None
-            self._enter(IDLE, self.pose_inputs.jump_note)
+            self._enter(IDLE, 'goal dropped: the odometry origin moved (max_pose_jump)')
         if step.pose is None:                      # amcl without a usable correction
             self.last_pose_receipt, self.last_stamp = now, sample.stamp   # alive: not stale
             if self.state == POOR_LOCALIZATION:
                 return None
             held = self.goal is not None and self.state != STALE_POSE
-            self._enter(POOR_LOCALIZATION, self.pose_inputs.jump_note if step.jump is not None
-                        else 'no usable amcl_pose')
+            self._enter(POOR_LOCALIZATION, 'no usable amcl_pose' if step.jump is None else
+                        'correction dropped: the odometry origin moved (max_pose_jump)')
             return self._publish(ZERO, now) if held else None
         if self.state == POOR_LOCALIZATION:
             self._enter(NAVIGATING if self.goal is not None else IDLE, 'localised')

@@ -11,11 +11,12 @@ re-exported here; the builders below need rclpy's message classes.
 from __future__ import annotations
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
-from ripf_nav.io.messages import (command_from_msg, ConversionError, goal_from_msg,
-                                  obstacles_from_msg, obstacles_from_rows, PLANNER_TOPIC_KINDS,
-                                  pose_from_fields,
+from ripf_nav.io.messages import (amcl_pose_from_msg, command_from_msg, ConversionError,
+                                  goal_from_msg, obstacles_from_msg, obstacles_from_rows,
+                                  odometry_from_msg, PLANNER_TOPIC_KINDS, pose_from_fields,
                                   pose_from_msg, quaternion_from_yaw, QUATERNION_NORM_RANGE,
                                   scan_from_msg, seconds_to_stamp, time_to_seconds,
                                   tracked_obstacles_from_msg, tracked_obstacles_from_rows,
@@ -24,10 +25,11 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-__all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'command_from_msg', 'command_to_msg',
-           'command_type', 'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows',
-           'obstacles_to_msg', 'PLANNER_TOPIC_KINDS', 'pose_from_fields', 'pose_from_msg',
-           'pose_to_msg',
+__all__ = ['QUATERNION_NORM_RANGE', 'ConversionError', 'amcl_pose_from_msg',
+           'amcl_pose_to_msg', 'command_from_msg', 'command_to_msg', 'command_type',
+           'goal_from_msg', 'obstacles_from_msg', 'obstacles_from_rows', 'obstacles_to_msg',
+           'odometry_from_msg', 'odometry_to_msg', 'PLANNER_TOPIC_KINDS', 'pose_from_fields',
+           'pose_from_msg', 'pose_to_msg',
            'quaternion_from_yaw', 'scan_from_msg', 'scan_to_msg', 'seconds_to_stamp',
            'seconds_to_time', 'time_to_seconds', 'tracked_obstacles_from_msg',
            'tracked_obstacles_from_rows', 'yaw_from_quaternion']
@@ -46,6 +48,30 @@ def pose_to_msg(x: float, y: float, yaw: float, stamp: float, frame_id: str) -> 
     msg.pose.position.x, msg.pose.position.y = float(x), float(y)
     (msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z,
      msg.pose.orientation.w) = quaternion_from_yaw(yaw)
+    return msg
+
+
+def odometry_to_msg(x: float, y: float, yaw: float, v: float, omega: float, stamp: float,
+                    frame_id: str = 'odom', child_frame_id: str = 'base_footprint') -> Odometry:
+    """Planar odometry -> nav_msgs/Odometry (twist in the child frame; covariances zero)."""
+    msg = Odometry()
+    msg.header = Header(stamp=seconds_to_time(stamp), frame_id=frame_id)
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose = pose_to_msg(x, y, yaw, stamp, frame_id).pose
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(v), float(omega)
+    return msg
+
+
+def amcl_pose_to_msg(x: float, y: float, yaw: float, stamp: float, std: float,
+                     frame_id: str = 'map') -> PoseWithCovarianceStamped:
+    """Planar pose -> PoseWithCovarianceStamped with position variances ``std^2`` (as AMCL)."""
+    msg = PoseWithCovarianceStamped()
+    msg.header = Header(stamp=seconds_to_time(stamp), frame_id=frame_id)
+    msg.pose.pose = pose_to_msg(x, y, yaw, stamp, frame_id).pose
+    covariance = np.zeros(36)
+    covariance[0] = covariance[7] = float(std) ** 2
+    covariance[35] = 0.01                      # yaw: (0.1 rad)^2
+    msg.pose.covariance = covariance
     return msg
 
 

@@ -16,8 +16,18 @@ subscribes ``scan`` (sensor data QoS) and hands each LaserScan to the session; r
 are logged at most once a second per kind (frame, pose, fields) and counted in diagnostics,
 and ``~/markers`` draws the scan circles in ``world`` (namespace ``scan``).
 
-The module is over 400 lines because one node owns five inputs (pose, goal, obstacles, scan,
-parameters), the watchdog, the clock-jump handling and the visuals; each callback stays short.
+``pose_source`` (read-only, as ``frame_id``, whose frame it must match) picks the pose input:
+``pose`` (PoseStamped, motion capture), ``odometry`` (``odom``, nav_msgs/Odometry, sensor
+data QoS; a command on each) or ``amcl`` (``odom`` corrected by ``amcl_pose``, reliable and
+transient local as AMCL publishes it; state POOR_LOCALIZATION until a usable one).  With
+``pose`` the node subscribes ``odom`` while ``use_odom_velocity`` is true (settable at run
+time) for the safety filter's measured velocity.  Rejected odometry and amcl_pose are counted
+per kind in diagnostics (``odom_rejected_<kind>``, ``amcl_rejected_<kind>``) and logged at
+most once a second per kind; an odometry jump (``max_pose_jump``) is logged once.
+
+The module is over 400 lines because one node owns seven inputs (pose, odom, amcl_pose, goal,
+obstacles, scan, parameters), the watchdog, the clock-jump handling and the visuals; each
+callback stays short.
 """
 
 from __future__ import annotations
@@ -30,8 +40,8 @@ import time
 from typing import List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped
-from nav_msgs.msg import Path
+from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import ClockChange, JumpThreshold
 from rclpy.duration import Duration
@@ -41,13 +51,14 @@ from rclpy.subscription import Subscription
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.safety.perceived import prediction_shapes
 from ripf_nav.core.schema import as_dict, field_map, ParameterError
-from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession, STALE_POSE,
-                                   STUCK)
+from ripf_nav.core.session import (GOAL_REJECTED, INVALID_INPUT, NavigationSession,
+                                   POOR_LOCALIZATION, STALE_POSE, STUCK)
 from ripf_nav.io import cdr
 from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
-from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS, SCAN_QOS
+from ripf_nav.ros.qos import (AMCL_POSE_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, ODOM_QOS,
+                              POSE_QOS, SCAN_QOS)
 from ripf_nav.ros.runner import run_node
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Header, String
@@ -69,7 +80,10 @@ REJECTION_LOG_PERIOD = 1.0  #: each kind of rejected input is logged at most thi
 OBSTACLES_LOG_PERIOD = 0.5
 REJECTION_KINDS_KEPT = 64   #: kinds remembered for that; more start the memory over
 LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WARN,
-          STUCK: DiagnosticStatus.WARN, INVALID_INPUT: DiagnosticStatus.ERROR}
+          STUCK: DiagnosticStatus.WARN, POOR_LOCALIZATION: DiagnosticStatus.WARN,
+          INVALID_INPUT: DiagnosticStatus.ERROR}
+#: The frame each pose_source's poses are in, as the Turtlebot3 bringup and AMCL stamp them
+SOURCE_FRAMES = {'odometry': 'odom', 'amcl': 'map'}
 SCAN_MARKER_NAMESPACE = 'scan'   #: ~/markers namespace of the scan circles
 SCAN_MARKER_HEIGHT = 0.2         #: [m]
 PREDICTION_NAMESPACE = 'prediction'  #: ~/markers namespace of the filter's discs and lanes
@@ -102,7 +116,15 @@ class PlannerNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
         # (see BENCHMARKS.md)
-        self.create_subscription(PoseStamped, 'pose', self.on_pose, POSE_QOS, raw=True)
+        if self.params.pose_source == 'pose':
+            self.create_subscription(PoseStamped, 'pose', self.on_pose, POSE_QOS, raw=True)
+        else:
+            self.warn_source_frame()
+        if self.params.pose_source == 'amcl':
+            self.create_subscription(PoseWithCovarianceStamped, 'amcl_pose', self.on_amcl_pose,
+                                     AMCL_POSE_QOS)
+        self.odom_sub: Optional[Subscription] = None
+        self.update_odom_subscription()
         self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, GOAL_QOS)
         # raw: the CDR bytes, walked by ripf_nav.io.cdr (rclpy's conversion of a 1,000-marker
         # array is slow and poses wait during it; see BENCHMARKS.md and RELIABILITY.md L2)
@@ -128,7 +150,8 @@ class PlannerNode(Node):
                           on_clock_change=True), post_callback=self.on_time_jump)
         self.publish_parameters()
         self.get_logger().info(f'RI-APF planner ready: method {self.params.method}, cmd_vel '
-                               f'{self.cmd_type.__name__}, frame {self.params.frame_id}')
+                               f'{self.cmd_type.__name__}, frame {self.params.frame_id}, '
+                               f'pose_source {self.params.pose_source}')
 
     # ------------------------------------------------------------------ callbacks
 
@@ -164,6 +187,62 @@ class PlannerNode(Node):
             self.publish_command(command, now)
             self.publish_visuals(now)
         self.note_state_change(now)
+
+    def on_odom(self, msg: Odometry) -> None:
+        """Hand an odometry to the session: a command with pose_source odometry or amcl."""
+        now = self.now()
+        restarts, jumps = self.session.pose_restarts, self.session.pose_inputs.jumps
+        relocalisations = self.session.pose_inputs.relocalisations
+        command, rejection = self.session.on_odometry(conversions.odometry_from_msg(msg), now)
+        if self.session.pose_restarts != restarts:
+            self.get_logger().warning(f'odometry restarted: {self.session.pose_restart_note}; '
+                                      'the stamp order check starts over')
+        if self.session.pose_inputs.jumps != jumps:
+            self.get_logger().warning(self.session.pose_inputs.jump_note)
+        self.note_relocalisation(relocalisations)
+        if rejection is not None:
+            self.reject(f'odometry rejected: {rejection[1]}', kind=f'odom {rejection[0]}')
+        if command is not None:
+            self.publish_command(command, now)
+            self.publish_visuals(now)
+        self.note_state_change(now)
+
+    def on_amcl_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        """Hand an amcl_pose to the session (it sets the correction of the odometry after it)."""
+        now = self.now()
+        relocalisations = self.session.pose_inputs.relocalisations
+        rejection = self.session.on_amcl_pose(conversions.amcl_pose_from_msg(msg), now)
+        self.note_relocalisation(relocalisations)
+        if rejection is not None:
+            self.reject(f'amcl_pose rejected: {rejection[1]}', kind=f'amcl {rejection[0]}')
+        self.note_state_change(now)
+
+    def note_relocalisation(self, before: int) -> None:
+        """Log a relocalisation (the goal kept) counted since ``before``."""
+        if self.session.pose_inputs.relocalisations != before:
+            self.get_logger().info(self.session.pose_inputs.relocalisation_note)
+
+    def update_odom_subscription(self) -> None:
+        """Subscribe ``odom`` with pose_source odometry or amcl, or while use_odom_velocity."""
+        wanted = self.params.pose_source != 'pose' or self.params.use_odom_velocity
+        if wanted and self.odom_sub is None:
+            self.odom_sub = self.create_subscription(Odometry, 'odom', self.on_odom, ODOM_QOS)
+            self.get_logger().info(f'{self.odom_sub.topic_name}: ' + (
+                'the pose' if self.params.pose_source != 'pose' else
+                "the safety filter's measured velocity (use_odom_velocity)"))
+        elif not wanted and self.odom_sub is not None:
+            self.destroy_subscription(self.odom_sub)
+            self.odom_sub = None
+            self.get_logger().info('use_odom_velocity off: odom unsubscribed')
+
+    def warn_source_frame(self) -> None:
+        """Warn when frame_id is not the frame the pose_source's messages usually carry."""
+        usual = SOURCE_FRAMES[self.params.pose_source]
+        if not self.params.frame_id.endswith(usual):
+            self.get_logger().warning(
+                f'pose_source {self.params.pose_source}: frame_id is '
+                f'{self.params.frame_id!r}, but its poses are usually in {usual!r}; inputs in '
+                'another frame than frame_id are rejected (set frame_id)')
 
     def on_goal(self, msg: PoseStamped) -> None:
         """Accept or reject a goal."""
@@ -278,6 +357,7 @@ class PlannerNode(Node):
         self.params = params
         self.session.update_params(params)
         self.update_scan_subscription()
+        self.update_odom_subscription()
         self.publish_parameters()
         return SetParametersResult(successful=True)
 
