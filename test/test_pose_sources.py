@@ -21,9 +21,10 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.perception.pose_sources import (AMCL_REJECTION_KINDS, AmclPoseMessage,
-                                                   HISTORY_SECONDS, ODOMETRY_REJECTION_KINDS,
-                                                   OdometryMessage, position_std)
+from ripf_nav.core.perception.pose_checks import (AMCL_REJECTION_KINDS, AmclPoseMessage,
+                                                  ODOMETRY_REJECTION_KINDS, OdometryMessage,
+                                                  position_std)
+from ripf_nav.core.perception.pose_sources import HISTORY_SECONDS
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.session import (GOAL_REJECTED, IDLE, INVALID_INPUT, NAVIGATING,
                                    NavigationSession, POOR_LOCALIZATION, Pose2D, STALE_POSE)
@@ -312,15 +313,34 @@ def test_a_latched_amcl_pose_is_judged_by_its_stamp_not_by_its_arrival():
     by_arrival = planar(matrix(*target) @ np.linalg.inv(matrix(*arc(12.0))) @
                         matrix(*arc(12.01)))
     assert math.hypot(got.x - by_arrival[0], got.y - by_arrival[1]) > 0.2
-    # stamped before the odometry kept (from before the planner ran): the odometry at its
-    # stamp is unknown, so it is not used
+    # stamped before the first odometry (from before the planner ran) of a robot that moved
+    # at its first odometry: the odometry at its stamp is unknown, so it is not used
     late = session(pose_source='amcl', frame_id='map')
     drive(late, 10.0, 10.5)
     rejection = late.on_amcl_pose(amcl(9.0, *target), 10.5)
     assert rejection[0] == 'stamp' and 'before the odometry kept' in rejection[1]
     assert late.state == POOR_LOCALIZATION and late.pose_inputs.source.correction is None
+    # ... also when it arrived before any odometry (latched, at start-up): settled by the first
+    early = session(pose_source='amcl', frame_id='map')
+    assert early.on_amcl_pose(amcl(9.0, *target), 9.9) is None          # waits
+    drive(early, 10.0, 10.1)
+    assert early.diagnostics(10.1)['amcl_rejected_stamp'] == 1 and early.last_pose is None
+    # the same with the robot at rest at its first odometry: AMCL publishes after 0.25 m or
+    # 0.2 rad and never at rest, so it stood there: that odometry is the one at the stamp
+    for arrival in (9.9, 10.2):                          # before any odometry, or after
+        standing = session(pose_source='amcl', frame_id='map')
+        here = (0.3, -0.4, 1.0)
+        if arrival < 10.0:
+            standing.on_amcl_pose(amcl(9.0, *target), arrival)
+        drive(standing, 10.0, 10.2, path=lambda t: here, v=0.0, omega=0.0)
+        if arrival > 10.0:
+            assert standing.on_amcl_pose(amcl(9.0, *target), arrival) is None
+        drive(standing, 10.21, 10.21, path=lambda t: here, v=0.0, omega=0.0)
+        got = standing.last_pose
+        assert (got.x, got.y, got.yaw) == pytest.approx(target, abs=1e-12), arrival
+    # before the odometry kept (trimmed after HISTORY_SECONDS), after the first: not used
     old = session(pose_source='amcl', frame_id='map')
-    drive(old, 0.0, HISTORY_SECONDS + 1.0)
+    drive(old, 0.0, HISTORY_SECONDS + 1.0, path=lambda t: (0.0, 0.0, 0.0), v=0.0, omega=0.0)
     assert old.on_amcl_pose(amcl(0.5, *target), HISTORY_SECONDS + 1.0)[0] == 'stamp'
 
 

@@ -59,9 +59,10 @@ from ripf_nav.core.perception.obstacle_tracks import TrackTable
 from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_view,
                                                     predict_scan_circles, track_scan_clusters,
                                                     update_known)
+from ripf_nav.core.perception.pose_checks import (AmclPoseMessage, axle_pose, check_pose,
+                                                  OdometryMessage, OdometrySample, Pose2D)
 from ripf_nav.core.perception.pose_sources import (
-    amcl_message, AmclPoseMessage, axle_pose, check_pose, odometry_message, odometry_step,
-    OdometryMessage, OdometrySample, Pose2D, pose_stream_speed, PoseInputs, reexpress,
+    amcl_message, odometry_message, odometry_step, pose_stream_speed, PoseInputs, reexpress,
     remember_pose, remember_speed_pose, stamp_order, twist_before)
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state

@@ -15,8 +15,8 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
-from ripf_nav.core.perception.pose_sources import (AmclPoseMessage, OdometryMessage, Pose2D,
-                                                   QUATERNION_NORM_RANGE)
+from ripf_nav.core.perception.pose_checks import (AmclPoseMessage, OdometryMessage, Pose2D,
+                                                  QUATERNION_NORM_RANGE)
 from ripf_nav.core.perception.scan_circles import Scan
 from ripf_nav.io.cdr import MarkerRow, MarkerTrackRow
 
@@ -101,7 +101,7 @@ def odometry_from_msg(msg) -> OdometryMessage:
     """
     Convert a nav_msgs/Odometry to the core's unchecked fields.
 
-    Nothing is checked here: :func:`ripf_nav.core.perception.pose_sources.check_odometry`
+    Nothing is checked here: :func:`ripf_nav.core.perception.pose_checks.check_odometry`
     rejects a bad one with a reason.
     """
     position, orientation = _pose_fields(msg.pose.pose)

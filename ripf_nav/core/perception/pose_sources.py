@@ -4,7 +4,7 @@ The planner's pose from odometry, or from odometry corrected by AMCL (``pose_sou
 ``pose_source`` (:class:`ripf_nav.core.params.PlannerParams`):
 
 ``pose``
-    A PoseStamped from motion capture (:class:`Pose2D`, :func:`axle_pose` with
+    A PoseStamped from motion capture (``pose_checks.Pose2D``, ``axle_pose`` with
     ``mocap_offset``); the measured speed from the pose stream (:func:`pose_stream_speed`).
     With ``use_odom_velocity`` the odometry twists are kept (:func:`remember_twist`) and a
     pose takes the newest one stamped before it (:func:`twist_before`).
@@ -16,15 +16,17 @@ The planner's pose from odometry, or from odometry corrected by AMCL (``pose_sou
     sets the correction ``C = A O(t)^-1`` (SE(2)), ``O(t)`` the odometry pose at ``t``,
     interpolated in the odometry history (linear in x, y; yaw along the shorter arc); the
     pose is then ``C O`` for every odometry ``O`` stamped after ``t``.  An ``amcl_pose``
-    stamped after the newest odometry waits for it (at most ``pose_timeout`` ahead); one
-    stamped before the history (a latched pose from before the planner started) is not
-    used: the odometry at its stamp is unknown.  A pose whose position standard deviation
-    (:func:`position_std`) exceeds ``pose_max_std`` is not used.
+    stamped after the newest odometry waits for it (at most ``pose_timeout`` ahead).  One
+    stamped before the first odometry (a latched pose from before the planner started) takes
+    that first odometry for ``O(t)`` if it is at rest (:data:`AT_REST`): AMCL publishes after
+    each 0.25 m or 0.2 rad of motion and never at rest, so the robot moved less than that
+    since (0 if it stood throughout, the usual start); else, and before the history kept
+    (trimmed after :data:`HISTORY_SECONDS`), it is not used: the odometry at its stamp is
+    unknown.  A pose whose position standard deviation (``pose_checks.position_std``)
+    exceeds ``pose_max_std`` is not used.
 
-Checks (:func:`check_odometry`, :func:`check_amcl_pose`): NaN or inf in the pose or the
-twist, a quaternion whose norm is outside :data:`QUATERNION_NORM_RANGE` (0 included), a
-covariance with NaN or a negative variance: rejected with a kind (counted in diagnostics) and
-a reason.
+The messages' fields and their checks (NaN, inf, quaternion norm, covariance) are in
+:mod:`ripf_nav.core.perception.pose_checks`.
 
 Jumps (:func:`take_odometry`): an odometry position more than ``max_pose_jump`` from the one
 before (a bringup restart) has moved its origin.  The history starts over from it and the
@@ -46,52 +48,20 @@ import math
 from typing import Mapping, Optional, Sequence, Tuple
 
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.perception.pose_checks import (AMCL_REJECTION_KINDS, AmclPoseMessage,
+                                                  check_amcl_pose, check_odometry, compose,
+                                                  inverse, ODOMETRY_REJECTION_KINDS,
+                                                  OdometryMessage, OdometrySample, Planar,
+                                                  Rejection, wrap_angle)
 
-#: x [m], y [m], yaw [rad]: a planar pose, or an SE(2) transform
-Planar = Tuple[float, float, float]
-#: (kind, reason) of a rejected message
-Rejection = Tuple[str, str]
-
-#: Quaternions with a norm in this range are normalised; others are rejected.
-QUATERNION_NORM_RANGE = (0.5, 2.0)
-#: Kinds of rejected odometry, each counted in diagnostics as ``odom_rejected_<kind>``.
-ODOMETRY_REJECTION_KINDS = ('frame', 'stamp', 'pose', 'quaternion', 'twist', 'covariance')
-#: Kinds of rejected amcl_pose, each counted as ``amcl_rejected_<kind>``; ``poor``: its
-#: position standard deviation is above ``pose_max_std``.
-AMCL_REJECTION_KINDS = ('frame', 'stamp', 'pose', 'quaternion', 'covariance', 'poor')
 #: Odometry kept for the AMCL correction: this much older than the newest is dropped [s] ...
 HISTORY_SECONDS = 3.0
 #: ... and at most this many (a 500 Hz source for 3 s, a 100 Hz one for 20 s)
 HISTORY_LENGTH = 1500
 #: Twists kept for ``use_odom_velocity`` (pose_source pose), the newest ones
 TWIST_HISTORY_LENGTH = 64
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    """A planar pose of the tracked body: x, y [m], yaw [rad], stamp [s] (header time)."""
-
-    x: float
-    y: float
-    yaw: float
-    stamp: float
-
-
-def axle_pose(body: Pose2D,
-              mocap_offset: Tuple[float, float, float]) -> Tuple[float, float, float]:
-    """Axle midpoint from the tracked body pose: p = p_body + R(yaw) [ox, oy], yaw + oyaw."""
-    ox, oy, oyaw = mocap_offset
-    c, s = math.cos(body.yaw), math.sin(body.yaw)
-    return body.x + c * ox - s * oy, body.y + s * ox + c * oy, body.yaw + oyaw
-
-
-def check_pose(body: Pose2D, frame_id: str, expected: str) -> Optional[str]:
-    """Return why a motion-capture pose in ``frame_id`` is unusable (frame, NaN), or None."""
-    if frame_id != expected:
-        return f'pose frame {frame_id!r} is not {expected!r}'
-    if not _finite((body.x, body.y, body.yaw, body.stamp)):
-        return 'pose has a non-finite value'
-    return None
+#: An odometry twist within these (|v| [m/s], |omega| [rad/s]) is a robot at rest
+AT_REST = (0.005, 0.02)
 
 
 def remember_speed_pose(poses: Tuple[Tuple[float, float, float], ...], stamp: float, x: float,
@@ -118,49 +88,6 @@ def pose_stream_speed(poses: Sequence[Tuple[float, float, float]], yaw: float, v
 
 
 @dataclass(frozen=True)
-class OdometryMessage:
-    """The fields of a nav_msgs/Odometry, unchecked (stamp [s], SI units, row-major 6x6)."""
-
-    stamp: float
-    frame_id: str
-    child_frame_id: str
-    position: Tuple[float, float, float]
-    orientation: Tuple[float, float, float, float]   # x, y, z, w
-    linear: Tuple[float, float, float]               # in child_frame_id [m/s]
-    angular: Tuple[float, float, float]              # [rad/s]
-    pose_covariance: Tuple[float, ...]               # 36
-    twist_covariance: Tuple[float, ...]              # 36
-
-
-@dataclass(frozen=True)
-class AmclPoseMessage:
-    """The fields of a geometry_msgs/PoseWithCovarianceStamped, unchecked."""
-
-    stamp: float
-    frame_id: str
-    position: Tuple[float, float, float]
-    orientation: Tuple[float, float, float, float]
-    covariance: Tuple[float, ...]                    # 36
-
-
-@dataclass(frozen=True)
-class OdometrySample:
-    """A checked odometry: planar pose, forward speed v [m/s], turn rate omega [rad/s]."""
-
-    stamp: float
-    x: float
-    y: float
-    yaw: float
-    v: float
-    omega: float
-
-    @property
-    def pose(self) -> Planar:
-        """Return the planar pose: x, y, yaw."""
-        return self.x, self.y, self.yaw
-
-
-@dataclass(frozen=True)
 class PoseSourceState:
     """The odometry history, the AMCL correction and the twists kept (frozen, replaced)."""
 
@@ -170,6 +97,8 @@ class PoseSourceState:
     correction_stamp: float = -math.inf    # that amcl_pose's stamp
     pending: Optional[Tuple[float, Planar]] = None   # an amcl_pose ahead of the odometry
     twists: Tuple[Tuple[float, float, float], ...] = ()   # (stamp, v, omega)
+    # the first odometry of this history: stamp, pose, at rest (AT_REST)
+    origin: Optional[Tuple[float, Planar, bool]] = None
 
 
 @dataclass(frozen=True)
@@ -189,26 +118,6 @@ class OdometryStep:
     correction_change: Optional[Planar] = None   # new C * old C^-1, when it changed
 
 
-# ---------------------------------------------------------------------- SE(2)
-
-
-def wrap_angle(angle: float) -> float:
-    """Return ``angle`` [rad] in [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def compose(a: Planar, b: Planar) -> Planar:
-    """Return ``a b``: ``(a.x + R(a.yaw) b.xy, a.yaw + b.yaw)``."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap_angle(a[2] + b[2])
-
-
-def inverse(a: Planar) -> Planar:
-    """Return ``a^-1``: ``(-R(a.yaw)^T a.xy, -a.yaw)``."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return -c * a[0] - s * a[1], s * a[0] - c * a[1], wrap_angle(-a[2])
-
-
 def interpolate(times: Sequence[float], poses: Sequence[Planar], t: float
                 ) -> Optional[Planar]:
     """
@@ -225,107 +134,6 @@ def interpolate(times: Sequence[float], poses: Sequence[Planar], t: float
     f = (t - t0) / (t1 - t0)
     return (p0[0] + f * (p1[0] - p0[0]), p0[1] + f * (p1[1] - p0[1]),
             wrap_angle(p0[2] + f * wrap_angle(p1[2] - p0[2])))
-
-
-# ---------------------------------------------------------------------- checks
-
-
-def quaternion_yaw(q: Sequence[float]) -> Optional[float]:
-    """Return the yaw [rad] of quaternion ``(x, y, z, w)``, normalised; None for a bad norm."""
-    x, y, z, w = q
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if not (math.isfinite(norm)
-            and QUATERNION_NORM_RANGE[0] <= norm <= QUATERNION_NORM_RANGE[1]):
-        return None
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def covariance_problem(covariance: Sequence[float], name: str) -> Optional[str]:
-    """Return why a 6x6 covariance (36 numbers) is unusable (NaN, negative variance), or None."""
-    if len(covariance) != 36:
-        return f'{name} has {len(covariance)} numbers, not 36'
-    if any(math.isnan(c) for c in covariance):
-        return f'{name} has NaN'
-    negative = [k for k in range(6) if covariance[7 * k] < 0.0]
-    if negative:
-        return f'{name} has a negative variance {covariance[7 * negative[0]]!r} ' \
-               f'(diagonal {negative[0]})'
-    return None
-
-
-def position_std(covariance: Sequence[float]) -> float:
-    """
-    Return the largest position standard deviation [m] of a 6x6 pose covariance.
-
-    The square root of the larger eigenvalue of its x-y block ``[[a, b], [b, d]]`` (``b`` the
-    mean of the two off-diagonal entries): ``sqrt((a + d) / 2 + hypot((a - d) / 2, b))``.
-    """
-    a, d = covariance[0], covariance[7]
-    b = 0.5 * (covariance[1] + covariance[6])
-    return math.sqrt(max(0.5 * (a + d) + math.hypot(0.5 * (a - d), b), 0.0))
-
-
-def _finite(values: Sequence[float]) -> bool:
-    return all(math.isfinite(v) for v in values)
-
-
-def _pose_problem(kind_of: str, stamp: float, position, orientation
-                  ) -> Tuple[Optional[float], Optional[Rejection]]:
-    """Return (yaw, None) of a finite pose with a usable quaternion, or (None, rejection)."""
-    if not math.isfinite(stamp):
-        return None, ('stamp', f'{kind_of} stamp is not finite')
-    if not (_finite(position) and _finite(orientation)):
-        return None, ('pose', f'{kind_of} pose has a non-finite value')
-    yaw = quaternion_yaw(orientation)
-    if yaw is None:
-        norm = math.sqrt(sum(q * q for q in orientation))
-        return None, ('quaternion', f'{kind_of} quaternion norm {norm:.3g} outside '
-                      f'{list(QUATERNION_NORM_RANGE)}')
-    return yaw, None
-
-
-def check_odometry(msg: OdometryMessage
-                   ) -> Tuple[Optional[OdometrySample], Optional[Rejection]]:
-    """
-    Return the sample of a usable odometry, or ``(None, (kind, reason))``.
-
-    ``kind`` is one of :data:`ODOMETRY_REJECTION_KINDS` (not ``frame``: the session checks
-    frames).  v is the twist's linear x, omega its angular z (both in the child frame).
-    """
-    yaw, rejection = _pose_problem('odometry', msg.stamp, msg.position, msg.orientation)
-    if rejection is not None:
-        return None, rejection
-    if not (_finite(msg.linear) and _finite(msg.angular)):
-        return None, ('twist', 'odometry twist has a non-finite value')
-    for covariance, name in ((msg.pose_covariance, 'odometry pose covariance'),
-                             (msg.twist_covariance, 'odometry twist covariance')):
-        problem = covariance_problem(covariance, name)
-        if problem is not None:
-            return None, ('covariance', problem)
-    return OdometrySample(msg.stamp, float(msg.position[0]), float(msg.position[1]), yaw,
-                          float(msg.linear[0]), float(msg.angular[2])), None
-
-
-def check_amcl_pose(msg: AmclPoseMessage, max_std: float
-                    ) -> Tuple[Optional[Planar], Optional[Rejection]]:
-    """
-    Return the planar pose of a usable amcl_pose, or ``(None, (kind, reason))``.
-
-    ``kind`` is one of :data:`AMCL_REJECTION_KINDS` (not ``frame`` nor the stamp's place in
-    the odometry: :func:`take_amcl_pose`); ``poor`` when :func:`position_std` > ``max_std``.
-    """
-    yaw, rejection = _pose_problem('amcl_pose', msg.stamp, msg.position, msg.orientation)
-    if rejection is not None:
-        return None, rejection
-    problem = covariance_problem(msg.covariance, 'amcl_pose covariance')
-    if problem is not None:
-        return None, ('covariance', problem)
-    std = position_std(msg.covariance)
-    if not std <= max_std:
-        return None, ('poor', f'amcl_pose position std {std:.3f} m is above pose_max_std '
-                      f'{max_std:g} m')
-    return (float(msg.position[0]), float(msg.position[1]), yaw), None
 
 
 # ---------------------------------------------------------------------- the sources
@@ -406,6 +214,9 @@ def take_amcl_pose(state: PoseSourceState, stamp: float, pose: Planar,
                            f'{params.pose_timeout:g} s)'), None, None
         return replace(state, pending=(stamp, pose)), None, None, None
     odometry = interpolate(times, state.poses, stamp)
+    origin = state.origin
+    if odometry is None and origin is not None and stamp < origin[0] and origin[2]:
+        odometry = origin[1]      # before the first odometry, which stood: it stood there
     if odometry is None:
         return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is before the odometry kept '
                        f'(from {times[0]:.6f}): the odometry at its stamp is unknown'), \
@@ -435,6 +246,9 @@ def take_odometry(state: PoseSourceState, sample: OdometrySample, params: Planne
     if jump is not None or state.times and sample.stamp < state.times[-1]:
         # the origin moved, or the source restarted (its stamps went back): all anew
         state = PoseSourceState(twists=state.twists)
+    if not state.times:
+        state = replace(state, origin=(sample.stamp, pose, abs(sample.v) <= AT_REST[0]
+                                       and abs(sample.omega) <= AT_REST[1]))
     state = _remember(state, sample.stamp, pose)
     if params.pose_source != 'amcl':
         return state, OdometryStep(pose, jump)
