@@ -63,7 +63,7 @@ def test_at_rest_zeroes_only_the_named_tracks():
 
 
 def _wall_and_person_speeds(sensor_factory, surface_length):
-    """Drive 2.5 m along the hall; return the speeds read at the wall's and the person's circles."""
+    """Drive 2.4 m along the hall; return the speeds read at the walls' and the person's discs."""
     scene = hall([{'x': 4.6, 'y': 1.2, 'radius': 0.25, 'path': [[0.6, 1.2]], 'speed': 0.5,
                    'start_time': 6.0, 'after': 'stop'}])
     sensor = sensor_factory(scene.world)
@@ -147,7 +147,7 @@ def test_an_empty_hall_does_not_brake_the_robot():
 
 def _session_wall_speeds(surface_length):
     """
-    The node's session driving past a wall: the speed its track reads at each scan.
+    Drive the node's session past a wall; return the speed its track reads at each scan.
 
     The wall's track is that of the circle abeam of the robot (the long cluster); the short
     fragments at the LiDAR's horizon (3.5 m) are not the wall's track.

@@ -149,6 +149,33 @@ def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across
                          LIMITS, STOPPING, PARAMS) == (0.0, 0.0, 'free', 0.0)
 
 
+def _leave_turn(offset, bias):
+    """The leave's turn rate for a robot heading east ``offset`` m left of a person's line."""
+    head_on = person((3.0, 0.0), (-1.0, 0.0))        # walking west, at the robot
+    params = dataclasses.replace(PARAMS, yield_pass_bias=bias)
+    one = safety_filter((0.0, 0.0), (0.0, offset, 0.0), 0.0, 0.0, PERIOD, head_on, ROBOT,
+                        LIMITS, STOPPING, params)
+    batch = safety_filter_batch(np.zeros((1, 2)), np.array([[0.0, offset, 0.0]]), np.zeros(1),
+                                0.0, PERIOD, Obstacles(*(a[None] for a in head_on)), None,
+                                ROBOT, LIMITS, STOPPING, params)
+    assert one.state == 'yielding' and SAFETY_STATES[int(batch.state[0])] == 'yielding'
+    assert batch.omega[0] == one.omega and batch.v[0] == one.v
+    return one.omega
+
+
+def test_a_robot_in_the_lane_of_a_person_coming_head_on_keeps_right():
+    # 0.05 m on her right (north of her line): the quicker exit is north, the robot's left
+    assert _leave_turn(0.05, 0.0) > 0.0
+    # the default bias: it crosses her line to her left, the robot's right (keep right), so a
+    # person who keeps right too (or turns to her right) does not walk where it went
+    assert PARAMS.yield_pass_bias == 2.0
+    assert _leave_turn(0.05, PARAMS.yield_pass_bias) < 0.0
+    # ... unless that takes longer than the bias: 0.3 m on her right costs 2 x 0.3 / 0.22 s
+    assert _leave_turn(0.3, PARAMS.yield_pass_bias) > 0.0
+    # left-hand traffic: a negative bias keeps left
+    assert _leave_turn(-0.05, -2.0) > 0.0 and _leave_turn(-0.05, 0.0) < 0.0
+
+
 @pytest.mark.parametrize('start, speed', [((0.0, -6.0), 1.0), ((0.0, -7.0), 1.3)])
 def test_a_robot_approaching_a_lane_a_person_will_sweep_waits_outside(start, speed):
     """The robot heads for (2, 0) across her lane (x = 0); she walks +y through it."""

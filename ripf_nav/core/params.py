@@ -124,6 +124,12 @@ class SafetyFilterParams:
                                      integer=True)
     yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
                                        "the lane's exit while leaving it", '1/s', 0.0, 100.0)
+    yield_pass_bias: float = parameter(2.0, "Leaving a lane: the exit on the person's left "
+                                       '(keep right when she comes head-on, overtake on her '
+                                       'left) unless it takes this much longer, times |cos| '
+                                       "of the angle between her motion and the robot's "
+                                       'heading; 0: the quicker exit; < 0: the other side '
+                                       '(left-hand traffic)', 's', -10.0, 10.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -143,7 +149,7 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'safety_intervals': 'intervals', 'safety_bisection_steps': 'bisection_steps',
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
-                 'yield_turn_gain': 'yield_turn_gain'}
+                 'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias'}
 #: PlannerParams field -> the StoppingParams field it sets.
 STOPPING_FIELDS = {'stopping_model': 'model', 'max_decel': 'deceleration'}
 
@@ -352,6 +358,7 @@ class PlannerParams:
     yield_min_speed: float = _field_of(SafetyFilterParams, 'yield_min_speed', 'safety_filter: ')
     yield_intervals: int = _field_of(SafetyFilterParams, 'yield_intervals', 'safety_filter: ')
     yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')
+    yield_pass_bias: float = _field_of(SafetyFilterParams, 'yield_pass_bias', 'safety_filter: ')
     rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '

@@ -203,7 +203,7 @@ def _largest(fails, top, vm, steps):
     return speed, kind
 
 
-def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain):
+def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain, bias):
     """Return the leave command (b) of every trial from its earliest-arrival lane, and whose."""
     first = np.argmin(np.where(inside, arrival, math.inf), axis=1)[:, None]
 
@@ -218,8 +218,9 @@ def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain):
     right_off = np.arctan2(-ex, ey) - z.theta
     left_turn = np.abs(np.arctan2(np.sin(left_off), np.cos(left_off)))
     right_turn = np.abs(np.arctan2(np.sin(right_off), np.cos(right_off)))
+    along = np.abs(ex * np.cos(z.theta) + ey * np.sin(z.theta))
     left = (left_turn * v_max + (rho - across) * w_max
-            <= right_turn * v_max + (rho + across) * w_max)
+            <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max)
     off = np.where(left, left_off, right_off)
     cos_off = np.cos(off)
     error = np.arctan2(np.sin(off), cos_off)
@@ -345,7 +346,8 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
         full_rho[b, n] = rho
         leaving = full_inside.any(axis=1)
         v_leave, w_leave, first = _leave(z, full_inside, full_arrival, full_rho, limits[0],
-                                         limits[1], params.yield_turn_gain)
+                                         limits[1], params.yield_turn_gain,
+                                         params.yield_pass_bias)
         left = np.where(leaving, first, -1)
         vc = np.where(leaving, v_leave, vc)
         wc = np.where(leaving, w_leave, wc)

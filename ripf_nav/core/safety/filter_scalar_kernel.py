@@ -171,7 +171,7 @@ def _piece(i, v, x, y, theta, horizon, count, curvature, disc):
     return q0x, q0y, ex, ey, t0, t1, q0x + hx, q0y + hy, _sqrt(hx * hx + hy * hy)
 
 
-def _leave(x, y, theta, lane, v_max, w_max, gain) -> Tuple[float, float]:
+def _leave(x, y, theta, lane, v_max, w_max, gain, bias) -> Tuple[float, float]:
     cx, cy, ux, uy, speed, rho = lane[:6]
     ex, ey = ux / speed, uy / speed
     across = (x - cx) * -ey + (y - cy) * ex
@@ -179,8 +179,9 @@ def _leave(x, y, theta, lane, v_max, w_max, gain) -> Tuple[float, float]:
     right_off = _atan2(-ex, ey) - theta
     left_turn = abs(_atan2(_sin(left_off), _cos(left_off)))
     right_turn = abs(_atan2(_sin(right_off), _cos(right_off)))
+    along = abs(ex * _cos(theta) + ey * _sin(theta))
     if (left_turn * v_max + (rho - across) * w_max
-            <= right_turn * v_max + (rho + across) * w_max):
+            <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max):
         off = left_off
     else:
         off = right_off
@@ -363,7 +364,8 @@ class SafetyFilter:
             horizon = params.yield_horizon
             if inside:          # (b): leave the lane of the earliest arrival
                 _, _, lane, item = min(inside)
-                vc, wc = _leave(x, y, theta, lane, v_max, w_max, params.yield_turn_gain)
+                vc, wc = _leave(x, y, theta, lane, v_max, w_max, params.yield_turn_gain,
+                                params.yield_pass_bias)
                 yielded = True
                 if item in near:    # her nominal prediction: no acceleration growth
                     near[near.index(item)] = item[:6] + (False,)

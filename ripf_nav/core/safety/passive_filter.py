@@ -64,7 +64,11 @@ Sweeps (state ``yielding``)
     With ``e = u_j / |u_j|``, its left normal ``l = (-e_y, e_x)`` and the robot's offset
     across the lane ``n = (p - c_j).l``, the exit is the side ``s`` (``l`` or ``-l``, headings
     ``psi_s``) with the smaller ``|wrap(psi_s - theta)| / w_max + (rho_j -+ n) / v_max`` (turn
-    plus travel; compared multiplied by ``v_max w_max``, left on a tie)::
+    plus travel; compared multiplied by ``v_max w_max``, left on a tie), the right side's cost
+    raised by ``B |e . (cos theta, sin theta)|`` (``B = yield_pass_bias``): the robot ends on
+    her left, as two people who keep right pass when she comes head-on and as one overtakes
+    on the left, unless that takes ``B`` longer; the bias fades for a person crossing the
+    robot's heading, whose exits are ahead and behind (``B < 0``: left-hand traffic)::
 
         v_c = v_max max(0, cos(psi - theta)),   w_c = clip(g wrap(psi - theta), +-w_max)
 
