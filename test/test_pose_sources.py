@@ -327,12 +327,13 @@ def test_a_latched_amcl_pose_is_judged_by_its_stamp_not_by_its_arrival():
     assert early.diagnostics(10.1)['amcl_rejected_stamp'] == 1 and early.last_pose is None
     # the same with the robot at rest at its first odometry: AMCL publishes after 0.25 m or
     # 0.2 rad and never at rest, so it stood there: that odometry is the one at the stamp
+    # (at rest: the twist of the sim's robot creeping under its disturbance, at most)
     for arrival in (9.9, 10.2):                          # before any odometry, or after
         standing = session(pose_source='amcl', frame_id='map')
         here = (0.3, -0.4, 1.0)
         if arrival < 10.0:
             standing.on_amcl_pose(amcl(9.0, *target), arrival)
-        drive(standing, 10.0, 10.2, path=lambda t: here, v=0.0, omega=0.0)
+        drive(standing, 10.0, 10.2, path=lambda t: here, v=-0.012, omega=0.024)
         if arrival > 10.0:
             assert standing.on_amcl_pose(amcl(9.0, *target), arrival) is None
         drive(standing, 10.21, 10.21, path=lambda t: here, v=0.0, omega=0.0)
@@ -658,3 +659,109 @@ def test_node_subscribes_odom_while_use_odom_velocity_is_set_at_run_time(ros_pee
     finally:
         code, output = stop_node(process)
     assert code == 0, output
+
+
+#: A post on the line from the start to the goal; tapf without repulsion drives at it, so the
+#: safety filter brakes it to a stop before the post (the measured speed decides when)
+POST_AHEAD = """
+name: post_ahead
+description: a post 0.6 m ahead on the way to the goal
+frame_id: world
+start: {x: 0.0, y: 0.0, yaw: 0.0}
+goal: {x: 3.0, y: 0.0}
+obstacles:
+  - {x: 0.6, y: 0.0, radius: 0.2}
+bounds: [-1.0, 4.0, -2.0, 2.0]
+limits: {v_max: 0.22, omega_max: 2.84}
+params: {}
+"""
+#: pose_source -> (sim parameters, planner parameters, goal frame): with odometry the sim's
+#: frame is named odom (the start is its origin: odometry from (0, 0, 0), drift 0, the same
+#: frame); with amcl it publishes amcl_pose in map and its odometry drifts (odom_drift 0.001)
+RECORDED_RUNS = {
+    'odometry': (['frame_id:=odom'], ['pose_source:=odometry', 'frame_id:=odom'], 'odom'),
+    'amcl': (['frame_id:=map', 'publish_amcl_pose:=true', 'odom_drift:=0.001'],
+             ['pose_source:=amcl', 'frame_id:=map'], 'map'),
+    'pose_with_odom_velocity': ([], ['use_odom_velocity:=true'], 'world'),
+}
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('source', sorted(RECORDED_RUNS))
+def test_a_run_recorded_with_each_pose_source_replays_exactly(tmp_path, ros_peer, source):
+    """
+    Record sim, planner and recorder (real processes, /clock at 10 ms ticks), then replay.
+
+    The goal goes out while the sim is stopped (SIGSTOP: no clock, no odometry), and the sim
+    continues once the planner reports NAVIGATING and the recorder has the goal on disk, so
+    the goal sits between the same two odometry messages for both; then 3 s of sim time.
+    """
+    import json
+    import signal
+
+    from helpers import messages_on_disk, run_cli
+    from ripf_nav.ros.recorder import LOOP_TOPICS
+    sim_params, planner_params, frame = RECORDED_RUNS[source]
+    scenario = tmp_path / 'post_ahead.yaml'
+    scenario.write_text(POST_AHEAD)
+    bag = tmp_path / 'run'
+    mcap = bag / 'run_0.mcap'
+    topics = ', '.join((*LOOP_TOPICS, 'ripf_planner/amcl_taken'))
+    recorder = start_node('recorder_node', '-p', f'output:={bag}', '-p', 'use_sim_time:=true',
+                          '-p', 'flush_period:=0.1', '-p', f'topics:=[{topics}]')
+    planner = start_planner('use_sim_time:=true', 'method:=tapf', 'k_rep:=0.0',
+                            *planner_params)
+    sim_args = []
+    # at half speed: the planner on a loaded 2-core machine lost 10 % of the poses at 1x with
+    # odometry beside them (replay allows 5 %)
+    for param in ['publish_clock:=true', 'publish_scan:=false', 'enable_stamped_cmd_vel:=true',
+                  'sim_speed:=0.5', f'scenario:={scenario}', *sim_params]:
+        sim_args += ['-p', param]
+    sim = start_node('sim_robot_node', *sim_args)
+    loop = OdomPeer(ros_peer)
+    processes = {'planner': planner, 'sim': sim, 'recorder': recorder}
+    outputs = {}
+    try:
+        wanted = {'/odom': 2, '/goal_pose': 2, '/cmd_vel': 3, '/ripf_planner/parameters': 1,
+                  '/diagnostics': 2, '/clock': 2, '/obstacles': 2,
+                  '/pose': 2 if source == 'pose_with_odom_velocity' else 1}
+        if source == 'amcl':
+            wanted['/amcl_pose'] = 2
+        assert ros_peer.wait_matched(subscribers=wanted, timeout=60.0), \
+            {name: stop_node(p)[1][-2000:] for name, p in processes.items()}
+        assert ros_peer.spin_until(lambda: loop.state() == 'IDLE', 30.0), loop.diagnostics[-1:]
+        ros_peer.spin_for(1.0)                    # sim time passes: odometry recorded
+        sim.send_signal(signal.SIGSTOP)
+        try:
+            ros_peer.spin_for(0.3)                # what is on its way arrives
+            goal = conversions.pose_to_msg(3.0, 0.0, 0.0, 0.0, frame)
+            log = ros_peer.watch_log('ripf_planner')
+            loop.goal_pub.publish(goal)
+            assert ros_peer.spin_until(lambda: any(line.startswith('goal accepted')
+                                                   for line in log)
+                                       and any(name == '/goal_pose' for name, _, _ in
+                                               messages_on_disk(mcap)), 20.0), log
+        finally:
+            sim.send_signal(signal.SIGCONT)
+        assert ros_peer.spin_until(lambda: len(loop.commands) >= 300, 60.0), len(loop.commands)
+    finally:
+        for name in ('planner', 'sim', 'recorder'):
+            outputs[name] = stop_node(processes[name])
+    assert all(code == 0 for code, _ in outputs.values()), outputs
+    assert len(loop.moving()) >= 50, len(loop.moving())
+    braked = [c for c in loop.commands[:-1] if c.twist.linear.x < 0.2]
+    assert len(braked) >= 100, 'the safety filter did not stop the robot before the post'
+    result = run_cli('replay', bag, '--check', '--json')
+    report = json.loads(result.stdout)
+    assert result.returncode == 0 and report['ok'] is True, (report, result.stderr[-2000:])
+    assert report['commands_matched'] == report['commands_recorded'] >= 300
+    assert report['pose_input'] == ('pose' if source == 'pose_with_odom_velocity' else 'odom')
+    assert report['inputs']['odom'] >= 300 and report['inputs']['pose'] >= 300, report['inputs']
+    if source == 'amcl':
+        assert report['inputs']['amcl'] >= 1, report['inputs']
+    # the odometry (and its twist, the amcl_pose) reached the replayed decisions: without
+    # them the replay fails
+    changed = {'odometry': 'max_pose_jump=0.001', 'amcl': 'pose_max_std=0.01',
+               'pose_with_odom_velocity': 'use_odom_velocity=false'}[source]
+    other = run_cli('replay', bag, '--check', '--json', '--set', changed)
+    assert other.returncode == 1 and json.loads(other.stdout)['ok'] is False, other.stdout[-500:]

@@ -40,7 +40,7 @@ import time
 from typing import List, Optional
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped
+from geometry_msgs.msg import Point, PoseStamped, PoseWithCovarianceStamped, Vector3Stamped
 from nav_msgs.msg import Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import ClockChange, JumpThreshold
@@ -120,7 +120,11 @@ class PlannerNode(Node):
             self.create_subscription(PoseStamped, 'pose', self.on_pose, POSE_QOS, raw=True)
         else:
             self.warn_source_frame()
+        # amcl: the correction each amcl_pose it took set (bag replay takes exactly these)
+        self.amcl_taken_pub = None
         if self.params.pose_source == 'amcl':
+            self.amcl_taken_pub = self.create_publisher(Vector3Stamped, '~/amcl_taken',
+                                                        LATCHED_QOS)
             self.create_subscription(PoseWithCovarianceStamped, 'amcl_pose', self.on_amcl_pose,
                                      AMCL_POSE_QOS)
         self.odom_sub: Optional[Subscription] = None
@@ -191,15 +195,18 @@ class PlannerNode(Node):
     def on_odom(self, msg: Odometry) -> None:
         """Hand an odometry to the session: a command with pose_source odometry or amcl."""
         now = self.now()
-        restarts, jumps = self.session.pose_restarts, self.session.pose_inputs.jumps
-        relocalisations = self.session.pose_inputs.relocalisations
+        inputs, restarts = self.session.pose_inputs, self.session.pose_restarts
         command, rejection = self.session.on_odometry(conversions.odometry_from_msg(msg), now)
         if self.session.pose_restarts != restarts:
             self.get_logger().warning(f'odometry restarted: {self.session.pose_restart_note}; '
                                       'the stamp order check starts over')
-        if self.session.pose_inputs.jumps != jumps:
-            self.get_logger().warning(self.session.pose_inputs.jump_note)
-        self.note_relocalisation(relocalisations)
+        after = self.session.pose_inputs
+        if after.jumps != inputs.jumps:
+            self.get_logger().warning(after.jump_note)
+        self.note_relocalisation(inputs.relocalisations)
+        if after.amcl_rejected != inputs.amcl_rejected:     # a waiting amcl_pose, settled
+            self.reject(f'amcl_pose rejected: {after.amcl_note}', kind='amcl settled')
+        self.note_correction(inputs)
         if rejection is not None:
             self.reject(f'odometry rejected: {rejection[1]}', kind=f'odom {rejection[0]}')
         if command is not None:
@@ -210,12 +217,30 @@ class PlannerNode(Node):
     def on_amcl_pose(self, msg: PoseWithCovarianceStamped) -> None:
         """Hand an amcl_pose to the session (it sets the correction of the odometry after it)."""
         now = self.now()
-        relocalisations = self.session.pose_inputs.relocalisations
+        inputs = self.session.pose_inputs
         rejection = self.session.on_amcl_pose(conversions.amcl_pose_from_msg(msg), now)
-        self.note_relocalisation(relocalisations)
+        self.note_relocalisation(inputs.relocalisations)
+        self.note_correction(inputs)
         if rejection is not None:
             self.reject(f'amcl_pose rejected: {rejection[1]}', kind=f'amcl {rejection[0]}')
         self.note_state_change(now)
+
+    def note_correction(self, before) -> None:
+        """
+        Publish ``~/amcl_taken`` when a new correction is in use (``before``: the inputs then).
+
+        geometry_msgs/Vector3Stamped, stamped with its amcl_pose's stamp, frame ``frame_id``:
+        x, y [m] and z = yaw [rad] of the correction (map -> odom), exact floats.
+        """
+        source = self.session.pose_inputs.source
+        if source.correction is None or source.correction_stamp == \
+                before.source.correction_stamp:
+            return
+        msg = Vector3Stamped()
+        msg.header.stamp = conversions.seconds_to_time(source.correction_stamp)
+        msg.header.frame_id = self.params.frame_id
+        msg.vector.x, msg.vector.y, msg.vector.z = (float(c) for c in source.correction)
+        self.amcl_taken_pub.publish(msg)
 
     def note_relocalisation(self, before: int) -> None:
         """Log a relocalisation (the goal kept) counted since ``before``."""

@@ -3,24 +3,29 @@
 
 Inputs are read from the bag in log-time order (log time = receipt time on the recorder's
 clock, which is the planner's clock under ``use_sim_time``): ``obstacles``, ``goal_pose``,
-``pose``, ``scan`` (placed with the poses fed before it, as the node places it with the poses
-it received before it), the planner's ``~/parameters`` snapshots (the effective parameters, so
-a replay needs nothing else) and its ``diagnostics`` state transitions into STALE_POSE, which
-mark the ticks of the watchdog timer that produced the recorded zero commands.  Each goes through
-:class:`ripf_nav.core.session.NavigationSession` with the same message conversions the node
-uses (:mod:`ripf_nav.io.messages`, :mod:`ripf_nav.io.cdr`; no rclpy needed); commands logged
-after the last input are the node's shutdown zero.  Produced and
-recorded ``cmd_vel`` are paired in order and compared within ``tolerance``.
+``pose``, ``odom``, ``amcl_pose``, ``scan`` (placed with the poses fed before it, as the node
+places it with the poses it received before it), the planner's ``~/parameters`` snapshots
+(the effective parameters, so a replay needs nothing else) and its ``diagnostics`` state
+transitions into STALE_POSE, which mark the ticks of the watchdog timer that produced the
+recorded zero commands.  Each goes through :class:`ripf_nav.core.session.NavigationSession`
+with the same message conversions the node uses (:mod:`ripf_nav.io.messages`,
+:mod:`ripf_nav.io.cdr`; no rclpy needed); commands logged after the last input are the node's
+shutdown zero.  Produced and recorded ``cmd_vel`` are paired in order and compared within
+``tolerance``.
 
-Motion capture is best effort: the recorder may have received a pose that the planner never
+The pose input is ``pose`` with ``pose_source: pose`` (``odom`` then only gives the measured
+velocity, with ``use_odom_velocity``) and ``odom`` with ``odometry`` or ``amcl`` (the recorded
+``pose`` is then not fed: the planner did not subscribe it).  Motion capture and odometry are
+best effort: the recorder may have received a pose that the planner never
 saw (its depth-5 queue overflowed under load).  Such a pose would make every later command
 shift by one, so when the command a pose produces does not match the next recorded one, the
 replay takes it as unanswered (the session state is left as it was) and counts it in
 ``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
 A real change of behaviour leaves recorded commands unmatched and fails the check.
 
-The recorder logs on ``/clock`` ticks, so an ``obstacles`` list or a scan logged within
-:data:`REORDER_WINDOW` of a pose may have reached the planner on the other side of it (moving
+The recorder logs on ``/clock`` ticks, so an ``obstacles`` list, a scan or an ``amcl_pose``
+logged within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other side
+of it (moving
 obstacles at 10 Hz make that order matter).  Before a pose counts as unanswered the replay
 tries those inputs on its other side; a pose answered that way counts in ``inputs_reordered``
 (the decision then depended on arrival order only, which the bag cannot settle closer than a
@@ -28,7 +33,10 @@ tick).
 
 The planner's ``~/parameters`` snapshot also names the topics it resolved
 (``ripf_planner_topics``): each input is read from the topic the planner took it from.  Its
-``~/scan_taken`` names the scans it took: the others (best effort, lost) are not fed.
+``~/scan_taken`` names the scans it took: the others (best effort, lost) are not fed.  Its
+``~/amcl_taken`` gives the correction each amcl_pose it took set: the replay takes those
+(its odometry may have begun before or after the bag's, and a latched amcl_pose is paired
+with the odometry the planner had), and no other amcl_pose.
 
 The module is over 400 lines because reading the inputs as the planner took them (topics,
 taken scans, reordering within a tick, unanswered poses) and the report share one pass over
@@ -59,7 +67,7 @@ TOLERANCE = 1e-6
 #: (the recorder's log times move in /clock ticks of 10 ms; two and a half of them)
 REORDER_WINDOW = 0.025
 #: inputs whose order with respect to poses the replay may swap (see _reordered)
-REORDERABLE = ('obstacles', 'scan')
+REORDERABLE = ('obstacles', 'scan', 'amcl')
 MAX_UNANSWERED_FRACTION = 0.05
 NAVIGATION_STATUS = 'ripf_planner: navigation'
 
@@ -95,6 +103,8 @@ class ReplayReport:
     #: lacked by the bag and replayed as before they existed (:data:`AS_RECORDED_BEFORE`)
     parameters_as_before: List[str] = field(default_factory=list)
     inputs_reordered: int = 0
+    #: the kind of input that drives the planner: pose, or odom (pose_source odometry, amcl)
+    pose_input: str = 'pose'
 
     @property
     def ok(self) -> bool:
@@ -104,7 +114,7 @@ class ReplayReport:
         Every recorded command matched, none extra, something to match, and few poses taken as
         lost on the way to the recorded planner.
         """
-        poses = self.inputs.get('pose', 0)
+        poses = self.inputs.get(self.pose_input, 0)
         return (self.commands_matched == self.commands_recorded == self.commands_produced
                 and self.commands_recorded > 0
                 and self.poses_unanswered <= MAX_UNANSWERED_FRACTION * poses)
@@ -115,7 +125,7 @@ class ReplayReport:
                 'commands_produced': self.commands_produced,
                 'commands_matched': self.commands_matched, 'max_abs_diff': self.max_abs_diff,
                 'ok': self.ok, 'duration_s': self.duration_s, 'inputs': self.inputs,
-                'poses_unanswered': self.poses_unanswered,
+                'poses_unanswered': self.poses_unanswered, 'pose_input': self.pose_input,
                 'inputs_reordered': self.inputs_reordered,
                 'parameters_defaulted': self.parameters_defaulted,
                 'parameters_as_before': self.parameters_as_before,
@@ -143,6 +153,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
         reader = BagReader(bag)
         names = _planner_topics(reader, names, _topic(namespace, 'ripf_planner/parameters'))
         names[_topic(namespace, 'ripf_planner/scan_taken')] = 'scan_taken'
+        names[_topic(namespace, 'ripf_planner/amcl_taken')] = 'amcl_taken'
         messages = reader.messages(names)
         events, commands = [], []
         for message in messages:
@@ -224,6 +235,13 @@ def _decode(reader: BagReader, message, kind: str):
             return conversions.ConversionError(f'pose does not deserialise: {error}')
     if kind == 'command':
         return conversions.command_from_msg(reader.deserialize(message))
+    if kind in ('odom', 'amcl'):
+        try:
+            msg = reader.deserialize(message)
+        except SerdeError as error:       # the node gets no such message: not fed
+            return conversions.ConversionError(f'{kind} does not deserialise: {error}')
+        return (conversions.odometry_from_msg if kind == 'odom' else
+                conversions.amcl_pose_from_msg)(msg)
     return reader.deserialize(message)
 
 
@@ -260,6 +278,11 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                           'the planner parameters are unknown')
     first = _snapshot_values(snapshots[0][2].data)
     session = NavigationSession(_parameters(first, overrides))
+    taken = tuple((conversions.time_to_seconds(m.header.stamp), (m.vector.x, m.vector.y,
+                                                                 m.vector.z))
+                  for _, kind, m in events if kind == 'amcl_taken')
+    if taken:                   # the corrections the recorded planner took, bit for bit
+        session.pose_inputs = dataclasses.replace(session.pose_inputs, taken=taken)
     defaulted = sorted(set(field_map(PlannerParams)) - set(first) - set(overrides)
                        - set(AS_RECORDED_BEFORE))
     as_before = sorted(set(AS_RECORDED_BEFORE) - set(first) - set(overrides))
@@ -270,6 +293,7 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     consumed = set()            # inputs already fed out of log order
     before_input: Optional[Tuple[dict, int]] = None   # (state, event) before the last input
     reordered = 0
+    driver = 'pose' if session.params.pose_source == 'pose' else 'odom'   # read-only
     for position, (time_s, kind, message) in enumerate(events):
         if position in consumed:
             continue
@@ -278,14 +302,13 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
         if kind in REORDERABLE:
             before_input = (session.checkpoint(), position)
             _feed(session, kind, message, time_s)
-        elif kind in ('parameters', 'goal'):
+        elif kind in ('parameters', 'goal') or kind in ('pose', 'odom') and kind != driver:
             _feed(session, kind, message, time_s, overrides)
-        elif kind == 'pose':
+        elif kind == driver:
             if isinstance(message, conversions.ConversionError):
                 continue
-            body, frame = message
             saved = session.checkpoint()
-            command, _ = session.on_pose(body, frame, time_s)
+            command = _drive(session, kind, message, time_s)
             index, first = len(produced), command
 
             def answers(candidate) -> bool:
@@ -294,7 +317,7 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
 
             if not answers(command):
                 command = _reordered(session, events, position, consumed, before_input,
-                                     saved, body, frame, time_s, answers)
+                                     saved, kind, message, time_s, answers)
                 if command is None:
                     unanswered.append(Mismatch(index, round(time_s, 6), expected[index]
                                                if index < len(expected) else None, first))
@@ -319,15 +342,35 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     report.inputs_reordered = reordered
     report.parameters_defaulted = defaulted
     report.parameters_as_before = as_before
+    report.pose_input = driver
     if not report.ok:   # a pose's command that matched nothing says where behaviour changed
         report.mismatches = (unanswered + report.mismatches)[:max_mismatches]
     return report
 
 
+def _drive(session: NavigationSession, kind: str, message, time_s: float):
+    """Feed one pose input (``pose`` or ``odom``) to the session; return its command or None."""
+    if kind == 'pose':
+        body, frame = message
+        return session.on_pose(body, frame, time_s)[0]
+    return session.on_odometry(message, time_s)[0]
+
+
 def _feed(session: NavigationSession, kind: str, message, time_s: float,
           overrides: Optional[Mapping[str, Any]] = None) -> None:
-    """Feed one recorded input (not a pose) to the session, as the node does."""
-    if kind == 'parameters':
+    """
+    Feed one recorded input that is not the pose input to the session, as the node does.
+
+    A ``pose`` the planner did not subscribe (pose_source odometry, amcl) is not fed;
+    ``odom`` with ``pose_source: pose`` gives the measured velocity (``use_odom_velocity``).
+    """
+    if isinstance(message, conversions.ConversionError):
+        return
+    if kind == 'odom':
+        session.on_odometry(message, time_s)
+    elif kind == 'amcl':
+        session.on_amcl_pose(message, time_s)
+    elif kind == 'parameters':
         params = parameters_from_snapshot(message.data, overrides or {})
         if params != session.params:
             session.update_params(params)
@@ -343,7 +386,7 @@ def _feed(session: NavigationSession, kind: str, message, time_s: float,
         session.on_scan(scan, frame, time_s)
 
 
-def _reordered(session, events, position, consumed, before_input, saved, body, frame,
+def _reordered(session, events, position, consumed, before_input, saved, kind, message,
                time_s, answers):
     """
     Return the recorded command of a pose fed on the other side of a nearby input, or None.
@@ -362,7 +405,7 @@ def _reordered(session, events, position, consumed, before_input, saved, body, f
             continue
         session.restore(saved)
         _feed(session, other_kind, other, other_time)
-        command, _ = session.on_pose(body, frame, time_s)
+        command = _drive(session, kind, message, time_s)
         if answers(command):
             consumed.add(later)
             return command
@@ -371,7 +414,7 @@ def _reordered(session, events, position, consumed, before_input, saved, body, f
         other_time, other_kind, other = events[earlier]
         if time_s - other_time <= REORDER_WINDOW:
             session.restore(state)
-            command, _ = session.on_pose(body, frame, time_s)
+            command = _drive(session, kind, message, time_s)
             if answers(command):
                 _feed(session, other_kind, other, other_time)
                 return command

@@ -58,10 +58,15 @@ from ripf_nav.core.perception.pose_checks import (AMCL_REJECTION_KINDS, AmclPose
 HISTORY_SECONDS = 3.0
 #: ... and at most this many (a 500 Hz source for 3 s, a 100 Hz one for 20 s)
 HISTORY_LENGTH = 1500
+#: A recorded ``~/amcl_taken`` names the amcl_pose stamped within this of its stamp [s]
+#: (a stamp's float loses up to 0.12 us through sec / nanosec at today's epoch seconds)
+TAKEN_STAMP_TOLERANCE = 1e-6
 #: Twists kept for ``use_odom_velocity`` (pose_source pose), the newest ones
 TWIST_HISTORY_LENGTH = 64
-#: An odometry twist within these (|v| [m/s], |omega| [rad/s]) is a robot at rest
-AT_REST = (0.005, 0.02)
+#: An odometry twist within these (|v| [m/s], |omega| [rad/s]) is a robot at rest: a real
+#: Burger's encoders read 0; the sim's robot creeps up to 0.012 m/s, 0.024 rad/s (measured,
+#: 13 s, zero command) under its random disturbance
+AT_REST = (0.02, 0.05)
 
 
 def remember_speed_pose(poses: Tuple[Tuple[float, float, float], ...], stamp: float, x: float,
@@ -174,10 +179,14 @@ def _corrected(state: PoseSourceState, pose: Planar) -> Optional[Planar]:
     return None if state.correction is None else compose(state.correction, pose)
 
 
-def _set_correction(state: PoseSourceState, stamp: float, target: Planar, odometry: Planar,
+def taken_correction(taken: Sequence[Tuple[float, Planar]], stamp: float) -> Optional[Planar]:
+    """Return the correction a recorded planner took from the amcl_pose stamped ``stamp``."""
+    return next((c for t, c in taken if abs(t - stamp) <= TAKEN_STAMP_TOLERANCE), None)
+
+
+def _set_correction(state: PoseSourceState, stamp: float, correction: Planar,
                     ) -> Tuple[PoseSourceState, Optional[float], Optional[Planar]]:
-    """Install ``C = target odometry^-1``; return (state, distance moved, C C_old^-1)."""
-    correction = compose(target, inverse(odometry))
+    """Install the correction ``C``; return (state, distance moved, C C_old^-1)."""
     moved = change = None
     if state.correction is not None and state.poses:
         newest = state.poses[-1]
@@ -189,11 +198,16 @@ def _set_correction(state: PoseSourceState, stamp: float, target: Planar, odomet
 
 
 def take_amcl_pose(state: PoseSourceState, stamp: float, pose: Planar,
-                   params: PlannerParams
+                   params: PlannerParams, taken: Optional[Sequence[Tuple[float, Planar]]] = None
                    ) -> Tuple[PoseSourceState, Optional[Rejection], Optional[float],
                               Optional[Planar]]:
     """
     Take a checked amcl_pose stamped ``stamp`` [s].
+
+    ``taken`` (bag replay): the ``(stamp, correction)`` each amcl_pose the recorded planner
+    took set (its ``~/amcl_taken``); the correction is then that one, bit for bit, and an
+    amcl_pose it did not take is not used (the recorded planner's odometry may have begun
+    before or after the bag's).
 
     Returns
     -------
@@ -206,6 +220,10 @@ def take_amcl_pose(state: PoseSourceState, stamp: float, pose: Planar,
     if stamp <= state.correction_stamp:
         return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is not after the one in use '
                        f'({state.correction_stamp:.6f})'), None, None
+    recorded = None if taken is None else taken_correction(taken, stamp)
+    if taken is not None and recorded is None:
+        return state, ('stamp', f'amcl_pose stamp {stamp:.6f}: not taken by the recorded '
+                       'planner (~/amcl_taken)'), None, None
     times = state.times
     if not times or stamp > times[-1]:      # settled by the first odometry stamped after it
         if times and stamp - times[-1] > params.pose_timeout:
@@ -217,15 +235,17 @@ def take_amcl_pose(state: PoseSourceState, stamp: float, pose: Planar,
     origin = state.origin
     if odometry is None and origin is not None and stamp < origin[0] and origin[2]:
         odometry = origin[1]      # before the first odometry, which stood: it stood there
-    if odometry is None:
+    if odometry is None and recorded is None:
         return state, ('stamp', f'amcl_pose stamp {stamp:.6f} is before the odometry kept '
                        f'(from {times[0]:.6f}): the odometry at its stamp is unknown'), \
             None, None
-    state, moved, change = _set_correction(state, stamp, pose, odometry)
+    state, moved, change = _set_correction(
+        state, stamp, recorded if recorded is not None else compose(pose, inverse(odometry)))
     return state, None, moved, change
 
 
-def take_odometry(state: PoseSourceState, sample: OdometrySample, params: PlannerParams
+def take_odometry(state: PoseSourceState, sample: OdometrySample, params: PlannerParams,
+                  taken: Optional[Sequence[Tuple[float, Planar]]] = None
                   ) -> Tuple[PoseSourceState, OdometryStep]:
     """
     Take a checked odometry whose stamp is after the one before (or a restart's).
@@ -258,7 +278,7 @@ def take_odometry(state: PoseSourceState, sample: OdometrySample, params: Planne
     if state.pending is not None and sample.stamp > state.pending[0]:
         stamp, target = state.pending
         state, rejection, moved, change = take_amcl_pose(replace(state, pending=None), stamp,
-                                                         target, params)
+                                                         target, params, taken)
     return state, OdometryStep(_corrected(state, pose), jump, rejection, moved, change)
 
 
@@ -316,6 +336,9 @@ class PoseInputs:
     jump_note: str = ''            # the last one, for the log
     relocalisations: int = 0       # amcl_poses that moved the pose more than max_pose_jump
     relocalisation_note: str = ''
+    amcl_note: str = ''            # the last amcl_pose rejection's reason, for the log
+    #: bag replay: (stamp, correction) of each amcl_pose the recorded planner took, or None
+    taken: Optional[Tuple[Tuple[float, Planar], ...]] = None
 
     def diagnostics(self) -> dict:
         """Return the diagnostics values: jumps, relocalisations, rejections per kind."""
@@ -323,11 +346,12 @@ class PoseInputs:
                 **{f'odom_rejected_{kind}': n for kind, n in self.odom_rejected.items()},
                 **{f'amcl_rejected_{kind}': n for kind, n in self.amcl_rejected.items()}}
 
-    def counted(self, which: str, kind: str) -> 'PoseInputs':
+    def counted(self, which: str, kind: str, reason: str = '') -> 'PoseInputs':
         """Return these inputs with one more ``which`` (odom, amcl) rejection of ``kind``."""
         name = f'{which}_rejected'
         counts = getattr(self, name)
-        return replace(self, **{name: {**counts, kind: counts[kind] + 1}})
+        return replace(self, **{name: {**counts, kind: counts[kind] + 1}},
+                       amcl_note=reason if which == 'amcl' else self.amcl_note)
 
 
 def odometry_message(inputs: PoseInputs, msg: OdometryMessage, params: PlannerParams
@@ -361,10 +385,10 @@ def _noted(inputs: PoseInputs, moved: Optional[float], params: PlannerParams) ->
 def odometry_step(inputs: PoseInputs, sample: OdometrySample, params: PlannerParams,
                   goal_held: bool) -> Tuple[PoseInputs, OdometryStep]:
     """Do :func:`take_odometry` on a checked sample in order; count and note what happened."""
-    source, step = take_odometry(inputs.source, sample, params)
+    source, step = take_odometry(inputs.source, sample, params, inputs.taken)
     inputs = replace(inputs, source=source)
     if step.amcl_rejection is not None:
-        inputs = inputs.counted('amcl', step.amcl_rejection[0])
+        inputs = inputs.counted('amcl', *step.amcl_rejection)
     if step.jump is not None:
         dropped = ('the amcl correction is dropped, the goal kept'
                    if params.pose_source == 'amcl' else
@@ -389,7 +413,7 @@ def amcl_message(inputs: PoseInputs, msg: AmclPoseMessage, params: PlannerParams
                      '(frame_id, the frame of pose_source amcl)')
     if rejection is None:
         source, rejection, moved, change = take_amcl_pose(inputs.source, msg.stamp, pose,
-                                                          params)
+                                                          params, inputs.taken)
     if rejection is not None:
-        return inputs.counted('amcl', rejection[0]), rejection, None
+        return inputs.counted('amcl', *rejection), rejection, None
     return _noted(replace(inputs, source=source), moved, params), None, change
