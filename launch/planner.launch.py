@@ -9,8 +9,17 @@ Turtlebot3 bringup expects).  Its parameters come from ``params_file`` (default:
 block, since a ``ripf_planner:`` block only matches the node in the root namespace.
 
 Arguments: ``pose_topic``, ``stamped``, ``params_file``, ``scenario``, ``use_scan``,
-``use_sim_time``, ``namespace``, ``log_level``.  ``use_scan`` switches on the planner's
-LaserScan input (``scan``, frame ``scan_frame_id`` of the params file).
+``pose_source``, ``use_odom_velocity``, ``odom_topic``, ``amcl_pose_topic``, ``use_sim_time``,
+``namespace``, ``log_level``.  ``use_scan`` switches on the planner's LaserScan input (``scan``,
+frame ``scan_frame_id`` of the params file).
+
+``pose_source`` picks the pose: ``pose`` (motion capture on ``pose_topic``), ``odometry``
+(nav_msgs/Odometry on ``odom_topic``, the Turtlebot3 bringup's ``odom``) or ``amcl`` (that
+odometry corrected by ``amcl_pose_topic``).  Inputs in another frame than ``frame_id`` are
+rejected, and ``frame_id`` comes from ``params_file`` (``world`` in the shipped one): give
+``odometry`` a file with ``frame_id: odom`` and ``amcl`` one with ``frame_id: map`` (the planner
+warns at start when they differ).  ``use_odom_velocity`` (with ``pose``) takes the safety
+filter's measured velocity from ``odom_topic``.
 """
 
 from launch import LaunchDescription
@@ -47,6 +56,22 @@ def generate_launch_description():
             'use_scan', default_value='false', choices=['true', 'false'],
             description='Planner also takes obstacles from scan (LaserScan)'),
         DeclareLaunchArgument(
+            'pose_source', default_value='pose', choices=['pose', 'odometry', 'amcl'],
+            description='Where the pose comes from: pose (PoseStamped on pose_topic), odometry '
+                        '(Odometry on odom_topic; frame_id odom in params_file) or amcl '
+                        '(odometry corrected by amcl_pose_topic; frame_id map)'),
+        DeclareLaunchArgument(
+            'use_odom_velocity', default_value='false', choices=['true', 'false'],
+            description="With pose_source pose: the safety filter's measured velocity from "
+                        'odom_topic'),
+        DeclareLaunchArgument(
+            'odom_topic', default_value='odom',
+            description='nav_msgs/Odometry of the robot (remaps odom), e.g. /tb3_0/odom'),
+        DeclareLaunchArgument(
+            'amcl_pose_topic', default_value='amcl_pose',
+            description='PoseWithCovarianceStamped from AMCL (remaps amcl_pose), e.g. '
+                        '/amcl_pose'),
+        DeclareLaunchArgument(
             'use_sim_time', default_value='false', choices=['true', 'false'],
             description='Run on /clock instead of the system clock'),
         DeclareLaunchArgument(
@@ -60,7 +85,9 @@ def generate_launch_description():
             package='ripf_nav', executable='planner_node', name='ripf_planner',
             namespace=LaunchConfiguration('namespace'), output='screen',
             ros_arguments=['--log-level', log_level],
-            remappings=[('pose', LaunchConfiguration('pose_topic'))],
+            remappings=[('pose', LaunchConfiguration('pose_topic')),
+                        ('odom', LaunchConfiguration('odom_topic')),
+                        ('amcl_pose', LaunchConfiguration('amcl_pose_topic'))],
             parameters=[
                 LaunchConfiguration('params_file'),
                 {
@@ -68,6 +95,10 @@ def generate_launch_description():
                         LaunchConfiguration('stamped'), value_type=bool),
                     'scenario': ParameterValue(LaunchConfiguration('scenario'), value_type=str),
                     'use_scan': ParameterValue(LaunchConfiguration('use_scan'), value_type=bool),
+                    'pose_source': ParameterValue(LaunchConfiguration('pose_source'),
+                                                  value_type=str),
+                    'use_odom_velocity': ParameterValue(LaunchConfiguration('use_odom_velocity'),
+                                                        value_type=bool),
                     'use_sim_time': ParameterValue(
                         LaunchConfiguration('use_sim_time'), value_type=bool),
                 },
