@@ -38,6 +38,10 @@ moved).
 Everything is a function of the messages' stamps and of their order, never of a clock, so bag
 replay reproduces it.  States are frozen and replaced, never mutated (the session's
 checkpoint copies them by reference).
+
+The module is over 400 lines because the odometry history, the AMCL correction (and the
+corrections a recorded planner took), the twists and the session's counts of both inputs are
+one frozen state with the functions that replace it; the messages' checks are in pose_checks.
 """
 
 from __future__ import annotations
