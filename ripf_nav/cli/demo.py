@@ -49,18 +49,25 @@ def command_demo(args: argparse.Namespace) -> int:
             print(f'ripf-nav demo: error: {error}', file=sys.stderr)
             return 1
         png, gif = plot_run(scenario, method, folder, Path(result.bag), args.gif,
-                            contact=result.contact)
+                            contact=result.contact,
+                            obstacles_in_odom=runner.scenario_frame == 'odom')
         row = {'outcome': result.outcome, 'sim_time_s': result.sim_time_s,
                'wall_time_s': result.wall_time_s, 'path_length_m': result.path_length_m,
                'bag': result.bag, 'method': method, 'scenario': scenario.name,
                'plot': str(png), 'animation': gif, 'exit_codes': result.exit_codes,
                'states': result.states, 'min_clearance_m': result.min_clearance_m,
                'collision_moving': result.collision_moving,
-               'collision_stationary': result.collision_stationary}
+               'collision_stationary': result.collision_stationary,
+               'pose_source': result.pose_source, 'frame_id': result.frame_id,
+               'final_position': result.final_position, 'goal_error_m': result.goal_error_m}
         results.append(row)
         clearance = ('' if result.min_clearance_m is None
                      else f'  clearance {result.min_clearance_m:.3f} m')
-        print(f"{scenario.name} {method}: {row['outcome']}  simulated {row['sim_time_s']:.1f} s"
+        if result.goal_error_m is not None:
+            clearance += f'  goal error {result.goal_error_m:.3f} m'
+        source = '' if result.pose_source == 'pose' else f' ({result.pose_source})'
+        print(f"{scenario.name} {method}{source}: {row['outcome']}"
+              f"  simulated {row['sim_time_s']:.1f} s"
               f"  wall {row['wall_time_s']:.1f} s  path {row['path_length_m']:.3f} m{clearance}\n"
               f"  bag  {row['bag']}\n  plot {row['plot']}"
               + (f'\n  gif  {gif}' if gif else ''), file=out)
@@ -71,7 +78,8 @@ def command_demo(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=None):
+def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=None,
+             obstacles_in_odom: bool = False):
     """
     Draw the recorded run: ``trajectory.png`` and, with ``gif``, ``trajectory.gif``.
 
@@ -89,6 +97,10 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=
         Also write the animation (skipped with a note when Pillow is missing).
     contact : tuple of float, optional
         ``(x, y)`` of the first contact the sim reported, marked with a red x.
+    obstacles_in_odom : bool
+        The bag's ``/obstacles`` are in the odometry's frame (pose_source odometry): drawn
+        back in the scenario's frame by the start pose (:func:`from_start_frame`), with the
+        true ``/pose``.
 
     Returns
     -------
@@ -105,6 +117,8 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=
     planner, _ = effective_params(scenario, overrides={'method': method})
     times, positions = recorded_poses(bag)
     obstacles = recorded_obstacles(bag)
+    if obstacles_in_odom:
+        obstacles = from_start_frame(obstacles, scenario.start)
     title = f'{scenario.name}: recorded /pose ({method}, ROS loop)'
     drawing = {'centres': centres[0][still], 'radii': radii[0][still], 'walls': scenario.walls,
                'method': method}
@@ -123,6 +137,36 @@ def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=
     animation = animate_recorded_run(folder / 'trajectory.gif', scenario.name, scenario.start,
                                      scenario.goal, times, positions, obstacles, **drawing)
     return png, str(animation.path)
+
+
+def from_start_frame(obstacles, start):
+    """
+    Return recorded obstacles placed in the start pose's frame back in the scenario's frame.
+
+    Parameters
+    ----------
+    obstacles : ripf_nav.io.bag.trajectory.RecordedObstacles
+        Tracks and chains in the odometry's frame (origin: the start pose).
+    start : (float, float, float)
+        The scenario's start ``(x [m], y [m], yaw [rad])``.
+
+    Returns
+    -------
+    ripf_nav.io.bag.trajectory.RecordedObstacles
+        The same, every centre ``p`` moved to ``s0 + R(yaw0) p``.
+
+    """
+    from dataclasses import replace
+    c, s = np.cos(start[2]), np.sin(start[2])
+    rotation = np.array([[c, -s], [s, c]])
+
+    def placed(centres):
+        return np.asarray(centres, float).reshape(-1, 2) @ rotation.T + np.array(start[:2])
+
+    tracks = {key: replace(track, centres=placed(track.centres))
+              for key, track in obstacles.tracks.items()}
+    chains = {key: (placed(centres), radii) for key, (centres, radii) in obstacles.chains.items()}
+    return replace(obstacles, tracks=tracks, chains=chains)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -144,7 +188,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     demo.add_argument('--topics', help='comma-separated topics to record (default: every '
                       'topic of the loop)')
     demo.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
-                      help='planner parameter override (YAML value; repeatable)')
+                      help='planner parameter override (YAML value; repeatable); '
+                      'pose_source=odometry runs the loop in frame odom (the goal and the '
+                      'known obstacles placed by the start pose), pose_source=amcl in map '
+                      '(the sim publishes amcl_pose)')
     demo.add_argument('--use-scan', action='store_true',
                       help='the planner also takes obstacles from the simulated LiDAR (scan)')
     demo.add_argument('--obstacles', choices=('markers', 'scan'), default='markers',

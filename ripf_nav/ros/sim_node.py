@@ -21,8 +21,16 @@ Odometry and AMCL
     ``publish_amcl_pose`` the node also publishes ``amcl_pose`` as nav2_amcl would
     (:func:`ripf_nav.core.simulation.odometry.amcl_step`): checked at each LiDAR turn (whether
     or not the scan is published), once at start-up, then only after 0.25 m in x or y or
-    0.2 rad of odometry motion, the true pose in ``frame_id`` (the map) with seeded noise of
-    ``amcl_noise`` and that covariance; reliable, transient local, depth 1.
+    0.2 rad of odometry motion, the true pose in the published frame (below; the map) with
+    seeded noise of ``amcl_noise`` and that covariance; reliable, transient local, depth 1.
+
+Frames
+    ``pose`` is in ``frame_id`` (the truth, ``world``).  Obstacles, the goal and ``amcl_pose``
+    are in ``scenario_frame`` (default: ``frame_id``).  ``scenario_frame: odom`` places them in
+    the odometry's frame, seen once from the true start pose (:func:`seen_from`), as an
+    odometry-only robot knows a map of its room: with ``odom_drift`` 0 they are where the
+    odometry sees the true ones, with drift the odometry slides away from them, as on a real
+    floor.  ``scenario_frame: map`` stamps them ``map`` (the true world, as AMCL's map).
 
 World
     The scenario's obstacles and walls (each wall a chain of circles in its own marker namespace)
@@ -78,7 +86,8 @@ from ripf_nav.core.simulation.lidar import simulate_scan
 from ripf_nav.core.simulation.mocap import mocap_step, MocapState
 from ripf_nav.core.simulation.odometry import (amcl_covariance, amcl_step, AmclState,
                                                measured_twist, odometry_covariance,
-                                               start_wheel_odometry, wheel_odometry_step)
+                                               relative_pose, start_wheel_odometry,
+                                               wheel_odometry_step)
 from ripf_nav.core.simulation.offline_loop import STATIONARY_SPEED
 from ripf_nav.core.simulation.sim_robot_params import (odometry_streams, ROBOT_RADIUS, sim_streams,
                                                        SimParams)
@@ -133,6 +142,8 @@ class SimRobotNode(Node):
         self.command_timeout = params.command_timeout
         self.mocap_params = params.mocap
         self.frame_id = params.frame_id
+        #: frame of obstacles, goal_pose and amcl_pose (scenario_frame, else frame_id)
+        self.published_frame = params.published_frame
         self.publish_clock = params.publish_clock
         self.stamped = params.enable_stamped_cmd_vel
         self.scenario = load_scenario(params.scenario)   # ScenarioError is a ValueError
@@ -144,6 +155,9 @@ class SimRobotNode(Node):
         start = self.scenario.start
         self.state = initial_tracking_state(
             self.setup, pose=(start[0] + self.offset[0], start[1] + self.offset[1], start[2]))
+        #: scenario_frame odom: the true start pose, the odom frame's origin in the world
+        self.odom_origin = (tuple(float(q) for q in self.state.robot[:3])
+                            if self.published_frame == ODOM_FRAME else None)
         self.sim_time0 = time.time()
         self.command = (0.0, 0.0)
         self.command_time: Optional[float] = None
@@ -257,17 +271,29 @@ class SimRobotNode(Node):
         obstacles: every obstacle where it is now (ns ``obstacles``) and the walls' chains.
 
         An obstacle keeps its marker ``id`` in every message (its track); wall ``k``'s circles
-        go in namespace ``wall_<k>``, one chain per namespace.
+        go in namespace ``wall_<k>``, one chain per namespace.  In ``scenario_frame``
+        (:meth:`published`).
         """
-        centres = self.centres_at(np.array([now]))[0, :len(self.radii)]
-        array = conversions.obstacles_to_msg(centres, self.radii, self.frame_id, now)
+        centres = self.published(self.centres_at(np.array([now]))[0, :len(self.radii)])
+        array = conversions.obstacles_to_msg(centres, self.radii, self.published_frame, now)
         for wall in range(len(self.walls)):
             mine = self.wall_owner == wall
             array.markers.extend(conversions.obstacles_to_msg(
-                self.wall_centres[mine], self.wall_radii[mine], self.frame_id, now,
-                namespace=f'wall_{wall}').markers)
+                self.published(self.wall_centres[mine]), self.wall_radii[mine],
+                self.published_frame, now, namespace=f'wall_{wall}').markers)
         self.obstacle_pub.publish(array)
         self.next_obstacles = now + OBSTACLE_PERIOD if self.world.moving else math.inf
+
+    def published(self, points: np.ndarray) -> np.ndarray:
+        """
+        Return world points ``(N, 2)`` in the published frame (:attr:`published_frame`).
+
+        With ``scenario_frame`` odom they are seen from the true start pose, where the odometry
+        starts (:func:`seen_from`); otherwise they are the world's, unchanged.
+        """
+        if self.odom_origin is None:
+            return points
+        return seen_from(self.odom_origin, points)
 
     def on_tick(self) -> None:
         """Advance one mocap period and publish."""
@@ -394,17 +420,18 @@ class SimRobotNode(Node):
         """
         goal_pose: the scenario's goal (shifted by ``offset``) when a new subscriber matches.
 
-        Volatile, so a subscriber only sees goals published after it matched; the count is
-        checked every tick and the goal sent again whenever it rises (a planner started late
-        or restarted, RViz, a recorder).
+        In ``scenario_frame``.  Volatile, so a subscriber only sees goals published after it
+        matched; the count is checked every tick and the goal sent again whenever it rises (a
+        planner started late or restarted, RViz, a recorder).
         """
         count = self.goal_pub.get_subscription_count()
         if count > self.goal_subscribers:
             gx, gy = self.scenario.goal
-            self.goal_pub.publish(conversions.pose_to_msg(
-                gx + self.offset[0], gy + self.offset[1], 0.0, now, self.frame_id))
-            self.get_logger().info(f'goal ({gx + self.offset[0]:.3f}, '
-                                   f'{gy + self.offset[1]:.3f}) sent on goal_pose')
+            ((gx, gy),) = self.published(np.array([[gx + self.offset[0], gy + self.offset[1]]]))
+            self.goal_pub.publish(conversions.pose_to_msg(gx, gy, 0.0, now,
+                                                          self.published_frame))
+            self.get_logger().info(f'goal ({gx:.3f}, {gy:.3f}) in {self.published_frame} sent '
+                                   'on goal_pose')
         self.goal_subscribers = count
 
     def publish_odom(self, v: float, omega: float, now: float) -> None:
@@ -421,18 +448,23 @@ class SimRobotNode(Node):
         self.odom_pub.publish(msg)
 
     def publish_amcl(self, x: float, y: float, theta: float, now: float) -> None:
-        """amcl_pose: at each LiDAR turn, what nav2_amcl would publish (often nothing)."""
+        """amcl_pose: at each LiDAR turn, what nav2_amcl would publish (often nothing).
+
+        The true pose with AMCL's noise, in the published frame (``scenario_frame``).
+        """
         if self.next_amcl is not None and now < self.next_amcl:
             return
         period = 1.0 / self.params.lidar.rate
         self.next_amcl = now + period if self.next_amcl is None else self.next_amcl + period
         if self.next_amcl <= now:             # a stall: the next turn starts from now
             self.next_amcl = now + period
-        self.amcl, pose = amcl_step(self.amcl, self.odometry.pose, (x, y, theta),
-                                    self.amcl_params, self.amcl_rng)
+        truth = (x, y, theta) if self.odom_origin is None else relative_pose(
+            self.odom_origin, (x, y, theta))
+        self.amcl, pose = amcl_step(self.amcl, self.odometry.pose, truth, self.amcl_params,
+                                    self.amcl_rng)
         if pose is None:
             return
-        stamped = conversions.pose_to_msg(*pose, now, self.frame_id)
+        stamped = conversions.pose_to_msg(*pose, now, self.published_frame)
         msg = PoseWithCovarianceStamped(header=stamped.header)
         msg.pose.pose = stamped.pose
         msg.pose.covariance = amcl_covariance(self.amcl_params)
@@ -456,6 +488,28 @@ class SimRobotNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = conversions.seconds_to_time(now)
         self.diag_pub.publish(array)
+
+
+def seen_from(origin: Tuple[float, float, float], points: np.ndarray) -> np.ndarray:
+    """
+    Return world points in the frame of the pose ``origin``: ``R(-yaw) (p - (x, y))``.
+
+    Parameters
+    ----------
+    origin : (float, float, float)
+        ``(x [m], y [m], yaw [rad])`` of the frame's origin in the world.
+    points : numpy.ndarray
+        ``(N, 2) float64`` world positions [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(N, 2) float64`` positions in that frame [m].
+
+    """
+    c, s = math.cos(origin[2]), math.sin(origin[2])
+    d = np.asarray(points, float).reshape(-1, 2) - np.array(origin[:2], float)
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
 
 
 def main(args: Optional[List[str]] = None) -> int:

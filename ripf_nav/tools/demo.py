@@ -6,6 +6,15 @@ separate processes with ``--ros-args`` (``use_sim_time:=true`` for planner and r
 until their subscriptions have matched, sends the scenario's goal (re-sent until the planner
 reports NAVIGATING), waits for GOAL_REACHED or the timeout, stops the nodes with SIGINT
 (planner first, so its last zero command is recorded; recorder last) and reads the bag back.
+
+The planner's ``pose_source`` (``--set pose_source=...``) sets the loop's frame
+(:data:`SOURCE_FRAMES`): ``pose`` runs in the scenario's frame on motion capture; ``odometry``
+in ``odom``, where the sim publishes the scenario's obstacles and goal seen from the start pose
+(``scenario_frame: odom``), the goal sent there too (:func:`goal_in_frame`); ``amcl`` in
+``map``, the sim publishing ``amcl_pose`` (``publish_amcl_pose``) and the obstacles in ``map``.
+The planner's ``frame_id`` is set to that frame.  ``/pose`` (the truth, in the scenario's frame)
+is recorded whatever the source: the goal error is the true final position's distance to the
+scenario's goal.
 """
 
 from __future__ import annotations
@@ -27,8 +36,9 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.params import PlannerParams, POSE_SOURCES
 from ripf_nav.core.schema import field_map
+from ripf_nav.core.simulation.odometry import relative_pose
 from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.io.bag.trajectory import recorded_trajectory
 from ripf_nav.ros import conversions
@@ -53,6 +63,12 @@ SIM_STATUS = 'ripf_sim_robot: controller'
 #: bag logs every input in the order the planner saw it (replayable)
 GOAL_DELAY = 2.0
 STOP_TIMEOUT = 15.0       #: [s] wall per process
+#: The loop's frame for each non-default pose_source: the planner's frame_id and the sim's
+#: scenario_frame (obstacles, goal, amcl_pose), as the Turtlebot3 bringup and AMCL stamp them
+SOURCE_FRAMES = {'odometry': 'odom', 'amcl': 'map'}
+#: sim_robot_node parameters each pose_source needs (``--sim-set`` goes on top)
+SOURCE_SIM_PARAMETERS = {'pose': (), 'odometry': (('scenario_frame', 'odom'),),
+                         'amcl': (('scenario_frame', 'map'), ('publish_amcl_pose', 'true'))}
 
 
 class DemoError(RuntimeError):
@@ -78,6 +94,13 @@ class DemoResult:
     collision_stationary: bool = False
     #: (x, y) of the first contact [m], None without one
     contact: Optional[Tuple[float, float]] = None
+    pose_source: str = 'pose'
+    #: the frame of the planner (frame_id) and of the sim's obstacles and goal
+    frame_id: str = 'world'
+    #: the last recorded true /pose (x, y) [m], None without poses
+    final_position: Optional[Tuple[float, float]] = None
+    #: its distance to the scenario's goal [m] (the truth, whatever frame the planner ran in)
+    goal_error_m: Optional[float] = None
 
 
 def planner_parameter_file(scenario: Scenario, method: str, path: Path,
@@ -99,6 +122,20 @@ def planner_parameter_file(scenario: Scenario, method: str, path: Path,
     return path
 
 
+def goal_in_frame(scenario: Scenario, pose_source: str) -> Tuple[float, float]:
+    """
+    Return the scenario's goal (x, y) [m] in the frame ``pose_source`` runs in.
+
+    ``odometry``: the odometry's frame, whose origin is the start pose, so the goal seen from
+    there, ``R(-yaw0) (g - s0)``; ``pose`` and ``amcl``: the scenario's own coordinates.
+    """
+    gx, gy = scenario.goal
+    if pose_source != 'odometry':
+        return float(gx), float(gy)
+    x, y, _ = relative_pose(tuple(scenario.start), (gx, gy, 0.0))
+    return x, y
+
+
 def executable(name: str) -> str:
     """Return the console script beside this interpreter (pip/editable) or on PATH (colcon)."""
     candidate = Path(sys.executable).parent / name
@@ -118,8 +155,23 @@ class DemoRunner:
         if obstacles == 'scan':
             self.planner_overrides['use_scan'] = True
         self.obstacles = obstacles
+        self.pose_source = str(self.planner_overrides.get('pose_source', 'pose'))
+        if self.pose_source not in POSE_SOURCES:
+            raise DemoError(f'pose_source {self.pose_source!r}: must be one of '
+                            f'{", ".join(POSE_SOURCES)}')
+        self.frame_id = str(self.planner_overrides.get('frame_id', scenario.frame_id))
+        if self.pose_source in SOURCE_FRAMES:
+            frame = SOURCE_FRAMES[self.pose_source]
+            if self.frame_id not in (frame, scenario.frame_id):
+                raise DemoError(f'frame_id {self.frame_id!r}: pose_source {self.pose_source} '
+                                f'runs in frame {frame!r} (the demo sets it)')
+            self.frame_id = self.planner_overrides['frame_id'] = frame
         self.scenario, self.scenario_arg = scenario, scenario_arg
         self.method, self.out, self.speed, self.timeout = method, out, speed, timeout
+        sim_parameters = list(SOURCE_SIM_PARAMETERS[self.pose_source]) + list(sim_parameters)
+        #: the frame the sim publishes the obstacles and the goal in (its last scenario_frame)
+        self.scenario_frame = next((str(value) for name, value in reversed(sim_parameters)
+                                    if name == 'scenario_frame'), '') or scenario.frame_id
         self.sim_parameters = [f'{name}:={value}' for name, value in sim_parameters]
         self.topics = topics
         self.log = log or (lambda text: None)
@@ -173,7 +225,9 @@ class DemoRunner:
             node.destroy_node()
             rclpy.try_shutdown(context=context)
             codes = self.stop_all()
-        path_length = recorded_path_length(bag)
+        path_length, final = recorded_path(bag)
+        error = (math.hypot(final[0] - self.scenario.goal[0], final[1] - self.scenario.goal[1])
+                 if final is not None else None)
         report = self.sim_report
         moving = report.get('contact_moving') == 'True'
         touched = report.get('contact') == 'True'
@@ -188,7 +242,11 @@ class DemoRunner:
                           min_clearance_m=(round(clearance, 4) if clearance is not None
                                            and math.isfinite(clearance) else None),
                           collision_moving=moving, collision_stationary=touched and not moving,
-                          contact=contact)
+                          contact=contact, pose_source=self.pose_source,
+                          frame_id=self.frame_id,
+                          final_position=(None if final is None
+                                          else (round(final[0], 4), round(final[1], 4))),
+                          goal_error_m=None if error is None else round(error, 4))
 
     def navigate(self, node: Node, executor: SingleThreadedExecutor):
         """Wait for matching, send the goal, wait for GOAL_REACHED; returns (outcome, t0, t1)."""
@@ -210,8 +268,8 @@ class DemoRunner:
                 raise DemoError('no /clock from the sim: see the logs in ' f'{self.out}')
             executor.spin_once(timeout_sec=0.05)
             matched_at = matched_at if matched_at > 0.0 else sim_now(node)
-        goal = conversions.pose_to_msg(self.scenario.goal[0], self.scenario.goal[1], 0.0,
-                                       0.0, self.scenario.frame_id)
+        goal = conversions.pose_to_msg(*goal_in_frame(self.scenario, self.pose_source), 0.0,
+                                       0.0, self.frame_id)
         sim_start = 0.0
         last_sent = -1e9
         outcome = 'timeout'
@@ -261,10 +319,16 @@ class DemoRunner:
         """
         Tell whether the nodes are connected.
 
-        True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say and
-        the simulated robot's pose is on the graph.
+        True once planner, sim and recorder have subscribed where REQUIRED_SUBSCRIPTIONS say (the
+        planner on ``odom``, and ``amcl_pose``, instead of ``pose`` with another pose_source)
+        and the simulated robot's pose is on the graph.
         """
         required = dict(REQUIRED_SUBSCRIPTIONS)
+        if self.pose_source != 'pose':      # the planner's pose from odom (and amcl_pose)
+            required['/pose'] = ('ripf_recorder',)
+            required['/odom'] = ('ripf_planner', 'ripf_recorder')
+        if self.pose_source == 'amcl':
+            required['/amcl_pose'] = ('ripf_planner', 'ripf_recorder')
         if self.planner_overrides.get('use_scan'):
             required['/scan'] = ('ripf_planner', 'ripf_recorder')
         if self.obstacles == 'scan':
@@ -308,9 +372,10 @@ def sim_now(node: Node) -> float:
     return node.get_clock().now().nanoseconds * 1e-9
 
 
-def recorded_path_length(bag: Path) -> float:
-    """Return the length of the recorded ``/pose`` trajectory [m] (0 without poses)."""
+def recorded_path(bag: Path) -> Tuple[float, Optional[Tuple[float, float]]]:
+    """Return the recorded ``/pose`` trajectory's length [m] and its last (x, y) [m] (0, None)."""
     points = recorded_trajectory(bag)
-    if len(points) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    if len(points) == 0:
+        return 0.0, None
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    return length, (float(points[-1][0]), float(points[-1][1]))

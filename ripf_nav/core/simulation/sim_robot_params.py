@@ -54,8 +54,9 @@ class SimParams:
     seed: int = parameter(0, 'Seed of the pose noise and of the random disturbance (two '
                           'independent streams spawned from it)', '', 0, MAX_SEED,
                           integer=True, runtime=False)
-    frame_id: str = parameter('world', 'Frame of pose, amcl_pose, obstacles and goal (the map; '
-                              'odom is in frame odom)', runtime=False)
+    frame_id: str = parameter('world', 'Frame of pose (the truth) and, unless scenario_frame '
+                              'says otherwise, of amcl_pose, obstacles and goal (odom is in '
+                              'frame odom)', runtime=False)
     enable_stamped_cmd_vel: bool = parameter(False, 'Subscribe TwistStamped instead of Twist on '
                                              'cmd_vel', runtime=False)
     controller_mode: str = parameter('adaptive', 'Tracking controller: adaptive (22)-(25), fixed '
@@ -94,9 +95,21 @@ class SimParams:
     amcl_noise: Tuple[float, ...] = parameter((0.05, 0.03), 'Std of the position (per axis) and '
                                               'yaw error of amcl_pose, also its covariance',
                                               'm, rad', 0.0, 10.0, length=(2,), runtime=False)
+    scenario_frame: str = parameter('', "Frame of the scenario's obstacles and goal "
+                                    '(obstacles, goal_pose) and of amcl_pose. Empty: frame_id. '
+                                    "odom: the wheel odometry's frame, the scenario placed once "
+                                    'by the start pose (where odometry sees it at the start; '
+                                    'odom_drift then slides it against the true one, as known '
+                                    'obstacles on a real floor). Another name: the true world '
+                                    'under that name (map, as AMCL stamps it)', runtime=False)
 
     def __post_init__(self) -> None:
         validate_fields(self)
+
+    @property
+    def published_frame(self) -> str:
+        """Return the frame of obstacles, goal_pose and amcl_pose: scenario_frame or frame_id."""
+        return self.scenario_frame or self.frame_id
 
     @property
     def wheel_odometry(self) -> WheelOdometryParams:
