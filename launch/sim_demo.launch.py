@@ -6,10 +6,20 @@ publishes the scenario's obstacles and, as soon as the planner subscribes, its g
 ``goal_pose``; the planner (``planner_node``) drives the sim on ``cmd_vel``; the recorder
 (``recorder_node``, with ``record``) writes every topic of the loop to ``bag``.
 
-Arguments: ``scenario``, ``method``, ``record``, ``bag``, ``use_scan``, ``use_sim_time``,
-``namespace``, ``log_level`` (``ros2 launch ripf_nav sim_demo.launch.py --show-args``).
-``use_scan`` switches on the planner's LaserScan input (``scan``).  A scenario's ``params``
-(planner overrides) are not applied here: ``ripf-nav demo`` applies them.
+Arguments: ``scenario``, ``method``, ``pose_source``, ``frame_id``, ``record``, ``bag``,
+``use_scan``, ``use_sim_time``, ``namespace``, ``log_level`` (``ros2 launch ripf_nav
+sim_demo.launch.py --show-args``).  ``use_scan`` switches on the planner's LaserScan input
+(``scan``).  A scenario's ``params`` (planner overrides) are not applied here: ``ripf-nav
+demo`` applies them.
+
+``pose_source`` is the planner's (``pose``: motion capture; ``odometry``: ``odom``; ``amcl``:
+``odom`` corrected by ``amcl_pose``) and ``frame_id`` the loop's frame, which must be the
+source's: ``world`` with ``pose``, ``odom`` with ``odometry``, ``map`` with ``amcl`` (a launch
+file of plain arguments cannot derive one from the other).  ``frame_id`` is the planner's
+``frame_id`` and the sim's ``scenario_frame``: the obstacles and the goal go out in it (in
+``odom`` seen from the start pose, where the odometry starts), and so does ``amcl_pose``, which
+the sim always publishes here (the planner subscribes it only with ``amcl``).  The sim's
+``pose`` (the truth) stays in ``world``.
 """
 
 from launch import LaunchDescription
@@ -24,6 +34,8 @@ def generate_launch_description():
     """Declare the arguments and the three nodes."""
     scenario = LaunchConfiguration('scenario')
     method = LaunchConfiguration('method')
+    pose_source = LaunchConfiguration('pose_source')
+    frame_id = LaunchConfiguration('frame_id')
     record = LaunchConfiguration('record')
     bag = LaunchConfiguration('bag')
     use_sim_time = LaunchConfiguration('use_sim_time')
@@ -39,6 +51,16 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'method', default_value='ri-apf',
             description='Planner method: tapf, rt-apf, ri-apf, i-apf, ri-apf-plus'),
+        DeclareLaunchArgument(
+            'pose_source', default_value='pose', choices=['pose', 'odometry', 'amcl'],
+            description="Planner's pose: pose (the sim's motion capture), odometry (odom, the "
+                        "sim's wheel odometry) or amcl (odom corrected by the sim's amcl_pose); "
+                        'give frame_id to match'),
+        DeclareLaunchArgument(
+            'frame_id', default_value='world', choices=['world', 'odom', 'map'],
+            description="The loop's frame, the pose_source's: world (pose), odom (odometry) or "
+                        "map (amcl); the planner's frame_id and the frame of the sim's "
+                        'obstacles, goal and amcl_pose'),
         DeclareLaunchArgument(
             'record', default_value='true', choices=['true', 'false'],
             description='Record the loop to a rosbag2 (MCAP) directory'),
@@ -66,12 +88,16 @@ def generate_launch_description():
                 'scenario': ParameterValue(scenario, value_type=str),
                 'publish_clock': ParameterValue(use_sim_time, value_type=bool),
                 'publish_goal': True,
+                'scenario_frame': ParameterValue(frame_id, value_type=str),
+                'publish_amcl_pose': True,
             }]),
         Node(
             package='ripf_nav', executable='planner_node', name='ripf_planner',
             namespace=namespace, output='screen', ros_arguments=ros_arguments,
             parameters=[{
                 'method': ParameterValue(method, value_type=str),
+                'pose_source': ParameterValue(pose_source, value_type=str),
+                'frame_id': ParameterValue(frame_id, value_type=str),
                 'use_scan': ParameterValue(LaunchConfiguration('use_scan'), value_type=bool),
                 'use_sim_time': ParameterValue(use_sim_time, value_type=bool),
             }]),
