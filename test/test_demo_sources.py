@@ -27,7 +27,7 @@ GOAL_TOLERANCE = 0.05              # the planner's default
 
 
 def odom_point(x, y):
-    """The world point (x, y) in the odom frame: R(-yaw0) ((x, y) - s0), written out."""
+    """Return the world point (x, y) in the odom frame: R(-yaw0) ((x, y) - s0), written out."""
     dx, dy = x - START[0], y - START[1]
     c, s = math.cos(START[2]), math.sin(START[2])
     return c * dx + s * dy, -s * dx + c * dy
@@ -122,3 +122,34 @@ def test_known_obstacles_are_placed_in_odom_by_the_start_pose(odometry_demo):
     assert max(distance_to_segment(p, a, b) for p in centres) < 1e-9
     assert min(math.dist(p, a) for p in centres) < 0.15
     assert min(math.dist(p, b) for p in centres) < 0.15
+
+
+def test_sim_demo_launch_gives_planner_and_sim_the_pose_source_and_its_frame():
+    """
+    Check sim_demo.launch.py's ``pose_source`` and ``frame_id`` reach the nodes that need them.
+
+    Read with test_launch_files' syntax-tree reader; the choices are the planner schema's
+    sources and the frames their messages are stamped in (the planner node's own table).
+    """
+    import ast
+
+    from ripf_nav.core.params import POSE_SOURCES
+    from ripf_nav.ros.planner_node import SOURCE_FRAMES
+    from test_launch_files import LAUNCH, LaunchFile
+
+    parsed = LaunchFile(LAUNCH / 'sim_demo.launch.py')
+    assert parsed.arguments['pose_source']['default'] == 'pose'
+    assert parsed.arguments['pose_source']['choices'] == list(POSE_SOURCES)
+    assert parsed.arguments['frame_id']['default'] == 'world'
+    assert set(parsed.arguments['frame_id']['choices']) == {'world', *SOURCE_FRAMES.values()}
+    nodes = {n['executable']: n['parameters'] for n in parsed.nodes}
+
+    def argument(value):
+        (config,) = value.args       # ParameterValue(LaunchConfiguration(NAME)), or its alias
+        config = parsed.aliases.get(getattr(config, 'id', None), config)
+        return ast.literal_eval(config.args[0])
+    assert argument(nodes['planner_node']['pose_source']) == 'pose_source'
+    assert argument(nodes['planner_node']['frame_id']) == 'frame_id'
+    # the sim publishes obstacles, goal and amcl_pose in the planner's frame, amcl_pose always
+    assert argument(nodes['sim_robot_node']['scenario_frame']) == 'frame_id'
+    assert ast.literal_eval(nodes['sim_robot_node']['publish_amcl_pose']) is True
