@@ -153,3 +153,14 @@ def test_sim_demo_launch_gives_planner_and_sim_the_pose_source_and_its_frame():
     # the sim publishes obstacles, goal and amcl_pose in the planner's frame, amcl_pose always
     assert argument(nodes['sim_robot_node']['scenario_frame']) == 'frame_id'
     assert ast.literal_eval(nodes['sim_robot_node']['publish_amcl_pose']) is True
+
+
+def test_sim_set_sends_a_whole_number_to_a_float_parameter_as_a_float():
+    """``--sim-set odom_drift=0`` reaches the sim as 0.0: ROS refuses an INTEGER for a double."""
+    from ripf_nav.cli.demo import sim_settings
+    values = sim_settings(['odom_drift=0', 'offset=[1, 2.5]', 'seed=3',
+                           'publish_amcl_pose=true', 'scenario_frame=odom'])
+    assert values == {'odom_drift': 0.0, 'offset': [1.0, 2.5], 'seed': 3,
+                      'publish_amcl_pose': True, 'scenario_frame': 'odom'}
+    assert type(values['odom_drift']) is float and type(values['offset'][0]) is float
+    assert type(values['seed']) is int          # an integer parameter stays one

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 import sys
@@ -11,6 +12,7 @@ import numpy as np
 from ripf_nav.cli.common import human_stream, parse_methods, UsageError
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.schema import field_map
+from ripf_nav.core.simulation.sim_robot_params import SimParams
 from ripf_nav.io.config import effective_params, parse_set_options
 from ripf_nav.io.scenarios import load_scenario
 
@@ -27,7 +29,7 @@ def command_demo(args: argparse.Namespace) -> int:
     for method in methods:
         folder = Path(args.out) / method if len(methods) > 1 else Path(args.out)
         sim_parameters = [(name, value if isinstance(value, str) else json.dumps(value))
-                          for name, value in parse_set_options(args.sim_set).items()]
+                          for name, value in sim_settings(args.sim_set).items()]
         topics = [t.strip() for t in args.topics.split(',') if t.strip()] if args.topics else None
         overrides = dict(parse_set_options(args.set))
         unknown = sorted(set(overrides) - set(field_map(PlannerParams)))
@@ -76,6 +78,27 @@ def command_demo(args: argparse.Namespace) -> int:
         sys.stdout.write('\n')
     ok = all(r['outcome'] == 'success' and not any(r['exit_codes'].values()) for r in results)
     return 0 if ok else 1
+
+
+def sim_settings(assignments) -> dict:
+    """
+    Return ``--sim-set NAME=VALUE`` as values, a whole number given to a float parameter a float.
+
+    ROS refuses ``odom_drift:=0`` for a double parameter (an INTEGER), so ``odom_drift=0`` is
+    sent as ``0.0``; the sim checks names and ranges itself.
+    """
+    floats = {f.name for f in dataclasses.fields(SimParams)
+              if isinstance(f.default, float) or (isinstance(f.default, tuple) and f.default
+                                                  and isinstance(f.default[0], float))}
+    values = {}
+    for name, value in parse_set_options(assignments).items():
+        if name in floats and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        elif name in floats and isinstance(value, list):
+            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                     for v in value]
+        values[name] = value
+    return values
 
 
 def plot_run(scenario, method: str, folder: Path, bag: Path, gif: bool, contact=None,
