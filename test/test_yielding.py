@@ -150,7 +150,7 @@ def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across
 
 
 def _leave_turn(offset, bias):
-    """The leave's turn rate for a robot heading east ``offset`` m left of a person's line."""
+    """Return the leave's turn rate for a robot heading east ``offset`` m left of her line."""
     head_on = person((3.0, 0.0), (-1.0, 0.0))        # walking west, at the robot
     params = dataclasses.replace(PARAMS, yield_pass_bias=bias)
     one = safety_filter((0.0, 0.0), (0.0, offset, 0.0), 0.0, 0.0, PERIOD, head_on, ROBOT,
