@@ -383,26 +383,26 @@ def test_every_display_matches_the_nodes_and_needs_no_tf(frame):
     config = rviz_config(frame)
     subscriptions, publications = rviz_endpoints(config)
     layout = foxglove_layout()
-    planner_args, sim_args = VIEW_NODES[frame]
-    sim = start_node('sim_robot_node', *sum((['-p', a] for a in sim_args), []))
-    planner = start_node('planner_node', *sum((['-p', a] for a in planner_args), []))
-    peer = Peer('view_checker')
-    log = peer.watch_log('ripf_planner')
-    # the 2D Goal Pose tool as RViz has it: its topic and QoS, the goal in the fixed frame
     (_, goal_topic, goal_kind, goal_qos), = publications
-    goal_tool = peer.node.create_publisher(get_message(goal_kind), goal_topic, goal_qos)
-    received = {topic: [] for _, topic, _, _ in subscriptions}
-    for _, topic, kind, qos in subscriptions:
-        peer.node.create_subscription(get_message(kind), topic, received[topic].append, qos)
-    diagnostics = []
-    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     markers_display = [d for d in rviz_displays(config) if isinstance(d.get('Topic'), dict)
                        and d['Topic']['Value'] == '/ripf_planner/markers']
     assert len(markers_display) == 1, frame
     listed = set(markers_display[0]['Namespaces'] or {})
     pose_topic = robot_pose_display(subscriptions, publications)[1]
+    received = {topic: [] for _, topic, _, _ in subscriptions}
     published = set(received) | {split_path(p)[0] for paths in plot_paths(layout).values()
                                  for p in paths} | {'/diagnostics'}
+    planner_args, sim_args = VIEW_NODES[frame]
+    peer = Peer('view_checker')     # nodes started last: every check above fails before them
+    log = peer.watch_log('ripf_planner')
+    # the 2D Goal Pose tool as RViz has it: its topic and QoS, the goal in the fixed frame
+    goal_tool = peer.node.create_publisher(get_message(goal_kind), goal_topic, goal_qos)
+    for _, topic, kind, qos in subscriptions:
+        peer.node.create_subscription(get_message(kind), topic, received[topic].append, qos)
+    diagnostics = []
+    peer.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    sim = start_node('sim_robot_node', *sum((['-p', a] for a in sim_args), []))
+    planner = start_node('planner_node', *sum((['-p', a] for a in planner_args), []))
 
     def namespaces():
         return {m.ns for a in received['/ripf_planner/markers'] for m in a.markers}
