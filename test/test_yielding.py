@@ -166,12 +166,12 @@ def _leave_turn(offset, bias):
 def test_a_robot_in_the_lane_of_a_person_coming_head_on_keeps_right():
     # 0.05 m on her right (north of her line): the quicker exit is north, the robot's left
     assert _leave_turn(0.05, 0.0) > 0.0
-    # the default bias: it crosses her line to her left, the robot's right (keep right), so a
+    assert PARAMS.yield_pass_bias == 0.0                  # the default, as before
+    # a bias of 2 s: it crosses her line to her left, the robot's right (keep right), so a
     # person who keeps right too (or turns to her right) does not walk where it went
-    assert PARAMS.yield_pass_bias == 2.0
-    assert _leave_turn(0.05, PARAMS.yield_pass_bias) < 0.0
+    assert _leave_turn(0.05, 2.0) < 0.0
     # ... unless that takes longer than the bias: 0.3 m on her right costs 2 x 0.3 / 0.22 s
-    assert _leave_turn(0.3, PARAMS.yield_pass_bias) > 0.0
+    assert _leave_turn(0.3, 2.0) > 0.0
     # left-hand traffic: a negative bias keeps left
     assert _leave_turn(-0.05, -2.0) > 0.0 and _leave_turn(-0.05, 0.0) < 0.0
 

@@ -124,7 +124,7 @@ class SafetyFilterParams:
                                      integer=True)
     yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
                                        "the lane's exit while leaving it", '1/s', 0.0, 100.0)
-    yield_pass_bias: float = parameter(2.0, "Leaving a lane: the exit on the person's left "
+    yield_pass_bias: float = parameter(0.0, "Leaving a lane: the exit on the person's left "
                                        '(keep right when she comes head-on, overtake on her '
                                        'left) unless it takes this much longer, times |cos| '
                                        "of the angle between her motion and the robot's "
