@@ -13,7 +13,7 @@ export ROS_DOMAIN_ID ?= 61
 PIP_INSTALL := $(PY) -m pip install --quiet --no-compile --disable-pip-version-check \
 	-c constraints.txt
 
-.PHONY: bootstrap demo plan test fuzz clean
+.PHONY: bootstrap demo plan readme-figure test fuzz clean
 
 $(STAMP): requirements.txt constraints.txt setup.py package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,14 @@ bootstrap: $(STAMP)
 demo: $(STAMP)
 	rm -rf out/demo
 	$(VENV)/bin/ripf-nav demo --scenario fixed_local_minima --out out/demo
+
+# README's opening picture: the ward demo over ROS 2 (figure and animation) into doc/. A DDS run
+# on a loaded machine is not bit-reproducible: the figure is regenerated, not compared.
+readme-figure: $(STAMP)
+	rm -rf out/readme_figure
+	$(VENV)/bin/ripf-nav demo --scenario ward --gif --timeout 240 --speed 3 --out out/readme_figure
+	cp out/readme_figure/trajectory.png doc/ward_demo.png
+	cp out/readme_figure/trajectory.gif doc/ward_demo.gif
 
 plan: $(STAMP)
 	$(VENV)/bin/ripf-nav plan --scenario fixed_local_minima --method all --plot out/fixed_local_minima.png

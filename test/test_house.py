@@ -68,3 +68,17 @@ def test_no_backend_switch_at_import():
     offenders = [name_of(p) for p in PACKAGE.rglob('*.py')
                  if 'matplotlib.use(' in p.read_text()]
     assert offenders == []
+
+
+def test_the_readme_opens_with_the_ward_demos_picture():
+    """README's first element is the ward demo's figure; with its animation it is <= 1 MB."""
+    repo = PACKAGE.parent
+    text = (repo / 'README.md').read_text()
+    first = text.split('\n', 1)[1].lstrip()          # after the title
+    assert first.startswith('![') and '(doc/ward_demo.png)' in first.split('\n\n', 1)[0]
+    assert '(doc/ward_demo.gif)' in text
+    files = [repo / 'doc' / 'ward_demo.png', repo / 'doc' / 'ward_demo.gif']
+    assert files[0].read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert files[1].read_bytes()[:6] in (b'GIF87a', b'GIF89a')
+    assert sum(f.stat().st_size for f in files) <= 1_000_000
+    assert 'readme-figure:' in (repo / 'Makefile').read_text()
