@@ -71,7 +71,7 @@ def test_no_backend_switch_at_import():
 
 
 def test_the_readme_opens_with_the_ward_demos_picture():
-    """README's first element is the ward demo's figure; with its animation it is <= 1 MB."""
+    """Check that README opens with the ward demo's figure; with its animation <= 1 MB."""
     repo = PACKAGE.parent
     text = (repo / 'README.md').read_text()
     first = text.split('\n', 1)[1].lstrip()          # after the title

@@ -448,7 +448,8 @@ class SimRobotNode(Node):
         self.odom_pub.publish(msg)
 
     def publish_amcl(self, x: float, y: float, theta: float, now: float) -> None:
-        """amcl_pose: at each LiDAR turn, what nav2_amcl would publish (often nothing).
+        """
+        Publish amcl_pose at each LiDAR turn as nav2_amcl would (often nothing).
 
         The true pose with AMCL's noise, in the published frame (``scenario_frame``).
         """
