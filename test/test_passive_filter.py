@@ -378,3 +378,14 @@ def test_segment_distance_is_the_brute_force_minimum_in_both_kernels(p0, p1, q0,
     assert batched == float_distance(*p0, *p1, *q0, *q1)
     step = 4.0 * math.hypot(2, 2) / 300                 # the sampling's worst gap, both ways
     assert brute - step <= batched <= brute + 1e-12
+
+
+def test_the_batched_kernels_trigonometry_is_libms_to_the_bit():
+    """Numpy's sin and cos are libm's here; its arctan2 is not everywhere, the kernel's is."""
+    from ripf_nav.core.safety.filter_batched_kernel import _atan2
+    rng = np.random.default_rng(5)
+    angles = rng.uniform(-8.0, 8.0, 20000)
+    assert np.array_equal(np.sin(angles), [math.sin(a) for a in angles])
+    assert np.array_equal(np.cos(angles), [math.cos(a) for a in angles])
+    y, x = rng.uniform(-2.0, 2.0, (2, 20000))
+    assert np.array_equal(_atan2(y, x), [math.atan2(a, b) for a, b in zip(y, x)])

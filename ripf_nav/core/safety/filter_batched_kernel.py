@@ -6,8 +6,9 @@ The rule (passive check, lanes, leave, wait outside, the bisection) is the one s
 :func:`ripf_nav.core.safety.filter_scalar_kernel.safety_filter`, and
 ``test/test_passive_filter.py`` holds the two to each other, decision for decision and bit
 for bit.  Both evaluate the same float64 expressions in the same order (``sqrt(x*x + y*y)``,
-never ``hypot``; numpy's and :mod:`math`'s sin, cos and atan2 agree to the bit here, which the
-test checks on the way).
+never ``hypot``; numpy's and :mod:`math`'s sin and cos agree to the bit, which the test checks
+on the way; numpy's ``arctan2`` does not everywhere (its AVX-512 loop differs from libm by an
+ulp in 7 % of arguments), so the leave rule takes :func:`_atan2`, libm's, element by element).
 
 For speed it evaluates only what can decide (each skip by a bound padded by 1e-9, so no
 decision changes):
@@ -35,6 +36,14 @@ from ripf_nav.core.safety.passive_filter import (BatchFilterResult, BRAKING, FRE
 from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
 
 _PAD = 1e-9
+
+#: libm's atan2 (:func:`math.atan2`) element by element: the scalar kernel's, bit for bit
+_LIBM_ATAN2 = np.frompyfunc(math.atan2, 2, 1)
+
+
+def _atan2(y, x):
+    """Return ``atan2(y, x)`` of float64 arrays as :func:`math.atan2` gives it."""
+    return _LIBM_ATAN2(y, x).astype(np.float64)
 
 
 def segment_distance(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y):
@@ -214,16 +223,16 @@ def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain, bias):
     ex, ey = pick(z.ux) / speed, pick(z.uy) / speed
     across = (z.px - pick(z.cx)) * -ey + (z.py - pick(z.cy)) * ex
     rho = pick(rho)
-    left_off = np.arctan2(ex, -ey) - z.theta
-    right_off = np.arctan2(-ex, ey) - z.theta
-    left_turn = np.abs(np.arctan2(np.sin(left_off), np.cos(left_off)))
-    right_turn = np.abs(np.arctan2(np.sin(right_off), np.cos(right_off)))
+    left_off = _atan2(ex, -ey) - z.theta
+    right_off = _atan2(-ex, ey) - z.theta
+    left_turn = np.abs(_atan2(np.sin(left_off), np.cos(left_off)))
+    right_turn = np.abs(_atan2(np.sin(right_off), np.cos(right_off)))
     along = np.abs(ex * np.cos(z.theta) + ey * np.sin(z.theta))
     left = (left_turn * v_max + (rho - across) * w_max
             <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max)
     off = np.where(left, left_off, right_off)
     cos_off = np.cos(off)
-    error = np.arctan2(np.sin(off), cos_off)
+    error = _atan2(np.sin(off), cos_off)
     return v_max * np.maximum(0.0, cos_off), np.clip(gain * error, -w_max, w_max), first[:, 0]
 
 
