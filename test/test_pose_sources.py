@@ -477,6 +477,38 @@ def test_use_odom_velocity_takes_the_twist_stamped_before_the_pose_and_not_a_sta
     assert recent.passive_filter.measured[-1] == 0.22
 
 
+def test_a_replayed_pose_takes_the_twist_the_recorded_planner_took():
+    """``twists_taken`` (a bag's ``~/odom_taken``) beats the twists fed; unnamed poses don't."""
+    import dataclasses
+
+    def run(twists_taken):
+        s = braking_scene(use_odom_velocity=True)
+        if twists_taken is not None:
+            s.pose_inputs = dataclasses.replace(s.pose_inputs, twists_taken=twists_taken)
+        s.set_goal(3.0, 0.0, 'world', 0.0)
+        taken = []
+        for k in range(20):
+            t = k / RATE
+            s.on_odometry(odom(t, 0.0, 0.0, 0.0, 0.0), t)        # fed: at rest
+            s.on_pose(Pose2D(0.0, 0.0, 0.0, t), 'world', t)
+            taken.append(s.twist_taken)
+        return s, taken
+
+    plain, taken = run(None)
+    assert plain.passive_filter.measured[1:] == [0.0] * 19
+    assert [stamp for stamp, _ in taken] == [k / RATE for k in range(20)]
+    assert taken[0][1] is None and taken[5][1] == (4 / RATE, 0.0, 0.0)
+    # the recorded planner took moving twists for poses 10-19 (which had arrived first there),
+    # none for pose 5 (the poses' speed, 0: they stand still); the others are not named
+    recorded = tuple([(5 / RATE, None)] + [(k / RATE + 1e-9, (k / RATE - 0.005, 0.22, 0.1))
+                                           for k in range(10, 20)])
+    replayed, taken = run(recorded)
+    measured = replayed.passive_filter.measured
+    assert measured[10:] == [0.22] * 10 and measured[1:10] == [0.0] * 9
+    assert taken[5] == (5 / RATE, None) and taken[12][1] == (12 / RATE - 0.005, 0.22, 0.1)
+    assert replayed.diagnostics(0.2)['measured_v_from'] == 'odom'
+
+
 # ---------------------------------------------------------------------- over DDS
 
 NAVIGATION = 'ripf_planner: navigation'
@@ -686,22 +718,8 @@ RECORDED_RUNS = {
 }
 
 
-#: Known defect (CI at f5e1d30, bag kept): with pose + use_odom_velocity the live planner takes
-#: the newest twist it has received stamped before each pose, so which twist depends on the
-#: arrival order of two best-effort topics, which the bag does not hold; a replay then differs
-#: at the first pose where the filter's choice turns on the twist (command #208: expected v
-#: 0.040, got 0). The odometry and amcl sources drive from odometry itself and replay exactly.
-#: Not strict: the run passes when the twists arrived in stamp order. The fix (a ~/odom_taken
-#: record of the twist used, as scan_taken and amcl_taken) is the next step of issue 19.
-ARRIVAL_ORDER = pytest.mark.xfail(
-    reason='pose + use_odom_velocity: the twist used depends on arrival order (not recorded)',
-    strict=False)
-
-
 @pytest.mark.ros
-@pytest.mark.parametrize('source', [pytest.param(s, marks=ARRIVAL_ORDER)
-                                    if s == 'pose_with_odom_velocity' else s
-                                    for s in sorted(RECORDED_RUNS)])
+@pytest.mark.parametrize('source', sorted(RECORDED_RUNS))
 def test_a_run_recorded_with_each_pose_source_replays_exactly(tmp_path, ros_peer, source):
     """
     Record sim, planner and recorder (real processes, /clock at 10 ms ticks), then replay.
@@ -773,6 +791,8 @@ def test_a_run_recorded_with_each_pose_source_replays_exactly(tmp_path, ros_peer
     assert report['inputs']['odom'] >= 300 and report['inputs']['pose'] >= 300, report['inputs']
     if source == 'amcl':
         assert report['inputs']['amcl'] >= 1, report['inputs']
+    if source == 'pose_with_odom_velocity':   # the twist each pose took (arrival order)
+        assert report['inputs']['odom_taken'] >= 300, report['inputs']
     # the odometry (and its twist, the amcl_pose) reached the replayed decisions: without
     # them the replay fails
     changed = {'odometry': 'max_pose_jump=0.001', 'amcl': 'pose_max_std=0.01',

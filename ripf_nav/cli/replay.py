@@ -40,7 +40,8 @@ def command_replay(args: argparse.Namespace) -> int:
     print(f'{report.bag}: {report.commands_matched}/{report.commands_recorded} recorded '
           f'commands matched ({report.commands_produced} produced), max |diff| linear '
           f"{report.max_abs_diff['linear']:.3g} angular {report.max_abs_diff['angular']:.3g}, "
-          f"{report.poses_unanswered} of {report.inputs.get('pose', 0)} poses unanswered, "
+          f'{report.poses_unanswered} of {report.inputs.get(report.pose_input, 0)} '
+          f"{'poses' if report.pose_input == 'pose' else 'odometry messages'} unanswered, "
           f'{report.inputs_reordered} answered with an input on their other side '
           f"-> {'OK' if report.ok else 'MISMATCH'}", file=out)
     for mismatch in report.mismatches:

@@ -1,9 +1,9 @@
 """
 The planner node's logic without ROS: goal handling, pose validation, watchdog, states.
 
-The planner node converts messages to numbers and calls a :class:`NavigationSession`; bag replay
-feeds the recorded inputs, with their receipt times, through the same class, so both produce the
-same commands (watchdog zeros included).  Times are seconds on the node's clock (ROS time).
+The node converts messages to numbers and calls a :class:`NavigationSession`; bag replay feeds
+the recorded inputs, with their receipt times, through it: the same commands (watchdog zeros
+included).  Times are seconds on the node's clock (ROS time).
 
 Pose stamps must increase; a stamp more than ``pose_restart_threshold`` before the last one is
 a restart of the pose source (counted in :attr:`NavigationSession.pose_restarts`, for the node to
@@ -34,7 +34,8 @@ goal (``odometry``) or the correction (``amcl``).
 With ``safety_filter`` (default) the clamped command passes the passive-safety filter last
 (:mod:`ripf_nav.core.safety.passive_filter`), so no later step softens its braking: the robot's
 speed is odometry's twist (``odometry``, ``amcl``; ``use_odom_velocity``: the newest stamped
-before the pose, unless older than ``pose_timeout``) or the pose stream's (the axle's
+before the pose, unless older than ``pose_timeout``, kept in :attr:`twist_taken` for the node's
+``~/odom_taken``) or the pose stream's (the axle's
 displacement over the last :data:`SPEED_WINDOW`, projected on the heading; ``v_max`` until the
 poses span :data:`MIN_SPEED_SPAN`), the latency is ``pose_latency`` (the pose's age when it
 arrives, a bound: poses that arrive older are counted in diagnostics, ``poses_late``) plus the
@@ -62,8 +63,8 @@ from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_vie
 from ripf_nav.core.perception.pose_checks import (AmclPoseMessage, axle_pose, check_pose,
                                                   OdometryMessage, OdometrySample, Pose2D)
 from ripf_nav.core.perception.pose_sources import (
-    amcl_message, odometry_message, odometry_step, pose_stream_speed, PoseInputs, reexpress,
-    remember_pose, remember_speed_pose, stamp_order, twist_before)
+    amcl_message, odometry_message, odometry_step, pose_stream_speed, pose_twist, PoseInputs,
+    reexpress, remember_pose, remember_speed_pose, stamp_order)
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, Scan, scan_to_circles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state
 from ripf_nav.core.planning.progress import Progress, start_progress, update_progress
@@ -96,9 +97,7 @@ class NavigationSession:
     """
     State machine of one planner, its states as INTERFACES.md defines them.
 
-    IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE, INVALID_INPUT, GOAL_REJECTED and
-    STUCK.
-
+    IDLE -> NAVIGATING -> GOAL_REACHED, with STALE_POSE, INVALID_INPUT, GOAL_REJECTED, STUCK.
     Methods return the command to publish, ``(v, omega)``, or None when nothing is due.
     """
 
@@ -124,8 +123,7 @@ class NavigationSession:
         self.cycle = FastCycle()   # plan_cycle's results for one robot, cheaper (BENCHMARKS.md)
         self.progress: Optional[Progress] = None   # None: starts at the next pose
         self.scan_settings = scan_params(params)
-        # axle poses by header stamp, for scans (tuples: checkpoint() copies no arrays)
-        self.pose_times: Tuple[float, ...] = ()
+        self.pose_times: Tuple[float, ...] = ()    # axle poses by header stamp, for scans
         self.pose_history: Tuple[Tuple[float, float, float], ...] = ()
         self.scan_centres = np.zeros((0, 2))
         self.scan_radii = np.zeros(0)
@@ -141,10 +139,10 @@ class NavigationSession:
         self.safety_limited_v = 0.0
         self.safety_view = None   # (Obstacles, latency) the filter last checked, for ~/markers
         self.poses_late = 0       # poses received more than pose_latency after their stamp
-        # (stamp, x, y) of the axle over the last SPEED_WINDOW: the measured speed
-        self.speed_poses: Tuple[Tuple[float, float, float], ...] = ()
+        self.speed_poses: Tuple[tuple, ...] = ()   # (stamp, x, y) of the axle, SPEED_WINDOW
         self.pose_inputs = PoseInputs()            # odometry and amcl_pose (pose_sources)
         self.measured_from = ''                    # the filter's last measured speed: odom, poses
+        self.twist_taken: Optional[tuple] = None   # (pose stamp, its twist or None)
 
     # ------------------------------------------------------------------ inputs
 
@@ -240,6 +238,7 @@ class NavigationSession:
                 ) -> Tuple[Optional[Tuple[float, float]], Optional[str]]:
         """Handle a pose received at ``now``: ``(command, rejection)``; only with ``pose``."""
         params = self.params
+        self.twist_taken = None
         if params.pose_source != 'pose':
             return None, None
         rejection = check_pose(body, frame_id, params.frame_id)
@@ -250,8 +249,9 @@ class NavigationSession:
         rejection = self._check_order(body.stamp)
         if rejection is not None:
             return None, rejection
-        twist = (twist_before(self.pose_inputs.source, body.stamp, params.pose_timeout)
+        twist = (pose_twist(self.pose_inputs, body.stamp, params.pose_timeout)
                  if params.use_odom_velocity else None)
+        self.twist_taken = (body.stamp, twist) if params.use_odom_velocity else None
         return self._take_pose(body, axle_pose(body, params.mocap_offset), now,
                                None if twist is None else twist[1]), None
 

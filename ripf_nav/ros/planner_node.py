@@ -128,6 +128,8 @@ class PlannerNode(Node):
             self.create_subscription(PoseWithCovarianceStamped, 'amcl_pose', self.on_amcl_pose,
                                      AMCL_POSE_QOS)
         self.odom_sub: Optional[Subscription] = None
+        # use_odom_velocity: the twist each pose took (bag replay takes exactly these)
+        self.odom_taken_pub = None
         self.update_odom_subscription()
         self.create_subscription(PoseStamped, 'goal_pose', self.on_goal, GOAL_QOS)
         # raw: the CDR bytes, walked by ripf_nav.io.cdr (rclpy's conversion of a 1,000-marker
@@ -187,10 +189,30 @@ class PlannerNode(Node):
                                       ' the stamp order check starts over')
         if rejection is not None:
             self.reject(f'pose rejected: {rejection}')
+        if self.session.twist_taken is not None and self.odom_taken_pub is not None:
+            self.publish_twist_taken(*self.session.twist_taken)
         if command is not None:
             self.publish_command(command, now)
             self.publish_visuals(now)
         self.note_state_change(now)
+
+    def publish_twist_taken(self, stamp: float, twist) -> None:
+        """
+        Publish ``~/odom_taken``: the odometry twist the pose stamped ``stamp`` took.
+
+        geometry_msgs/Vector3Stamped, stamped with the pose's stamp, frame ``frame_id``: x = v
+        [m/s], y = omega [rad/s], z = how much older than the pose the twist is [s], exact
+        floats; all NaN when the pose took none (the speed then came from the poses).
+        """
+        msg = Vector3Stamped()
+        msg.header.stamp = conversions.seconds_to_time(stamp)
+        msg.header.frame_id = self.params.frame_id
+        if twist is None:
+            msg.vector.x = msg.vector.y = msg.vector.z = math.nan
+        else:
+            msg.vector.x, msg.vector.y = float(twist[1]), float(twist[2])
+            msg.vector.z = float(stamp - twist[0])
+        self.odom_taken_pub.publish(msg)
 
     def on_odom(self, msg: Odometry) -> None:
         """Hand an odometry to the session: a command with pose_source odometry or amcl."""
@@ -250,6 +272,10 @@ class PlannerNode(Node):
     def update_odom_subscription(self) -> None:
         """Subscribe ``odom`` with pose_source odometry or amcl, or while use_odom_velocity."""
         wanted = self.params.pose_source != 'pose' or self.params.use_odom_velocity
+        if self.params.pose_source == 'pose' and self.params.use_odom_velocity \
+                and self.odom_taken_pub is None:
+            self.odom_taken_pub = self.create_publisher(Vector3Stamped, '~/odom_taken',
+                                                        COMMAND_QOS)
         if wanted and self.odom_sub is None:
             self.odom_sub = self.create_subscription(Odometry, 'odom', self.on_odom, ODOM_QOS)
             self.get_logger().info(f'{self.odom_sub.topic_name}: ' + (

@@ -36,7 +36,10 @@ The planner's ``~/parameters`` snapshot also names the topics it resolved
 ``~/scan_taken`` names the scans it took: the others (best effort, lost) are not fed.  Its
 ``~/amcl_taken`` gives the correction each amcl_pose it took set: the replay takes those
 (its odometry may have begun before or after the bag's, and a latched amcl_pose is paired
-with the odometry the planner had), and no other amcl_pose.
+with the odometry the planner had), and no other amcl_pose.  With ``use_odom_velocity`` its
+``~/odom_taken`` gives the twist each pose took: the newest odometry stamped before the pose
+that had arrived, which depends on the arrival order of two best-effort streams (100 Hz poses,
+100 Hz odometry, logged on the same 10 ms ticks), so the replay takes those.
 
 The module is over 400 lines because reading the inputs as the planner took them (topics,
 taken scans, reordering within a tick, unanswered poses) and the report share one pass over
@@ -47,6 +50,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
 import struct
 from typing import Any, Dict, List, Mapping, Optional, Tuple
@@ -154,6 +158,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
         names = _planner_topics(reader, names, _topic(namespace, 'ripf_planner/parameters'))
         names[_topic(namespace, 'ripf_planner/scan_taken')] = 'scan_taken'
         names[_topic(namespace, 'ripf_planner/amcl_taken')] = 'amcl_taken'
+        names[_topic(namespace, 'ripf_planner/odom_taken')] = 'odom_taken'
         messages = reader.messages(names)
         events, commands = [], []
         for message in messages:
@@ -283,6 +288,9 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                   for _, kind, m in events if kind == 'amcl_taken')
     if taken:                   # the corrections the recorded planner took, bit for bit
         session.pose_inputs = dataclasses.replace(session.pose_inputs, taken=taken)
+    twists = _twists_taken(events)
+    if twists:                  # the twist each pose took (use_odom_velocity), bit for bit
+        session.pose_inputs = dataclasses.replace(session.pose_inputs, twists_taken=twists)
     defaulted = sorted(set(field_map(PlannerParams)) - set(first) - set(overrides)
                        - set(AS_RECORDED_BEFORE))
     as_before = sorted(set(AS_RECORDED_BEFORE) - set(first) - set(overrides))
@@ -346,6 +354,17 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     if not report.ok:   # a pose's command that matched nothing says where behaviour changed
         report.mismatches = (unanswered + report.mismatches)[:max_mismatches]
     return report
+
+
+def _twists_taken(events: List[tuple]) -> tuple:
+    """Return ``(pose stamp, (stamp, v, omega) or None)`` of each ``~/odom_taken``, sorted."""
+    twists = []
+    for _, kind, message in events:
+        if kind == 'odom_taken':
+            stamp, (v, omega, age) = (conversions.time_to_seconds(message.header.stamp),
+                                      (message.vector.x, message.vector.y, message.vector.z))
+            twists.append((stamp, None if math.isnan(v) else (stamp - age, v, omega)))
+    return tuple(sorted(twists, key=lambda t: t[0]))
 
 
 def _drive(session: NavigationSession, kind: str, message, time_s: float):

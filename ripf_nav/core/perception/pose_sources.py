@@ -7,7 +7,8 @@ The planner's pose from odometry, or from odometry corrected by AMCL (``pose_sou
     A PoseStamped from motion capture (``pose_checks.Pose2D``, ``axle_pose`` with
     ``mocap_offset``); the measured speed from the pose stream (:func:`pose_stream_speed`).
     With ``use_odom_velocity`` the odometry twists are kept (:func:`remember_twist`) and a
-    pose takes the newest one stamped before it (:func:`twist_before`).
+    pose takes the newest one stamped before it (:func:`twist_before`), or in bag replay the
+    one the recorded planner took (its ``~/odom_taken``, :func:`pose_twist`).
 ``odometry``
     A nav_msgs/Odometry: its pose is the robot's pose, in its own frame (``odom``), its twist
     the measured velocity.
@@ -171,6 +172,23 @@ def twist_before(state: PoseSourceState, stamp: float, timeout: float
     if k == 0 or stamp - twists[k - 1][0] > timeout:
         return None
     return twists[k - 1]
+
+
+def pose_twist(inputs: PoseInputs, stamp: float, timeout: float
+               ) -> Optional[Tuple[float, float, float]]:
+    """
+    Return the twist ``(stamp, v, omega)`` a pose stamped ``stamp`` takes, or None.
+
+    The recorded planner's choice when ``inputs.twists_taken`` names this pose (bag replay:
+    which twist was newest depended on the arrival order of two best-effort topics, which the
+    bag does not hold); else :func:`twist_before`.
+    """
+    taken = inputs.twists_taken
+    if taken:
+        k = bisect.bisect_left(taken, (stamp - TAKEN_STAMP_TOLERANCE,))
+        if k < len(taken) and abs(taken[k][0] - stamp) <= TAKEN_STAMP_TOLERANCE:
+            return taken[k][1]
+    return twist_before(inputs.source, stamp, timeout)
 
 
 def _remember(state: PoseSourceState, stamp: float, pose: Planar) -> PoseSourceState:
@@ -343,6 +361,9 @@ class PoseInputs:
     amcl_note: str = ''            # the last amcl_pose rejection's reason, for the log
     #: bag replay: (stamp, correction) of each amcl_pose the recorded planner took, or None
     taken: Optional[Tuple[Tuple[float, Planar], ...]] = None
+    #: bag replay (``use_odom_velocity``): (pose stamp, twist or None) of each pose the
+    #: recorded planner took, in stamp order (its ``~/odom_taken``), or None
+    twists_taken: Optional[Tuple[Tuple[float, Optional[Tuple[float, float, float]]], ...]] = None
 
     def diagnostics(self) -> dict:
         """Return the diagnostics values: jumps, relocalisations, rejections per kind."""
