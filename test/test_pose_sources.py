@@ -719,6 +719,7 @@ RECORDED_RUNS = {
 
 
 @pytest.mark.ros
+@pytest.mark.alone          # a live recording of 100 Hz best-effort poses and odometry
 @pytest.mark.parametrize('source', sorted(RECORDED_RUNS))
 def test_a_run_recorded_with_each_pose_source_replays_exactly(tmp_path, ros_peer, source):
     """
