@@ -85,4 +85,5 @@ ripf_planner:
     yield_min_speed: 0.2
     yield_intervals: 12
     yield_turn_gain: 3.0
-    yield_pass_bias: 0.0        # 2.0: leave a lane on her left (keep right); see README
+    yield_pass_bias: 2.0        # leave a lane on her left (keep right); 0: the quicker exit
+    yield_keep_bias: true       # keep the side chosen while leaving the same lane

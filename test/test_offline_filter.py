@@ -14,8 +14,8 @@ from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
 from ripf_nav.core.perception.obstacle_tracks import (TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
 from ripf_nav.core.safety.filter_scalar_kernel import safety_filter
-from ripf_nav.core.safety.passive_filter import (BRAKING, Obstacles, SAFETY_STATES, SLOWED,
-                                                 tracked_obstacles, YIELDING)
+from ripf_nav.core.safety.passive_filter import (BRAKING, NOT_LEAVING, Obstacles, SAFETY_STATES,
+                                                 SLOWED, tracked_obstacles, YIELDING)
 from ripf_nav.core.simulation.bench_runs import (bench_maps, BenchSetup, run_methods,
                                                  world_variations)
 from ripf_nav.core.simulation.offline_loop import COLLISION, OBSTACLE_RATE, simulate
@@ -177,7 +177,7 @@ def test_the_loop_hands_the_filter_what_the_node_would():
     walls = scene.world.wall_circles(0.15)
     yaw = np.concatenate([[START['yaw']], trace['yaw'][:, 0]])
     position = trace['position'][:, 0]
-    states = []
+    states, kept = [], NOT_LEAVING
     for k, (listed, velocity, age) in enumerate(_marker_view(scene.world, times)):
         step = position[k] - position[k - 1] if k else np.zeros(2)
         measured = (step[0] * math.cos(yaw[k]) + step[1] * math.sin(yaw[k])) / sim.dt
@@ -188,7 +188,9 @@ def test_the_loop_hands_the_filter_what_the_node_would():
         expected = safety_filter(tuple(trace['safety_in'][k, 0]),
                                  (position[k, 0], position[k, 1], yaw[k]), measured, age,
                                  sim.dt, obstacles, params.robot_radius,
-                                 (params.v_max, params.omega_max), stopping, safety)
+                                 (params.v_max, params.omega_max), stopping, safety,
+                                 kept=kept)
+        kept = expected.leaving
         assert tuple(trace['command'][k, 0]) == pytest.approx((expected.v, expected.omega),
                                                               abs=1e-12), k
         assert SAFETY_STATES[trace['safety'][k, 0]] == expected.state, k

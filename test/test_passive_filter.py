@@ -23,8 +23,8 @@ from ripf_nav.core.safety.filter_scalar_geometry import (segment_distance as flo
                                                          stop_floats)
 from ripf_nav.core.safety.filter_scalar_kernel import (passive_admissible, safety_filter,
                                                        SafetyFilter)
-from ripf_nav.core.safety.passive_filter import (Obstacles, SAFETY_STATES, SafetyFilterParams,
-                                                 sanitise_tracks)
+from ripf_nav.core.safety.passive_filter import (NOT_LEAVING, Obstacles, SAFETY_STATES,
+                                                 SafetyFilterParams, sanitise_tracks)
 from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
 from ripf_nav.core.schema import ParameterError
 
@@ -49,8 +49,9 @@ def both(command, pose, measured, latency, period, obstacles, stopping=MEASURED,
     batch = safety_filter_batch([command], [pose], measured, latency, period,
                                 Obstacles(*(np.asarray(f)[None] for f in obstacles)), None, ROBOT,
                                 LIMITS, stopping, params, [hold])
-    assert (result.v, result.omega, result.state, result.limited_v) == (
-        batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]], batch.limited_v[0])
+    assert (result.v, result.omega, result.state, result.limited_v, result.leaving) == (
+        batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]], batch.limited_v[0],
+        tuple(batch.leaving[0]))
     return result
 
 
@@ -75,7 +76,7 @@ def test_largest_admissible_speed_is_the_closed_form(gap, latency, decel):
 def test_obstacles_behind_or_beside_the_reach_do_not_slow_it():
     behind = Obstacles.static([[-0.35, 0.0], [0.0, 0.5], [0.3, -0.45]], [0.2, 0.2, 0.2])
     result = both((0.22, 0.0), (0.0, 0.0, 0.0), 0.2, 0.05, 0.05, behind)
-    assert result == (0.22, 0.0, 'free', 0.0)
+    assert result == (0.22, 0.0, 'free', 0.0, NOT_LEAVING)
     # the same obstacles ahead of a robot turned round stop it
     turned = both((0.22, 0.0), (0.0, 0.0, math.pi), 0.2, 0.05, 0.05, behind)
     assert turned.state == 'braking' and turned.v == 0.0
@@ -184,7 +185,7 @@ def test_output_is_finite_within_the_limits_and_zero_stays_zero(v, omega, measur
     assert 0.0 <= result.v <= LIMITS[0] and abs(result.omega) <= LIMITS[1]
     assert result.state in SAFETY_STATES
     if hold:
-        assert result == (0.0, 0.0, 'free', 0.0)
+        assert result == (0.0, 0.0, 'free', 0.0, NOT_LEAVING)
         return
     if result.state != 'yielding' or params is PASSIVE:
         # outside yielding never above the command: zero stays zero
@@ -208,10 +209,10 @@ def test_non_finite_inputs_give_the_zero_command():
                          ('position_std', [math.nan])):
         bad = wall._replace(**{field: np.asarray(value, float)})
         result = both((0.1, 1.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.05, bad)
-        assert tuple(result) == (0.0, 0.0, 'braking', 0.1)
+        assert tuple(result) == (0.0, 0.0, 'braking', 0.1, NOT_LEAVING)
     # and hold wins over everything: the session's zero, not a braking state
     assert both((math.nan, 1.0), (0.0, 0.0, 0.0), 0.0, 0.0, 0.05, wall, hold=True) == (
-        0.0, 0.0, 'free', 0.0)
+        0.0, 0.0, 'free', 0.0, NOT_LEAVING)
 
 
 def test_yield_horizon_is_a_described_bounded_parameter():
@@ -242,7 +243,9 @@ def in_lane(pose, ahead, across, speed, heading, radius, std):
 
 
 @settings(max_examples=80, deadline=None)
-@given(st.lists(st.tuples(trial, st.lists(lane, max_size=2), st.booleans()), min_size=1,
+@given(st.lists(st.tuples(trial, st.lists(lane, max_size=2), st.booleans(),
+                          st.tuples(st.floats(-math.pi, math.pi), st.floats(0.0, 1.0),
+                                    st.booleans())), min_size=1,
                 max_size=6),
        st.sampled_from([MEASURED, CONSTANT]),
        st.sampled_from([PARAMS, PASSIVE, SafetyFilterParams(intervals=1, yield_intervals=3,
@@ -252,12 +255,15 @@ def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(drawn, stopp
     Same decisions and the same bits: both bisect identically in float64.
 
     Each trial may hold up to two people whose lanes hold the robot (rule (b): it leaves the
-    one she reaches first, checking her with her nominal prediction), before or after the rest.
+    one she reaches first, checking her with her nominal prediction), before or after the rest,
+    and a lane left in the cycle before with its bias weight (``yield_keep_bias``), or none.
     """
-    trials = []
-    for (*head, discs), lanes, first in drawn:
+    trials, kept = [], []
+    for (*head, discs), lanes, first, (direction, weight, leaving) in drawn:
         people = [in_lane(head[2], *person) for person in lanes]
         trials.append((*head, people + discs if first else discs + people))
+        kept.append((math.cos(direction), math.sin(direction), weight) if leaving
+                    else NOT_LEAVING)
     width = max(len(t[6]) for t in trials) + 1          # padding, garbage in it
     size = len(trials)
     centres = np.full((size, width, 2), np.nan)
@@ -274,14 +280,15 @@ def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(drawn, stopp
         centres[b, :n], radii[b, :n], velocities[b, :n] = own.centres, own.radii, own.velocities
         std[b, :n], moving[b, :n], valid[b, :n] = own.position_std, own.moving, True
         expected.append(shield((command, omega), pose, measured, lag, 0.05, own, ROBOT, LIMITS,
-                               stopping, params, hold))
+                               stopping, params, hold, kept[b]))
     got = safety_filter_batch([(t[0], t[1]) for t in trials], [t[2] for t in trials],
                               [t[3] for t in trials], [t[4] for t in trials], 0.05,
                               Obstacles(centres, radii, velocities, std, moving), valid, ROBOT,
-                              LIMITS, stopping, params, [t[5] for t in trials])
+                              LIMITS, stopping, params, [t[5] for t in trials], kept)
     for b, want in enumerate(expected):
-        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
-            want.state, want.v, want.omega, want.limited_v), b
+        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b],
+                tuple(got.leaving[b])) == (want.state, want.v, want.omega, want.limited_v,
+                                           want.leaving), b
 
 
 def test_the_kernels_agree_on_many_random_crowded_scenes():
@@ -316,15 +323,22 @@ def test_the_kernels_agree_on_many_random_crowded_scenes():
             obstacles.centres[b, j], obstacles.radii[b, j] = c[:2], c[2]
             obstacles.velocities[b, j], obstacles.position_std[b, j] = c[3:5], c[5]
             obstacles.moving[b, j], valid[b, j] = True, True
+    # the lane left in the cycle before: none, or one along a random direction, its weight
+    direction = rng.uniform(-math.pi, math.pi, size)
+    kept = np.c_[np.cos(direction), np.sin(direction), rng.uniform(0.0, 1.0, size)]
+    kept[rng.random(size) < 0.3] = NOT_LEAVING
     got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, valid, ROBOT,
-                              LIMITS, MEASURED, PARAMS)
-    states, decisive, chosen = [], 0, 0
+                              LIMITS, MEASURED, PARAMS, kept=kept)
+    states, decisive, chosen, weights = [], 0, 0, []
     for b in range(size):
         own = Obstacles(*(f[b][valid[b]] for f in obstacles))
         want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
-                             LIMITS, MEASURED, PARAMS)
-        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
-            want.state, want.v, want.omega, want.limited_v), b
+                             LIMITS, MEASURED, PARAMS, kept=tuple(kept[b]))
+        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b],
+                tuple(got.leaving[b])) == (want.state, want.v, want.omega, want.limited_v,
+                                           want.leaving), b
+        if want.leaving != NOT_LEAVING:       # the weight kept (same lane) or its own
+            weights.append(want.leaving[2] == kept[b, 2])
         states.append(want.state)
         if lanes[b] and want.state == 'yielding' and want.v > 0.0:
             args = (poses[b], measured[b], latency[b], 0.05, own, ROBOT, MEASURED, PARAMS)
@@ -337,6 +351,7 @@ def test_the_kernels_agree_on_many_random_crowded_scenes():
     assert set(states) == set(SAFETY_STATES)
     assert min(states.count(s) for s in SAFETY_STATES) >= 15
     assert decisive >= 20 and chosen >= 20, (decisive, chosen)
+    assert min(weights.count(True), weights.count(False)) >= 20, weights.count(True)
 
 
 def test_the_scalar_filter_notices_an_obstacle_set_changed_in_place():

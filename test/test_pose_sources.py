@@ -410,9 +410,9 @@ class RecordingFilter:
     def __init__(self, inner):
         self.inner, self.measured = inner, []
 
-    def __call__(self, command, pose, measured_v, *rest):
+    def __call__(self, command, pose, measured_v, *rest, **named):
         self.measured.append(measured_v)
-        return self.inner(command, pose, measured_v, *rest)
+        return self.inner(command, pose, measured_v, *rest, **named)
 
 
 def braking_scene(**params):

@@ -20,7 +20,8 @@ from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
 from ripf_nav.core.safety.filter_scalar_kernel import (passive_admissible, safety_filter,
                                                        SafetyFilter)
-from ripf_nav.core.safety.passive_filter import Obstacles, SAFETY_STATES, SafetyFilterParams
+from ripf_nav.core.safety.passive_filter import (NOT_LEAVING, Obstacles, SAFETY_STATES,
+                                                 SafetyFilterParams)
 from ripf_nav.core.safety.stopping import StoppingParams
 from ripf_nav.core.session import NavigationSession, Pose2D
 
@@ -76,7 +77,7 @@ def run(pose, command, walk, seconds, params, check_batched=False, ideal=False, 
     setup = make_tracking_setup(duration=seconds + 1.0)
     state = Unicycle(pose) if ideal else initial_tracking_state(setup, pose=pose)
     shield = SafetyFilter()
-    samples, states = [], []
+    samples, states, kept = [], [], NOT_LEAVING
     for k in range(int(round(seconds / PERIOD))):
         t = k * PERIOD
         x, y, yaw, v, _ = state.robot
@@ -84,13 +85,14 @@ def run(pose, command, walk, seconds, params, check_batched=False, ideal=False, 
         seen = person(centre, velocity, radius)
         incoming = command(x, y, yaw)
         result = shield(incoming, (x, y, yaw), v, 0.0, PERIOD, seen, ROBOT, LIMITS, STOPPING,
-                        params)
+                        params, kept=kept)
         if check_batched:
             batch = safety_filter_batch([incoming], [(x, y, yaw)], v, 0.0, PERIOD,
                                         Obstacles(*(f[None] for f in seen)), None, ROBOT, LIMITS,
-                                        STOPPING, params)
-            assert (result.v, result.omega, result.state) == (
-                batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]])
+                                        STOPPING, params, kept=[kept])
+            assert (result.v, result.omega, result.state, result.leaving) == (
+                batch.v[0], batch.omega[0], SAFETY_STATES[batch.state[0]], tuple(batch.leaving[0]))
+        kept = result.leaving
         if log is not None:
             log.append(((x, y, yaw), v, seen, result))
         assert result.v >= 0.0                     # never backwards
@@ -142,11 +144,11 @@ def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across
     # held by the session: nothing moves, even in a lane
     held = safety_filter((0.1, 1.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, lane, ROBOT, LIMITS,
                          STOPPING, PARAMS, hold=True)
-    assert held == (0.0, 0.0, 'free', 0.0)
+    assert held == (0.0, 0.0, 'free', 0.0, NOT_LEAVING)
     # a person standing (slower than yield_min_speed) has no lane
     standing = person((0.0, -0.5), (0.0, 0.1))
     assert safety_filter((0.0, 0.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, standing, ROBOT,
-                         LIMITS, STOPPING, PARAMS) == (0.0, 0.0, 'free', 0.0)
+                         LIMITS, STOPPING, PARAMS) == (0.0, 0.0, 'free', 0.0, NOT_LEAVING)
 
 
 def _leave_turn(offset, bias):
@@ -166,7 +168,7 @@ def _leave_turn(offset, bias):
 def test_a_robot_in_the_lane_of_a_person_coming_head_on_keeps_right():
     # 0.05 m on her right (north of her line): the quicker exit is north, the robot's left
     assert _leave_turn(0.05, 0.0) > 0.0
-    assert PARAMS.yield_pass_bias == 0.0                  # the default, as before
+    assert PARAMS.yield_pass_bias == 2.0 and PARAMS.yield_keep_bias   # the defaults
     # a bias of 2 s: it crosses her line to her left, the robot's right (keep right), so a
     # person who keeps right too (or turns to her right) does not walk where it went
     assert _leave_turn(0.05, 2.0) < 0.0
@@ -174,6 +176,31 @@ def test_a_robot_in_the_lane_of_a_person_coming_head_on_keeps_right():
     assert _leave_turn(0.3, 2.0) > 0.0
     # left-hand traffic: a negative bias keeps left
     assert _leave_turn(-0.05, -2.0) > 0.0 and _leave_turn(-0.05, 0.0) < 0.0
+
+
+def test_leaving_a_lane_the_pass_bias_keeps_its_weight_so_the_exit_does_not_flip():
+    """
+    She comes head-on (west along y = 0); the robot stands 0.18 m north of her line facing south.
+
+    Facing across her motion the bias weighs nothing and the nearer exit, north, wins (0.36 m
+    less travel outweighs its half turn).  Turning towards it, it faces more along her motion,
+    the bias (2 s) grows and, recomputed each cycle, sends it south (her left): it turns back,
+    flips again, and at last crosses her line to the south, 0.02 m from her.  With the weight
+    kept from the cycle it began to leave (``yield_keep_bias``) it leaves north, clear.
+    """
+    biased = dataclasses.replace(PARAMS, yield_pass_bias=2.0)
+    walk = walker((5.0, 0.0), (-1.0, 0.0))
+    rows = {}
+    for keep in (True, False):
+        params = dataclasses.replace(biased, yield_keep_bias=keep)
+        samples, states = run((0.0, 0.18, -math.pi / 2), lambda x, y, yaw: (0.0, 0.0), walk, 7.0,
+                              params, check_batched=keep)
+        assert 'yielding' in states
+        rows[keep] = samples
+    kept, recomputed = rows[True], rows[False]
+    assert kept[:, 2].min() > 0.0 and kept[-1, 2] > PERSON + ROBOT   # north, never across
+    assert kept[:, 4].min() > 0.2
+    assert recomputed[-1, 2] < -(PERSON + ROBOT) and recomputed[:, 4].min() < 0.1
 
 
 @pytest.mark.parametrize('start, speed', [((0.0, -6.0), 1.0), ((0.0, -7.0), 1.3)])

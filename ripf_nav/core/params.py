@@ -124,12 +124,17 @@ class SafetyFilterParams:
                                      integer=True)
     yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
                                        "the lane's exit while leaving it", '1/s', 0.0, 100.0)
-    yield_pass_bias: float = parameter(0.0, "Leaving a lane: the exit on the person's left "
+    yield_pass_bias: float = parameter(2.0, "Leaving a lane: the exit on the person's left "
                                        '(keep right when she comes head-on, overtake on her '
                                        'left) unless it takes this much longer, times |cos| '
                                        "of the angle between her motion and the robot's "
                                        'heading; 0: the quicker exit; < 0: the other side '
                                        '(left-hand traffic)', 's', -10.0, 10.0)
+    yield_keep_bias: bool = parameter(True, "Leaving a lane: yield_pass_bias's weight (|cos| "
+                                      'of her motion against the heading) stays the one of '
+                                      'the cycle the robot began to leave it (a lane within '
+                                      '60 deg of the one left in the cycle before), so the '
+                                      'side cannot flip while it turns in place')
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -149,7 +154,8 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'safety_intervals': 'intervals', 'safety_bisection_steps': 'bisection_steps',
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
-                 'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias'}
+                 'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias',
+                 'yield_keep_bias': 'yield_keep_bias'}
 #: PlannerParams field -> the StoppingParams field it sets.
 STOPPING_FIELDS = {'stopping_model': 'model', 'max_decel': 'deceleration'}
 
@@ -359,6 +365,7 @@ class PlannerParams:
     yield_intervals: int = _field_of(SafetyFilterParams, 'yield_intervals', 'safety_filter: ')
     yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')
     yield_pass_bias: float = _field_of(SafetyFilterParams, 'yield_pass_bias', 'safety_filter: ')
+    yield_keep_bias: bool = _field_of(SafetyFilterParams, 'yield_keep_bias', 'safety_filter: ')
     rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '

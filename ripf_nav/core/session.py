@@ -71,7 +71,7 @@ from ripf_nav.core.planning.progress import Progress, start_progress, update_pro
 from ripf_nav.core.planning.scalar_kernel import _limit_slew as limit_slew_floats, FastCycle
 from ripf_nav.core.safety.filter_scalar_kernel import SafetyFilter
 from ripf_nav.core.safety.guard import clearance_guard, goal_approach_limit
-from ripf_nav.core.safety.passive_filter import SAFETY_STATES
+from ripf_nav.core.safety.passive_filter import NOT_LEAVING, SAFETY_STATES
 from ripf_nav.core.safety.perceived import perceived_obstacles
 
 IDLE, NAVIGATING, GOAL_REACHED = 'IDLE', 'NAVIGATING', 'GOAL_REACHED'
@@ -137,6 +137,7 @@ class NavigationSession:
         self.passive_filter = SafetyFilter()       # keeps the obstacles prepared (no results)
         self.safety_state = SAFETY_STATES[0]       # of the last filtered command
         self.safety_limited_v = 0.0
+        self.leaving_lane = NOT_LEAVING  # the lane the filter leaves, its bias weight (or none)
         self.safety_view = None   # (Obstacles, latency) the filter last checked, for ~/markers
         self.poses_late = 0       # poses received more than pose_latency after their stamp
         self.speed_poses: Tuple[tuple, ...] = ()   # (stamp, x, y) of the axle, SPEED_WINDOW
@@ -211,11 +212,7 @@ class NavigationSession:
         return None
 
     def cancel(self, now: Optional[float] = None) -> Tuple[float, float]:
-        """
-        Drop the goal and return the zero command the caller publishes at ``now`` [s].
-
-        ``now`` None: unknown, the next command's slew ``dt`` is then the cap.
-        """
+        """Drop the goal; return the zero to publish at ``now`` [s] (None: slew dt capped)."""
         self.goal = None
         self.last_stamp = None
         self._enter(IDLE, 'cancelled')
@@ -527,7 +524,8 @@ class NavigationSession:
         self.safety_view = (obstacles, latency)
         result = self.passive_filter(command, pose, measured, latency, period, obstacles,
                                      params.robot_radius, (params.v_max, params.omega_max),
-                                     stopping, safety)
+                                     stopping, safety, kept=self.leaving_lane)
+        self.leaving_lane = result.leaving
         self.safety_state = result.state
         self.safety_limited_v = result.limited_v
         return float(result.v), float(result.omega)

@@ -262,7 +262,8 @@ def _snapshot_values(text: str) -> Dict[str, Any]:
 #: Layers a bag recorded before their parameter existed ran without: a snapshot that lacks
 #: one replays with this value (so the reference bags of before issue 18 still pass).
 AS_RECORDED_BEFORE = {'safety_filter': False, 'scan_track_inherit': False,
-                      'scan_surface_length': 0.0, 'yield_pass_bias': 0.0}
+                      'scan_surface_length': 0.0, 'yield_pass_bias': 0.0,
+                      'yield_keep_bias': False}
 
 
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:

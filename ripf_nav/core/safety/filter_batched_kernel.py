@@ -32,7 +32,8 @@ from typing import NamedTuple, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core.safety.passive_filter import (BatchFilterResult, BRAKING, FREE, Obstacles,
-                                                 SafetyFilterParams, SLOWED, YIELDING)
+                                                 SafetyFilterParams, SAME_LANE_COS, SLOWED,
+                                                 YIELDING)
 from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
 
 _PAD = 1e-9
@@ -212,8 +213,8 @@ def _largest(fails, top, vm, steps):
     return speed, kind
 
 
-def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain, bias):
-    """Return the leave command (b) of every trial from its earliest-arrival lane, and whose."""
+def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain, bias, kept):
+    """Return each trial's leave command (b) from its earliest-arrival lane; whose; leaving."""
     first = np.argmin(np.where(inside, arrival, math.inf), axis=1)[:, None]
 
     def pick(a):
@@ -228,12 +229,16 @@ def _leave(z: _Batch, inside, arrival, rho, v_max, w_max, gain, bias):
     left_turn = np.abs(_atan2(np.sin(left_off), np.cos(left_off)))
     right_turn = np.abs(_atan2(np.sin(right_off), np.cos(right_off)))
     along = np.abs(ex * np.cos(z.theta) + ey * np.sin(z.theta))
+    if kept is not None:        # the bias's weight when it began to leave this lane
+        along = np.where(ex * kept[:, 0] + ey * kept[:, 1] >= SAME_LANE_COS, kept[:, 2], along)
     left = (left_turn * v_max + (rho - across) * w_max
             <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max)
     off = np.where(left, left_off, right_off)
     cos_off = np.cos(off)
     error = _atan2(np.sin(off), cos_off)
-    return v_max * np.maximum(0.0, cos_off), np.clip(gain * error, -w_max, w_max), first[:, 0]
+    leaving = np.c_[ex, ey, along]
+    return (v_max * np.maximum(0.0, cos_off), np.clip(gain * error, -w_max, w_max), first[:, 0],
+            leaving)
 
 
 def _meets(v, w, z: _Batch, lane: _Pairs, rho, stopping, params: SafetyFilterParams):
@@ -320,11 +325,12 @@ def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams, left) -> _Pair
     return near._replace(moving=near.moving & (n != left[near.b]))
 
 
-def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams):
+def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams, kept):
     """
     Apply rules (b) and (a): the command after leaving and waiting, who yielded, whose lane.
 
-    Whose lane: (B,) the index of the obstacle whose lane each trial leaves, -1 for none.
+    Whose lane: (B,) the index of the obstacle whose lane each trial leaves, -1 for none; and
+    (B, 3) the lane it leaves and the bias weight (``FilterResult.leaving``).
     """
     horizon = params.yield_horizon
     size = vc.size
@@ -332,8 +338,9 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
     lane, n = _gather(z, sweep)
     yielded = np.zeros(size, bool)
     left = np.full(size, -1)
+    leaving = np.zeros((size, 3))
     if lane.b.size == 0:
-        return vc, wc, yielded, left
+        return vc, wc, yielded, left, leaving
     b = lane.b
     rho = lane.base + lane.g0 + params.yield_margin
     lx, ly = lane.cx + lane.ux * horizon, lane.cy + lane.uy * horizon
@@ -353,14 +360,16 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
         full_arrival[b, n] = arrival
         full_rho = np.zeros(sweep.shape)
         full_rho[b, n] = rho
-        leaving = full_inside.any(axis=1)
-        v_leave, w_leave, first = _leave(z, full_inside, full_arrival, full_rho, limits[0],
-                                         limits[1], params.yield_turn_gain,
-                                         params.yield_pass_bias)
-        left = np.where(leaving, first, -1)
-        vc = np.where(leaving, v_leave, vc)
-        wc = np.where(leaving, w_leave, wc)
-        yielded = leaving
+        inside_any = full_inside.any(axis=1)
+        v_leave, w_leave, first, leaves = _leave(
+            z, full_inside, full_arrival, full_rho, limits[0], limits[1],
+            params.yield_turn_gain, params.yield_pass_bias,
+            kept if params.yield_keep_bias else None)
+        left = np.where(inside_any, first, -1)
+        leaving = np.where(inside_any[:, None], leaves, 0.0)
+        vc = np.where(inside_any, v_leave, vc)
+        wc = np.where(inside_any, w_leave, wc)
+        yielded = inside_any
     # (a): only a trial whose reach at vc touches a lane it cannot cross waits
     outside = ~inside & (vc[b] > 0.0)
     ex, ey, widen, _ = _reach(vc, wc, z, stopping)
@@ -368,7 +377,7 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
                          <= rho + widen[b])
     candidate = _fails(touched, b, size)[b] & outside
     if not candidate.any():
-        return vc, wc, yielded, left
+        return vc, wc, yielded, left, leaving
     meets = np.zeros(b.size, bool)
     meets[candidate] = _meets(vc, wc, z, _Pairs(*(f[candidate] for f in lane)), rho[candidate],
                               stopping, params)
@@ -381,13 +390,13 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams)
         return _lanes_fail(v, wc, rows, z, lanes, stopping)
     wait, _ = _largest(fails, vc, z.vm, params.bisection_steps)
     yielded = yielded | (waits & (wait < vc))
-    return np.where(waits, wait, vc), wc, yielded, left
+    return np.where(waits, wait, vc), wc, yielded, left, leaving
 
 
 def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles: Obstacles,
                         valid: Optional[np.ndarray], robot_radius: float,
                         limits: Tuple[float, float], stopping: StoppingParams,
-                        params: SafetyFilterParams, hold=None) -> BatchFilterResult:
+                        params: SafetyFilterParams, hold=None, kept=None) -> BatchFilterResult:
     """
     Filter B trials' commands at once (the rule of :mod:`~ripf_nav.core.safety.passive_filter`).
 
@@ -410,6 +419,8 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
         The stopping model and the filter's parameters.
     hold
         (B,) bool or None: the session holds zero (the output is zero).
+    kept
+        (B, 3) or None: the ``leaving`` of the result of the cycle before (``yield_keep_bias``).
 
     Returns
     -------
@@ -432,9 +443,11 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
     v_in = np.where(np.isfinite(v_in), v_in, 0.0)
     vc = np.minimum(np.where(run, v_in, 0.0), v_max)
     wc = np.clip(np.where(run, w_in, 0.0), -w_max, w_max)
-    yielded, left = np.zeros(size, bool), np.full(size, -1)
+    yielded, left, leaving = np.zeros(size, bool), np.full(size, -1), np.zeros((size, 3))
+    kept = None if kept is None else np.asarray(kept, float).reshape(size, 3)
     if params.yield_horizon > 0.0 and z.cx.shape[1]:
-        vc, wc, yielded, left = _yield(vc, wc, run, z, (v_max, w_max), stopping, params)
+        vc, wc, yielded, left, leaving = _yield(vc, wc, run, z, (v_max, w_max), stopping,
+                                                params, kept)
     near = _near(z, v_max, stopping, params, left)
 
     def fails(v, rows):
@@ -444,4 +457,5 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
     state = np.where(run, state, np.where(hold, FREE, BRAKING))
     v = np.where(run, v, 0.0)
     limited = np.where(hold, 0.0, np.maximum(v_in, 0.0) - v)
-    return BatchFilterResult(v, np.where(run, wc, 0.0), state.astype(np.int8), limited)
+    return BatchFilterResult(v, np.where(run, wc, 0.0), state.astype(np.int8), limited,
+                             leaving)

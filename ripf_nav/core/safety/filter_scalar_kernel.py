@@ -39,8 +39,9 @@ from typing import List, NamedTuple, Optional, Tuple
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
                                                          arc_point as _arc_point,
                                                          segment_distance, stop_floats)
-from ripf_nav.core.safety.passive_filter import (FilterResult, Obstacles, SAFETY_STATES,
-                                                 SafetyFilterParams)
+from ripf_nav.core.safety.passive_filter import (FilterResult, NOT_LEAVING, Obstacles,
+                                                 SAFETY_STATES, SafetyFilterParams,
+                                                 SAME_LANE_COS)
 from ripf_nav.core.safety.stopping import StoppingParams
 
 _PAD = 1e-9
@@ -171,7 +172,8 @@ def _piece(i, v, x, y, theta, horizon, count, curvature, disc):
     return q0x, q0y, ex, ey, t0, t1, q0x + hx, q0y + hy, _sqrt(hx * hx + hy * hy)
 
 
-def _leave(x, y, theta, lane, v_max, w_max, gain, bias) -> Tuple[float, float]:
+def _leave(x, y, theta, lane, v_max, w_max, gain, bias, kept
+           ) -> Tuple[float, float, Tuple[float, float, float]]:
     cx, cy, ux, uy, speed, rho = lane[:6]
     ex, ey = ux / speed, uy / speed
     across = (x - cx) * -ey + (y - cy) * ex
@@ -179,15 +181,16 @@ def _leave(x, y, theta, lane, v_max, w_max, gain, bias) -> Tuple[float, float]:
     right_off = _atan2(-ex, ey) - theta
     left_turn = abs(_atan2(_sin(left_off), _cos(left_off)))
     right_turn = abs(_atan2(_sin(right_off), _cos(right_off)))
-    along = abs(ex * _cos(theta) + ey * _sin(theta))
-    if (left_turn * v_max + (rho - across) * w_max
-            <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max):
-        off = left_off
+    if kept is not None and ex * kept[0] + ey * kept[1] >= SAME_LANE_COS:
+        along = kept[2]          # the bias's weight when it began to leave this lane
     else:
-        off = right_off
+        along = abs(ex * _cos(theta) + ey * _sin(theta))
+    left = (left_turn * v_max + (rho - across) * w_max
+            <= right_turn * v_max + (rho + across) * w_max + bias * along * v_max * w_max)
+    off = left_off if left else right_off
     cos_off = _cos(off)
     turn = gain * _atan2(_sin(off), cos_off)
-    return v_max * max(0.0, cos_off), min(max(turn, -w_max), w_max)
+    return v_max * max(0.0, cos_off), min(max(turn, -w_max), w_max), (ex, ey, along)
 
 
 def _arrival(lane, dx, dy, du) -> Optional[float]:
@@ -301,7 +304,8 @@ class SafetyFilter:
     def __call__(self, command: Tuple[float, float], pose: Tuple[float, float, float],
                  measured_v: float, latency: float, period: float, obstacles: Obstacles,
                  robot_radius: float, limits: Tuple[float, float], stopping: StoppingParams,
-                 params: SafetyFilterParams, hold: bool = False) -> FilterResult:
+                 params: SafetyFilterParams, hold: bool = False,
+                 kept: Tuple[float, float, float] = NOT_LEAVING) -> FilterResult:
         """Filter one command; the arguments are :func:`safety_filter`'s."""
         if hold:
             return FilterResult(0.0, 0.0, FREE, 0.0)
@@ -358,14 +362,15 @@ class SafetyFilter:
         if hint is not None and near and near[0] is not hint and hint in near:
             near.remove(hint)
             near.insert(0, hint)
-        yielded = False
+        yielded, leaving = False, NOT_LEAVING
         steps = params.bisection_steps
         if prepared.lanes:
             horizon = params.yield_horizon
             if inside:          # (b): leave the lane of the earliest arrival
                 _, _, lane, item = min(inside)
-                vc, wc = _leave(x, y, theta, lane, v_max, w_max, params.yield_turn_gain,
-                                params.yield_pass_bias)
+                vc, wc, leaving = _leave(x, y, theta, lane, v_max, w_max,
+                                         params.yield_turn_gain, params.yield_pass_bias,
+                                         kept if params.yield_keep_bias else None)
                 yielded = True
                 if item in near:    # her nominal prediction: no acceleration growth
                     near[near.index(item)] = item[:6] + (False,)
@@ -387,7 +392,7 @@ class SafetyFilter:
         self._hint = near[0] if near else None
         if yielded:
             state = YIELDING
-        return FilterResult(v, wc, state, max(v_in, 0.0) - v)
+        return FilterResult(v, wc, state, max(v_in, 0.0) - v, leaving)
 
     @staticmethod
     def _waiting(v, w, x, y, theta, vm, tau, lanes, seen, horizon, count, ha, stopping,
@@ -497,7 +502,8 @@ class _Crossing:
 def safety_filter(command: Tuple[float, float], pose: Tuple[float, float, float],
                   measured_v: float, latency: float, period: float, obstacles: Obstacles,
                   robot_radius: float, limits: Tuple[float, float], stopping: StoppingParams,
-                  params: SafetyFilterParams, hold: bool = False) -> FilterResult:
+                  params: SafetyFilterParams, hold: bool = False,
+                  kept: Tuple[float, float, float] = NOT_LEAVING) -> FilterResult:
     """
     Return the admissible command closest to ``command`` (the rule of the passive_filter doc).
 
@@ -522,16 +528,18 @@ def safety_filter(command: Tuple[float, float], pose: Tuple[float, float, float]
         The stopping model and the filter's parameters.
     hold
         The session holds zero (no goal, goal reached, stale pose, cancel): the output is zero.
+    kept
+        The ``leaving`` of the result of the cycle before (``yield_keep_bias``).
 
     Returns
     -------
     FilterResult
-        (v, omega, state, limited_v); equal to
+        (v, omega, state, limited_v, leaving); equal to
         :func:`~ripf_nav.core.safety.filter_batched_kernel.safety_filter_batch` at that trial.
 
     """
     return SafetyFilter()(command, pose, measured_v, latency, period, obstacles, robot_radius,
-                          limits, stopping, params, hold)
+                          limits, stopping, params, hold, kept)
 
 
 def passive_admissible(v: float, omega: float, pose: Tuple[float, float, float],

@@ -68,7 +68,15 @@ Sweeps (state ``yielding``)
     raised by ``B |e . (cos theta, sin theta)|`` (``B = yield_pass_bias``): the robot ends on
     her left, as two people who keep right pass when she comes head-on and as one overtakes
     on the left, unless that takes ``B`` longer; the bias fades for a person crossing the
-    robot's heading, whose exits are ahead and behind (``B < 0``: left-hand traffic)::
+    robot's heading, whose exits are ahead and behind (``B < 0``: left-hand traffic).  With
+    ``yield_keep_bias`` the weight ``|e . (cos theta, sin theta)|`` is the one of the cycle
+    the robot began to leave the lane: the caller passes back the ``leaving`` of the cycle
+    before, ``(e_x, e_y, weight)`` (:data:`NOT_LEAVING` when it left none), and a lane with
+    ``e . e_kept >= cos 60 deg`` (:data:`SAME_LANE_COS`) takes that weight.  Else, turning in
+    place towards the exit on her left, the robot passes a heading along her motion, where
+    the weight peaks, and one across it, where it vanishes: the choice could flip between
+    the exits and the robot turn back and forth in her lane, or cross her path (while it
+    stands, only the turn costs change, and they favour the exit it turns to)::
 
         v_c = v_max max(0, cos(psi - theta)),   w_c = clip(g wrap(psi - theta), +-w_max)
 
@@ -158,6 +166,12 @@ import numpy as np
 from ripf_nav.core.params import SafetyFilterParams  # noqa: F401 (re-exported)
 
 SAFETY_STATES = ('free', 'slowed', 'braking', 'yielding')
+#: A lane being left keeps the bias weight of the one left in the cycle before when their
+#: directions are within 60 deg (``yield_keep_bias``): the same person, turning at most that
+#: between two cycles
+SAME_LANE_COS = 0.5
+#: ``leaving`` of a cycle that left no lane (a zero direction matches no lane)
+NOT_LEAVING = (0.0, 0.0, 0.0)
 FREE, SLOWED, BRAKING, YIELDING = range(4)
 
 
@@ -193,6 +207,8 @@ class FilterResult(NamedTuple):
     omega: float
     state: str             #: one of :data:`SAFETY_STATES`
     limited_v: float       #: max(incoming v, 0) minus the output v [m/s] (< 0 leaving a lane)
+    #: leaving a lane: (e_x, e_y) her direction and the pass bias's weight; else NOT_LEAVING
+    leaving: Tuple[float, float, float] = NOT_LEAVING
 
 
 class BatchFilterResult(NamedTuple):
@@ -202,6 +218,7 @@ class BatchFilterResult(NamedTuple):
     omega: np.ndarray
     state: np.ndarray
     limited_v: np.ndarray
+    leaving: np.ndarray    #: (B, 3): FilterResult.leaving of each trial
 
 
 def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams

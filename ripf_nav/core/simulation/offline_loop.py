@@ -390,6 +390,7 @@ class _SafetyLayer:
         self.measured_v = np.zeros(trials)
         self.states = np.zeros((trials, len(SAFETY_STATES)), np.int64)
         self.last = None
+        self.kept = np.zeros((trials, 3))          # the lane each trial leaves, bias weight
         self.scalar = SafetyFilter() if trials == 1 else None
 
     def __call__(self, command: np.ndarray, pose: np.ndarray, running: np.ndarray,
@@ -418,13 +419,16 @@ class _SafetyLayer:
             one = self.scalar(tuple(command[0]), tuple(pose[0]), self.measured_v[0],
                               float(np.reshape(age, -1)[0]), self.period,
                               Obstacles(*(np.ascontiguousarray(a[0][keep]) for a in obstacles)),
-                              self.robot_radius, self.limits, self.stopping, self.params)
+                              self.robot_radius, self.limits, self.stopping, self.params,
+                              kept=tuple(self.kept[0]))
             self.last = BatchFilterResult(*(np.array([x]) for x in (
-                one.v, one.omega, np.int8(SAFETY_STATES.index(one.state)), one.limited_v)))
+                one.v, one.omega, np.int8(SAFETY_STATES.index(one.state)), one.limited_v,
+                one.leaving)))
         else:
             self.last = safety_filter_batch(command, pose, self.measured_v, age, self.period,
                                             obstacles, valid, self.robot_radius, self.limits,
-                                            self.stopping, self.params)
+                                            self.stopping, self.params, kept=self.kept)
+        self.kept = self.last.leaving.reshape(self.trials, 3)
         self.states += running[:, None] & (self.last.state[:, None]
                                            == np.arange(len(SAFETY_STATES)))
         return np.column_stack([self.last.v, self.last.omega])
