@@ -1,5 +1,7 @@
 """The simulated-robot node over real DDS: command timeout, mocap dropouts, obstacles, clock."""
 
+import time
+
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
 import pytest
@@ -19,9 +21,20 @@ def peer():
     peer.close()
 
 
+def dropout_passed(poses):
+    """Whether the poses show a gap over 0.5 s and then 0.5 s of poses after it."""
+    stamps = [conversions.time_to_seconds(p.header.stamp) for p in poses]
+    ends = [b for a, b in zip(stamps, stamps[1:]) if b - a > 0.5]
+    return bool(ends) and stamps[-1] - ends[0] > 0.5
+
+
 def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
+    # the dropout comes late enough in simulated time for discovery on a loaded machine to have
+    # matched the subscriptions first (at 3.0 s a just-booted CI machine once saw no gap at all)
+    dropout_start = 8.0
+    t_launch = time.time()     # the sim's clock starts after this, its stamps are epoch times
     sim = start_node('sim_robot_node', '-p', 'command_timeout:=0.3', '-p', 'publish_clock:=true',
-                     '-p', 'dropout_start:=3.0', '-p', 'dropout_duration:=1.0')
+                     '-p', f'dropout_start:={dropout_start}', '-p', 'dropout_duration:=1.0')
     poses, odom, obstacles, clock = [], [], [], []
     peer.node.create_subscription(PoseStamped, 'pose', poses.append, OBSERVER_POSE_QOS)
     peer.node.create_subscription(Odometry, 'odom', odom.append, OBSERVER_POSE_QOS)  # best effort
@@ -37,9 +50,11 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
             peer.spin_for(0.01)
         last_command = odom[-1].header.stamp
         t_command = conversions.time_to_seconds(last_command)
-        # 4.5 s of simulated time after the last command (a loaded sim runs slower than the wall)
+        # 4.5 s of simulated time after the last command (a loaded sim runs slower than the
+        # wall), and past the dropout
         assert peer.spin_until(
-            lambda: conversions.time_to_seconds(odom[-1].header.stamp) >= t_command + 4.5,
+            lambda: (conversions.time_to_seconds(odom[-1].header.stamp) >= t_command + 4.5
+                     and dropout_passed(poses)),
             30.0), (t_command, odom[-1].header.stamp)
     finally:
         code, output = stop_node(sim)
@@ -58,9 +73,10 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
     # obstacles of the scenario, as cylinders of diameter 2 R
     centres, radii, frame = conversions.obstacles_from_msg(obstacles[-1])
     assert frame == 'world' and len(radii) == 5 and radii[0] == pytest.approx(0.2)
-    # poses in frame world, with the configured dropout between 3 and 4 s of simulated time
+    # poses in frame world, with the configured dropout between 8 and 9 s of simulated time
     stamps = [conversions.time_to_seconds(p.header.stamp) for p in poses]
     assert all(p.header.frame_id == 'world' for p in poses)
+    assert stamps[0] < t_launch + dropout_start - 0.5, (stamps[0] - t_launch, 'discovery slow')
     gaps = [(b - a, a) for a, b in zip(stamps, stamps[1:])]
     gap, gap_start = max(gaps)
     assert gap == pytest.approx(1.0 + 0.01, abs=0.011)     # the dropout, one period each side
