@@ -165,7 +165,8 @@ def measure(calls: int = 20_000, seed: int = 0) -> Dict[str, object]:
     scalar = SafetyFilter()
     agree = sum(scalar(item[1], item[0], *args, item[2], ROBOT_RADIUS, LIMITS, stopping,
                        params) == (result.v[b], result.omega[b],
-                                   SAFETY_STATES[result.state[b]], result.limited_v[b])
+                                   SAFETY_STATES[result.state[b]], result.limited_v[b],
+                                   tuple(result.leaving[b]))
                 for b, item in enumerate(chosen))
 
     row = {f'{name}_median_us': _median_us(values) for name, values in samples.items()}
