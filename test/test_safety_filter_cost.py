@@ -1,7 +1,9 @@
 """
-``benchmarks/safety_filter_cost`` counts what it times: the batched kernel's 200 trials equal
-the scalar filter's results, the lane it leaves included (it once compared four of the five
-fields, so every trial read as different once ``leaving`` was added).
+``benchmarks/safety_filter_cost`` counts what it times.
+
+The batched kernel's 200 trials equal the scalar filter's results, the lane it leaves included
+(it once compared four of the five fields, so every trial read as different once ``leaving``
+was added).
 """
 
 from benchmarks.safety_filter_cost import measure
