@@ -62,6 +62,7 @@ ripf_planner:
     # moving obstacles: velocities from the obstacles markers' ns/id tracks
     moving_obstacles: predict
     prediction_horizon: 2.0
+    predict_at_stamp: true
     # ri-apf-plus escape (issue 12): d* and d* / v_max units
     escape: true
     escape_progress_distance: 0.25

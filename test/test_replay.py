@@ -425,11 +425,11 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
         _, _, raw = next(reader.messages(connections=[connection]))
     snapshot = yaml.safe_load(typestore.deserialize_cdr(raw, connection.msgtype).data)
     lacked = listed - set(snapshot['ripf_planner']['ros__parameters'])
-    # safety_filter, scan_track_inherit, scan_surface_length, yield_pass_bias and
-    # yield_keep_bias came after the bag: they replay as recorded then (off), not with today's
-    # defaults
+    # safety_filter, scan_track_inherit, scan_surface_length, yield_pass_bias,
+    # yield_keep_bias and predict_at_stamp came after the bag: they replay as recorded then
+    # (off), not with today's defaults
     before = {'safety_filter', 'scan_track_inherit', 'scan_surface_length', 'yield_pass_bias',
-              'yield_keep_bias'}
+              'yield_keep_bias', 'predict_at_stamp'}
     expected = sorted(lacked - before)
     assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
     assert before <= lacked

@@ -153,3 +153,22 @@ def test_the_filter_depends_on_stamps_not_on_when_the_poses_arrive():
                   receipt_delay=rng.uniform(0.0, 0.015, 800))[0] for _ in range(2)]
     assert np.array_equal(runs[0], runs[1])
     assert (runs[0][:, 3] < 0.9 * params.v_max).sum() > 50      # and the filter did act
+
+
+def test_predicted_people_are_placed_at_the_poses_stamp_not_at_its_arrival():
+    # moving_obstacles predict (the default) places a walking person where she is at a time:
+    # with predict_at_stamp, the pose's stamp, so receipt times a few ms apart (the planner's
+    # and the recorder's) give the same commands, bit for bit; at the receipt time they do not
+    rng = np.random.default_rng(7)
+    delays = [rng.uniform(0.0, 0.015, 800) for _ in range(2)]
+
+    def runs(params):
+        return [drive(params, (3.0, 0.0), (-0.8, 0.0), seconds=8.0, receipt_delay=d)[0]
+                for d in delays]
+
+    stamped = runs(PlannerParams(method='ri-apf'))
+    assert PlannerParams().moving_obstacles == 'predict' and PlannerParams().predict_at_stamp
+    assert np.array_equal(stamped[0], stamped[1])
+    assert len(moving_contacts(stamped[0])) == 0
+    received = runs(PlannerParams(method='ri-apf', predict_at_stamp=False))
+    assert not np.array_equal(received[0][:, 3:], received[1][:, 3:])

@@ -321,6 +321,10 @@ class PlannerParams:
                                       choices=MOVING_OBSTACLE_MODES)
     prediction_horizon: float = parameter(2.0, 'moving_obstacles=predict: largest look-ahead '
                                           'of the closest approach', 's', 0.0, 60.0)
+    predict_at_stamp: bool = parameter(True, 'Place moving obstacles and expire scan circles '
+                                       "at the pose's stamp (false: at its receipt time, which "
+                                       'differs by milliseconds between the planner and a '
+                                       'recorder, so a bag cannot reproduce it)')
     # ri-apf-plus escape (issue 12)
     escape: bool = parameter(True, 'ri-apf-plus escape: once stuck (moved less than '
                              'escape_progress_distance in escape_progress_time), add the '

@@ -339,7 +339,8 @@ class NavigationSession:
         if self.state == STALE_POSE:
             self._enter(NAVIGATING, 'pose resumed')
             self.progress = None                  # no command while stale: measure anew
-        centres, radii, guard_centres, guard_radii = self._obstacles((x, y), yaw, now)
+        at = body.stamp if params.predict_at_stamp else now   # where moving obstacles are
+        centres, radii, guard_centres, guard_radii = self._obstacles((x, y), yaw, at)
         # dt None: the cycle does not slew; the session does, from what was published; now
         # is the ri-apf-plus escape's clock (receipt time, as the progress measure's)
         self.planner_state, cycle = self.cycle(
@@ -368,7 +369,7 @@ class NavigationSession:
             if now - body.stamp > params.pose_latency:
                 self.poses_late += 1
             self.measured_from = 'poses' if measured is None else 'odom'
-            command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, now,
+            command = self._safety_filtered(command, (x, y, yaw), body.stamp, period, at,
                                             self.measured_speed(yaw) if measured is None
                                             else measured)
         return self._publish(command, now)
@@ -503,7 +504,7 @@ class NavigationSession:
         return pose_stream_speed(self.speed_poses, yaw, self.params.v_max, MIN_SPEED_SPAN)
 
     def _safety_filtered(self, command: Tuple[float, float], pose: Tuple[float, float, float],
-                         stamp: float, period: float, now: float,
+                         stamp: float, period: float, at: float,
                          measured: float) -> Tuple[float, float]:
         """
         Pass the clamped command through the passive-safety filter; keep its state.
@@ -511,11 +512,12 @@ class NavigationSession:
         Its times are the stamps' (the pose's, the markers', the scan's) and ``pose_latency``,
         never a receipt time, so bag replay reproduces every decision (a receipt time differs
         by milliseconds between the planner and the recorder, and the filter's decisions are
-        not continuous in it): the people's ages are taken at the pose's stamp.
+        not continuous in it): the people's ages are taken at the pose's stamp, the scan circles
+        expire at ``at`` (the pose's stamp with ``predict_at_stamp``, else its receipt time).
         """
         params = self.params
         safety, stopping = self.safety_settings
-        centres, radii, _ = self.scan_circles(now)
+        centres, radii, _ = self.scan_circles(at)
         scanned = bool(len(radii))
         obstacles, age = perceived_obstacles(
             self.known, centres, radii, self.scan_keys if scanned else (), self.scan_tracks,
