@@ -497,3 +497,45 @@ def test_a_reference_bag_exercises_each_safety_layer(layer):
     report = json.loads(result.stdout)
     assert report['commands_matched'] < report['commands_recorded'] - 10
     assert max(report['max_abs_diff'].values()) > 1e-3
+
+
+def test_a_taken_scan_is_fed_right_after_the_pose_it_came_after():
+    # the recorder may log a scan a few poses before or after the planner received it (a
+    # whole scan can take 20 ms to arrive); ~/scan_taken says which pose it came after
+    from ripf_nav.core.session import Pose2D
+    from ripf_nav.tools.replay import _scans_as_taken
+    types = get_typestore(Stores.ROS2_JAZZY).types
+    time, header = types['builtin_interfaces/msg/Time'], types['std_msgs/msg/Header']
+    reference = types['sensor_msgs/msg/TimeReference']
+
+    def stamp(seconds):
+        sec = int(seconds)
+        return time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)))
+
+    def Scan(seconds):            # noqa: N802 (a message type's constructor)
+        return types['sensor_msgs/msg/LaserScan'](
+            header=header(stamp=stamp(seconds), frame_id='base_scan'), angle_min=0.0,
+            angle_max=6.27, angle_increment=0.0174, time_increment=0.000556, scan_time=0.2,
+            range_min=0.12, range_max=3.5, ranges=np.zeros(0, np.float32),
+            intensities=np.zeros(0, np.float32))
+
+    def taken(scan, after, source='pose'):
+        return reference(header=scan.header, time_ref=stamp(after), source=source)
+
+    def pose(seconds):
+        return ('pose', (Pose2D(0.0, 0.0, 0.0, 100.0 + seconds), 'world'))
+
+    early, late, lost, old = Scan(99.8), Scan(99.9), Scan(99.95), Scan(99.97)
+    events = [(0.0, *pose(0.0)), (0.001, 'scan', early), (0.01, *pose(0.01)),
+              (0.02, *pose(0.02)), (0.021, 'scan_taken', taken(early, 100.02)),
+              (0.03, 'scan', late), (0.031, 'scan', lost), (0.032, 'scan', old),
+              (0.033, 'scan_taken', taken(late, 100.0)), (0.034, 'scan_taken', old.header),
+              (0.04, *pose(0.03))]
+    order = [(k, round(m[0].stamp - 100.0, 3) if k == 'pose' else m)
+             for _, k, m in _scans_as_taken(events)]
+    assert order == [('pose', 0.0), ('scan', late), ('pose', 0.01), ('pose', 0.02),
+                     ('scan', early), ('scan', old), ('pose', 0.03)]
+    # a scan taken after a pose the bag lacks stays where it was logged
+    alone = [(0.0, *pose(0.0)), (0.001, 'scan', early), (0.01, *pose(0.01)),
+             (0.02, 'scan_taken', taken(early, 100.005))]
+    assert [k for _, k, _ in _scans_as_taken(alone)] == ['pose', 'scan', 'pose']

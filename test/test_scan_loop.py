@@ -32,21 +32,37 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     assert np.ptp(person[:, 1]) > 2.0          # the person did walk across the room
     clearance = min_clearance(poses, lists)
     assert clearance > 0.0, clearance
-    # the planner says which scans it took (~/scan_taken: their headers), for bag replay
+    # the planner says which scans it took (~/scan_taken: their headers, and the pose each
+    # came after), for bag replay
     from pathlib import Path
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     (mcap_file,) = list(Path(report['bag']).glob('*.mcap'))
     stamps = {'/scan': [], '/ripf_planner/scan_taken': []}
+    pose_stamps, afters = set(), []
     with open(mcap_file, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        for _, channel, _, msg in reader.iter_decoded_messages(topics=list(stamps)):
-            header = msg.header if channel.topic == '/scan' else msg
-            stamps[channel.topic].append((header.stamp.sec, header.stamp.nanosec))
+        for _, channel, _, msg in reader.iter_decoded_messages(
+                topics=[*stamps, '/pose']):
+            if channel.topic == '/pose':
+                pose_stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+                continue
+            stamps[channel.topic].append((msg.header.stamp.sec, msg.header.stamp.nanosec))
+            if channel.topic != '/scan':
+                assert msg.source == 'pose'
+                afters.append((msg.time_ref.sec, msg.time_ref.nanosec))
     scans, taken = stamps['/scan'], stamps['/ripf_planner/scan_taken']
     # the planner may take scans before the recorder has matched /scan: from its first one
     taken = {stamp for stamp in taken if stamp >= min(scans)}
     assert len(scans) > 50 and taken <= set(scans)
+    # each taken after a pose the sim sent, within a float round trip (read by a second
+    # library; best effort: the recorder may lack a pose the planner had)
+    known = np.array(sorted(s + n * 1e-9 for s, n in pose_stamps))
+    later = np.array([s + n * 1e-9 for s, n in afters if (s, n) != (0, 0)])
+    index = np.searchsorted(known, later)
+    nearest = np.minimum(np.abs(known[np.clip(index, 0, len(known) - 1)] - later),
+                         np.abs(known[np.clip(index - 1, 0, len(known) - 1)] - later))
+    assert len(later) >= len(afters) - 1 and np.mean(nearest < 1e-6) >= 0.9, nearest.max()
     # most, not all: best effort (a loaded CI run: 161 of 181 at --speed 3)
     assert len(taken) >= 0.5 * len(scans), (len(taken), len(scans))
     # and replay feeds those, no other (a scan the planner lost never reached it)

@@ -60,8 +60,8 @@ from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
 from ripf_nav.ros.qos import (AMCL_POSE_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, ODOM_QOS,
                               POSE_QOS, SCAN_QOS)
 from ripf_nav.ros.runner import run_node
-from sensor_msgs.msg import LaserScan
-from std_msgs.msg import Header, String
+from sensor_msgs.msg import LaserScan, TimeReference
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 import yaml
@@ -339,8 +339,11 @@ class PlannerNode(Node):
         now = self.now()
         scan, frame = conversions.scan_from_msg(msg)
         rejection = self.session.on_scan(scan, frame, now)
-        if self.scan_taken_pub is not None:
-            self.scan_taken_pub.publish(msg.header)
+        if self.scan_taken_pub is not None:     # the scan, and the pose it came after
+            after = self.session.last_stamp
+            self.scan_taken_pub.publish(TimeReference(
+                header=msg.header, source='pose' if self.params.pose_source == 'pose' else 'odom',
+                time_ref=conversions.seconds_to_time(0.0 if after is None else after)))
         if rejection is not None:
             kind, reason = rejection
             self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')
@@ -349,7 +352,8 @@ class PlannerNode(Node):
         """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""
         if self.params.use_scan and self.scan_sub is None:
             if self.scan_taken_pub is None:
-                self.scan_taken_pub = self.create_publisher(Header, '~/scan_taken', COMMAND_QOS)
+                self.scan_taken_pub = self.create_publisher(TimeReference, '~/scan_taken',
+                                                            COMMAND_QOS)
             self.scan_sub = self.create_subscription(LaserScan, 'scan', self.on_scan, SCAN_QOS)
             self.get_logger().info(f'use_scan: obstacles also from {self.scan_sub.topic_name} '
                                    f'(frame {self.params.scan_frame_id})')

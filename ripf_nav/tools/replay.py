@@ -33,7 +33,8 @@ tick).
 
 The planner's ``~/parameters`` snapshot also names the topics it resolved
 (``ripf_planner_topics``): each input is read from the topic the planner took it from.  Its
-``~/scan_taken`` names the scans it took: the others (best effort, lost) are not fed.  Its
+``~/scan_taken`` names the scans it took, and the pose each came after: the others (best
+effort, lost) are not fed, and each taken one is fed right after its pose.  Its
 ``~/amcl_taken`` gives the correction each amcl_pose it took set: the replay takes those
 (its odometry may have begun before or after the bag's, and a latched amcl_pose is paired
 with the odometry the planner had), and no other amcl_pose.  With ``use_odom_velocity`` its
@@ -48,6 +49,7 @@ the bag; the decisions themselves are the session's.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 from dataclasses import dataclass, field
 import math
@@ -172,31 +174,68 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
 
 def _scans_as_taken(events: List[tuple]) -> List[tuple]:
     """
-    Return the events with only the scans the planner took.
+    Return the events with only the scans the planner took, each where it took it.
 
-    The planner publishes the header of every scan it hands to its session on
-    ``~/scan_taken``; in a bag that has those, a scan without one (by stamp and frame) is
-    dropped: a best-effort scan the recorder got and the planner lost.  The scans taken stay
-    where they were logged (the ``scan_taken`` is logged after the planner's next poses, so
-    moving a scan there would place it with poses the planner did not have yet).  Bags
+    The planner publishes on ``~/scan_taken`` every scan it hands to its session (a
+    sensor_msgs/TimeReference: the scan's header, and in ``time_ref`` the stamp of the last
+    ``source`` input, pose or odom, it had taken).  In a bag that has those, a scan without
+    one (by stamp and frame) is dropped: a best-effort scan the recorder got and the planner
+    lost.  A scan taken goes right after the pose input it came after (the recorder may have
+    logged it a few poses earlier or later than the planner received it: a whole scan can
+    take 20 ms to arrive); with no such input in the bag, or from a bag whose ``scan_taken``
+    is a bare Header (before the pose was given), it stays where it was logged.  Bags
     without ``scan_taken`` (recorded before it existed) keep every scan.
     """
     taken = {}
-    for time_s, kind, message in events:
+    for _, kind, message in events:
         if kind == 'scan_taken':
-            taken.setdefault((message.stamp.sec, message.stamp.nanosec, message.frame_id),
-                             time_s)
+            header = getattr(message, 'header', message)
+            ref = getattr(message, 'time_ref', None)
+            after = (None if ref is None or not (ref.sec or ref.nanosec) else
+                     (message.source, conversions.time_to_seconds(ref)))
+            taken.setdefault((header.stamp.sec, header.stamp.nanosec, header.frame_id), after)
     if not taken:
         return [e for e in events if e[1] != 'scan_taken']
-    out = []
+    inputs = {}                 # pose input kind -> its stamps in the bag, sorted
+    for _, kind, message in events:
+        if kind in ('pose', 'odom') and _stamp(message) is not None:
+            inputs.setdefault(kind, []).append(_stamp(message))
+    for stamps in inputs.values():
+        stamps.sort()
+    kept, moved = [], {}
     for event in events:
         kind, message = event[1], event[2]
-        if kind == 'scan_taken' or kind == 'scan' and (
-                message.header.stamp.sec, message.header.stamp.nanosec,
-                message.header.frame_id) not in taken:
+        if kind == 'scan_taken':
             continue
+        if kind == 'scan':
+            header = message.header
+            key = (header.stamp.sec, header.stamp.nanosec, header.frame_id)
+            if key not in taken:
+                continue
+            after = taken[key] and _matching(inputs.get(taken[key][0], []), taken[key][1])
+            if after is not None:
+                moved.setdefault((taken[key][0], after), []).append(event)
+                continue
+        kept.append(event)
+    out = []
+    for event in kept:
         out.append(event)
+        if event[1] in ('pose', 'odom') and moved and _stamp(event[2]) is not None:
+            out.extend(moved.pop((event[1], _stamp(event[2])), []))
     return out
+
+
+def _matching(stamps: List[float], stamp: float) -> Optional[float]:
+    """Return the stamp in sorted ``stamps`` within 1 us of ``stamp`` (a round trip), or None."""
+    index = bisect.bisect_left(stamps, stamp - 1e-6)
+    return stamps[index] if index < len(stamps) and stamps[index] <= stamp + 1e-6 else None
+
+
+def _stamp(value) -> Optional[float]:
+    """Return the stamp [s] of a pose input's value (pose or odom event), or None."""
+    if isinstance(value, tuple) and value and hasattr(value[0], 'stamp'):
+        return value[0].stamp                 # (Pose2D, frame)
+    return getattr(value, 'stamp', None)      # OdometryMessage; None: a ConversionError
 
 
 def _planner_topics(reader: BagReader, names: Dict[str, str], snapshot: str) -> Dict[str, str]:
