@@ -526,16 +526,57 @@ def test_a_taken_scan_is_fed_right_after_the_pose_it_came_after():
         return ('pose', (Pose2D(0.0, 0.0, 0.0, 100.0 + seconds), 'world'))
 
     early, late, lost, old = Scan(99.8), Scan(99.9), Scan(99.95), Scan(99.97)
-    events = [(0.0, *pose(0.0)), (0.001, 'scan', early), (0.01, *pose(0.01)),
-              (0.02, *pose(0.02)), (0.021, 'scan_taken', taken(early, 100.02)),
+    before = Scan(99.7)     # older than the first taken: taken before scan_taken was recorded?
+    events = [(0.0, 'scan', before), (0.0, *pose(0.0)), (0.001, 'scan', early),
+              (0.01, *pose(0.01)), (0.02, *pose(0.02)),
+              (0.021, 'scan_taken', taken(early, 100.02)),
               (0.03, 'scan', late), (0.031, 'scan', lost), (0.032, 'scan', old),
               (0.033, 'scan_taken', taken(late, 100.0)), (0.034, 'scan_taken', old.header),
               (0.04, *pose(0.03))]
     order = [(k, round(m[0].stamp - 100.0, 3) if k == 'pose' else m)
              for _, k, m in _scans_as_taken(events)]
-    assert order == [('pose', 0.0), ('scan', late), ('pose', 0.01), ('pose', 0.02),
-                     ('scan', early), ('scan', old), ('pose', 0.03)]
+    assert order == [('scan', before), ('pose', 0.0), ('scan', late), ('pose', 0.01),
+                     ('pose', 0.02), ('scan', early), ('scan', old), ('pose', 0.03)]
     # a scan taken after a pose the bag lacks stays where it was logged
     alone = [(0.0, *pose(0.0)), (0.001, 'scan', early), (0.01, *pose(0.01)),
              (0.02, 'scan_taken', taken(early, 100.005))]
     assert [k for _, k, _ in _scans_as_taken(alone)] == ['pose', 'scan', 'pose']
+
+
+def test_a_goal_the_planner_had_a_pose_before_the_recorder_logged_it_still_replays(tmp_path):
+    # the recorder logs on /clock ticks: a ward scan demo's goal was logged one pose after the
+    # planner had taken it, so replay gave its first command to the next pose (0.9374 for
+    # 0.9378) and matched none after; the replay now tries a goal logged just after a pose
+    import shutil
+    from mcap.writer import Writer
+    bag = REPO / 'bags' / 'fixed_local_minima_ri_apf'
+    out = tmp_path / 'late_goal'
+    out.mkdir()
+    shutil.copy(bag / 'metadata.yaml', out / 'metadata.yaml')
+    (source,) = list(bag.glob('*.mcap'))
+    with open(source, 'rb') as stream:
+        records = list(make_reader(stream).iter_messages(log_time_order=True))
+    goal = next(i for i, (_, c, _) in enumerate(records) if c.topic == '/goal_pose')
+    answered = next(i for i in range(goal, len(records)) if records[i][1].topic == '/pose')
+    log_times = [m.log_time for _, _, m in records]
+    log_times[goal] = log_times[answered] + 1        # logged just after the pose it preceded
+    with open(out / source.name, 'wb') as sink:
+        writer = Writer(sink)
+        writer.start(profile='ros2', library='test_replay')
+        schemas, channels = {}, {}
+        for i in sorted(range(len(records)), key=lambda i: (log_times[i], i)):
+            schema, channel, message = records[i]
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id],
+                    channel.metadata)
+            writer.add_message(channels[channel.id], log_times[i], message.data,
+                               message.publish_time, message.sequence)
+        writer.finish()
+    result = run_cli('replay', out, '--check', '--json')
+    report = json.loads(result.stdout)
+    assert result.returncode == 0, result.stderr[-800:]
+    assert report['inputs_reordered'] == 1 and report['poses_unanswered'] == 0

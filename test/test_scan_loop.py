@@ -52,7 +52,9 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
                 assert msg.source == 'pose'
                 afters.append((msg.time_ref.sec, msg.time_ref.nanosec))
     scans, taken = stamps['/scan'], stamps['/ripf_planner/scan_taken']
-    # the planner may take scans before the recorder has matched /scan: from its first one
+    # the planner may take scans before the recorder has matched /scan: from its first one;
+    # and the recorder may match ~/scan_taken after /scan: scans before the first taken are fed
+    fed = {stamp for stamp in scans if stamp in taken or stamp < min(taken)}
     taken = {stamp for stamp in taken if stamp >= min(scans)}
     assert len(scans) > 50 and taken <= set(scans)
     # each taken after a pose the sim sent, within a float round trip (read by a second
@@ -67,4 +69,4 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     assert len(taken) >= 0.5 * len(scans), (len(taken), len(scans))
     # and replay feeds those, no other (a scan the planner lost never reached it)
     replayed = run_cli('replay', report['bag'], '--json', timeout=300)
-    assert json.loads(replayed.stdout)['inputs']['scan'] == len(taken), replayed.stderr[-500:]
+    assert json.loads(replayed.stdout)['inputs']['scan'] == len(fed), replayed.stderr[-500:]

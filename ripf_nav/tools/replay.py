@@ -23,13 +23,13 @@ replay takes it as unanswered (the session state is left as it was) and counts i
 ``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
 A real change of behaviour leaves recorded commands unmatched and fails the check.
 
-The recorder logs on ``/clock`` ticks, so an ``obstacles`` list, a scan or an ``amcl_pose``
-logged within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other side
-of it (moving
-obstacles at 10 Hz make that order matter).  Before a pose counts as unanswered the replay
-tries those inputs on its other side; a pose answered that way counts in ``inputs_reordered``
-(the decision then depended on arrival order only, which the bag cannot settle closer than a
-tick).
+The recorder logs on ``/clock`` ticks, so an ``obstacles`` list, a scan, an ``amcl_pose`` or
+a goal logged within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other
+side of it (moving obstacles at 10 Hz make that order matter; a goal decides which pose gives
+the first command).  Before a pose counts as unanswered the replay tries those inputs on its
+other side, and a pose without a command tries a goal logged just after it first; a pose
+answered that way counts in ``inputs_reordered`` (the decision then depended on arrival order
+only, which the bag cannot settle closer than a tick).
 
 The planner's ``~/parameters`` snapshot also names the topics it resolved
 (``ripf_planner_topics``): each input is read from the topic the planner took it from.  Its
@@ -73,7 +73,7 @@ TOLERANCE = 1e-6
 #: (the recorder's log times move in /clock ticks of 10 ms; two and a half of them)
 REORDER_WINDOW = 0.025
 #: inputs whose order with respect to poses the replay may swap (see _reordered)
-REORDERABLE = ('obstacles', 'scan', 'amcl')
+REORDERABLE = ('obstacles', 'scan', 'amcl', 'goal')
 MAX_UNANSWERED_FRACTION = 0.05
 NAVIGATION_STATUS = 'ripf_planner: navigation'
 
@@ -180,11 +180,13 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
     sensor_msgs/TimeReference: the scan's header, and in ``time_ref`` the stamp of the last
     ``source`` input, pose or odom, it had taken).  In a bag that has those, a scan without
     one (by stamp and frame) is dropped: a best-effort scan the recorder got and the planner
-    lost.  A scan taken goes right after the pose input it came after (the recorder may have
-    logged it a few poses earlier or later than the planner received it: a whole scan can
-    take 20 ms to arrive); with no such input in the bag, or from a bag whose ``scan_taken``
-    is a bare Header (before the pose was given), it stays where it was logged.  Bags
-    without ``scan_taken`` (recorded before it existed) keep every scan.
+    lost (a scan stamped before the first one taken in the bag is fed: the planner may have
+    taken it before the recorder matched ``scan_taken``).  A scan taken goes right after the
+    pose input it came after (the recorder may have logged it a few poses earlier or later
+    than the planner received it: a whole scan can take 20 ms to arrive); with no such input
+    in the bag, or from a bag whose ``scan_taken`` is a bare Header (before the pose was
+    given), it stays where it was logged.  Bags without ``scan_taken`` (recorded before it
+    existed) keep every scan.
     """
     taken = {}
     for _, kind, message in events:
@@ -196,6 +198,9 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
             taken.setdefault((header.stamp.sec, header.stamp.nanosec, header.frame_id), after)
     if not taken:
         return [e for e in events if e[1] != 'scan_taken']
+    # scans stamped before the first one taken in the bag: the planner may have taken them
+    # before the recorder matched ~/scan_taken (volatile), so they are fed as logged
+    first = min(key[:2] for key in taken)
     inputs = {}                 # pose input kind -> its stamps in the bag, sorted
     for _, kind, message in events:
         if kind in ('pose', 'odom') and _stamp(message) is not None:
@@ -210,9 +215,9 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
         if kind == 'scan':
             header = message.header
             key = (header.stamp.sec, header.stamp.nanosec, header.frame_id)
-            if key not in taken:
-                continue
-            after = taken[key] and _matching(inputs.get(taken[key][0], []), taken[key][1])
+            if key not in taken and key[:2] > first:
+                continue                       # lost on the way to the planner
+            after = taken.get(key) and _matching(inputs.get(taken[key][0], []), taken[key][1])
             if after is not None:
                 moved.setdefault((taken[key][0], after), []).append(event)
                 continue
@@ -363,7 +368,17 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                 return candidate is None or (index < len(expected) and _close(
                     candidate, expected[index], tolerance))
 
-            if not answers(command):
+            goal_next = session.goal is None and _goal_next(events, position, time_s, consumed)
+            if command is None and goal_next:
+                # the planner may have had the goal logged just after this pose already
+                early = _reordered(session, events, position, consumed, None, saved, kind,
+                                   message, time_s, lambda c: c is not None and answers(c))
+                if early is None:
+                    session.restore(saved)
+                    _drive(session, kind, message, time_s)
+                else:
+                    command, reordered = early, reordered + 1
+            elif not answers(command):
                 command = _reordered(session, events, position, consumed, before_input,
                                      saved, kind, message, time_s, answers)
                 if command is None:
@@ -443,6 +458,16 @@ def _feed(session: NavigationSession, kind: str, message, time_s: float,
     elif kind == 'scan':
         scan, frame = conversions.scan_from_msg(message)
         session.on_scan(scan, frame, time_s)
+
+
+def _goal_next(events: List[tuple], position: int, time_s: float, consumed) -> bool:
+    """Tell whether a goal is logged within :data:`REORDER_WINDOW` after ``position``."""
+    for later in range(position + 1, len(events)):
+        if events[later][0] > time_s + REORDER_WINDOW:
+            return False
+        if events[later][1] == 'goal' and later not in consumed:
+            return True
+    return False
 
 
 def _reordered(session, events, position, consumed, before_input, saved, kind, message,
