@@ -76,7 +76,7 @@ ripf_planner:
     stopping_model: closed_loop   # the simulated closed loop's measured bound; decel: a
     max_decel: 2.5                # robot that tracks cmd_vel (Nav2's Turtlebot3 value)
     person_max_accel: 2.0         # walking people (Helbing and Molnar 1995), README
-    person_min_speed: 0.1
+    person_min_speed: 0.05
     track_sigma_scale: 2.0
     max_track_speed: 3.0
     safety_intervals: 4

@@ -100,7 +100,7 @@ class SafetyFilterParams:
                                         20.0)
     sigma_scale: float = parameter(2.0, 'Predicted discs grow by this many position standard '
                                    'deviations of the track', '', 0.0, 10.0)
-    person_min_speed: float = parameter(0.1, 'A track at least this fast is a person: its '
+    person_min_speed: float = parameter(0.05, 'A track at least this fast is a person: its '
                                         'disc grows with person_max_accel (slower ones are '
                                         'static, as posts and walls)', 'm/s', 0.0, 3.0)
     max_track_speed: float = parameter(3.0, 'Track velocities above this (or not finite) are '
