@@ -25,7 +25,7 @@ LIVE_SECONDS = 14.005
 def test_reference_bags_present():
     names = {bag.name for bag in REFERENCE_BAGS}
     assert {'fixed_local_minima_ri_apf', 'gnron_ri_apf', 'dropout_fixed_ri_apf',
-            'guard_approach_ri_apf', 'crossing_scan_ri_apf'} <= names
+            'guard_approach_ri_apf', 'crossing_scan_ri_apf', 'ward_scan_ri_apf'} <= names
     for bag in REFERENCE_BAGS:
         size = sum(f.stat().st_size for f in bag.iterdir())
         assert size < 5 * 1024 * 1024, (bag.name, size)
@@ -580,3 +580,16 @@ def test_a_goal_the_planner_had_a_pose_before_the_recorder_logged_it_still_repla
     report = json.loads(result.stdout)
     assert result.returncode == 0, result.stderr[-800:]
     assert report['inputs_reordered'] == 1 and report['poses_unanswered'] == 0
+
+
+def test_the_ward_scan_bag_exercises_the_safety_filter():
+    # issue 18's reference bag: recorded with the filter on, among people, LiDAR only; its
+    # commands depend on the filter and on who counts as a person
+    bag = REPO / 'bags' / 'ward_scan_ri_apf'
+    for setting in ('safety_filter=false', 'person_min_speed=0.1'):
+        result = run_cli('replay', bag, '--check', '--json', '--set', setting)
+        assert result.returncode == 1, setting
+        report = json.loads(result.stdout)
+        assert report['commands_matched'] < 0.2 * report['commands_recorded'], setting
+    result = run_cli('replay', bag, '--json')
+    assert json.loads(result.stdout)['inputs']['scan'] > 300
