@@ -716,7 +716,10 @@ def test_play_faster_with_a_topic_filter(bags, tmp_path):
     span = times[-1] - times[0]
     recorded_span = (POSE_COUNT - 1) * POSE_DT * 1e-9 / rate
     print(f'play rate {rate}: span {span:.4f} s (expected {recorded_span:.4f})')
-    assert span == pytest.approx(recorded_span, rel=0.15, abs=0.03)
+    # arrival times on a loaded machine: the first poses can arrive late and together (CI at
+    # cc0257c beside the replay tests: 0.208 s for 0.245); a rate ignored (0.98 s) or none
+    # (as fast as possible) is still far outside
+    assert span == pytest.approx(recorded_span, rel=0.25, abs=0.03)
 
 
 @pytest.mark.ros
