@@ -345,20 +345,41 @@ def with_snapshot(bag, edit, out):
 
     Rewritten record by record with mcap's reader and writer and rosbags' CDR serialiser.
     """
-    import shutil
     import yaml
-    from mcap.writer import Writer
     from rosbags.typesys import Stores, get_typestore
     typestore = get_typestore(Stores.ROS2_JAZZY)
+
+    def edited(records):
+        for schema, channel, log_time, data, message in records:
+            if channel.topic == '/ripf_planner/parameters':
+                block = yaml.safe_load(typestore.deserialize_cdr(data, schema.name).data)
+                edit(block)
+                msg = typestore.types['std_msgs/msg/String'](data=yaml.safe_dump(block))
+                data = bytes(typestore.serialize_cdr(msg, schema.name))
+            yield schema, channel, log_time, data, message
+    return rewritten(bag, out, edited, log_time_order=False)
+
+
+def rewritten(bag, out, edit, log_time_order=True):
+    """
+    Write a copy of ``bag`` to ``out`` whose records ``edit`` changed; return ``out``.
+
+    ``edit`` takes and returns ``(schema, channel, log_time, data, message)`` records (in the
+    file's order, or log-time order), written in the order it returns them.
+    """
+    import shutil
+    from mcap.writer import Writer
     out.mkdir()
     shutil.copy(bag / 'metadata.yaml', out / 'metadata.yaml')
     (source,) = list(bag.glob('*.mcap'))
     with open(source, 'rb') as stream, open(out / source.name, 'wb') as sink:
-        reader = make_reader(stream)
+        records = [(schema, channel, message.log_time, message.data, message)
+                   for schema, channel, message in
+                   make_reader(stream).iter_messages(log_time_order=log_time_order)]
         writer = Writer(sink)
         writer.start(profile='ros2', library='test_replay')
         schemas, channels = {}, {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
+        for schema, channel, log_time, data, message in edit(records):
             if schema.id not in schemas:
                 schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
                                                             schema.data)
@@ -366,15 +387,8 @@ def with_snapshot(bag, edit, out):
                 channels[channel.id] = writer.register_channel(
                     channel.topic, channel.message_encoding, schemas[schema.id],
                     channel.metadata)
-            data = message.data
-            if channel.topic == '/ripf_planner/parameters':
-                text = typestore.deserialize_cdr(data, schema.name).data
-                block = yaml.safe_load(text)
-                edit(block)
-                msg = typestore.types['std_msgs/msg/String'](data=yaml.safe_dump(block))
-                data = bytes(typestore.serialize_cdr(msg, schema.name))
-            writer.add_message(channels[channel.id], message.log_time, data,
-                               message.publish_time, message.sequence)
+            writer.add_message(channels[channel.id], log_time, data, message.publish_time,
+                               message.sequence)
         writer.finish()
     return out
 
@@ -547,35 +561,15 @@ def test_a_goal_the_planner_had_a_pose_before_the_recorder_logged_it_still_repla
     # the recorder logs on /clock ticks: a ward scan demo's goal was logged one pose after the
     # planner had taken it, so replay gave its first command to the next pose (0.9374 for
     # 0.9378) and matched none after; the replay now tries a goal logged just after a pose
-    import shutil
-    from mcap.writer import Writer
-    bag = REPO / 'bags' / 'fixed_local_minima_ri_apf'
-    out = tmp_path / 'late_goal'
-    out.mkdir()
-    shutil.copy(bag / 'metadata.yaml', out / 'metadata.yaml')
-    (source,) = list(bag.glob('*.mcap'))
-    with open(source, 'rb') as stream:
-        records = list(make_reader(stream).iter_messages(log_time_order=True))
-    goal = next(i for i, (_, c, _) in enumerate(records) if c.topic == '/goal_pose')
-    answered = next(i for i in range(goal, len(records)) if records[i][1].topic == '/pose')
-    log_times = [m.log_time for _, _, m in records]
-    log_times[goal] = log_times[answered] + 1        # logged just after the pose it preceded
-    with open(out / source.name, 'wb') as sink:
-        writer = Writer(sink)
-        writer.start(profile='ros2', library='test_replay')
-        schemas, channels = {}, {}
-        for i in sorted(range(len(records)), key=lambda i: (log_times[i], i)):
-            schema, channel, message = records[i]
-            if schema.id not in schemas:
-                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
-                                                            schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = writer.register_channel(
-                    channel.topic, channel.message_encoding, schemas[schema.id],
-                    channel.metadata)
-            writer.add_message(channels[channel.id], log_times[i], message.data,
-                               message.publish_time, message.sequence)
-        writer.finish()
+    def goal_late(records):
+        records = list(records)
+        goal = next(i for i, r in enumerate(records) if r[1].topic == '/goal_pose')
+        answered = next(i for i in range(goal, len(records)) if records[i][1].topic == '/pose')
+        schema, channel, _, data, message = records[goal]      # logged just after that pose
+        records[goal] = (schema, channel, records[answered][2] + 1, data, message)
+        return sorted(records, key=lambda r: r[2])
+    out = rewritten(REPO / 'bags' / 'fixed_local_minima_ri_apf', tmp_path / 'late_goal',
+                    goal_late)
     result = run_cli('replay', out, '--check', '--json')
     report = json.loads(result.stdout)
     assert result.returncode == 0, result.stderr[-800:]
