@@ -708,17 +708,21 @@ def test_play_faster_with_a_topic_filter(bags, tmp_path):
     player = start_play(tmp_path, root / 'good', '--rate', rate, '--topics', '/pose',
                         '--delay', '0.3', '--wait-for-subscribers')
     code, output = wait_play(peer, player)
+    # the player may exit before its last pose has reached a loaded listener (CI: 0.49 missing)
+    peer.spin_until(lambda: len(listener.poses) >= POSE_COUNT, 5.0)
     peer.close()
     assert code == 0, output
     assert [x for _, x, _ in listener.poses] == [0.01 * k for k in range(POSE_COUNT)]
     assert listener.cmds == [] and listener.clocks == []
     times = [t for t, _, _ in listener.poses]
-    span = times[-1] - times[0]
+    # arrival times on a loaded machine: the first or last poses can arrive late and together
+    # (CI at cc0257c beside the replay tests: first to last 0.208 s for 0.245), so the rate is
+    # read between the poses at 20 % and 80 % of the run; a rate ignored (0.98 s) or none (as
+    # fast as possible) is still far outside
+    low, high = POSE_COUNT // 5, POSE_COUNT - 1 - POSE_COUNT // 5
+    span = (times[high] - times[low]) / (high - low) * (POSE_COUNT - 1)
     recorded_span = (POSE_COUNT - 1) * POSE_DT * 1e-9 / rate
     print(f'play rate {rate}: span {span:.4f} s (expected {recorded_span:.4f})')
-    # arrival times on a loaded machine: the first poses can arrive late and together (CI at
-    # cc0257c beside the replay tests: 0.208 s for 0.245); a rate ignored (0.98 s) or none
-    # (as fast as possible) is still far outside
     assert span == pytest.approx(recorded_span, rel=0.25, abs=0.03)
 
 
