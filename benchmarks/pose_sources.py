@@ -31,11 +31,10 @@ import json
 import math
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
-import time
 
+from benchmarks.scan_demos import demo_report, replay_check
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ripf_nav.core.simulation.bench_runs import machine_info
@@ -48,36 +47,13 @@ DEFAULT_DRIFTS = (0.0, 0.001)
 REQUIRED_SCENARIO = 'fixed_local_minima'
 
 
-def cli() -> str:
-    """Return the ``ripf-nav`` console script beside this interpreter."""
-    return str(Path(sys.executable).parent / 'ripf-nav')
-
-
 def run_demo(scenario: str, source: str, drift: float, obstacles: str, out: Path,
              speed: float, timeout: float):
     """Run one demo; return its JSON report with the wall time and the exit code."""
-    command = [cli(), 'demo', '--scenario', scenario, '--set', f'pose_source={source}',
-               '--sim-set', f'odom_drift={drift:g}', '--obstacles', obstacles,
-               '--out', str(out), '--speed', str(speed), '--timeout', str(timeout), '--json']
-    started = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True, env=dict(os.environ),
-                            timeout=timeout / speed * 4.0 + 600.0)
-    wall = time.perf_counter() - started
-    try:
-        report = json.loads(result.stdout)
-    except json.JSONDecodeError:
-        report = {'outcome': 'no report', 'stderr': result.stderr[-2000:]}
-    return {**report, 'exit_code': result.returncode, 'wall_s': wall}
-
-
-def replay_check(bag) -> dict:
-    """Return ``ripf-nav replay BAG --check``'s verdict and its summary line."""
-    result = subprocess.run([cli(), 'replay', str(bag), '--check'], capture_output=True,
-                            text=True, env=dict(os.environ))
-    lines = (result.stdout + result.stderr).strip().splitlines()
-    summary = next((line for line in lines if 'recorded commands matched' in line),
-                   lines[-1] if lines else '')
-    return {'replays': result.returncode == 0, 'replay_summary': summary}
+    return demo_report(['--scenario', scenario, '--set', f'pose_source={source}',
+                        '--sim-set', f'odom_drift={drift:g}', '--obstacles', obstacles,
+                        '--out', str(out), '--speed', str(speed), '--timeout', str(timeout)],
+                       timeout / speed * 4.0 + 600.0)
 
 
 def end_of_run(bag, start):

@@ -76,15 +76,16 @@ def min_clearance(poses, lists, robot_radius: float = ROBOT_RADIUS) -> float:
     return worst
 
 
-def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float = 400.0):
-    """Run one scan-only demo; return its JSON report with the wall time and the exit code."""
-    command = [str(Path(sys.executable).parent / 'ripf-nav'), 'demo', '--scenario', scenario,
-               '--obstacles', 'scan', '--out', str(out), '--speed', str(speed), '--json']
-    for setting in sim_set:
-        command += ['--sim-set', setting]
+def cli() -> str:
+    """Return the ``ripf-nav`` console script beside this interpreter."""
+    return str(Path(sys.executable).parent / 'ripf-nav')
+
+
+def demo_report(arguments, timeout: float) -> dict:
+    """Run ``ripf-nav demo ARGUMENTS --json``; its JSON report, the exit code and the wall time."""
     started = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True, timeout=timeout,
-                            env=dict(os.environ))
+    result = subprocess.run([cli(), 'demo', *arguments, '--json'], capture_output=True,
+                            text=True, timeout=timeout, env=dict(os.environ))
     wall = time.perf_counter() - started
     try:
         report = json.loads(result.stdout)
@@ -93,11 +94,23 @@ def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float 
     return {**report, 'exit_code': result.returncode, 'wall_s': wall}
 
 
-def replays(bag) -> bool:
-    """Return whether ``ripf-nav replay BAG --check`` reproduces the recorded commands."""
-    result = subprocess.run([str(Path(sys.executable).parent / 'ripf-nav'), 'replay', str(bag),
-                             '--check'], capture_output=True, text=True, env=dict(os.environ))
-    return result.returncode == 0
+def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float = 400.0):
+    """Run one scan-only demo; return its JSON report with the wall time and the exit code."""
+    arguments = ['--scenario', scenario, '--obstacles', 'scan', '--out', str(out),
+                 '--speed', str(speed)]
+    for setting in sim_set:
+        arguments += ['--sim-set', setting]
+    return demo_report(arguments, timeout)
+
+
+def replay_check(bag) -> dict:
+    """Return ``ripf-nav replay BAG --check``'s verdict and its summary line."""
+    result = subprocess.run([cli(), 'replay', str(bag), '--check'], capture_output=True,
+                            text=True, env=dict(os.environ))
+    lines = (result.stdout + result.stderr).strip().splitlines()
+    summary = next((line for line in lines if 'recorded commands matched' in line),
+                   lines[-1] if lines else '')
+    return {'replays': result.returncode == 0, 'replay_summary': summary}
 
 
 def main(argv=None) -> int:
@@ -126,7 +139,7 @@ def main(argv=None) -> int:
             if report.get('bag'):
                 poses, lists = recorded(report['bag'])
                 clearance = min_clearance(poses, lists) if lists and len(poses) else None
-                replayed = replays(report['bag'])
+                replayed = replay_check(report['bag'])['replays']
             ok = (report['exit_code'] == 0 and report.get('outcome') == 'success'
                   and clearance is not None and clearance > 0.0 and replayed)
             rows.append({'scenario': scenario, 'seed': seed, 'outcome': report.get('outcome'),
