@@ -55,6 +55,7 @@ ripf_planner:
     scan_max_range: 3.5
     scan_track_inherit: true    # a re-keyed person keeps her velocity
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
+    scan_point_length: 0.0      # 0.1: shorter ones (grazing wall hits) at rest too
     # progress monitor: state STUCK
     progress_timeout: 10.0
     progress_distance: 0.1
@@ -88,3 +89,4 @@ ripf_planner:
     yield_turn_gain: 3.0
     yield_pass_bias: 2.0        # leave a lane on her left (keep right); 0: the quicker exit
     yield_keep_bias: true       # keep the side chosen while leaving the same lane
+    yield_leave_nominal: false  # true: leaving a lane, every walker nominal if stuck

@@ -291,14 +291,18 @@ def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(drawn, stopp
                                            want.leaving), b
 
 
-def test_the_kernels_agree_on_many_random_crowded_scenes():
+@pytest.mark.parametrize('leave_nominal', [False, True], ids=['shipped', 'leave_nominal'])
+def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
     """
     Dense scenes reach every state and branch (the hypothesis test keeps to small ones).
 
     In 400 more, one or two people's lanes hold the robot (in obstacle slots 0 and 1): the
     kernels must agree on whom it leaves and check her, and only her, with her nominal
-    prediction.  Oracle of that rule: :func:`passive_admissible` with ``nominal``.
+    prediction.  Oracle of that rule: :func:`passive_admissible` with ``nominal``.  With
+    ``yield_leave_nominal``, where that leaves no speed, every walker's nominal prediction
+    (``nominal='walking'``).
     """
+    params = SafetyFilterParams(yield_leave_nominal=leave_nominal)
     rng = np.random.default_rng(1)
     parts, count = [], 8
     for size in (600, 400):
@@ -328,12 +332,12 @@ def test_the_kernels_agree_on_many_random_crowded_scenes():
     kept = np.c_[np.cos(direction), np.sin(direction), rng.uniform(0.0, 1.0, size)]
     kept[rng.random(size) < 0.3] = NOT_LEAVING
     got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, valid, ROBOT,
-                              LIMITS, MEASURED, PARAMS, kept=kept)
-    states, decisive, chosen, weights = [], 0, 0, []
+                              LIMITS, MEASURED, params, kept=kept)
+    states, decisive, chosen, everyone, weights = [], 0, 0, 0, []
     for b in range(size):
         own = Obstacles(*(f[b][valid[b]] for f in obstacles))
         want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
-                             LIMITS, MEASURED, PARAMS, kept=tuple(kept[b]))
+                             LIMITS, MEASURED, params, kept=tuple(kept[b]))
         assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b],
                 tuple(got.leaving[b])) == (want.state, want.v, want.omega, want.limited_v,
                                            want.leaving), b
@@ -341,16 +345,19 @@ def test_the_kernels_agree_on_many_random_crowded_scenes():
             weights.append(want.leaving[2] == kept[b, 2])
         states.append(want.state)
         if lanes[b] and want.state == 'yielding' and want.v > 0.0:
-            args = (poses[b], measured[b], latency[b], 0.05, own, ROBOT, MEASURED, PARAMS)
+            args = (poses[b], measured[b], latency[b], 0.05, own, ROBOT, MEASURED, params)
             full = passive_admissible(want.v, want.omega, *args)
             ok = [passive_admissible(want.v, want.omega, *args, nominal=j)
                   for j in np.flatnonzero(own.moving)]
-            assert full or any(ok)                      # admissible, one person nominal
+            walking = passive_admissible(want.v, want.omega, *args, nominal='walking')
+            assert full or any(ok) or (leave_nominal and walking)   # one or every walker nominal
             decisive += not full
             chosen += not full and not all(ok)          # and only with the one it leaves
+            everyone += not full and not any(ok)        # only with every walker nominal
     assert set(states) == set(SAFETY_STATES)
     assert min(states.count(s) for s in SAFETY_STATES) >= 15
     assert decisive >= 20 and chosen >= 20, (decisive, chosen)
+    assert (everyone >= 5) if leave_nominal else (everyone == 0), everyone
     assert min(weights.count(True), weights.count(False)) >= 20, weights.count(True)
 
 

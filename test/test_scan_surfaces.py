@@ -47,6 +47,9 @@ def test_a_clusters_length_is_its_bounding_boxs_larger_side():
     assert surface_clusters(centres, radii, inverse, 3, 0.45).tolist() == [True, True, True]
     assert surface_clusters(centres, radii, inverse, 3, 1.25).tolist() == [False] * 3
     assert surface_clusters(centres, radii, inverse, 3, 0.0).tolist() == [False] * 3
+    # points: shorter than min_length (surfaces still longer than max_length)
+    assert surface_clusters(centres, radii, inverse, 3, 0.0, 0.6).tolist() == [True, False, True]
+    assert surface_clusters(centres, radii, inverse, 3, 1.0, 0.4).tolist() == [False, True, False]
     assert surface_clusters(np.zeros((0, 2)), np.zeros(0), np.zeros(0, int), 0, 1.0).shape == (0,)
 
 
@@ -175,3 +178,46 @@ def _session_wall_speeds(surface_length):
 def test_the_nodes_session_puts_a_wall_at_rest():
     assert _session_wall_speeds(1.0).max() == 0.0
     assert _session_wall_speeds(0.0)[5:].max() > 0.1          # the robot's speed, read off
+
+
+def _grazing_wall_speeds(sensor_factory, point_length):
+    """
+    Drive 1 m towards a gap between two walls seen edge on, then stand; return the speeds.
+
+    As at the ward's door (issue 18): two bed sides, x = 1.5 from y = 0 to 2 and from 4 to
+    6, ahead of a robot that drives along y = 3.  Their hits are a beam apart, single-beam
+    clusters.  Returned: the largest speed read within 0.1 m of the walls in each cycle of
+    the last 8 s, while the robot stands.
+    """
+    scene = parse_scenario({
+        'name': 'grazing', 'frame_id': 'world', 'start': {'x': 0.3, 'y': 3.0, 'yaw': 0.0},
+        'goal': {'x': 3.0, 'y': 3.0}, 'obstacles': [],
+        'walls': [[1.5, 0.0, 1.5, 2.0], [1.5, 4.0, 1.5, 6.0]],
+        'bounds': [0.0, 4.0, 0.0, 6.0], 'limits': {'v_max': 0.22, 'omega_max': 2.84},
+        'params': {}})
+    sensor = sensor_factory(scene.world)
+    sensor.follow(PlannerParams(scan_point_length=point_length))
+    standing = []
+    for k in range(150):                       # 5 s at 0.2 m/s, then 10 s at rest
+        time = 0.1 * k
+        pose = np.array([0.3 + 0.2 * min(time, 5.0), 3.0, 0.0])
+        centres, radii, velocities = sensor.filter_view_at(time, pose)
+        near = np.abs(centres[:, 0] - 1.5) < 0.1
+        if time >= 7.0:
+            speed = np.hypot(velocities[near, 0], velocities[near, 1])
+            standing.append(float(speed.max()) if len(speed) else 0.0)
+    return np.array(standing)
+
+
+@pytest.mark.parametrize('sensor', [_OneTrial, _Batch], ids=['one_trial', 'batch'])
+def test_a_wall_seen_edge_on_does_not_walk_beside_a_robot_at_rest(sensor):
+    # before scan_point_length the hits' tracks handed their sliding speed on, scan after
+    # scan, to a robot that had stopped (0.3 m/s for 80 s in the ward): it braked for them
+    # (0.15 m/s here, in every one of the 80 cycles); with it, only the walls' ends (a few
+    # beams, one missing now and then) read a speed, for at most half a second at a time
+    standing = _grazing_wall_speeds(sensor, 0.1)
+    assert len(standing) == 80 and np.mean(standing >= 0.05) <= 0.1, standing
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, standing > 0.0, 0])))[::2]
+    assert runs.max(initial=0) <= 5, standing
+    before = _grazing_wall_speeds(sensor, 0.0)
+    assert before.min() > 0.1, before                        # above person_min_speed 0.05

@@ -135,6 +135,11 @@ class SafetyFilterParams:
                                       'the cycle the robot began to leave it (a lane within '
                                       '60 deg of the one left in the cycle before), so the '
                                       'side cannot flip while it turns in place')
+    yield_leave_nominal: bool = parameter(False, 'Leaving a lane where no speed is passive-'
+                                          'safe: every person is checked with her nominal '
+                                          'prediction (at rest in the lane, she is sure to '
+                                          'walk into it; moving, only if someone swerves at '
+                                          'it); static obstacles keep the full check')
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -155,7 +160,8 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
                  'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias',
-                 'yield_keep_bias': 'yield_keep_bias'}
+                 'yield_keep_bias': 'yield_keep_bias',
+                 'yield_leave_nominal': 'yield_leave_nominal'}
 #: PlannerParams field -> the StoppingParams field it sets.
 STOPPING_FIELDS = {'stopping_model': 'model', 'max_decel': 'deceleration'}
 
@@ -306,6 +312,10 @@ class PlannerParams:
                                            "bounding box's larger side) is a surface, a wall, "
                                            'whose track has no velocity (its part in view '
                                            'slides with the robot); 0: none', 'm', 0.0, 100.0)
+    scan_point_length: float = parameter(0.0, 'A scan cluster shorter than this (one or two '
+                                         'beams: where a wall seen at a grazing angle is '
+                                         'hit, the hits slide along it as the robot moves) '
+                                         'has no velocity; 0: none', 'm', 0.0, 10.0)
     progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
                                         'in this long: state STUCK', 's', 1e-3, 1e6)
     progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '
@@ -370,6 +380,8 @@ class PlannerParams:
     yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')
     yield_pass_bias: float = _field_of(SafetyFilterParams, 'yield_pass_bias', 'safety_filter: ')
     yield_keep_bias: bool = _field_of(SafetyFilterParams, 'yield_keep_bias', 'safety_filter: ')
+    yield_leave_nominal: bool = _field_of(SafetyFilterParams, 'yield_leave_nominal',
+                                          'safety_filter: ')
     rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '

@@ -407,7 +407,7 @@ class NavigationSession:
         self.scan_seen_at = seen.stamp + 0.5 * sweep
         self.scan_tracks, self.scan_keys = track_scan_clusters(
             self.scan_tracks, self.scan_seen_at, centres, cluster, params.scan_track_inherit,
-            radii, params.scan_surface_length)
+            radii, params.scan_surface_length, params.scan_point_length)
         return None
 
     def scan_circles(self, now: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

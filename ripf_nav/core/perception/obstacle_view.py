@@ -141,16 +141,17 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
 
 
 def surface_clusters(centres: np.ndarray, radii: np.ndarray, inverse: np.ndarray,
-                     groups: int, max_length: float) -> np.ndarray:
+                     groups: int, max_length: float, min_length: float = 0.0) -> np.ndarray:
     """
-    Return which of ``groups`` clusters are surfaces: longer than ``max_length`` [m].
+    Return which of ``groups`` clusters have no velocity: surfaces and points.
 
     A cluster's length is the larger side of the bounding box of its circles (``centres``
     ``(M, 2)``, ``radii`` ``(M,)``, cluster index ``inverse`` ``(M,)`` in ``range(groups)``):
     one circle of radius r is 2 r long, a wall seen along x or y its visible length, a wall at
-    45 degrees ``1 / sqrt(2)`` of it.  ``max_length`` 0: no cluster is a surface.
+    45 degrees ``1 / sqrt(2)`` of it.  Surfaces are longer than ``max_length`` [m] (0: none),
+    points shorter than ``min_length`` [m] (0: none).
     """
-    if max_length <= 0.0 or not groups:
+    if (max_length <= 0.0 and min_length <= 0.0) or not groups:
         return np.zeros(groups, bool)
     centres = np.asarray(centres, float).reshape(-1, 2)
     reach = np.asarray(radii, float).reshape(-1, 1)
@@ -158,13 +159,14 @@ def surface_clusters(centres: np.ndarray, radii: np.ndarray, inverse: np.ndarray
     high = np.full((groups, 2), -np.inf)
     np.minimum.at(low, inverse, centres - reach)
     np.maximum.at(high, inverse, centres + reach)
-    return np.max(high - low, axis=1) > max_length
+    length = np.max(high - low, axis=1)
+    return ((length > max_length) & (max_length > 0.0)) | (length < min_length)
 
 
 def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
                         cluster: np.ndarray, inherit: bool = True,
-                        radii: Optional[np.ndarray] = None, surface_length: float = 0.0
-                        ) -> Tuple[TrackTable, Tuple[str, ...]]:
+                        radii: Optional[np.ndarray] = None, surface_length: float = 0.0,
+                        point_length: float = 0.0) -> Tuple[TrackTable, Tuple[str, ...]]:
     """
     Track one scan's clusters between scans; return the tracks and each circle's track key.
 
@@ -180,8 +182,16 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
     The part of a wall in view slides with the robot, so its mean centre moves at about the
     robot's speed: as a track it reads as a person walking beside the robot.  A person is at
     most about 0.6 m wide from any side, so one standing apart from walls keeps her velocity;
-    one whose cluster merges with a wall's is the wall's, at rest.  Used by the node's session
-    and by the offline models' scan sensors alike.
+    one whose cluster merges with a wall's is the wall's, at rest.
+
+    A cluster shorter than ``point_length`` (0: none, as before) is a point, one or two beams,
+    and its track's velocity is zero too.  The beams that hit a wall seen at a grazing angle
+    are too far apart to cluster; each hit slides along the wall as the robot moves or turns
+    (a person walking beside it), and an ambiguous association hands that velocity on to the
+    next scan's point for as long as it stays ambiguous (a ward robot stood 80 s in front of a
+    bed's side "walking" at 0.34 m/s, issue 18).  A person fully in view within the LDS-01's
+    3.5 m is at least about 0.3 m long (eight beams at 3.5 m).  Used by the node's session and
+    by the offline models' scan sensors alike.
     """
     names, inverse = np.unique(np.asarray(cluster), return_inverse=True)
     means = np.zeros((len(names), 2))
@@ -189,7 +199,8 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
     means /= np.maximum(np.bincount(inverse, minlength=len(names)), 1)[:, None]
     tracks, keys, _, _ = track_circles(tracks, seen_at, means, SCAN_TRACKS, inherit=inherit)
     if radii is not None:
-        surface = surface_clusters(centres, radii, inverse, len(names), surface_length)
+        surface = surface_clusters(centres, radii, inverse, len(names), surface_length,
+                                   point_length)
         tracks = at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
     return tracks, tuple(keys[i] for i in inverse)
 

@@ -453,6 +453,15 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
     def fails(v, rows):
         return _passive_fails(v, wc, rows, z, near, stopping, params)
     v, kind = _largest(fails, vc, z.vm, params.bisection_steps)
+    retry = (left >= 0) & (v <= 0.0) & (vc > 0.0) & run
+    if params.yield_leave_nominal and retry.any():
+        # every walking person's nominal motion (a track not believed keeps its growth)
+        calm = near._replace(moving=near.moving & (near.ux == 0.0) & (near.uy == 0.0))
+
+        def nominal_fails(v, rows):
+            return _passive_fails(v, wc, rows, z, calm, stopping, params)
+        v = np.where(retry, _largest(nominal_fails, np.where(retry, vc, 0.0), z.vm,
+                                     params.bisection_steps)[0], v)
     state = np.where(yielded, YIELDING, kind)
     state = np.where(run, state, np.where(hold, FREE, BRAKING))
     v = np.where(run, v, 0.0)

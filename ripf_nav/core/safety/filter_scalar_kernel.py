@@ -34,7 +34,7 @@ from __future__ import annotations
 from bisect import bisect_left, bisect_right
 from itertools import islice
 import math
-from typing import List, NamedTuple, Optional, Tuple
+from typing import List, NamedTuple, Optional, Tuple, Union
 
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
                                                          arc_point as _arc_point,
@@ -389,6 +389,13 @@ class SafetyFilter:
         def admissible(v):
             return _passive_ok(v, wc, x, y, theta, vm, tau, near, count, ha, stopping, memo)
         v, state = _largest(admissible, vc, vm, steps)
+        if inside and v <= 0.0 < vc and params.yield_leave_nominal:
+            # every walking person's nominal motion (a track not believed keeps its growth)
+            calm = [item[:6] + (False,) if item[2] or item[3] else item for item in near]
+
+            def nominal(v):
+                return _passive_ok(v, wc, x, y, theta, vm, tau, calm, count, ha, stopping, memo)
+            v, state = _largest(nominal, vc, vm, steps)
         self._hint = near[0] if near else None
         if yielded:
             state = YIELDING
@@ -545,12 +552,14 @@ def safety_filter(command: Tuple[float, float], pose: Tuple[float, float, float]
 def passive_admissible(v: float, omega: float, pose: Tuple[float, float, float],
                        measured_v: float, latency: float, period: float, obstacles: Obstacles,
                        robot_radius: float, stopping: StoppingParams,
-                       params: SafetyFilterParams, nominal: Optional[int] = None) -> bool:
+                       params: SafetyFilterParams,
+                       nominal: Union[None, int, str] = None) -> bool:
     """
     ``P(v)`` of the rule for one robot: the command leaves it at rest before any contact.
 
     ``nominal``: the index of the obstacle whose lane the robot leaves (rule (b)), checked with
-    her nominal prediction (no acceleration growth), or None (every obstacle in full).
+    her nominal prediction (no acceleration growth); ``'walking'``: every track with a
+    (believed, non-zero) velocity so (``yield_leave_nominal``); None: every obstacle in full.
     """
     near = []
     for j, (c, u, r, s, m) in enumerate(zip(
@@ -558,7 +567,7 @@ def passive_admissible(v: float, omega: float, pose: Tuple[float, float, float],
             obstacles.position_std.tolist(), obstacles.moving.tolist())):
         if not math.sqrt(u[0] * u[0] + u[1] * u[1]) <= params.max_track_speed:
             u, m = (0.0, 0.0), True
-        elif j == nominal:
+        elif j == nominal or (nominal == 'walking' and (u[0] or u[1])):
             m = False
         near.append((c[0], c[1], u[0], u[1], r + robot_radius, params.sigma_scale * s, m))
     return _passive_ok(float(v), float(omega), float(pose[0]), float(pose[1]), float(pose[2]),

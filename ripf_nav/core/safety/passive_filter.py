@@ -85,7 +85,12 @@ Sweeps (state ``yielding``)
     the filter may raise the speed (a zero command moves, unless ``hold``).  While it leaves,
     ``P`` checks THAT person with her nominal prediction: her disc moves at ``u_j`` and grows
     with ``sigma_j`` but not with ``a t^2 / 2`` (``g_j = 0``); every other obstacle keeps the
-    full check.  If even that fails at every ``v > 0``, it stops (``v = 0``, turning kept).
+    full check.  If even that fails at every ``v > 0``, it stops (``v = 0``, turning kept);
+    with ``yield_leave_nominal`` (default off) it first tries ``P`` with ``g_j = 0`` for every
+    walking person (a track whose believed velocity is not zero; static obstacles and tracks
+    not believed keep their growth), the largest such speed, and stops only if that fails
+    too: at rest in her lane the robot is sure to be walked into, moving only if someone
+    swerves at it.
 (a) Wait outside
     The crossing test: the robot, driving ``(v_c, w_c)``, ``v_c > 0``, for ``H``, meets the
     person when it comes where the passive check would stop it in her way.  With ``t_i = H i
@@ -121,20 +126,21 @@ Guarantees (README, "Among people", quotes them)
     track within ``sigma_scale sigma_j``), the robot stops within the stopping model.
     Outside rule (b): passive safety against every obstacle: if a contact happens, the robot
     is at rest.  While leaving the lane of person ``j`` (rule (b)): passive safety against
-    every other obstacle as above, and against ``j``'s nominal motion only: if she walks on
-    at her tracked velocity, no contact happens while the robot moves; if she swerves towards
-    a robot stepping out of her way (up to ``a`` towards it), a contact may come while it
-    moves.  That is a choice, not an oversight: her worst case is exactly what would freeze
-    the robot where she will certainly walk.  Over ``T = tau + t_stop`` (the measured model:
-    >= 0.77 s even from 0.04 m/s, 1.04 s from 0.2) her disc grows by ``a T^2 / 2`` >= 0.6-1.2
-    m, plus ``u_j T``, so the full ``P`` stops the leave once she is within about 2-2.6 m and
-    she walks into a robot at rest in her lane (a person from 3 m at 0.8 m/s: at rest from
-    1.8 s, contact at 3.3 s).  A robot standing in her lane is hit if she walks on; one
-    leaving it only if she swerves at it.  What stays: if its body (with ``sigma_scale
-    sigma_j``) is still in her nominal path when she is within ``u_j T`` of it, no speed is
-    passive-safe even against her nominal motion; it stops there, and she may walk into it
-    at rest (a person who turns round next to the robot: the lane it was outside of flips
-    onto it).
+    every other obstacle as above (with ``yield_leave_nominal``, where that leaves no speed,
+    against the other walkers' nominal motion only), and against ``j``'s nominal motion
+    only: if she walks on at her tracked velocity, no contact happens while the robot moves;
+    if she swerves towards a robot stepping out of her way (up to ``a`` towards it), a
+    contact may come while it moves.  That is a choice, not an oversight: her worst case is
+    exactly what would freeze the robot where she will certainly walk.  Over ``T = tau +
+    t_stop`` (the measured model: >= 0.77 s even from 0.04 m/s, 1.04 s from 0.2) her disc grows
+    by ``a T^2 / 2`` >= 0.6-1.2 m, plus ``u_j T``, so the full ``P`` stops the leave once she
+    is within about 2-2.6 m and she walks into a robot at rest in her lane (a person from 3 m
+    at 0.8 m/s: at rest from 1.8 s, contact at 3.3 s).  A robot standing in her lane is hit if
+    she walks on; one leaving it only if she swerves at it.  What stays: if its body (with
+    ``sigma_scale sigma_j``) is still in her nominal path when she is within ``u_j T`` of it,
+    no speed is passive-safe even against her nominal motion; it stops there, and she may
+    walk into it at rest (a person who turns round next to the robot: the lane it was
+    outside of flips onto it).
 
 ``person_max_accel`` = 2.0 m/s^2: pedestrians' acceleration towards their desired speed in the
 social-force model relaxes with tau = 0.5 s (Helbing and Molnar, Phys. Rev. E 51, 1995) at

@@ -152,9 +152,9 @@ class BatchScanSensor:
         self.follow(PlannerParams())
 
     def follow(self, params: PlannerParams) -> None:
-        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``)."""
-        self.inherit, self.surface_length = (params.scan_track_inherit,
-                                             params.scan_surface_length)
+        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``, ...)."""
+        self.inherit, self.surface_length, self.point_length = (
+            params.scan_track_inherit, params.scan_surface_length, params.scan_point_length)
 
     # ------------------------------------------------------------------ scans
 
@@ -279,7 +279,8 @@ class BatchScanSensor:
             fresh = inherit_velocities(fresh, match < 0, means, predicted,
                                        velocities_at(table, seen_at, SCAN_TRACKS), group_owner,
                                        self.track_owner[prior], seen_at, SCAN_TRACKS)
-        surface = surface_clusters(centres, radii, inverse, len(names), self.surface_length)
+        surface = surface_clusters(centres, radii, inverse, len(names), self.surface_length,
+                                   self.point_length)
         fresh = at_rest(fresh, [key for key, flat in zip(keys, surface) if flat])
         # merge: the other trials' tracks and circles stay, in trial order
         kept, kept_circles = np.flatnonzero(~mine), np.flatnonzero(~np.isin(self.owner, accepted))

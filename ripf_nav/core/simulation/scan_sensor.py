@@ -57,9 +57,9 @@ class ScanSensor:
         self.follow(PlannerParams())
 
     def follow(self, params: PlannerParams) -> None:
-        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``)."""
-        self.inherit, self.surface_length = (params.scan_track_inherit,
-                                             params.scan_surface_length)
+        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``, ...)."""
+        self.inherit, self.surface_length, self.point_length = (
+            params.scan_track_inherit, params.scan_surface_length, params.scan_point_length)
 
     def _pose_at(self, times: np.ndarray) -> np.ndarray:
         t = np.asarray(self.times)
@@ -96,7 +96,7 @@ class ScanSensor:
         """Track one scan's clusters (their mean centres) and name each circle's track."""
         self.tracks, self.keys = track_scan_clusters(self.tracks, self.seen_at, centres,
                                                      cluster, self.inherit, radii,
-                                                     self.surface_length)
+                                                     self.surface_length, self.point_length)
 
     def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
                 extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
