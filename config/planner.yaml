@@ -78,6 +78,7 @@ ripf_planner:
     max_decel: 2.5                # robot that tracks cmd_vel (Nav2's Turtlebot3 value)
     person_max_accel: 2.0         # walking people (Helbing and Molnar 1995), README
     person_min_speed: 0.05
+    person_memory: 3.0            # a track once at 0.2 m/s stays a person this long
     track_sigma_scale: 2.0
     max_track_speed: 3.0
     safety_intervals: 4

@@ -120,6 +120,7 @@ def test_batch_sensor_equals_the_one_trial_sensor(worlds):
             for a, b in zip(view[:3], every[:3]):
                 np.testing.assert_array_equal(unpadded(a, i, count), b[0])
             assert view[3][i] == every[3] and view[4] is every[4] is False
+            np.testing.assert_array_equal(unpadded(view[6], i, count), every[6][0])  # walked
             moving_seen += np.count_nonzero(np.hypot(*want[2][0].T) > 0.1)
     assert list(batch.scans) == [s.scans for s in single[:3]] + [stop // 4]
     assert single[0].scans == 15 and list(batch.rejected) == [0] * TRIALS

@@ -97,7 +97,7 @@ class _OneTrial:
 
     def filter_view_at(self, time, pose):
         self.sensor.observe(time, pose)
-        centres, radii, velocities, _, _ = self.sensor.filter_view(time)
+        centres, radii, velocities = self.sensor.filter_view(time)[:3]
         return centres[0], radii[0], velocities[0]
 
 
@@ -112,7 +112,7 @@ class _Batch:
 
     def filter_view_at(self, time, pose):
         self.sensor.observe_batch(time, pose[None], np.array([True]))
-        centres, radii, velocities, _, _ = self.sensor.filter_view(time)
+        centres, radii, velocities = self.sensor.filter_view(time)[:3]
         keep = radii[0] > 0.0                              # not padding
         return centres[0][keep], radii[0][keep], velocities[0][keep]
 

@@ -103,6 +103,11 @@ class SafetyFilterParams:
     person_min_speed: float = parameter(0.05, 'A track at least this fast is a person: its '
                                         'disc grows with person_max_accel (slower ones are '
                                         'static, as posts and walls)', 'm/s', 0.0, 3.0)
+    person_memory: float = parameter(3.0, 'A track that read as a walking person (at least '
+                                     'walker_speed, 0.2 m/s) stays a person this long after, '
+                                     'at any speed: one who slows to turn round, stops or '
+                                     "merges with a wall's cluster may walk on; 0: speed "
+                                     'alone decides', 's', 0.0, 60.0)
     max_track_speed: float = parameter(3.0, 'Track velocities above this (or not finite) are '
                                        'not believed: the track is static at its position',
                                        'm/s', 0.0, 20.0)
@@ -155,6 +160,7 @@ def _field_of(schema: Any, name: str, prefix: str = '') -> Any:
 
 #: PlannerParams field -> the SafetyFilterParams field it sets (see :func:`safety_params`).
 SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'person_min_speed',
+                 'person_memory': 'person_memory',
                  'track_sigma_scale': 'sigma_scale', 'max_track_speed': 'max_track_speed',
                  'safety_intervals': 'intervals', 'safety_bisection_steps': 'bisection_steps',
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
@@ -368,6 +374,7 @@ class PlannerParams:
                                         'safety_filter: ')
     person_min_speed: float = _field_of(SafetyFilterParams, 'person_min_speed',
                                         'safety_filter: ')
+    person_memory: float = _field_of(SafetyFilterParams, 'person_memory', 'safety_filter: ')
     track_sigma_scale: float = _field_of(SafetyFilterParams, 'sigma_scale', 'safety_filter: ')
     max_track_speed: float = _field_of(SafetyFilterParams, 'max_track_speed', 'safety_filter: ')
     safety_intervals: int = _field_of(SafetyFilterParams, 'intervals', 'safety_filter: ')

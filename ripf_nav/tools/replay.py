@@ -307,7 +307,8 @@ def _snapshot_values(text: str) -> Dict[str, Any]:
 #: one replays with this value (so the reference bags of before issue 18 still pass).
 AS_RECORDED_BEFORE = {'safety_filter': False, 'scan_track_inherit': False,
                       'scan_surface_length': 0.0, 'yield_pass_bias': 0.0,
-                      'yield_keep_bias': False, 'predict_at_stamp': False}
+                      'yield_keep_bias': False, 'predict_at_stamp': False,
+                      'person_memory': 0.0}
 
 
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:

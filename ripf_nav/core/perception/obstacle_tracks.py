@@ -91,6 +91,9 @@ class TrackParams:
                                         0.0, 100.0)
     track_timeout: float = parameter(1.0, 'Tracks not seen for this long are forgotten', 's',
                                      1e-3, 3600.0)
+    walker_speed: float = parameter(0.2, 'A track at least this fast reads as a walking person '
+                                    '(mark_walkers: the safety filter keeps her a person for '
+                                    'person_memory)', 'm/s', 0.0, 100.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -115,7 +118,8 @@ class TrackTable:
     last message's; ``anchors`` ``(N, 2)`` [m] and ``last_change`` ``(N,)`` [s] where and when
     the track last moved; ``velocities`` ``(N, 2)`` [m/s] the filtered velocity at
     ``last_change`` (before decay: :func:`velocities_at`); ``serial`` counts the names
-    :func:`track_circles` has given.
+    :func:`track_circles` has given; ``walked_at`` ``(N,)`` [s] when the track last read as a
+    walking person (:func:`mark_walkers`; None: never, for every row).
     """
 
     keys: Tuple[str, ...]
@@ -125,6 +129,7 @@ class TrackTable:
     last_change: np.ndarray
     velocities: np.ndarray
     serial: int = 0
+    walked_at: Optional[np.ndarray] = None
 
     @staticmethod
     def empty() -> 'TrackTable':
@@ -134,6 +139,12 @@ class TrackTable:
 
     def __len__(self) -> int:
         return len(self.keys)
+
+    def walked(self) -> np.ndarray:
+        """Return ``walked_at`` as an array (-inf: never walked)."""
+        if self.walked_at is None:
+            return np.full(len(self.keys), -math.inf)
+        return self.walked_at
 
 
 def _decay(elapsed: np.ndarray, params: TrackParams) -> np.ndarray:
@@ -294,6 +305,8 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
     rest = np.flatnonzero(absent & ((n == 0) | (np.abs(now - table.stamps)
                                                 <= params.track_timeout)))
     mine = np.flatnonzero(~repeated)
+    walked = np.where(keep | going, table.walked()[old] if len(table) else -math.inf,
+                      -math.inf)
     new_table = TrackTable(
         tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
         np.concatenate([positions[mine], table.positions[rest]]).reshape(-1, 2),
@@ -301,7 +314,7 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
         np.concatenate([anchors[mine], table.anchors[rest]]).reshape(-1, 2),
         np.concatenate([changed[mine], table.last_change[rest]]),
         np.concatenate([velocity[mine], table.velocities[rest]]).reshape(-1, 2),
-        table.serial)
+        table.serial, np.concatenate([walked[mine], table.walked()[rest]]))
     return new_table, out, tuple(events)
 
 
@@ -412,13 +425,14 @@ def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: 
     stay = np.array([not m or key in kept for m, key in zip(mine, table.keys)], bool)
     base = TrackTable(tuple(k for k, s in zip(table.keys, stay) if s), table.positions[stay],
                       table.stamps[stay], table.anchors[stay], table.last_change[stay],
-                      table.velocities[stay], serial)
+                      table.velocities[stay], serial, table.walked()[stay])
     new_table, velocities, events = update_tracks(base, stamp, keys, current, params)
     if inherit:
         new_table = inherit_velocities(new_table, match < 0, current, predicted[prior],
                                        velocities_at(table, stamp, params)[prior],
                                        np.zeros(len(match), np.int64),
-                                       np.zeros(len(prior), np.int64), stamp, params)
+                                       np.zeros(len(prior), np.int64), stamp, params,
+                                       table.walked()[prior])
         started = match < 0
         velocities = velocities.copy()
         velocities[started] = new_table.velocities[:len(keys)][started]
@@ -428,7 +442,8 @@ def track_circles(table: TrackTable, stamp: float, centres: np.ndarray, params: 
 def inherit_velocities(table: TrackTable, started: np.ndarray, centres: np.ndarray,
                        prior_centres: np.ndarray, prior_velocities: np.ndarray,
                        groups: np.ndarray, prior_groups: np.ndarray, stamp: float,
-                       params: TrackParams) -> TrackTable:
+                       params: TrackParams, prior_walked: Optional[np.ndarray] = None
+                       ) -> TrackTable:
     """
     Give each track a cluster started its nearest moving predecessor's velocity.
 
@@ -438,7 +453,8 @@ def inherit_velocities(table: TrackTable, started: np.ndarray, centres: np.ndarr
     rows of ``table`` in cluster order) with a predecessor of the same group (trial) moving
     (non-zero velocity at ``stamp``) whose predicted centre ``prior_centres`` lies within
     ``association_gate`` of the cluster's ``centres`` takes the nearest such velocity,
-    measured from here on (anchored at the cluster, ``last_change`` = ``stamp``).  A new track
+    measured from here on (anchored at the cluster, ``last_change`` = ``stamp``), and the
+    predecessor's ``walked_at`` (``prior_walked``, when given): the same person.  A new track
     with no moving predecessor nearby (a post, a wall coming into view) keeps its zero.
     """
     started = np.flatnonzero(started)
@@ -457,8 +473,12 @@ def inherit_velocities(table: TrackTable, started: np.ndarray, centres: np.ndarr
     velocities[rows] = prior_velocities[moving[nearest[near]]]
     anchors, changed = table.anchors.copy(), table.last_change.copy()
     anchors[rows], changed[rows] = table.positions[rows], stamp
+    walked = table.walked_at
+    if prior_walked is not None:
+        walked = table.walked().copy()
+        walked[rows] = np.maximum(walked[rows], prior_walked[moving[nearest[near]]])
     return dataclasses.replace(table, anchors=anchors, last_change=changed,
-                               velocities=velocities)
+                               velocities=velocities, walked_at=walked)
 
 
 def at_rest(table: TrackTable, keys: Sequence[str]) -> TrackTable:
@@ -468,3 +488,21 @@ def at_rest(table: TrackTable, keys: Sequence[str]) -> TrackTable:
     if not rest.any():
         return table
     return dataclasses.replace(table, velocities=np.where(rest[:, None], 0.0, table.velocities))
+
+
+def mark_walkers(table: TrackTable, stamp: float, params: TrackParams) -> TrackTable:
+    """
+    Return ``table`` with ``walked_at`` = ``stamp`` where a track reads as a walking person.
+
+    A track whose velocity at ``stamp`` (:func:`velocities_at`) is at least
+    ``params.walker_speed``.  Scan tracks are marked after the surfaces and points are put at
+    rest (a wall's sliding view is not a walker); a person who then slows, turns round or
+    merges with a wall's cluster keeps the time she last walked.
+    """
+    if not len(table):
+        return table
+    velocity = velocities_at(table, stamp, params)
+    walking = np.hypot(velocity[:, 0], velocity[:, 1]) >= params.walker_speed
+    if not walking.any():
+        return table
+    return dataclasses.replace(table, walked_at=np.where(walking, stamp, table.walked()))

@@ -30,8 +30,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams
-from ripf_nav.core.perception.obstacle_tracks import (at_rest, track_circles, TrackParams,
-                                                      TrackTable, update_tracks,
+from ripf_nav.core.perception.obstacle_tracks import (at_rest, mark_walkers, track_circles,
+                                                      TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
 from ripf_nav.core.perception.prediction import closest_approach
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster
@@ -101,6 +101,8 @@ def update_known(previous: KnownObstacles, centres: np.ndarray, radii: np.ndarra
     if len(keys) != len(radii) or len(stamps) != len(radii):
         raise ValueError(f'{len(keys)} keys and {len(stamps)} stamps for {len(radii)} circles')
     tracks, _, events = update_tracks(previous.tracks, stamps, keys, centres, MARKER_TRACKS)
+    if len(stamps):
+        tracks = mark_walkers(tracks, float(stamps.max()), MARKER_TRACKS)
     return KnownObstacles(centres, radii, keys, stamps, chain_labels(keys), tracks), events
 
 
@@ -202,6 +204,7 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
         surface = surface_clusters(centres, radii, inverse, len(names), surface_length,
                                    point_length)
         tracks = at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
+    tracks = mark_walkers(tracks, seen_at, SCAN_TRACKS)
     return tracks, tuple(keys[i] for i in inverse)
 
 

@@ -20,7 +20,9 @@ Inputs
     ``v_max``, ``w_max``; ``hold`` (the session holds zero: no goal, goal reached, stale pose,
     cancel); obstacles ``j`` (known circles, wall chains, scan circles, tracks): centre
     ``c_j``, radius ``r_j``, velocity ``u_j`` (zero when static), position standard deviation
-    ``sigma_j``, ``m_j`` (moving: a tracked person, whose disc grows with the acceleration).
+    ``sigma_j``, ``m_j`` (moving: a tracked person, whose disc grows with the acceleration;
+    :func:`tracked_obstacles` tells them by speed and, with ``person_memory``, by when their
+    track last walked).
 Guards
     ``hold`` gives ``(0, 0)``, ``free``.  Any non-finite input (command, pose, ``v_m``,
     ``lam``, ``dt``, limits, an obstacle's centre, radius or sigma) gives ``(0, 0)``,
@@ -247,7 +249,7 @@ def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
 
 
 def tracked_obstacles(centres, radii, velocities, position_std,
-                      params: SafetyFilterParams) -> Obstacles:
+                      params: SafetyFilterParams, walked_since=None) -> Obstacles:
     """
     Return obstacles as the filter takes them, people told from posts by their speed.
 
@@ -255,8 +257,13 @@ def tracked_obstacles(centres, radii, velocities, position_std,
     ``person_min_speed`` (or not finite: not believed, see :func:`sanitise_tracks`) is a person
     (``moving``: the acceleration growth and, from ``yield_min_speed``, the lane); a slower one
     (a standing person, a post whose track reads a little noise, a wall) is static and keeps its
-    velocity.  Shapes as :class:`Obstacles`: ``(N, ...)`` for one robot, ``(B, N, ...)`` for B
-    trials; ``velocities`` and ``position_std`` broadcast against ``radii``.
+    velocity.  With ``person_memory`` > 0, an obstacle whose track read as a walking person
+    at most that long ago (``walked_since`` [s], its tracker's
+    :func:`~ripf_nav.core.perception.obstacle_tracks.mark_walkers`; inf or None: never) is a
+    person too, at whatever speed: a person who slows to turn round, stops, or whose cluster
+    merges with a wall's may walk on at ``person_max_accel``.  Shapes as :class:`Obstacles`:
+    ``(N, ...)`` for one robot, ``(B, N, ...)`` for B trials; ``velocities``,
+    ``position_std`` and ``walked_since`` broadcast against ``radii``.
     """
     radii = np.asarray(radii, float)
     centres = np.asarray(centres, float).reshape(radii.shape + (2,))
@@ -264,5 +271,8 @@ def tracked_obstacles(centres, radii, velocities, position_std,
     speed = np.sqrt(velocities[..., 0] * velocities[..., 0]
                     + velocities[..., 1] * velocities[..., 1])
     moving = ~(speed < params.person_min_speed)          # nan compares False: a person
+    if walked_since is not None and params.person_memory > 0.0:
+        moving = moving | (np.broadcast_to(np.asarray(walked_since, float), radii.shape)
+                           <= params.person_memory)
     return Obstacles(centres, radii, velocities,
                      np.broadcast_to(np.asarray(position_std, float), radii.shape), moving)

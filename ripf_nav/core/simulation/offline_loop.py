@@ -40,8 +40,8 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
-from ripf_nav.core.perception.obstacle_tracks import (TrackParams, TrackTable, update_tracks,
-                                                      velocities_at)
+from ripf_nav.core.perception.obstacle_tracks import (mark_walkers, TrackParams, TrackTable,
+                                                      update_tracks, velocities_at)
 from ripf_nav.core.perception.prediction import predicted_obstacles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
@@ -305,7 +305,8 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
             if safety is not None:
                 guarded = cycle.command
                 if sensor is None:
-                    view = (observer.positions, world.radii, velocities, time - observer.stamp)
+                    view = (observer.positions, world.radii, velocities,
+                            time - observer.stamp, True, None, observer.walked_since(time))
                 else:
                     view = sensor.filter_view(time)
                 cycle = cycle._replace(command=safety(cycle.command, pose, running, *view))
@@ -395,25 +396,31 @@ class _SafetyLayer:
 
     def __call__(self, command: np.ndarray, pose: np.ndarray, running: np.ndarray,
                  centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
-                 age, with_walls: bool = True, valid: Optional[np.ndarray] = None
-                 ) -> np.ndarray:
+                 age, with_walls: bool = True, valid: Optional[np.ndarray] = None,
+                 walked_since: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return the filtered ``(T, 2)`` commands.
 
         ``centres`` ``(T, N, 2)``, ``radii`` ``(T, N)``, ``velocities`` ``(T, N, 2)`` of the
         discs seen, ``age`` [s] (scalar or ``(T,)``) their age; ``valid`` ``(T, N)`` marks
-        the real entries of padded rows (None: all).
+        the real entries of padded rows (None: all); ``walked_since`` ``(T, N)`` [s] since
+        each disc's track last walked (``person_memory``; None: speed alone decides).
         """
         centres = np.asarray(centres, float).reshape(self.trials, -1, 2)
         radii = np.broadcast_to(np.asarray(radii, float), centres.shape[:2])
         velocities = np.asarray(velocities, float).reshape(centres.shape)
+        if walked_since is not None:
+            walked_since = np.asarray(walked_since, float).reshape(radii.shape)
         if with_walls and self.walls[1].shape[1]:
             centres = np.concatenate([centres, self.walls[0]], axis=1)
             radii = np.concatenate([radii, self.walls[1]], axis=1)
             velocities = np.concatenate([velocities, np.zeros(self.walls[0].shape)], axis=1)
             if valid is not None:
                 valid = np.concatenate([valid, np.ones(self.walls[1].shape, bool)], axis=1)
-        obstacles = tracked_obstacles(centres, radii, velocities, 0.0, self.params)
+            if walked_since is not None:
+                walked_since = np.concatenate(
+                    [walked_since, np.full(self.walls[1].shape, np.inf)], axis=1)
+        obstacles = tracked_obstacles(centres, radii, velocities, 0.0, self.params, walked_since)
         if self.scalar is not None:
             keep = slice(None) if valid is None else np.asarray(valid[0], bool)
             one = self.scalar(tuple(command[0]), tuple(pose[0]), self.measured_v[0],
@@ -471,12 +478,21 @@ class MarkerObserver:
             self.positions = self.world.centres_at(time)
             self.tracks, _, _ = update_tracks(self.tracks, time, self.keys,
                                               self.positions.reshape(-1, 2), self.params)
+            self.tracks = mark_walkers(self.tracks, time, self.params)
             self.next_list += self.period
         velocities = velocities_at(self.tracks, time, self.params, keys=self.keys)
         velocities = velocities.reshape(shape)
         if extrapolate and time > self.stamp:
             return self.positions + velocities * (time - self.stamp), velocities
         return self.positions, velocities
+
+    def walked_since(self, time: float) -> np.ndarray:
+        """Return ``(T, N)`` [s] since each disc's track last walked (inf: never)."""
+        index = {key: i for i, key in enumerate(self.tracks.keys)}
+        walked = self.tracks.walked()
+        rows = [index.get(key, -1) for key in self.keys]
+        since = np.array([time - walked[r] if r >= 0 else np.inf for r in rows], float)
+        return since.reshape(self.world.trials, self.world.per_trial)
 
 
 def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np.ndarray,

@@ -34,13 +34,15 @@ view share the padded per-trial arrays; a third of it is docstrings.
 
 from __future__ import annotations
 
+import math
 from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
-from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities, TrackTable,
-                                                      update_tracks, velocities_at)
+from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
+                                                      mark_walkers, TrackTable, update_tracks,
+                                                      velocities_at)
 from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, surface_clusters
 from ripf_nav.core.perception.scan_circles import scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
@@ -278,10 +280,12 @@ class BatchScanSensor:
         if self.inherit:
             fresh = inherit_velocities(fresh, match < 0, means, predicted,
                                        velocities_at(table, seen_at, SCAN_TRACKS), group_owner,
-                                       self.track_owner[prior], seen_at, SCAN_TRACKS)
+                                       self.track_owner[prior], seen_at, SCAN_TRACKS,
+                                       table.walked())
         surface = surface_clusters(centres, radii, inverse, len(names), self.surface_length,
                                    self.point_length)
         fresh = at_rest(fresh, [key for key, flat in zip(keys, surface) if flat])
+        fresh = mark_walkers(fresh, seen_at, SCAN_TRACKS)
         # merge: the other trials' tracks and circles stay, in trial order
         kept, kept_circles = np.flatnonzero(~mine), np.flatnonzero(~np.isin(self.owner, accepted))
         track_owner = np.concatenate([self.track_owner[kept], group_owner])
@@ -293,7 +297,7 @@ class BatchScanSensor:
             tuple((old.keys + fresh.keys)[i] for i in order),
             *(np.concatenate([getattr(old, name), getattr(fresh, name)])[order]
               for name in ('positions', 'stamps', 'anchors', 'last_change', 'velocities')),
-            self.serial)
+            self.serial, np.concatenate([old.walked(), fresh.walked()])[order])
         self.track_owner = track_owner[order]
         circle_owner = np.concatenate([self.owner[kept_circles], owner])
         circle_order = np.argsort(circle_owner, kind='stable')
@@ -307,7 +311,8 @@ class BatchScanSensor:
     def _rows(self, rows: np.ndarray) -> TrackTable:
         t = self.tracks
         return TrackTable(tuple(t.keys[i] for i in rows), t.positions[rows], t.stamps[rows],
-                          t.anchors[rows], t.last_change[rows], t.velocities[rows], t.serial)
+                          t.anchors[rows], t.last_change[rows], t.velocities[rows], t.serial,
+                          t.walked()[rows])
 
     # ------------------------------------------------------------------ per cycle
 
@@ -327,7 +332,7 @@ class BatchScanSensor:
         width = int(counts.max(initial=0))
         slot = np.arange(len(rows)) - (np.cumsum(counts) - counts)[owner]
         out = []
-        for value, fill in zip(values, (PAD_CENTRE, 0.0, 0.0)):
+        for value, fill in zip(values, (PAD_CENTRE, 0.0, 0.0, math.inf)):
             array = np.full((self.trials, width) + value.shape[1:], fill)
             array[owner, slot] = value
             out.append(array)
@@ -390,18 +395,21 @@ class BatchScanSensor:
                                                         0.0)[:, None]
         return self._padded(keep, centres, self.radii[keep], velocities)
 
-    def filter_view(self, time: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                                bool]:
+    def filter_view(self, time: float) -> tuple:
         """
         Return what the safety filter sees at ``time``: every circle of each trial's last scan.
 
         As ``ScanSensor.filter_view``: centres ``(T, M, 2)`` as scanned, radii ``(T, M)``,
         their clusters' track velocities at ``time`` ``(T, M, 2)`` (padded), each scan's age
-        ``time - stamp`` ``(T,)`` [s] (a float for one trial, as the one-trial sensor's) and
-        False (no walls beyond those the scans saw).
+        ``time - stamp`` ``(T,)`` [s] (a float for one trial, as the one-trial sensor's),
+        False (no walls beyond those the scans saw), None (every entry valid: padding is a
+        zero disc far away) and the time since each circle's track last walked ``(T, M)`` [s]
+        (inf: never).
         """
         velocities = velocities_at(self.tracks, time, SCAN_TRACKS)[self.track]
         rows = np.arange(len(self.owner))
         age = time - self.stamp
-        return (*self._padded(rows, self.centres, self.radii, velocities),
-                age if self.trials > 1 else float(age[0]), False)
+        centres, radii, velocities, since = self._padded(
+            rows, self.centres, self.radii, velocities, time - self.tracks.walked()[self.track])
+        return (centres, radii, velocities, age if self.trials > 1 else float(age[0]), False,
+                None, since)

@@ -117,16 +117,21 @@ class ScanSensor:
             centres = centres + velocities * max(time - self.seen_at, 0.0)
         return centres, radii, velocities
 
-    def filter_view(self, time: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float, bool]:
+    def filter_view(self, time: float) -> tuple:
         """
         Return what the safety filter sees at ``time``: every circle of the last scan.
 
         Centres ``(1, M, 2)`` as scanned, radii ``(1, M)``, velocities ``(1, M, 2)`` of their
         clusters' tracks at ``time``, the scan's age ``time - stamp`` [s] (``time`` before the
-        first scan), False: no walls but those scanned (:class:`_SafetyLayer`'s arguments; T
-        trials: ages ``(T,)`` and a ``(T, M)`` valid mask may follow).
+        first scan), False: no walls but those scanned, None: every circle valid, and the time
+        since each circle's track last walked ``(1, M)`` [s] (inf: never;
+        :class:`_SafetyLayer`'s arguments; T trials: ages ``(T,)``).
         """
         centres, radii, _ = self.circles
         velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
+        index = {key: i for i, key in enumerate(self.tracks.keys)}
+        walked = self.tracks.walked()
+        walked = np.array([walked[index[key]] if key in index else -np.inf
+                           for key in self.keys], float)
         return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
-                False)
+                False, None, time - walked[None])
