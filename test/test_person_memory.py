@@ -21,9 +21,8 @@ from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocitie
 from ripf_nav.core.perception.obstacle_view import KnownObstacles, SCAN_TRACKS
 from ripf_nav.core.safety.passive_filter import tracked_obstacles
 from ripf_nav.core.safety.perceived import perceived_obstacles
-from ripf_nav.core.simulation.scan_batch import BatchScanSensor
-from ripf_nav.core.simulation.scan_sensor import ScanSensor
 from ripf_nav.core.simulation.scenarios import parse_scenario
+from test_scan_surfaces import Batch, OneTrial            # the sensors, cycle by cycle
 
 PARAMS = TrackParams()
 
@@ -118,41 +117,14 @@ def _stopping_person_view(sensor_factory):
     since, speed = [], []
     for k in range(80):
         time = 0.1 * k
-        view = sensor.view_at(time, np.array([0.0, 0.0, 0.0]))
+        view = sensor.filter_view_at(time, np.array([0.0, 0.0, 0.0]))
         on_her = np.linalg.norm(view[0] - scene.world.centres_at(time)[0], axis=1) < 0.35
         since.append(float(view[3][on_her].min()) if on_her.any() else math.inf)
         speed.append(float(np.hypot(*view[2][on_her].T).max()) if on_her.any() else 0.0)
     return np.array(since), np.array(speed)
 
 
-class _OneTrial:
-    def __init__(self, world):
-        self.sensor = ScanSensor(world, seed=5)
-
-    def follow(self, params):
-        self.sensor.follow(params)
-
-    def view_at(self, time, pose):
-        self.sensor.observe(time, pose)
-        centres, radii, velocities, _, _, _, since = self.sensor.filter_view(time)
-        return centres[0], radii[0], velocities[0], since[0]
-
-
-class _Batch:
-    def __init__(self, world):
-        self.sensor = BatchScanSensor([world], [5])
-
-    def follow(self, params):
-        self.sensor.follow(params)
-
-    def view_at(self, time, pose):
-        self.sensor.observe_batch(time, pose[None], np.array([True]))
-        centres, radii, velocities, _, _, _, since = self.sensor.filter_view(time)
-        keep = radii[0] > 0.0
-        return centres[0][keep], radii[0][keep], velocities[0][keep], since[0][keep]
-
-
-@pytest.mark.parametrize('sensor', [_OneTrial, _Batch], ids=['one_trial', 'batch'])
+@pytest.mark.parametrize('sensor', [OneTrial, Batch], ids=['one_trial', 'batch'])
 def test_scan_tracks_remember_a_person_who_stopped(sensor):
     since, speed = _stopping_person_view(sensor)
     walking, standing = slice(10, 20), slice(45, 80)             # 1-2 s; 4.5-8 s
@@ -161,5 +133,5 @@ def test_scan_tracks_remember_a_person_who_stopped(sensor):
     last = 0.1 * np.arange(80)[standing] - since[standing]       # she stopped at 2 s; her
     assert np.all((last >= 2.0) & (last <= 3.0)), last           # track slowed after it
     assert since[45] < 3.0 < since[-1]                            # a person 3 s longer, then not
-    other, _ = _stopping_person_view(_Batch if sensor is _OneTrial else _OneTrial)
+    other, _ = _stopping_person_view(Batch if sensor is OneTrial else OneTrial)
     np.testing.assert_array_equal(since, other)                  # the two sensors agree

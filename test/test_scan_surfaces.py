@@ -75,7 +75,7 @@ def _wall_and_person_speeds(sensor_factory, surface_length):
     for k in range(120):                       # 12 s at 0.2 m/s along y = 1.0
         time = 0.1 * k
         pose = np.array([0.5 + 0.2 * time, 1.0, 0.0])
-        centres, radii, velocities = sensor.filter_view_at(time, pose)
+        centres, radii, velocities, _ = sensor.filter_view_at(time, pose)
         speed = np.hypot(velocities[:, 0], velocities[:, 1])
         near_wall = np.minimum(np.abs(centres[:, 1] - 0.25), np.abs(centres[:, 1] - 1.75)) < 0.3
         walker = scene.world.centres_at(time)[0]
@@ -86,7 +86,7 @@ def _wall_and_person_speeds(sensor_factory, surface_length):
     return np.array(wall), np.array(person)
 
 
-class _OneTrial:
+class OneTrial:
     """ScanSensor driven cycle by cycle, its filter view at each pose."""
 
     def __init__(self, world):
@@ -96,12 +96,13 @@ class _OneTrial:
         self.sensor.follow(params)
 
     def filter_view_at(self, time, pose):
+        """Return centres, radii, velocities and the time since each track walked."""
         self.sensor.observe(time, pose)
-        centres, radii, velocities = self.sensor.filter_view(time)[:3]
-        return centres[0], radii[0], velocities[0]
+        view = self.sensor.filter_view(time)
+        return view[0][0], view[1][0], view[2][0], view[6][0]
 
 
-class _Batch:
+class Batch:
     """BatchScanSensor of one trial, as the bench runs it."""
 
     def __init__(self, world):
@@ -111,13 +112,14 @@ class _Batch:
         self.sensor.follow(params)
 
     def filter_view_at(self, time, pose):
+        """Return centres, radii, velocities and the time since each track walked."""
         self.sensor.observe_batch(time, pose[None], np.array([True]))
-        centres, radii, velocities = self.sensor.filter_view(time)[:3]
-        keep = radii[0] > 0.0                              # not padding
-        return centres[0][keep], radii[0][keep], velocities[0][keep]
+        view = self.sensor.filter_view(time)
+        keep = view[1][0] > 0.0                            # not padding
+        return view[0][0][keep], view[1][0][keep], view[2][0][keep], view[6][0][keep]
 
 
-@pytest.mark.parametrize('sensor', [_OneTrial, _Batch], ids=['one_trial', 'batch'])
+@pytest.mark.parametrize('sensor', [OneTrial, Batch], ids=['one_trial', 'batch'])
 def test_walls_read_at_rest_and_a_person_keeps_her_speed(sensor):
     wall, person = _wall_and_person_speeds(sensor, 1.0)
     assert len(wall) > 500 and len(person) >= 10
@@ -201,7 +203,7 @@ def _grazing_wall_speeds(sensor_factory, point_length):
     for k in range(150):                       # 5 s at 0.2 m/s, then 10 s at rest
         time = 0.1 * k
         pose = np.array([0.3 + 0.2 * min(time, 5.0), 3.0, 0.0])
-        centres, radii, velocities = sensor.filter_view_at(time, pose)
+        centres, radii, velocities, _ = sensor.filter_view_at(time, pose)
         near = np.abs(centres[:, 0] - 1.5) < 0.1
         if time >= 7.0:
             speed = np.hypot(velocities[near, 0], velocities[near, 1])
@@ -209,7 +211,7 @@ def _grazing_wall_speeds(sensor_factory, point_length):
     return np.array(standing)
 
 
-@pytest.mark.parametrize('sensor', [_OneTrial, _Batch], ids=['one_trial', 'batch'])
+@pytest.mark.parametrize('sensor', [OneTrial, Batch], ids=['one_trial', 'batch'])
 def test_a_wall_seen_edge_on_does_not_walk_beside_a_robot_at_rest(sensor):
     # before scan_point_length the hits' tracks handed their sliding speed on, scan after
     # scan, to a robot that had stopped (0.3 m/s for 80 s in the ward): it braked for them
