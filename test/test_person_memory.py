@@ -135,3 +135,29 @@ def test_scan_tracks_remember_a_person_who_stopped(sensor):
     assert since[45] < 3.0 < since[-1]                            # a person 3 s longer, then not
     other, _ = _stopping_person_view(Batch if sensor is OneTrial else OneTrial)
     np.testing.assert_array_equal(since, other)                  # the two sensors agree
+
+
+def test_the_offline_marker_observer_remembers_her_too():
+    # the markers + unicycle/dynamics models: 10 Hz lists of the true positions; the fast
+    # path (one track row per disc, in order) gives what the lookup by key gives
+    from ripf_nav.core.simulation.offline_loop import MarkerObserver
+    from ripf_nav.core.simulation.world import WorldBatch
+    scene = parse_scenario({
+        'name': 'stop', 'frame_id': 'world', 'start': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+        'goal': {'x': 4.0, 'y': 0.0},
+        'obstacles': [{'x': 1.5, 'y': -1.0, 'radius': 0.25, 'path': [[1.5, 0.0]],
+                       'speed': 0.5, 'after': 'stop'}, {'x': 3.0, 'y': 1.0, 'radius': 0.2}],
+        'bounds': [-1.0, 5.0, -3.0, 3.0], 'limits': {'v_max': 0.22, 'omega_max': 2.84},
+        'params': {}})
+    observer = MarkerObserver(WorldBatch([scene.world, scene.world]))
+    since = []
+    for k in range(80):
+        time = 0.1 * k
+        observer(time, False)
+        fast = observer.walked_since(time)
+        observer.aligned = False
+        np.testing.assert_array_equal(observer.walked_since(time), fast)
+        since.append(fast[0])
+    since = np.array(since)
+    assert np.all(since[:, 1] == math.inf)                        # the post never walked
+    assert since[15, 0] <= 0.1 and 2.0 < since[50, 0] < 3.0 < since[-1, 0]   # stopped at 2 s

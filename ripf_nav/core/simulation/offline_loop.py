@@ -469,6 +469,7 @@ class MarkerObserver:
         self.next_list = 0.0
         self.stamp = 0.0
         self.positions = world.centres_at(0.0)
+        self.aligned = False
 
     def __call__(self, time: float, extrapolate: bool) -> Tuple[np.ndarray, np.ndarray]:
         """Return ``(T, N, 2)`` centres and velocities the planner has at ``time`` [s]."""
@@ -479,6 +480,7 @@ class MarkerObserver:
             self.tracks, _, _ = update_tracks(self.tracks, time, self.keys,
                                               self.positions.reshape(-1, 2), self.params)
             self.tracks = mark_walkers(self.tracks, time, self.params)
+            self.aligned = self.tracks.keys == self.keys      # one row per disc, in order
             self.next_list += self.period
         velocities = velocities_at(self.tracks, time, self.params, keys=self.keys)
         velocities = velocities.reshape(shape)
@@ -488,11 +490,14 @@ class MarkerObserver:
 
     def walked_since(self, time: float) -> np.ndarray:
         """Return ``(T, N)`` [s] since each disc's track last walked (inf: never)."""
+        shape = (self.world.trials, self.world.per_trial)
+        if self.aligned:
+            return (time - self.tracks.walked()).reshape(shape)
         index = {key: i for i, key in enumerate(self.tracks.keys)}
         walked = self.tracks.walked()
         rows = [index.get(key, -1) for key in self.keys]
         since = np.array([time - walked[r] if r >= 0 else np.inf for r in rows], float)
-        return since.reshape(self.world.trials, self.world.per_trial)
+        return since.reshape(shape)
 
 
 def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np.ndarray,
