@@ -123,3 +123,31 @@ def test_person_statistics_against_the_recorded_trace():
         float(np.median(run.person_clearance)), abs=1e-6)
     assert stats['discomfort_fraction'] == pytest.approx(
         run.discomfort_time.sum() / (4 * 800 * sim.dt), abs=1e-6)
+
+
+def test_pacing_admits_a_speed_in_her_lane_only_in_short_windows():
+    # BENCHMARKS.md "Walls that walk": why no yielding rule crosses pacing's lane. The robot
+    # stands on the route in her lane; over 30 s of her shipped motion the scalar filter admits
+    # a speed only in windows far shorter than a crossing (0.71 m of body in her lane: 3.2 s at
+    # 0.22 m/s): leaving her lane while she is still far (rule (b), her nominal motion), near
+    # her far end while she walks away, the instant she turns. Away from her lane every speed
+    # passes.
+    from ripf_nav.core.safety.filter_scalar_kernel import safety_filter
+    from ripf_nav.core.safety.passive_filter import SafetyFilterParams, tracked_obstacles
+    from ripf_nav.core.safety.stopping import StoppingParams
+    world = load_scenario('pacing').world
+    params, stopping, dt = SafetyFilterParams(), StoppingParams(), 0.05
+    times = np.arange(0.0, 30.0, dt)
+    centres, velocities = world.centres_at(times)[:, 0], world.velocities_at(times)[:, 0]
+
+    def admitted(x):
+        return np.array([safety_filter(
+            (0.22, 0.0), (x, 2.0, 0.0), 0.04, 0.2, dt,
+            tracked_obstacles(c[None], [0.25], u[None], 0.0, params), 0.105, (0.22, 2.84),
+            stopping, params).v > 0.0 for c, u in zip(centres, velocities)])
+
+    lane = admitted(2.5)
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, lane, 0])))[::2] * dt
+    assert 0.05 < lane.mean() < 0.3 and runs.max() <= 0.5, (lane.mean(), runs.max())
+    assert len(runs) >= 20                                      # several a cycle, all short
+    assert admitted(0.5).all()
