@@ -17,7 +17,7 @@ import pytest
 from ripf_nav.core.params import PlannerParams, SafetyFilterParams
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
                                                       mark_walkers, TrackParams, TrackTable,
-                                                      update_tracks)
+                                                      update_tracks, walked_times)
 from ripf_nav.core.perception.obstacle_view import KnownObstacles, SCAN_TRACKS
 from ripf_nav.core.safety.passive_filter import tracked_obstacles
 from ripf_nav.core.safety.perceived import perceived_obstacles
@@ -155,8 +155,9 @@ def test_the_offline_marker_observer_remembers_her_too():
         time = 0.1 * k
         observer(time, False)
         fast = observer.walked_since(time)
-        observer.aligned = False
-        np.testing.assert_array_equal(observer.walked_since(time), fast)
+        keys = observer.keys[::-1]                               # not the table's order
+        np.testing.assert_array_equal(
+            time - walked_times(observer.tracks, keys)[::-1].reshape(fast.shape), fast)
         since.append(fast[0])
     since = np.array(since)
     assert np.all(since[:, 1] == math.inf)                        # the post never walked

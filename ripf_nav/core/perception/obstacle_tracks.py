@@ -490,6 +490,17 @@ def at_rest(table: TrackTable, keys: Sequence[str]) -> TrackTable:
     return dataclasses.replace(table, velocities=np.where(rest[:, None], 0.0, table.velocities))
 
 
+def walked_times(table: TrackTable, keys: Sequence[str]) -> np.ndarray:
+    """Return when the tracks named ``keys`` last walked [s] (-inf: never, or an unknown key)."""
+    keys = tuple(keys)
+    walked = table.walked()
+    if keys == table.keys:
+        return walked
+    index = {key: i for i, key in enumerate(table.keys)}
+    return np.array([walked[index[key]] if key in index else -math.inf for key in keys],
+                    float)
+
+
 def mark_walkers(table: TrackTable, stamp: float, params: TrackParams) -> TrackTable:
     """
     Return ``table`` with ``walked_at`` = ``stamp`` where a track reads as a walking person.

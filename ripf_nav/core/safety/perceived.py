@@ -12,8 +12,9 @@ The session (:mod:`ripf_nav.core.session`) hands the passive-safety filter
 
 People are told from posts by :func:`~ripf_nav.core.safety.passive_filter.tracked_obstacles`
 (the rule the offline models use too): by speed and, with ``person_memory``, by when their
-track last walked (:func:`walked_at`).  Neither tracker estimates a covariance, so the position
-standard deviation is 0; the discs grow with the acceleration bound from where they were seen.
+track last walked (:func:`~ripf_nav.core.perception.obstacle_tracks.walked_times`).  Neither
+tracker estimates a covariance, so the position standard deviation is 0; the discs grow with the
+acceleration bound from where they were seen.
 
 The filter's time origin is where the obstacles were seen, so the latency it adds to the robot's
 reach is ``pose_latency`` plus the age of the oldest sighting of a person at the pose's stamp
@@ -28,18 +29,14 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import SafetyFilterParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at
+from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at, walked_times
 from ripf_nav.core.perception.obstacle_view import KnownObstacles, MARKER_TRACKS, SCAN_TRACKS
 from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
 
 
-def walked_at(tracks: TrackTable, keys: Sequence[str], count: int) -> np.ndarray:
-    """Return when each of ``count`` obstacles' tracks (``keys``) last walked [s] (-inf: never)."""
-    if not keys or len(keys) != count or tracks.walked_at is None:
-        return np.full(count, -np.inf)
-    index = {key: i for i, key in enumerate(tracks.keys)}
-    walked = tracks.walked_at
-    return np.array([walked[index[key]] if key in index else -np.inf for key in keys], float)
+def _walked(tracks: TrackTable, keys: Sequence[str], count: int) -> np.ndarray:
+    """Return when each of ``count`` obstacles' tracks last walked (-inf without a key each)."""
+    return walked_times(tracks, keys) if len(keys) == count else np.full(count, -np.inf)
 
 
 def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_radii: np.ndarray,
@@ -84,8 +81,8 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
                         np.asarray(scan_centres, float).reshape(-1, 2)]),
         np.concatenate([known.radii, scan_radii]),
         np.concatenate([known_velocities, scan_velocities]), 0.0, params,
-        now - np.concatenate([walked_at(known.tracks, known.keys, len(known.radii)),
-                              walked_at(scan_tracks, scan_keys, len(scan_radii))]))
+        now - np.concatenate([_walked(known.tracks, known.keys, len(known.radii)),
+                              _walked(scan_tracks, scan_keys, len(scan_radii))]))
     count = len(known.radii)
     ages = [0.0]
     if obstacles.moving[:count].any():

@@ -41,7 +41,8 @@ import numpy as np
 
 from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
 from ripf_nav.core.perception.obstacle_tracks import (mark_walkers, TrackParams, TrackTable,
-                                                      update_tracks, velocities_at)
+                                                      update_tracks, velocities_at,
+                                                      walked_times)
 from ripf_nav.core.perception.prediction import predicted_obstacles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
@@ -469,7 +470,6 @@ class MarkerObserver:
         self.next_list = 0.0
         self.stamp = 0.0
         self.positions = world.centres_at(0.0)
-        self.aligned = False
 
     def __call__(self, time: float, extrapolate: bool) -> Tuple[np.ndarray, np.ndarray]:
         """Return ``(T, N, 2)`` centres and velocities the planner has at ``time`` [s]."""
@@ -480,7 +480,6 @@ class MarkerObserver:
             self.tracks, _, _ = update_tracks(self.tracks, time, self.keys,
                                               self.positions.reshape(-1, 2), self.params)
             self.tracks = mark_walkers(self.tracks, time, self.params)
-            self.aligned = self.tracks.keys == self.keys      # one row per disc, in order
             self.next_list += self.period
         velocities = velocities_at(self.tracks, time, self.params, keys=self.keys)
         velocities = velocities.reshape(shape)
@@ -490,14 +489,8 @@ class MarkerObserver:
 
     def walked_since(self, time: float) -> np.ndarray:
         """Return ``(T, N)`` [s] since each disc's track last walked (inf: never)."""
-        shape = (self.world.trials, self.world.per_trial)
-        if self.aligned:
-            return (time - self.tracks.walked()).reshape(shape)
-        index = {key: i for i, key in enumerate(self.tracks.keys)}
-        walked = self.tracks.walked()
-        rows = [index.get(key, -1) for key in self.keys]
-        since = np.array([time - walked[r] if r >= 0 else np.inf for r in rows], float)
-        return since.reshape(shape)
+        since = time - walked_times(self.tracks, self.keys)
+        return since.reshape(self.world.trials, self.world.per_trial)
 
 
 def _guarded(cycle: CycleResult, pose: np.ndarray, goal: np.ndarray, centres: np.ndarray,

@@ -16,7 +16,7 @@ from typing import List, Tuple
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at
+from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at, walked_times
 from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, track_scan_clusters
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
@@ -129,9 +129,6 @@ class ScanSensor:
         """
         centres, radii, _ = self.circles
         velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
-        index = {key: i for i, key in enumerate(self.tracks.keys)}
-        walked = self.tracks.walked()
-        walked = np.array([walked[index[key]] if key in index else -np.inf
-                           for key in self.keys], float)
+        walked = walked_times(self.tracks, self.keys)
         return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
                 False, None, time - walked[None])
