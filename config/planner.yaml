@@ -56,6 +56,7 @@ ripf_planner:
     scan_track_inherit: true    # a re-keyed person keeps her velocity
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
     scan_point_length: 0.0      # 0.1: shorter ones (grazing wall hits) at rest too
+    scan_carry_unswept: true    # a person in the sector a turning sweep missed stays
     # progress monitor: state STUCK
     progress_timeout: 10.0
     progress_distance: 0.1

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.perception.obstacle_tracks import associate
 from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
@@ -26,11 +27,11 @@ def worlds():
     return world_variations(load_scenario('ward'), TRIALS, 0)
 
 
-def drive(trial, time):
+def drive(trial, time, turn=0.9):
     """Return a pose per trial that moves and turns (through +-pi: the yaw unwraps)."""
     t = np.asarray(time, float)
     return np.stack([1.0 + 0.15 * t + 0.2 * trial, 3.0 + 0.3 * np.sin(0.7 * t + trial),
-                     math.pi - 0.4 + 0.9 * t - 0.3 * trial], axis=-1)
+                     math.pi - 0.4 + turn * t - 0.3 * trial], axis=-1)
 
 
 @pytest.mark.parametrize('model', ['lds-01', 'lds-02'])
@@ -86,17 +87,27 @@ def unpadded(array, trial, count):
     return array[trial, :count]
 
 
-def test_batch_sensor_equals_the_one_trial_sensor(worlds):
-    """Every cycle's view and filter view of each trial, alone, in a batch, and once finished."""
+@pytest.mark.parametrize('turn', [0.9, -2.8])
+def test_batch_sensor_equals_the_one_trial_sensor(worlds, turn):
+    """
+    Every cycle's view and filter view of each trial, alone, in a batch, and once finished.
+
+    Turning at 2.8 rad/s against the LiDAR's spin, each sweep misses a sector and the last
+    scan's circles in it are carried (``scan_carry_unswept``): more circles than without.
+    """
     seeds = [(5, i) for i in range(TRIALS)]
     batch = BatchScanSensor(worlds, seeds)
     alone = BatchScanSensor(worlds[1:2], seeds[1:2])
     single = [ScanSensor(w, seed=s) for w, s in zip(worlds, seeds)]
+    uncarried = ScanSensor(worlds[0], seed=seeds[0])
+    uncarried.follow(PlannerParams(scan_carry_unswept=False))
     stop = 30                     # trial 3 finishes after this cycle: no scans, no view
-    moving_seen = 0
+    moving_seen = carried = 0
     for k in range(64):
         time = 0.05 * k
-        poses = np.stack([drive(i, time) for i in range(TRIALS)])
+        poses = np.stack([drive(i, time, turn) for i in range(TRIALS)])
+        uncarried(time, poses[0])
+        carried += len(single[0].circles[1]) - len(uncarried.circles[1]) if k % 4 == 3 else 0
         running = np.array([True, True, True, k <= stop])
         mode = 'surface' if k % 2 else 'center'
         got = batch.observe_batch(time, poses, running, mode, extrapolate=True)
@@ -125,6 +136,7 @@ def test_batch_sensor_equals_the_one_trial_sensor(worlds):
     assert list(batch.scans) == [s.scans for s in single[:3]] + [stop // 4]
     assert single[0].scans == 15 and list(batch.rejected) == [0] * TRIALS
     assert moving_seen > 20          # tracks with a walking speed were compared
+    assert (carried > 10) == (turn < 0) and carried >= 0
 
 
 def test_padding_circles_change_no_layer_of_the_loop():

@@ -322,6 +322,10 @@ class PlannerParams:
                                          'beams: where a wall seen at a grazing angle is '
                                          'hit, the hits slide along it as the robot moves) '
                                          'has no velocity; 0: none', 'm', 0.0, 10.0)
+    scan_carry_unswept: bool = parameter(True, "Keep the previous scan's circles, moved on by "
+                                         'their tracks, in the sector a sweep did not cover '
+                                         '(the robot turned against the spin): a person '
+                                         'there does not vanish for a scan')
     progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
                                         'in this long: state STUCK', 's', 1e-3, 1e6)
     progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '

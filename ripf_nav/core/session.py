@@ -20,7 +20,8 @@ those and stops to zero are the only faster changes.
 With ``use_scan`` the session also takes scans (:meth:`NavigationSession.on_scan`): each is
 turned into circles with the axle poses received so far (their header stamps, a bounded
 history), circles within ``scan_known_margin`` of a known obstacle are dropped, and the rest
-replace the previous scan's until ``scan_timeout`` after the scan's stamp.  The cycle repels
+(with the previous scan's in a sector the sweep missed: ``scan_carry_unswept``) replace the
+previous scan's until ``scan_timeout`` after the scan's stamp.  The cycle repels
 from the nearest circle of each cluster (a wall pushes like its nearest point); the clearance
 guard sees every circle; goals are only checked against the known obstacles.  Progress
 (:mod:`ripf_nav.core.planning.progress`) is measured on every pose while navigating: state STUCK,
@@ -57,9 +58,8 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 from ripf_nav.core.params import PlannerParams, safety_params, scan_params
 from ripf_nav.core.perception.obstacle_tracks import TrackTable
-from ripf_nav.core.perception.obstacle_view import (KnownObstacles, obstacle_view,
-                                                    predict_scan_circles, track_scan_clusters,
-                                                    update_known)
+from ripf_nav.core.perception.obstacle_view import (KnownObstacles, next_scan, obstacle_view,
+                                                    predict_scan_circles, update_known)
 from ripf_nav.core.perception.pose_checks import (AmclPoseMessage, axle_pose, check_pose,
                                                   OdometryMessage, OdometrySample, Pose2D)
 from ripf_nav.core.perception.pose_sources import (
@@ -401,13 +401,13 @@ class NavigationSession:
             gap = np.linalg.norm(centres[:, None, :] - self.centres[None, :, :], axis=-1)
             new = ~np.any(gap <= self.radii[None, :] + params.scan_known_margin, axis=1)
             centres, radii, cluster = centres[new], radii[new], cluster[new]
-        self.scan_centres, self.scan_radii, self.scan_cluster = centres, radii, cluster
-        self.scan_stamp = seen.stamp
         sweep = scan.scan_time if math.isfinite(scan.scan_time) and scan.scan_time > 0 else 0.0
-        self.scan_seen_at = seen.stamp + 0.5 * sweep
-        self.scan_tracks, self.scan_keys = track_scan_clusters(
-            self.scan_tracks, self.scan_seen_at, centres, cluster, params.scan_track_inherit,
-            radii, params.scan_surface_length, params.scan_point_length)
+        seen_at = seen.stamp + 0.5 * sweep
+        kept, self.scan_tracks, self.scan_keys = next_scan(
+            (centres, radii, cluster), seen.unswept, self.scan_circles(now), self.scan_tracks,
+            self.scan_keys, self.scan_seen_at, seen_at, params)
+        self.scan_centres, self.scan_radii, self.scan_cluster = kept
+        self.scan_stamp, self.scan_seen_at = seen.stamp, seen_at
         return None
 
     def scan_circles(self, now: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:

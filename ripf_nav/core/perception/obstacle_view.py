@@ -230,3 +230,64 @@ def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float
     placed, _ = closest_approach(np.asarray(position, float), np.asarray(robot_velocity, float),
                                  seen, velocity, params.prediction_horizon)
     return placed, seen
+
+
+def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
+                  unswept: Optional[Tuple[float, float, float, float]],
+                  previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: TrackTable,
+                  keys: Sequence[str], seen_at: float, elapsed: float,
+                  person_max_accel: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return a scan's circles with the previous scan's in the sector it did not sweep.
+
+    ``circles`` and ``previous`` are ``(centres (N, 2), radii (N,), cluster (N,))``; ``keys``
+    names each previous circle's track, ``elapsed`` [s] is ``seen_at`` minus the previous
+    scan's mid-sweep time and ``unswept`` ``(x, y, start, width)`` the sector
+    (:func:`ripf_nav.core.perception.scan_circles.unswept_sector`; None: nothing carried).
+    A previous circle moved on by its track's velocity at ``seen_at``, ``c + v elapsed``, whose
+    bearing from ``(x, y)`` lies in ``[start, start + width)`` is added as it is predicted, its
+    radius grown by what a person may deviate from that in the meantime,
+    ``person_max_accel elapsed^2 / 2`` [m]; each previous cluster carried is one new cluster.
+    Without it a person in the sector vanishes for a scan: a robot turning in place against
+    the spin sees an empty room and its tracks restart (scan + unicycle pacing, issue 18).
+    Consecutive sectors of a robot that keeps turning are disjoint, so a circle is carried
+    again only if it keeps pace with the sector round the robot.
+    """
+    centres, radii, cluster = circles
+    if unswept is None or not len(previous[1]) or not elapsed > 0.0:
+        return circles
+    x, y, start, width = unswept
+    moved = previous[0] + velocities_at(tracks, seen_at, SCAN_TRACKS, keys) * elapsed
+    bearing = np.arctan2(moved[:, 1] - y, moved[:, 0] - x)
+    inside = (bearing - start) % (2.0 * np.pi) < width
+    if not np.any(inside):
+        return circles
+    _, label = np.unique(previous[2][inside], return_inverse=True)
+    grown = previous[1][inside] + 0.5 * person_max_accel * elapsed * elapsed
+    return (np.concatenate([np.asarray(centres, float).reshape(-1, 2), moved[inside]]),
+            np.concatenate([radii, grown]),
+            np.concatenate([np.asarray(cluster, np.int64),
+                            int(np.max(cluster, initial=-1)) + 1 + label.astype(np.int64)]))
+
+
+def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
+              unswept: Optional[Tuple[float, float, float, float]],
+              previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: TrackTable,
+              keys: Sequence[str], previous_seen_at: float, seen_at: float,
+              params: PlannerParams):
+    """
+    Take one scan's circles: ``(circles, tracks, keys)`` to keep until the next scan.
+
+    ``previous`` are the circles still in use and ``keys`` their tracks; with
+    ``scan_carry_unswept`` those in the sector the sweep missed are carried
+    (:func:`carry_unswept`), then the clusters are tracked (:func:`track_scan_clusters` with
+    ``scan_track_inherit``, ``scan_surface_length`` and ``scan_point_length``).  The node's
+    session and the one-trial scan sensor both take scans through here.
+    """
+    if params.scan_carry_unswept:
+        circles = carry_unswept(circles, unswept, previous, tracks, keys, seen_at,
+                                seen_at - previous_seen_at, params.person_max_accel)
+    tracks, keys = track_scan_clusters(tracks, seen_at, circles[0], circles[2],
+                                       params.scan_track_inherit, circles[1],
+                                       params.scan_surface_length, params.scan_point_length)
+    return circles, tracks, keys

@@ -87,6 +87,7 @@ class ScanCircles:
     ``centres`` ``(N, 2)`` [m], ``radii`` ``(N,)`` [m], ``cluster`` ``(N,)`` int: circles with
     the same value come from one surface (see :func:`nearest_in_cluster`).  ``reason`` says
     why a scan was rejected (``accepted`` False, no circles) or notes an empty scan.
+    ``unswept`` is the sector a full-turn sweep did not cover (:func:`unswept_sector`) or None.
     """
 
     accepted: bool
@@ -97,16 +98,18 @@ class ScanCircles:
     stamp: float
     beams: int = 0
     valid_beams: int = 0
+    unswept: Optional[Tuple[float, float, float, float]] = None
 
 
 def _result(accepted: bool, reason: str, stamp: float = math.nan, beams: int = 0,
-            valid: int = 0, centres=None, radii=None, cluster=None) -> ScanCircles:
+            valid: int = 0, centres=None, radii=None, cluster=None,
+            unswept=None) -> ScanCircles:
     return ScanCircles(
         accepted, reason,
         np.zeros((0, 2)) if centres is None else centres,
         np.zeros(0) if radii is None else radii,
         np.zeros(0, np.int64) if cluster is None else cluster,
-        stamp, beams, valid)
+        stamp, beams, valid, unswept)
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
@@ -340,6 +343,7 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     times_ok, hist, reason = _check_poses(pose_times, poses, stamp, params.pose_timeout)
     if reason:
         return _result(False, reason, stamp, n)
+    unswept = unswept_sector(values, n, times_ok, hist, params)
     top = min(values['range_max'], params.max_range)
     in_range = (ranges >= values['range_min']) & (ranges <= top)
     if not np.count_nonzero(in_range):
@@ -348,7 +352,8 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
         counts = (f'{nan} NaN, {posinf} +inf, {n - nan - posinf} other '
                   f'outside [{values["range_min"]:g}, {top:g}] m')
         if np.count_nonzero(ranges > top) == n:
-            return _result(True, f'no return within range ({counts})', stamp, n)
+            return _result(True, f'no return within range ({counts})', stamp, n,
+                           unswept=unswept)
         return _result(False, f'no valid reading in {n} beams ({counts})', stamp, n)
     index = in_range.nonzero()[0]
     r = ranges[index]
@@ -361,7 +366,8 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     if np.count_nonzero(outside) < index.size:
         index, r, local = index[outside], r[outside], local[outside]
         if index.size == 0:
-            return _result(True, 'every return is inside the robot footprint', stamp, n)
+            return _result(True, 'every return is inside the robot footprint', stamp, n,
+                           unswept=unswept)
     step = values['time_increment'] if params.deskew else 0.0
     # each beam with the axle pose at its own time (one pose for all without de-skew)
     times = stamp + index * step if step != 0.0 else np.array([stamp])
@@ -377,7 +383,40 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     if order is not None:
         z, sensor, r = z[order], sensor[order], r[order]
     centres, radii, cluster = _circles(z, sensor, r, gaps, starts, abs(inc), params)
-    return _result(True, '', stamp, n, int(index.size), centres, radii, cluster)
+    return _result(True, '', stamp, n, int(index.size), centres, radii, cluster, unswept)
+
+
+def unswept_sector(values: dict, n: int, pose_times: np.ndarray, poses: np.ndarray,
+                   params: ScanParams) -> Optional[Tuple[float, float, float, float]]:
+    """
+    Return the sector a full-turn sweep left unseen: ``(x, y, start, width)``, or None.
+
+    A robot turning at ``omega`` against the LiDAR's spin during a sweep of ``(n - 1) dt``
+    turns the last beam back towards the first: beam ``i`` points at
+    ``yaw(t_i) + angle_min + i inc`` in ``world``, so the beams (each ``|inc|`` wide) cover
+    ``n |inc| + sign(inc) (yaw(t_n-1) - yaw(t_0))`` of the turn and the rest,
+    ``width = 2 pi - n |inc| - sign(inc) (yaw(t_n-1) - yaw(t_0))`` [rad], is not swept at all
+    (the LDS-01 at 5 Hz under a Burger turning at 2.84 rad/s: 0.57 rad).  The sector starts at
+    bearing ``start`` [rad] (counter-clockwise, from the sensor's position ``x, y`` at the last
+    beam) past the last beam's edge.  None without de-skew, for a scan short of a full turn
+    (its gap is always there) and for a gap of at most two beams.
+    """
+    inc, step = values['angle_increment'], values['time_increment']
+    if not params.deskew or step == 0.0 or abs(inc) * n < TWO_PI - 1.5 * abs(inc):
+        return None
+    stamp = values['stamp']
+    ends = poses_at(np.array([stamp, stamp + (n - 1) * step]), pose_times, poses,
+                    params.pose_timeout)
+    turned = float(ends[1, 2] - ends[0, 2])
+    width = TWO_PI - n * abs(inc) - (turned if inc > 0 else -turned)
+    if width <= 2.0 * abs(inc):
+        return None
+    ox, oy, oyaw = params.scan_offset
+    x, y, yaw = (float(value) for value in ends[1])
+    last = yaw + oyaw + values['angle_min'] + (n - 1) * inc + 0.5 * inc
+    start = last if inc > 0 else last - width
+    return (x + ox * math.cos(yaw) - oy * math.sin(yaw),
+            y + ox * math.sin(yaw) + oy * math.cos(yaw), float(wrap_angle(start)), width)
 
 
 def _changes(labels: np.ndarray) -> np.ndarray:

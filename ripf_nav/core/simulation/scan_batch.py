@@ -11,7 +11,9 @@ bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
   axis, each trial's noise drawn from its own generator), the moving discs evaluated at every
   beam's time for all trials at once;
 * each trial's scan becomes circles (:func:`ripf_nav.core.perception.scan_circles.scan_to_circles`,
-  one call per trial: its clustering and fit are per scan), with that trial's pose history;
+  one call per trial: its clustering and fit are per scan), with that trial's pose history,
+  and its last circles in a sector the sweep missed added
+  (:func:`ripf_nav.core.perception.obstacle_view.carry_unswept`, ``scan_carry_unswept``);
 * the clusters of every trial are tracked in one pass: the clusters' mean centres, the
   association with the trial's previous clusters (:func:`associate_batch`, the rule of
   :func:`ripf_nav.core.perception.obstacle_tracks.associate` over the pairs of one trial only)
@@ -34,6 +36,7 @@ view share the padded per-trial arrays; a third of it is docstrings.
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 from typing import List, Optional, Sequence, Tuple
 
@@ -43,8 +46,8 @@ from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
                                                       mark_walkers, TrackTable, update_tracks,
                                                       velocities_at)
-from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, surface_clusters
-from ripf_nav.core.perception.scan_circles import scan_to_circles
+from ripf_nav.core.perception.obstacle_view import carry_unswept, SCAN_TRACKS, surface_clusters
+from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanCircles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
 from ripf_nav.core.simulation.world import stack_worlds, VELOCITY, World
@@ -157,6 +160,8 @@ class BatchScanSensor:
         """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``, ...)."""
         self.inherit, self.surface_length, self.point_length = (
             params.scan_track_inherit, params.scan_surface_length, params.scan_point_length)
+        self.carry = params.scan_carry_unswept
+        self.person_max_accel = params.person_max_accel
 
     # ------------------------------------------------------------------ scans
 
@@ -237,7 +242,7 @@ class BatchScanSensor:
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)
-                circles.append(seen)
+                circles.append(self._carried(trial, seen, stamp + 0.5 * self.period))
             else:
                 self.rejected[trial] += 1
         if accepted:
@@ -245,6 +250,18 @@ class BatchScanSensor:
             self.seen_at[accepted] = stamp + 0.5 * self.period
             self.stamp[accepted] = stamp
             self._replace(accepted, circles, stamp + 0.5 * self.period)
+
+    def _carried(self, trial: int, seen: ScanCircles, seen_at: float) -> ScanCircles:
+        """Return ``seen`` with the trial's last circles in its unswept sector (carry_unswept)."""
+        if not self.carry or seen.unswept is None:
+            return seen
+        mine = np.flatnonzero(self.owner == trial)
+        keys = [self.tracks.keys[row] for row in self.track[mine]]
+        centres, radii, cluster = carry_unswept(
+            (seen.centres, seen.radii, seen.cluster), seen.unswept,
+            (self.centres[mine], self.radii[mine], self.cluster[mine]), self.tracks, keys,
+            seen_at, seen_at - self.seen_at[trial], self.person_max_accel)
+        return replace(seen, centres=centres, radii=radii, cluster=cluster)
 
     def _replace(self, accepted: np.ndarray, circles, seen_at: float) -> None:
         """Replace the accepted trials' circles and track their clusters (one pass)."""

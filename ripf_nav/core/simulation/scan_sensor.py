@@ -5,7 +5,7 @@ The LiDAR-only view of one robot: the planner's obstacles from a simulated LDS-0
 sensor (:mod:`ripf_nav.core.simulation.scan_batch`): every sweep simulated
 (:mod:`ripf_nav.core.simulation.lidar`), turned into circles
 (:mod:`ripf_nav.core.perception.scan_circles`) and tracked
-(:func:`ripf_nav.core.perception.obstacle_view.track_scan_clusters`), as the node's session does
+(:func:`ripf_nav.core.perception.obstacle_view.next_scan`), as the node's session does
 with a real scan.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at, walked_times
-from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, track_scan_clusters
+from ripf_nav.core.perception.obstacle_view import next_scan, SCAN_TRACKS
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 from ripf_nav.core.simulation.world import World
@@ -57,9 +57,8 @@ class ScanSensor:
         self.follow(PlannerParams())
 
     def follow(self, params: PlannerParams) -> None:
-        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``, ...)."""
-        self.inherit, self.surface_length, self.point_length = (
-            params.scan_track_inherit, params.scan_surface_length, params.scan_point_length)
+        """Track as ``params`` say (``scan_track_inherit``, ``scan_carry_unswept``, ...)."""
+        self.params = params
 
     def _pose_at(self, times: np.ndarray) -> np.ndarray:
         t = np.asarray(self.times)
@@ -80,10 +79,11 @@ class ScanSensor:
                                    self.scan_params)
             self.scans += 1
             if seen.accepted:
-                self.circles = (seen.centres, seen.radii, seen.cluster)
-                self.seen_at = stamp + 0.5 * self.period
-                self.stamp = stamp
-                self._track(seen.centres, seen.radii, seen.cluster)
+                seen_at = stamp + 0.5 * self.period
+                self.circles, self.tracks, self.keys = next_scan(
+                    (seen.centres, seen.radii, seen.cluster), seen.unswept, self.circles,
+                    self.tracks, self.keys, self.seen_at, seen_at, self.params)
+                self.seen_at, self.stamp = seen_at, stamp
             else:
                 self.rejected += 1
             self.next_scan += self.period
@@ -91,12 +91,6 @@ class ScanSensor:
         keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
                                   distance_mode)
         return centres[keep][None], radii[keep][None]
-
-    def _track(self, centres: np.ndarray, radii: np.ndarray, cluster: np.ndarray) -> None:
-        """Track one scan's clusters (their mean centres) and name each circle's track."""
-        self.tracks, self.keys = track_scan_clusters(self.tracks, self.seen_at, centres,
-                                                     cluster, self.inherit, radii,
-                                                     self.surface_length, self.point_length)
 
     def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
                 extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
