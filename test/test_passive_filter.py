@@ -193,10 +193,13 @@ def test_output_is_finite_within_the_limits_and_zero_stays_zero(v, omega, measur
         assert result.v <= max(v, 0.0) and abs(result.omega) <= abs(omega)
         if v <= 0.0:
             assert result.v == 0.0
-    # whatever the state, the command that leaves is admissible or a stop
+    # whatever the state, the command that leaves is admissible or a stop; leaving a lane
+    # (rule (b)), admissible with the nominal motion of the person it leaves
     if result.v > 0.0:
-        assert passive_admissible(result.v, result.omega, pose, measured, latency, 0.05,
-                                  obstacles, ROBOT, stopping, params)
+        args = (result.v, result.omega, pose, measured, latency, 0.05, obstacles, ROBOT,
+                stopping, params)
+        assert passive_admissible(*args) or (result.leaving != NOT_LEAVING and any(
+            passive_admissible(*args, nominal=j) for j in np.flatnonzero(obstacles.moving)))
 
 
 def test_non_finite_inputs_give_the_zero_command():
@@ -291,8 +294,26 @@ def test_the_batched_kernel_equals_the_scalar_kernel_trial_by_trial(drawn, stopp
                                            want.leaving), b
 
 
-@pytest.mark.parametrize('leave_nominal', [False, True], ids=['shipped', 'leave_nominal'])
-def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
+def _escapes_her(pose, measured, latency, person, v_max):
+    """
+    Return whether a robot driving straight on from ``pose`` misses her nominal disc.
+
+    The robot stands for the latency, then drives along its heading at its measured speed,
+    or at ``max(measured, v_max)``; she walks on at her velocity.  ``person``: centre x, y,
+    velocity x, y, her radius plus the robot's plus ``sigma_scale`` sigma.
+    """
+    times = np.linspace(0.0, 10.0, 20001)
+    heading = np.array([math.cos(pose[2]), math.sin(pose[2])])
+    for speed in (measured, max(measured, v_max)):
+        robot = pose[:2] + np.maximum(times - latency, 0.0)[:, None] * speed * heading
+        her = person[:2] + times[:, None] * person[2:4]
+        if np.min(np.hypot(*(robot - her).T)) <= person[4] - 1e-6:
+            return False
+    return True
+
+
+@pytest.mark.parametrize('option', ['shipped', 'leave_nominal', 'no_escape'])
+def test_the_kernels_agree_on_many_random_crowded_scenes(option):
     """
     Dense scenes reach every state and branch (the hypothesis test keeps to small ones).
 
@@ -300,9 +321,14 @@ def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
     kernels must agree on whom it leaves and check her, and only her, with her nominal
     prediction.  Oracle of that rule: :func:`passive_admissible` with ``nominal``.  With
     ``yield_leave_nominal``, where that leaves no speed, every walker's nominal prediction
-    (``nominal='walking'``).
+    (``nominal='walking'``).  With ``yield_escape`` (rule (c), shipped on), where even that
+    leaves no speed, the robot drives out of her path if it is out before she comes: the other
+    obstacles admit the speed, and driving straight on it misses her nominal disc.
     """
+    leave_nominal = option == 'leave_nominal'
     params = SafetyFilterParams(yield_leave_nominal=leave_nominal)
+    if option == 'no_escape':
+        params = SafetyFilterParams(yield_escape=0.0)
     rng = np.random.default_rng(1)
     parts, count = [], 8
     for size in (600, 400):
@@ -333,7 +359,7 @@ def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
     kept[rng.random(size) < 0.3] = NOT_LEAVING
     got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, valid, ROBOT,
                               LIMITS, MEASURED, params, kept=kept)
-    states, decisive, chosen, everyone, weights = [], 0, 0, 0, []
+    states, decisive, chosen, everyone, weights, escaped = [], 0, 0, 0, [], 0
     for b in range(size):
         own = Obstacles(*(f[b][valid[b]] for f in obstacles))
         want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
@@ -350,7 +376,20 @@ def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
             ok = [passive_admissible(want.v, want.omega, *args, nominal=j)
                   for j in np.flatnonzero(own.moving)]
             walking = passive_admissible(want.v, want.omega, *args, nominal='walking')
-            assert full or any(ok) or (leave_nominal and walking)   # one or every walker nominal
+            if not (full or any(ok) or (leave_nominal and walking)):   # rule (c) alone
+                assert option != 'no_escape', b
+
+                def left_behind(k):         # she is missed; without her, passive-safe
+                    rest = np.arange(len(own.radii)) != k
+                    return _escapes_her(poses[b], measured[b], latency[b] + 0.05, np.r_[
+                        own.centres[k], own.velocities[k], own.radii[k] + ROBOT
+                        + params.sigma_scale * own.position_std[k]], LIMITS[0]) and \
+                        passive_admissible(want.v, want.omega, poses[b], measured[b],
+                                           latency[b], 0.05, Obstacles(*(f[rest] for f in own)),
+                                           ROBOT, MEASURED, params)
+                assert any(left_behind(k) for k in np.flatnonzero(own.moving)), b
+                escaped += 1
+                continue
             decisive += not full
             chosen += not full and not all(ok)          # and only with the one it leaves
             everyone += not full and not any(ok)        # only with every walker nominal
@@ -358,7 +397,70 @@ def test_the_kernels_agree_on_many_random_crowded_scenes(leave_nominal):
     assert min(states.count(s) for s in SAFETY_STATES) >= 15
     assert decisive >= 20 and chosen >= 20, (decisive, chosen)
     assert (everyone >= 5) if leave_nominal else (everyone == 0), everyone
+    assert (escaped >= 1) if option != 'no_escape' else (escaped == 0), escaped
     assert min(weights.count(True), weights.count(False)) >= 20, weights.count(True)
+
+
+def test_rule_c_drives_out_of_her_path_only_when_it_is_out_before_she_comes():
+    """
+    A robot in a walker's lane, heading out of it, where even her nominal check stops it.
+
+    With ``yield_escape`` (shipped 0.1 s) it drives on at the leave speed exactly where it would
+    stop (``yield_escape`` 0), and only
+    where driving straight on (at its measured speed, or faster) misses her nominal disc and
+    the other obstacle admits the speed; the kernels agree bit for bit.
+    """
+    rng = np.random.default_rng(7)
+    size = 800
+    poses = np.c_[rng.uniform(-1, 1, (size, 2)), np.zeros(size)]
+    centres, radii = np.zeros((size, 2, 2)), np.zeros((size, 2))
+    velocities, std = np.zeros((size, 2, 2)), np.zeros((size, 2))
+    for b in range(size):
+        # on her left (n = -across > 0: yield_pass_bias sends it out on that side), its body
+        # 0.01-0.2 m into her nominal path (her radius, the robot's, two sigma)
+        heading, radius, sigma = rng.uniform(-math.pi, math.pi), rng.uniform(0.15, 0.3), \
+            rng.uniform(0.0, 0.05)
+        across = -(radius + ROBOT + 2.0 * sigma - rng.uniform(0.01, 0.2))
+        her = in_lane(poses[b], rng.uniform(0.8, 4.0), across, rng.uniform(0.5, 1.2), heading,
+                      radius, sigma)
+        centres[b, 0], radii[b, 0], velocities[b, 0], std[b, 0] = her[:2], her[2], her[3:5], her[5]
+        # heading within 50 deg of the way out, away from her line (n = -across)
+        normal = heading + math.copysign(math.pi / 2, -across)
+        poses[b, 2] = normal + rng.uniform(-0.9, 0.9)
+        distance, bearing = rng.uniform(0.6, 3.0), rng.uniform(-math.pi, math.pi)
+        centres[b, 1] = poses[b, :2] + distance * np.array([math.cos(bearing), math.sin(bearing)])
+        radii[b, 1] = rng.uniform(0.05, 0.3)
+    moving = np.tile([True, False], (size, 1))
+    obstacles = Obstacles(centres, radii, velocities, std, moving)
+    commands = np.c_[rng.uniform(0.0, 0.22, size), rng.uniform(-1.0, 1.0, size)]
+    measured, latency = rng.uniform(0.05, 0.22, size), rng.uniform(0.0, 0.3, size)
+    escape = SafetyFilterParams()
+    assert escape.yield_escape > 0.0
+    got = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, None, ROBOT,
+                              LIMITS, MEASURED, escape)
+    stops = safety_filter_batch(commands, poses, measured, latency, 0.05, obstacles, None, ROBOT,
+                                LIMITS, MEASURED, SafetyFilterParams(yield_escape=0.0))
+    escaped = held = 0
+    for b in range(size):
+        own = Obstacles(*(f[b] for f in obstacles))
+        want = safety_filter(commands[b], poses[b], measured[b], latency[b], 0.05, own, ROBOT,
+                             LIMITS, MEASURED, escape)
+        assert (SAFETY_STATES[got.state[b]], got.v[b], got.omega[b], got.limited_v[b]) == (
+            want.state, want.v, want.omega, want.limited_v), b
+        if stops.v[b] > 0.0 or want.state != 'yielding':      # rule (c) only where it stops
+            assert (got.v[b], got.omega[b]) == (stops.v[b], stops.omega[b]), b
+            continue
+        if got.v[b] == 0.0:
+            held += 1
+            continue
+        escaped += 1
+        assert got.omega[b] == stops.omega[b]                 # the leave's turn, unchanged
+        assert _escapes_her(poses[b], measured[b], latency[b] + 0.05, np.r_[
+            centres[b, 0], velocities[b, 0], radii[b, 0] + ROBOT + 2.0 * std[b, 0]], LIMITS[0])
+        post = Obstacles(*(f[b][1:] for f in obstacles))
+        assert passive_admissible(got.v[b], got.omega[b], poses[b], measured[b], latency[b],
+                                  0.05, post, ROBOT, MEASURED, escape)
+    assert escaped >= 20 and held >= 50, (escaped, held)
 
 
 def test_the_scalar_filter_notices_an_obstacle_set_changed_in_place():

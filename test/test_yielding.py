@@ -186,9 +186,10 @@ def test_leaving_a_lane_the_pass_bias_keeps_its_weight_so_the_exit_does_not_flip
     less travel outweighs its half turn).  Turning towards it, it faces more along her motion,
     the bias (2 s) grows and, recomputed each cycle, sends it south (her left): it turns back,
     flips again, and at last crosses her line to the south, 0.02 m from her.  With the weight
-    kept from the cycle it began to leave (``yield_keep_bias``) it leaves north, clear.
+    kept from the cycle it began to leave (``yield_keep_bias``) it leaves north, clear.  Both
+    without ``yield_escape`` (which gets the flipping robot across her line 0.22 m from her).
     """
-    biased = dataclasses.replace(PARAMS, yield_pass_bias=2.0)
+    biased = dataclasses.replace(PARAMS, yield_pass_bias=2.0, yield_escape=0.0)
     walk = walker((5.0, 0.0), (-1.0, 0.0))
     rows = {}
     for keep in (True, False):

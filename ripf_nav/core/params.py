@@ -145,6 +145,11 @@ class SafetyFilterParams:
                                           'prediction (at rest in the lane, she is sure to '
                                           'walk into it; moving, only if someone swerves at '
                                           'it); static obstacles keep the full check')
+    yield_escape: float = parameter(0.1, 'Leaving a lane where no speed is passive-safe even '
+                                    'against her nominal motion: drive out of her path if '
+                                    'its body gets out this long before she would reach it '
+                                    '(moving away from her line, the other obstacles '
+                                    'passive-safe); 0: stop there', 's', 0.0, 10.0)
 
     def __post_init__(self) -> None:
         validate_fields(self)
@@ -167,7 +172,7 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
                  'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias',
                  'yield_keep_bias': 'yield_keep_bias',
-                 'yield_leave_nominal': 'yield_leave_nominal'}
+                 'yield_leave_nominal': 'yield_leave_nominal', 'yield_escape': 'yield_escape'}
 #: PlannerParams field -> the StoppingParams field it sets.
 STOPPING_FIELDS = {'stopping_model': 'model', 'max_decel': 'deceleration'}
 
@@ -393,6 +398,7 @@ class PlannerParams:
     yield_keep_bias: bool = _field_of(SafetyFilterParams, 'yield_keep_bias', 'safety_filter: ')
     yield_leave_nominal: bool = _field_of(SafetyFilterParams, 'yield_leave_nominal',
                                           'safety_filter: ')
+    yield_escape: float = _field_of(SafetyFilterParams, 'yield_escape', 'safety_filter: ')
     rotation_dwell: float = parameter(4.0, 'ri-apf-plus rotation dwell: D of (15), once '
                                       'chosen, is kept this long whatever the cross product '
                                       '(then rotation_hysteresis decides), in units of d* / '

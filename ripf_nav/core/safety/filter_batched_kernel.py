@@ -307,12 +307,14 @@ def _clean(poses, measured_v, latency, period, obstacles, valid, robot_radius, p
                   (moving | bad) & valid, valid), finite
 
 
-def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams, left) -> _Pairs:
+def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams, left
+          ) -> Tuple[_Pairs, np.ndarray]:
     """
     Return the pairs the passive check may meet at any speed tried (<= max(v_m, v_max)).
 
     ``left`` (B,) int: the obstacle whose lane the trial leaves (rule (b)), -1 for none; that
-    pair is checked with her nominal prediction (``moving`` cleared: no acceleration growth).
+    pair is checked with her nominal prediction (``moving`` cleared: no acceleration growth)
+    and marked in the mask returned with the pairs (rule (c) checks the others without her).
     """
     fastest = np.maximum(np.maximum(z.vm, v_max), 0.0)
     reach = 2.0 * (fastest * z.tau + stopping_distance(fastest, stopping))
@@ -322,7 +324,36 @@ def _near(z: _Batch, v_max, stopping, params: SafetyFilterParams, left) -> _Pair
               + z.speed * rest[:, None]) * (1.0 + _PAD) + _PAD)
     dx, dy = z.px[:, None] - z.cx, z.py[:, None] - z.cy
     near, n = _gather(z, z.valid & (dx * dx + dy * dy <= bound * bound))
-    return near._replace(moving=near.moving & (n != left[near.b]))
+    her = n == left[near.b]
+    return near._replace(moving=near.moving & ~her), her
+
+
+def _escapes(z: _Batch, left, v_max, margin):
+    """Return where the robot gets its body out of her nominal path in time: rule (c)."""
+    rows = np.arange(left.size)
+    who = np.maximum(left, 0)
+    cx, cy, ux, uy = z.cx[rows, who], z.cy[rows, who], z.ux[rows, who], z.uy[rows, who]
+    speed = np.sqrt(ux * ux + uy * uy)
+    ok = (left >= 0) & (z.vm > 0.0) & (speed > 0.0)
+    speed = np.where(ok, speed, 1.0)
+    ex = ux / speed
+    ey = uy / speed
+    dx = z.px - cx
+    dy = z.py - cy
+    across = dx * -ey + dy * ex
+    ahead = dx * ex + dy * ey
+    hx = np.cos(z.theta)
+    hy = np.sin(z.theta)
+    rate = hx * -ey + hy * ex
+    toward = hx * ex + hy * ey
+    ok &= ~(rate * across < 0.0) & ~(np.abs(rate) < 0.5)
+    reach = z.base[rows, who] + z.g0[rows, who]
+    off = np.abs(across)
+    gap = ahead - np.sqrt(np.maximum(reach * reach - across * across, 0.0))
+    arrival = gap / (speed + np.maximum(z.vm, v_max) * np.maximum(0.0, -toward))
+    exit_rate = np.where(ok, z.vm * np.abs(rate), 1.0)
+    in_time = z.tau + (reach - off) / exit_rate + margin <= arrival
+    return ok & ((off >= reach) | ((gap > 0.0) & in_time))
 
 
 def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams, kept):
@@ -448,7 +479,7 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
     if params.yield_horizon > 0.0 and z.cx.shape[1]:
         vc, wc, yielded, left, leaving = _yield(vc, wc, run, z, (v_max, w_max), stopping,
                                                 params, kept)
-    near = _near(z, v_max, stopping, params, left)
+    near, her = _near(z, v_max, stopping, params, left)
 
     def fails(v, rows):
         return _passive_fails(v, wc, rows, z, near, stopping, params)
@@ -462,6 +493,13 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
             return _passive_fails(v, wc, rows, z, calm, stopping, params)
         v = np.where(retry, _largest(nominal_fails, np.where(retry, vc, 0.0), z.vm,
                                      params.bisection_steps)[0], v)
+    escape = (left >= 0) & (v <= 0.0) & (vc > 0.0) & run
+    if params.yield_escape > 0.0 and escape.any():
+        # (c): out of her nominal path before she comes, the others passive-safe at vc
+        escape &= _escapes(z, left, v_max, params.yield_escape)
+        others = _Pairs(*(f[~her] for f in near))
+        escape &= ~_passive_fails(vc, wc, escape, z, others, stopping, params)
+        v = np.where(escape, vc, v)
     state = np.where(yielded, YIELDING, kind)
     state = np.where(run, state, np.where(hold, FREE, BRAKING))
     v = np.where(run, v, 0.0)

@@ -109,3 +109,38 @@ def arc_point(length: float, curvature: float, heading: float, x: float, y: floa
     chord = length if -1e-9 < bend < 1e-9 else 2.0 * _sin(half) / curvature
     direction = heading + half
     return x + chord * _cos(direction), y + chord * _sin(direction)
+
+
+def escapes(x: float, y: float, theta: float, vm: float, tau: float, her: tuple,
+            v_max: float, margin: float) -> bool:
+    """
+    Return whether the robot gets its body out of her nominal path in time: rule (c).
+
+    ``her`` is ``(cx, cy, ux, uy, r + R, sigma_scale sigma, ...)``; the float twin of
+    :func:`~ripf_nav.core.safety.filter_batched_kernel._escapes` (equal to the bit).
+    """
+    cx, cy, ux, uy, base, g0 = her[:6]
+    speed = _sqrt(ux * ux + uy * uy)
+    if not (vm > 0.0 and speed > 0.0):
+        return False
+    ex = ux / speed
+    ey = uy / speed
+    dx = x - cx
+    dy = y - cy
+    across = dx * -ey + dy * ex
+    ahead = dx * ex + dy * ey
+    hx = _cos(theta)
+    hy = _sin(theta)
+    rate = hx * -ey + hy * ex
+    toward = hx * ex + hy * ey
+    if rate * across < 0.0 or abs(rate) < 0.5:
+        return False
+    reach = base + g0
+    off = abs(across)
+    if off >= reach:
+        return True
+    gap = ahead - _sqrt(max(reach * reach - across * across, 0.0))
+    if not gap > 0.0:
+        return False
+    arrival = gap / (speed + max(vm, v_max) * max(0.0, -toward))
+    return tau + (reach - off) / (vm * abs(rate)) + margin <= arrival

@@ -37,7 +37,7 @@ import math
 from typing import List, NamedTuple, Optional, Tuple, Union
 
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
-                                                         arc_point as _arc_point,
+                                                         arc_point as _arc_point, escapes,
                                                          segment_distance, stop_floats)
 from ripf_nav.core.safety.passive_filter import (FilterResult, NOT_LEAVING, Obstacles,
                                                  SAFETY_STATES, SafetyFilterParams,
@@ -362,7 +362,7 @@ class SafetyFilter:
         if hint is not None and near and near[0] is not hint and hint in near:
             near.remove(hint)
             near.insert(0, hint)
-        yielded, leaving = False, NOT_LEAVING
+        yielded, leaving, her = False, NOT_LEAVING, None
         steps = params.bisection_steps
         if prepared.lanes:
             horizon = params.yield_horizon
@@ -371,9 +371,9 @@ class SafetyFilter:
                 vc, wc, leaving = _leave(x, y, theta, lane, v_max, w_max,
                                          params.yield_turn_gain, params.yield_pass_bias,
                                          kept if params.yield_keep_bias else None)
-                yielded = True
+                yielded, her = True, item[:6] + (False,)
                 if item in near:    # her nominal prediction: no acceleration growth
-                    near[near.index(item)] = item[:6] + (False,)
+                    near[near.index(item)] = her
             if vc > 0.0 and lanes:
                 waiting = self._waiting(vc, wc, x, y, theta, vm, tau, lanes, seen, horizon,
                                         params.yield_intervals, ha, stopping, memo)
@@ -396,6 +396,11 @@ class SafetyFilter:
             def nominal(v):
                 return _passive_ok(v, wc, x, y, theta, vm, tau, calm, count, ha, stopping, memo)
             v, state = _largest(nominal, vc, vm, steps)
+        if (inside and v <= 0.0 < vc and params.yield_escape > 0.0
+                and escapes(x, y, theta, vm, tau, her, v_max, params.yield_escape)
+                and _passive_ok(vc, wc, x, y, theta, vm, tau, [o for o in near if o is not her],
+                                count, ha, stopping, memo)):
+            v = vc          # (c): out of her nominal path before she comes, at the leave speed
         self._hint = near[0] if near else None
         if yielded:
             state = YIELDING

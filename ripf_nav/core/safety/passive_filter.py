@@ -93,6 +93,19 @@ Sweeps (state ``yielding``)
     not believed keep their growth), the largest such speed, and stops only if that fails
     too: at rest in her lane the robot is sure to be walked into, moving only if someone
     swerves at it.
+(c) Escape (``yield_escape`` = ``E`` > 0 s, default 0.1; 0: off)
+    Where (b) would stop it (no ``v > 0`` passes), the robot drives on at the leave command
+    ``(v_c, w_c)`` if its body gets out of her nominal path before she reaches it.  With
+    ``e``, ``l`` as in (b), ``n = (p - c_j).l`` (across), ``s = (p - c_j).e`` (ahead of her),
+    the heading ``h``, ``k = h.l`` (its rate across) and ``b = r_j + R + sigma_scale sigma_j``:
+    ``v_m > 0``, ``k n >= 0`` and ``|k| >= 1/2`` (driving away from her line, within 60 deg of
+    across); the time it needs, ``tau + max(b - |n|, 0) / (v_m |k|)`` (standing for the
+    latency, then no slower than it moves now: the controller settles towards ``v_c``), plus
+    ``E`` is at most her arrival ``(s - sqrt(b^2 - n^2)) / (|u_j| + max(v_m, v_max) max(0,
+    -h.e))`` (if ``|n| < b``; she closes on it at most that fast while ``|n|`` only grows;
+    never when that is <= 0); every other obstacle passes ``P(v_c)``.  Driving straight on at
+    any speed from ``v_m`` to ``max(v_m, v_max)`` it then misses her nominal disc
+    (``test/test_passive_filter.py`` checks both kernels' decisions against that).
 (a) Wait outside
     The crossing test: the robot, driving ``(v_c, w_c)``, ``v_c > 0``, for ``H``, meets the
     person when it comes where the passive check would stop it in her way.  With ``t_i = H i
@@ -130,7 +143,8 @@ Guarantees (README, "Among people", quotes them)
     is at rest.  While leaving the lane of person ``j`` (rule (b)): passive safety against
     every other obstacle as above (with ``yield_leave_nominal``, where that leaves no speed,
     against the other walkers' nominal motion only), and against ``j``'s nominal motion
-    only: if she walks on at her tracked velocity, no contact happens while the robot moves;
+    only (with ``yield_escape``, where ``P`` leaves no speed, by (c)'s timing bound instead):
+    if she walks on at her tracked velocity, no contact happens while the robot moves;
     if she swerves towards a robot stepping out of her way (up to ``a`` towards it), a
     contact may come while it moves.  That is a choice, not an oversight: her worst case is
     exactly what would freeze the robot where she will certainly walk.  Over ``T = tau +
