@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from ripf_nav.core.params import PlannerParams, ScanParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable
 from ripf_nav.core.perception.obstacle_view import carry_unswept
 from ripf_nav.core.perception.scan_circles import unswept_sector
 from ripf_nav.core.session import NavigationSession, Pose2D
@@ -80,21 +79,18 @@ def test_no_sector_without_deskew_or_a_full_turn():
 def test_carry_moves_the_circles_in_the_sector_on_and_grows_them():
     previous = (np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]]), np.array([0.2, 0.2, 0.3]),
                 np.array([4, 4, 9]))
-    tracks = TrackTable(('a', 'b'), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 2)),
-                        np.full(2, 0.2), np.array([[0.0, 0.5], [0.0, 0.0]]))   # moved at 0.2 s
+    velocities = np.array([[0.0, 0.5], [0.0, 0.0], [0.0, 0.5]])
     seen = (np.array([[2.0, 2.0]]), np.array([0.1]), np.array([3]))
     # the sector from 80 to 190 degrees holds the second and third circles
     sector = (0.0, 0.0, math.radians(80.0), math.radians(110.0))
-    centres, radii, cluster = carry_unswept(seen, sector, previous, tracks, ['a', 'b', 'a'],
-                                            0.2, 0.2, 2.0)
+    centres, radii, cluster = carry_unswept(seen, sector, previous, velocities, 0.2, 2.0)
     np.testing.assert_allclose(centres, [[2.0, 2.0], [0.0, 1.0], [-1.0, 0.1]])
     np.testing.assert_allclose(radii, [0.1, 0.2 + 0.04, 0.3 + 0.04])
     assert cluster.tolist() == [3, 4, 5]       # each carried cluster a new one after the scan's
     # nothing to carry: the scan as it is
     for args in ((None, previous, 0.2), (sector, previous, 0.0),
                  (sector, (np.zeros((0, 2)), np.zeros(0), np.zeros(0, int)), 0.2)):
-        out = carry_unswept(seen, args[0], args[1], tracks, ['a', 'b', 'a'][:len(args[1][1])],
-                            0.2, args[2], 2.0)
+        out = carry_unswept(seen, args[0], args[1], velocities[:len(args[1][1])], args[2], 2.0)
         assert out is seen
 
 

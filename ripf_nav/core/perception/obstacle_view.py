@@ -232,19 +232,31 @@ def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float
     return placed, seen
 
 
+def in_sector(points: np.ndarray, x, y, start, width) -> np.ndarray:
+    """
+    Return which ``points`` ``(N, 2)`` lie in the sector ``[start, start + width)`` seen from x, y.
+
+    Bearings counter-clockwise [rad]; ``x, y, start, width`` floats or ``(N,)`` arrays (one
+    sector per point: the batched scan sensor's trials).
+    """
+    bearing = np.arctan2(points[:, 1] - y, points[:, 0] - x)
+    return (bearing - start) % (2.0 * np.pi) < width
+
+
 def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
                   unswept: Optional[Tuple[float, float, float, float]],
-                  previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: TrackTable,
-                  keys: Sequence[str], seen_at: float, elapsed: float,
+                  previous: Tuple[np.ndarray, np.ndarray, np.ndarray], velocities,
+                  elapsed: float,
                   person_max_accel: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Return a scan's circles with the previous scan's in the sector it did not sweep.
 
-    ``circles`` and ``previous`` are ``(centres (N, 2), radii (N,), cluster (N,))``; ``keys``
-    names each previous circle's track, ``elapsed`` [s] is ``seen_at`` minus the previous
-    scan's mid-sweep time and ``unswept`` ``(x, y, start, width)`` the sector
+    ``circles`` and ``previous`` are ``(centres (N, 2), radii (N,), cluster (N,))``;
+    ``velocities`` ``(N, 2)`` [m/s] are the previous circles' tracks' at this scan's time (a
+    callable returning them: called only when something may be carried), ``elapsed`` [s] the
+    time since the previous scan's middle and ``unswept`` ``(x, y, start, width)`` the sector
     (:func:`ripf_nav.core.perception.scan_circles.unswept_sector`; None: nothing carried).
-    A previous circle moved on by its track's velocity at ``seen_at``, ``c + v elapsed``, whose
+    A previous circle moved on by its track's velocity, ``c + v elapsed``, whose
     bearing from ``(x, y)`` lies in ``[start, start + width)`` is added as it is predicted, its
     radius grown by what a person may deviate from that in the meantime,
     ``person_max_accel elapsed^2 / 2`` [m]; each previous cluster carried is one new cluster.
@@ -256,10 +268,8 @@ def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     centres, radii, cluster = circles
     if unswept is None or not len(previous[1]) or not elapsed > 0.0:
         return circles
-    x, y, start, width = unswept
-    moved = previous[0] + velocities_at(tracks, seen_at, SCAN_TRACKS, keys) * elapsed
-    bearing = np.arctan2(moved[:, 1] - y, moved[:, 0] - x)
-    inside = (bearing - start) % (2.0 * np.pi) < width
+    moved = previous[0] + (velocities() if callable(velocities) else velocities) * elapsed
+    inside = in_sector(moved, *unswept)
     if not np.any(inside):
         return circles
     _, label = np.unique(previous[2][inside], return_inverse=True)
@@ -285,7 +295,8 @@ def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     session and the one-trial scan sensor both take scans through here.
     """
     if params.scan_carry_unswept:
-        circles = carry_unswept(circles, unswept, previous, tracks, keys, seen_at,
+        circles = carry_unswept(circles, unswept, previous,
+                                lambda: velocities_at(tracks, seen_at, SCAN_TRACKS, keys),
                                 seen_at - previous_seen_at, params.person_max_accel)
     tracks, keys = track_scan_clusters(tracks, seen_at, circles[0], circles[2],
                                        params.scan_track_inherit, circles[1],

@@ -343,7 +343,6 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     times_ok, hist, reason = _check_poses(pose_times, poses, stamp, params.pose_timeout)
     if reason:
         return _result(False, reason, stamp, n)
-    unswept = unswept_sector(values, n, times_ok, hist, params)
     top = min(values['range_max'], params.max_range)
     in_range = (ranges >= values['range_min']) & (ranges <= top)
     if not np.count_nonzero(in_range):
@@ -353,7 +352,7 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
                   f'outside [{values["range_min"]:g}, {top:g}] m')
         if np.count_nonzero(ranges > top) == n:
             return _result(True, f'no return within range ({counts})', stamp, n,
-                           unswept=unswept)
+                           unswept=unswept_sector(values, n, times_ok, hist, params))
         return _result(False, f'no valid reading in {n} beams ({counts})', stamp, n)
     index = in_range.nonzero()[0]
     r = ranges[index]
@@ -367,11 +366,17 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
         index, r, local = index[outside], r[outside], local[outside]
         if index.size == 0:
             return _result(True, 'every return is inside the robot footprint', stamp, n,
-                           unswept=unswept)
+                           unswept=unswept_sector(values, n, times_ok, hist, params))
     step = values['time_increment'] if params.deskew else 0.0
     # each beam with the axle pose at its own time (one pose for all without de-skew)
     times = stamp + index * step if step != 0.0 else np.array([stamp])
+    swept = _full_turn_deskewed(values, n, params)
+    if swept:            # the first and last beams' poses too, in the same call
+        times = np.concatenate((times, [stamp, stamp + (n - 1) * step]))
     pose = poses_at(times, times_ok, hist, params.pose_timeout)
+    unswept = None
+    if swept:
+        unswept, pose = _sector(values, n, pose[-2:], params), pose[:-2]
     turn = _unit(pose[:, 2])
     axle = pose[:, 0] + 1j * pose[:, 1]
     z = axle + turn * local
@@ -401,12 +406,22 @@ def unswept_sector(values: dict, n: int, pose_times: np.ndarray, poses: np.ndarr
     beam) past the last beam's edge.  None without de-skew, for a scan short of a full turn
     (its gap is always there) and for a gap of at most two beams.
     """
-    inc, step = values['angle_increment'], values['time_increment']
-    if not params.deskew or step == 0.0 or abs(inc) * n < TWO_PI - 1.5 * abs(inc):
+    if not _full_turn_deskewed(values, n, params):
         return None
-    stamp = values['stamp']
-    ends = poses_at(np.array([stamp, stamp + (n - 1) * step]), pose_times, poses,
-                    params.pose_timeout)
+    stamp, step = values['stamp'], values['time_increment']
+    return _sector(values, n, poses_at(np.array([stamp, stamp + (n - 1) * step]), pose_times,
+                                       poses, params.pose_timeout), params)
+
+
+def _full_turn_deskewed(values: dict, n: int, params: ScanParams) -> bool:
+    inc = values['angle_increment']
+    return (params.deskew and values['time_increment'] != 0.0
+            and abs(inc) * n >= TWO_PI - 1.5 * abs(inc))
+
+
+def _sector(values: dict, n: int, ends: np.ndarray, params: ScanParams):
+    """Return :func:`unswept_sector` from the first and last beams' poses ``ends`` (2, 3)."""
+    inc = values['angle_increment']
     turned = float(ends[1, 2] - ends[0, 2])
     width = TWO_PI - n * abs(inc) - (turned if inc > 0 else -turned)
     if width <= 2.0 * abs(inc):
@@ -416,7 +431,8 @@ def unswept_sector(values: dict, n: int, pose_times: np.ndarray, poses: np.ndarr
     last = yaw + oyaw + values['angle_min'] + (n - 1) * inc + 0.5 * inc
     start = last if inc > 0 else last - width
     return (x + ox * math.cos(yaw) - oy * math.sin(yaw),
-            y + ox * math.sin(yaw) + oy * math.cos(yaw), float(wrap_angle(start)), width)
+            y + ox * math.sin(yaw) + oy * math.cos(yaw), (start + math.pi) % TWO_PI - math.pi,
+            width)
 
 
 def _changes(labels: np.ndarray) -> np.ndarray:

@@ -46,7 +46,8 @@ from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
                                                       mark_walkers, TrackTable, update_tracks,
                                                       velocities_at)
-from ripf_nav.core.perception.obstacle_view import carry_unswept, SCAN_TRACKS, surface_clusters
+from ripf_nav.core.perception.obstacle_view import (carry_unswept, in_sector, SCAN_TRACKS,
+                                                    surface_clusters)
 from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanCircles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
@@ -242,26 +243,50 @@ class BatchScanSensor:
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)
-                circles.append(self._carried(trial, seen, stamp + 0.5 * self.period))
+                circles.append(seen)
             else:
                 self.rejected[trial] += 1
         if accepted:
             accepted = np.array(accepted, np.int64)
+            if self.carry:
+                circles = self._carried(accepted, circles, stamp + 0.5 * self.period)
             self.seen_at[accepted] = stamp + 0.5 * self.period
             self.stamp[accepted] = stamp
             self._replace(accepted, circles, stamp + 0.5 * self.period)
 
-    def _carried(self, trial: int, seen: ScanCircles, seen_at: float) -> ScanCircles:
-        """Return ``seen`` with the trial's last circles in its unswept sector (carry_unswept)."""
-        if not self.carry or seen.unswept is None:
-            return seen
-        mine = np.flatnonzero(self.owner == trial)
-        keys = [self.tracks.keys[row] for row in self.track[mine]]
-        centres, radii, cluster = carry_unswept(
-            (seen.centres, seen.radii, seen.cluster), seen.unswept,
-            (self.centres[mine], self.radii[mine], self.cluster[mine]), self.tracks, keys,
-            seen_at, seen_at - self.seen_at[trial], self.person_max_accel)
-        return replace(seen, centres=centres, radii=radii, cluster=cluster)
+    def _carried(self, trials: np.ndarray, circles: List[ScanCircles],
+                 seen_at: float) -> List[ScanCircles]:
+        """
+        Return the trials' scans with their last circles in their unswept sectors added.
+
+        The trials whose last circles, moved on, lie in their sectors are found at once
+        (:func:`~ripf_nav.core.perception.obstacle_view.in_sector` over every trial's circles);
+        only those are carried, each by ``carry_unswept`` as the one-trial sensor does.
+        """
+        swept = [k for k, seen in enumerate(circles) if seen.unswept is not None]
+        if not swept or not len(self.owner):
+            return circles
+        trial = trials[swept]
+        low = np.searchsorted(self.owner, trial)        # the circles are in trial order
+        counts = np.searchsorted(self.owner, trial + 1) - low
+        elapsed = seen_at - self.seen_at[trial]
+        group = np.repeat(np.arange(len(swept)), counts)
+        rows = low[group] + np.arange(len(group)) - np.repeat(np.cumsum(counts) - counts, counts)
+        velocities = velocities_at(self.tracks, seen_at, SCAN_TRACKS)[self.track[rows]]
+        moved = self.centres[rows] + velocities * elapsed[group][:, None]
+        sector = np.array([circles[k].unswept for k in swept]).reshape(-1, 4)[group]
+        hit = np.zeros(len(swept), bool)
+        hit[group[in_sector(moved, *sector.T)]] = True
+        out = list(circles)
+        for s in np.flatnonzero(hit & (elapsed > 0.0)):
+            k, mine = swept[s], slice(low[s], low[s] + counts[s])
+            seen = circles[k]
+            centres, radii, cluster = carry_unswept(
+                (seen.centres, seen.radii, seen.cluster), seen.unswept,
+                (self.centres[mine], self.radii[mine], self.cluster[mine]),
+                velocities[group == s], float(elapsed[s]), self.person_max_accel)
+            out[k] = replace(seen, centres=centres, radii=radii, cluster=cluster)
+        return out
 
     def _replace(self, accepted: np.ndarray, circles, seen_at: float) -> None:
         """Replace the accepted trials' circles and track their clusters (one pass)."""
