@@ -579,9 +579,10 @@ def test_a_goal_the_planner_had_a_pose_before_the_recorder_logged_it_still_repla
 
 def test_the_ward_scan_bag_exercises_the_safety_filter():
     # issue 18's reference bag: recorded with the filter on, among people, LiDAR only; its
-    # commands depend on the filter and on who counts as a person
+    # commands depend on the filter and on who counts as a person (by speed, and by when her
+    # track last walked: person_memory)
     bag = REPO / 'bags' / 'ward_scan_ri_apf'
-    for setting in ('safety_filter=false', 'person_min_speed=0.1'):
+    for setting in ('safety_filter=false', 'person_min_speed=0.1', 'person_memory=0.0'):
         result = run_cli('replay', bag, '--check', '--json', '--set', setting)
         assert result.returncode == 1, setting
         report = json.loads(result.stdout)
