@@ -245,15 +245,15 @@ def in_sector(points: np.ndarray, x, y, start, width) -> np.ndarray:
 
 def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
                   unswept: Optional[Tuple[float, float, float, float]],
-                  previous: Tuple[np.ndarray, np.ndarray, np.ndarray], velocities,
-                  elapsed: float,
+                  previous: Tuple[np.ndarray, np.ndarray, np.ndarray],
+                  velocities: np.ndarray, elapsed: float,
                   person_max_accel: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     Return a scan's circles with the previous scan's in the sector it did not sweep.
 
     ``circles`` and ``previous`` are ``(centres (N, 2), radii (N,), cluster (N,))``;
-    ``velocities`` ``(N, 2)`` [m/s] are the previous circles' tracks' at this scan's time (a
-    callable returning them: called only when something may be carried), ``elapsed`` [s] the
+    ``velocities`` ``(N, 2)`` [m/s] are the previous circles' tracks' at this scan's time,
+    ``elapsed`` [s] the
     time since the previous scan's middle and ``unswept`` ``(x, y, start, width)`` the sector
     (:func:`ripf_nav.core.perception.scan_circles.unswept_sector`; None: nothing carried).
     A previous circle moved on by its track's velocity, ``c + v elapsed``, whose
@@ -268,7 +268,7 @@ def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     centres, radii, cluster = circles
     if unswept is None or not len(previous[1]) or not elapsed > 0.0:
         return circles
-    moved = previous[0] + (velocities() if callable(velocities) else velocities) * elapsed
+    moved = previous[0] + velocities * elapsed
     inside = in_sector(moved, *unswept)
     if not np.any(inside):
         return circles
@@ -294,9 +294,9 @@ def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     ``scan_track_inherit``, ``scan_surface_length`` and ``scan_point_length``).  The node's
     session and the one-trial scan sensor both take scans through here.
     """
-    if params.scan_carry_unswept:
+    if params.scan_carry_unswept and unswept is not None and len(previous[1]):
         circles = carry_unswept(circles, unswept, previous,
-                                lambda: velocities_at(tracks, seen_at, SCAN_TRACKS, keys),
+                                velocities_at(tracks, seen_at, SCAN_TRACKS, keys),
                                 seen_at - previous_seen_at, params.person_max_accel)
     tracks, keys = track_scan_clusters(tracks, seen_at, circles[0], circles[2],
                                        params.scan_track_inherit, circles[1],

@@ -493,7 +493,7 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
             return _passive_fails(v, wc, rows, z, calm, stopping, params)
         v = np.where(retry, _largest(nominal_fails, np.where(retry, vc, 0.0), z.vm,
                                      params.bisection_steps)[0], v)
-    escape = (left >= 0) & (v <= 0.0) & (vc > 0.0) & run
+    escape = retry & (v <= 0.0)          # still stopped after the retry
     if params.yield_escape > 0.0 and escape.any():
         # (c): out of her nominal path before she comes, the others passive-safe at vc
         escape &= _escapes(z, left, v_max, params.yield_escape)

@@ -175,9 +175,9 @@ Status (issue 18): the last layer of the node's session and of the offline unicy
 dynamics models.  Cost (``python -m benchmarks.safety_filter_cost``, 2026-12-24, 2 shared cores
 at load 6-7): the scalar filter at 30 discs + 10 walking tracks in the ward 37-41 us, 2.35-2.44x
 the scalar planner cycle of the same run (goal 2x; 28-31 us with 3 tracks), as before (b)'s
-nominal prediction (37 us, 2.39-2.43x); the batched kernel 34 us a trial at B = 200.  With
-rule (c) (session 6, load 1.2-1.6 beside a bench): 43.1 us, 2.96x, against 99abfea's 33.3 us,
-3.06x in the same hour: the ratio moves with the machine, not with (c).
+nominal prediction (37 us, 2.39-2.43x); the batched kernel 34 us a trial at B = 200.  Rule
+(c) does not move the ratio: 2.96x with it, 3.06x without, measured side by side at load
+1.2-1.6 (the ratio follows the machine's load).
 """
 
 from __future__ import annotations
