@@ -31,12 +31,13 @@ QoS
 /clock
     With ``clock_hz > 0``, ``rosgraph_msgs/Clock`` at that rate on ``/clock`` (:data:`CLOCK_QOS`),
     holding the playback time ``log_time_0 + (now - T0) * rate`` (the first log time before
-    playback starts; with ``loop`` it starts over with each pass); a recorded ``/clock`` topic
-    is then not played.
+    playback starts; with ``loop`` it starts over with each pass; it stops with the last
+    message); a recorded ``/clock`` topic is then not played.
 
 End
     After the last message (without ``loop``) the player waits up to :data:`ACK_TIMEOUT` for
-    reliable subscribers to acknowledge, then shuts its context down, which ends
+    reliable subscribers to acknowledge, stays up :data:`END_LINGER` longer (a timer) so the
+    last best-effort samples leave too, then shuts its context down, which ends
     :func:`ripf_nav.ros.runner.run_node` with exit code 0; SIGINT and SIGTERM stop it early,
     also with 0.
 """
@@ -65,6 +66,10 @@ NODE_NAME = 'ripf_player'
 DEFAULT_DEPTH = 10
 #: How long the end of playback waits for reliable subscribers to acknowledge [s].
 ACK_TIMEOUT = 2.0
+#: How long the node stays up after the last message and the acknowledgements [s]: best-effort
+#: samples are never acknowledged, and a participant destroyed right after its last write can
+#: take that sample with it (CI: the last of 50 best-effort poses lost, twice).
+END_LINGER = 0.25
 #: Messages due within this much of now are published in the same timer call [ns].
 SLACK_NS = 200_000
 #: Pause between the last message of a pass and the first of the next with ``loop`` [ns].
@@ -300,7 +305,7 @@ class Player(Node):
         self._timer.reset()
 
     def _publish_clock(self) -> None:
-        if self._bag_start is None or self._clock_pub is None:
+        if self._bag_start is None or self._clock_pub is None or self._done:
             return
         now = self._steady.now().nanoseconds
         elapsed = max(now - self._wall_start, 0) if self._started else 0
@@ -317,6 +322,10 @@ class Player(Node):
             left = max(deadline - self._steady.now().nanoseconds, 0)
             publisher.wait_for_all_acked(Duration(nanoseconds=left))
         self.get_logger().info(f'played {self.played} messages; done')
+        self._linger = self.create_timer(END_LINGER, self._shut_down, clock=self._steady)
+
+    def _shut_down(self) -> None:
+        self._linger.cancel()
         rclpy.try_shutdown(context=self.context)
 
     def on_shutdown(self) -> None:
