@@ -1,9 +1,10 @@
 """
 ``ripf-nav demo``: the whole loop as a user would run it, recorded to a rosbag2 MCAP bag.
 
-Starts ``sim_robot_node`` (publishing ``/clock``), ``planner_node`` and ``recorder_node`` as
-separate processes with ``--ros-args`` (``use_sim_time:=true`` for planner and recorder), waits
-until their subscriptions have matched, sends the scenario's goal (re-sent until the planner
+Starts ``recorder_node`` and ``sim_robot_node`` (publishing ``/clock``), then, once the recorder
+has subscribed to the planner's inputs (:meth:`DemoRunner.wait_for_recorder`), ``planner_node``,
+as separate processes with ``--ros-args`` (``use_sim_time:=true`` for planner and recorder),
+waits until their subscriptions have matched, sends the scenario's goal (re-sent until the planner
 reports NAVIGATING), waits for GOAL_REACHED or the timeout, stops the nodes with SIGINT
 (planner first, so its last zero command is recorded; recorder last) and reads the bag back.
 
@@ -43,6 +44,7 @@ from ripf_nav.core.simulation.scenarios import Scenario
 from ripf_nav.io.bag.trajectory import recorded_trajectory
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS
+from ripf_nav.ros.recorder import LOOP_TOPICS
 import yaml
 
 #: Where planner and recorder must be subscribed before the goal goes out.
@@ -211,7 +213,6 @@ class DemoRunner:
         planner_args = ['--params-file', str(params)]
         if self.obstacles == 'scan':      # the planner sees the LiDAR only
             planner_args += ['-r', f'obstacles:={UNCONNECTED_OBSTACLES}']
-        self.start('planner_node', *planner_args)
         context = rclpy.Context()
         rclpy.init(context=context, args=[])
         node = Node('ripf_demo', context=context,
@@ -219,6 +220,8 @@ class DemoRunner:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         try:
+            self.wait_for_recorder(node, executor)
+            self.start('planner_node', *planner_args)
             outcome, sim_start, sim_end = self.navigate(node, executor)
         finally:
             executor.shutdown()
@@ -314,6 +317,38 @@ class DemoRunner:
                 if not self.states or self.states[-1] != status.message:
                     self.states.append(status.message)
                     self.log(f'planner: {status.message}')
+
+    def recorded_inputs(self) -> Tuple[str, ...]:
+        """Return the sim's topics that are the planner's inputs and are recorded."""
+        inputs = {'/pose', '/obstacles', '/clock'}
+        if self.planner_overrides.get('use_scan'):
+            inputs.add('/scan')
+        if self.pose_source != 'pose':
+            inputs.add('/odom')
+        if self.pose_source == 'amcl':
+            inputs.add('/amcl_pose')
+        recorded = {'/' + t.lstrip('/') for t in (self.topics or LOOP_TOPICS)}
+        return tuple(sorted(inputs & recorded))
+
+    def wait_for_recorder(self, node: Node, executor: SingleThreadedExecutor) -> None:
+        """
+        Wait until the recorder subscribes to every recorded input of the planner's.
+
+        The planner starts only then: the recorder subscribes to a topic once it has discovered
+        its publisher, and a planner started beside it took scans that the recorder, matched
+        later, never got (12 in a ward recording, issue 18); a replay cannot feed them.
+        """
+        deadline = time.monotonic() + 60.0
+        topics = self.recorded_inputs()
+        while not all('ripf_recorder' in {info.node_name for info in
+                                          node.get_subscriptions_info_by_topic(topic)}
+                      for topic in topics):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise DemoError(f'the recorder did not subscribe to {", ".join(topics)} '
+                                f'within 60 s: see the logs in {self.out}')
+            executor.spin_once(timeout_sec=0.05)
+        self.log(f'recorder subscribed to {", ".join(topics)}; starting the planner')
 
     def matched(self, node: Node) -> bool:
         """
