@@ -207,6 +207,49 @@ def test_no_pose_is_a_rejection():
     assert not result.accepted and 'no pose' in result.reason
 
 
+def test_a_scan_begun_before_the_first_pose_is_refused():
+    # the first scan after start-up: extrapolated back, it would rest on poses this history
+    # never had, and a bag replay whose history began earlier would place it elsewhere
+    times, poses = np.array([1.02, 1.04]), np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]])
+    early = scan_to_circles(_scan(np.ones(360)), times, poses, PARAMS)     # stamped 1.0 s
+    assert not early.accepted
+    assert early.reason.startswith('no pose before the scan stamp 1.000 s')
+    assert '0.020 s later' in early.reason
+    # from a pose at the stamp on, it is taken
+    at_stamp = scan_to_circles(_scan(np.ones(360)), np.concatenate([[1.0], times]),
+                               np.concatenate([[[0.0, 0.0, 0.0]], poses]), PARAMS)
+    assert at_stamp.accepted
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_poses_at_depends_only_on_the_poses_that_bracket_the_times(seed):
+    # a replay's pose history may begin long before the planner's: from the pose at or before
+    # the earliest time on, the bits are the same (the yaw is unwrapped within that window)
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(rng.uniform(0.005, 0.015, 400))
+    poses = np.column_stack([np.cumsum(rng.normal(0.0, 0.01, 400)),
+                             np.cumsum(rng.normal(0.0, 0.01, 400)),
+                             np.cumsum(rng.normal(0.0, 0.4, 400))])   # yaw winds round
+    poses[:, 2] = (poses[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    for first, query in ((200, np.linspace(times[200], times[260], 90)),
+                         (200, times[200:230] + 1e-4),
+                         (398, np.array([times[-1] + 0.05, times[-1] + 0.3]))):
+        whole = poses_at(query, times, poses, 0.25)
+        part = poses_at(query, times[first:], poses[first:], 0.25)
+        assert np.array_equal(whole, part)
+    # the closed form: linear between the bracketing poses, yaw along the shorter arc
+    query = np.sort(rng.uniform(times[10], times[-10], 50))
+    got = poses_at(query, times, poses, 0.25)
+    after = np.searchsorted(times, query, 'right')
+    share = (query - times[after - 1]) / (times[after] - times[after - 1])
+    step = (poses[after, 2] - poses[after - 1, 2] + math.pi) % (2.0 * math.pi) - math.pi
+    yaw = poses[after - 1, 2] + share * step
+    np.testing.assert_allclose(np.cos(got[:, 2]), np.cos(yaw), atol=1e-12)
+    np.testing.assert_allclose(np.sin(got[:, 2]), np.sin(yaw), atol=1e-12)
+    np.testing.assert_allclose(got[:, :2], poses[after - 1, :2] + share[:, None]
+                               * (poses[after, :2] - poses[after - 1, :2]), atol=1e-12)
+
+
 @pytest.mark.parametrize('field, value', [('group_distance', -0.1), ('max_beams', 0.5),
                                           ('scan_offset', (0.0, 0.0)),
                                           ('pose_timeout', float('nan'))])

@@ -15,6 +15,7 @@ import json
 from benchmarks.scan_demos import min_clearance, recorded
 from helpers import run_cli
 import numpy as np
+from ripf_nav.io.bag.reader import BagReader
 
 
 def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path):
@@ -52,9 +53,14 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
                 assert msg.source == 'pose'
                 afters.append((msg.time_ref.sec, msg.time_ref.nanosec))
     scans, taken = stamps['/scan'], stamps['/ripf_planner/scan_taken']
-    # the planner may take scans before the recorder has matched /scan: from its first one;
-    # and the recorder may match ~/scan_taken after /scan: scans before the first taken are fed
-    fed = {stamp for stamp in scans if stamp in taken or stamp < min(taken)}
+    # ~/scan_taken is latched (TAKEN_QOS): the bag names every scan the planner took, from its
+    # first, however late the recorder matched it; replay feeds exactly those (it fed every
+    # scan logged before the first named one before: the planner, started after the recorder,
+    # had not seen them, and its tracks began later than the replay's)
+    qos = {c.topic: c.offered_qos for c in BagReader(report['bag']).connections}
+    assert [p['durability'] for p in qos['/ripf_planner/scan_taken']] == ['transient_local']
+    fed = {stamp for stamp in scans if stamp in taken}
+    # the planner starts once the recorder subscribed to /scan; it may still match it later
     taken = {stamp for stamp in taken if stamp >= min(scans)}
     assert len(scans) > 50 and taken <= set(scans)
     # each taken after a pose the sim sent, within a float round trip (read by a second
@@ -70,5 +76,10 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     # most, not all: best effort (a loaded CI run: 161 of 181 at --speed 3)
     assert len(taken) >= 0.5 * len(scans), (len(taken), len(scans))
     # and replay feeds those, no other (a scan the planner lost never reached it)
-    replayed = run_cli('replay', report['bag'], '--json', timeout=300)
+    replayed = run_cli('replay', report['bag'], '--check', '--json', timeout=300)
     assert json.loads(replayed.stdout)['inputs']['scan'] == len(fed), replayed.stderr[-500:]
+    # and the bag proves the run: every command reproduced (before the latched ~/scan_taken,
+    # the history-free de-skew and the refusal of scans from before start-up, 0 of 5 such
+    # bags at --speed 3 replayed: the replay's tracks and de-skew rested on inputs the planner
+    # never had)
+    assert replayed.returncode == 0, replayed.stdout[-1500:]

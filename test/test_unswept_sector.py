@@ -112,6 +112,7 @@ def _turning_session(carry):
     session = NavigationSession(PlannerParams(use_scan=True, scan_carry_unswept=carry))
     radius = np.array([0.2])
     out = []
+    session.on_pose(Pose2D(0.0, 0.0, float(_yaw(START)), START), 'world', START)
     for k in range(1, 81):                                # 1.6 s of poses at 50 Hz
         t = START + 0.02 * k
         session.on_pose(Pose2D(0.0, 0.0, float(_yaw(t)), t), 'world', t)

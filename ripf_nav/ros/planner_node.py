@@ -58,7 +58,7 @@ from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
 from ripf_nav.ros.qos import (AMCL_POSE_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, ODOM_QOS,
-                              POSE_QOS, SCAN_QOS)
+                              POSE_QOS, SCAN_QOS, TAKEN_QOS)
 from ripf_nav.ros.runner import run_node
 from sensor_msgs.msg import LaserScan, TimeReference
 from std_msgs.msg import String
@@ -110,8 +110,8 @@ class PlannerNode(Node):
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', COMMAND_QOS)
         self.path_pub = self.create_publisher(Path, '~/path', COMMAND_QOS)
         self.params_pub = self.create_publisher(String, '~/parameters', LATCHED_QOS)
-        # with use_scan, the header of every scan handed to the session: bag replay feeds the
-        # scans the planner took (best-effort scans may be lost on the way)
+        # with use_scan, the header of every scan the session took (not rejected): bag replay
+        # feeds exactly those scans (best-effort scans may be lost on the way)
         self.scan_taken_pub = None
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
@@ -339,7 +339,7 @@ class PlannerNode(Node):
         now = self.now()
         scan, frame = conversions.scan_from_msg(msg)
         rejection = self.session.on_scan(scan, frame, now)
-        if self.scan_taken_pub is not None:     # the scan, and the pose it came after
+        if self.scan_taken_pub is not None and rejection is None:   # and the pose before it
             after = self.session.last_stamp
             self.scan_taken_pub.publish(TimeReference(
                 header=msg.header, source='pose' if self.params.pose_source == 'pose' else 'odom',
@@ -353,7 +353,7 @@ class PlannerNode(Node):
         if self.params.use_scan and self.scan_sub is None:
             if self.scan_taken_pub is None:
                 self.scan_taken_pub = self.create_publisher(TimeReference, '~/scan_taken',
-                                                            COMMAND_QOS)
+                                                            TAKEN_QOS)
             self.scan_sub = self.create_subscription(LaserScan, 'scan', self.on_scan, SCAN_QOS)
             self.get_logger().info(f'use_scan: obstacles also from {self.scan_sub.topic_name} '
                                    f'(frame {self.params.scan_frame_id})')

@@ -28,6 +28,12 @@ GOAL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: What the planner took (``~/scan_taken``): reliable, transient local, depth 100 (20 s of 5 Hz
+#: scans), so a recorder that matches late still gets the first ones (bag replay feeds exactly
+#: those scans).
+TAKEN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Commands, diagnostics, markers: reliable, depth 10.
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,

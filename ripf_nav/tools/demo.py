@@ -16,6 +16,9 @@ in ``odom``, where the sim publishes the scenario's obstacles and goal seen from
 The planner's ``frame_id`` is set to that frame.  ``/pose`` (the truth, in the scenario's frame)
 is recorded whatever the source: the goal error is the true final position's distance to the
 scenario's goal.
+
+The module is over 400 lines because the order of start-up (recorder, sim, then planner), the
+waits for matching, the goal's sending and the report share one runner and its logs.
 """
 
 from __future__ import annotations

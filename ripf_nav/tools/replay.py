@@ -161,6 +161,10 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
         names[_topic(namespace, 'ripf_planner/scan_taken')] = 'scan_taken'
         names[_topic(namespace, 'ripf_planner/amcl_taken')] = 'amcl_taken'
         names[_topic(namespace, 'ripf_planner/odom_taken')] = 'odom_taken'
+        # a latched ~/scan_taken (TAKEN_QOS) reaches a late recorder whole: every scan taken
+        complete = any(c.topic == _topic(namespace, 'ripf_planner/scan_taken') and c.offered_qos
+                       and all(p.get('durability') == 'transient_local' for p in c.offered_qos)
+                       for c in reader.connections)
         messages = reader.messages(names)
         events, commands = [], []
         for message in messages:
@@ -169,10 +173,10 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
             (commands if kind == 'command' else events).append(entry)
     except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
-    return _scans_as_taken(events), commands
+    return _scans_as_taken(events, complete), commands
 
 
-def _scans_as_taken(events: List[tuple]) -> List[tuple]:
+def _scans_as_taken(events: List[tuple], complete: bool = False) -> List[tuple]:
     """
     Return the events with only the scans the planner took, each where it took it.
 
@@ -186,7 +190,10 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
     than the planner received it: a whole scan can take 20 ms to arrive); with no such input
     in the bag, or from a bag whose ``scan_taken`` is a bare Header (before the pose was
     given), it stays where it was logged.  Bags without ``scan_taken`` (recorded before it
-    existed) keep every scan.
+    existed) keep every scan.  ``complete``: the planner latched ``scan_taken``
+    (:data:`ripf_nav.ros.qos.TAKEN_QOS`), so the bag has it from the planner's first scan, and
+    a scan it does not name is never fed (one stamped before the planner started would begin
+    its tracks earlier than the planner's, and their velocities differ ever after).
     """
     taken = {}
     for _, kind, message in events:
@@ -215,7 +222,7 @@ def _scans_as_taken(events: List[tuple]) -> List[tuple]:
         if kind == 'scan':
             header = message.header
             key = (header.stamp.sec, header.stamp.nanosec, header.frame_id)
-            if key not in taken and key[:2] > first:
+            if key not in taken and (complete or key[:2] > first):
                 continue                       # lost on the way to the planner
             after = taken.get(key) and _matching(inputs.get(taken[key][0], []), taken[key][1])
             if after is not None:

@@ -138,7 +138,10 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
     A time bracketed by two poses gets their linear interpolation (yaw along the shorter
     arc); a time after the last pose (before the first) gets the last (first) pose moved on
     with the velocity of the last (first) two poses for at most ``pose_timeout``.  The yaw
-    is continuous: unwrapped from the first pose's along the shorter arc of each step.
+    is continuous: unwrapped along the shorter arc of each step, from the first pose of the
+    window used, from the earliest time's bracketing pair to the latest's (the two end poses
+    beyond the ends).  The result depends on those poses only, not on how far back the history
+    goes: a bag replay whose history began before the planner's gives the planner's bits.
 
     Parameters
     ----------
@@ -158,6 +161,12 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
 
     """
     k = len(pose_times)
+    if k > 2 and len(times):            # the bracketing poses (two at least, for the ends)
+        low = max(int(np.searchsorted(pose_times, np.min(times), 'right')) - 1, 0)
+        high = min(int(np.searchsorted(pose_times, np.max(times), 'left')) + 1, k)
+        low = min(low, k - 2)
+        high = max(high, low + 2)
+        pose_times, poses, k = pose_times[low:high], poses[low:high], high - low
     step = wrap_angle(poses[1:, 2] - poses[:-1, 2])
     yaw = np.concatenate(([0.0], step.cumsum()))
     yaw += poses[0, 2]
@@ -252,6 +261,11 @@ def _check_poses(pose_times, poses, stamp: float, timeout: float):
     if np.count_nonzero(times[1:] < times[:-1]):
         order = np.argsort(times, kind='stable')
         times, poses = times[order], poses[order]
+    if stamp < times[0]:
+        # extrapolated back, the sweep would rest on poses this history never had (and a bag
+        # replay, whose history may begin earlier, could not give the same circles)
+        return None, None, (f'no pose before the scan stamp {stamp:.3f} s: the first pose '
+                            f'is {times[0] - stamp:.3f} s later (a scan from before start-up)')
     offset = times - stamp
     nearest = offset[np.abs(offset).argmin()]
     if abs(nearest) > timeout:
