@@ -57,6 +57,7 @@ ripf_planner:
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
     scan_point_length: 0.0      # 0.1: shorter ones (grazing wall hits) at rest too
     scan_carry_unswept: true    # a person in the sector a turning sweep missed stays
+    scan_watchdog: true         # no scan for scan_timeout (LiDAR silent): no forward motion
     # progress monitor: state STUCK
     progress_timeout: 10.0
     progress_distance: 0.1

@@ -440,11 +440,12 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
     snapshot = yaml.safe_load(typestore.deserialize_cdr(raw, connection.msgtype).data)
     lacked = listed - set(snapshot['ripf_planner']['ros__parameters'])
     # safety_filter, scan_track_inherit, scan_surface_length, yield_pass_bias,
-    # yield_keep_bias, predict_at_stamp, person_memory, scan_carry_unswept and yield_escape
-    # came after the bag: they replay as recorded then (off), not with today's defaults
+    # yield_keep_bias, predict_at_stamp, person_memory, scan_carry_unswept, yield_escape and
+    # scan_watchdog came after the bag: they replay as recorded then (off), not with today's
+    # defaults
     before = {'safety_filter', 'scan_track_inherit', 'scan_surface_length', 'yield_pass_bias',
               'yield_keep_bias', 'predict_at_stamp', 'person_memory', 'scan_carry_unswept',
-              'yield_escape'}
+              'yield_escape', 'scan_watchdog'}
     expected = sorted(lacked - before)
     assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
     assert before <= lacked

@@ -331,6 +331,9 @@ class PlannerParams:
                                          'their tracks, in the sector a sweep did not cover '
                                          '(the robot turned against the spin): a person '
                                          'there does not vanish for a scan')
+    scan_watchdog: bool = parameter(True, 'With use_scan and safety_filter: no forward motion '
+                                    'while the scan in use is older than scan_timeout (none '
+                                    'yet, or the LiDAR gone silent); turning stays allowed')
     progress_timeout: float = parameter(10.0, 'Navigating, moved less than progress_distance '
                                         'in this long: state STUCK', 's', 1e-3, 1e6)
     progress_distance: float = parameter(0.1, 'Progress: the least distance moved in '

@@ -21,9 +21,10 @@ With ``use_scan`` the session also takes scans (:meth:`NavigationSession.on_scan
 turned into circles with the axle poses received so far (their header stamps, a bounded
 history), circles within ``scan_known_margin`` of a known obstacle are dropped, and the rest
 (with the previous scan's in a sector the sweep missed: ``scan_carry_unswept``) replace the
-previous scan's until ``scan_timeout`` after the scan's stamp.  The cycle repels
-from the nearest circle of each cluster (a wall pushes like its nearest point); the clearance
-guard sees every circle; goals are only checked against the known obstacles.  Progress
+previous scan's until ``scan_timeout`` after the scan's stamp; then, with ``scan_watchdog``, the
+safety filter allows no forward motion (state ``braking``) until a scan comes.  The cycle repels
+from the nearest circle of each cluster; the clearance guard sees every circle; goals are only
+checked against the known obstacles.  Progress
 (:mod:`ripf_nav.core.planning.progress`) is measured on every pose while navigating: state STUCK,
 and with ``stuck_action: stop`` a zero command and the goal dropped.
 
@@ -106,15 +107,13 @@ class NavigationSession:
         self.state = POOR_LOCALIZATION if params.pose_source == 'amcl' else IDLE
         self.reason = 'no amcl_pose yet' if params.pose_source == 'amcl' else ''
         self.goal: Optional[Tuple[float, float]] = None
-        self.centres = np.zeros((0, 2))
-        self.radii = np.zeros(0)
+        self.centres, self.radii = np.zeros((0, 2)), np.zeros(0)
         self.known = KnownObstacles()             # the same, with tracks and chains
         self.track_events: Tuple[str, ...] = ()    # of the last obstacles list
         self.last_pose: Optional[Pose2D] = None
         self.last_pose_receipt: Optional[float] = None
         self.last_stamp: Optional[float] = None   # the next pose must be later; None: any
-        self.pose_restarts = 0                     # pose source restarts seen
-        self.pose_restart_note = ''                # what the last restart was, for the log
+        self.pose_restarts, self.pose_restart_note = 0, ''   # restarts seen; the last, for logs
         self.last_cycle: Optional[CycleResult] = None
         self.last_command: Tuple[float, float] = ZERO   # last returned for publication
         self.last_command_time: Optional[float] = None
@@ -125,8 +124,7 @@ class NavigationSession:
         self.scan_settings = scan_params(params)
         self.pose_times: Tuple[float, ...] = ()    # axle poses by header stamp, for scans
         self.pose_history: Tuple[Tuple[float, float, float], ...] = ()
-        self.scan_centres = np.zeros((0, 2))
-        self.scan_radii = np.zeros(0)
+        self.scan_centres, self.scan_radii = np.zeros((0, 2)), np.zeros(0)
         self.scan_cluster = np.zeros(0, np.int64)
         self.scan_stamp: Optional[float] = None    # of the scan whose circles are kept
         self.scan_seen_at = 0.0                    # its mid-sweep time: the clusters' tracks
@@ -135,8 +133,7 @@ class NavigationSession:
         self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
         self.safety_settings = safety_params(params)
         self.passive_filter = SafetyFilter()       # keeps the obstacles prepared (no results)
-        self.safety_state = SAFETY_STATES[0]       # of the last filtered command
-        self.safety_limited_v = 0.0
+        self.safety_state, self.safety_limited_v = SAFETY_STATES[0], 0.0   # the last command's
         self.leaving_lane = NOT_LEAVING  # the lane the filter leaves, its bias weight (or none)
         self.safety_view = None   # (Obstacles, latency) the filter last checked, for ~/markers
         self.poses_late = 0       # poses received more than pose_latency after their stamp
@@ -487,13 +484,8 @@ class NavigationSession:
         }
 
     def checkpoint(self) -> dict:
-        """
-        Return the session's state, for :meth:`restore`.
-
-        Bag replay tries a pose, then may take it back; cheap because every method replaces
-        attributes instead of mutating them.
-        """
-        return dict(self.__dict__)
+        """Return the state for :meth:`restore`: bag replay tries a pose, may take it back."""
+        return dict(self.__dict__)     # cheap: methods replace attributes, never mutate them
 
     def restore(self, checkpoint: dict) -> None:
         """Go back to a :meth:`checkpoint`."""
@@ -517,6 +509,11 @@ class NavigationSession:
         """
         params = self.params
         safety, stopping = self.safety_settings
+        if params.scan_watchdog and params.use_scan and (   # blind: as Nav2's source_timeout
+                self.scan_stamp is None or at - self.scan_stamp > params.scan_timeout):
+            self.leaving_lane, self.safety_view = NOT_LEAVING, None
+            self.safety_state, self.safety_limited_v = SAFETY_STATES[2], max(command[0], 0.0)
+            return 0.0, float(command[1])
         centres, radii, _ = self.scan_circles(at)
         scanned = bool(len(radii))
         obstacles, age = perceived_obstacles(
