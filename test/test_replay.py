@@ -515,18 +515,23 @@ def test_a_reference_bag_exercises_each_safety_layer(layer):
     assert max(report['max_abs_diff'].values()) > 1e-3
 
 
+JAZZY = get_typestore(Stores.ROS2_JAZZY)
+
+
+def jazzy_stamp(seconds):
+    """Return builtin_interfaces/Time of ``seconds`` (rosbags' Jazzy type)."""
+    sec = int(seconds)
+    return JAZZY.types['builtin_interfaces/msg/Time'](
+        sec=sec, nanosec=int(round((seconds - sec) * 1e9)))
+
+
 def test_a_taken_scan_is_fed_right_after_the_pose_it_came_after():
     # the recorder may log a scan a few poses before or after the planner received it (a
     # whole scan can take 20 ms to arrive); ~/scan_taken says which pose it came after
     from ripf_nav.core.session import Pose2D
     from ripf_nav.tools.replay import _scans_as_taken
-    types = get_typestore(Stores.ROS2_JAZZY).types
-    time, header = types['builtin_interfaces/msg/Time'], types['std_msgs/msg/Header']
-    reference = types['sensor_msgs/msg/TimeReference']
-
-    def stamp(seconds):
-        sec = int(seconds)
-        return time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)))
+    types, stamp = JAZZY.types, jazzy_stamp
+    header, reference = types['std_msgs/msg/Header'], types['sensor_msgs/msg/TimeReference']
 
     def Scan(seconds):            # noqa: N802 (a message type's constructor)
         return types['sensor_msgs/msg/LaserScan'](
@@ -557,6 +562,35 @@ def test_a_taken_scan_is_fed_right_after_the_pose_it_came_after():
     alone = [(0.0, *pose(0.0)), (0.001, 'scan', early), (0.01, *pose(0.01)),
              (0.02, 'scan_taken', taken(early, 100.005))]
     assert [k for _, k, _ in _scans_as_taken(alone)] == ['pose', 'scan', 'pose']
+
+
+def test_only_the_poses_the_planner_got_are_fed():
+    # a burst of best-effort poses the loaded planner lost while turning at omega_max gave no
+    # command that tells them apart (all (0.04, -2.84)): ~/pose_taken names the ones it got
+    from ripf_nav.core.session import Pose2D
+    from ripf_nav.tools.replay import _poses_as_taken
+    types, stamp = JAZZY.types, jazzy_stamp
+    header, reference = types['std_msgs/msg/Header'], types['sensor_msgs/msg/TimeReference']
+
+    def pose(seconds):
+        return ('pose', (Pose2D(0.0, 0.0, 0.0, seconds), 'world'))
+
+    def named(seconds, source='pose'):
+        return 'pose_taken', reference(header=header(stamp=stamp(seconds), frame_id='world'),
+                                       time_ref=stamp(seconds), source=source)
+
+    odom = types['nav_msgs/msg/Odometry']
+    events = [(0.0, *pose(99.99)),                      # before the first named: kept
+              (0.01, *pose(100.0)), (0.011, *named(100.0)),
+              (0.02, *pose(100.01)),                    # lost by the planner
+              (0.03, *pose(100.02)), (0.031, *named(100.02)),
+              (0.035, 'odom', odom), (0.04, 'goal', None)]
+    kept = [(k, m[0].stamp if k == 'pose' else m) for _, k, m in _poses_as_taken(events)]
+    assert kept == [('pose', 99.99), ('pose', 100.0), ('pose', 100.02), ('odom', odom),
+                    ('goal', None)]
+    # without ~/pose_taken every pose stays (the unanswered-pose rule alone decides)
+    bare = [e for e in events if e[1] != 'pose_taken']
+    assert _poses_as_taken(bare) == bare
 
 
 def test_a_goal_the_planner_had_a_pose_before_the_recorder_logged_it_still_replays(tmp_path):

@@ -76,7 +76,12 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     # most, not all: best effort (a loaded CI run: 161 of 181 at --speed 3)
     assert len(taken) >= 0.5 * len(scans), (len(taken), len(scans))
     # and replay feeds those, no other (a scan the planner lost never reached it)
-    # (replay --check reproduces every command of such a bag on a quiet machine, 10 of 10, but
-    # not always beside the parallel suite: RELIABILITY.md row 59)
-    replayed = run_cli('replay', report['bag'], '--json', timeout=300)
+    replayed = run_cli('replay', report['bag'], '--check', '--json', timeout=300)
     assert json.loads(replayed.stdout)['inputs']['scan'] == len(fed), replayed.stderr[-500:]
+    # and the bag proves the run, every command reproduced: the planner names the scans and
+    # the poses it took (~/scan_taken latched, ~/pose_taken), the de-skew rests on the poses
+    # bracketing each beam only, and a scan from before its first pose is refused (0 of 5
+    # such bags replayed before; beside two busy loops 2 of 7 before ~/pose_taken, 5 of 5 after)
+    assert replayed.returncode == 0, replayed.stdout[-1500:]
+    named = {(c.topic, len(c.offered_qos)) for c in BagReader(report['bag']).connections}
+    assert ('/ripf_planner/pose_taken', 1) in named

@@ -58,10 +58,10 @@ from ripf_nav.io.scenarios import load_scenario
 from ripf_nav.ros import conversions
 from ripf_nav.ros.parameters import declare_from_schema, to_schema_value
 from ripf_nav.ros.qos import (AMCL_POSE_QOS, COMMAND_QOS, GOAL_QOS, LATCHED_QOS, ODOM_QOS,
-                              POSE_QOS, SCAN_QOS, TAKEN_QOS)
+                              POSE_QOS, POSE_TAKEN_QOS, SCAN_QOS, TAKEN_QOS)
 from ripf_nav.ros.runner import run_node
 from sensor_msgs.msg import LaserScan, TimeReference
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 import yaml
@@ -113,6 +113,10 @@ class PlannerNode(Node):
         # with use_scan, the header of every scan the session took (not rejected): bag replay
         # feeds exactly those scans (best-effort scans may be lost on the way)
         self.scan_taken_pub = None
+        # the stamp of every pose input handed to the session: bag replay feeds exactly those
+        # (the commands of a burst of lost poses can be alike: turning at omega_max)
+        self.pose_taken_pub = self.create_publisher(TimeReference, '~/pose_taken',
+                                                    POSE_TAKEN_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', COMMAND_QOS)
         # raw: CDR bytes decoded by ripf_nav.io.cdr, faster than rclpy's message objects
         # (see BENCHMARKS.md)
@@ -184,6 +188,7 @@ class PlannerNode(Node):
             return
         restarts = self.session.pose_restarts
         command, rejection = self.session.on_pose(body, frame, now)
+        self.note_pose_taken('pose', body.stamp, frame, now)
         if self.session.pose_restarts != restarts:
             self.get_logger().warning(f'pose source restarted: {self.session.pose_restart_note};'
                                       ' the stamp order check starts over')
@@ -218,7 +223,9 @@ class PlannerNode(Node):
         """Hand an odometry to the session: a command with pose_source odometry or amcl."""
         now = self.now()
         inputs, restarts = self.session.pose_inputs, self.session.pose_restarts
-        command, rejection = self.session.on_odometry(conversions.odometry_from_msg(msg), now)
+        odometry = conversions.odometry_from_msg(msg)
+        command, rejection = self.session.on_odometry(odometry, now)
+        self.note_pose_taken('odom', odometry.stamp, msg.header.frame_id, now)
         if self.session.pose_restarts != restarts:
             self.get_logger().warning(f'odometry restarted: {self.session.pose_restart_note}; '
                                       'the stamp order check starts over')
@@ -235,6 +242,13 @@ class PlannerNode(Node):
             self.publish_command(command, now)
             self.publish_visuals(now)
         self.note_state_change(now)
+
+    def note_pose_taken(self, source: str, stamp: float, frame: str, now: float) -> None:
+        """Publish ``~/pose_taken``: a pose input the session got (its stamp; receipt time)."""
+        if math.isfinite(stamp):
+            self.pose_taken_pub.publish(TimeReference(
+                header=Header(stamp=conversions.seconds_to_time(stamp), frame_id=frame),
+                source=source, time_ref=conversions.seconds_to_time(now)))
 
     def on_amcl_pose(self, msg: PoseWithCovarianceStamped) -> None:
         """Hand an amcl_pose to the session (it sets the correction of the odometry after it)."""

@@ -70,11 +70,13 @@ NODE_NAME = 'ripf_recorder'
 #: Every topic of the navigation loop (relative names; ``/clock`` is global). Not ``/rosout``.
 #: ``amcl_pose`` (a real AMCL, or the sim's with ``publish_amcl_pose``) is recorded when present,
 #: and the planner's ``~/amcl_taken`` (the corrections it used: replay takes exactly these)
-#: and ``~/odom_taken`` (with ``use_odom_velocity``, the twist each pose used).
+#: and ``~/odom_taken`` (with ``use_odom_velocity``, the twist each pose used), and
+#: ``~/pose_taken`` (the stamp of every pose input the planner took).
 LOOP_TOPICS = (
     'pose', 'goal_pose', 'obstacles', 'scan', 'cmd_vel', 'odom', 'amcl_pose', 'diagnostics',
     'ripf_planner/markers', 'ripf_planner/path', 'ripf_planner/parameters',
-    'ripf_planner/scan_taken', 'ripf_planner/amcl_taken', 'ripf_planner/odom_taken', '/clock',
+    'ripf_planner/scan_taken', 'ripf_planner/amcl_taken', 'ripf_planner/odom_taken',
+    'ripf_planner/pose_taken', '/clock',
 )
 
 #: Subscription depth floor: 0.1 s of a 1 kHz topic with room to spare.

@@ -35,8 +35,10 @@ The planner's ``~/parameters`` snapshot also names the topics it resolved
 (``ripf_planner_topics``): each input is read from the topic the planner took it from.  Its
 ``~/scan_taken`` names the scans it took, and the pose each came after: the others (best
 effort, lost) are not fed, and each taken one is fed right after its pose.  Its
-``~/amcl_taken`` gives the correction each amcl_pose it took set: the replay takes those
-(its odometry may have begun before or after the bag's, and a latched amcl_pose is paired
+``~/pose_taken`` names every pose and odometry it got: the others are not fed
+(:func:`_poses_as_taken`).  Its ``~/amcl_taken`` gives the correction each amcl_pose it took
+set: the replay takes those (its odometry may have begun before or after the bag's, and a
+latched amcl_pose is paired
 with the odometry the planner had), and no other amcl_pose.  With ``use_odom_velocity`` its
 ``~/odom_taken`` gives the twist each pose took: the newest odometry stamped before the pose
 that had arrived, which depends on the arrival order of two best-effort streams (100 Hz poses,
@@ -161,6 +163,7 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
         names[_topic(namespace, 'ripf_planner/scan_taken')] = 'scan_taken'
         names[_topic(namespace, 'ripf_planner/amcl_taken')] = 'amcl_taken'
         names[_topic(namespace, 'ripf_planner/odom_taken')] = 'odom_taken'
+        names[_topic(namespace, 'ripf_planner/pose_taken')] = 'pose_taken'
         # a latched ~/scan_taken (TAKEN_QOS) reaches a late recorder whole: every scan taken
         complete = any(c.topic == _topic(namespace, 'ripf_planner/scan_taken') and c.offered_qos
                        and all(p.get('durability') == 'transient_local' for p in c.offered_qos)
@@ -173,7 +176,39 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
             (commands if kind == 'command' else events).append(entry)
     except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
-    return _scans_as_taken(events, complete), commands
+    return _poses_as_taken(_scans_as_taken(events, complete)), commands
+
+
+def _poses_as_taken(events: List[tuple]) -> List[tuple]:
+    """
+    Return the events without the pose inputs the planner did not take.
+
+    The planner publishes on ``~/pose_taken`` the stamp of every pose input it handed to its
+    session (``source``: ``pose`` or ``odom``).  A best-effort input the recorder got and the
+    planner lost is dropped here, by stamp (within 1 us, a float round trip): the commands cannot
+    always tell (a burst of poses lost while the robot turned at ``omega_max`` gave commands
+    all alike).  Inputs of that kind stamped before the first one named are kept (the recorder
+    may have matched ``~/pose_taken`` late); without ``~/pose_taken`` (older bags, or not
+    recorded) every pose stays and the unanswered-pose rule alone decides.
+    """
+    taken: Dict[str, List[float]] = {}
+    for _, kind, message in events:
+        if kind == 'pose_taken':
+            taken.setdefault(message.source, []).append(
+                conversions.time_to_seconds(message.header.stamp))
+    out = []
+    for stamps in taken.values():
+        stamps.sort()
+    for event in events:
+        kind = event[1]
+        if kind == 'pose_taken':
+            continue
+        stamps = taken.get(kind)
+        stamp = _stamp(event[2]) if stamps else None
+        if stamp is not None and stamp > stamps[0] - 1e-6 and _matching(stamps, stamp) is None:
+            continue                           # lost on the way to the planner
+        out.append(event)
+    return out
 
 
 def _scans_as_taken(events: List[tuple], complete: bool = False) -> List[tuple]:
