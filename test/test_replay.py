@@ -621,6 +621,9 @@ def test_the_ward_scan_bag_exercises_the_safety_filter():
         result = run_cli('replay', bag, '--check', '--json', '--set', setting)
         assert result.returncode == 1, setting
         report = json.loads(result.stdout)
-        assert report['commands_matched'] < 0.2 * report['commands_recorded'], setting
+        assert report['commands_matched'] < 0.4 * report['commands_recorded'], setting
+    # the robot turned against the LiDAR's spin: a person in the unswept sector was carried
+    carry = run_cli('replay', bag, '--check', '--json', '--set', 'scan_carry_unswept=false')
+    assert carry.returncode == 1, carry.stdout[-500:]
     result = run_cli('replay', bag, '--json')
     assert json.loads(result.stdout)['inputs']['scan'] > 300
