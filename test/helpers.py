@@ -3,6 +3,7 @@
 import math
 import os
 from pathlib import Path
+import struct
 import subprocess
 import sys
 
@@ -40,7 +41,9 @@ def messages_on_disk(mcap_path):
                 for _, channel, message in NonSeekingReader(stream).iter_messages(
                         log_time_order=False):
                     out.append((channel.topic, message.log_time, message.data))
-            except (McapError, EOFError, ValueError):   # the end of what is written so far
+            # the end of what is written so far (a record cut short: struct.error, as a
+            # MessageIndex half on disk when a shutdown test read it on CI)
+            except (McapError, EOFError, ValueError, struct.error):
                 pass
     except FileNotFoundError:
         pass
