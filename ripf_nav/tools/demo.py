@@ -321,6 +321,10 @@ class DemoRunner:
                     self.states.append(status.message)
                     self.log(f'planner: {status.message}')
 
+    def recorded_topics(self) -> set:
+        """Return the absolute names of the topics the recorder records."""
+        return {'/' + t.lstrip('/') for t in (self.topics or LOOP_TOPICS)}
+
     def recorded_inputs(self) -> Tuple[str, ...]:
         """Return the sim's topics that are the planner's inputs and are recorded."""
         inputs = {'/pose', '/obstacles', '/clock'}
@@ -330,8 +334,7 @@ class DemoRunner:
             inputs.add('/odom')
         if self.pose_source == 'amcl':
             inputs.add('/amcl_pose')
-        recorded = {'/' + t.lstrip('/') for t in (self.topics or LOOP_TOPICS)}
-        return tuple(sorted(inputs & recorded))
+        return tuple(sorted(inputs & self.recorded_topics()))
 
     def wait_for_recorder(self, node: Node, executor: SingleThreadedExecutor) -> None:
         """
@@ -371,10 +374,9 @@ class DemoRunner:
             required['/scan'] = ('ripf_planner', 'ripf_recorder')
         if self.obstacles == 'scan':
             required['/obstacles'] = ('ripf_recorder',)
-        recorded = (None if not self.topics else
-                    {'/' + t.lstrip('/') for t in self.topics})
+        recorded = self.recorded_topics()
         for topic, nodes in required.items():
-            if recorded is not None and topic not in recorded:
+            if topic not in recorded:
                 nodes = tuple(n for n in nodes if n != 'ripf_recorder')
             names = {info.node_name for info in node.get_subscriptions_info_by_topic(topic)}
             if not set(nodes) <= names:

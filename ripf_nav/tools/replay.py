@@ -38,11 +38,11 @@ effort, lost) are not fed, and each taken one is fed right after its pose.  Its
 ``~/pose_taken`` names every pose and odometry it got: the others are not fed
 (:func:`_poses_as_taken`).  Its ``~/amcl_taken`` gives the correction each amcl_pose it took
 set: the replay takes those (its odometry may have begun before or after the bag's, and a
-latched amcl_pose is paired
-with the odometry the planner had), and no other amcl_pose.  With ``use_odom_velocity`` its
-``~/odom_taken`` gives the twist each pose took: the newest odometry stamped before the pose
-that had arrived, which depends on the arrival order of two best-effort streams (100 Hz poses,
-100 Hz odometry, logged on the same 10 ms ticks), so the replay takes those.
+latched amcl_pose is paired with the odometry the planner had), and no other amcl_pose.  With
+``use_odom_velocity`` its ``~/odom_taken`` gives the twist each pose took: the newest odometry
+stamped before the pose that had arrived, which depends on the arrival order of two best-effort
+streams (100 Hz poses, 100 Hz odometry, logged on the same 10 ms ticks), so the replay takes
+those.
 
 The module is over 400 lines because reading the inputs as the planner took them (topics,
 taken scans, reordering within a tick, unanswered poses) and the report share one pass over
@@ -196,9 +196,9 @@ def _poses_as_taken(events: List[tuple]) -> List[tuple]:
         if kind == 'pose_taken':
             taken.setdefault(message.source, []).append(
                 conversions.time_to_seconds(message.header.stamp))
-    out = []
     for stamps in taken.values():
         stamps.sort()
+    out = []
     for event in events:
         kind = event[1]
         if kind == 'pose_taken':

@@ -445,8 +445,7 @@ def _sector(values: dict, n: int, ends: np.ndarray, params: ScanParams):
     last = yaw + oyaw + values['angle_min'] + (n - 1) * inc + 0.5 * inc
     start = last if inc > 0 else last - width
     return (x + ox * math.cos(yaw) - oy * math.sin(yaw),
-            y + ox * math.sin(yaw) + oy * math.cos(yaw), (start + math.pi) % TWO_PI - math.pi,
-            width)
+            y + ox * math.sin(yaw) + oy * math.cos(yaw), float(wrap_angle(start)), width)
 
 
 def _changes(labels: np.ndarray) -> np.ndarray:
