@@ -33,8 +33,9 @@ from typing import Callable, List, Tuple
 
 import numpy as np
 
+from ripf_nav.core.perception.kalman_scan import sweep_measurements
 from ripf_nav.core.perception.kalman_tracks import (KalmanTable, KalmanTrackParams,
-                                                    sweep_measurements, track_kalman_circles)
+                                                    track_kalman_circles)
 from ripf_nav.core.perception.obstacle_tracks import track_circles, TrackParams, TrackTable
 from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanParams
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan

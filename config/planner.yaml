@@ -53,9 +53,10 @@ ripf_planner:
     scan_group_proportion: 0.05
     scan_max_radius: 0.25
     scan_max_range: 3.5
+    scan_tracker: kalman        # Kalman tracks of scan clusters (difference: as before)
     scan_track_inherit: true    # a re-keyed person keeps her velocity
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
-    scan_point_length: 0.0      # 0.1: shorter ones (grazing wall hits) at rest too
+    scan_point_length: 0.1      # shorter ones (grazing wall hits) at rest too; 0: none
     scan_carry_unswept: true    # a person in the sector a turning sweep missed stays
     scan_watchdog: true         # no scan for scan_timeout (LiDAR silent): no forward motion
     # progress monitor: state STUCK

@@ -15,10 +15,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.perception.kalman_tracks import (associate_gated, KalmanTable,
+from ripf_nav.core.perception.kalman_scan import sweep_measurements
+from ripf_nav.core.perception.kalman_tracks import (associate_pairs, KalmanTable,
                                                     KalmanTrackParams, position_sigma, predict,
-                                                    sweep_measurements, track_kalman_circles,
-                                                    tracks_at, update_kalman_tracks)
+                                                    track_kalman_circles, tracks_at,
+                                                    update_kalman_tracks)
 from ripf_nav.core.schema import ParameterError
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 
@@ -109,6 +110,12 @@ def test_two_people_crossing_are_never_merged_nor_swapped(seed, offset):
     assert last[0, 0] > 0.8 and last[1, 1] > 0.8, last
 
 
+def associate_gated(near, confirmed, split=False):
+    """associate_pairs of a dense ``near`` matrix (measurements x tracks)."""
+    rows, cols = np.nonzero(near)
+    return associate_pairs(rows, cols, np.asarray(confirmed, bool)[cols], near.shape[0], split)
+
+
 def test_association_pairs_only_each_others_only_candidate_confirmed_first():
     near = np.array([[1, 0, 0],     # only track 0 -> matched
                      [0, 1, 1],     # two confirmed candidates: new track
@@ -121,9 +128,15 @@ def test_association_pairs_only_each_others_only_candidate_confirmed_first():
     near = np.array([[1, 0], [1, 1]], bool)
     assert associate_gated(near, np.array([True, False])).tolist() == [-1, -1]
     assert associate_gated(np.zeros((0, 2), bool), np.ones(2, bool)).shape == (0,)
+    # a split: two measurements near confirmed track 0 alone both go on from it
+    near = np.array([[1, 0], [1, 0], [1, 1]], bool)
+    assert associate_gated(near, np.array([True, True])).tolist() == [-1, -1, -1]
+    assert associate_gated(near, np.array([True, True]), split=True).tolist() == [0, 0, -1]
+    assert associate_gated(near, np.array([False, True]), split=True).tolist() == [0, 0, 1]
+    assert associate_gated(near, np.array([False, False]), split=True).tolist() == [0, 0, -1]
 
 
-def associate_by_definition(near, confirmed):
+def associate_by_definition(near, confirmed, split=False):
     """Return the docstring's two stages, read as loops."""
     n, m = near.shape
     out = [-1] * n
@@ -134,7 +147,8 @@ def associate_by_definition(near, confirmed):
                     and not (tentative and claimed[j]))
         for j in range(n):
             tracks = [i for i in range(m) if candidate(j, i)]
-            if len(tracks) == 1 and [k for k in range(n) if candidate(k, tracks[0])] == [j]:
+            if len(tracks) == 1 and (split or [k for k in range(n)
+                                               if candidate(k, tracks[0])] == [j]):
                 out[j] = tracks[0]
     return out
 
@@ -150,6 +164,27 @@ def test_association_equals_its_definition_and_never_reuses_a_track(case):
     assert got == associate_by_definition(near, confirmed)
     matched = [i for i in got if i >= 0]
     assert len(matched) == len(set(matched))
+    parts = associate_gated(near, np.array(confirmed, bool), split=True).tolist()
+    assert parts == associate_by_definition(near, confirmed, split=True)
+    # a track reused only by a split: each part near it, and near no other of its kind
+    for i in {i for i in parts if i >= 0 and parts.count(i) > 1}:
+        assert all(near[j][i] and sum(near[j][k] for k in range(len(confirmed))
+                                      if confirmed[k] == confirmed[i]) == 1
+                   for j in range(len(parts)) if parts[j] == i)
+
+
+def test_a_walker_seen_as_two_clusters_goes_on_in_both_and_the_nearer_keeps_her_key():
+    table = KalmanTable.empty()
+    for k in range(6):                               # a confirmed walker at 1 m/s along x
+        t = 0.2 * k
+        table, keys, v, _, _ = track_kalman_circles(table, t, [[t, 0.0]], SCANS)
+    assert np.hypot(*v[0]) > 0.8
+    t = 1.2                                          # she splits: 2 cm and 15 cm off
+    table, split, v, _, _ = track_kalman_circles(table, t, [[t + 0.15, 0.05], [t, 0.02]],
+                                                 SCANS)
+    assert split[1] == keys[0] and split[0] not in keys       # the nearer keeps her key
+    assert (np.hypot(v[:, 0], v[:, 1]) > 0.5).all()            # both still walk
+    assert len(set(split)) == 2
 
 
 @pytest.mark.parametrize('params, period, noise, slow', [(MARKERS, 0.1, 0.001, 0.1),

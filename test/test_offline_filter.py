@@ -106,7 +106,8 @@ BEFORE_CROSSING = {
                        [4.950123468259648, 1.9964883648319185],
                        [4.950096869392807, 1.996889123017312],
                        [4.950662014389542, 1.9918905502096436]]}
-#: head_on, seed 0, variation 0, unicycle, scan (sensor seed 0), 300 cycles, at 09623dd
+#: head_on, seed 0, variation 0, unicycle, scan (sensor seed 0), 300 cycles, at 09623dd (the
+#: finite-difference scan tracks then: scan_tracker difference)
 BEFORE_HEAD_ON_SCAN = {'cycles': [300], 'path_length': [3.2998074801080937],
                        'min_clearance': [0.3939093362956745],
                        'final_position': [[2.3344628252255326, 1.378970609147071]]}
@@ -132,7 +133,8 @@ def test_switched_off_the_moving_loop_is_as_before():
     scene = load_scenario('head_on')
     world = world_variations(scene, 1, 0)[0]
     params, sim = effective_params(scene, overrides={'model': 'unicycle', 'method': 'ri-apf',
-                                                     'safety_filter': False, 'max_cycles': 300})
+                                                     'safety_filter': False, 'max_cycles': 300,
+                                                     'scan_tracker': 'difference'})
     result = simulate(np.asarray(scene.start, float)[None], np.asarray(scene.goal, float)[None],
                       None, None, params, sim, world=WorldBatch([world]),
                       sensor=ScanSensor(world, seed=0))

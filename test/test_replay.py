@@ -440,12 +440,13 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
     snapshot = yaml.safe_load(typestore.deserialize_cdr(raw, connection.msgtype).data)
     lacked = listed - set(snapshot['ripf_planner']['ros__parameters'])
     # safety_filter, scan_track_inherit, scan_surface_length, yield_pass_bias,
-    # yield_keep_bias, predict_at_stamp, person_memory, scan_carry_unswept, yield_escape and
-    # scan_watchdog came after the bag: they replay as recorded then (off), not with today's
+    # yield_keep_bias, predict_at_stamp, person_memory, scan_carry_unswept, yield_escape,
+    # scan_watchdog, scan_tracker and scan_point_length (then off by default) came after the
+    # bag: they replay as recorded then (off, the finite-difference tracks), not with today's
     # defaults
     before = {'safety_filter', 'scan_track_inherit', 'scan_surface_length', 'yield_pass_bias',
               'yield_keep_bias', 'predict_at_stamp', 'person_memory', 'scan_carry_unswept',
-              'yield_escape', 'scan_watchdog'}
+              'yield_escape', 'scan_watchdog', 'scan_tracker', 'scan_point_length'}
     expected = sorted(lacked - before)
     assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
     assert before <= lacked

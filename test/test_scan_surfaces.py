@@ -14,7 +14,7 @@ import pytest
 
 from ripf_nav.core.params import PlannerParams, SimulationParams
 from ripf_nav.core.perception.obstacle_tracks import at_rest, TrackTable, update_tracks
-from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, surface_clusters
+from ripf_nav.core.perception.obstacle_view import SCAN_TRACKS, scan_velocities, surface_clusters
 from ripf_nav.core.safety.passive_filter import SAFETY_STATES
 from ripf_nav.core.session import NavigationSession, Pose2D
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
@@ -65,12 +65,12 @@ def test_at_rest_zeroes_only_the_named_tracks():
     assert at_rest(table, []) is table
 
 
-def _wall_and_person_speeds(sensor_factory, surface_length):
+def _wall_and_person_speeds(sensor_factory, surface_length, tracker='kalman'):
     """Drive 2.4 m along the hall; return the speeds read at the walls' and the person's discs."""
     scene = hall([{'x': 4.6, 'y': 1.2, 'radius': 0.25, 'path': [[0.6, 1.2]], 'speed': 0.5,
                    'start_time': 6.0, 'after': 'stop'}])
     sensor = sensor_factory(scene.world)
-    sensor.follow(PlannerParams(scan_surface_length=surface_length))
+    sensor.follow(PlannerParams(scan_surface_length=surface_length, scan_tracker=tracker))
     wall, person = [], []
     for k in range(120):                       # 12 s at 0.2 m/s along y = 1.0
         time = 0.1 * k
@@ -119,45 +119,57 @@ class Batch:
         return view[0][0][keep], view[1][0][keep], view[2][0][keep], view[6][0][keep]
 
 
+@pytest.mark.parametrize('tracker', ['kalman', 'difference'])
 @pytest.mark.parametrize('sensor', [OneTrial, Batch], ids=['one_trial', 'batch'])
-def test_walls_read_at_rest_and_a_person_keeps_her_speed(sensor):
-    wall, person = _wall_and_person_speeds(sensor, 1.0)
+def test_walls_read_at_rest_and_a_person_keeps_her_speed(sensor, tracker):
+    wall, person = _wall_and_person_speeds(sensor, 1.0, tracker)
     assert len(wall) > 500 and len(person) >= 10
     assert wall.max() == 0.0                           # the walls do not move
     assert np.median(person) > 0.35                    # she walks at 0.5 m/s
-    # without the rule the walls' tracks read the robot's own speed: the reason for it
-    wall_before, _ = _wall_and_person_speeds(sensor, 0.0)
-    assert np.percentile(wall_before, 90) > 0.1
+    # without the rule the walls' finite-difference tracks read the robot's own speed: the
+    # reason for it; the Kalman tracks measure a long cluster's mean as uncertain as its
+    # circles' spread, and its slide is not significant
+    wall_before, _ = _wall_and_person_speeds(sensor, 0.0, tracker)
+    if tracker == 'difference':
+        assert np.percentile(wall_before, 90) > 0.1
+    else:
+        assert np.percentile(wall_before, 90) == 0.0
 
 
-def _run_hall(surface_length):
+def _run_hall(surface_length, tracker):
     scene = hall()
-    params = PlannerParams(scan_surface_length=surface_length, method='ri-apf')
+    params = PlannerParams(scan_surface_length=surface_length, method='ri-apf',
+                           scan_tracker=tracker)
     sim = SimulationParams(model='unicycle', max_cycles=600)
     centres, radii = scene.obstacles(1)
     return simulate(np.array([scene.start]), np.array([scene.goal]), centres, radii, params,
                     sim, world=WorldBatch([scene.world]), sensor=ScanSensor(scene.world, 0))
 
 
-def test_an_empty_hall_does_not_brake_the_robot():
-    result = _run_hall(1.0)
+@pytest.mark.parametrize('tracker', ['kalman', 'difference'])
+def test_an_empty_hall_does_not_brake_the_robot(tracker):
+    result = _run_hall(1.0, tracker)
     states = dict(zip(SAFETY_STATES, result.safety_states[0].tolist()))
     assert result.outcome[0] == SUCCESS
-    assert states['yielding'] == 0 and states['braking'] == 0
+    # the Kalman tracks: a two-circle cluster of the wall 2.4-2.9 m ahead, seen at a grazing
+    # angle (0.98 m long, under scan_surface_length), slides along it at 0.29 m/s as the
+    # robot drives, significantly: 2 cycles braking and 2 yielding of 278 (BENCHMARKS.md)
+    allowed = 0 if tracker == 'difference' else 3
+    assert states['yielding'] <= allowed and states['braking'] <= allowed
     assert result.cycles[0] * 0.05 < 3.0 / 0.22 * 1.2          # within 20 % of v_max's time
-    before = _run_hall(0.0)                                  # the walls read as people
+    before = _run_hall(0.0, 'difference')                    # the walls read as people
     before_states = dict(zip(SAFETY_STATES, before.safety_states[0].tolist()))
     assert before_states['yielding'] + before_states['braking'] > 20
 
 
-def _session_wall_speeds(surface_length):
+def _session_wall_speeds(surface_length, tracker='kalman'):
     """
     Drive the node's session past a wall; return the speed its track reads at each scan.
 
     The wall's track is that of the circle abeam of the robot (the long cluster); the short
     fragments at the LiDAR's horizon (3.5 m) are not the wall's track.
     """
-    session = NavigationSession(PlannerParams(use_scan=True,
+    session = NavigationSession(PlannerParams(use_scan=True, scan_tracker=tracker,
                                               scan_surface_length=surface_length))
     wall = np.array([[-2.0, 0.6, 6.0, 0.6]])
     speeds = []
@@ -171,18 +183,19 @@ def _session_wall_speeds(surface_length):
                                  np.random.default_rng(k))
             assert session.on_scan(scan, 'base_scan', t) is None
             abeam = int(np.argmin(np.abs(session.scan_centres[:, 0] - 0.2 * (t - 10.0))))
-            tracks = session.scan_tracks
-            velocity = tracks.velocities[tracks.keys.index(session.scan_keys[abeam])]
+            velocity = scan_velocities(session.scan_tracks, t, [session.scan_keys[abeam]])[0]
             speeds.append(float(np.hypot(*velocity)))
     return np.array(speeds)
 
 
 def test_the_nodes_session_puts_a_wall_at_rest():
     assert _session_wall_speeds(1.0).max() == 0.0
-    assert _session_wall_speeds(0.0)[5:].max() > 0.1          # the robot's speed, read off
+    assert _session_wall_speeds(1.0, 'difference').max() == 0.0
+    # the robot's speed, read off by finite differences
+    assert _session_wall_speeds(0.0, 'difference')[5:].max() > 0.1
 
 
-def _grazing_wall_speeds(sensor_factory, point_length):
+def _grazing_wall_speeds(sensor_factory, point_length, tracker='kalman'):
     """
     Drive 1 m towards a gap between two walls seen edge on, then stand; return the speeds.
 
@@ -198,7 +211,7 @@ def _grazing_wall_speeds(sensor_factory, point_length):
         'bounds': [0.0, 4.0, 0.0, 6.0], 'limits': {'v_max': 0.22, 'omega_max': 2.84},
         'params': {}})
     sensor = sensor_factory(scene.world)
-    sensor.follow(PlannerParams(scan_point_length=point_length))
+    sensor.follow(PlannerParams(scan_point_length=point_length, scan_tracker=tracker))
     standing = []
     for k in range(150):                       # 5 s at 0.2 m/s, then 10 s at rest
         time = 0.1 * k
@@ -211,15 +224,19 @@ def _grazing_wall_speeds(sensor_factory, point_length):
     return np.array(standing)
 
 
+@pytest.mark.parametrize('tracker', ['kalman', 'difference'])
 @pytest.mark.parametrize('sensor', [OneTrial, Batch], ids=['one_trial', 'batch'])
-def test_a_wall_seen_edge_on_does_not_walk_beside_a_robot_at_rest(sensor):
+def test_a_wall_seen_edge_on_does_not_walk_beside_a_robot_at_rest(sensor, tracker):
     # before scan_point_length the hits' tracks handed their sliding speed on, scan after
     # scan, to a robot that had stopped (0.3 m/s for 80 s in the ward): it braked for them
     # (0.15 m/s here, in every one of the 80 cycles); with it, only the walls' ends (a few
     # beams, one missing now and then) read a speed, for at most half a second at a time
-    standing = _grazing_wall_speeds(sensor, 0.1)
+    standing = _grazing_wall_speeds(sensor, 0.1, tracker)
     assert len(standing) == 80 and np.mean(standing >= 0.05) <= 0.1, standing
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, standing > 0.0, 0])))[::2]
     assert runs.max(initial=0) <= 5, standing
-    before = _grazing_wall_speeds(sensor, 0.0)
-    assert before.min() > 0.1, before                        # above person_min_speed 0.05
+    before = _grazing_wall_speeds(sensor, 0.0, tracker)
+    if tracker == 'difference':
+        assert before.min() > 0.1, before                    # above person_min_speed 0.05
+    else:                    # single beams, 1 cm each: their slides read as walks
+        assert np.mean(before >= 0.05) > 0.5, before

@@ -102,14 +102,15 @@ def _person(t):
     return where + SPEED * (np.asarray(t, float)[..., None] - middle)
 
 
-def _turning_session(carry):
+def _turning_session(carry, tracker):
     """
     Turn the session's robot in place against the spin past a walking person.
 
     Return per scan (stamps 10.0, 10.2, ..., 11.4): the distance from her true centre at
     mid-sweep to the nearest scan circle, and that circle's track key.
     """
-    session = NavigationSession(PlannerParams(use_scan=True, scan_carry_unswept=carry))
+    session = NavigationSession(PlannerParams(use_scan=True, scan_carry_unswept=carry,
+                                              scan_tracker=tracker))
     radius = np.array([0.2])
     out = []
     session.on_pose(Pose2D(0.0, 0.0, float(_yaw(START)), START), 'world', START)
@@ -131,9 +132,10 @@ def _turning_session(carry):
     return out
 
 
-def test_a_person_in_the_unswept_sector_stays_where_her_track_says():
-    without = _turning_session(False)
-    carried = _turning_session(True)
+@pytest.mark.parametrize('tracker', ['difference', 'kalman'])
+def test_a_person_in_the_unswept_sector_stays_where_her_track_says(tracker):
+    without = _turning_session(False, tracker)
+    carried = _turning_session(True, tracker)
     target = 4                                # the sweep begun at 10.8 s: she is in its gap
     # the geometry: without carrying she vanishes from that scan only
     assert without[target][0] > 1.0
@@ -141,6 +143,9 @@ def test_a_person_in_the_unswept_sector_stays_where_her_track_says():
     # carried, she stays within a walk of 0.05 m of where she is, on the same track
     assert carried[target][0] < 0.05
     assert carried[target][1] == carried[target - 1][1] == carried[target + 1][1]
-    assert without[target + 1][1] != without[target - 1][1]        # her track restarted
+    if tracker == 'difference':
+        assert without[target + 1][1] != without[target - 1][1]    # her track restarted
+    else:                                       # her Kalman track coasted through the gap
+        assert without[target + 1][1] == without[target - 1][1]
     # elsewhere the scans are the same
     assert carried[:target] == without[:target]

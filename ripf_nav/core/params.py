@@ -25,6 +25,7 @@ DISTANCE_MODES = ('center', 'surface')
 ROTATION_TRIGGERS = ('in_range', 'stalled')
 MOTION_MODELS = ('point', 'unicycle', 'dynamics')
 MOVING_OBSTACLE_MODES = ('static', 'predict')
+SCAN_TRACKERS = ('difference', 'kalman')
 STUCK_ACTIONS = ('report', 'stop')
 POSE_SOURCES = ('pose', 'odometry', 'amcl')
 
@@ -316,14 +317,21 @@ class PlannerParams:
     scan_group_proportion: float = _scan_threshold('group_proportion')
     scan_max_radius: float = _scan_threshold('max_radius')
     scan_max_range: float = _scan_threshold('max_range')
+    scan_tracker: str = parameter('kalman', 'How scan clusters are tracked: kalman (a '
+                                  'constant-velocity Kalman filter per cluster, gated '
+                                  'association, each cluster timed in the sweep; its position '
+                                  'sigma grows the safety discs) or difference (filtered '
+                                  'finite differences of the scan-to-scan association)',
+                                  choices=SCAN_TRACKERS)
     scan_track_inherit: bool = parameter(True, 'A scan track an ambiguous association starts '
                                          "takes its nearest moving predecessor's velocity "
-                                         '(else a person reads 0 m/s for two scans)')
+                                         '(else a person reads 0 m/s for two scans; '
+                                         'scan_tracker difference only)')
     scan_surface_length: float = parameter(1.0, 'A scan cluster longer than this (its '
                                            "bounding box's larger side) is a surface, a wall, "
                                            'whose track has no velocity (its part in view '
                                            'slides with the robot); 0: none', 'm', 0.0, 100.0)
-    scan_point_length: float = parameter(0.0, 'A scan cluster shorter than this (one or two '
+    scan_point_length: float = parameter(0.1, 'A scan cluster shorter than this (one or two '
                                          'beams: where a wall seen at a grazing angle is '
                                          'hit, the hits slide along it as the robot moves) '
                                          'has no velocity; 0: none', 'm', 0.0, 10.0)

@@ -58,9 +58,10 @@ from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams, safety_params, scan_params
-from ripf_nav.core.perception.obstacle_tracks import TrackTable
-from ripf_nav.core.perception.obstacle_view import (KnownObstacles, next_scan, obstacle_view,
-                                                    predict_scan_circles, update_known)
+from ripf_nav.core.perception.kalman_scan import sweep_timing
+from ripf_nav.core.perception.obstacle_view import (empty_scan_tracks, KnownObstacles, next_scan,
+                                                    obstacle_view, predict_scan_circles,
+                                                    update_known)
 from ripf_nav.core.perception.pose_checks import (AmclPoseMessage, axle_pose, check_pose,
                                                   OdometryMessage, OdometrySample, Pose2D)
 from ripf_nav.core.perception.pose_sources import (
@@ -128,7 +129,7 @@ class NavigationSession:
         self.scan_cluster = np.zeros(0, np.int64)
         self.scan_stamp: Optional[float] = None    # of the scan whose circles are kept
         self.scan_seen_at = 0.0                    # its mid-sweep time: the clusters' tracks
-        self.scan_tracks = TrackTable.empty()
+        self.scan_tracks = empty_scan_tracks(params)
         self.scan_keys: Tuple[str, ...] = ()       # the track of each kept scan circle
         self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
         self.safety_settings = safety_params(params)
@@ -400,9 +401,11 @@ class NavigationSession:
             centres, radii, cluster = centres[new], radii[new], cluster[new]
         sweep = scan.scan_time if math.isfinite(scan.scan_time) and scan.scan_time > 0 else 0.0
         seen_at = seen.stamp + 0.5 * sweep
+        timing = sweep_timing(scan, centres, radii, self.pose_times, self.pose_history,
+                              self.scan_settings, seen_at)    # scan_tracker kalman's
         kept, self.scan_tracks, self.scan_keys = next_scan(
             (centres, radii, cluster), seen.unswept, self.scan_circles(now), self.scan_tracks,
-            self.scan_keys, self.scan_seen_at, seen_at, params)
+            self.scan_keys, self.scan_seen_at, seen_at, params, timing)
         self.scan_centres, self.scan_radii, self.scan_cluster = kept
         self.scan_stamp, self.scan_seen_at = seen.stamp, seen_at
         return None

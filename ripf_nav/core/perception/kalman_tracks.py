@@ -1,9 +1,9 @@
 """
 Kalman tracks: a constant-velocity Kalman filter per obstacle, with gated association, no ROS.
 
-A drop-in beside :mod:`ripf_nav.core.perception.obstacle_tracks`: the same inputs (stamps, keys
-or unnamed circles, centres) and, besides velocities and events, each track's position
-standard deviation (:func:`position_sigma`, the passive-safety filter's ``position_std``)::
+Beside :mod:`ripf_nav.core.perception.obstacle_tracks`: the same inputs (stamps, keys or unnamed
+circles, centres), and each track's position standard deviation (:func:`position_sigma`, the
+filter's ``position_std``; scan timing and rules: :mod:`ripf_nav.core.perception.kalman_scan`)::
 
     table = KalmanTable.empty()
     table, velocities, sigmas, events = update_kalman_tracks(table, stamps, keys, centres,
@@ -37,26 +37,27 @@ Association.  Named lists (:func:`update_kalman_tracks`): the key is the track; 
 prediction faster than ``max_track_speed`` means the id was reused (restart, event).  Scan
 circles (:func:`track_kalman_circles`): measurement ``j`` is *near* track ``i`` (predicted to
 ``j``'s time with ``maneuver_psd``) when ``nu^T S^-1 nu <= gate_chi2`` and ``|nu| <= max_gate``;
-a pair is matched only when each is the other's only near candidate (:func:`associate_gated`),
-among confirmed tracks first.  A measurement goes to at most one track, a track takes at most
-one measurement, and two people in each other's gates start new tracks, never merge.
+a pair is matched only when each is the other's only near candidate (:func:`associate_pairs`),
+among confirmed tracks first.  A measurement goes to at most one track, and two people in each
+other's gates start new tracks, never merge.  A track split into measurements near it alone (a
+person seen as two clusters) goes on in the nearest (in ``nu^T S^-1 nu``), each other one in a
+track of its own from the same prediction; a new track within ``2 max_gate`` of a track's
+prediction takes the time it last walked (``walked_at``: a person turned round out of her gate).
 
 Life cycle.  A track is *confirmed* after ``confirm_hits`` measurements; only a confirmed track
-reports a velocity, and only a believable one: ``|v| > still_speed`` or
-``v^T P_v^-1 v > still_chi2`` (``P_v`` the velocity block), else exactly zero (a post).  A
-tentative track missed once (absent from a list, unmatched in a scan) is deleted; a confirmed
-one coasts and is deleted ``max_coast`` after its last measurement.  ``dt`` is the stamp
-difference to the track's last measurement: ``dt <= 0`` (a repeated or late stamp) changes
-nothing, older than ``max_coast`` (a clock that went back) restarts the track with an event.
-A centre that is not finite is rejected with an event; the other measurements are used.
-
-The module is over 400 lines because the filter, the two associations and the sweep timing
-share one table and one set of input checks; about half of it is docstrings.
+reports a velocity, and only a believable one (:func:`reported_velocities`), else exactly zero
+(a post).  A tentative track missed once (absent from a list, unmatched in a scan) is deleted;
+a confirmed one coasts and is deleted ``max_coast`` after its last measurement.  ``dt`` is the
+stamp difference to the track's last measurement: ``dt <= 0`` (a repeated or late stamp)
+changes nothing, older than ``max_coast`` (a clock that went back) restarts the track with an
+event.  A centre that is not finite is rejected with an event; the others are used.  The
+module is over 400 lines because the filter and its associations share one table and checks.
 """
 
 from __future__ import annotations
 
 from collections import Counter
+import dataclasses
 from dataclasses import dataclass
 import math
 from typing import List, NamedTuple, Optional, Sequence, Tuple
@@ -107,6 +108,7 @@ class KalmanTrackParams:
                                    'significance', 'm/s', 0.0, 100.0)
     still_chi2: float = parameter(13.8, 'A slower velocity v is reported only when '
                                   'v^T P_v^-1 v exceeds this', '', 0.0, 1e6)
+    fast_chi2: float = parameter(0.0, 'A faster one only when it exceeds this', '', 0.0, 1e6)
     max_coast: float = parameter(1.0, 'A confirmed track not measured for this long is '
                                  'deleted', 's', 1e-3, 3600.0)
     max_track_speed: float = parameter(3.0, 'Named lists: a jump implying more restarts the '
@@ -130,7 +132,7 @@ class KalmanTrackParams:
         ``measurement_sigma`` 1 cm.  A post's raw velocity estimate reaches 0.09-0.14 m/s in
         a run (its first estimates, at three hits): ``still_speed`` 0.2 m/s.
         """
-        return KalmanTrackParams(measurement_sigma=0.01, still_speed=0.2)
+        return KalmanTrackParams(measurement_sigma=0.01, still_speed=0.2, fast_chi2=2.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,7 +143,10 @@ class KalmanTable:
     ``states`` ``(N, 4)`` [m, m, m/s, m/s] and ``covariances`` ``(N, 4, 4)`` as of the last
     measurement, at ``stamps`` ``(N,)`` [s]; ``born`` ``(N,)`` [s] the first measurement's
     stamp, ``hits`` ``(N,)`` the measurements so far; ``serial`` counts the names
-    :func:`track_kalman_circles` has given.
+    :func:`track_kalman_circles` has given; ``trial`` ``(N,)`` each track's trial (a batch of
+    trials' scans in one table; None: all 0) and ``walked_at`` ``(N,)`` [s] when it last read
+    as a walking person (:func:`ripf_nav.core.perception.kalman_scan.mark_kalman_walkers`;
+    None: never), both carried by every update.
     """
 
     keys: Tuple[str, ...]
@@ -151,6 +156,8 @@ class KalmanTable:
     born: np.ndarray
     hits: np.ndarray
     serial: int = 0
+    trial: Optional[np.ndarray] = None
+    walked_at: Optional[np.ndarray] = None
 
     @staticmethod
     def empty() -> 'KalmanTable':
@@ -161,6 +168,14 @@ class KalmanTable:
     def __len__(self) -> int:
         """Return the number of tracks."""
         return len(self.keys)
+
+    def trials(self) -> np.ndarray:
+        """Return ``trial`` as an array (0: one robot)."""
+        return np.zeros(len(self.keys), np.int64) if self.trial is None else self.trial
+
+    def walked(self) -> np.ndarray:
+        """Return ``walked_at`` as an array (-inf: never walked)."""
+        return np.full(len(self.keys), -math.inf) if self.walked_at is None else self.walked_at
 
 
 class TrackEstimates(NamedTuple):
@@ -241,46 +256,46 @@ def reported_velocities(states: np.ndarray, covariances: np.ndarray, confirmed: 
     """
     Return ``(N, 2)`` [m/s]: each confirmed track's believable velocity, else zero.
 
-    Believable: ``|v| > still_speed`` or ``v^T P_v^-1 v > still_chi2``; speeds above
-    ``max_track_speed`` are clipped to it.
+    Believable: ``|v| > still_speed`` and ``v^T P_v^-1 v > fast_chi2``, or ``v^T P_v^-1 v >
+    still_chi2``; speeds above ``max_track_speed`` are clipped to it.
     """
     velocity = states[:, 2:]
     significance = np.einsum('ni,nij,nj->n', velocity, _inverse2(covariances[:, 2:, 2:]),
                              velocity)
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
-    report = np.asarray(confirmed, bool) & ((speed > params.still_speed)
-                                            | (significance > params.still_chi2))
+    report = np.asarray(confirmed, bool) & (
+        (speed > params.still_speed) & (significance > params.fast_chi2)
+        | (significance > params.still_chi2))
     clip = np.minimum(1.0, params.max_track_speed / np.maximum(speed, 1e-300))
     return np.where(report[:, None], velocity * clip[:, None], 0.0)
 
 
-def associate_gated(near: np.ndarray, confirmed: np.ndarray) -> np.ndarray:
+def associate_pairs(measurement: np.ndarray, track: np.ndarray, confirmed: np.ndarray,
+                    count: int, split: bool = False) -> np.ndarray:
     """
-    Match measurements to tracks where that is unambiguous, confirmed tracks first.
+    Match measurements to tracks from their near pairs, confirmed tracks first.
 
-    Parameters
-    ----------
-    near
-        ``(N, M)`` bool: measurement ``j`` is within track ``i``'s gate (module docstring).
-    confirmed
-        ``(M,)`` bool.
-
-    Returns
-    -------
-    numpy.ndarray
-        ``(N,)`` int64: each measurement's track, or -1 (a new track).  Stage 1: pairs that are
-        each other's only near candidate among confirmed tracks; stage 2: the same among
-        tentative tracks for the measurements near no confirmed track.  No track appears twice.
-
+    Pair ``k`` is measurement ``measurement[k]`` (of ``count``) in track ``track[k]``'s gate,
+    ``confirmed[k]`` that track's state; a pair per (measurement, track) at most.  Stage 1:
+    pairs that are each other's only near candidate among confirmed tracks (with ``split``,
+    also every measurement whose only one is a track near several: a split, the track appears
+    once per part); stage 2: the same among tentative tracks for the measurements near no
+    confirmed track.  Pairs only within one trial's scan (a batch of
+    trials) give each trial's matches.  Returns ``(count,)`` int64: each measurement's track,
+    or -1.
     """
-    near = np.asarray(near, bool)
+    measurement = np.asarray(measurement, np.int64)
+    track = np.asarray(track, np.int64)
     confirmed = np.asarray(confirmed, bool)
-    match = np.full(near.shape[0], -1, np.int64)
-    first = near & confirmed[None, :]
-    for stage in (first, near & ~confirmed[None, :] & ~first.any(axis=1)[:, None]):
-        only = stage & (stage.sum(axis=1) == 1)[:, None] & (stage.sum(axis=0) == 1)[None, :]
-        rows, cols = np.nonzero(only)
-        match[rows] = cols
+    match = np.full(count, -1, np.int64)
+    tracks = int(track.max(initial=-1)) + 1
+    near_confirmed = np.zeros(count, bool)
+    near_confirmed[measurement[confirmed]] = True
+    for stage in (confirmed, ~confirmed & ~near_confirmed[measurement]):
+        mine, theirs = measurement[stage], track[stage]
+        only = ((np.bincount(mine, minlength=count)[mine] == 1)
+                & ((np.bincount(theirs, minlength=tracks)[theirs] == 1) | split))
+        match[mine[only]] = theirs[only]
     return match
 
 
@@ -332,8 +347,14 @@ def _centres(centres, n: Optional[int], events: List[str], what: str):
 
 def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: np.ndarray,
              centres: np.ndarray, sigmas: np.ndarray, valid: np.ndarray, scope: np.ndarray,
-             now: float, params: KalmanTrackParams, jump_speed: float, events: List[str]):
-    """Apply one list's measurements (``rows``: each one's track or -1); module docstring."""
+             now, params: KalmanTrackParams, jump_speed: float, events: List[str],
+             trial: Optional[np.ndarray] = None, walked: Optional[np.ndarray] = None):
+    """
+    Apply one list's measurements (``rows``: each one's track or -1); module docstring.
+
+    ``now`` [s] a float or one per track of ``table``; ``trial`` each measurement's (None: 0),
+    ``walked`` a new track's ``walked_at`` (None: never).
+    """
     # an empty table: index a row of zeros (every row then starts a track)
     padded = (lambda a: a) if len(table) else (lambda a: np.zeros((1,) + a.shape[1:], a.dtype))
     known = valid & (rows >= 0)
@@ -376,6 +397,8 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
     coasting = (table.hits >= params.confirm_hits) & (now - table.stamps <= params.max_coast)
     rest = np.flatnonzero(~taken & (~scope | coasting))
     mine = np.flatnonzero(valid)
+    trial = np.zeros(len(keys), np.int64) if trial is None else trial
+    walked = np.where(kept, padded(table.walked())[old], -math.inf if walked is None else walked)
     new_table = KalmanTable(
         tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
         np.concatenate([x_new[mine], table.states[rest]]).reshape(-1, 4),
@@ -383,7 +406,8 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
         np.concatenate([stamp_new[mine], table.stamps[rest]]),
         np.concatenate([born[mine], table.born[rest]]),
         np.concatenate([hits[mine], table.hits[rest]]).astype(np.int64),
-        table.serial)
+        table.serial, np.concatenate([trial[mine], table.trials()[rest]]).astype(np.int64),
+        np.concatenate([walked[mine], table.walked()[rest]]))
     return new_table, velocities, out_sigmas
 
 
@@ -409,14 +433,11 @@ def update_kalman_tracks(table: KalmanTable, stamp, keys: Sequence[str], centres
 
     Returns
     -------
-    table : KalmanTable
-        This list's tracks, then the confirmed others measured within ``max_coast``.
-    velocities : numpy.ndarray
-        ``(N, 2)`` [m/s] in the order of ``keys`` (:func:`reported_velocities`).
-    sigmas : numpy.ndarray
-        ``(N,)`` [m] position standard deviations (:func:`position_sigma`; 0 if not tracked).
-    events : tuple of str
-        One line per restarted track, repeated key or rejected centre.
+    tuple
+        ``(table, velocities, sigmas, events)``: this list's tracks, then the confirmed others
+        measured within ``max_coast``; ``(N, 2)`` [m/s] in the order of ``keys``
+        (:func:`reported_velocities`); ``(N,)`` [m] (:func:`position_sigma`; 0 if not
+        tracked); a line per restarted track, repeated key or rejected centre.
 
     Raises
     ------
@@ -444,14 +465,14 @@ def update_kalman_tracks(table: KalmanTable, stamp, keys: Sequence[str], centres
 
 
 def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrackParams,
-                         prefix: str = 'scan', sigmas=None
+                         prefix: str = 'scan', sigmas=None, trials=None
                          ) -> Tuple[KalmanTable, Tuple[str, ...], np.ndarray, np.ndarray,
                                     Tuple[str, ...]]:
     """
     Name one scan's circles by gated association with the scan tracks, then update them.
 
     The tracks keyed ``prefix/<n>`` are predicted to each measurement's time and matched by
-    :func:`associate_gated` (module docstring); a matched circle keeps its track's key, the
+    :func:`associate_pairs` (module docstring); a matched circle keeps its track's key, the
     others start tentative tracks ``prefix/<serial>``.  Unmatched scan tracks coast
     (confirmed) or go (tentative); tracks with other keys are left as they are.
 
@@ -460,8 +481,8 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
     table
         Tracks so far.
     stamp
-        Time [s] of each circle ``(N,)`` (:func:`sweep_measurements`), or one for the scan
-        (a walker's centre is then up to a sweep early or late: p95 speed errors 0.55 m/s
+        Time [s] of each circle ``(N,)`` (``kalman_scan.sweep_measurements``), or one for the
+        scan (a walker's centre is then up to a sweep early or late: p95 speed errors 0.55 m/s
         instead of 0.06-0.07 in ``benchmarks/scan_tracks.py``).
     centres
         ``(N, 2)`` circle centres [m]; a row that is not finite is rejected (key ``''``).
@@ -471,93 +492,81 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
         Key prefix of scan tracks.
     sigmas
         ``(N,)`` measurement standard deviations [m]; None: ``measurement_sigma``.
+    trials
+        A batch of trials' scans at once: ``(circle_trials (N,), scanned)``, each circle's
+        trial and the trials scanned; a circle is matched with its trial's tracks only, and
+        the other trials' tracks are left as they are (``table.trial``).  None: one robot.
 
     Returns
     -------
-    table : KalmanTable
-        The new tracks.
-    keys : tuple of str
-        The key of each circle.
-    velocities : numpy.ndarray
-        ``(N, 2)`` [m/s].
-    sigmas : numpy.ndarray
-        ``(N,)`` [m].
-    events : tuple of str
-        As :func:`update_kalman_tracks`.
+    tuple
+        ``(table, keys, velocities, sigmas, events)``: the new tracks, each circle's key,
+        ``(N, 2)`` [m/s], ``(N,)`` [m] and events as :func:`update_kalman_tracks`.
 
     """
     events: List[str] = []
     centres, valid = _centres(centres, None, events, 'cluster')
     n = len(centres)
-    stamps, now = _stamps(stamp, n)
+    stamps, _ = _stamps(stamp, n)
     noise = _sigmas(sigmas, n, params)
-    scope = np.array([key.startswith(prefix + '/') for key in table.keys], bool).reshape(-1)
+    circle_trial, scanned = ((np.zeros(n, np.int64), [0]) if trials is None
+                             else (np.asarray(trials[0], np.int64).reshape(n), trials[1]))
+    track_trial = table.trials()
+    size = int(max(circle_trial.max(initial=-1), track_trial.max(initial=-1))) + 1
+    latest = np.full(size, -math.inf)          # each trial's ``now``: its latest measurement
+    np.maximum.at(latest, circle_trial, stamps)
+    now = latest[track_trial]
+    scope = (np.array([key.startswith(prefix + '/') for key in table.keys], bool).reshape(-1)
+             & np.isin(track_trial, np.asarray(scanned, np.int64)))
     candidates = np.flatnonzero(scope & (now - table.stamps <= params.max_coast))
-    states, covariances = table.states[candidates], table.covariances[candidates]
-    # every candidate's position block predicted to every measurement's time (N, M): the
-    # predict step's position rows, p + v dt and P_pp + dt (P_pv + P_vp) + dt^2 P_vv + q dt^3/3
-    ahead = np.maximum(stamps[:, None] - table.stamps[candidates][None, :], 0.0)[..., None]
-    innovation = centres[:, None, :] - (states[:, :2] + ahead * states[:, 2:])
+    # the (measurement, candidate) pairs of one trial each, measurement by measurement
+    order = candidates[np.argsort(track_trial[candidates], kind='stable')]
+    low = np.searchsorted(track_trial[order], circle_trial, 'left')
+    count = np.searchsorted(track_trial[order], circle_trial, 'right') - low
+    mine = np.repeat(np.arange(n), count)
+    theirs = order[np.repeat(low, count) + np.arange(len(mine))
+                   - np.repeat(np.cumsum(count) - count, count)]
+    # each candidate's position block predicted to its measurement's time: the predict step's
+    # position rows, p + v dt and P_pp + dt (P_pv + P_vp) + dt^2 P_vv + q dt^3/3
+    states, covariances = table.states[theirs], table.covariances[theirs]
+    ahead = np.maximum(stamps[mine] - table.stamps[theirs], 0.0)[:, None]
+    innovation = centres[mine] - (states[:, :2] + ahead * states[:, 2:])
     ahead = ahead[..., None]
     spread = (covariances[:, :2, :2] + ahead * (covariances[:, :2, 2:] + covariances[:, 2:, :2])
               + ahead ** 2 * covariances[:, 2:, 2:]
-              + (params.maneuver_psd * ahead ** 3 / 3.0 + (noise ** 2)[:, None, None, None])
+              + (params.maneuver_psd * ahead ** 3 / 3.0 + (noise[mine] ** 2)[:, None, None])
               * np.eye(2))
-    nis = np.einsum('nmi,nmij,nmj->nm', innovation, _inverse2(spread), innovation)
+    nis = np.einsum('ki,kij,kj->k', innovation, _inverse2(spread), innovation)
     near = ((nis <= params.gate_chi2)
-            & (np.hypot(innovation[..., 0], innovation[..., 1]) <= params.max_gate)
-            & valid[:, None])
-    match = associate_gated(near, table.hits[candidates] >= params.confirm_hits)
-    rows = np.where(match >= 0, candidates[np.maximum(match, 0)] if len(candidates) else -1, -1)
+            & (np.hypot(innovation[:, 0], innovation[:, 1]) <= params.max_gate) & valid[mine])
+    rows = associate_pairs(mine[near], theirs[near],
+                           table.hits[theirs[near]] >= params.confirm_hits, n, split=True)
+    # a new track within 2 max_gate of a track's prediction walked when it did (a person
+    # turned round out of her gate; person_memory)
+    walked = np.full(n, -math.inf)
+    close = np.hypot(innovation[:, 0], innovation[:, 1]) <= 2.0 * params.max_gate
+    np.maximum.at(walked, mine[close], table.walked()[theirs[close]])
+    best = np.full(n, math.inf)           # a split track goes on in its nearest part
+    matched = near & (rows[mine] == theirs)
+    best[mine[matched]] = nis[matched]
+    first = {}
+    for i in sorted(np.flatnonzero(rows >= 0), key=lambda i: (best[i], i)):
+        first.setdefault(int(rows[i]), i)
     serial = table.serial
     keys: List[str] = []
     for i in range(n):
-        if rows[i] >= 0:
+        if rows[i] >= 0 and first[int(rows[i])] == i:
             keys.append(table.keys[rows[i]])
         elif valid[i]:
             keys.append(f'{prefix}/{serial}')
             serial += 1
         else:
             keys.append('')
-    base = KalmanTable(table.keys, table.states, table.covariances, table.stamps, table.born,
-                       table.hits, serial)
+    base = dataclasses.replace(table, serial=serial)
     new_table, velocities, out_sigmas = _advance(
-        base, keys, rows, stamps, centres, noise, valid, scope, now, params, math.inf, events)
+        base, keys, rows, stamps, centres, noise, valid, scope, now, params, math.inf, events,
+        circle_trial, walked)
     return new_table, tuple(keys), velocities, out_sigmas, tuple(events)
-
-
-def sweep_measurements(scan, centres, radii, pose, scan_offset, params: KalmanTrackParams
-                       ) -> Tuple[np.ndarray, np.ndarray]:
-    """
-    Return each scan circle's time [s] and measurement standard deviation [m], ``(N,)`` each.
-
-    A LiDAR turns while it scans: beam ``i`` is at ``angle_min + i angle_increment`` and time
-    ``stamp + i time_increment`` (sensor_msgs/LaserScan), and the LDS-01's seam (``angle_min``
-    0) is straight ahead.  A circle at bearing ``b`` from the LiDAR (``pose`` the axle's x, y,
-    yaw mid-sweep, ``scan_offset`` the LiDAR's x, y, yaw on it) was seen at::
-
-        t = stamp + ((b - angle_min) mod 2 pi) / angle_increment * time_increment,
-
-    not at one time for the whole scan (a walker's centre would be up to a sweep, 0.2 s, late
-    or early, and jump by 0.2 s where it crosses the seam).  A circle of radius ``r`` at
-    distance ``d`` is near the seam when ``angle_min`` lies within ``asin((r + seam_margin) /
-    d)`` of ``b``: its first and last beams may be a turn apart (a blend of two positions, or
-    part of the person missing), so its sigma is ``seam_sigma``, else ``measurement_sigma``.
-    ``scan`` has the LaserScan fields (:class:`ripf_nav.core.perception.scan_circles.Scan`);
-    ``centres`` ``(N, 2)`` and ``radii`` ``(N,)`` [m] in ``world``.
-    """
-    ox, oy, oyaw = (float(v) for v in scan_offset)
-    x, y, yaw = (float(v) for v in pose)
-    c, s = math.cos(yaw), math.sin(yaw)
-    offset = np.asarray(centres, float).reshape(-1, 2) - [x + c * ox - s * oy, y + s * ox + c * oy]
-    bearing = np.arctan2(offset[:, 1], offset[:, 0]) - yaw - oyaw
-    swept = np.mod(bearing - scan.angle_min, 2.0 * math.pi)
-    times = scan.stamp + swept / scan.angle_increment * scan.time_increment
-    reach = np.arcsin(np.clip((np.asarray(radii, float).reshape(-1) + params.seam_margin)
-                              / np.maximum(np.hypot(offset[:, 0], offset[:, 1]), 1e-9),
-                              0.0, 1.0))
-    seam = (swept <= reach) | (swept >= 2.0 * math.pi - reach)
-    return times, np.where(seam, params.seam_sigma, params.measurement_sigma)
 
 
 def tracks_at(table: KalmanTable, now: float, params: KalmanTrackParams,

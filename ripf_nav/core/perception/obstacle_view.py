@@ -21,15 +21,23 @@ chain's circle nearest the robot, so a wall pushes like one surface, not like it
     command); the clearance guard sees both, the obstacles where they are now and where they
     are predicted (as the offline models do, :mod:`ripf_nav.core.simulation.offline_loop`).  With
     every velocity zero this is ``static``, bit for bit.
+
+Scan clusters are tracked here too (:func:`next_scan`), by finite differences or on the Kalman
+tracks (``scan_tracker``); the module is over 400 lines because both trackers' scan rules (the
+carried sector, surfaces, points, walkers) and their common view of velocities and sigmas sit
+beside the known obstacles' placement.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence, Tuple, Union
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.perception.kalman_scan import (cluster_measurements, kalman_at_rest,
+                                                  mark_kalman_walkers, SCAN_KALMAN)
+from ripf_nav.core.perception.kalman_tracks import KalmanTable, track_kalman_circles, tracks_at
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, mark_walkers, track_circles,
                                                       TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
@@ -43,6 +51,8 @@ CHAIN_PREFIX = 'wall'
 MARKER_TRACKS = TrackParams()
 #: Track filter of scan clusters (5 Hz, noisier: still posts read 0 m/s).
 SCAN_TRACKS = TrackParams.for_scans()
+#: The scan clusters' tracks: finite differences or Kalman (``scan_tracker``).
+ScanTracks = Union[TrackTable, KalmanTable]
 
 
 @dataclass(frozen=True)
@@ -208,6 +218,76 @@ def track_scan_clusters(tracks: TrackTable, seen_at: float, centres: np.ndarray,
     return tracks, tuple(keys[i] for i in inverse)
 
 
+def empty_scan_tracks(params: PlannerParams) -> ScanTracks:
+    """Return no scan tracks of the kind ``scan_tracker`` names."""
+    return KalmanTable.empty() if params.scan_tracker == 'kalman' else TrackTable.empty()
+
+
+def scan_velocities(tracks: ScanTracks, now: float,
+                    keys: Optional[Sequence[str]] = None) -> np.ndarray:
+    """
+    Return scan tracks' velocities at ``now`` [s] ``(N, 2)`` [m/s], in the order of ``keys``.
+
+    Finite differences: decayed (``velocities_at`` with :data:`SCAN_TRACKS`); Kalman: the
+    confirmed tracks' believable velocities (``tracks_at`` with ``SCAN_KALMAN``).  An
+    unknown key: zero; None: every track.
+    """
+    if isinstance(tracks, KalmanTable):
+        return tracks_at(tracks, now, SCAN_KALMAN, keys).velocities
+    return velocities_at(tracks, now, SCAN_TRACKS, keys)
+
+
+def scan_sigmas(tracks: ScanTracks, now: float,
+                keys: Optional[Sequence[str]] = None) -> np.ndarray:
+    """
+    Return the position sigma [m] of the tracks ``keys`` at ``now`` [s] ``(N,)``.
+
+    Kalman: a track that reports a velocity (a person), the covariance predicted to ``now``
+    (``position_sigma``, the velocity's uncertainty included); a still one is where the scan
+    saw it, 0, as every track of the finite differences (no covariance).  An unknown key: 0;
+    None: every track.  A new track's velocity is unknown (sigma 1 m/s), but it reports none
+    yet: its predicted sigma would grow a post by 0.5 m within 0.25 s.
+    """
+    if isinstance(tracks, KalmanTable):
+        estimates = tracks_at(tracks, now, SCAN_KALMAN, keys)
+        return np.where(np.any(estimates.velocities != 0.0, axis=1), estimates.sigmas, 0.0)
+    return np.zeros(len(tracks) if keys is None else len(keys))
+
+
+def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.ndarray,
+                          centres: np.ndarray, cluster: np.ndarray, radii: np.ndarray,
+                          seen_at: float, params: PlannerParams, trials=None
+                          ) -> Tuple[KalmanTable, Tuple[str, ...]]:
+    """
+    Track one scan's clusters on the Kalman tracks; return the tracks and each circle's key.
+
+    ``scan_tracker: kalman``.  Each cluster is one measurement (:func:`~ripf_nav.core.
+    perception.kalman_scan.cluster_measurements`: its circles' mean centre at their mean time
+    ``times`` in the sweep, its worst ``sigmas``), matched to the tracks by gated association
+    (``track_kalman_circles`` with ``SCAN_KALMAN``: two people in each other's gates start new
+    tracks, never merge; an unmatched confirmed track coasts).  Surfaces and points
+    (``scan_surface_length``, ``scan_point_length``, :func:`surface_clusters`) have no
+    velocity, as :func:`track_scan_clusters` says; then walkers are marked at ``seen_at``.
+    ``scan_track_inherit`` does not apply: a track coasts through an ambiguous scan instead.
+    ``trials``: a batch of trials' clusters, ``(circle_trials (N,), scanned)`` (the batched
+    scan sensor); None: one robot.
+    """
+    inverse, means, mean_times, worst, groups = cluster_measurements(centres, cluster,
+                                                                     times, sigmas)
+    group_trials = None
+    if trials is not None:
+        group_trials = np.zeros(groups, np.int64)
+        group_trials[inverse] = np.asarray(trials[0], np.int64).reshape(-1)
+        group_trials = (group_trials, trials[1])
+    tracks, keys, _, _, _ = track_kalman_circles(tracks, mean_times, means, SCAN_KALMAN,
+                                                 sigmas=worst, trials=group_trials)
+    surface = surface_clusters(centres, radii, inverse, groups, params.scan_surface_length,
+                               params.scan_point_length)
+    tracks = kalman_at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
+    tracks = mark_kalman_walkers(tracks, seen_at, SCAN_KALMAN, SCAN_TRACKS.walker_speed)
+    return tracks, tuple(keys[i] for i in inverse)
+
+
 def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float,
                          centres: np.ndarray, position: Tuple[float, float],
                          robot_velocity: Tuple[float, float], now: float,
@@ -220,10 +300,10 @@ def predict_scan_circles(tracks: TrackTable, keys: Sequence[str], seen_at: float
     known obstacles; with ``static`` or zero velocities both are ``centres``.
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
-    if (params.moving_obstacles != 'predict' or not len(centres)
-            or not tracks.velocities.any()):       # no track has moved: zero velocities
-        return centres, centres
-    velocity = velocities_at(tracks, now, SCAN_TRACKS, keys)
+    if (params.moving_obstacles != 'predict' or not len(centres) or not len(tracks)
+            or isinstance(tracks, TrackTable) and not tracks.velocities.any()):
+        return centres, centres                    # no track has moved: zero velocities
+    velocity = scan_velocities(tracks, now, keys)
     if not np.any(velocity):
         return centres, centres
     seen = centres + velocity * min(max(now - seen_at, 0.0), params.prediction_horizon)
@@ -241,6 +321,19 @@ def in_sector(points: np.ndarray, x, y, start, width) -> np.ndarray:
     """
     bearing = np.arctan2(points[:, 1] - y, points[:, 0] - x)
     return (bearing - start) % (2.0 * np.pi) < width
+
+
+def unswept_rows(unswept: Optional[Tuple[float, float, float, float]], centres: np.ndarray,
+                 velocities: np.ndarray, elapsed: float) -> np.ndarray:
+    """
+    Return the rows of the previous circles :func:`carry_unswept` carries, in their order.
+
+    Those whose centre moved on, ``c + v elapsed``, lies in the sector ``unswept`` (None, no
+    circles or ``elapsed <= 0``: none).
+    """
+    if unswept is None or not len(centres) or not elapsed > 0.0:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(in_sector(np.asarray(centres) + velocities * elapsed, *unswept))
 
 
 def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -266,15 +359,13 @@ def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     again only if it keeps pace with the sector round the robot.
     """
     centres, radii, cluster = circles
-    if unswept is None or not len(previous[1]) or not elapsed > 0.0:
+    inside = unswept_rows(unswept, previous[0], velocities, elapsed)
+    if not len(inside):
         return circles
-    moved = previous[0] + velocities * elapsed
-    inside = in_sector(moved, *unswept)
-    if not np.any(inside):
-        return circles
+    moved = previous[0][inside] + velocities[inside] * elapsed
     _, label = np.unique(previous[2][inside], return_inverse=True)
     grown = previous[1][inside] + 0.5 * person_max_accel * elapsed * elapsed
-    return (np.concatenate([np.asarray(centres, float).reshape(-1, 2), moved[inside]]),
+    return (np.concatenate([np.asarray(centres, float).reshape(-1, 2), moved]),
             np.concatenate([radii, grown]),
             np.concatenate([np.asarray(cluster, np.int64),
                             int(np.max(cluster, initial=-1)) + 1 + label.astype(np.int64)]))
@@ -282,23 +373,44 @@ def carry_unswept(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
 
 def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
               unswept: Optional[Tuple[float, float, float, float]],
-              previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: TrackTable,
+              previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: ScanTracks,
               keys: Sequence[str], previous_seen_at: float, seen_at: float,
-              params: PlannerParams):
+              params: PlannerParams, timing: Optional[Tuple[np.ndarray, np.ndarray]] = None):
     """
     Take one scan's circles: ``(circles, tracks, keys)`` to keep until the next scan.
 
     ``previous`` are the circles still in use and ``keys`` their tracks; with
     ``scan_carry_unswept`` those in the sector the sweep missed are carried
-    (:func:`carry_unswept`), then the clusters are tracked (:func:`track_scan_clusters` with
-    ``scan_track_inherit``, ``scan_surface_length`` and ``scan_point_length``).  The node's
-    session and the one-trial scan sensor both take scans through here.
+    (:func:`carry_unswept`), then the clusters are tracked as ``scan_tracker`` says:
+    :func:`track_scan_clusters` (``difference``, with ``scan_track_inherit``,
+    ``scan_surface_length`` and ``scan_point_length``) or :func:`track_kalman_clusters`
+    (``kalman``; ``timing`` each circle's time [s] and sigma [m] in the sweep, ``kalman_scan.
+    sweep_measurements``; None: ``seen_at`` and ``measurement_sigma``).  A carried circle is
+    no measurement for the Kalman tracks: it keeps its track's key, and the track coasts (fed
+    its own prediction, it would stand beside her next real sighting, two candidates in one
+    gate, and both would restart at 0 m/s: pacing, turning in place).  Tracks of the other
+    kind (the parameter changed) are dropped.  The node's session and the one-trial scan
+    sensor both take scans through here.
     """
+    kalman = params.scan_tracker == 'kalman'
+    if kalman != isinstance(tracks, KalmanTable):
+        tracks, keys, previous = empty_scan_tracks(params), (), (np.zeros((0, 2)), np.zeros(0),
+                                                                 np.zeros(0, np.int64))
+    carried: Tuple[str, ...] = ()
     if params.scan_carry_unswept and unswept is not None and len(previous[1]):
-        circles = carry_unswept(circles, unswept, previous,
-                                velocities_at(tracks, seen_at, SCAN_TRACKS, keys),
-                                seen_at - previous_seen_at, params.person_max_accel)
-    tracks, keys = track_scan_clusters(tracks, seen_at, circles[0], circles[2],
-                                       params.scan_track_inherit, circles[1],
-                                       params.scan_surface_length, params.scan_point_length)
-    return circles, tracks, keys
+        velocities = scan_velocities(tracks, seen_at, keys)
+        elapsed = seen_at - previous_seen_at
+        carried = tuple(keys[i] for i in unswept_rows(unswept, previous[0], velocities, elapsed))
+        circles = carry_unswept(circles, unswept, previous, velocities, elapsed,
+                                params.person_max_accel)
+    if not kalman:
+        tracks, keys = track_scan_clusters(tracks, seen_at, circles[0], circles[2],
+                                           params.scan_track_inherit, circles[1],
+                                           params.scan_surface_length, params.scan_point_length)
+        return circles, tracks, keys
+    fresh = len(circles[1]) - len(carried)
+    if timing is None:
+        timing = (np.full(fresh, seen_at), np.full(fresh, SCAN_KALMAN.measurement_sigma))
+    tracks, keys = track_kalman_clusters(tracks, timing[0], timing[1], circles[0][:fresh],
+                                         circles[2][:fresh], circles[1][:fresh], seen_at, params)
+    return circles, tracks, keys + carried

@@ -7,14 +7,16 @@ The session (:mod:`ripf_nav.core.session`) hands the passive-safety filter
 * the known obstacles of the last ``obstacles`` list (wall chains included), where that list
   saw them, with their tracks' velocities
   (:data:`~ripf_nav.core.perception.obstacle_view.MARKER_TRACKS`; zero without tracks);
-* every circle of the scan in use, where the scan saw it, with its cluster's velocity
-  (:data:`~ripf_nav.core.perception.obstacle_view.SCAN_TRACKS`).
+* every circle of the scan in use, where the scan saw it, with its cluster's velocity and,
+  with the Kalman tracks (``scan_tracker: kalman``), its position sigma at the pose's stamp
+  (:func:`~ripf_nav.core.perception.obstacle_view.scan_velocities`, ``scan_sigmas``).
 
 People are told from posts by :func:`~ripf_nav.core.safety.passive_filter.tracked_obstacles`
 (the rule the offline models use too): by speed and, with ``person_memory``, by when their
-track last walked (:func:`~ripf_nav.core.perception.obstacle_tracks.walked_times`).  Neither
-tracker estimates a covariance, so the position standard deviation is 0; the discs grow with the
-acceleration bound from where they were seen.
+track last walked (:func:`~ripf_nav.core.perception.obstacle_tracks.walked_times`).  The
+marker tracks and the scan's finite-difference tracks estimate no covariance (position standard
+deviation 0); every disc grows with the acceleration bound from where it was seen, and a Kalman
+track's by ``sigma_scale`` times its sigma besides.
 
 The filter's time origin is where the obstacles were seen, so the latency it adds to the robot's
 reach is ``pose_latency`` plus the age of the oldest sighting of a person at the pose's stamp
@@ -29,18 +31,19 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import SafetyFilterParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at, walked_times
-from ripf_nav.core.perception.obstacle_view import KnownObstacles, MARKER_TRACKS, SCAN_TRACKS
+from ripf_nav.core.perception.obstacle_tracks import velocities_at, walked_times
+from ripf_nav.core.perception.obstacle_view import (KnownObstacles, MARKER_TRACKS, scan_sigmas,
+                                                    scan_velocities, ScanTracks)
 from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
 
 
-def _walked(tracks: TrackTable, keys: Sequence[str], count: int) -> np.ndarray:
+def _walked(tracks: ScanTracks, keys: Sequence[str], count: int) -> np.ndarray:
     """Return when each of ``count`` obstacles' tracks last walked (-inf without a key each)."""
     return walked_times(tracks, keys) if len(keys) == count else np.full(count, -np.inf)
 
 
 def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_radii: np.ndarray,
-                        scan_keys: Sequence[str], scan_tracks: TrackTable,
+                        scan_keys: Sequence[str], scan_tracks: ScanTracks,
                         scan_stamp: Optional[float], now: float,
                         params: SafetyFilterParams) -> Tuple[Obstacles, float]:
     """
@@ -73,14 +76,16 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
     if known.keys and len(known.radii) and known.tracks.velocities.any():
         known_velocities = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
     scan_radii = np.asarray(scan_radii, float).reshape(-1)
-    scan_velocities = np.zeros((len(scan_radii), 2))
-    if len(scan_radii) and scan_tracks.velocities.any():
-        scan_velocities = velocities_at(scan_tracks, now, SCAN_TRACKS, list(scan_keys))
+    velocities, sigmas = np.zeros((len(scan_radii), 2)), np.zeros(len(scan_radii))
+    if len(scan_radii) and len(scan_keys) == len(scan_radii):
+        velocities = scan_velocities(scan_tracks, now, list(scan_keys))
+        sigmas = scan_sigmas(scan_tracks, now, list(scan_keys))
     obstacles = tracked_obstacles(
         np.concatenate([known.centres.reshape(-1, 2),
                         np.asarray(scan_centres, float).reshape(-1, 2)]),
         np.concatenate([known.radii, scan_radii]),
-        np.concatenate([known_velocities, scan_velocities]), 0.0, params,
+        np.concatenate([known_velocities, velocities]),
+        np.concatenate([np.zeros(len(known.radii)), sigmas]), params,
         now - np.concatenate([_walked(known.tracks, known.keys, len(known.radii)),
                               _walked(scan_tracks, scan_keys, len(scan_radii))]))
     count = len(known.radii)

@@ -398,30 +398,36 @@ class _SafetyLayer:
     def __call__(self, command: np.ndarray, pose: np.ndarray, running: np.ndarray,
                  centres: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
                  age, with_walls: bool = True, valid: Optional[np.ndarray] = None,
-                 walked_since: Optional[np.ndarray] = None) -> np.ndarray:
+                 walked_since: Optional[np.ndarray] = None,
+                 position_std: Optional[np.ndarray] = None) -> np.ndarray:
         """
         Return the filtered ``(T, 2)`` commands.
 
         ``centres`` ``(T, N, 2)``, ``radii`` ``(T, N)``, ``velocities`` ``(T, N, 2)`` of the
         discs seen, ``age`` [s] (scalar or ``(T,)``) their age; ``valid`` ``(T, N)`` marks
         the real entries of padded rows (None: all); ``walked_since`` ``(T, N)`` [s] since
-        each disc's track last walked (``person_memory``; None: speed alone decides).
+        each disc's track last walked (``person_memory``; None: speed alone decides);
+        ``position_std`` ``(T, N)`` [m] their tracks' position sigmas (None: 0).
         """
         centres = np.asarray(centres, float).reshape(self.trials, -1, 2)
         radii = np.broadcast_to(np.asarray(radii, float), centres.shape[:2])
         velocities = np.asarray(velocities, float).reshape(centres.shape)
+        position_std = np.broadcast_to(np.asarray(0.0 if position_std is None else position_std,
+                                                  float), radii.shape)
         if walked_since is not None:
             walked_since = np.asarray(walked_since, float).reshape(radii.shape)
         if with_walls and self.walls[1].shape[1]:
             centres = np.concatenate([centres, self.walls[0]], axis=1)
             radii = np.concatenate([radii, self.walls[1]], axis=1)
             velocities = np.concatenate([velocities, np.zeros(self.walls[0].shape)], axis=1)
+            position_std = np.concatenate([position_std, np.zeros(self.walls[1].shape)], axis=1)
             if valid is not None:
                 valid = np.concatenate([valid, np.ones(self.walls[1].shape, bool)], axis=1)
             if walked_since is not None:
                 walked_since = np.concatenate(
                     [walked_since, np.full(self.walls[1].shape, np.inf)], axis=1)
-        obstacles = tracked_obstacles(centres, radii, velocities, 0.0, self.params, walked_since)
+        obstacles = tracked_obstacles(centres, radii, velocities, position_std, self.params,
+                                      walked_since)
         if self.scalar is not None:
             keep = slice(None) if valid is None else np.asarray(valid[0], bool)
             one = self.scalar(tuple(command[0]), tuple(pose[0]), self.measured_v[0],

@@ -20,7 +20,10 @@ bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
   and one :func:`ripf_nav.core.perception.obstacle_tracks.update_tracks` over all trials' rows
   (its arithmetic is row by row), then the surfaces put at rest
   (:func:`ripf_nav.core.perception.obstacle_view.surface_clusters` over all trials' groups), as
-  :func:`ripf_nav.core.perception.obstacle_view.track_scan_clusters` does for one;
+  :func:`ripf_nav.core.perception.obstacle_view.track_scan_clusters` does for one; with
+  ``scan_tracker: kalman`` one ``track_kalman_clusters`` over all trials' clusters, each
+  matched with its own trial's tracks only (``KalmanTable.trial``), every circle timed in its
+  sweep as the one-trial sensor times it;
 * each cycle the nearest circle of every cluster, its track's velocity and the ``predict``
   extrapolation for all trials in a few array operations.
 
@@ -38,16 +41,20 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
+from ripf_nav.core.perception.kalman_scan import SCAN_KALMAN, sweep_measurements
+from ripf_nav.core.perception.kalman_tracks import KalmanTable
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
                                                       mark_walkers, TrackTable, update_tracks,
                                                       velocities_at)
-from ripf_nav.core.perception.obstacle_view import (carry_unswept, in_sector, SCAN_TRACKS,
-                                                    surface_clusters)
+from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tracks, in_sector,
+                                                    scan_sigmas, SCAN_TRACKS, scan_velocities,
+                                                    surface_clusters, track_kalman_clusters,
+                                                    unswept_rows)
 from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanCircles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
@@ -147,8 +154,10 @@ class BatchScanSensor:
         self.radii = np.zeros(0)
         self.cluster = np.zeros(0, np.int64)
         self.track = np.zeros(0, np.int64)                   # row in ``tracks`` of the cluster
-        # one track per cluster of those scans, in trial order
+        # one track per cluster of those scans, in trial order (Kalman: any order, by key)
         self.tracks = TrackTable.empty()
+        self.circle_keys: List[str] = []                     # Kalman: each circle's track
+        self.carried_keys: Dict[int, List[str]] = {}        # Kalman: a scan's carried ones
         self.track_owner = np.zeros(0, np.int64)
         self.serial = 0
         self.seen_at = np.zeros(self.trials)                 # the circles' mid-sweep time [s]
@@ -158,11 +167,14 @@ class BatchScanSensor:
         self.follow(PlannerParams())
 
     def follow(self, params: PlannerParams) -> None:
-        """Track as ``params`` say (``scan_track_inherit``, ``scan_surface_length``, ...)."""
+        """Track as ``params`` say (``scan_tracker``, ``scan_surface_length``, ...)."""
+        self.params = params
         self.inherit, self.surface_length, self.point_length = (
             params.scan_track_inherit, params.scan_surface_length, params.scan_point_length)
         self.carry = params.scan_carry_unswept
         self.person_max_accel = params.person_max_accel
+        if not len(self.tracks):
+            self.tracks = empty_scan_tracks(params)
 
     # ------------------------------------------------------------------ scans
 
@@ -237,22 +249,31 @@ class BatchScanSensor:
                                self.walls, self.lidar, [self.rngs[i] for i in active])
         clock = np.asarray(self.times)
         count = len(self.times)
-        accepted, circles = [], []
+        seen_at = stamp + 0.5 * self.period
+        kalman = isinstance(self.tracks, KalmanTable)
+        accepted, circles, timing = [], [], []
         for trial, scan in zip(active, scans):
             seen = scan_to_circles(scan, clock, self.history[trial, :count], self.scan_params)
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)
                 circles.append(seen)
+                if kalman:          # as ScanSensor: each circle's time and sigma in the sweep
+                    pose = self._poses_at(np.array([trial]), np.array([[seen_at]]))[0, 0]
+                    timing.append(sweep_measurements(scan, seen.centres, seen.radii, pose,
+                                                     self.scan_params.scan_offset, SCAN_KALMAN))
             else:
                 self.rejected[trial] += 1
         if accepted:
             accepted = np.array(accepted, np.int64)
             if self.carry:
-                circles = self._carried(accepted, circles, stamp + 0.5 * self.period)
-            self.seen_at[accepted] = stamp + 0.5 * self.period
+                circles = self._carried(accepted, circles, seen_at)
+            self.seen_at[accepted] = seen_at
             self.stamp[accepted] = stamp
-            self._replace(accepted, circles, stamp + 0.5 * self.period)
+            if kalman:
+                self._replace_kalman(accepted, circles, timing, seen_at)
+            else:
+                self._replace(accepted, circles, seen_at)
 
     def _carried(self, trials: np.ndarray, circles: List[ScanCircles],
                  seen_at: float) -> List[ScanCircles]:
@@ -272,7 +293,7 @@ class BatchScanSensor:
         elapsed = seen_at - self.seen_at[trial]
         group = np.repeat(np.arange(len(swept)), counts)
         rows = low[group] + np.arange(len(group)) - np.repeat(np.cumsum(counts) - counts, counts)
-        velocities = velocities_at(self.tracks, seen_at, SCAN_TRACKS)[self.track[rows]]
+        velocities = self._of_circles(scan_velocities(self.tracks, seen_at), rows)
         moved = self.centres[rows] + velocities * elapsed[group][:, None]
         sector = np.array([circles[k].unswept for k in swept]).reshape(-1, 4)[group]
         hit = np.zeros(len(swept), bool)
@@ -286,6 +307,10 @@ class BatchScanSensor:
                 (self.centres[mine], self.radii[mine], self.cluster[mine]),
                 velocities[group == s], float(elapsed[s]), self.person_max_accel)
             out[k] = replace(seen, centres=centres, radii=radii, cluster=cluster)
+            if isinstance(self.tracks, KalmanTable):      # the carried circles' tracks
+                rows = unswept_rows(seen.unswept, self.centres[mine], velocities[group == s],
+                                    float(elapsed[s]))
+                self.carried_keys[int(trial[s])] = [self.circle_keys[low[s] + i] for i in rows]
         return out
 
     def _replace(self, accepted: np.ndarray, circles, seen_at: float) -> None:
@@ -350,6 +375,55 @@ class BatchScanSensor:
         self.cluster = np.concatenate([self.cluster[kept_circles], cluster])[circle_order]
         self.track = np.concatenate([old_track, rows[len(kept) + inverse]])[circle_order]
 
+    def _replace_kalman(self, accepted: np.ndarray, circles, timing, seen_at: float) -> None:
+        """
+        Replace the accepted trials' circles and track their clusters on the Kalman tracks.
+
+        One :func:`~ripf_nav.core.perception.obstacle_view.track_kalman_clusters` over every
+        accepted trial's clusters (each matched with its own trial's tracks only: ``trial``
+        of the table), each circle timed as the one-trial sensor times it (a carried circle:
+        ``seen_at``, ``seam_sigma``).
+        """
+        owner = np.concatenate([np.full(len(c.radii), t, np.int64)
+                                for t, c in zip(accepted, circles)])
+        centres = np.concatenate([c.centres for c in circles]).reshape(-1, 2)
+        radii = np.concatenate([c.radii for c in circles])
+        cluster = np.concatenate([c.cluster for c in circles]).astype(np.int64)
+        # each trial's scanned circles, then those carried (no measurements: next_scan)
+        fresh = np.concatenate([np.arange(len(c.radii)) < len(t[0])
+                                for c, t in zip(circles, timing)]).astype(bool)
+        width = int(cluster.max(initial=0)) + 1
+        self.tracks, measured = track_kalman_clusters(
+            self.tracks, np.concatenate([t[0] for t in timing]),
+            np.concatenate([t[1] for t in timing]), centres[fresh],
+            (owner * width + cluster)[fresh], radii[fresh], seen_at, self.params,
+            trials=(owner[fresh], accepted))
+        measured = iter(measured)
+        keys = []
+        for trial, c, t in zip(accepted, circles, timing):
+            keys += [next(measured) for _ in range(len(t[0]))]
+            keys += self.carried_keys.pop(int(trial), [])[:len(c.radii) - len(t[0])]
+        kept = np.flatnonzero(~np.isin(self.owner, accepted))
+        circle_owner = np.concatenate([self.owner[kept], owner])
+        order = np.argsort(circle_owner, kind='stable')
+        self.owner = circle_owner[order]
+        self.centres = np.concatenate([self.centres[kept], centres])[order]
+        self.radii = np.concatenate([self.radii[kept], radii])[order]
+        self.cluster = np.concatenate([self.cluster[kept], cluster])[order]
+        every = [self.circle_keys[i] for i in kept] + list(keys)
+        self.circle_keys = [every[i] for i in order]
+        row = {key: i for i, key in enumerate(self.tracks.keys)}       # -1: the track is gone
+        self.track = np.array([row.get(key, -1) for key in self.circle_keys],
+                              np.int64).reshape(-1)
+
+    def _of_circles(self, values: np.ndarray, rows: np.ndarray, fill: float = 0.0) -> np.ndarray:
+        """Return per-track ``values`` of circles ``rows``' tracks (``fill``: a track gone)."""
+        track = self.track[rows]
+        if not len(values):
+            return np.full(track.shape + values.shape[1:], fill)
+        known = (track >= 0).reshape((-1,) + (1,) * (values.ndim - 1))
+        return np.where(known, values[np.maximum(track, 0)], fill)
+
     def _rows(self, rows: np.ndarray) -> TrackTable:
         t = self.tracks
         return TrackTable(tuple(t.keys[i] for i in rows), t.positions[rows], t.stamps[rows],
@@ -374,7 +448,7 @@ class BatchScanSensor:
         width = int(counts.max(initial=0))
         slot = np.arange(len(rows)) - (np.cumsum(counts) - counts)[owner]
         out = []
-        for value, fill in zip(values, (PAD_CENTRE, 0.0, 0.0, math.inf)):
+        for value, fill in zip(values, (PAD_CENTRE, 0.0, 0.0, math.inf, 0.0)):
             array = np.full((self.trials, width) + value.shape[1:], fill)
             array[owner, slot] = value
             out.append(array)
@@ -430,7 +504,7 @@ class BatchScanSensor:
         first[:1] = True
         np.not_equal(group[1:], group[:-1], out=first[1:])
         keep = rows[order[first]]
-        velocities = velocities_at(self.tracks, time, SCAN_TRACKS)[self.track[keep]]
+        velocities = self._of_circles(scan_velocities(self.tracks, time), keep)
         centres = self.centres[keep]
         if extrapolate:
             centres = centres + velocities * np.maximum(time - self.seen_at[self.owner[keep]],
@@ -445,13 +519,15 @@ class BatchScanSensor:
         their clusters' track velocities at ``time`` ``(T, M, 2)`` (padded), each scan's age
         ``time - stamp`` ``(T,)`` [s] (a float for one trial, as the one-trial sensor's),
         False (no walls beyond those the scans saw), None (every entry valid: padding is a
-        zero disc far away) and the time since each circle's track last walked ``(T, M)`` [s]
-        (inf: never).
+        zero disc far away), the time since each circle's track last walked ``(T, M)`` [s]
+        (inf: never) and its track's position sigma ``(T, M)`` [m] (0 without Kalman tracks).
         """
-        velocities = velocities_at(self.tracks, time, SCAN_TRACKS)[self.track]
         rows = np.arange(len(self.owner))
+        velocities = self._of_circles(scan_velocities(self.tracks, time), rows)
         age = time - self.stamp
-        centres, radii, velocities, since = self._padded(
-            rows, self.centres, self.radii, velocities, time - self.tracks.walked()[self.track])
+        centres, radii, velocities, since, sigmas = self._padded(
+            rows, self.centres, self.radii, velocities,
+            time - self._of_circles(self.tracks.walked(), rows, -math.inf),
+            self._of_circles(scan_sigmas(self.tracks, time), rows))
         return (centres, radii, velocities, age if self.trials > 1 else float(age[0]), False,
-                None, since)
+                None, since, sigmas)

@@ -16,8 +16,10 @@ from typing import List, Tuple
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
-from ripf_nav.core.perception.obstacle_tracks import TrackTable, velocities_at, walked_times
-from ripf_nav.core.perception.obstacle_view import next_scan, SCAN_TRACKS
+from ripf_nav.core.perception.kalman_scan import SCAN_KALMAN, sweep_measurements
+from ripf_nav.core.perception.obstacle_tracks import walked_times
+from ripf_nav.core.perception.obstacle_view import (empty_scan_tracks, next_scan, scan_sigmas,
+                                                    scan_velocities)
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 from ripf_nav.core.simulation.world import World
@@ -50,8 +52,7 @@ class ScanSensor:
         self.keys: Tuple[str, ...] = ()         # the track of each circle's cluster
         self.seen_at = 0.0                      # the circles' time: mid-sweep [s]
         self.stamp = 0.0                        # the circles' scan's stamp: its start [s]
-        self.tracks = TrackTable.empty()
-        self.track_params = SCAN_TRACKS
+        self.tracks = empty_scan_tracks(PlannerParams())
         self.scans = 0
         self.rejected = 0
         self.follow(PlannerParams())
@@ -80,9 +81,12 @@ class ScanSensor:
             self.scans += 1
             if seen.accepted:
                 seen_at = stamp + 0.5 * self.period
+                timing = sweep_measurements(scan, seen.centres, seen.radii,
+                                            self._pose_at(np.array([seen_at]))[0],
+                                            self.scan_params.scan_offset, SCAN_KALMAN)
                 self.circles, self.tracks, self.keys = next_scan(
                     (seen.centres, seen.radii, seen.cluster), seen.unswept, self.circles,
-                    self.tracks, self.keys, self.seen_at, seen_at, self.params)
+                    self.tracks, self.keys, self.seen_at, seen_at, self.params, timing)
                 self.seen_at, self.stamp = seen_at, stamp
             else:
                 self.rejected += 1
@@ -97,16 +101,16 @@ class ScanSensor:
         """
         Return what the planner knows at ``time``: the circles, radii and velocities.
 
-        As :meth:`__call__`, with each circle's velocity that of its cluster's track
-        (:func:`ripf_nav.core.perception.obstacle_tracks.track_circles` with
-        :meth:`TrackParams.for_scans`, decayed to ``time``); ``extrapolate`` moves the circles on
+        As :meth:`__call__`, with each circle's velocity that of its cluster's track at ``time``
+        (:func:`ripf_nav.core.perception.obstacle_view.scan_velocities`, ``scan_tracker``'s
+        kind); ``extrapolate`` moves the circles on
         from the scan's mid-sweep time to ``time`` with those velocities (``predict``).  Shapes
         ``(1, M, 2)``, ``(1, M)``, ``(1, M, 2)``.
         """
         centres, radii = self(time, pose, distance_mode)
         keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode)
         keys = [self.keys[int(i)] for i in keep]
-        velocities = velocities_at(self.tracks, time, self.track_params, keys=keys)[None]
+        velocities = scan_velocities(self.tracks, time, keys)[None]
         if extrapolate:
             centres = centres + velocities * max(time - self.seen_at, 0.0)
         return centres, radii, velocities
@@ -117,12 +121,14 @@ class ScanSensor:
 
         Centres ``(1, M, 2)`` as scanned, radii ``(1, M)``, velocities ``(1, M, 2)`` of their
         clusters' tracks at ``time``, the scan's age ``time - stamp`` [s] (``time`` before the
-        first scan), False: no walls but those scanned, None: every circle valid, and the time
-        since each circle's track last walked ``(1, M)`` [s] (inf: never;
+        first scan), False: no walls but those scanned, None: every circle valid, the time
+        since each circle's track last walked ``(1, M)`` [s] (inf: never) and each circle's
+        track's position sigma ``(1, M)`` [m] (0 without the Kalman tracks;
         :class:`_SafetyLayer`'s arguments; T trials: ages ``(T,)``).
         """
         centres, radii, _ = self.circles
-        velocities = velocities_at(self.tracks, time, self.track_params, keys=list(self.keys))
+        velocities = scan_velocities(self.tracks, time, list(self.keys))
         walked = walked_times(self.tracks, self.keys)
+        sigmas = scan_sigmas(self.tracks, time, list(self.keys))
         return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
-                False, None, time - walked[None])
+                False, None, time - walked[None], sigmas[None])
