@@ -87,8 +87,9 @@ def unpadded(array, trial, count):
     return array[trial, :count]
 
 
+@pytest.mark.parametrize('tracker', ['kalman', 'difference'])
 @pytest.mark.parametrize('turn', [0.9, -2.8])
-def test_batch_sensor_equals_the_one_trial_sensor(worlds, turn):
+def test_batch_sensor_equals_the_one_trial_sensor(worlds, turn, tracker):
     """
     Every cycle's view and filter view of each trial, alone, in a batch, and once finished.
 
@@ -100,7 +101,9 @@ def test_batch_sensor_equals_the_one_trial_sensor(worlds, turn):
     alone = BatchScanSensor(worlds[1:2], seeds[1:2])
     single = [ScanSensor(w, seed=s) for w, s in zip(worlds, seeds)]
     uncarried = ScanSensor(worlds[0], seed=seeds[0])
-    uncarried.follow(PlannerParams(scan_carry_unswept=False))
+    for sensor in [batch, alone] + single:
+        sensor.follow(PlannerParams(scan_tracker=tracker))
+    uncarried.follow(PlannerParams(scan_carry_unswept=False, scan_tracker=tracker))
     stop = 30                     # trial 3 finishes after this cycle: no scans, no view
     moving_seen = carried = 0
     for k in range(64):
@@ -135,7 +138,8 @@ def test_batch_sensor_equals_the_one_trial_sensor(worlds, turn):
             moving_seen += np.count_nonzero(np.hypot(*want[2][0].T) > 0.1)
     assert list(batch.scans) == [s.scans for s in single[:3]] + [stop // 4]
     assert single[0].scans == 15 and list(batch.rejected) == [0] * TRIALS
-    assert moving_seen > 20          # tracks with a walking speed were compared
+    # tracks with a walking speed were compared (a Kalman track reports one once confirmed)
+    assert moving_seen > (10 if tracker == 'kalman' else 20)
     assert (carried > 10) == (turn < 0) and carried >= 0
 
 

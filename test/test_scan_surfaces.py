@@ -153,7 +153,7 @@ def test_an_empty_hall_does_not_brake_the_robot(tracker):
     assert result.outcome[0] == SUCCESS
     # the Kalman tracks: a two-circle cluster of the wall 2.4-2.9 m ahead, seen at a grazing
     # angle (0.98 m long, under scan_surface_length), slides along it at 0.29 m/s as the
-    # robot drives, significantly: 2 cycles braking and 2 yielding of 278 (BENCHMARKS.md)
+    # robot drives, significantly: 2 cycles braking and 2 yielding of 277 (BENCHMARKS.md)
     allowed = 0 if tracker == 'difference' else 3
     assert states['yielding'] <= allowed and states['braking'] <= allowed
     assert result.cycles[0] * 0.05 < 3.0 / 0.22 * 1.2          # within 20 % of v_max's time

@@ -237,10 +237,10 @@ def scan_velocities(tracks: ScanTracks, now: float,
     return velocities_at(tracks, now, SCAN_TRACKS, keys)
 
 
-def scan_sigmas(tracks: ScanTracks, now: float,
-                keys: Optional[Sequence[str]] = None) -> np.ndarray:
+def scan_view(tracks: ScanTracks, now: float,
+              keys: Optional[Sequence[str]] = None) -> Tuple[np.ndarray, np.ndarray]:
     """
-    Return the position sigma [m] of the tracks ``keys`` at ``now`` [s] ``(N,)``.
+    Return :func:`scan_velocities` and the position sigmas [m] ``(N,)`` at ``now`` [s].
 
     Kalman: a track that reports a velocity (a person), the covariance predicted to ``now``
     (``position_sigma``, the velocity's uncertainty included); a still one is where the scan
@@ -250,8 +250,10 @@ def scan_sigmas(tracks: ScanTracks, now: float,
     """
     if isinstance(tracks, KalmanTable):
         estimates = tracks_at(tracks, now, SCAN_KALMAN, keys)
-        return np.where(np.any(estimates.velocities != 0.0, axis=1), estimates.sigmas, 0.0)
-    return np.zeros(len(tracks) if keys is None else len(keys))
+        moving = np.any(estimates.velocities != 0.0, axis=1)
+        return estimates.velocities, np.where(moving, estimates.sigmas, 0.0)
+    return (velocities_at(tracks, now, SCAN_TRACKS, keys),
+            np.zeros(len(tracks) if keys is None else len(keys)))
 
 
 def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.ndarray,

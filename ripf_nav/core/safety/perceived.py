@@ -9,7 +9,7 @@ The session (:mod:`ripf_nav.core.session`) hands the passive-safety filter
   (:data:`~ripf_nav.core.perception.obstacle_view.MARKER_TRACKS`; zero without tracks);
 * every circle of the scan in use, where the scan saw it, with its cluster's velocity and,
   with the Kalman tracks (``scan_tracker: kalman``), its position sigma at the pose's stamp
-  (:func:`~ripf_nav.core.perception.obstacle_view.scan_velocities`, ``scan_sigmas``).
+  (:func:`~ripf_nav.core.perception.obstacle_view.scan_view`).
 
 People are told from posts by :func:`~ripf_nav.core.safety.passive_filter.tracked_obstacles`
 (the rule the offline models use too): by speed and, with ``person_memory``, by when their
@@ -32,8 +32,8 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 from ripf_nav.core.params import SafetyFilterParams
 from ripf_nav.core.perception.obstacle_tracks import velocities_at, walked_times
-from ripf_nav.core.perception.obstacle_view import (KnownObstacles, MARKER_TRACKS, scan_sigmas,
-                                                    scan_velocities, ScanTracks)
+from ripf_nav.core.perception.obstacle_view import (KnownObstacles, MARKER_TRACKS, scan_view,
+                                                    ScanTracks)
 from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
 
 
@@ -78,8 +78,7 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
     scan_radii = np.asarray(scan_radii, float).reshape(-1)
     velocities, sigmas = np.zeros((len(scan_radii), 2)), np.zeros(len(scan_radii))
     if len(scan_radii) and len(scan_keys) == len(scan_radii):
-        velocities = scan_velocities(scan_tracks, now, list(scan_keys))
-        sigmas = scan_sigmas(scan_tracks, now, list(scan_keys))
+        velocities, sigmas = scan_view(scan_tracks, now, list(scan_keys))
     obstacles = tracked_obstacles(
         np.concatenate([known.centres.reshape(-1, 2),
                         np.asarray(scan_centres, float).reshape(-1, 2)]),

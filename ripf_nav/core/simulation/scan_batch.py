@@ -52,7 +52,7 @@ from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocitie
                                                       mark_walkers, TrackTable, update_tracks,
                                                       velocities_at)
 from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tracks, in_sector,
-                                                    scan_sigmas, SCAN_TRACKS, scan_velocities,
+                                                    SCAN_TRACKS, scan_velocities, scan_view,
                                                     surface_clusters, track_kalman_clusters,
                                                     unswept_rows)
 from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanCircles
@@ -250,22 +250,24 @@ class BatchScanSensor:
         clock = np.asarray(self.times)
         count = len(self.times)
         seen_at = stamp + 0.5 * self.period
-        kalman = isinstance(self.tracks, KalmanTable)
-        accepted, circles, timing = [], [], []
+        accepted, circles, taken = [], [], []
         for trial, scan in zip(active, scans):
             seen = scan_to_circles(scan, clock, self.history[trial, :count], self.scan_params)
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)
                 circles.append(seen)
-                if kalman:          # as ScanSensor: each circle's time and sigma in the sweep
-                    pose = self._poses_at(np.array([trial]), np.array([[seen_at]]))[0, 0]
-                    timing.append(sweep_measurements(scan, seen.centres, seen.radii, pose,
-                                                     self.scan_params.scan_offset, SCAN_KALMAN))
+                taken.append(scan)
             else:
                 self.rejected[trial] += 1
         if accepted:
             accepted = np.array(accepted, np.int64)
+            kalman = isinstance(self.tracks, KalmanTable)
+            if kalman:              # as ScanSensor: each circle's time and sigma in the sweep
+                poses = self._poses_at(accepted, np.full((len(accepted), 1), seen_at))[:, 0]
+                timing = [sweep_measurements(scan, seen.centres, seen.radii, pose,
+                                             self.scan_params.scan_offset, SCAN_KALMAN)
+                          for scan, seen, pose in zip(taken, circles, poses)]
             if self.carry:
                 circles = self._carried(accepted, circles, seen_at)
             self.seen_at[accepted] = seen_at
@@ -523,11 +525,11 @@ class BatchScanSensor:
         (inf: never) and its track's position sigma ``(T, M)`` [m] (0 without Kalman tracks).
         """
         rows = np.arange(len(self.owner))
-        velocities = self._of_circles(scan_velocities(self.tracks, time), rows)
+        velocities, sigmas = scan_view(self.tracks, time)
         age = time - self.stamp
         centres, radii, velocities, since, sigmas = self._padded(
-            rows, self.centres, self.radii, velocities,
+            rows, self.centres, self.radii, self._of_circles(velocities, rows),
             time - self._of_circles(self.tracks.walked(), rows, -math.inf),
-            self._of_circles(scan_sigmas(self.tracks, time), rows))
+            self._of_circles(sigmas, rows))
         return (centres, radii, velocities, age if self.trials > 1 else float(age[0]), False,
                 None, since, sigmas)

@@ -18,8 +18,8 @@ import numpy as np
 from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.kalman_scan import SCAN_KALMAN, sweep_measurements
 from ripf_nav.core.perception.obstacle_tracks import walked_times
-from ripf_nav.core.perception.obstacle_view import (empty_scan_tracks, next_scan, scan_sigmas,
-                                                    scan_velocities)
+from ripf_nav.core.perception.obstacle_view import (empty_scan_tracks, next_scan,
+                                                    scan_velocities, scan_view)
 from ripf_nav.core.perception.scan_circles import nearest_in_cluster, scan_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 from ripf_nav.core.simulation.world import World
@@ -127,8 +127,7 @@ class ScanSensor:
         :class:`_SafetyLayer`'s arguments; T trials: ages ``(T,)``).
         """
         centres, radii, _ = self.circles
-        velocities = scan_velocities(self.tracks, time, list(self.keys))
+        velocities, sigmas = scan_view(self.tracks, time, list(self.keys))
         walked = walked_times(self.tracks, self.keys)
-        sigmas = scan_sigmas(self.tracks, time, list(self.keys))
         return (centres[None], radii[None], velocities.reshape(1, -1, 2), time - self.stamp,
                 False, None, time - walked[None], sigmas[None])
