@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
-from ripf_nav.core.perception.kalman_scan import sweep_measurements
+from ripf_nav.core.perception.kalman_scan import mark_kalman_walkers, sweep_measurements
 from ripf_nav.core.perception.kalman_tracks import (associate_pairs, KalmanTable,
                                                     KalmanTrackParams, position_sigma, predict,
                                                     track_kalman_circles, tracks_at,
@@ -376,3 +376,18 @@ def test_any_sequence_gives_finite_outputs_within_the_speed_limit(steps):
             assert np.all(np.linalg.eigvalsh(table.covariances) > -1e-9)
             estimate = tracks_at(table, now + 0.3, SCANS)
             assert np.isfinite(estimate.velocities).all() and np.isfinite(estimate.sigmas).all()
+
+
+def test_a_walker_who_turns_round_out_of_her_gate_keeps_the_time_she_last_walked():
+    table = KalmanTable.empty()
+    for k in range(6):                               # a confirmed walker at 1 m/s along x
+        t = 0.2 * k
+        table, keys, _, _, _ = track_kalman_circles(table, t, [[t, 0.0]], SCANS)
+        table = mark_kalman_walkers(table, t, SCANS, 0.2)
+    assert table.walked()[table.keys.index(keys[0])] == pytest.approx(1.0)
+    # she turned round: 0.7 m behind her prediction (beyond max_gate 0.5, within 2 max_gate)
+    table, turned, v, _, _ = track_kalman_circles(table, 1.2, [[0.5, 0.0], [4.0, 4.0]], SCANS)
+    assert turned[0] != keys[0] and v.tolist() == [[0.0, 0.0], [0.0, 0.0]]   # a new track
+    walked = table.walked()
+    assert walked[table.keys.index(turned[0])] == pytest.approx(1.0)     # still a person
+    assert walked[table.keys.index(turned[1])] == -math.inf               # far away: a post
