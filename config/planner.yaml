@@ -53,6 +53,7 @@ ripf_planner:
     scan_group_proportion: 0.05
     scan_max_radius: 0.25
     scan_max_range: 3.5
+    obstacle_tracker: difference  # the obstacles lists' tracks (kalman: opt-in, BENCHMARKS.md)
     scan_tracker: kalman        # Kalman tracks of scan clusters (difference: as before)
     scan_track_inherit: true    # a re-keyed person keeps her velocity
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides

@@ -93,7 +93,7 @@ def test_the_point_model_in_a_moving_world_does_not_see_the_filter():
 
 
 #: crossing, seed 0, variations 0-5, unicycle, ri-apf, markers: simulate at 09623dd (before
-#: the filter was wired in)
+#: the filter was wired in; the lists' finite-difference tracks then: obstacle_tracker difference)
 BEFORE_CROSSING = {
     'cycles': [605, 547, 570, 581, 570, 631],
     'path_length': [6.653012632556832, 6.006804989342302, 6.268640738400173,
@@ -126,7 +126,8 @@ def test_switched_off_the_moving_loop_is_as_before():
     start = np.tile(np.asarray(scene.start, float), (6, 1))
     goal = np.tile(np.asarray(scene.goal, float), (6, 1))
     params, sim = effective_params(scene, overrides={'model': 'unicycle', 'method': 'ri-apf',
-                                                     'safety_filter': False})
+                                                     'safety_filter': False,
+                                                     'obstacle_tracker': 'difference'})
     off = simulate(start, goal, None, None, params, sim, world=WorldBatch(worlds))
     _assert_as_before(off, BEFORE_CROSSING)
     assert (off.outcome == 0).all() and off.safety_states is None
@@ -268,3 +269,24 @@ def test_a_person_walking_at_the_robot_never_meets_it_moving():
     assert on.safety_states[0, YIELDING] + on.safety_states[0, BRAKING] > 0
     quick, _, _ = run(scene, stopping_model='decel', **bare)
     assert quick.outcome[0] != COLLISION and quick.min_clearance[0] > 0.0
+
+
+def test_kalman_list_tracks_hand_the_filter_their_sigmas_and_keep_head_on_safe():
+    # obstacle_tracker kalman in the offline loop: the MarkerObserver's Kalman tracks feed the
+    # filter each person's position sigma; head_on's walkers are passed without a contact
+    # while moving, as with the finite differences
+    scene = load_scenario('head_on')
+    worlds = world_variations(scene, 4, 0)
+    start = np.tile(np.asarray(scene.start, float), (4, 1))
+    goal = np.tile(np.asarray(scene.goal, float), (4, 1))
+    runs = {}
+    for tracker in ('difference', 'kalman'):
+        params, sim = effective_params(scene, overrides={'model': 'unicycle',
+                                                         'method': 'ri-apf',
+                                                         'obstacle_tracker': tracker})
+        runs[tracker] = simulate(start, goal, None, None, params, sim, world=WorldBatch(worlds))
+    for run in runs.values():
+        assert not np.any((run.outcome == COLLISION) & ~run.stationary)
+        assert (run.person_clearance > 0.0).all()
+    # the trackers differ: the Kalman tracks are not the finite differences under a new name
+    assert runs['kalman'].path_length.tobytes() != runs['difference'].path_length.tobytes()

@@ -172,3 +172,18 @@ def test_predicted_people_are_placed_at_the_poses_stamp_not_at_its_arrival():
     assert len(moving_contacts(stamped[0])) == 0
     received = runs(PlannerParams(method='ri-apf', predict_at_stamp=False))
     assert not np.array_equal(received[0][:, 3:], received[1][:, 3:])
+
+
+@pytest.mark.parametrize('start, speed', [((3.0, 0.0), -0.8), ((6.0, 0.0), -1.0)])
+def test_with_kalman_list_tracks_a_walker_has_a_sigma_and_is_never_touched_while_it_moves(
+        start, speed):
+    # obstacle_tracker kalman: the lists' tracks carry a covariance, which grows her disc
+    params = PlannerParams(method='ri-apf', obstacle_tracker='kalman')
+    rows, session = drive(params, start, (speed, 0.0), seconds=25.0)
+    assert len(moving_contacts(rows)) == 0
+    assert rows[:, 4].min() > 0.0, rows[:, 4].min()
+    assert session.state == 'GOAL_REACHED'
+    session = drive(params, start, (speed, 0.0), seconds=1.0)[1]
+    obstacles, _ = session.safety_view
+    assert obstacles.moving[0] and obstacles.position_std[0] > 0.0
+    assert obstacles.velocities[0] == pytest.approx((speed, 0.0), abs=0.05)

@@ -45,9 +45,17 @@ def test_stops_after_command_timeout_and_publishes_like_mocap(peer):
         assert peer.wait_matched((cmd,), also=lambda: bool(poses and obstacles))
         twist = Twist()
         twist.linear.x = 0.1
-        for _ in range(100):   # 1 s of commands at ~100 Hz
+        # commands at ~100 Hz for 1 s of simulated time (a loaded sim runs slower than the
+        # wall: 1 s of wall time left it short of 0.1 m/s, 0.088), 10 s of wall at most
+        t_first = conversions.time_to_seconds(odom[-1].header.stamp) if odom else None
+        for _ in range(1000):
             cmd.publish(twist)
             peer.spin_for(0.01)
+            if odom and t_first is None:
+                t_first = conversions.time_to_seconds(odom[-1].header.stamp)
+            if (t_first is not None
+                    and conversions.time_to_seconds(odom[-1].header.stamp) >= t_first + 1.0):
+                break
         last_command = odom[-1].header.stamp
         t_command = conversions.time_to_seconds(last_command)
         # 4.5 s of simulated time after the last command (a loaded sim runs slower than the

@@ -317,6 +317,11 @@ class PlannerParams:
     scan_group_proportion: float = _scan_threshold('group_proportion')
     scan_max_radius: float = _scan_threshold('max_radius')
     scan_max_range: float = _scan_threshold('max_range')
+    obstacle_tracker: str = parameter('difference', 'How the obstacles lists (named markers, '
+                                      '10 Hz) are tracked: difference (filtered finite '
+                                      'differences) or kalman (a constant-velocity Kalman '
+                                      "filter per key; its position sigma grows a person's "
+                                      'safety disc)', choices=SCAN_TRACKERS)
     scan_tracker: str = parameter('kalman', 'How scan clusters are tracked: kalman (a '
                                   'constant-velocity Kalman filter per cluster, gated '
                                   'association, each cluster timed in the sweep; its position '

@@ -170,7 +170,7 @@ class NavigationSession:
             return f'obstacles: radius {float(radii[radii <= 0.0][0])!r} must be > 0'
         try:
             self.known, self.track_events = update_known(self.known, centres, radii, keys,
-                                                         stamps)
+                                                         stamps, self.params)
         except ValueError as error:
             return f'obstacles: {error}'
         self.centres, self.radii = centres, radii

@@ -37,7 +37,9 @@ import numpy as np
 from ripf_nav.core.params import PlannerParams
 from ripf_nav.core.perception.kalman_scan import (cluster_measurements, kalman_at_rest,
                                                   mark_kalman_walkers, SCAN_KALMAN)
-from ripf_nav.core.perception.kalman_tracks import KalmanTable, track_kalman_circles, tracks_at
+from ripf_nav.core.perception.kalman_tracks import (KalmanTable, KalmanTrackParams,
+                                                    track_kalman_circles, tracks_at,
+                                                    update_kalman_tracks)
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, mark_walkers, track_circles,
                                                       TrackParams, TrackTable, update_tracks,
                                                       velocities_at)
@@ -51,7 +53,9 @@ CHAIN_PREFIX = 'wall'
 MARKER_TRACKS = TrackParams()
 #: Track filter of scan clusters (5 Hz, noisier: still posts read 0 m/s).
 SCAN_TRACKS = TrackParams.for_scans()
-#: The scan clusters' tracks: finite differences or Kalman (``scan_tracker``).
+#: The Kalman tracks of the known obstacles (``obstacle_tracker: kalman``; 10 Hz lists).
+MARKER_KALMAN = KalmanTrackParams()
+#: Tracks: finite differences or Kalman (``scan_tracker``, ``obstacle_tracker``).
 ScanTracks = Union[TrackTable, KalmanTable]
 
 
@@ -64,7 +68,7 @@ class KnownObstacles:
     keys: Tuple[str, ...] = ()            #: track key of each circle; () when not given
     stamps: np.ndarray = field(default_factory=lambda: np.zeros(0))         #: (N,) [s]
     cluster: Optional[np.ndarray] = None  #: chain label per circle; None: no chains
-    tracks: TrackTable = field(default_factory=TrackTable.empty)
+    tracks: ScanTracks = field(default_factory=TrackTable.empty)
 
 
 def chain_labels(keys: Sequence[str]) -> Optional[np.ndarray]:
@@ -88,12 +92,15 @@ def chain_labels(keys: Sequence[str]) -> Optional[np.ndarray]:
 
 def update_known(previous: KnownObstacles, centres: np.ndarray, radii: np.ndarray,
                  keys: Optional[Sequence[str]] = None,
-                 stamps: Optional[np.ndarray] = None
+                 stamps: Optional[np.ndarray] = None, params: Optional[PlannerParams] = None
                  ) -> Tuple[KnownObstacles, Tuple[str, ...]]:
     """
     Take a new ``obstacles`` list; return the new known obstacles and the tracks' events.
 
     Without ``keys`` and ``stamps`` (a scenario's obstacles, an old bag) there are no tracks.
+    ``params.obstacle_tracker`` (None: ``difference``) names the tracker: ``update_tracks``
+    with :data:`MARKER_TRACKS` or ``update_kalman_tracks`` with :data:`MARKER_KALMAN`; tracks
+    of the other kind (the parameter changed) are dropped.
 
     Raises
     ------
@@ -110,9 +117,18 @@ def update_known(previous: KnownObstacles, centres: np.ndarray, radii: np.ndarra
     stamps = np.asarray(stamps, float).reshape(-1)
     if len(keys) != len(radii) or len(stamps) != len(radii):
         raise ValueError(f'{len(keys)} keys and {len(stamps)} stamps for {len(radii)} circles')
-    tracks, _, events = update_tracks(previous.tracks, stamps, keys, centres, MARKER_TRACKS)
-    if len(stamps):
-        tracks = mark_walkers(tracks, float(stamps.max()), MARKER_TRACKS)
+    if params is not None and params.obstacle_tracker == 'kalman':
+        table = (previous.tracks if isinstance(previous.tracks, KalmanTable)
+                 else KalmanTable.empty())
+        tracks, _, _, events = update_kalman_tracks(table, stamps, keys, centres, MARKER_KALMAN)
+        if len(stamps):
+            tracks = mark_kalman_walkers(tracks, float(stamps.max()), MARKER_KALMAN,
+                                         MARKER_TRACKS.walker_speed)
+    else:
+        table = previous.tracks if isinstance(previous.tracks, TrackTable) else TrackTable.empty()
+        tracks, _, events = update_tracks(table, stamps, keys, centres, MARKER_TRACKS)
+        if len(stamps):
+            tracks = mark_walkers(tracks, float(stamps.max()), MARKER_TRACKS)
     return KnownObstacles(centres, radii, keys, stamps, chain_labels(keys), tracks), events
 
 
@@ -135,8 +151,8 @@ def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
     guard_radii = radii
     # no track has moved (all velocities zero): velocities_at would give zeros, nothing moves
     if (params.moving_obstacles == 'predict' and known.keys and len(radii)
-            and known.tracks.velocities.any()):
-        velocity = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
+            and (isinstance(known.tracks, KalmanTable) or known.tracks.velocities.any())):
+        velocity = known_view(known, now)[0]
         if np.any(velocity):
             ahead = np.clip(now - known.stamps, 0.0, params.prediction_horizon)
             seen = centres + velocity * ahead[:, None]
@@ -237,8 +253,16 @@ def scan_velocities(tracks: ScanTracks, now: float,
     return velocities_at(tracks, now, SCAN_TRACKS, keys)
 
 
-def scan_view(tracks: ScanTracks, now: float,
-              keys: Optional[Sequence[str]] = None) -> Tuple[np.ndarray, np.ndarray]:
+def known_view(known: KnownObstacles, now: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the known obstacles' velocities and sigmas at ``now`` (:func:`scan_view`'s rule)."""
+    if not known.keys or len(known.keys) != len(known.radii):
+        return np.zeros((len(known.radii), 2)), np.zeros(len(known.radii))
+    return scan_view(known.tracks, now, known.keys, MARKER_KALMAN, MARKER_TRACKS)
+
+
+def scan_view(tracks: ScanTracks, now: float, keys: Optional[Sequence[str]] = None,
+              kalman: KalmanTrackParams = SCAN_KALMAN, difference: TrackParams = SCAN_TRACKS
+              ) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return :func:`scan_velocities` and the position sigmas [m] ``(N,)`` at ``now`` [s].
 
@@ -246,13 +270,14 @@ def scan_view(tracks: ScanTracks, now: float,
     (``position_sigma``, the velocity's uncertainty included); a still one is where the scan
     saw it, 0, as every track of the finite differences (no covariance).  An unknown key: 0;
     None: every track.  A new track's velocity is unknown (sigma 1 m/s), but it reports none
-    yet: its predicted sigma would grow a post by 0.5 m within 0.25 s.
+    yet: its predicted sigma would grow a post by 0.5 m within 0.25 s.  ``kalman`` and
+    ``difference``: the trackers' parameters (the scans'; :func:`known_view` the lists').
     """
     if isinstance(tracks, KalmanTable):
-        estimates = tracks_at(tracks, now, SCAN_KALMAN, keys)
+        estimates = tracks_at(tracks, now, kalman, keys)
         moving = np.any(estimates.velocities != 0.0, axis=1)
         return estimates.velocities, np.where(moving, estimates.sigmas, 0.0)
-    return (velocities_at(tracks, now, SCAN_TRACKS, keys),
+    return (velocities_at(tracks, now, difference, keys),
             np.zeros(len(tracks) if keys is None else len(keys)))
 
 

@@ -31,8 +31,8 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import SafetyFilterParams
-from ripf_nav.core.perception.obstacle_tracks import velocities_at, walked_times
-from ripf_nav.core.perception.obstacle_view import (KnownObstacles, MARKER_TRACKS, scan_view,
+from ripf_nav.core.perception.obstacle_tracks import walked_times
+from ripf_nav.core.perception.obstacle_view import (known_view, KnownObstacles, scan_view,
                                                     ScanTracks)
 from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
 
@@ -72,9 +72,7 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
         (a marker's stamp, the scan's stamp), 0 when there is none, never negative.
 
     """
-    known_velocities = np.zeros((len(known.radii), 2))
-    if known.keys and len(known.radii) and known.tracks.velocities.any():
-        known_velocities = velocities_at(known.tracks, now, MARKER_TRACKS, known.keys)
+    known_velocities, known_sigmas = known_view(known, now)
     scan_radii = np.asarray(scan_radii, float).reshape(-1)
     velocities, sigmas = np.zeros((len(scan_radii), 2)), np.zeros(len(scan_radii))
     if len(scan_radii) and len(scan_keys) == len(scan_radii):
@@ -84,7 +82,7 @@ def perceived_obstacles(known: KnownObstacles, scan_centres: np.ndarray, scan_ra
                         np.asarray(scan_centres, float).reshape(-1, 2)]),
         np.concatenate([known.radii, scan_radii]),
         np.concatenate([known_velocities, velocities]),
-        np.concatenate([np.zeros(len(known.radii)), sigmas]), params,
+        np.concatenate([known_sigmas, sigmas]), params,
         now - np.concatenate([_walked(known.tracks, known.keys, len(known.radii)),
                               _walked(scan_tracks, scan_keys, len(scan_radii))]))
     count = len(known.radii)
