@@ -1,4 +1,4 @@
-"""Shared test helpers: run the installed console script the way a user would; read bags."""
+"""Shared test helpers: run the console script as a user would; read bags; vary scenarios."""
 
 import math
 import os
@@ -10,6 +10,9 @@ import sys
 from mcap.exceptions import McapError
 from mcap.reader import make_reader, NonSeekingReader
 from mcap_ros2.decoder import DecoderFactory
+import numpy as np
+from ripf_nav.core.simulation.bench_runs import world_variations
+from ripf_nav.io.scenarios import load_scenario
 from rosbags.rosbag2 import Reader
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,3 +105,12 @@ def by_topic(messages):
     for topic, *rest in messages:
         out.setdefault(topic, []).append(tuple(rest))
     return out
+
+
+def scenario_variations(name, count, seed=0):
+    """Return a shipped scenario, ``count`` seeded variations of it and their starts and goals."""
+    scene = load_scenario(name)
+    worlds = world_variations(scene, count, seed)
+    start = np.tile(np.asarray(scene.start, float), (count, 1))
+    goal = np.tile(np.asarray(scene.goal, float), (count, 1))
+    return scene, worlds, start, goal

@@ -8,6 +8,7 @@ the node's scalar kernel), and what the filter buys: no contact while moving.
 
 import math
 
+from helpers import scenario_variations
 import numpy as np
 import pytest
 from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
@@ -72,10 +73,7 @@ def test_table2_seed0_and_the_static_loop_do_not_see_the_filter():
 
 def test_the_point_model_in_a_moving_world_does_not_see_the_filter():
     """head_on: the person walks at the robot and turns off (400 cycles, 4 m at 1 cm)."""
-    scene = load_scenario('head_on')
-    worlds = world_variations(scene, 2, 0)
-    start = np.tile(np.asarray(scene.start, float), (2, 1))
-    goal = np.tile(np.asarray(scene.goal, float), (2, 1))
+    scene, worlds, start, goal = scenario_variations('head_on', 2)
     runs = []
     for flag in (True, False):
         params, sim = effective_params(scene, overrides={'model': 'point', 'method': 'ri-apf',
@@ -121,10 +119,7 @@ def _assert_as_before(result, before):
 
 
 def test_switched_off_the_moving_loop_is_as_before():
-    scene = load_scenario('crossing')
-    worlds = world_variations(scene, 6, 0)
-    start = np.tile(np.asarray(scene.start, float), (6, 1))
-    goal = np.tile(np.asarray(scene.goal, float), (6, 1))
+    scene, worlds, start, goal = scenario_variations('crossing', 6)
     params, sim = effective_params(scene, overrides={'model': 'unicycle', 'method': 'ri-apf',
                                                      'safety_filter': False,
                                                      'obstacle_tracker': 'difference'})
@@ -275,10 +270,7 @@ def test_kalman_list_tracks_hand_the_filter_their_sigmas_and_keep_head_on_safe()
     # obstacle_tracker kalman in the offline loop: the MarkerObserver's Kalman tracks feed the
     # filter each person's position sigma; head_on's walkers are passed without a contact
     # while moving, as with the finite differences
-    scene = load_scenario('head_on')
-    worlds = world_variations(scene, 4, 0)
-    start = np.tile(np.asarray(scene.start, float), (4, 1))
-    goal = np.tile(np.asarray(scene.goal, float), (4, 1))
+    scene, worlds, start, goal = scenario_variations('head_on', 4)
     runs = {}
     for tracker in ('difference', 'kalman'):
         params, sim = effective_params(scene, overrides={'model': 'unicycle',

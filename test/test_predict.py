@@ -3,7 +3,7 @@
 import json
 import math
 
-from helpers import run_cli
+from helpers import run_cli, scenario_variations
 import numpy as np
 import pytest
 from ripf_nav.core.params import PlannerParams
@@ -11,7 +11,6 @@ from ripf_nav.core.perception.prediction import closest_approach, predicted_obst
 from ripf_nav.core.safety.guard import (clearance_guard, clearance_guard_batch,
                                         goal_approach_limit, goal_approach_limit_batch)
 from ripf_nav.core.schema import ParameterError
-from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.offline_loop import COLLISION, MarkerObserver, simulate, SUCCESS
 from ripf_nav.core.simulation.scenarios import parse_scenario
 from ripf_nav.core.simulation.world import ObstacleMotion, World, WorldBatch
@@ -145,10 +144,7 @@ def test_predict_collides_less_than_static_on_crossing_variations():
     The planner's own layers (the safety filter off); with the filter, static is never hit
     while the robot moves.
     """
-    scenario = load_scenario('crossing')
-    worlds = world_variations(scenario, 24, 0)
-    start = np.tile(np.asarray(scenario.start, float), (24, 1))
-    goal = np.tile(np.asarray(scenario.goal, float), (24, 1))
+    scenario, worlds, start, goal = scenario_variations('crossing', 24)
     collisions = {}
     for mode in ('static', 'predict'):
         planner, sim = effective_params(scenario, overrides={

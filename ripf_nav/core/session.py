@@ -372,8 +372,7 @@ class NavigationSession:
                                             else measured)
         return self._publish(command, now)
 
-    def on_scan(self, scan: Scan, frame_id: str, now: float
-                ) -> Optional[Tuple[str, str]]:
+    def on_scan(self, scan: Scan, frame_id: str, now: float) -> Optional[Tuple[str, str]]:
         """
         Take one scan received at ``now`` [s]; return None or ``(kind, reason)`` of a rejection.
 
@@ -401,8 +400,9 @@ class NavigationSession:
             centres, radii, cluster = centres[new], radii[new], cluster[new]
         sweep = scan.scan_time if math.isfinite(scan.scan_time) and scan.scan_time > 0 else 0.0
         seen_at = seen.stamp + 0.5 * sweep
-        timing = sweep_timing(scan, centres, radii, self.pose_times, self.pose_history,
-                              self.scan_settings, seen_at)    # scan_tracker kalman's
+        timing = (sweep_timing(scan, centres, radii, self.pose_times, self.pose_history,
+                               self.scan_settings, seen_at)
+                  if params.scan_tracker == 'kalman' else None)
         kept, self.scan_tracks, self.scan_keys = next_scan(
             (centres, radii, cluster), seen.unswept, self.scan_circles(now), self.scan_tracks,
             self.scan_keys, self.scan_seen_at, seen_at, params, timing)

@@ -117,19 +117,34 @@ def update_known(previous: KnownObstacles, centres: np.ndarray, radii: np.ndarra
     stamps = np.asarray(stamps, float).reshape(-1)
     if len(keys) != len(radii) or len(stamps) != len(radii):
         raise ValueError(f'{len(keys)} keys and {len(stamps)} stamps for {len(radii)} circles')
-    if params is not None and params.obstacle_tracker == 'kalman':
-        table = (previous.tracks if isinstance(previous.tracks, KalmanTable)
-                 else KalmanTable.empty())
-        tracks, _, _, events = update_kalman_tracks(table, stamps, keys, centres, MARKER_KALMAN)
-        if len(stamps):
-            tracks = mark_kalman_walkers(tracks, float(stamps.max()), MARKER_KALMAN,
-                                         MARKER_TRACKS.walker_speed)
-    else:
-        table = previous.tracks if isinstance(previous.tracks, TrackTable) else TrackTable.empty()
-        tracks, _, events = update_tracks(table, stamps, keys, centres, MARKER_TRACKS)
-        if len(stamps):
-            tracks = mark_walkers(tracks, float(stamps.max()), MARKER_TRACKS)
+    tracks, events = track_list(previous.tracks, stamps, keys, centres,
+                                'difference' if params is None else params.obstacle_tracker)
     return KnownObstacles(centres, radii, keys, stamps, chain_labels(keys), tracks), events
+
+
+def track_list(tracks: ScanTracks, stamps, keys: Sequence[str], centres: np.ndarray,
+               tracker: str) -> Tuple[ScanTracks, Tuple[str, ...]]:
+    """
+    Update the tracks with one named list; return them and their events.
+
+    ``tracker`` ``difference``: ``update_tracks`` with :data:`MARKER_TRACKS`; ``kalman``:
+    ``update_kalman_tracks`` with :data:`MARKER_KALMAN`; then the walkers are marked at the
+    list's latest stamp.  Tracks of the other kind (the parameter changed) are dropped.  The
+    node's session (:func:`update_known`) and the offline models' marker lists both track here.
+    """
+    stamps = np.asarray(stamps, float).reshape(-1) if np.ndim(stamps) else stamps
+    latest = float(np.max(stamps)) if np.size(stamps) else None
+    if tracker == 'kalman':
+        table = tracks if isinstance(tracks, KalmanTable) else KalmanTable.empty()
+        table, _, _, events = update_kalman_tracks(table, stamps, keys, centres, MARKER_KALMAN)
+        if latest is not None:
+            table = mark_kalman_walkers(table, latest, MARKER_KALMAN, MARKER_TRACKS.walker_speed)
+        return table, events
+    table = tracks if isinstance(tracks, TrackTable) else TrackTable.empty()
+    table, _, events = update_tracks(table, stamps, keys, centres, MARKER_TRACKS)
+    if latest is not None:
+        table = mark_walkers(table, latest, MARKER_TRACKS)
+    return table, events
 
 
 def obstacle_view(known: KnownObstacles, position: Tuple[float, float],
@@ -248,16 +263,20 @@ def scan_velocities(tracks: ScanTracks, now: float,
     confirmed tracks' believable velocities (``tracks_at`` with ``SCAN_KALMAN``).  An
     unknown key: zero; None: every track.
     """
-    if isinstance(tracks, KalmanTable):
-        return tracks_at(tracks, now, SCAN_KALMAN, keys).velocities
-    return velocities_at(tracks, now, SCAN_TRACKS, keys)
+    return scan_view(tracks, now, keys)[0]
 
 
 def known_view(known: KnownObstacles, now: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Return the known obstacles' velocities and sigmas at ``now`` (:func:`scan_view`'s rule)."""
+    """Return the known obstacles' velocities and sigmas at ``now`` (:func:`list_view`)."""
     if not known.keys or len(known.keys) != len(known.radii):
         return np.zeros((len(known.radii), 2)), np.zeros(len(known.radii))
-    return scan_view(known.tracks, now, known.keys, MARKER_KALMAN, MARKER_TRACKS)
+    return list_view(known.tracks, known.keys, now)
+
+
+def list_view(tracks: ScanTracks, keys: Sequence[str], now: float
+              ) -> Tuple[np.ndarray, np.ndarray]:
+    """Return named lists' tracks' velocities and sigmas at ``now`` (:func:`scan_view`'s rule)."""
+    return scan_view(tracks, now, keys, MARKER_KALMAN, MARKER_TRACKS)
 
 
 def scan_view(tracks: ScanTracks, now: float, keys: Optional[Sequence[str]] = None,
@@ -271,7 +290,7 @@ def scan_view(tracks: ScanTracks, now: float, keys: Optional[Sequence[str]] = No
     saw it, 0, as every track of the finite differences (no covariance).  An unknown key: 0;
     None: every track.  A new track's velocity is unknown (sigma 1 m/s), but it reports none
     yet: its predicted sigma would grow a post by 0.5 m within 0.25 s.  ``kalman`` and
-    ``difference``: the trackers' parameters (the scans'; :func:`known_view` the lists').
+    ``difference``: the trackers' parameters (the scans'; :func:`list_view` the lists').
     """
     if isinstance(tracks, KalmanTable):
         estimates = tracks_at(tracks, now, kalman, keys)

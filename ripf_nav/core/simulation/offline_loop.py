@@ -40,11 +40,8 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, safety_params, SimulationParams
-from ripf_nav.core.perception.kalman_scan import mark_kalman_walkers
-from ripf_nav.core.perception.kalman_tracks import KalmanTable, update_kalman_tracks
-from ripf_nav.core.perception.obstacle_tracks import (mark_walkers, TrackParams, TrackTable,
-                                                      update_tracks, walked_times)
-from ripf_nav.core.perception.obstacle_view import MARKER_KALMAN, scan_view
+from ripf_nav.core.perception.obstacle_tracks import TrackTable, walked_times
+from ripf_nav.core.perception.obstacle_view import list_view, track_list
 from ripf_nav.core.perception.prediction import predicted_obstacles
 from ripf_nav.core.planning.batched_kernel import CycleResult, initial_state, plan_cycle
 from ripf_nav.core.planning.escape import cycle_time
@@ -311,7 +308,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
                 if sensor is None:
                     view = (observer.positions, world.radii, velocities,
                             time - observer.stamp, True, None, observer.walked_since(time),
-                            observer.view(time)[1].reshape(world.trials, -1))
+                            observer.sigmas.reshape(world.trials, -1))
                 else:
                     view = sensor.filter_view(time)
                 cycle = cycle._replace(command=safety(cycle.command, pose, running, *view))
@@ -464,18 +461,18 @@ class MarkerObserver:
 
     As the simulated robot publishes them: every ``1 / OBSTACLE_RATE`` s of simulated time a
     list of every disc where it is then, stamped then, one key per disc (``trial/index``);
-    the velocities are estimated from those lists alone
-    (:func:`ripf_nav.core.perception.obstacle_tracks.update_tracks`, default :class:`TrackParams`),
-    never read from the world.  Between lists the planner has the last list's positions: as they
+    the velocities are estimated from those lists alone, as the node's session does
+    (:func:`ripf_nav.core.perception.obstacle_view.track_list`, ``obstacle_tracker``), never
+    read from the world.  Between lists the planner has the last list's positions: as they
     were (``static``) or moved on to the cycle's time with the estimated velocities (``predict``).
     """
 
     def __init__(self, world: WorldBatch, rate: float = None, tracker: str = 'difference') -> None:
         self.world = world
         self.period = 1.0 / (rate if rate is not None else OBSTACLE_RATE)
-        self.params = TrackParams()
-        self.kalman = tracker == 'kalman'          # obstacle_tracker: the node's known tracks
-        self.tracks = KalmanTable.empty() if self.kalman else TrackTable.empty()
+        self.tracker = tracker                     # obstacle_tracker: as the node's known ones
+        self.tracks = TrackTable.empty()
+        self.sigmas = np.zeros(world.trials * world.per_trial)   # of the last cycle's view
         self.keys = tuple(f'{t}/{i}' for t in range(world.trials)
                           for i in range(world.per_trial))
         self.next_list = 0.0
@@ -488,25 +485,14 @@ class MarkerObserver:
         if time >= self.next_list - 1e-9:
             self.stamp = time
             self.positions = self.world.centres_at(time)
-            if self.kalman:
-                self.tracks = update_kalman_tracks(self.tracks, time, self.keys,
-                                                   self.positions.reshape(-1, 2),
-                                                   MARKER_KALMAN)[0]
-                self.tracks = mark_kalman_walkers(self.tracks, time, MARKER_KALMAN,
-                                                  self.params.walker_speed)
-            else:
-                self.tracks, _, _ = update_tracks(self.tracks, time, self.keys,
-                                                  self.positions.reshape(-1, 2), self.params)
-                self.tracks = mark_walkers(self.tracks, time, self.params)
+            self.tracks, _ = track_list(self.tracks, time, self.keys,
+                                        self.positions.reshape(-1, 2), self.tracker)
             self.next_list += self.period
-        velocities = self.view(time)[0].reshape(shape)
+        velocities, self.sigmas = list_view(self.tracks, self.keys, time)
+        velocities = velocities.reshape(shape)
         if extrapolate and time > self.stamp:
             return self.positions + velocities * (time - self.stamp), velocities
         return self.positions, velocities
-
-    def view(self, time: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Return every disc's velocity ``(T N, 2)`` and position sigma ``(T N,)`` at ``time``."""
-        return scan_view(self.tracks, time, self.keys, MARKER_KALMAN, self.params)
 
     def walked_since(self, time: float) -> np.ndarray:
         """Return ``(T, N)`` [s] since each disc's track last walked (inf: never)."""

@@ -52,7 +52,7 @@ from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocitie
                                                       mark_walkers, TrackTable, update_tracks,
                                                       velocities_at)
 from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tracks, in_sector,
-                                                    SCAN_TRACKS, scan_velocities, scan_view,
+                                                    SCAN_TRACKS, scan_view,
                                                     surface_clusters, track_kalman_clusters,
                                                     unswept_rows)
 from ripf_nav.core.perception.scan_circles import scan_to_circles, ScanCircles
@@ -158,6 +158,7 @@ class BatchScanSensor:
         self.tracks = TrackTable.empty()
         self.circle_keys: List[str] = []                     # Kalman: each circle's track
         self.carried_keys: Dict[int, List[str]] = {}        # Kalman: a scan's carried ones
+        self.viewed: tuple = (None, None, None)              # the last _view: time, table, view
         self.track_owner = np.zeros(0, np.int64)
         self.serial = 0
         self.seen_at = np.zeros(self.trials)                 # the circles' mid-sweep time [s]
@@ -295,7 +296,7 @@ class BatchScanSensor:
         elapsed = seen_at - self.seen_at[trial]
         group = np.repeat(np.arange(len(swept)), counts)
         rows = low[group] + np.arange(len(group)) - np.repeat(np.cumsum(counts) - counts, counts)
-        velocities = self._of_circles(scan_velocities(self.tracks, seen_at), rows)
+        velocities = self._of_circles(self._view(seen_at)[0], rows)
         moved = self.centres[rows] + velocities * elapsed[group][:, None]
         sector = np.array([circles[k].unswept for k in swept]).reshape(-1, 4)[group]
         hit = np.zeros(len(swept), bool)
@@ -418,6 +419,12 @@ class BatchScanSensor:
         self.track = np.array([row.get(key, -1) for key in self.circle_keys],
                               np.int64).reshape(-1)
 
+    def _view(self, time: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Return ``scan_view`` of every track at ``time``, once per cycle and table."""
+        if self.viewed[0] != time or self.viewed[1] is not self.tracks:
+            self.viewed = (time, self.tracks, scan_view(self.tracks, time))
+        return self.viewed[2]
+
     def _of_circles(self, values: np.ndarray, rows: np.ndarray, fill: float = 0.0) -> np.ndarray:
         """Return per-track ``values`` of circles ``rows``' tracks (``fill``: a track gone)."""
         track = self.track[rows]
@@ -506,7 +513,7 @@ class BatchScanSensor:
         first[:1] = True
         np.not_equal(group[1:], group[:-1], out=first[1:])
         keep = rows[order[first]]
-        velocities = self._of_circles(scan_velocities(self.tracks, time), keep)
+        velocities = self._of_circles(self._view(time)[0], keep)
         centres = self.centres[keep]
         if extrapolate:
             centres = centres + velocities * np.maximum(time - self.seen_at[self.owner[keep]],
@@ -525,7 +532,7 @@ class BatchScanSensor:
         (inf: never) and its track's position sigma ``(T, M)`` [m] (0 without Kalman tracks).
         """
         rows = np.arange(len(self.owner))
-        velocities, sigmas = scan_view(self.tracks, time)
+        velocities, sigmas = self._view(time)
         age = time - self.stamp
         centres, radii, velocities, since, sigmas = self._padded(
             rows, self.centres, self.radii, self._of_circles(velocities, rows),

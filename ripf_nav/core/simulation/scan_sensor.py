@@ -81,9 +81,10 @@ class ScanSensor:
             self.scans += 1
             if seen.accepted:
                 seen_at = stamp + 0.5 * self.period
-                timing = sweep_measurements(scan, seen.centres, seen.radii,
-                                            self._pose_at(np.array([seen_at]))[0],
-                                            self.scan_params.scan_offset, SCAN_KALMAN)
+                timing = (sweep_measurements(scan, seen.centres, seen.radii,
+                                             self._pose_at(np.array([seen_at]))[0],
+                                             self.scan_params.scan_offset, SCAN_KALMAN)
+                          if self.params.scan_tracker == 'kalman' else None)
                 self.circles, self.tracks, self.keys = next_scan(
                     (seen.centres, seen.radii, seen.cluster), seen.unswept, self.circles,
                     self.tracks, self.keys, self.seen_at, seen_at, self.params, timing)
