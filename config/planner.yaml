@@ -56,6 +56,7 @@ ripf_planner:
     obstacle_tracker: difference  # the obstacles lists' tracks (kalman: opt-in, BENCHMARKS.md)
     scan_tracker: kalman        # Kalman tracks of scan clusters (difference: as before)
     scan_track_inherit: true    # a re-keyed person keeps her velocity
+    scan_track_rejoin: true     # a split person seen whole again goes on in her nearest track
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
     scan_point_length: 0.1      # shorter ones (grazing wall hits) at rest too; 0: none
     scan_carry_unswept: true    # a person in the sector a turning sweep missed stays

@@ -15,9 +15,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
+from ripf_nav.core.perception.kalman_association import associate_pairs
 from ripf_nav.core.perception.kalman_scan import mark_kalman_walkers, sweep_measurements
-from ripf_nav.core.perception.kalman_tracks import (associate_pairs, KalmanTable,
-                                                    KalmanTrackParams, position_sigma, predict,
+from ripf_nav.core.perception.kalman_tracks import (KalmanTable, KalmanTrackParams,
+                                                    position_sigma, predict,
                                                     track_kalman_circles, tracks_at,
                                                     update_kalman_tracks)
 from ripf_nav.core.schema import ParameterError
@@ -110,10 +111,11 @@ def test_two_people_crossing_are_never_merged_nor_swapped(seed, offset):
     assert last[0, 0] > 0.8 and last[1, 1] > 0.8, last
 
 
-def associate_gated(near, confirmed, split=False):
-    """associate_pairs of a dense ``near`` matrix (measurements x tracks)."""
+def associate_gated(near, confirmed, split=False, nis=None):
+    """associate_pairs of a dense ``near`` matrix (measurements x tracks), ``nis`` dense too."""
     rows, cols = np.nonzero(near)
-    return associate_pairs(rows, cols, np.asarray(confirmed, bool)[cols], near.shape[0], split)
+    return associate_pairs(rows, cols, np.asarray(confirmed, bool)[cols], near.shape[0], split,
+                           None if nis is None else np.asarray(nis, float)[rows, cols])
 
 
 def test_association_pairs_only_each_others_only_candidate_confirmed_first():
@@ -134,12 +136,26 @@ def test_association_pairs_only_each_others_only_candidate_confirmed_first():
     assert associate_gated(near, np.array([True, True]), split=True).tolist() == [0, 0, -1]
     assert associate_gated(near, np.array([False, True]), split=True).tolist() == [0, 0, 1]
     assert associate_gated(near, np.array([False, False]), split=True).tolist() == [0, 0, -1]
+    # rejoin: one measurement near two confirmed tracks near it alone goes to the nearer
+    near = np.array([[0, 1, 1], [1, 0, 0]], bool)
+    nis = np.array([[0, 5.0, 2.0], [1.0, 0, 0]])
+    assert associate_gated(near, np.ones(3, bool)).tolist() == [-1, 0]
+    assert associate_gated(near, np.ones(3, bool), nis=nis).tolist() == [2, 0]
+    assert associate_gated(near, np.ones(3, bool), nis=nis[:, [0, 2, 1]]).tolist() == [1, 0]
+    # ... not when one of them is near another measurement too (two people, one cluster)
+    near = np.array([[0, 1, 1], [0, 0, 1]], bool)
+    assert associate_gated(near, np.ones(3, bool), nis=np.ones((2, 3))).tolist() == [-1, -1]
 
 
-def associate_by_definition(near, confirmed, split=False):
+def associate_by_definition(near, confirmed, split=False, nis=None):
     """Return the docstring's two stages, read as loops."""
     n, m = near.shape
     out = [-1] * n
+    if nis is not None:             # rejoin: every confirmed candidate near this one alone
+        for j in range(n):
+            tracks = [i for i in range(m) if near[j, i] and confirmed[i]]
+            if len(tracks) > 1 and all(sum(near[k, i] for k in range(n)) == 1 for i in tracks):
+                out[j] = min(tracks, key=lambda i: (nis[j][i], i))
     claimed = [any(near[j, i] and confirmed[i] for i in range(m)) for j in range(n)]
     for tentative in (False, True):
         def candidate(j, i):
@@ -166,6 +182,11 @@ def test_association_equals_its_definition_and_never_reuses_a_track(case):
     assert len(matched) == len(set(matched))
     parts = associate_gated(near, np.array(confirmed, bool), split=True).tolist()
     assert parts == associate_by_definition(near, confirmed, split=True)
+    nis = np.arange(near.size, dtype=float).reshape(near.shape) % 3      # ties included
+    rejoined = associate_gated(near, np.array(confirmed, bool), True, nis).tolist()
+    assert rejoined == associate_by_definition(near, confirmed, True, nis)
+    assert [i for i in rejoined if i not in parts] == [i for i in rejoined
+                                                       if i >= 0 and i not in parts]
     # a track reused only by a split: each part near it, and near no other of its kind
     for i in {i for i in parts if i >= 0 and parts.count(i) > 1}:
         assert all(near[j][i] and sum(near[j][k] for k in range(len(confirmed))
@@ -185,6 +206,33 @@ def test_a_walker_seen_as_two_clusters_goes_on_in_both_and_the_nearer_keeps_her_
     assert split[1] == keys[0] and split[0] not in keys       # the nearer keeps her key
     assert (np.hypot(v[:, 0], v[:, 1]) > 0.5).all()            # both still walk
     assert len(set(split)) == 2
+
+
+@pytest.mark.parametrize('rejoin', [True, False])
+def test_a_walker_split_in_two_tracks_and_seen_whole_again_goes_on_walking(rejoin):
+    """
+    Keep a split walker seen whole again walking (``rejoin``), restart her without it.
+
+    After a split each part has a track (the nearer one keeps her key); seen whole again she
+    is near both and near no other cluster: with ``rejoin`` she goes on in the nearer, walking
+    at once, and the other coasts; without, she starts a track at 0 m/s every scan while both
+    coast (head_on, deployment configuration: 1.5 s at 0 m/s, walking at the robot).
+    """
+    table = KalmanTable.empty()
+    for k in range(6):                               # a confirmed walker at 1 m/s along x
+        t = 0.2 * k
+        table, keys, v, _, _ = track_kalman_circles(table, t, [[t, 0.0]], SCANS, rejoin=rejoin)
+    t = 1.2                                          # seen as two clusters 0.12 m apart
+    table, split, v, _, _ = track_kalman_circles(table, t, [[t + 0.06, 0.0], [t - 0.06, 0.0]],
+                                                 SCANS, rejoin=rejoin)
+    assert len(set(split)) == 2 and keys[0] in split
+    for k in range(7, 12):                           # whole again
+        t = 0.2 * k
+        table, whole, v, _, _ = track_kalman_circles(table, t, [[t, 0.0]], SCANS, rejoin=rejoin)
+        if rejoin:
+            assert whole[0] in split and v[0, 0] > 0.8, (t, whole, v)
+        else:
+            assert whole[0] not in split and v[0, 0] == 0.0, (t, whole, v)
 
 
 @pytest.mark.parametrize('params, period, noise, slow', [(MARKERS, 0.1, 0.001, 0.1),

@@ -238,5 +238,5 @@ def test_a_wall_seen_edge_on_does_not_walk_beside_a_robot_at_rest(sensor, tracke
     before = _grazing_wall_speeds(sensor, 0.0, tracker)
     if tracker == 'difference':
         assert before.min() > 0.1, before                    # above person_min_speed 0.05
-    else:                    # single beams, 1 cm each: their slides read as walks
-        assert np.mean(before >= 0.05) > 0.5, before
+    else:                    # single beams, 1 cm each: their slides read as walks (0.375 of
+        assert np.mean(before >= 0.05) > 0.3, before     # cycles; 0.775 before rejoin)

@@ -328,6 +328,12 @@ class PlannerParams:
                                   'sigma grows the safety discs) or difference (filtered '
                                   'finite differences of the scan-to-scan association)',
                                   choices=SCAN_TRACKERS)
+    scan_track_rejoin: bool = parameter(True, 'A scan cluster near two or more confirmed '
+                                        'Kalman tracks and no other cluster near them goes '
+                                        'on in the nearest, the others coast (a person split '
+                                        'into two tracks, seen whole again; else she '
+                                        'restarts at 0 m/s every scan until they are '
+                                        'deleted; scan_tracker kalman only)')
     scan_track_inherit: bool = parameter(True, 'A scan track an ambiguous association starts '
                                          "takes its nearest moving predecessor's velocity "
                                          '(else a person reads 0 m/s for two scans; '

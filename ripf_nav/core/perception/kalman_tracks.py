@@ -41,8 +41,10 @@ a pair is matched only when each is the other's only near candidate (:func:`asso
 among confirmed tracks first.  A measurement goes to at most one track, and two people in each
 other's gates start new tracks, never merge.  A track split into measurements near it alone (a
 person seen as two clusters) goes on in the nearest (in ``nu^T S^-1 nu``), each other one in a
-track of its own from the same prediction; a new track within ``2 max_gate`` of a track's
-prediction takes the time it last walked (``walked_at``: a person turned round out of her gate).
+track of its own from the same prediction; with ``rejoin``, one measurement near several
+confirmed tracks near it alone (that person seen whole again) goes on in the nearest, the others
+coast; a new track within ``2 max_gate`` of a track's prediction takes the time it last walked
+(``walked_at``: a person turned round out of her gate).
 
 Life cycle.  A track is *confirmed* after ``confirm_hits`` measurements; only a confirmed track
 reports a velocity, and only a believable one (:func:`reported_velocities`), else exactly zero
@@ -64,6 +66,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ripf_nav.core.perception.kalman_association import associate_pairs
 from ripf_nav.core.schema import parameter, validate_fields
 
 
@@ -270,35 +273,6 @@ def reported_velocities(states: np.ndarray, covariances: np.ndarray, confirmed: 
     return np.where(report[:, None], velocity * clip[:, None], 0.0)
 
 
-def associate_pairs(measurement: np.ndarray, track: np.ndarray, confirmed: np.ndarray,
-                    count: int, split: bool = False) -> np.ndarray:
-    """
-    Match measurements to tracks from their near pairs, confirmed tracks first.
-
-    Pair ``k`` is measurement ``measurement[k]`` (of ``count``) in track ``track[k]``'s gate,
-    ``confirmed[k]`` that track's state; a pair per (measurement, track) at most.  Stage 1:
-    pairs that are each other's only near candidate among confirmed tracks (with ``split``,
-    also every measurement whose only one is a track near several: a split, the track appears
-    once per part); stage 2: the same among tentative tracks for the measurements near no
-    confirmed track.  Pairs only within one trial's scan (a batch of
-    trials) give each trial's matches.  Returns ``(count,)`` int64: each measurement's track,
-    or -1.
-    """
-    measurement = np.asarray(measurement, np.int64)
-    track = np.asarray(track, np.int64)
-    confirmed = np.asarray(confirmed, bool)
-    match = np.full(count, -1, np.int64)
-    tracks = int(track.max(initial=-1)) + 1
-    near_confirmed = np.zeros(count, bool)
-    near_confirmed[measurement[confirmed]] = True
-    for stage in (confirmed, ~confirmed & ~near_confirmed[measurement]):
-        mine, theirs = measurement[stage], track[stage]
-        only = ((np.bincount(mine, minlength=count)[mine] == 1)
-                & ((np.bincount(theirs, minlength=tracks)[theirs] == 1) | split))
-        match[mine[only]] = theirs[only]
-    return match
-
-
 def _number(name: str, value) -> float:
     try:
         value = float(value)
@@ -465,7 +439,8 @@ def update_kalman_tracks(table: KalmanTable, stamp, keys: Sequence[str], centres
 
 
 def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrackParams,
-                         prefix: str = 'scan', sigmas=None, trials=None
+                         prefix: str = 'scan', sigmas=None, trials=None,
+                         rejoin: bool = False
                          ) -> Tuple[KalmanTable, Tuple[str, ...], np.ndarray, np.ndarray,
                                     Tuple[str, ...]]:
     """
@@ -496,6 +471,10 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
         A batch of trials' scans at once: ``(circle_trials (N,), scanned)``, each circle's
         trial and the trials scanned; a circle is matched with its trial's tracks only, and
         the other trials' tracks are left as they are (``table.trial``).  None: one robot.
+    rejoin
+        A circle whose confirmed candidates are near it alone goes on in the nearest (a person
+        split into two tracks, seen whole again; :func:`associate_pairs`); False: it starts a
+        track.
 
     Returns
     -------
@@ -540,7 +519,8 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
     near = ((nis <= params.gate_chi2)
             & (np.hypot(innovation[:, 0], innovation[:, 1]) <= params.max_gate) & valid[mine])
     rows = associate_pairs(mine[near], theirs[near],
-                           table.hits[theirs[near]] >= params.confirm_hits, n, split=True)
+                           table.hits[theirs[near]] >= params.confirm_hits, n, split=True,
+                           rejoin=nis[near] if rejoin else None)
     # a new track within 2 max_gate of a track's prediction walked when it did (a person
     # turned round out of her gate; person_memory)
     walked = np.full(n, -math.inf)

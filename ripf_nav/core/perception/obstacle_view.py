@@ -326,7 +326,8 @@ def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.nda
         group_trials[inverse] = np.asarray(trials[0], np.int64).reshape(-1)
         group_trials = (group_trials, trials[1])
     tracks, keys, _, _, _ = track_kalman_circles(tracks, mean_times, means, SCAN_KALMAN,
-                                                 sigmas=worst, trials=group_trials)
+                                                 sigmas=worst, trials=group_trials,
+                                                 rejoin=params.scan_track_rejoin)
     surface = surface_clusters(centres, radii, inverse, groups, params.scan_surface_length,
                                params.scan_point_length)
     tracks = kalman_at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
