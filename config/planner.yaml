@@ -59,6 +59,7 @@ ripf_planner:
     scan_track_rejoin: true     # a split person seen whole again goes on in her nearest track
     scan_surface_length: 1.0    # longer clusters (walls) are at rest: their view slides
     scan_point_length: 0.1      # shorter ones (grazing wall hits) at rest too; 0: none
+    scan_wall_sides: true       # each side of a cluster (a hall's walls) repels, not the nearest
     scan_carry_unswept: true    # a person in the sector a turning sweep missed stays
     scan_watchdog: true         # no scan for scan_timeout (LiDAR silent): no forward motion
     # progress monitor: state STUCK

@@ -8,8 +8,8 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from ripf_nav.core.perception.scan_circles import (nearest_in_cluster, poses_at, Scan,
-                                                   scan_to_circles, ScanParams)
+from ripf_nav.core.perception.scan_circles import (chain_minima, nearest_in_cluster, poses_at,
+                                                   Scan, scan_to_circles, ScanParams)
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 
 NO_WALLS = np.zeros((0, 4))
@@ -153,6 +153,58 @@ def test_a_wall_becomes_one_cluster_of_small_circles_on_the_wall():
                                 result.cluster)
     assert len(chosen) == 1
     assert abs(result.centres[chosen[0], 1] - 0.5) <= PARAMS.max_radius
+    # a straight wall has one side: the same circle with scan_wall_sides
+    sides = nearest_in_cluster(np.array([0.0, 0.5]), result.centres, result.radii,
+                               result.cluster, sides=True)
+    assert sides.tolist() == chosen.tolist()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 4)), max_size=12))
+def test_chain_minima_are_the_rows_no_farther_than_the_one_before_nearer_than_the_next(rows):
+    group = np.array([g for g, _ in rows], np.int64)
+    rho = np.array([float(r) for _, r in rows])         # small integers: ties included
+    want = [(i == 0 or group[i - 1] != group[i] or rho[i] <= rho[i - 1])
+            and (i == len(rows) - 1 or group[i + 1] != group[i] or rho[i] < rho[i + 1])
+            for i in range(len(rows))]
+    assert chain_minima(rho, group).tolist() == want
+    # every run of a group along the rows keeps at least one circle, its nearest among them
+    for start in [i for i in range(len(rows)) if i == 0 or group[i - 1] != group[i]]:
+        end = start
+        while end + 1 < len(rows) and group[end + 1] == group[start]:
+            end += 1
+        kept = [i for i in range(start, end + 1) if want[i]]
+        assert kept and min(rho[kept]) == min(rho[start:end + 1])
+
+
+def test_each_wall_of_a_hall_seen_as_one_cluster_pushes_with_scan_wall_sides():
+    """
+    Keep the nearest circle of each side of a cluster that turns corners (``sides``).
+
+    A hall 1.5 m wide closed at its end (x = 0): its two walls and the end wall are one
+    cluster.  The robot 0.1 m off its middle: the nearest circle alone is on the nearer wall,
+    and the far wall does not push (the rotating field then flipped across the hall: doorway,
+    deployment configuration, twice as slow as with the walls known).  With ``sides``: one circle
+    on each long wall, each the wall's nearest (within a circle's spacing), and the end wall's
+    nearest, 1.4 m away.
+    """
+    rng = np.random.default_rng(3)
+    walls = np.array([[0.0, 0.25, 3.0, 0.25], [0.0, 1.75, 3.0, 1.75], [0.0, 0.25, 0.0, 1.75]])
+    pose = np.array([1.4, 0.9, 0.0])
+    scan = simulate_scan(0.0, pose, np.zeros((0, 2)), np.zeros(0), walls, LidarParams(), rng)
+    result = scan_to_circles(scan, *_static_history(pose, 0.0), PARAMS)
+    assert len(set(result.cluster.tolist())) == 1           # one U-shaped chain
+    one = nearest_in_cluster(pose[:2], result.centres, result.radii, result.cluster)
+    assert len(one) == 1 and abs(result.centres[one[0], 1] - 0.25) < 0.05   # the nearer wall
+    sides = nearest_in_cluster(pose[:2], result.centres, result.radii, result.cluster,
+                               sides=True)
+    found = result.centres[sides]
+    for wall_y in (0.25, 1.75):
+        on_wall = found[np.abs(found[:, 1] - wall_y) < 0.05]
+        assert len(on_wall) == 1 and abs(on_wall[0, 0] - pose[0]) <= 2 * PARAMS.max_radius
+    assert len(found) <= 3 and np.all((np.abs(found[:, 1] - 0.25) < 0.05)
+                                      | (np.abs(found[:, 1] - 1.75) < 0.05)
+                                      | (np.abs(found[:, 0]) < 0.05))
 
 
 def test_returns_inside_the_footprint_are_dropped():

@@ -342,6 +342,11 @@ class PlannerParams:
                                            "bounding box's larger side) is a surface, a wall, "
                                            'whose track has no velocity (its part in view '
                                            'slides with the robot); 0: none', 'm', 0.0, 100.0)
+    scan_wall_sides: bool = parameter(True, 'Each side of a scan cluster repels: every circle '
+                                      'nearer than its neighbours along the chain, not only '
+                                      "the cluster's nearest (a hall's two walls and its end "
+                                      'wall are one cluster: the far wall did not push and '
+                                      'the rotating field flipped across the hall)')
     scan_point_length: float = parameter(0.1, 'A scan cluster shorter than this (one or two '
                                          'beams: where a wall seen at a grazing angle is '
                                          'hit, the hits slide along it as the robot moves) '

@@ -553,7 +553,7 @@ class NavigationSession:
         if not len(radii):
             return known
         nearest = nearest_in_cluster(np.asarray(position, float), centres, radii, cluster,
-                                     self.params.distance_mode)
+                                     self.params.distance_mode, self.params.scan_wall_sides)
         placed, seen = predict_scan_circles(
             self.scan_tracks, [self.scan_keys[i] for i in nearest], self.scan_seen_at,
             centres[nearest], position, velocity, now, self.params)

@@ -353,7 +353,8 @@ AS_RECORDED_BEFORE = {'safety_filter': False, 'scan_track_inherit': False,
                       'person_memory': 0.0, 'scan_carry_unswept': False,
                       'yield_escape': 0.0, 'scan_watchdog': False,
                       'scan_tracker': 'difference', 'scan_point_length': 0.0,
-                      'obstacle_tracker': 'difference', 'scan_track_rejoin': False}
+                      'obstacle_tracker': 'difference', 'scan_track_rejoin': False,
+                      'scan_wall_sides': False}
 
 
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:

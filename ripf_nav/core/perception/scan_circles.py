@@ -34,8 +34,8 @@ far on the node's clock (a short history, e.g. the last second).  Steps:
 
 A chain must repel like one surface, not like N points.  ``ScanCircles.cluster`` names the
 cluster of each circle; the planner sums eq. (7) over circles (``fields.repulsive_forces``)
-after keeping only the nearest circle of each cluster to the robot
-(:func:`nearest_in_cluster`), so a wall pushes like its nearest point.
+after keeping only the nearest circle of each cluster (each side's, ``scan_wall_sides``:
+:func:`nearest_in_cluster`), so a wall pushes like its nearest point.
 
 Inside the pipeline points are complex numbers x + iy: a rotation is one product, and
 conj(a) b holds the dot (real) and cross (imaginary) products of two vectors, so one scan costs
@@ -556,28 +556,35 @@ def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
     return centres[keep], radii[keep], _changes(kept).cumsum() - 1
 
 
-def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-                       cluster: np.ndarray, distance_mode: str = 'center') -> np.ndarray:
+def chain_minima(rho: np.ndarray, group: np.ndarray) -> np.ndarray:
     """
-    Return the index of each cluster's circle nearest to the robot.
+    Return the mask of the circles nearer than their neighbours along their chain.
 
-    The planner sums eq. (7) over ``centres[i], radii[i]`` for the returned ``i`` only, so a
-    chain of circles along a wall repels like the wall's nearest point, not like N points.
+    Rows in chain order; a neighbour is the adjacent row of the same ``group``; on a tie the
+    later one counts.  A straight wall has one, its nearest; a hall's walls joined by its end
+    wall (one cluster) have one on each wall.
+    """
+    rho, group = np.asarray(rho, float), np.asarray(group)
+    same = group[1:] == group[:-1]
+    than_before, than_after = np.ones(len(rho), bool), np.ones(len(rho), bool)
+    than_before[1:] = ~same | (rho[1:] <= rho[:-1])
+    than_after[:-1] = ~same | (rho[:-1] < rho[1:])
+    return than_before & than_after
 
-    Parameters
-    ----------
-    position
-        ``(2,)`` robot position [m].
-    centres, radii, cluster
-        ``(N, 2)``, ``(N,)`` and ``(N,)`` from :class:`ScanCircles`.
-    distance_mode
-        ``center`` or ``surface``, as ``PlannerParams.distance_mode``.
 
-    Returns
-    -------
-    numpy.ndarray
-        ``(C,)`` int indices, one per cluster, in cluster order.
+def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
+                       cluster: np.ndarray, distance_mode: str = 'center',
+                       sides: bool = False) -> np.ndarray:
+    """
+    Return the index of each cluster's circle nearest to ``position`` (2,) [m], one per cluster.
 
+    ``centres``, ``radii``, ``cluster`` as :class:`ScanCircles`; ``distance_mode`` as
+    ``PlannerParams.distance_mode``.  The planner sums eq. (7) over the returned circles only,
+    so a chain of circles along a wall repels like the wall's nearest point, not like N
+    points.  With ``sides`` (``scan_wall_sides``) every circle nearer than its neighbours
+    along its chain (:func:`chain_minima`), in row order: a cluster that turns a corner (a
+    hall's walls and its end wall) pushes from each side, not from the nearer wall alone.
+    Returns ``(C,)`` int indices, in cluster order (with ``sides``, row order).
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
     if len(centres) == 0:
@@ -586,6 +593,8 @@ def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndar
     if distance_mode == 'surface':
         rho = rho - np.asarray(radii, float)
     cluster = np.asarray(cluster)
+    if sides:
+        return np.flatnonzero(chain_minima(rho, cluster))
     order = np.lexsort((rho, cluster))
     first = _changes(cluster[order])
     return order[first]

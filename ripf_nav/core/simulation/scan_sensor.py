@@ -94,7 +94,7 @@ class ScanSensor:
             self.next_scan += self.period
         centres, radii, cluster = self.circles
         keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
-                                  distance_mode)
+                                  distance_mode, self.params.scan_wall_sides)
         return centres[keep][None], radii[keep][None]
 
     def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
@@ -109,7 +109,8 @@ class ScanSensor:
         ``(1, M, 2)``, ``(1, M)``, ``(1, M, 2)``.
         """
         centres, radii = self(time, pose, distance_mode)
-        keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode)
+        keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode,
+                                  self.params.scan_wall_sides)
         keys = [self.keys[int(i)] for i in keep]
         velocities = scan_velocities(self.tracks, time, keys)[None]
         if extrapolate:
