@@ -572,19 +572,24 @@ def chain_minima(rho: np.ndarray, group: np.ndarray) -> np.ndarray:
     return than_before & than_after
 
 
+def nearest_rows(rho: np.ndarray, group: np.ndarray, sides: bool = False) -> np.ndarray:
+    """Return the rows that push: each group's nearest in group order, or its chain minima."""
+    if sides:
+        return np.flatnonzero(chain_minima(rho, group))
+    order = np.lexsort((rho, group))
+    return order[_changes(group[order])]
+
+
 def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,
                        cluster: np.ndarray, distance_mode: str = 'center',
                        sides: bool = False) -> np.ndarray:
     """
     Return the index of each cluster's circle nearest to ``position`` (2,) [m], one per cluster.
 
-    ``centres``, ``radii``, ``cluster`` as :class:`ScanCircles`; ``distance_mode`` as
-    ``PlannerParams.distance_mode``.  The planner sums eq. (7) over the returned circles only,
-    so a chain of circles along a wall repels like the wall's nearest point, not like N
-    points.  With ``sides`` (``scan_wall_sides``) every circle nearer than its neighbours
-    along its chain (:func:`chain_minima`), in row order: a cluster that turns a corner (a
-    hall's walls and its end wall) pushes from each side, not from the nearer wall alone.
-    Returns ``(C,)`` int indices, in cluster order (with ``sides``, row order).
+    ``centres``, ``radii``, ``cluster`` as :class:`ScanCircles`, ``distance_mode`` as the
+    planner's.  The planner sums eq. (7) over these only, so a wall repels like its nearest
+    point, not like N points.  With ``sides`` (``scan_wall_sides``) each of the cluster's
+    :func:`chain_minima`, in row order: a hall's walls and end wall push from each side.
     """
     centres = np.asarray(centres, float).reshape(-1, 2)
     if len(centres) == 0:
@@ -592,9 +597,4 @@ def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndar
     rho = np.hypot(*(centres - np.asarray(position, float)).T)
     if distance_mode == 'surface':
         rho = rho - np.asarray(radii, float)
-    cluster = np.asarray(cluster)
-    if sides:
-        return np.flatnonzero(chain_minima(rho, cluster))
-    order = np.lexsort((rho, cluster))
-    first = _changes(cluster[order])
-    return order[first]
+    return nearest_rows(rho, np.asarray(cluster), sides)

@@ -55,7 +55,7 @@ from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tr
                                                     SCAN_TRACKS, scan_view,
                                                     surface_clusters, track_kalman_clusters,
                                                     unswept_rows)
-from ripf_nav.core.perception.scan_circles import chain_minima, scan_to_circles, ScanCircles
+from ripf_nav.core.perception.scan_circles import nearest_rows, scan_to_circles, ScanCircles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
 from ripf_nav.core.simulation.world import stack_worlds, VELOCITY, World
@@ -507,18 +507,10 @@ class BatchScanSensor:
                        self.centres[rows, 1] - position[:, 1])
         if distance_mode == 'surface':
             rho = rho - self.radii[rows]
-        width = int(self.cluster.max(initial=0)) + 1
-        if self.params.scan_wall_sides:         # nearest_in_cluster(..., sides=True)
-            order = np.argsort(owner, kind='stable')       # each trial's rows in chain order
-            keep = rows[order[chain_minima(rho[order],
-                                           owner[order] * width + self.cluster[rows][order])]]
-        else:
-            order = np.lexsort((rho, self.cluster[rows], owner))     # nearest_in_cluster
-            group = owner[order] * width + self.cluster[rows][order]
-            first = np.empty(len(order), bool)
-            first[:1] = True
-            np.not_equal(group[1:], group[:-1], out=first[1:])
-            keep = rows[order[first]]
+        # nearest_in_cluster per trial: each trial's rows in chain order, in trial order
+        order = np.argsort(owner, kind='stable')
+        group = owner[order] * (int(self.cluster.max(initial=0)) + 1) + self.cluster[rows][order]
+        keep = rows[order[nearest_rows(rho[order], group, self.params.scan_wall_sides)]]
         velocities = self._of_circles(self._view(time)[0], keep)
         centres = self.centres[keep]
         if extrapolate:

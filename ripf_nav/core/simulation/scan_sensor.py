@@ -70,6 +70,11 @@ class ScanSensor:
 
     def __call__(self, time: float, pose: np.ndarray, distance_mode: str = 'center'):
         """Record the pose at ``time`` [s]; return ``(1, M, 2)`` centres, ``(1, M)`` radii."""
+        keep = self._nearest(time, pose, distance_mode)
+        return self.circles[0][keep][None], self.circles[1][keep][None]
+
+    def _nearest(self, time: float, pose: np.ndarray, distance_mode: str) -> np.ndarray:
+        """Record the pose (and scan when one is due); return the circles the planner sees."""
         self.times.append(float(time))
         self.poses.append(np.asarray(pose, float)[:3].copy())
         if time >= self.next_scan - 1e-9:
@@ -92,10 +97,8 @@ class ScanSensor:
             else:
                 self.rejected += 1
             self.next_scan += self.period
-        centres, radii, cluster = self.circles
-        keep = nearest_in_cluster(np.asarray(pose, float)[:2], centres, radii, cluster,
-                                  distance_mode, self.params.scan_wall_sides)
-        return centres[keep][None], radii[keep][None]
+        return nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode,
+                                  self.params.scan_wall_sides)
 
     def observe(self, time: float, pose: np.ndarray, distance_mode: str = 'center',
                 extrapolate: bool = False) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -108,9 +111,8 @@ class ScanSensor:
         from the scan's mid-sweep time to ``time`` with those velocities (``predict``).  Shapes
         ``(1, M, 2)``, ``(1, M)``, ``(1, M, 2)``.
         """
-        centres, radii = self(time, pose, distance_mode)
-        keep = nearest_in_cluster(np.asarray(pose, float)[:2], *self.circles, distance_mode,
-                                  self.params.scan_wall_sides)
+        keep = self._nearest(time, pose, distance_mode)
+        centres, radii = self.circles[0][keep][None], self.circles[1][keep][None]
         keys = [self.keys[int(i)] for i in keep]
         velocities = scan_velocities(self.tracks, time, keys)[None]
         if extrapolate:
