@@ -221,13 +221,15 @@ class _Prepared(NamedTuple):
 
     finite: bool
     xs: List[float]            #: the static discs' centre x, sorted
-    statics: List[tuple]       #: (cx, cy, 0, 0, r + R, sigma_scale sigma, False), as xs
+    statics: List[tuple]       #: (cx, cy, (r + R + sigma_scale sigma) padded, item), as xs;
+    #:                            item: (cx, cy, 0, 0, r + R, sigma_scale sigma, False)
     extent: float              #: the largest r + R + sigma_scale sigma of a static disc
-    others: List[tuple]        #: ((cx, cy, ux, uy, r + R, sigma_scale sigma, moving), base +
-    #:                            g0, speed, moving, lane) of the tracks and moving discs;
-    #:                            lane: None or (cx, cy, ux, uy, speed, rho, lx, ly, (rho
-    #:                            speed)^2 padded, lowest and highest d.u inside, the
-    #:                            horizon padded)
+    others: List[tuple]        #: (cx, cy, ux, uy, (r + R + sigma_scale sigma) padded, speed,
+    #:                            moving, lane, item) of the tracks and moving discs; item:
+    #:                            (cx, cy, ux, uy, r + R, sigma_scale sigma, moving); lane:
+    #:                            None or (cx, cy, ux, uy, speed, rho, lx, ly, (rho speed)^2
+    #:                            padded, lowest and highest d.u inside, the horizon padded,
+    #:                            rho speed padded, speed^2 times the padded horizon)
     lanes: bool                #: some lane exists
 
 
@@ -256,7 +258,8 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             ux = uy = speed = 0.0
             m = True
         if ux == 0.0 and uy == 0.0 and not m:
-            statics.append((cx, cy, 0.0, 0.0, base, g0, False))
+            statics.append((cx, cy, (base + g0) * (1.0 + _PAD),
+                            (cx, cy, 0.0, 0.0, base, g0, False)))
             continue
         lane = None
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
@@ -264,12 +267,14 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             reach = rho * speed * (1.0 + _PAD) + _PAD
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
                     reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,
-                    horizon * (1.0 + _PAD))
+                    horizon * (1.0 + _PAD), reach, speed * speed * (horizon * (1.0 + _PAD)))
             lanes = True
-        others.append(((cx, cy, ux, uy, base, g0, m), base + g0, speed, m, lane))
-    statics.sort(key=lambda item: item[0])
-    return _Prepared(True, [item[0] for item in statics], statics,
-                     max((item[4] + item[5] for item in statics), default=0.0), others, lanes)
+        others.append((cx, cy, ux, uy, (base + g0) * (1.0 + _PAD), speed, m, lane,
+                       (cx, cy, ux, uy, base, g0, m)))
+    statics.sort(key=lambda row: row[0])
+    return _Prepared(True, [row[0] for row in statics], statics,
+                     max((row[3][4] + row[3][5] for row in statics), default=0.0), others,
+                     lanes)
 
 
 class SafetyFilter:
@@ -334,23 +339,32 @@ class SafetyFilter:
         xs = prepared.xs
         band = (reach + prepared.extent) * (1.0 + _PAD) + _PAD
         near = []
-        for item in islice(prepared.statics, bisect_left(xs, x - band),
-                           bisect_right(xs, x + band)):
-            dx, dy = x - item[0], y - item[1]
-            bound = (reach + item[4] + item[5]) * (1.0 + _PAD) + _PAD
+        # the bounds below are padded by 1e-9 (relative and absolute): far above rounding
+        reach_padded = reach * (1.0 + _PAD) + _PAD
+        for cx, cy, extent, item in islice(prepared.statics, bisect_left(xs, x - band),
+                                           bisect_right(xs, x + band)):
+            dx, dy = x - cx, y - cy
+            bound = reach_padded + extent
             if dx * dx + dy * dy <= bound * bound:
                 near.append(item)
         lanes, seen, inside = [], [], []
-        for item, extent, speed, m, lane in prepared.others:
-            dx, dy = x - item[0], y - item[1]
-            bound = (reach + extent + (late if m else 0.0) + speed * rest) * (1.0 + _PAD) + _PAD
+        late_padded, rest_padded = late * (1.0 + _PAD), rest * (1.0 + _PAD)
+        for cx, cy, ux, uy, extent, speed, m, lane, item in prepared.others:
+            dx, dy = x - cx, y - cy
+            bound = reach_padded + extent + speed * rest_padded
+            if m:
+                bound += late_padded
             if dx * dx + dy * dy <= bound * bound:
                 near.append(item)
             if lane is None:
                 continue
-            ux, uy = item[2], item[3]
             cross = dx * uy - dy * ux
             du = dx * ux + dy * uy
+            # a lane farther than rho + reach from p holds no reach at any speed tried (so
+            # it never fails the wait, _out_of_lanes) and not p (so p is not inside it)
+            bound = lane[12] + reach_padded * speed
+            if cross * cross > bound * bound or du < -bound or du > lane[13] + bound:
+                continue
             if not (cross * cross > lane[8] or du < lane[9] or du > lane[10]):
                 arrival = _arrival(lane, dx, dy, du)   # None: outside (not within rho)
                 if arrival is not None:
