@@ -96,5 +96,5 @@ ripf_planner:
     yield_turn_gain: 3.0
     yield_pass_bias: 2.0        # leave a lane on her left (keep right); 0: the quicker exit
     yield_keep_bias: true       # keep the side chosen while leaving the same lane
-    yield_leave_nominal: false  # true: leaving a lane, every walker nominal if stuck
+    yield_leave_nominal: true   # leaving a lane, every walker nominal if stuck
     yield_escape: 0.1           # s: leaving a lane, drive out of her path if out this early

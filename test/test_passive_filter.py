@@ -312,7 +312,7 @@ def _escapes_her(pose, measured, latency, person, v_max):
     return True
 
 
-@pytest.mark.parametrize('option', ['shipped', 'leave_nominal', 'no_escape'])
+@pytest.mark.parametrize('option', ['shipped', 'no_leave_nominal', 'no_escape'])
 def test_the_kernels_agree_on_many_random_crowded_scenes(option):
     """
     Dense scenes reach every state and branch (the hypothesis test keeps to small ones).
@@ -320,15 +320,15 @@ def test_the_kernels_agree_on_many_random_crowded_scenes(option):
     In 400 more, one or two people's lanes hold the robot (in obstacle slots 0 and 1): the
     kernels must agree on whom it leaves and check her, and only her, with her nominal
     prediction.  Oracle of that rule: :func:`passive_admissible` with ``nominal``.  With
-    ``yield_leave_nominal``, where that leaves no speed, every walker's nominal prediction
-    (``nominal='walking'``).  With ``yield_escape`` (rule (c), shipped on), where even that
-    leaves no speed, the robot drives out of her path if it is out before she comes: the other
-    obstacles admit the speed, and driving straight on it misses her nominal disc.
+    ``yield_leave_nominal`` (shipped on), where that leaves no speed, every walker's nominal
+    prediction (``nominal='walking'``).  With ``yield_escape`` (rule (c), shipped on), where
+    even that leaves no speed, the robot drives out of her path if it is out before she comes:
+    the other obstacles admit the speed, and driving straight on it misses her nominal disc.
     """
-    leave_nominal = option == 'leave_nominal'
-    params = SafetyFilterParams(yield_leave_nominal=leave_nominal)
-    if option == 'no_escape':
-        params = SafetyFilterParams(yield_escape=0.0)
+    params = {'shipped': SafetyFilterParams(),
+              'no_leave_nominal': SafetyFilterParams(yield_leave_nominal=False),
+              'no_escape': SafetyFilterParams(yield_escape=0.0)}[option]
+    leave_nominal = params.yield_leave_nominal
     rng = np.random.default_rng(1)
     parts, count = [], 8
     for size in (600, 400):

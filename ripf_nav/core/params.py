@@ -141,7 +141,7 @@ class SafetyFilterParams:
                                       'the cycle the robot began to leave it (a lane within '
                                       '60 deg of the one left in the cycle before), so the '
                                       'side cannot flip while it turns in place')
-    yield_leave_nominal: bool = parameter(False, 'Leaving a lane where no speed is passive-'
+    yield_leave_nominal: bool = parameter(True, 'Leaving a lane where no speed is passive-'
                                           'safe: every person is checked with her nominal '
                                           'prediction (at rest in the lane, she is sure to '
                                           'walk into it; moving, only if someone swerves at '

@@ -88,7 +88,7 @@ Sweeps (state ``yielding``)
     ``P`` checks THAT person with her nominal prediction: her disc moves at ``u_j`` and grows
     with ``sigma_j`` but not with ``a t^2 / 2`` (``g_j = 0``); every other obstacle keeps the
     full check.  If even that fails at every ``v > 0``, it stops (``v = 0``, turning kept);
-    with ``yield_leave_nominal`` (default off) it first tries ``P`` with ``g_j = 0`` for every
+    with ``yield_leave_nominal`` (default on) it first tries ``P`` with ``g_j = 0`` for every
     walking person (a track whose believed velocity is not zero; static obstacles and tracks
     not believed keep their growth), the largest such speed, and stops only if that fails
     too: at rest in her lane the robot is sure to be walked into, moving only if someone
