@@ -91,6 +91,7 @@ ripf_planner:
     safety_bisection_steps: 8
     yield_horizon: 6.0
     yield_margin: 0.1
+    yield_min_spread: 0.1       # m: a lane counts at least this much track uncertainty
     yield_min_speed: 0.2
     yield_intervals: 12
     yield_turn_gain: 3.0

@@ -513,3 +513,30 @@ def test_the_batched_kernels_trigonometry_is_libms_to_the_bit():
     assert np.array_equal(np.cos(angles), [math.cos(a) for a in angles])
     y, x = rng.uniform(-2.0, 2.0, (2, 20000))
     assert np.array_equal(_atan2(y, x), [math.atan2(a, b) for a, b in zip(y, x)])
+
+
+@pytest.mark.parametrize('std', [0.0, 0.1])
+def test_a_lane_counts_at_least_yield_min_spread_of_track_uncertainty(std):
+    """
+    Her lane's half-width is ``r + R + max(sigma_scale sigma, yield_min_spread) + margin``.
+
+    She walks +x at 0.8 m/s from (0, 0); the robot stands 2 m ahead of her, ``d`` off her
+    line, facing across it.  A difference track reports sigma 0: its lane is then 0.1 m wider
+    than its radii and margin (0.555 m), so at d = 0.5 m the robot is in it and leaves; with
+    ``yield_min_spread`` 0 it is outside.  A track that reports 2 sigma = 0.2 m is as wide
+    either way (0.655 m).  Both kernels (``both``).
+    """
+    walker = person(0.0, 0.0, 0.8, 0.0, std=std)
+    pose = (2.0, 0.5, math.pi / 2)
+    widths = {}
+    for spread in (0.0, 0.1):
+        params = SafetyFilterParams(yield_min_spread=spread)
+        result = both((0.22, 0.0), pose, 0.0, 0.1, 0.05, walker, params=params)
+        widths[spread] = result.leaving != NOT_LEAVING
+        if widths[spread]:
+            assert result.state == 'yielding'
+    assert PARAMS.yield_min_spread == 0.1
+    if std == 0.0:
+        assert widths == {0.0: False, 0.1: True}
+    else:
+        assert widths == {0.0: True, 0.1: True}

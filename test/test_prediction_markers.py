@@ -3,14 +3,16 @@ The planner node draws its safety filter's people on ``~/markers`` (namespace ``
 
 A real planner node gets poses, a goal and an ``obstacles`` list at 10 Hz with one person
 (``people/0``) walking along -x at 0.5 m/s and one post.  Oracles: the lane's width is ``2 rho``
-with ``rho = r + R + yield_margin`` (no track covariance), it points along her walk, and the post
-(standing still) has no prediction.
+with ``rho = r + R + yield_min_spread + yield_margin`` (the difference track reports no
+covariance, so the least spread counts), it points along her walk, and the post (standing
+still) has no prediction.
 """
 
 import math
 
 from geometry_msgs.msg import PoseStamped
 import pytest
+from ripf_nav.core.params import PlannerParams
 from ripf_nav.ros import conversions
 from ripf_nav.ros.qos import COMMAND_QOS, GOAL_QOS, LATCHED_QOS, POSE_QOS
 from ros_helpers import cylinder_markers, Peer, start_node, stop_node
@@ -19,7 +21,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 pytestmark = pytest.mark.ros
 PERSON = 0.2
 ROBOT = 0.105
-YIELD_MARGIN = 0.1      # PlannerParams default
+YIELD_MARGIN = PlannerParams().yield_margin
+MIN_SPREAD = PlannerParams().yield_min_spread
 SPEED = 0.5
 
 
@@ -66,7 +69,7 @@ def test_a_walking_person_gets_a_disc_and_a_lane_a_post_gets_none():
     assert abs(discs[0].pose.position.y - 1.5) < 1e-6
     assert discs[0].scale.x >= 2 * PERSON              # grown, never shrunk
     lane = lanes[0]
-    rho = PERSON + ROBOT + YIELD_MARGIN
+    rho = PERSON + ROBOT + MIN_SPREAD + YIELD_MARGIN
     assert lane.scale.y == pytest.approx(2 * rho, abs=1e-9)
     yaw = 2.0 * math.atan2(lane.pose.orientation.z, lane.pose.orientation.w)
     assert math.cos(yaw) < -0.99                        # along -x, where she walks

@@ -122,6 +122,11 @@ class SafetyFilterParams:
                                      '0 = no yielding', 's', 0.0, 30.0)
     yield_margin: float = parameter(0.1, "Added to the person's and the robot's radii (and "
                                     'the track uncertainty) across the lane', 'm', 0.0, 2.0)
+    yield_min_spread: float = parameter(0.1, 'A lane counts at least this much track '
+                                        'uncertainty across it, whatever the track reports '
+                                        '(sigma_scale sigma; the difference tracks of obstacle '
+                                        'lists report none); 0: only what it reports', 'm',
+                                        0.0, 2.0)
     yield_min_speed: float = parameter(0.2, 'Tracks slower than this have no lane (a person '
                                        'standing, a post with a noisy velocity)', 'm/s',
                                        0.0, 3.0)
@@ -170,6 +175,7 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'track_sigma_scale': 'sigma_scale', 'max_track_speed': 'max_track_speed',
                  'safety_intervals': 'intervals', 'safety_bisection_steps': 'bisection_steps',
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
+                 'yield_min_spread': 'yield_min_spread',
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
                  'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias',
                  'yield_keep_bias': 'yield_keep_bias',
@@ -418,6 +424,8 @@ class PlannerParams:
                                             'safety_filter: ')
     yield_horizon: float = _field_of(SafetyFilterParams, 'yield_horizon', 'safety_filter: ')
     yield_margin: float = _field_of(SafetyFilterParams, 'yield_margin', 'safety_filter: ')
+    yield_min_spread: float = _field_of(SafetyFilterParams, 'yield_min_spread',
+                                        'safety_filter: ')
     yield_min_speed: float = _field_of(SafetyFilterParams, 'yield_min_speed', 'safety_filter: ')
     yield_intervals: int = _field_of(SafetyFilterParams, 'yield_intervals', 'safety_filter: ')
     yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')

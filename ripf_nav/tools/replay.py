@@ -354,7 +354,8 @@ AS_RECORDED_BEFORE = {'safety_filter': False, 'scan_track_inherit': False,
                       'yield_escape': 0.0, 'scan_watchdog': False,
                       'scan_tracker': 'difference', 'scan_point_length': 0.0,
                       'obstacle_tracker': 'difference', 'scan_track_rejoin': False,
-                      'scan_wall_sides': False, 'yield_leave_nominal': False}
+                      'scan_wall_sides': False, 'yield_leave_nominal': False,
+                      'yield_min_spread': 0.0}
 
 
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:

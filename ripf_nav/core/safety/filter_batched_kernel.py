@@ -373,7 +373,7 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams,
     if lane.b.size == 0:
         return vc, wc, yielded, left, leaving
     b = lane.b
-    rho = lane.base + lane.g0 + params.yield_margin
+    rho = lane.base + np.maximum(lane.g0, params.yield_min_spread) + params.yield_margin
     lx, ly = lane.cx + lane.ux * horizon, lane.cy + lane.uy * horizon
     px, py = z.px[b], z.py[b]
     inside = segment_distance(px, py, px, py, lane.cx, lane.cy, lx, ly) <= rho

@@ -246,6 +246,7 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
     moving = obstacles.moving.tolist()
     scale, believed = params.sigma_scale, params.max_track_speed
     horizon, margin, slowest = params.yield_horizon, params.yield_margin, params.yield_min_speed
+    spread = params.yield_min_spread
     statics, others, lanes = [], [], False
     for j, r in enumerate(radii):
         cx, cy = flat[2 * j], flat[2 * j + 1]
@@ -263,7 +264,7 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             continue
         lane = None
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
-            rho = base + g0 + margin
+            rho = base + (g0 if g0 > spread else spread) + margin
             reach = rho * speed * (1.0 + _PAD) + _PAD
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
                     reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,

@@ -55,10 +55,10 @@ Passive check ``P(v)``
 Sweeps (state ``yielding``)
     A track (``m_j``) with ``|u_j| > 0`` and ``|u_j| >= yield_min_speed`` has, over ``H =
     yield_horizon``, the lane ``L_j = [c_j, c_j + u_j H]`` and the sweep ``{q : dist(q, L_j) <=
-    rho_j}``, ``rho_j = r_j + R + sigma_scale sigma_j + yield_margin``: where the person's disc
-    goes if she walks on.  It does not grow with ``a t^2 / 2``: that worst case (9 m at 3 s)
-    covers the room and leaves no lane to step out of; the worst case stays ``P``'s (but for
-    the person being left, (b)).  The robot
+    rho_j}``, ``rho_j = r_j + R + max(sigma_scale sigma_j, yield_min_spread) + yield_margin``:
+    where the person's disc goes if she walks on.  It does not grow with ``a t^2 / 2``: that
+    worst case (9 m at 3 s) covers the room and leaves no lane to step out of; the worst case
+    stays ``P``'s (but for the person being left, (b)).  The robot
     is inside when ``dist(p, L_j) <= rho_j``; the person arrives at ``p`` at the earliest ``t
     >= 0`` with ``|p - c_j - u_j t| = rho_j`` (0 when already within).
 (b) Leave

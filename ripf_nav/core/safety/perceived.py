@@ -116,7 +116,8 @@ def prediction_shapes(obstacles: Obstacles, latency: float, robot_radius: float,
         sigma_scale sigma + a lam^2 / 2`` (where she may be now, ``lam`` the latency); and
         ``lanes`` ``(L, 5)``: ``x0, y0, x1, y1, rho`` of each sweep the filter yields to
         (speed at least ``yield_min_speed``; ``[c, c + u H]``, ``rho = r + R + sigma_scale
-        sigma + yield_margin``, ``H = yield_horizon``; none when ``H`` is 0).
+        sigma`` (at least ``yield_min_spread``) ``+ yield_margin``, ``H = yield_horizon``; none
+        when ``H`` is 0).
 
     """
     moving = obstacles.moving
@@ -130,6 +131,7 @@ def prediction_shapes(obstacles: Obstacles, latency: float, robot_radius: float,
     walking = (speed >= params.yield_min_speed) & (speed > 0.0) & (params.yield_horizon > 0.0)
     lanes = np.column_stack([centres[walking],
                              centres[walking] + velocities[walking] * params.yield_horizon,
-                             obstacles.radii[moving][walking] + robot_radius + spread[walking]
+                             obstacles.radii[moving][walking] + robot_radius
+                             + np.maximum(spread[walking], params.yield_min_spread)
                              + params.yield_margin])
     return discs.reshape(-1, 3), lanes.reshape(-1, 5)
