@@ -228,8 +228,8 @@ class _Prepared(NamedTuple):
     #:                            moving, lane, item) of the tracks and moving discs; item:
     #:                            (cx, cy, ux, uy, r + R, sigma_scale sigma, moving); lane:
     #:                            None or (cx, cy, ux, uy, speed, rho, lx, ly, (rho speed)^2
-    #:                            padded, lowest and highest d.u inside, the horizon padded,
-    #:                            rho speed padded, speed^2 times the padded horizon)
+    #:                            padded, lowest and highest d.u inside (-+ rho speed
+    #:                            padded), speed^2 times the horizon padded)
     lanes: bool                #: some lane exists
 
 
@@ -268,7 +268,7 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             reach = rho * speed * (1.0 + _PAD) + _PAD
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
                     reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,
-                    horizon * (1.0 + _PAD), reach, speed * speed * (horizon * (1.0 + _PAD)))
+                    speed * speed * (horizon * (1.0 + _PAD)))
             lanes = True
         others.append((cx, cy, ux, uy, (base + g0) * (1.0 + _PAD), speed, m, lane,
                        (cx, cy, ux, uy, base, g0, m)))
@@ -363,8 +363,8 @@ class SafetyFilter:
             du = dx * ux + dy * uy
             # a lane farther than rho + reach from p holds no reach at any speed tried (so
             # it never fails the wait, _out_of_lanes) and not p (so p is not inside it)
-            bound = lane[12] + reach_padded * speed
-            if cross * cross > bound * bound or du < -bound or du > lane[13] + bound:
+            bound = reach_padded * speed - lane[9]
+            if cross * cross > bound * bound or du < -bound or du > lane[11] + bound:
                 continue
             if not (cross * cross > lane[8] or du < lane[9] or du > lane[10]):
                 arrival = _arrival(lane, dx, dy, du)   # None: outside (not within rho)
@@ -439,7 +439,7 @@ class SafetyFilter:
             speed, rho = lane[4], lane[5]
             bound = (rho + spread) * speed * (1.0 + _PAD) + _PAD      # scaled by |u|
             if (cross * cross > bound * bound or du < -bound
-                    or du > speed * speed * lane[11] + bound):
+                    or du > lane[11] + bound):
                 continue         # farther than rho + spread from the lane's line or its ends
             if (segment_distance(x, y, ex, ey, lane[0], lane[1], lane[6], lane[7])
                     <= rho + widen):
