@@ -31,7 +31,8 @@ from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from ripf_nav.core.safety.passive_filter import (BatchFilterResult, BRAKING, FREE, Obstacles,
+from ripf_nav.core.safety.passive_filter import (BatchFilterResult, BRAKING, FREE,
+                                                 lane_half_width, Obstacles,
                                                  SafetyFilterParams, SAME_LANE_COS, SLOWED,
                                                  YIELDING)
 from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
@@ -373,7 +374,7 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams,
     if lane.b.size == 0:
         return vc, wc, yielded, left, leaving
     b = lane.b
-    rho = lane.base + np.maximum(lane.g0, params.yield_min_spread) + params.yield_margin
+    rho = lane_half_width(lane.base, lane.g0, params)
     lx, ly = lane.cx + lane.ux * horizon, lane.cy + lane.uy * horizon
     px, py = z.px[b], z.py[b]
     inside = segment_distance(px, py, px, py, lane.cx, lane.cy, lx, ly) <= rho

@@ -264,7 +264,7 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             continue
         lane = None
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
-            rho = base + (g0 if g0 > spread else spread) + margin
+            rho = base + (g0 if g0 > spread else spread) + margin    # lane_half_width
             reach = rho * speed * (1.0 + _PAD) + _PAD
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
                     reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,

@@ -245,6 +245,16 @@ class BatchFilterResult(NamedTuple):
     leaving: np.ndarray    #: (B, 3): FilterResult.leaving of each trial
 
 
+def lane_half_width(base, spread, params: SafetyFilterParams):
+    """
+    Return ``rho = r + R + max(sigma_scale sigma, yield_min_spread) + yield_margin`` (Sweeps).
+
+    ``base`` = r + R and ``spread`` = sigma_scale sigma [m], arrays of any shape (the scalar
+    kernel writes the same float expression inline).
+    """
+    return base + np.maximum(spread, params.yield_min_spread) + params.yield_margin
+
+
 def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
                     ) -> Tuple[Obstacles, np.ndarray]:
     """

@@ -34,7 +34,8 @@ from ripf_nav.core.params import SafetyFilterParams
 from ripf_nav.core.perception.obstacle_tracks import walked_times
 from ripf_nav.core.perception.obstacle_view import (known_view, KnownObstacles, scan_view,
                                                     ScanTracks)
-from ripf_nav.core.safety.passive_filter import Obstacles, tracked_obstacles
+from ripf_nav.core.safety.passive_filter import (lane_half_width, Obstacles,
+                                                 tracked_obstacles)
 
 
 def _walked(tracks: ScanTracks, keys: Sequence[str], count: int) -> np.ndarray:
@@ -131,7 +132,6 @@ def prediction_shapes(obstacles: Obstacles, latency: float, robot_radius: float,
     walking = (speed >= params.yield_min_speed) & (speed > 0.0) & (params.yield_horizon > 0.0)
     lanes = np.column_stack([centres[walking],
                              centres[walking] + velocities[walking] * params.yield_horizon,
-                             obstacles.radii[moving][walking] + robot_radius
-                             + np.maximum(spread[walking], params.yield_min_spread)
-                             + params.yield_margin])
+                             lane_half_width(obstacles.radii[moving][walking] + robot_radius,
+                                             spread[walking], params)])
     return discs.reshape(-1, 3), lanes.reshape(-1, 5)
