@@ -22,6 +22,10 @@ pytestmark = pytest.mark.ros
 COMMAND_TIMEOUT = 0.5      # sim_robot_node default
 DECELERATION = 1.0         # filter + controller settle to the disturbance-limited residual [s]
 SLACK = 0.5                # scheduling on a loaded 2-core machine [s]
+# the sim loses a stall longer than MAX_STEP (its dynamics then lag its stamps): a deadline on
+# the stamps after a kill gets this much more [s]; CI once saw 0.09 m/s 2.0 s after the command
+STALL_SLACK = 2.0
+TIMEOUT_TRAVEL = 0.3       # 0.22 m/s for the timeout and a receipt's lag, plus 0.07 m to stop [m]
 
 
 class Loop:
@@ -56,6 +60,12 @@ class Loop:
 
     def position(self):
         p = self.poses[-1].pose.position
+        return p.x, p.y
+
+    def pose_at(self, t0):
+        """Return the position of the last pose stamped at or before ``t0``."""
+        before = [p for p in self.poses if conversions.time_to_seconds(p.header.stamp) <= t0]
+        p = before[-1].pose.position
         return p.x, p.y
 
     def speeds_after(self, t0):
@@ -96,11 +106,18 @@ def test_killed_planner_stops_the_robot_and_a_restarted_one_takes_the_resent_goa
             # odometry stamped after the deadline; waited for by count, not by a fixed window,
             # since a loaded machine can deliver it seconds late (CI once saw none in 0.5 s)
             return [v for t, v in loop.speeds_after(last_command)
-                    if t > COMMAND_TIMEOUT + DECELERATION + SLACK]
+                    if t > COMMAND_TIMEOUT + DECELERATION + SLACK + STALL_SLACK]
 
         assert loop.peer.spin_until(lambda: len(late_speeds()) >= 10, 30.0), len(loop.odom)
         late = late_speeds()
         assert all(abs(v) < 0.02 for v in late), late[:5]
+        # however late the sim ran, it stopped within the timeout's travel: the distance from
+        # where it was at the last command, read from the stamped poses (a starved sim moves less)
+        x0, y0 = loop.pose_at(last_command)
+        travel = max(math.hypot(p.pose.position.x - x0, p.pose.position.y - y0)
+                     for p in loop.poses
+                     if conversions.time_to_seconds(p.header.stamp) > last_command)
+        assert travel < TIMEOUT_TRAVEL, travel
         # restart: the new planner knows no goal until it is sent again (the demo re-sends)
         x_stopped = loop.position()[0]
         states_before = len(loop.states)
