@@ -77,6 +77,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                         help="cycle budget (default: the scenario's)")
     parser.add_argument('--json', action='store_true', help='print one JSON document')
     args = parser.parse_args(argv)
+    if args.trials < 1 or args.workers < 1:
+        parser.error('--trials and --workers must be at least 1')
+    if not 1 <= args.loop_trials <= args.trials:
+        parser.error(f'--loop-trials must be 1-{args.trials} (the loop checks the batched '
+                     f'run: its trials are the first ones of it)')
     scenario = load_scenario(args.scenario)
     overrides: Dict[str, Any] = {'model': 'dynamics', 'method': args.method}
     if args.max_cycles is not None:

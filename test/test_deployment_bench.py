@@ -152,3 +152,15 @@ def test_bench_cli_runs_the_deployment_configuration():
     assert report['model'] == 'dynamics' and report['trials'] == 2
     (row,) = report['results']
     assert row['obstacles'] == 'scan' and row['timeout'] == 2      # 2 s is too short to arrive
+
+
+@pytest.mark.parametrize('flags', [('--loop-trials', '0'), ('--trials', '2', '--loop-trials', '3'),
+                                   ('--workers', '0')])
+def test_deployment_bench_refuses_a_loop_it_cannot_compare(flags, capsys):
+    # the loop's trials are checked against the batched run's first ones: none, or more than
+    # the batched run has, is refused before anything runs (it once crashed after the batch)
+    from benchmarks.deployment_bench import main
+    with pytest.raises(SystemExit) as refused:
+        main(list(flags))
+    assert refused.value.code == 2
+    assert '--' + flags[-2].lstrip('-') in capsys.readouterr().err
