@@ -194,12 +194,16 @@ def test_output_is_finite_within_the_limits_and_zero_stays_zero(v, omega, measur
         if v <= 0.0:
             assert result.v == 0.0
     # whatever the state, the command that leaves is admissible or a stop; leaving a lane
-    # (rule (b)), admissible with the nominal motion of the person it leaves
+    # (rule (b)), admissible with the nominal motion of the person it leaves, or with every
+    # walker's (yield_leave_nominal; a stored example once found the oracle without it)
     if result.v > 0.0:
         args = (result.v, result.omega, pose, measured, latency, 0.05, obstacles, ROBOT,
                 stopping, params)
+        nominal = list(np.flatnonzero(obstacles.moving))
+        if params.yield_leave_nominal:
+            nominal.append('walking')
         assert passive_admissible(*args) or (result.leaving != NOT_LEAVING and any(
-            passive_admissible(*args, nominal=j) for j in np.flatnonzero(obstacles.moving)))
+            passive_admissible(*args, nominal=j) for j in nominal))
 
 
 def test_non_finite_inputs_give_the_zero_command():
