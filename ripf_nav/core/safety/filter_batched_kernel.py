@@ -48,6 +48,11 @@ def _atan2(y, x):
     return _LIBM_ATAN2(y, x).astype(np.float64)
 
 
+def _unit_interval(value):
+    """Return ``value`` limited to [0, 1] (``np.clip``'s bits, without its overhead)."""
+    return np.minimum(np.maximum(value, 0.0), 1.0)
+
+
 def segment_distance(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y):
     """
     Return the distance [m] between segments p0 p1 and q0 q1 (arrays, broadcast together).
@@ -72,14 +77,14 @@ def segment_distance(p0x, p0y, p1x, p1y, q0x, q0y, q1x, q1y):
     safe_e = np.where(q_point, 1.0, e)
     denom = a * e - b * b
     general = denom > 1e-18 * a * e
-    s = np.where(general, np.clip((b * f - c * e) / np.where(general, denom, 1.0), 0.0, 1.0),
+    s = np.where(general, _unit_interval((b * f - c * e) / np.where(general, denom, 1.0)),
                  0.0)
     t = (b * s + f) / safe_e
-    s = np.where(t < 0.0, np.clip(-c / safe_a, 0.0, 1.0),
-                 np.where(t > 1.0, np.clip((b - c) / safe_a, 0.0, 1.0), s))
-    t = np.clip(t, 0.0, 1.0)
-    s = np.where(p_point, 0.0, np.where(q_point, np.clip(-c / safe_a, 0.0, 1.0), s))
-    t = np.where(q_point, 0.0, np.where(p_point, np.clip(f / safe_e, 0.0, 1.0), t))
+    s = np.where(t < 0.0, _unit_interval(-c / safe_a),
+                 np.where(t > 1.0, _unit_interval((b - c) / safe_a), s))
+    t = _unit_interval(t)
+    s = np.where(p_point, 0.0, np.where(q_point, _unit_interval(-c / safe_a), s))
+    t = np.where(q_point, 0.0, np.where(p_point, _unit_interval(f / safe_e), t))
     gx = rx + s * d1x - t * d2x
     gy = ry + s * d1y - t * d2y
     return np.sqrt(gx * gx + gy * gy)

@@ -148,6 +148,8 @@ class BatchScanSensor:
         self.next_scan = self.period
         self.times: List[float] = []
         self.history = np.zeros((self.trials, 64, 3))       # poses of the cycles so far
+        self.yaw = np.zeros((self.trials, 64))              # their yaw, unwrapped as it came
+        self.unwrapping = np.zeros(self.trials)             # its correction so far [rad]
         # every trial's circles of its last accepted scan, in trial order
         self.owner = np.zeros(0, np.int64)
         self.centres = np.zeros((0, 2))
@@ -184,7 +186,7 @@ class BatchScanSensor:
         count = len(self.times)
         clock = np.asarray(self.times)
         history = self.history[active, :count]
-        yaw = np.unwrap(history[..., 2], axis=1)
+        yaw = self.yaw[active, :count]
         out = np.empty(times.shape + (3,))
         for j in range(len(active)):
             out[j, :, 0] = np.interp(times[j], clock, history[j, :, 0])
@@ -442,11 +444,32 @@ class BatchScanSensor:
     # ------------------------------------------------------------------ per cycle
 
     def _record(self, time: float, poses: np.ndarray) -> None:
+        """
+        Append the trials' poses at ``time``, and their yaw unwrapped.
+
+        The yaw as ``np.unwrap`` over the whole history gives it, bit for bit, one step at a
+        time: each step's correction (to the shorter arc, +-pi towards its sign) added to the
+        running sum in order, as its cumulative sum adds them.
+        """
         count = len(self.times)
         if count == self.history.shape[1]:
             grown = np.zeros((self.trials, 2 * count, 3))
             grown[:, :count] = self.history
             self.history = grown
+            wider = np.zeros((self.trials, 2 * count))
+            wider[:, :count] = self.yaw
+            self.yaw = wider
+        yaw = np.asarray(poses, float)[:, 2]
+        if count:
+            step = yaw - self.history[:, count - 1, 2]
+            shorter = np.mod(step + math.pi, 2.0 * math.pi) - math.pi
+            np.copyto(shorter, math.pi, where=(shorter == -math.pi) & (step > 0.0))
+            correction = shorter - step
+            np.copyto(correction, 0.0, where=np.abs(step) < math.pi)
+            self.unwrapping = correction if count == 1 else self.unwrapping + correction
+            self.yaw[:, count] = yaw + self.unwrapping
+        else:
+            self.yaw[:, 0] = yaw
         self.history[:, count] = np.asarray(poses, float)[:, :3]
         self.times.append(float(time))
 
