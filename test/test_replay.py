@@ -443,13 +443,13 @@ def test_a_failing_replay_names_the_parameters_its_bag_lacks(tmp_path):
     # yield_keep_bias, predict_at_stamp, person_memory, scan_carry_unswept, yield_escape,
     # scan_watchdog, scan_tracker, scan_point_length (then off by default),
     # obstacle_tracker, scan_track_rejoin, scan_wall_sides, yield_leave_nominal (then off by
-    # default) and yield_min_spread came after the bag: they replay as recorded then (off, the
-    # finite-difference tracks, 0), not with today's defaults
+    # default), yield_min_spread and yield_turn_limit came after the bag: they replay as
+    # recorded then (off, the finite-difference tracks, 0), not with today's defaults
     before = {'safety_filter', 'scan_track_inherit', 'scan_surface_length', 'yield_pass_bias',
               'yield_keep_bias', 'predict_at_stamp', 'person_memory', 'scan_carry_unswept',
               'yield_escape', 'scan_watchdog', 'scan_tracker', 'scan_point_length',
               'obstacle_tracker', 'scan_track_rejoin', 'scan_wall_sides', 'yield_leave_nominal',
-              'yield_min_spread'}
+              'yield_min_spread', 'yield_turn_limit'}
     expected = sorted(lacked - before)
     assert {'clearance_guard', 'goal_approach_limit'} <= set(expected)
     assert before <= lacked

@@ -140,7 +140,7 @@ def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across
     along = safety_filter((0.0, 0.0), (-0.1, 0.0, math.pi / 2), 0.0, 0.0, PERIOD, lane, ROBOT,
                           LIMITS, STOPPING, PARAMS)
     assert along.state == 'yielding' and along.v == pytest.approx(0.0, abs=1e-12)
-    assert along.omega == LIMITS[1]                    # turning in place, towards -x
+    assert along.omega == PARAMS.yield_turn_limit      # turning in place, towards -x
     # held by the session: nothing moves, even in a lane
     held = safety_filter((0.1, 1.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, lane, ROBOT, LIMITS,
                          STOPPING, PARAMS, hold=True)
@@ -149,6 +149,23 @@ def test_the_exit_is_the_quicker_side_straight_ahead_when_the_robot_faces_across
     standing = person((0.0, -0.5), (0.0, 0.1))
     assert safety_filter((0.0, 0.0), (0.05, 0.0, 0.0), 0.0, 0.0, PERIOD, standing, ROBOT,
                          LIMITS, STOPPING, PARAMS) == (0.0, 0.0, 'free', 0.0, NOT_LEAVING)
+
+
+@pytest.mark.parametrize('limit, rate', [(1.5, 1.5), (0.5, 0.5), (0.0, 2.84), (5.0, 2.84)])
+def test_leaving_a_lane_turns_no_faster_than_yield_turn_limit(limit, rate):
+    # facing along her lane, turning in place towards the exit: at the limit (0: omega_max,
+    # and never above it), in both kernels
+    lane = person((0.0, -5.0), (0.0, 1.0))
+    params = dataclasses.replace(PARAMS, yield_turn_limit=limit)
+    pose = (-0.1, 0.0, math.pi / 2)
+    one = safety_filter((0.0, 0.0), pose, 0.0, 0.0, PERIOD, lane, ROBOT, LIMITS, STOPPING,
+                        params)
+    batch = safety_filter_batch(np.zeros((1, 2)), np.array([pose]), np.zeros(1), 0.0, PERIOD,
+                                Obstacles(*(a[None] for a in lane)), None, ROBOT, LIMITS,
+                                STOPPING, params)
+    assert one.state == 'yielding' and one.v == pytest.approx(0.0, abs=1e-12)
+    assert one.omega == rate and batch.omega[0] == one.omega and batch.v[0] == one.v
+    assert PARAMS.yield_turn_limit == 1.5                               # the default
 
 
 def _leave_turn(offset, bias):
@@ -187,9 +204,12 @@ def test_leaving_a_lane_the_pass_bias_keeps_its_weight_so_the_exit_does_not_flip
     the bias (2 s) grows and, recomputed each cycle, sends it south (her left): it turns back,
     flips again, and at last crosses her line to the south, 0.02 m from her.  With the weight
     kept from the cycle it began to leave (``yield_keep_bias``) it leaves north, clear.  Both
-    without ``yield_escape`` (which gets the flipping robot across her line 0.22 m from her).
+    without ``yield_escape`` (which gets the flipping robot across her line 0.22 m from her),
+    and turning at up to ``omega_max``, as the case was traced (``yield_turn_limit`` 1.5
+    rad/s times the half turn north at 2.1 s: south, across her line, is then the quicker).
     """
-    biased = dataclasses.replace(PARAMS, yield_pass_bias=2.0, yield_escape=0.0)
+    biased = dataclasses.replace(PARAMS, yield_pass_bias=2.0, yield_escape=0.0,
+                                 yield_turn_limit=0.0)
     walk = walker((5.0, 0.0), (-1.0, 0.0))
     rows = {}
     for keep in (True, False):

@@ -135,6 +135,11 @@ class SafetyFilterParams:
                                      integer=True)
     yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
                                        "the lane's exit while leaving it", '1/s', 0.0, 100.0)
+    yield_turn_limit: float = parameter(1.5, 'Leaving a lane: the largest turn rate (and '
+                                        'the rate its exit is timed by); a robot spinning at '
+                                        "omega_max blurs the LiDAR's view of the person it "
+                                        'leaves, her heading and so the exit side; 0: '
+                                        'omega_max', 'rad/s', 0.0, 100.0)
     yield_pass_bias: float = parameter(2.0, "Leaving a lane: the exit on the person's left "
                                        '(keep right when she comes head-on, overtake on her '
                                        'left) unless it takes this much longer, times |cos| '
@@ -177,7 +182,8 @@ SAFETY_FIELDS = {'person_max_accel': 'person_max_accel', 'person_min_speed': 'pe
                  'yield_horizon': 'yield_horizon', 'yield_margin': 'yield_margin',
                  'yield_min_spread': 'yield_min_spread',
                  'yield_min_speed': 'yield_min_speed', 'yield_intervals': 'yield_intervals',
-                 'yield_turn_gain': 'yield_turn_gain', 'yield_pass_bias': 'yield_pass_bias',
+                 'yield_turn_gain': 'yield_turn_gain', 'yield_turn_limit': 'yield_turn_limit',
+                 'yield_pass_bias': 'yield_pass_bias',
                  'yield_keep_bias': 'yield_keep_bias',
                  'yield_leave_nominal': 'yield_leave_nominal', 'yield_escape': 'yield_escape'}
 #: PlannerParams field -> the StoppingParams field it sets.
@@ -429,6 +435,8 @@ class PlannerParams:
     yield_min_speed: float = _field_of(SafetyFilterParams, 'yield_min_speed', 'safety_filter: ')
     yield_intervals: int = _field_of(SafetyFilterParams, 'yield_intervals', 'safety_filter: ')
     yield_turn_gain: float = _field_of(SafetyFilterParams, 'yield_turn_gain', 'safety_filter: ')
+    yield_turn_limit: float = _field_of(SafetyFilterParams, 'yield_turn_limit',
+                                        'safety_filter: ')
     yield_pass_bias: float = _field_of(SafetyFilterParams, 'yield_pass_bias', 'safety_filter: ')
     yield_keep_bias: bool = _field_of(SafetyFilterParams, 'yield_keep_bias', 'safety_filter: ')
     yield_leave_nominal: bool = _field_of(SafetyFilterParams, 'yield_leave_nominal',

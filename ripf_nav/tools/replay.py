@@ -355,7 +355,7 @@ AS_RECORDED_BEFORE = {'safety_filter': False, 'scan_track_inherit': False,
                       'scan_tracker': 'difference', 'scan_point_length': 0.0,
                       'obstacle_tracker': 'difference', 'scan_track_rejoin': False,
                       'scan_wall_sides': False, 'yield_leave_nominal': False,
-                      'yield_min_spread': 0.0}
+                      'yield_min_spread': 0.0, 'yield_turn_limit': 0.0}
 
 
 def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> PlannerParams:

@@ -398,8 +398,10 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams,
         full_rho = np.zeros(sweep.shape)
         full_rho[b, n] = rho
         inside_any = full_inside.any(axis=1)
+        turn_limit = params.yield_turn_limit
         v_leave, w_leave, first, leaves = _leave(
-            z, full_inside, full_arrival, full_rho, limits[0], limits[1],
+            z, full_inside, full_arrival, full_rho, limits[0],
+            min(limits[1], turn_limit) if turn_limit > 0.0 else limits[1],
             params.yield_turn_gain, params.yield_pass_bias,
             kept if params.yield_keep_bias else None)
         left = np.where(inside_any, first, -1)

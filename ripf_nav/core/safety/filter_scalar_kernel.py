@@ -383,7 +383,9 @@ class SafetyFilter:
             horizon = params.yield_horizon
             if inside:          # (b): leave the lane of the earliest arrival
                 _, _, lane, item = min(inside)
-                vc, wc, leaving = _leave(x, y, theta, lane, v_max, w_max,
+                turn_limit = params.yield_turn_limit
+                vc, wc, leaving = _leave(x, y, theta, lane, v_max,
+                                         min(w_max, turn_limit) if turn_limit > 0.0 else w_max,
                                          params.yield_turn_gain, params.yield_pass_bias,
                                          kept if params.yield_keep_bias else None)
                 yielded, her = True, item[:6] + (False,)

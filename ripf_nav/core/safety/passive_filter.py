@@ -65,8 +65,9 @@ Sweeps (state ``yielding``)
     Inside a sweep (the earliest arrival; the lowest index on a tie), the command is replaced.
     With ``e = u_j / |u_j|``, its left normal ``l = (-e_y, e_x)`` and the robot's offset
     across the lane ``n = (p - c_j).l``, the exit is the side ``s`` (``l`` or ``-l``, headings
-    ``psi_s``) with the smaller ``|wrap(psi_s - theta)| / w_max + (rho_j -+ n) / v_max`` (turn
-    plus travel; compared multiplied by ``v_max w_max``, left on a tie), the right side's cost
+    ``psi_s``) with the smaller ``|wrap(psi_s - theta)| / w_l + (rho_j -+ n) / v_max`` (turn
+    plus travel; compared multiplied by ``v_max w_l``, left on a tie; ``w_l = min(w_max,
+    yield_turn_limit)``, ``w_max`` when the limit is 0), the right side's cost
     raised by ``B |e . (cos theta, sin theta)|`` (``B = yield_pass_bias``): the robot ends on
     her left, as two people who keep right pass when she comes head-on and as one overtakes
     on the left, unless that takes ``B`` longer; the bias fades for a person crossing the
@@ -80,10 +81,13 @@ Sweeps (state ``yielding``)
     the exits and the robot turn back and forth in her lane, or cross her path (while it
     stands, only the turn costs change, and they favour the exit it turns to)::
 
-        v_c = v_max max(0, cos(psi - theta)),   w_c = clip(g wrap(psi - theta), +-w_max)
+        v_c = v_max max(0, cos(psi - theta)),   w_c = clip(g wrap(psi - theta), +-w_l)
 
     with ``wrap(a) = atan2(sin a, cos a)``, ``g = yield_turn_gain``: forward at up to
-    ``v_max``, turning in place while the exit is more than 90 deg off.  The one case where
+    ``v_max``, turning in place while the exit is more than 90 deg off.  The turn is limited
+    to ``w_l`` (1.5 rad/s by default): spinning at ``omega_max`` (2.84) the LiDAR blurs the
+    person being left (de-skew, a cluster split in two), her track's heading swings and the
+    exit side with it (head_on in the deployment configuration).  The one case where
     the filter may raise the speed (a zero command moves, unless ``hold``).  While it leaves,
     ``P`` checks THAT person with her nominal prediction: her disc moves at ``u_j`` and grows
     with ``sigma_j`` but not with ``a t^2 / 2`` (``g_j = 0``); every other obstacle keeps the
