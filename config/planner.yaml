@@ -95,7 +95,7 @@ ripf_planner:
     yield_min_speed: 0.2
     yield_intervals: 12
     yield_turn_gain: 3.0
-    yield_turn_limit: 1.5       # rad/s: leaving a lane, turn no faster (0: omega_max)
+    yield_turn_limit: 1.5       # rad/s: leaving a lane, use_scan only (0: omega_max)
     yield_pass_bias: 2.0        # leave a lane on her left (keep right); 0: the quicker exit
     yield_keep_bias: true       # keep the side chosen while leaving the same lane
     yield_leave_nominal: true   # leaving a lane, every walker nominal if stuck

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from ripf_nav.core.control.velocity_tracking import (initial_tracking_state, make_tracking_setup,
                                                      tracking_step)
-from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.params import PlannerParams, safety_params
 from ripf_nav.core.safety.filter_batched_kernel import safety_filter_batch
 from ripf_nav.core.safety.filter_scalar_kernel import (passive_admissible, safety_filter,
                                                        SafetyFilter)
@@ -166,6 +166,19 @@ def test_leaving_a_lane_turns_no_faster_than_yield_turn_limit(limit, rate):
     assert one.state == 'yielding' and one.v == pytest.approx(0.0, abs=1e-12)
     assert one.omega == rate and batch.omega[0] == one.omega and batch.v[0] == one.v
     assert PARAMS.yield_turn_limit == 1.5                               # the default
+
+
+def test_the_turn_limit_holds_for_people_the_lidar_sees_not_for_obstacle_lists():
+    # the limit is for a spinning LiDAR's blur: with use_scan (the node) or a scan sensor
+    # (offline) it applies, with obstacle lists (motion capture) the leave turns at omega_max
+    assert PlannerParams().use_scan is False
+    assert safety_params(PlannerParams())[0].yield_turn_limit == 0.0
+    assert safety_params(PlannerParams(use_scan=True))[0].yield_turn_limit == 1.5
+    assert safety_params(PlannerParams(), lidar=True)[0].yield_turn_limit == 1.5
+    assert safety_params(PlannerParams(use_scan=True), lidar=False)[0].yield_turn_limit == 0.0
+    assert safety_params(PlannerParams(use_scan=True, yield_turn_limit=0.7))[0] == (
+        dataclasses.replace(safety_params(PlannerParams(use_scan=True))[0],
+                            yield_turn_limit=0.7))
 
 
 def _leave_turn(offset, bias):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any, Tuple
+from typing import Any, Optional, Tuple
 
 from ripf_nav.core.schema import field_map, parameter, ParameterError, validate_fields
 
@@ -135,11 +135,12 @@ class SafetyFilterParams:
                                      integer=True)
     yield_turn_gain: float = parameter(3.0, 'Turn rate per radian of heading error towards '
                                        "the lane's exit while leaving it", '1/s', 0.0, 100.0)
-    yield_turn_limit: float = parameter(1.5, 'Leaving a lane: the largest turn rate (and '
-                                        'the rate its exit is timed by); a robot spinning at '
-                                        "omega_max blurs the LiDAR's view of the person it "
-                                        'leaves, her heading and so the exit side; 0: '
-                                        'omega_max', 'rad/s', 0.0, 100.0)
+    yield_turn_limit: float = parameter(1.5, 'Leaving a lane, with people seen by the LiDAR '
+                                        '(use_scan): the largest turn rate (and the rate its '
+                                        'exit is timed by); a robot spinning at omega_max '
+                                        'blurs her, her heading and so the exit side; 0: '
+                                        'omega_max, as always with obstacle lists',
+                                        'rad/s', 0.0, 100.0)
     yield_pass_bias: float = parameter(2.0, "Leaving a lane: the exit on the person's left "
                                        '(keep right when she comes head-on, overtake on her '
                                        'left) unless it takes this much longer, times |cos| '
@@ -515,9 +516,19 @@ class SimulationParams:
         validate_fields(self)
 
 
-def safety_params(params: PlannerParams) -> Tuple[SafetyFilterParams, StoppingParams]:
-    """Return the safety filter's and the stopping model's parameters the planner's define."""
-    return (SafetyFilterParams(**{target: getattr(params, name)
-                                  for name, target in SAFETY_FIELDS.items()}),
+def safety_params(params: PlannerParams, lidar: Optional[bool] = None
+                  ) -> Tuple[SafetyFilterParams, StoppingParams]:
+    """
+    Return the safety filter's and the stopping model's parameters the planner's define.
+
+    ``lidar``: whether people are seen by the robot's LiDAR (None: ``use_scan``).  Without it
+    ``yield_turn_limit`` is 0: the limit is for the blur of a spinning LiDAR, and the
+    obstacle lists' people (motion capture) have none (markers + unicycle, seed 0: walked
+    into 8 -> 42 of 1800 with the limit).
+    """
+    values = {target: getattr(params, name) for name, target in SAFETY_FIELDS.items()}
+    if not (params.use_scan if lidar is None else lidar):
+        values['yield_turn_limit'] = 0.0
+    return (SafetyFilterParams(**values),
             StoppingParams(**{target: getattr(params, name)
                               for name, target in STOPPING_FIELDS.items()}))

@@ -85,9 +85,11 @@ Sweeps (state ``yielding``)
 
     with ``wrap(a) = atan2(sin a, cos a)``, ``g = yield_turn_gain``: forward at up to
     ``v_max``, turning in place while the exit is more than 90 deg off.  The turn is limited
-    to ``w_l`` (1.5 rad/s by default): spinning at ``omega_max`` (2.84) the LiDAR blurs the
-    person being left (de-skew, a cluster split in two), her track's heading swings and the
-    exit side with it (head_on in the deployment configuration).  The one case where
+    to ``w_l`` (``yield_turn_limit`` 1.5 rad/s where the LiDAR sees the people, ``use_scan``;
+    off for obstacle lists, :func:`ripf_nav.core.params.safety_params`): spinning at
+    ``omega_max`` (2.84) the LiDAR blurs the person being left (de-skew, a cluster split in
+    two), her track's heading swings and the exit side with it (head_on in the deployment
+    configuration).  The one case where
     the filter may raise the speed (a zero command moves, unless ``hold``).  While it leaves,
     ``P`` checks THAT person with her nominal prediction: her disc moves at ``u_j`` and grows
     with ``sigma_j`` but not with ``a t^2 / 2`` (``g_j = 0``); every other obstacle keeps the

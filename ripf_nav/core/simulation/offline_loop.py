@@ -266,7 +266,7 @@ def _simulate_world(start: np.ndarray, goal: np.ndarray, world: WorldBatch,
         sensor.follow(params)
     speed = np.zeros(trials)            # the last command's v, for the robot's velocity
     tau = cycle_time(params, sim)   # the ri-apf-plus escape's clock
-    safety = (_SafetyLayer(world, trials, params, sim)
+    safety = (_SafetyLayer(world, trials, params, sim, lidar=sensor is not None)
               if sim.model != 'point' and params.safety_filter else None)
     if safety is not None and record:
         trace.update(safety=[], safety_in=[], measured_v=[])
@@ -383,8 +383,8 @@ class _SafetyLayer:
     """
 
     def __init__(self, world: WorldBatch, trials: int, params: PlannerParams,
-                 sim: SimulationParams) -> None:
-        self.params, self.stopping = safety_params(params)
+                 sim: SimulationParams, lidar: bool = False) -> None:
+        self.params, self.stopping = safety_params(params, lidar)   # lidar: a scan sensor
         self.robot_radius, self.period, self.trials = params.robot_radius, sim.dt, trials
         self.limits = (params.v_max, params.omega_max)
         walls = len(world.wall_radii) if len(world.walls) else 0
