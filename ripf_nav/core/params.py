@@ -524,7 +524,7 @@ def safety_params(params: PlannerParams, lidar: Optional[bool] = None
     ``lidar``: whether people are seen by the robot's LiDAR (None: ``use_scan``).  Without it
     ``yield_turn_limit`` is 0: the limit is for the blur of a spinning LiDAR, and the
     obstacle lists' people (motion capture) have none (markers + unicycle, seed 0: walked
-    into 8 -> 42 of 1800 with the limit).
+    into 9 -> 62 of 1800 with the limit).
     """
     values = {target: getattr(params, name) for name, target in SAFETY_FIELDS.items()}
     if not (params.use_scan if lidar is None else lidar):
