@@ -32,7 +32,7 @@ from typing import NamedTuple, Optional, Tuple
 import numpy as np
 
 from ripf_nav.core.safety.passive_filter import (BatchFilterResult, BRAKING, FREE,
-                                                 lane_half_width, Obstacles,
+                                                 lane_half_width, leave_turn_rate, Obstacles,
                                                  SafetyFilterParams, SAME_LANE_COS, SLOWED,
                                                  YIELDING)
 from ripf_nav.core.safety.stopping import stopping_distance, stopping_time, StoppingParams
@@ -398,10 +398,9 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams,
         full_rho = np.zeros(sweep.shape)
         full_rho[b, n] = rho
         inside_any = full_inside.any(axis=1)
-        turn_limit = params.yield_turn_limit
         v_leave, w_leave, first, leaves = _leave(
             z, full_inside, full_arrival, full_rho, limits[0],
-            min(limits[1], turn_limit) if turn_limit > 0.0 else limits[1],
+            leave_turn_rate(limits[1], params),
             params.yield_turn_gain, params.yield_pass_bias,
             kept if params.yield_keep_bias else None)
         left = np.where(inside_any, first, -1)

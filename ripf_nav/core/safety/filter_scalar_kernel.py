@@ -39,8 +39,8 @@ from typing import List, NamedTuple, Optional, Tuple, Union
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
                                                          arc_point as _arc_point, escapes,
                                                          segment_distance, stop_floats)
-from ripf_nav.core.safety.passive_filter import (FilterResult, NOT_LEAVING, Obstacles,
-                                                 SAFETY_STATES, SafetyFilterParams,
+from ripf_nav.core.safety.passive_filter import (FilterResult, leave_turn_rate, NOT_LEAVING,
+                                                 Obstacles, SAFETY_STATES, SafetyFilterParams,
                                                  SAME_LANE_COS)
 from ripf_nav.core.safety.stopping import StoppingParams
 
@@ -383,9 +383,8 @@ class SafetyFilter:
             horizon = params.yield_horizon
             if inside:          # (b): leave the lane of the earliest arrival
                 _, _, lane, item = min(inside)
-                turn_limit = params.yield_turn_limit
                 vc, wc, leaving = _leave(x, y, theta, lane, v_max,
-                                         min(w_max, turn_limit) if turn_limit > 0.0 else w_max,
+                                         leave_turn_rate(w_max, params),
                                          params.yield_turn_gain, params.yield_pass_bias,
                                          kept if params.yield_keep_bias else None)
                 yielded, her = True, item[:6] + (False,)

@@ -261,6 +261,12 @@ def lane_half_width(base, spread, params: SafetyFilterParams):
     return base + np.maximum(spread, params.yield_min_spread) + params.yield_margin
 
 
+def leave_turn_rate(omega_max: float, params: SafetyFilterParams) -> float:
+    """Return ``w_l`` of (b): ``min(omega_max, yield_turn_limit)``, ``omega_max`` if it is 0."""
+    limit = params.yield_turn_limit
+    return min(omega_max, limit) if limit > 0.0 else omega_max
+
+
 def sanitise_tracks(obstacles: Obstacles, params: SafetyFilterParams
                     ) -> Tuple[Obstacles, np.ndarray]:
     """

@@ -459,7 +459,8 @@ class BatchScanSensor:
             wider = np.zeros((self.trials, 2 * count))
             wider[:, :count] = self.yaw
             self.yaw = wider
-        yaw = np.asarray(poses, float)[:, 2]
+        poses = np.asarray(poses, float)[:, :3]
+        yaw = poses[:, 2]
         if count:
             step = yaw - self.history[:, count - 1, 2]
             shorter = np.mod(step + math.pi, 2.0 * math.pi) - math.pi
@@ -470,7 +471,7 @@ class BatchScanSensor:
             self.yaw[:, count] = yaw + self.unwrapping
         else:
             self.yaw[:, 0] = yaw
-        self.history[:, count] = np.asarray(poses, float)[:, :3]
+        self.history[:, count] = poses
         self.times.append(float(time))
 
     def _padded(self, rows: np.ndarray, *values: np.ndarray) -> Tuple[np.ndarray, ...]:
