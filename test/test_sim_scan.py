@@ -41,22 +41,32 @@ def ray_distance(x, y, angle, circles):
     return best
 
 
-def collect(*ros_args, scans=SCANS):
-    """Start a sim with ``ros_args``; return its first ``scans`` scans and poses received."""
+def stamp_of(msg):
+    """Return a message's header stamp [s]."""
+    return conversions.time_to_seconds(msg.header.stamp)
+
+
+def collect(*ros_args, scans=SCANS, until=None):
+    """
+    Start a sim with ``ros_args``; return its first ``scans`` scans and poses received.
+
+    ``until(scans, poses)``, when given, must also hold before the sim is stopped.
+    """
     peer = Peer('scan_listener')
     received, poses = [], []
     peer.node.create_subscription(LaserScan, 'scan', received.append, SCAN_QOS)
     peer.node.create_subscription(PoseStamped, 'pose', poses.append, OBSERVER_POSE_QOS)
     process = start_node('sim_robot_node', *ros_args)
     try:
-        assert peer.spin_until(lambda: len(received) >= scans, TIMEOUT), (
-            f'{len(received)} scans in {TIMEOUT} s')
+        enough = (lambda: len(received) >= scans and (until is None or until(received, poses)))
+        assert peer.spin_until(enough, TIMEOUT), (
+            f'{len(received)} scans and {len(poses)} poses in {TIMEOUT} s')
         publishers = peer.node.count_publishers('/scan')
     finally:
         code, output = stop_node(process)
         peer.close()
     assert code == 0, output
-    return received[:scans], poses, publishers
+    return (received[:scans] if until is None else received), poses, publishers
 
 
 def test_lds01_scan_matches_the_scene_geometry_at_5_hz():
@@ -99,12 +109,23 @@ def test_lds01_scan_matches_the_scene_geometry_at_5_hz():
 
 
 def test_the_simulated_scan_gives_the_planner_the_scene_obstacles():
-    """Scan -> circles on the sim's own scans finds the three obstacles in LiDAR reach."""
-    scans, poses, _ = collect('-p', 'publish_clock:=true', scans=2)
-    pose_times = np.array([conversions.time_to_seconds(p.header.stamp) for p in poses])
+    """
+    Scan -> circles on the sim's own scans finds the three obstacles in LiDAR reach.
+
+    The scan judged is the first whose sweep the received poses cover: the pose subscription
+    can match the sim a little later than the scan subscription (CI saw a first pose 0.010 s
+    after the second scan's stamp).
+    """
+    def covered(scans, poses):
+        return [s for s in scans if poses and stamp_of(poses[0]) <= stamp_of(s)
+                and stamp_of(s) + s.scan_time <= stamp_of(poses[-1])]
+
+    scans, poses, _ = collect('-p', 'publish_clock:=true', scans=2,
+                              until=lambda scans, poses: bool(covered(scans, poses)))
+    pose_times = np.array([stamp_of(p) for p in poses])
     bodies = [conversions.pose_from_msg(p)[0] for p in poses]
     axle = np.array([(b.x, b.y, b.yaw) for b in bodies])
-    msg = scans[-1]
+    msg = covered(scans, poses)[0]
     scan = Scan(angle_min=msg.angle_min, angle_increment=msg.angle_increment,
                 time_increment=msg.time_increment, scan_time=msg.scan_time,
                 range_min=msg.range_min, range_max=msg.range_max,
