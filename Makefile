@@ -7,6 +7,14 @@ STAMP := $(VENV)/.bootstrap-stamp
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 61
 
+# Python's bytecode cache lives in .venv/pycache and is written even where the environment sets
+# PYTHONDONTWRITEBYTECODE (this machine's shells do): without a cache every process (each node,
+# each ripf-nav run, each test worker) compiled numpy, rclpy and this package from source again,
+# about 1 CPU-s a start. Measured on 2 cores: the tests not marked alone 350 -> 316 s (632 -> 560
+# CPU-s), the alone ones 226 -> 198 s. Nothing is written into the source tree.
+export PYTHONPYCACHEPREFIX ?= $(abspath $(VENV))/pycache
+unexport PYTHONDONTWRITEBYTECODE
+
 # --no-compile: pip byte-compiled every installed module (numpy, matplotlib, dask, the ROS
 # wheels, ...: 30 of the bootstrap's 64 CPU-s); Python compiles the modules a run imports on
 # first use instead.
