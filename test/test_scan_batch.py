@@ -227,3 +227,45 @@ def test_culled_sweeps_cast_what_every_pair_casts():
     np.testing.assert_array_equal(swept_disc_distances(origins, angles, times, discs, radii),
                                   dense_discs)
     assert np.isfinite(dense_discs[8:]).sum() > trials * 30 and np.all(dense_discs[:8] == 0.0)
+
+
+def same_circles(a, b) -> bool:
+    return (a.accepted == b.accepted and a.reason == b.reason
+            and all(np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True)
+                    for f in ('centres', 'radii', 'cluster', 'stamp'))
+            and (a.beams, a.valid_beams, a.unswept) == (b.beams, b.valid_beams, b.unswept))
+
+
+@pytest.mark.parametrize('turn', [0.9, -2.8])
+def test_scan_circles_need_the_history_from_the_pose_before_the_sweep_only(worlds, turn):
+    """
+    The sensors pass ``sweep_history_start``'s part of the history: the same circles.
+
+    Poses at 20 Hz for 6 s (the yaw through +-pi), stamps between poses, on a pose, before
+    the first pose, and past the last within pose_timeout; one pose fewer is not enough.
+    """
+    from ripf_nav.core.params import ScanParams
+    from ripf_nav.core.perception.scan_circles import scan_to_circles
+    from ripf_nav.core.simulation.scan_sensor import sweep_history_start
+    params, lidar, world = ScanParams(), LidarParams(), worlds[0]
+    times = 0.05 * np.arange(121)
+    poses = drive(0, times, turn)
+
+    def pose_at(t):
+        return np.stack([np.interp(t, times, poses[:, k]) for k in range(3)], axis=1)
+
+    stamps = np.r_[-0.02, 0.0, 0.01, np.arange(0.07, 5.8, 0.2), 2.5, 5.9, 6.0, 6.1]
+    rng = np.random.default_rng(3)
+    accepted = tighter = 0
+    for stamp in stamps:
+        scan = simulate_scan(float(stamp), pose_at, world.centres_at, world.radii, world.walls,
+                             lidar, rng)
+        full = scan_to_circles(scan, times, poses, params)
+        first = sweep_history_start(times, float(stamp))
+        assert first <= max(np.searchsorted(times, stamp, 'right') - 1, 0)
+        assert same_circles(scan_to_circles(scan, times[first:], poses[first:], params), full)
+        accepted += full.accepted
+        less = scan_to_circles(scan, times[first + 2:], poses[first + 2:], params)
+        tighter += not same_circles(less, full)
+    assert accepted == len(stamps) - 1           # the stamp before the first pose: rejected
+    assert tighter >= len(stamps) - 4            # without the pose before the stamp: rejected

@@ -57,6 +57,7 @@ from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tr
                                                     unswept_rows)
 from ripf_nav.core.perception.scan_circles import nearest_rows, scan_to_circles, ScanCircles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
+from ripf_nav.core.simulation.scan_sensor import sweep_history_start
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
 from ripf_nav.core.simulation.world import stack_worlds, VELOCITY, World
 
@@ -252,10 +253,13 @@ class BatchScanSensor:
                                self.walls, self.lidar, [self.rngs[i] for i in active])
         clock = np.asarray(self.times)
         count = len(self.times)
+        first = sweep_history_start(clock, stamp)
+        clock = clock[first:]
         seen_at = stamp + 0.5 * self.period
         accepted, circles, taken = [], [], []
         for trial, scan in zip(active, scans):
-            seen = scan_to_circles(scan, clock, self.history[trial, :count], self.scan_params)
+            seen = scan_to_circles(scan, clock, self.history[trial, first:count],
+                                   self.scan_params)
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)

@@ -25,6 +25,20 @@ from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan
 from ripf_nav.core.simulation.world import World
 
 
+def sweep_history_start(pose_times: np.ndarray, stamp: float) -> int:
+    """
+    Return the index of the first pose a scan stamped ``stamp`` [s] needs from a history.
+
+    :func:`~ripf_nav.core.perception.scan_circles.scan_to_circles` depends on the poses from
+    the last one at or before the stamp on (it interpolates between the poses that bracket the
+    beams, and checks that a pose precedes the stamp and how near the nearest is); one pose
+    earlier is kept too.  The offline sensors pass that part of the run's history, as the node
+    passes its last 2 s, not the whole run, whose checks and copies grew with it.  The same
+    circles to the bit: ``test/test_scan_batch.py``.
+    """
+    return max(int(np.searchsorted(pose_times, stamp, 'right')) - 2, 0)
+
+
 class ScanSensor:
     """
     The planner's obstacles from a simulated LiDAR only (``plan --obstacles scan``, one robot).
@@ -81,7 +95,9 @@ class ScanSensor:
             stamp = time - self.period
             scan = simulate_scan(stamp, self._pose_at, self.world.centres_at, self.world.radii,
                                  self.world.walls, self.lidar, self.rng)
-            seen = scan_to_circles(scan, np.asarray(self.times), np.asarray(self.poses),
+            times = np.asarray(self.times)
+            first = sweep_history_start(times, stamp)
+            seen = scan_to_circles(scan, times[first:], np.asarray(self.poses[first:]),
                                    self.scan_params)
             self.scans += 1
             if seen.accepted:
