@@ -287,7 +287,11 @@ def _stamps(stamp, n: int) -> Tuple[np.ndarray, float]:
     """Return ``(N,)`` stamps from one stamp or one per row, and the latest (``now``)."""
     if np.ndim(stamp) == 0:
         return np.full(n, _number('stamp', stamp)), float(stamp)
-    stamps = np.array([_number(f'stamp[{i}]', s) for i, s in enumerate(stamp)])
+    if (isinstance(stamp, np.ndarray) and stamp.dtype == np.float64 and stamp.ndim == 1
+            and np.isfinite(stamp).all()):
+        stamps = stamp.copy()       # what the check below gives these, without a call a row
+    else:
+        stamps = np.array([_number(f'stamp[{i}]', s) for i, s in enumerate(stamp)])
     if stamps.shape != (n,):
         raise ValueError(f'stamp has shape {stamps.shape}, expected ({n},)')
     return stamps, float(stamps.max()) if n else -math.inf
@@ -374,7 +378,7 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
     trial = np.zeros(len(keys), np.int64) if trial is None else trial
     walked = np.where(kept, padded(table.walked())[old], -math.inf if walked is None else walked)
     new_table = KalmanTable(
-        tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
+        tuple(keys[i] for i in mine.tolist()) + tuple(table.keys[i] for i in rest.tolist()),
         np.concatenate([x_new[mine], table.states[rest]]).reshape(-1, 4),
         np.concatenate([p_new[mine], table.covariances[rest]]).reshape(-1, 4, 4),
         np.concatenate([stamp_new[mine], table.stamps[rest]]),
@@ -529,15 +533,17 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
     best = np.full(n, math.inf)           # a split track goes on in its nearest part
     matched = near & (rows[mine] == theirs)
     best[mine[matched]] = nis[matched]
-    first = {}
-    for i in sorted(np.flatnonzero(rows >= 0), key=lambda i: (best[i], i)):
-        first.setdefault(int(rows[i]), i)
+    # each matched track goes on in the circle of lowest (best, index); the others start tracks
+    taken = np.flatnonzero(rows >= 0)
+    taken = taken[np.lexsort((taken, best[taken], rows[taken]))]
+    goes_on = np.zeros(n, bool)
+    goes_on[taken[np.diff(rows[taken], prepend=-1) != 0]] = True
     serial = table.serial
     keys: List[str] = []
-    for i in range(n):
-        if rows[i] >= 0 and first[int(rows[i])] == i:
-            keys.append(table.keys[rows[i]])
-        elif valid[i]:
+    for row, on, ok in zip(rows.tolist(), goes_on.tolist(), valid.tolist()):
+        if on:
+            keys.append(table.keys[row])
+        elif ok:
             keys.append(f'{prefix}/{serial}')
             serial += 1
         else:
