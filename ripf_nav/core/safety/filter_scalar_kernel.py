@@ -32,7 +32,6 @@ side by side; its float geometry is in :mod:`ripf_nav.core.safety.filter_scalar_
 from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
-from itertools import islice
 import math
 from typing import List, NamedTuple, Optional, Tuple, Union
 
@@ -73,7 +72,8 @@ def _passive_ok(v, w, x, y, theta, vm, tau, near, count, ha, stopping, memo=None
     ``near`` holds ``(cx, cy, ux, uy, r + R, sigma_scale sigma, moving)``; the one that fails
     is moved to the front (the next speed tried meets it first; the order decides nothing).
     """
-    ex, ey, widen, rest = _reach(v, w, x, y, theta, vm, tau, stopping, memo)
+    found = memo.get((v, w)) if memo is not None else None      # a hit without a call
+    ex, ey, widen, rest = found or _reach(v, w, x, y, theta, vm, tau, stopping, memo)
     last = rest * count / count
     late = ha * last * last
     d1x = ex - x
@@ -229,7 +229,8 @@ class _Prepared(NamedTuple):
     #:                            (cx, cy, ux, uy, r + R, sigma_scale sigma, moving); lane:
     #:                            None or (cx, cy, ux, uy, speed, rho, lx, ly, (rho speed)^2
     #:                            padded, lowest and highest d.u inside (-+ rho speed
-    #:                            padded), speed^2 times the horizon padded)
+    #:                            padded), speed^2 times the horizon padded); then lane[9]
+    #:                            negated, lane[11], lane[8], lane[10] (zeros: no lane)
     lanes: bool                #: some lane exists
 
 
@@ -262,16 +263,16 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             statics.append((cx, cy, (base + g0) * (1.0 + _PAD),
                             (cx, cy, 0.0, 0.0, base, g0, False)))
             continue
-        lane = None
+        lane, bounds = None, (0.0, 0.0, 0.0, 0.0)
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
             rho = base + (g0 if g0 > spread else spread) + margin    # lane_half_width
             reach = rho * speed * (1.0 + _PAD) + _PAD
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
                     reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,
                     speed * speed * (horizon * (1.0 + _PAD)))
-            lanes = True
+            lanes, bounds = True, (reach, lane[11], lane[8], lane[10])
         others.append((cx, cy, ux, uy, (base + g0) * (1.0 + _PAD), speed, m, lane,
-                       (cx, cy, ux, uy, base, g0, m)))
+                       (cx, cy, ux, uy, base, g0, m)) + bounds)
     statics.sort(key=lambda row: row[0])
     return _Prepared(True, [row[0] for row in statics], statics,
                      max((row[3][4] + row[3][5] for row in statics), default=0.0), others,
@@ -342,31 +343,34 @@ class SafetyFilter:
         near = []
         # the bounds below are padded by 1e-9 (relative and absolute): far above rounding
         reach_padded = reach * (1.0 + _PAD) + _PAD
-        for cx, cy, extent, item in islice(prepared.statics, bisect_left(xs, x - band),
-                                           bisect_right(xs, x + band)):
-            dx, dy = x - cx, y - cy
+        append = near.append
+        for cx, cy, extent, item in prepared.statics[bisect_left(xs, x - band):
+                                                     bisect_right(xs, x + band)]:
+            dx = x - cx
+            dy = y - cy
             bound = reach_padded + extent
             if dx * dx + dy * dy <= bound * bound:
-                near.append(item)
+                append(item)
         lanes, seen, inside = [], [], []
         late_padded, rest_padded = late * (1.0 + _PAD), rest * (1.0 + _PAD)
-        for cx, cy, ux, uy, extent, speed, m, lane, item in prepared.others:
-            dx, dy = x - cx, y - cy
-            bound = reach_padded + extent + speed * rest_padded
-            if m:
-                bound += late_padded
+        reach_late = reach_padded + late_padded
+        for (cx, cy, ux, uy, extent, speed, m, lane, item, lane_reach, lane_end, reach_2,
+             inside_end) in prepared.others:
+            dx = x - cx
+            dy = y - cy
+            bound = (reach_late if m else reach_padded) + extent + speed * rest_padded
             if dx * dx + dy * dy <= bound * bound:
-                near.append(item)
+                append(item)
             if lane is None:
                 continue
             cross = dx * uy - dy * ux
             du = dx * ux + dy * uy
             # a lane farther than rho + reach from p holds no reach at any speed tried (so
             # it never fails the wait, _out_of_lanes) and not p (so p is not inside it)
-            bound = reach_padded * speed - lane[9]
-            if cross * cross > bound * bound or du < -bound or du > lane[11] + bound:
+            bound = reach_padded * speed + lane_reach
+            if cross * cross > bound * bound or du < -bound or du > lane_end + bound:
                 continue
-            if not (cross * cross > lane[8] or du < lane[9] or du > lane[10]):
+            if not (cross * cross > reach_2 or du < -lane_reach or du > inside_end):
                 arrival = _arrival(lane, dx, dy, du)   # None: outside (not within rho)
                 if arrival is not None:
                     inside.append((arrival, len(inside), lane, item))  # a tie: the lower index
