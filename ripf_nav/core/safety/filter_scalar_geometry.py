@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from bisect import bisect_left
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 from ripf_nav.core.safety.stopping import MEASURED_BOUND, StoppingParams
 
@@ -144,3 +144,31 @@ def escapes(x: float, y: float, theta: float, vm: float, tau: float, her: tuple,
         return False
     arrival = gap / (speed + max(vm, v_max) * max(0.0, -toward))
     return tau + (reach - off) / (vm * abs(rate)) + margin <= arrival
+
+
+def lane_arrival(lane, dx, dy, du) -> Optional[float]:
+    """
+    Return when the person of ``lane`` reaches the robot at ``p = c + d``, or None if never.
+
+    ``lane`` is the scalar kernel's lane tuple (cx, cy, ux, uy, speed, rho, lx, ly, ...) and
+    ``du`` is d . u.
+    """
+    cx, cy, ux, uy, speed, rho, lx, ly = lane[:8]
+    # segment_distance(x, y, x, y, cx, cy, lx, ly), inlined (the same squared bits)
+    d2x = lx - cx
+    d2y = ly - cy
+    e = d2x * d2x + d2y * d2y
+    if e <= 1e-18:
+        gx, gy = dx, dy
+    else:
+        t = (d2x * dx + d2y * dy) / e
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        gx = dx - t * d2x
+        gy = dy - t * d2y
+    if _sqrt(gx * gx + gy * gy) > rho:
+        return None
+    uu = ux * ux + uy * uy
+    dd = dx * dx + dy * dy
+    rr = rho * rho
+    root = _sqrt(max(du * du - uu * (dd - rr), 0.0))
+    return 0.0 if dd <= rr else (du - root) / uu

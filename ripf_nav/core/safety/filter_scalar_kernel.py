@@ -15,7 +15,8 @@ absolute) shows cannot fail, so no skip changes a decision:
 
 * a disc farther from the robot than twice the reach at the fastest speed tried (``v_max``
   when there are lanes, else the command) plus its largest radius and travel over the longest
-  rest time is out of every passive check (static discs: a band search in x first);
+  rest time is out of every passive check (static discs: a band search in x first, made
+  only for a speed that the tracks and moving discs admit: the check is their conjunction);
 * a disc with zero velocity is one point for every interval: only the last, largest radius is
   checked (inlined, the same bits); a moving one against all of ``[0, T]`` at its largest
   radius first, then part by part from the last; the disc that failed last is tried first;
@@ -37,7 +38,8 @@ from typing import List, NamedTuple, Optional, Tuple, Union
 
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
                                                          arc_point as _arc_point, escapes,
-                                                         segment_distance, stop_floats)
+                                                         lane_arrival, segment_distance,
+                                                         stop_floats)
 from ripf_nav.core.safety.passive_filter import (FilterResult, leave_turn_rate, NOT_LEAVING,
                                                  Obstacles, SAFETY_STATES, SafetyFilterParams,
                                                  SAME_LANE_COS)
@@ -116,6 +118,19 @@ def _passive_ok(v, w, x, y, theta, vm, tau, near, count, ha, stopping, memo=None
     return True
 
 
+def _static_band(prepared, x, y, band, reach_padded) -> List[tuple]:
+    """Return the static discs that may come near (a band search in x, then the distance)."""
+    xs, near = prepared.xs, []
+    for cx, cy, extent, item in prepared.statics[bisect_left(xs, x - band):
+                                                 bisect_right(xs, x + band)]:
+        dx = x - cx
+        dy = y - cy
+        bound = reach_padded + extent
+        if dx * dx + dy * dy <= bound * bound:
+            near.append(item)
+    return near
+
+
 def _out_of_lanes(v, w, x, y, theta, vm, tau, lanes, stopping, memo) -> bool:
     ex, ey, widen, _ = _reach(v, w, x, y, theta, vm, tau, stopping, memo)
     for cx, cy, lx, ly, rho in lanes:
@@ -191,29 +206,6 @@ def _leave(x, y, theta, lane, v_max, w_max, gain, bias, kept
     cos_off = _cos(off)
     turn = gain * _atan2(_sin(off), cos_off)
     return v_max * max(0.0, cos_off), min(max(turn, -w_max), w_max), (ex, ey, along)
-
-
-def _arrival(lane, dx, dy, du) -> Optional[float]:
-    """Return when the person of ``lane`` reaches the robot at ``p = c + d``, or None if never."""
-    cx, cy, ux, uy, speed, rho, lx, ly = lane[:8]
-    # segment_distance(x, y, x, y, cx, cy, lx, ly), inlined (the same squared bits)
-    d2x = lx - cx
-    d2y = ly - cy
-    e = d2x * d2x + d2y * d2y
-    if e <= 1e-18:
-        gx, gy = dx, dy
-    else:
-        t = (d2x * dx + d2y * dy) / e
-        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-        gx = dx - t * d2x
-        gy = dy - t * d2y
-    if _sqrt(gx * gx + gy * gy) > rho:
-        return None
-    uu = ux * ux + uy * uy
-    dd = dx * dx + dy * dy
-    rr = rho * rho
-    root = _sqrt(max(du * du - uu * (dd - rr), 0.0))
-    return 0.0 if dd <= rr else (du - root) / uu
 
 
 class _Prepared(NamedTuple):
@@ -338,19 +330,11 @@ class SafetyFilter:
         reach = 2.0 * (fastest * tau + distance)
         rest = tau + time
         late = ha * rest * rest
-        xs = prepared.xs
-        band = (reach + prepared.extent) * (1.0 + _PAD) + _PAD
-        near = []
+        reach_band = (reach + prepared.extent) * (1.0 + _PAD) + _PAD
+        near = []       # the tracks and moving discs near; the static band when first needed
         # the bounds below are padded by 1e-9 (relative and absolute): far above rounding
         reach_padded = reach * (1.0 + _PAD) + _PAD
         append = near.append
-        for cx, cy, extent, item in prepared.statics[bisect_left(xs, x - band):
-                                                     bisect_right(xs, x + band)]:
-            dx = x - cx
-            dy = y - cy
-            bound = reach_padded + extent
-            if dx * dx + dy * dy <= bound * bound:
-                append(item)
         lanes, seen, inside = [], [], []
         late_padded, rest_padded = late * (1.0 + _PAD), rest * (1.0 + _PAD)
         reach_late = reach_padded + late_padded
@@ -371,16 +355,25 @@ class SafetyFilter:
             if cross * cross > bound * bound or du < -bound or du > lane_end + bound:
                 continue
             if not (cross * cross > reach_2 or du < -lane_reach or du > inside_end):
-                arrival = _arrival(lane, dx, dy, du)   # None: outside (not within rho)
+                arrival = lane_arrival(lane, dx, dy, du)   # None: outside (not within rho)
                 if arrival is not None:
                     inside.append((arrival, len(inside), lane, item))  # a tie: the lower index
                     continue
             lanes.append(lane)
             seen.append((dx, dy, du, cross))
         hint = self._hint
-        if hint is not None and near and near[0] is not hint and hint in near:
-            near.remove(hint)
-            near.insert(0, hint)
+        if hint is not None and not (near and near[0] is hint):
+            if hint in near:
+                near.remove(hint)
+                near.insert(0, hint)
+            elif not (hint[2] or hint[3] or hint[6]):     # a static disc: first, as well
+                near.insert(0, hint)
+        band, failed = [], [near]       # the static discs near; the list that failed last
+
+        def statics_pass(v):
+            if not band:
+                band.append(_static_band(prepared, x, y, reach_band, reach_padded))
+            return _passive_ok(v, wc, x, y, theta, vm, tau, band[0], count, ha, stopping, memo)
         yielded, leaving, her = False, NOT_LEAVING, None
         steps = params.bisection_steps
         if prepared.lanes:
@@ -407,21 +400,28 @@ class SafetyFilter:
         count = params.intervals
 
         def admissible(v):
-            return _passive_ok(v, wc, x, y, theta, vm, tau, near, count, ha, stopping, memo)
+            if not _passive_ok(v, wc, x, y, theta, vm, tau, near, count, ha, stopping, memo):
+                failed[0] = near
+                return False
+            if statics_pass(v):
+                return True
+            failed[0] = band[0]
+            return False
         v, state = _largest(admissible, vc, vm, steps)
         if inside and v <= 0.0 < vc and params.yield_leave_nominal:
             # every walking person's nominal motion (a track not believed keeps its growth)
             calm = [item[:6] + (False,) if item[2] or item[3] else item for item in near]
 
             def nominal(v):
-                return _passive_ok(v, wc, x, y, theta, vm, tau, calm, count, ha, stopping, memo)
+                return (_passive_ok(v, wc, x, y, theta, vm, tau, calm, count, ha, stopping, memo)
+                        and statics_pass(v))
             v, state = _largest(nominal, vc, vm, steps)
         if (inside and v <= 0.0 < vc and params.yield_escape > 0.0
                 and escapes(x, y, theta, vm, tau, her, v_max, params.yield_escape)
                 and _passive_ok(vc, wc, x, y, theta, vm, tau, [o for o in near if o is not her],
-                                count, ha, stopping, memo)):
+                                count, ha, stopping, memo) and statics_pass(vc)):
             v = vc          # (c): out of her nominal path before she comes, at the leave speed
-        self._hint = near[0] if near else None
+        self._hint = failed[0][0] if failed[0] else None
         if yielded:
             state = YIELDING
         return FilterResult(v, wc, state, max(v_in, 0.0) - v, leaving)
