@@ -10,12 +10,13 @@ import math
 
 import numpy as np
 import pytest
-from ripf_nav.core.params import PlannerParams
+from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.obstacle_tracks import associate
+from ripf_nav.core.perception.scan_circles import scan_to_circles
 from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
 from ripf_nav.core.simulation.scan_batch import associate_batch, BatchScanSensor, PAD_CENTRE
-from ripf_nav.core.simulation.scan_sensor import ScanSensor
+from ripf_nav.core.simulation.scan_sensor import ScanSensor, sweep_history_start
 from ripf_nav.io.scenarios import load_scenario
 
 TRIALS = 4
@@ -244,9 +245,6 @@ def test_scan_circles_need_the_history_from_the_pose_before_the_sweep_only(world
     Poses at 20 Hz for 6 s (the yaw through +-pi), stamps between poses, on a pose, before
     the first pose, and past the last within pose_timeout; one pose fewer is not enough.
     """
-    from ripf_nav.core.params import ScanParams
-    from ripf_nav.core.perception.scan_circles import scan_to_circles
-    from ripf_nav.core.simulation.scan_sensor import sweep_history_start
     params, lidar, world = ScanParams(), LidarParams(), worlds[0]
     times = 0.05 * np.arange(121)
     poses = drive(0, times, turn)

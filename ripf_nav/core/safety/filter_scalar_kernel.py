@@ -219,10 +219,9 @@ class _Prepared(NamedTuple):
     others: List[tuple]        #: (cx, cy, ux, uy, (r + R + sigma_scale sigma) padded, speed,
     #:                            moving, lane, item) of the tracks and moving discs; item:
     #:                            (cx, cy, ux, uy, r + R, sigma_scale sigma, moving); lane:
-    #:                            None or (cx, cy, ux, uy, speed, rho, lx, ly, (rho speed)^2
-    #:                            padded, lowest and highest d.u inside (-+ rho speed
-    #:                            padded), speed^2 times the horizon padded); then lane[9]
-    #:                            negated, lane[11], lane[8], lane[10] (zeros: no lane)
+    #:                            None or (cx, cy, ux, uy, speed, rho, lx, ly, speed^2 times
+    #:                            the horizon padded); then rho speed padded, that bound,
+    #:                            its square, the highest d.u inside (zeros: no lane)
     lanes: bool                #: some lane exists
 
 
@@ -259,10 +258,10 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
             rho = base + (g0 if g0 > spread else spread) + margin    # lane_half_width
             reach = rho * speed * (1.0 + _PAD) + _PAD
-            lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon,
-                    reach * reach, -reach, speed * speed * horizon * (1.0 + _PAD) + reach,
-                    speed * speed * (horizon * (1.0 + _PAD)))
-            lanes, bounds = True, (reach, lane[11], lane[8], lane[10])
+            end = speed * speed * (horizon * (1.0 + _PAD))
+            lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon, end)
+            lanes, bounds = True, (reach, end, reach * reach,
+                                   speed * speed * horizon * (1.0 + _PAD) + reach)
         others.append((cx, cy, ux, uy, (base + g0) * (1.0 + _PAD), speed, m, lane,
                        (cx, cy, ux, uy, base, g0, m)) + bounds)
     statics.sort(key=lambda row: row[0])
@@ -444,7 +443,7 @@ class SafetyFilter:
             speed, rho = lane[4], lane[5]
             bound = (rho + spread) * speed * (1.0 + _PAD) + _PAD      # scaled by |u|
             if (cross * cross > bound * bound or du < -bound
-                    or du > lane[11] + bound):
+                    or du > lane[8] + bound):
                 continue         # farther than rho + spread from the lane's line or its ends
             if (segment_distance(x, y, ex, ey, lane[0], lane[1], lane[6], lane[7])
                     <= rho + widen):
