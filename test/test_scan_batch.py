@@ -6,13 +6,15 @@ batched ray cast, tracker and per-cycle view must reproduce it for every trial w
 other trials of the batch, including trials that have finished.
 """
 
+from dataclasses import replace
 import math
 
 import numpy as np
 import pytest
 from ripf_nav.core.params import PlannerParams, ScanParams
 from ripf_nav.core.perception.obstacle_tracks import associate
-from ripf_nav.core.perception.scan_circles import scan_to_circles
+from ripf_nav.core.perception.scan_circles import (poses_at, poses_of_trials, scan_to_circles,
+                                                   scans_to_circles)
 from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
 from ripf_nav.core.simulation.scan_batch import associate_batch, BatchScanSensor, PAD_CENTRE
@@ -267,3 +269,69 @@ def test_scan_circles_need_the_history_from_the_pose_before_the_sweep_only(world
         tighter += not same_circles(less, full)
     assert accepted == len(stamps) - 1           # the stamp before the first pose: rejected
     assert tighter >= len(stamps) - 4            # without the pose before the stamp: rejected
+
+
+@pytest.mark.parametrize('variant', [{}, {'min_points': 3}, {'max_radius': 0.12},
+                                     {'footprint_radius': 0.6}, {'deskew': False}])
+def test_the_scans_of_many_trials_give_each_trial_its_circles_alone(worlds, variant):
+    """
+    ``scans_to_circles`` of a batch equals ``scan_to_circles`` of each scan, to the bit.
+
+    Eight trials at ten stamps: the ward's sweeps of four robots driving through +-pi, and
+    random ranges (chains, single circles, first and last clusters apart or touching), one
+    with no return in range, one with every return inside the footprint, one with NaN and
+    inf; then batches it cannot take at once (other LaserScan fields, a NaN pose).
+    """
+    params = replace(ScanParams(), **variant)
+    lidar, rng = LidarParams(), np.random.default_rng(11)
+    times = 0.05 * np.arange(121)
+    trials = 8
+    history = np.stack([drive(i % TRIALS, times, 0.9 if i < 4 else -2.8) for i in range(trials)])
+    batched = fitted = 0
+    for stamp in np.arange(0.3, 5.6, 0.53):
+        scans = []
+        for i in range(trials):
+            world = worlds[i % TRIALS]
+
+            def pose_at(t, i=i):
+                return np.stack([np.interp(t, times, history[i][:, k]) for k in range(3)], 1)
+            scans.append(simulate_scan(float(stamp), pose_at, world.centres_at, world.radii,
+                                       world.walls, lidar, rng))
+        for i, ranges in ((4, rng.uniform(0.15, 3.0, 360)), (5, np.full(360, 9.0)),
+                          (6, np.full(360, 0.05)),
+                          (7, np.where(rng.random(360) < 0.2, np.nan, rng.uniform(0.1, 1, 360)))):
+            if i == 7:
+                ranges[:5] = np.inf
+            scans[i] = replace(scans[i], ranges=ranges)
+        alone = [scan_to_circles(scan, times, history[i], params)
+                 for i, scan in enumerate(scans)]
+        got = scans_to_circles(scans, times, history, params)
+        assert len(got) == trials and all(map(same_circles, got, alone))
+        batched += got[0].centres.base is not None and got[0].centres.base is got[1].centres.base
+        fitted += sum(len(c.radii) > 0 for c in got)
+        other = [replace(scans[0], angle_min=0.01)] + scans[1:]
+        assert all(map(same_circles, scans_to_circles(other, times, history, params),
+                       [scan_to_circles(other[0], times, history[0], params)] + alone[1:]))
+        broken = history.copy()
+        broken[2, 60, 1] = np.nan
+        assert all(map(same_circles, scans_to_circles(scans, times, broken, params),
+                       [scan_to_circles(s, times, h, params) for s, h in zip(scans, broken)]))
+    assert fitted >= 50
+    assert batched == (0 if variant.get('deskew') is False else 10)   # the batch, at once
+
+
+def test_the_poses_of_many_trials_are_each_trials_poses():
+    """``poses_of_trials`` gives each trial ``poses_at``'s bits when the windows agree."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        k, trials = int(rng.integers(1, 9)), int(rng.integers(1, 5))
+        pose_times = np.sort(rng.uniform(0.0, 2.0, k))
+        poses = np.stack([np.column_stack([rng.normal(size=k), rng.normal(size=k),
+                                           rng.uniform(-4, 4, k)]) for _ in range(trials)])
+        span = np.sort(rng.uniform(-0.8, 2.8, 2))      # every trial has both extremes
+        parts = [np.r_[span, rng.uniform(*span, int(rng.integers(0, 6)))] for _ in range(trials)]
+        bounds = np.cumsum([0] + [len(p) for p in parts])
+        got = poses_of_trials(np.concatenate(parts), bounds, pose_times, poses, 0.5)
+        for t, part in enumerate(parts):
+            np.testing.assert_array_equal(got[bounds[t]:bounds[t + 1]],
+                                          poses_at(part, pose_times, poses[t], 0.5))

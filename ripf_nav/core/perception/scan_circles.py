@@ -40,20 +40,24 @@ after keeping only the nearest circle of each cluster (each side's, ``scan_wall_
 Inside the pipeline points are complex numbers x + iy: a rotation is one product, and
 conj(a) b holds the dot (real) and cross (imaginary) products of two vectors, so one scan costs
 a fixed few dozen numpy calls whatever its beam count (``python -m benchmarks.scan_circles``).
+Steps 4 and 5 are :mod:`ripf_nav.core.perception.scan_fit`'s, written over the points of many
+scans laid end to end: :func:`scans_to_circles` places, clusters and fits the scans of a
+Monte-Carlo's trials at once, each trial with the bits :func:`scan_to_circles` gives it.
 
-The module is over 400 lines because validation, pose interpolation, clustering and the
-circle fit are one pipeline over shared arrays; about half of it is docstrings and reasons.
+The module is over 400 lines because validation and pose interpolation feed one pipeline,
+for one scan and for a batch; about half of it is docstrings and reasons.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from ripf_nav.core.params import ScanParams
+from ripf_nav.core.perception.scan_fit import changes, cluster_points, fit_circles, split
 
 TWO_PI = 2.0 * math.pi
 
@@ -160,22 +164,41 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
         ``(B, 3)`` poses [m, m, rad].
 
     """
+    times = np.asarray(times, float)
+    return poses_of_trials(times, np.array([0, len(times)]), pose_times, poses[None],
+                           pose_timeout)
+
+
+def poses_of_trials(times: np.ndarray, bounds: np.ndarray, pose_times: np.ndarray,
+                    poses: np.ndarray, pose_timeout: float) -> np.ndarray:
+    """
+    Return :func:`poses_at` of the times of ``T`` trials, whose poses share their times.
+
+    Trial t's times are ``times[bounds[t]:bounds[t + 1]]`` and its poses ``poses[t]`` ``(K,
+    3)`` at ``pose_times`` ``(K,)``; the window of bracketing poses is that of the earliest
+    and latest of all the times, so trial t gets :func:`poses_at`'s bits when its own times
+    have those extremes.  ``(len(times), 3)``.
+    """
     k = len(pose_times)
     if k > 2 and len(times):            # the bracketing poses (two at least, for the ends)
         low = max(int(np.searchsorted(pose_times, np.min(times), 'right')) - 1, 0)
         high = min(int(np.searchsorted(pose_times, np.max(times), 'left')) + 1, k)
         low = min(low, k - 2)
         high = max(high, low + 2)
-        pose_times, poses, k = pose_times[low:high], poses[low:high], high - low
-    step = wrap_angle(poses[1:, 2] - poses[:-1, 2])
-    yaw = np.concatenate(([0.0], step.cumsum()))
-    yaw += poses[0, 2]
+        pose_times, poses, k = pose_times[low:high], poses[:, low:high], high - low
+    step = wrap_angle(poses[:, 1:, 2] - poses[:, :-1, 2])
+    yaw = np.empty(step.shape[:1] + (k,))
+    yaw[:, 0] = 0.0
+    step.cumsum(axis=1, out=yaw[:, 1:])
+    yaw += poses[:, :1, 2]
     first, last = pose_times[0], pose_times[-1]
     clamped = np.minimum(np.maximum(times, first - pose_timeout), last + pose_timeout)
     # one contiguous row per coordinate, returned as (B, 3) columns
     out = np.empty((3, len(clamped)))
-    for row, values in enumerate((poses[:, 0], poses[:, 1], yaw)):
-        out[row] = np.interp(clamped, pose_times, values)
+    edges = bounds.tolist()
+    for t, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        for row, values in enumerate((poses[t, :, 0], poses[t, :, 1], yaw[t])):
+            out[row, a:b] = np.interp(clamped[a:b], pose_times, values)
     out = out.T
     # beyond the ends np.interp holds the end pose: move it on with the end velocity
     for end, (a, b) in ((last, (k - 2, k - 1)), (first, (0, 1))):
@@ -183,9 +206,10 @@ def poses_at(times: np.ndarray, pose_times: np.ndarray, poses: np.ndarray,
         if k < 2 or pose_times[b] <= pose_times[a] or not np.count_nonzero(away):
             continue
         span = pose_times[b] - pose_times[a]
-        rate = np.array([poses[b, 0] - poses[a, 0], poses[b, 1] - poses[a, 1],
-                         step[a]]) / span
-        out[away] += (clamped[away] - end)[:, None] * rate
+        rate = np.stack([poses[:, b, 0] - poses[:, a, 0], poses[:, b, 1] - poses[:, a, 1],
+                         step[:, a]], axis=1) / span
+        trial = np.searchsorted(bounds, np.flatnonzero(away), 'right') - 1
+        out[away] += (clamped[away] - end)[:, None] * rate[trial]
     return out
 
 
@@ -284,47 +308,6 @@ def _unit(angle: np.ndarray) -> np.ndarray:
     return out
 
 
-def _cluster(z: np.ndarray, r: np.ndarray, params: ScanParams, full_turn: bool):
-    """
-    Cluster consecutive points by the obstacle_detector rule (module docstring, step 4).
-
-    Parameters
-    ----------
-    z
-        ``(M,)`` points as x + iy [m], in beam order.
-    r
-        ``(M,)`` their ranges [m].
-    params
-        Thresholds (:class:`ScanParams`).
-    full_turn
-        True when the beams cover a whole turn (the last point neighbours the first).
-
-    Returns
-    -------
-    tuple
-        ``order`` (the point order, rolled on a full turn when the last and first clusters
-        touch; None when unchanged), ``gaps`` ``(M-1,)`` between consecutive points in that
-        order [m] and ``starts`` ``(C,)`` the first point of each cluster.
-
-    """
-    m = len(z)
-    gaps = np.abs(z[1:] - z[:-1])
-    limit = params.group_distance + params.group_proportion * r
-    breaks = gaps > limit[:-1]
-    order = None
-    if full_turn and m > 2 and np.count_nonzero(breaks):
-        closing = abs(z[0] - z[-1])
-        if closing <= limit[-1]:
-            # start after the first break: the closing gap joins the last and first points
-            first = int(np.argmax(breaks)) + 1
-            order = np.concatenate((np.arange(first, m), np.arange(first)))
-            gaps = np.concatenate((gaps[first:], [closing], gaps[:first - 1]))
-            breaks = np.concatenate((breaks[first:], [False], breaks[:first - 1]))
-    starts = breaks.nonzero()[0]
-    starts += 1
-    return order, gaps, np.concatenate(([0], starts))
-
-
 def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
                     params: ScanParams, now: Optional[float] = None) -> ScanCircles:
     """
@@ -397,12 +380,98 @@ def scan_to_circles(scan: Scan, pose_times: np.ndarray, poses: np.ndarray,
     sensor = axle + turn * lidar
     if sensor.size < z.size:
         sensor = np.repeat(sensor, z.size)
+    centres, radii, cluster, _ = _fit(z, sensor, r, np.array([0, z.size]), inc, n, params)
+    return _result(True, '', stamp, n, int(index.size), centres, radii, cluster, unswept)
+
+
+def scans_to_circles(scans, pose_times: np.ndarray, histories: np.ndarray,
+                     params: ScanParams) -> List[ScanCircles]:
+    """
+    Return ``[scan_to_circles(scan, pose_times, history, params) ...]`` for ``T`` trials.
+
+    The Monte-Carlo's scans (:class:`~ripf_nav.core.simulation.scan_batch.BatchScanSensor`):
+    ``scans`` (T) share the LaserScan fields but their ranges, ``histories`` ``(T, K, 3)``
+    are the trials' poses at the shared ``pose_times`` ``(K,)``.  A de-skewed full-turn
+    sweep (the LDS-01's) of finite, sorted poses is placed, clustered and fitted for every
+    trial at once (:mod:`~ripf_nav.core.perception.scan_fit`), each trial with the bits it
+    gets alone (``test/test_scan_batch.py``); any other batch, and a trial whose scan holds no
+    point to fit, goes through :func:`scan_to_circles` one by one.
+    """
+    histories = np.asarray(histories, float)
+
+    def alone():
+        return [scan_to_circles(scan, pose_times, history, params)
+                for scan, history in zip(scans, histories)]
+    if not len(scans):
+        return []
+    head = scans[0]
+    fields = ('stamp', 'angle_min', 'angle_increment', 'time_increment', 'scan_time',
+              'range_min', 'range_max')
+    shared = tuple(getattr(head, name) for name in fields)
+    ranges, values, reason = _check_scan(head, params, None)
+    if reason or any(tuple(getattr(scan, name) for name in fields) != shared
+                     or np.size(scan.intensities) not in (0, ranges.size)
+                     or np.size(scan.ranges) != ranges.size for scan in scans[1:]):
+        return alone()
+    n, stamp = ranges.size, values['stamp']
+    times_ok, _, reason = _check_poses(pose_times, histories[0], stamp, params.pose_timeout)
+    step = values['time_increment']
+    if (reason or not _full_turn_deskewed(values, n, params)
+            or len(times_ok) != len(histories[0]) or not np.isfinite(histories).all()
+            or np.count_nonzero(np.asarray(pose_times, float) != times_ok)):
+        return alone()
+    try:
+        ranges = np.array([np.asarray(scan.ranges, float).ravel() for scan in scans])
+    except (TypeError, ValueError):
+        return alone()
+    top = min(values['range_max'], params.max_range)
+    inc = values['angle_increment']
+    rows, index = ((ranges >= values['range_min']) & (ranges <= top)).nonzero()
+    r = ranges[rows, index]
+    ox, oy, oyaw = params.scan_offset
+    lidar = complex(ox, oy)
+    local = lidar + r * _unit(oyaw + (values['angle_min'] + index * inc))   # the axle frame
+    outside = np.abs(local) >= params.footprint_radius
+    rows, index, r, local = rows[outside], index[outside], r[outside], local[outside]
+    valid = np.bincount(rows, minlength=len(scans))
+    fitted = np.flatnonzero(valid)
+    one: List[Optional[ScanCircles]] = [None] * len(scans)
+    for trial in np.flatnonzero(valid == 0).tolist():     # nothing to fit: its own reason
+        one[trial] = scan_to_circles(scans[trial], pose_times, histories[trial], params)
+    if not len(fitted):
+        return one
+    counts = valid[fitted]
+    bounds = np.concatenate(([0], counts.cumsum()))
+    # each trial's beam times, then its first and last beams' (as scan_to_circles has them)
+    with_ends = bounds + 2 * np.arange(len(bounds))
+    beams = np.arange(len(index)) + np.repeat(2 * np.arange(len(fitted)), counts)
+    times = np.empty(with_ends[-1])
+    times[beams] = stamp + index * step
+    times[with_ends[1:] - 2] = stamp
+    times[with_ends[1:] - 1] = stamp + (n - 1) * step
+    every = poses_of_trials(times, with_ends, times_ok, histories[fitted],
+                            params.pose_timeout)
+    pose = every[beams]
+    turn = _unit(pose[:, 2])
+    axle = pose[:, 0] + 1j * pose[:, 1]
+    centres, radii, cluster, circles = _fit(axle + turn * local, axle + turn * lidar, r,
+                                            bounds, inc, n, params)
+    for k, (trial, c, rr, label) in enumerate(zip(
+            fitted.tolist(), split(centres, circles), split(radii, circles),
+            split(cluster, circles))):
+        end = with_ends[k + 1]
+        one[trial] = _result(True, '', stamp, n, int(valid[trial]), c, rr, label,
+                             _sector(values, n, every[end - 2:end], params))
+    return one
+
+
+def _fit(z, sensor, r, bounds, inc, n, params):
+    """Cluster and fit each trial's points (steps 4 and 5, :mod:`scan_fit`)."""
     full_turn = abs(inc) * n >= TWO_PI - 1.5 * abs(inc)
-    order, gaps, starts = _cluster(z, r, params, full_turn)
+    order, gaps, starts = cluster_points(z, r, bounds, params, full_turn)
     if order is not None:
         z, sensor, r = z[order], sensor[order], r[order]
-    centres, radii, cluster = _circles(z, sensor, r, gaps, starts, abs(inc), params)
-    return _result(True, '', stamp, n, int(index.size), centres, radii, cluster, unswept)
+    return fit_circles(z, sensor, r, gaps, starts, bounds, abs(inc), params)
 
 
 def unswept_sector(values: dict, n: int, pose_times: np.ndarray, poses: np.ndarray,
@@ -448,114 +517,6 @@ def _sector(values: dict, n: int, ends: np.ndarray, params: ScanParams):
             y + ox * math.sin(yaw) + oy * math.cos(yaw), float(wrap_angle(start)), width)
 
 
-def _changes(labels: np.ndarray) -> np.ndarray:
-    """Return True where a label differs from the one before (and at the first)."""
-    out = np.empty(len(labels), bool)
-    out[:1] = True
-    np.not_equal(labels[1:], labels[:-1], out=out[1:])
-    return out
-
-
-def _clip(value: np.ndarray, low: float, high: float) -> np.ndarray:
-    """Return ``value`` limited to [low, high] (np.clip's result, without its overhead)."""
-    return np.minimum(np.maximum(value, low), high)
-
-
-def _circles(z, sensor, r, gaps, starts, inc, params: ScanParams):
-    """
-    Fit circles and chains to clustered points; see the module docstring, step 5.
-
-    Points are complex numbers x + iy: for two vectors a and b, conj(a) b has the dot
-    product as its real part and the cross product as its imaginary part.
-
-    Parameters
-    ----------
-    z
-        ``(M,)`` points in ``world`` as x + iy [m], clusters contiguous.
-    sensor
-        ``(M,)`` the LiDAR's position when each point was measured [m].
-    r
-        ``(M,)`` ranges [m].
-    gaps
-        ``(M-1,)`` distances between consecutive points [m].
-    starts
-        ``(C,)`` first point of each cluster.
-    inc
-        Beam spacing [rad].
-    params
-        Thresholds (:class:`ScanParams`).
-
-    Returns
-    -------
-    tuple
-        ``(N, 2)`` centres, ``(N,)`` radii and ``(N,)`` cluster labels.
-
-    """
-    m = len(z)
-    ends = np.empty_like(starts)
-    ends[:-1] = starts[1:] - 1
-    ends[-1] = m - 1
-    counts = ends - starts + 1
-    labels = np.repeat(np.arange(len(starts)), counts)
-    first_z, last_z = z[starts], z[ends]
-    # a chain: pieces of equal arc length, each at most 2 max_radius long
-    arc = np.empty(m)
-    arc[0] = 0.0
-    gaps.cumsum(out=arc[1:])
-    arc -= arc[starts][labels]
-    length = arc[ends]
-    single = np.abs(last_z - first_z) <= 2.0 * params.max_radius
-    if np.count_nonzero(single) == len(starts):
-        p_starts, p_counts, owner = starts, counts, np.arange(len(starts))
-        first_piece = owner
-    else:
-        # whole numbers as floats: piece counts, each point's piece, each cluster's first
-        pieces = np.maximum(np.ceil(length / (2.0 * params.max_radius)), 1.0)
-        pieces[single] = 1.0
-        piece_len = length / pieces
-        piece_len[single] = np.inf
-        piece = np.minimum(np.floor(arc / piece_len[labels]), (pieces - 1.0)[labels])
-        offsets = pieces.cumsum() - pieces
-        p_starts = _changes(offsets[labels] + piece).nonzero()[0]
-        p_counts = np.empty_like(p_starts)
-        np.subtract(p_starts[1:], p_starts[:-1], out=p_counts[:-1])
-        p_counts[-1] = m - p_starts[-1]
-        owner = labels[p_starts]
-        first_piece = _changes(owner).nonzero()[0]
-    centres = np.add.reduceat(z, p_starts) / p_counts
-    spread = np.abs(z - np.repeat(centres, p_counts))
-    radii = _clip(np.maximum.reduceat(spread, p_starts), params.min_radius, params.max_radius)
-    # single clusters: a circle behind the visible arc
-    # the visible arc spans the tangent bearings +-theta less half a beam at each end, and
-    # sin(theta) = R / (nearest range + R)
-    origin = sensor[starts + counts // 2]
-    ends_seen = (first_z - origin).conj() * (last_z - origin)
-    seen = np.arctan2(np.abs(ends_seen.imag), ends_seen.real)
-    sin_half = np.sin(np.minimum(0.5 * (seen + inc), 1.2))
-    near = np.minimum.reduceat(r, starts)
-    radius = _clip(near * sin_half / (1.0 - sin_half), params.min_radius, params.max_radius)
-    middle = 0.5 * (first_z + last_z) - origin
-    u = middle / np.maximum(np.abs(middle), 1e-12)
-    # each point in its cluster's frame: real part along the middle bearing, imaginary across
-    rel = (z - origin[labels]) * u.conj()[labels]
-    radius_l = radius[labels]
-    perp = np.minimum(np.abs(rel.imag), radius_l)
-    depth = np.sqrt(radius_l ** 2 - perp ** 2)
-    weight = depth / radius_l + 1e-3
-    dist = np.add.reduceat(weight * (rel.real + depth), starts)
-    dist /= np.add.reduceat(weight, starts)
-    dist = np.where(np.isfinite(dist), dist, near + radius)
-    first = first_piece[single]
-    centres[first] = (origin + dist * u)[single]
-    radii[first] = radius[single]
-    centres = centres.view(np.float64).reshape(-1, 2)          # x + iy as (x, y) rows
-    if params.min_points <= 1:
-        return centres, radii, owner
-    keep = counts[owner] >= params.min_points
-    kept = owner[keep]
-    return centres[keep], radii[keep], _changes(kept).cumsum() - 1
-
-
 def chain_minima(rho: np.ndarray, group: np.ndarray) -> np.ndarray:
     """
     Return the mask of the circles nearer than their neighbours along their chain.
@@ -577,7 +538,7 @@ def nearest_rows(rho: np.ndarray, group: np.ndarray, sides: bool = False) -> np.
     if sides:
         return np.flatnonzero(chain_minima(rho, group))
     order = np.lexsort((rho, group))
-    return order[_changes(group[order])]
+    return order[changes(group[order])]
 
 
 def nearest_in_cluster(position: np.ndarray, centres: np.ndarray, radii: np.ndarray,

@@ -10,8 +10,9 @@ bit, whatever the other trials of the batch (``test/test_scan_batch.py``):
   (:func:`ripf_nav.core.simulation.lidar.simulate_scans`: the ``T x 360`` beams are one ray
   axis, each trial's noise drawn from its own generator), the moving discs evaluated at every
   beam's time for all trials at once;
-* each trial's scan becomes circles (:func:`ripf_nav.core.perception.scan_circles.scan_to_circles`,
-  one call per trial: its clustering and fit are per scan), with that trial's pose history,
+* the trials' scans become circles in one call
+  (:func:`ripf_nav.core.perception.scan_circles.scans_to_circles`: every trial's beams placed,
+  clustered and fitted at once, each with its own pose history and the bits it gets alone),
   and its last circles in a sector the sweep missed added
   (:func:`ripf_nav.core.perception.obstacle_view.carry_unswept`, ``scan_carry_unswept``);
 * the clusters of every trial are tracked in one pass: the clusters' mean centres, the
@@ -55,7 +56,7 @@ from ripf_nav.core.perception.obstacle_view import (carry_unswept, empty_scan_tr
                                                     SCAN_TRACKS, scan_view,
                                                     surface_clusters, track_kalman_clusters,
                                                     unswept_rows)
-from ripf_nav.core.perception.scan_circles import nearest_rows, scan_to_circles, ScanCircles
+from ripf_nav.core.perception.scan_circles import nearest_rows, ScanCircles, scans_to_circles
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scans, SweptDiscs
 from ripf_nav.core.simulation.scan_sensor import sweep_history_start
 from ripf_nav.core.simulation.walkers import make_walks, walk_state
@@ -257,9 +258,9 @@ class BatchScanSensor:
         clock = clock[first:]
         seen_at = stamp + 0.5 * self.period
         accepted, circles, taken = [], [], []
-        for trial, scan in zip(active, scans):
-            seen = scan_to_circles(scan, clock, self.history[trial, first:count],
-                                   self.scan_params)
+        every = scans_to_circles(scans, clock, self.history[active, first:count],
+                                 self.scan_params)
+        for trial, scan, seen in zip(active, scans, every):
             self.scans[trial] += 1
             if seen.accepted:
                 accepted.append(trial)
