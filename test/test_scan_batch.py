@@ -12,9 +12,11 @@ import math
 import numpy as np
 import pytest
 from ripf_nav.core.params import PlannerParams, ScanParams
+from ripf_nav.core.perception.kalman_scan import (SCAN_KALMAN, sweep_measurements,
+                                                  sweep_measurements_of_trials)
 from ripf_nav.core.perception.obstacle_tracks import associate
-from ripf_nav.core.perception.scan_circles import (poses_at, poses_of_trials, scan_to_circles,
-                                                   scans_to_circles)
+from ripf_nav.core.perception.scan_circles import (poses_at, poses_of_trials, Scan,
+                                                   scan_to_circles, scans_to_circles)
 from ripf_nav.core.simulation.bench_runs import world_variations
 from ripf_nav.core.simulation.lidar import LidarParams, simulate_scan, simulate_scans
 from ripf_nav.core.simulation.scan_batch import associate_batch, BatchScanSensor, PAD_CENTRE
@@ -335,3 +337,27 @@ def test_the_poses_of_many_trials_are_each_trials_poses():
         for t, part in enumerate(parts):
             np.testing.assert_array_equal(got[bounds[t]:bounds[t + 1]],
                                           poses_at(part, pose_times, poses[t], 0.5))
+
+
+def test_the_sweep_times_of_many_trials_are_each_trials_alone():
+    """``sweep_measurements_of_trials`` gives each trial ``sweep_measurements``' bits."""
+    rng = np.random.default_rng(9)
+    offset = ScanParams().scan_offset
+    for _ in range(50):
+        trials = int(rng.integers(1, 6))
+        scans = [Scan(float(rng.uniform(-3, 3)), float(rng.choice([-1, 1]) * math.radians(1)),
+                      float(rng.uniform(1e-4, 6e-4)), 0.2, 0.12, 3.5, np.zeros(360),
+                      np.zeros(0), float(rng.uniform(0, 9))) for _ in range(trials)]
+        count = rng.integers(0, 7, trials)
+        bounds = np.concatenate(([0], count.cumsum()))
+        centres = rng.uniform(-4, 4, (bounds[-1], 2))
+        radii = rng.uniform(0.02, 0.4, bounds[-1])
+        poses = np.column_stack([rng.uniform(-4, 4, (trials, 2)), rng.uniform(-4, 4, trials)])
+        times, sigma = sweep_measurements_of_trials(scans, centres, radii, bounds, poses,
+                                                    offset, SCAN_KALMAN)
+        for t, scan in enumerate(scans):
+            mine = slice(bounds[t], bounds[t + 1])
+            alone = sweep_measurements(scan, centres[mine], radii[mine], poses[t], offset,
+                                       SCAN_KALMAN)
+            np.testing.assert_array_equal(times[mine], alone[0])
+            np.testing.assert_array_equal(sigma[mine], alone[1])

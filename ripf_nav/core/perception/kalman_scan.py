@@ -53,13 +53,37 @@ def sweep_measurements(scan, centres, radii, pose, scan_offset, params: KalmanTr
     ``scan`` has the LaserScan fields (:class:`ripf_nav.core.perception.scan_circles.Scan`);
     ``centres`` ``(N, 2)`` and ``radii`` ``(N,)`` [m] in ``world``.
     """
+    centres = np.asarray(centres, float).reshape(-1, 2)
+    return sweep_measurements_of_trials([scan], centres, radii, np.array([0, len(centres)]),
+                                        np.asarray(pose, float).reshape(1, 3), scan_offset,
+                                        params)
+
+
+def sweep_measurements_of_trials(scans: Sequence, centres: np.ndarray, radii: np.ndarray,
+                                 bounds: np.ndarray, poses: np.ndarray, scan_offset,
+                                 params: KalmanTrackParams) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return :func:`sweep_measurements` of the circles of ``T`` trials' scans at once.
+
+    Trial t's circles are ``centres[bounds[t]:bounds[t + 1]]`` (and ``radii``), seen in
+    ``scans[t]`` from ``poses[t]`` ``(T, 3)``; each gets the bits of its trial alone.
+    """
     ox, oy, oyaw = (float(v) for v in scan_offset)
-    x, y, yaw = (float(v) for v in pose)
-    c, s = math.cos(yaw), math.sin(yaw)
-    offset = np.asarray(centres, float).reshape(-1, 2) - [x + c * ox - s * oy, y + s * ox + c * oy]
-    bearing = np.arctan2(offset[:, 1], offset[:, 0]) - yaw - oyaw
-    swept = np.mod(bearing - scan.angle_min, 2.0 * math.pi)
-    times = scan.stamp + swept / scan.angle_increment * scan.time_increment
+    count = np.diff(bounds)
+    sensor, yaws = [], []
+    for x, y, yaw in np.asarray(poses, float).reshape(-1, 3).tolist():
+        c, s = math.cos(yaw), math.sin(yaw)
+        sensor.append((x + c * ox - s * oy, y + s * ox + c * oy))
+        yaws.append(yaw)
+
+    def each(values) -> np.ndarray:
+        return np.repeat(np.asarray(values, float), count, axis=0)
+    offset = np.asarray(centres, float).reshape(-1, 2) - each(sensor).reshape(-1, 2)
+    bearing = np.arctan2(offset[:, 1], offset[:, 0]) - each(yaws) - oyaw
+    swept = np.mod(bearing - each([scan.angle_min for scan in scans]), 2.0 * math.pi)
+    times = (each([scan.stamp for scan in scans])
+             + swept / each([scan.angle_increment for scan in scans])
+             * each([scan.time_increment for scan in scans]))
     reach = np.arcsin(np.clip((np.asarray(radii, float).reshape(-1) + params.seam_margin)
                               / np.maximum(np.hypot(offset[:, 0], offset[:, 1]), 1e-9),
                               0.0, 1.0))

@@ -47,7 +47,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ripf_nav.core.params import PlannerParams, ScanParams
-from ripf_nav.core.perception.kalman_scan import SCAN_KALMAN, sweep_measurements
+from ripf_nav.core.perception.kalman_scan import SCAN_KALMAN, sweep_measurements_of_trials
 from ripf_nav.core.perception.kalman_tracks import KalmanTable
 from ripf_nav.core.perception.obstacle_tracks import (at_rest, inherit_velocities,
                                                       mark_walkers, TrackTable, update_tracks,
@@ -184,11 +184,19 @@ class BatchScanSensor:
     # ------------------------------------------------------------------ scans
 
     def _poses_at(self, active: np.ndarray, times: np.ndarray) -> np.ndarray:
-        """Return ``(A, C, 3)`` poses of the active trials at ``(A, C)`` beam times."""
-        count = len(self.times)
+        """
+        Return ``(A, C, 3)`` poses of the active trials at ``(A, C)`` beam times.
+
+        Only the poses from the one before the earliest time to the one after the latest are
+        read: np.interp takes the pair that brackets a time (an end beyond the ends), so the
+        bits are those of the whole history.
+        """
         clock = np.asarray(self.times)
-        history = self.history[active, :count]
-        yaw = self.yaw[active, :count]
+        low = max(int(np.searchsorted(clock, times.min(initial=np.inf), 'right')) - 1, 0)
+        high = int(np.searchsorted(clock, times.max(initial=-np.inf), 'left')) + 1
+        clock = clock[low:high]
+        history = self.history[active, low:high]
+        yaw = self.yaw[active, low:high]
         out = np.empty(times.shape + (3,))
         for j in range(len(active)):
             out[j, :, 0] = np.interp(times[j], clock, history[j, :, 0])
@@ -273,9 +281,12 @@ class BatchScanSensor:
             kalman = isinstance(self.tracks, KalmanTable)
             if kalman:              # as ScanSensor: each circle's time and sigma in the sweep
                 poses = self._poses_at(accepted, np.full((len(accepted), 1), seen_at))[:, 0]
-                timing = [sweep_measurements(scan, seen.centres, seen.radii, pose,
-                                             self.scan_params.scan_offset, SCAN_KALMAN)
-                          for scan, seen, pose in zip(taken, circles, poses)]
+                bounds = np.cumsum([0] + [len(seen.radii) for seen in circles])
+                times, sigma = sweep_measurements_of_trials(
+                    taken, np.concatenate([seen.centres for seen in circles]),
+                    np.concatenate([seen.radii for seen in circles]), bounds, poses,
+                    self.scan_params.scan_offset, SCAN_KALMAN)
+                timing = [(times[a:b], sigma[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
             if self.carry:
                 circles = self._carried(accepted, circles, seen_at)
             self.seen_at[accepted] = seen_at
