@@ -199,8 +199,31 @@ def _lanes_fail(v, w, rows, z: _Batch, lanes, stopping):
     return _fails(distance <= rho[pick] + widen[b], b, v.size)
 
 
-def _largest(fails, top, vm, steps):
-    """Return the largest admissible speed under a check (the rule) and its kind."""
+def _stacked(z: _Batch, *pairs):
+    """
+    Return ``z`` and each pair list three times over: trial ``b`` is also ``b + B``, ``b + 2B``.
+
+    A check of three speeds per trial is then one call (:func:`_largest`); every element is
+    computed from the same values as for one speed, so each copy decides alike.
+    """
+    size = z.px.size
+    out = [_Batch(*(np.concatenate([f, f, f]) for f in z))]
+    for each in pairs:
+        b = each[0]
+        fields = [np.concatenate([b, b + size, b + 2 * size])]
+        fields += [np.concatenate([f, f, f]) for f in each[1:]]
+        out.append(each._make(fields) if isinstance(each, _Pairs) else tuple(fields))
+    return out
+
+
+def _largest(fails, top, vm, steps, threefold=None):
+    """
+    Return the largest admissible speed under a check (the rule) and its kind.
+
+    ``threefold()`` (optional) gives the check of three stacked speeds per trial
+    (:func:`_stacked`): two halvings are then one call, the middle and both middles that
+    may follow it, with the halvings' own expressions (the same bits, fewer numpy calls).
+    """
     moving = top > 0.0
     ok_top = moving & ~fails(top, moving)
     low = np.minimum(np.maximum(vm, 0.0), top)
@@ -208,7 +231,22 @@ def _largest(fails, top, vm, steps):
     search = tried & ~fails(low, tried)
     lo, hi = low, top
     if search.any():
-        for _ in range(steps):
+        done, size = 0, top.size
+        check = threefold() if threefold is not None and steps >= 2 else None
+        rows = np.concatenate([search, search, search]) if check is not None else None
+        while check is not None and steps - done >= 2:
+            middle = 0.5 * (lo + hi)
+            below, above = 0.5 * (lo + middle), 0.5 * (middle + hi)
+            bad = check(np.concatenate([middle, below, above]), rows)
+            first = bad[:size]
+            lo = np.where(search & ~first, middle, lo)
+            hi = np.where(search & first, middle, hi)
+            middle = np.where(first, below, above)      # the next halving's middle
+            second = np.where(first, bad[size:2 * size], bad[2 * size:])
+            lo = np.where(search & ~second, middle, lo)
+            hi = np.where(search & second, middle, hi)
+            done += 2
+        for _ in range(steps - done):
             middle = 0.5 * (lo + hi)
             bad = fails(middle, search)
             lo = np.where(search & ~bad, middle, lo)
@@ -426,7 +464,12 @@ def _yield(vc, wc, run, z: _Batch, limits, stopping, params: SafetyFilterParams,
 
     def fails(v, rows):
         return _lanes_fail(v, wc, rows, z, lanes, stopping)
-    wait, _ = _largest(fails, vc, z.vm, params.bisection_steps)
+
+    def threefold():
+        z3, lanes3 = _stacked(z, lanes)
+        wc3 = np.concatenate([wc, wc, wc])
+        return lambda v, rows: _lanes_fail(v, wc3, rows, z3, lanes3, stopping)
+    wait, _ = _largest(fails, vc, z.vm, params.bisection_steps, threefold)
     yielded = yielded | (waits & (wait < vc))
     return np.where(waits, wait, vc), wc, yielded, left, leaving
 
@@ -488,18 +531,24 @@ def safety_filter_batch(commands, poses, measured_v, latency, period, obstacles:
                                                 params, kept)
     near, her = _near(z, v_max, stopping, params, left)
 
-    def fails(v, rows):
-        return _passive_fails(v, wc, rows, z, near, stopping, params)
-    v, kind = _largest(fails, vc, z.vm, params.bisection_steps)
+    def passive(pairs):
+        def fails(v, rows):
+            return _passive_fails(v, wc, rows, z, pairs, stopping, params)
+
+        def threefold():
+            z3, pairs3 = _stacked(z, pairs)
+            wc3 = np.concatenate([wc, wc, wc])
+            return lambda v, rows: _passive_fails(v, wc3, rows, z3, pairs3, stopping, params)
+        return fails, threefold
+    fails, threefold = passive(near)
+    v, kind = _largest(fails, vc, z.vm, params.bisection_steps, threefold)
     retry = (left >= 0) & (v <= 0.0) & (vc > 0.0) & run
     if params.yield_leave_nominal and retry.any():
         # every walking person's nominal motion (a track not believed keeps its growth)
         calm = near._replace(moving=near.moving & (near.ux == 0.0) & (near.uy == 0.0))
-
-        def nominal_fails(v, rows):
-            return _passive_fails(v, wc, rows, z, calm, stopping, params)
+        nominal_fails, nominal_threefold = passive(calm)
         v = np.where(retry, _largest(nominal_fails, np.where(retry, vc, 0.0), z.vm,
-                                     params.bisection_steps)[0], v)
+                                     params.bisection_steps, nominal_threefold)[0], v)
     escape = retry & (v <= 0.0)          # still stopped after the retry
     if params.yield_escape > 0.0 and escape.any():
         # (c): out of her nominal path before she comes, the others passive-safe at vc

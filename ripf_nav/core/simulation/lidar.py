@@ -422,8 +422,14 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
                                             ).reshape(rays, discs),
                             np.zeros((0, 4))).reshape(times.shape)
     distance = np.minimum(circles, swept_wall_distances(origins, angles, walls))
-    return [_readings(stamp, distance[i, :count], inc, step, params, rng)
-            for i, ((count, inc, step), rng) in enumerate(zip(layouts, rngs))]
+    if params.model == 'lds-02' or len(set(counts)) > 1:
+        return [_readings(stamp, distance[i, :count], inc, step, params, rng)
+                for i, ((count, inc, step), rng) in enumerate(zip(layouts, rngs))]
+    # one turn's count each: every trial's noise from its own stream, then the turns at once
+    noise = np.array([rng.normal(0.0, params.noise_sigma, counts[0]) for rng in rngs])
+    ranges, intensities = _ranges(distance, noise.reshape(distance.shape), params)
+    return [_scan(stamp, row, shown, inc, step, params.range_max, params)
+            for row, shown, (_, inc, step) in zip(ranges, intensities, layouts)]
 
 
 def _beam_layout(params: LidarParams, rng: np.random.Generator) -> Tuple[int, float, float]:
@@ -445,15 +451,25 @@ def _readings(stamp: float, distance: np.ndarray, increment: float, time_increme
               params: LidarParams, rng: np.random.Generator) -> Scan:
     """Turn one turn's true distances into a :class:`Scan`: noise, REP 117, lds-02 NaN bins."""
     count = len(distance)
-    hit = np.isfinite(distance)
-    noisy = distance + np.where(hit, rng.normal(0.0, params.noise_sigma, count), 0.0)
-    ranges = np.where(noisy > params.range_max, np.inf, noisy)
-    ranges = np.where(noisy < params.range_min, -np.inf, ranges)
-    intensities = np.where(np.isfinite(ranges), 100.0, 0.0)
+    ranges, intensities = _ranges(distance, rng.normal(0.0, params.noise_sigma, count), params)
     range_max = params.range_max
     if params.model == 'lds-02':
         ranges = np.where(rng.random(count) < params.nan_fraction, np.nan, ranges)
         range_max = 100.0
+    return _scan(stamp, ranges, intensities, increment, time_increment, range_max, params)
+
+
+def _ranges(distance: np.ndarray, noise: np.ndarray, params: LidarParams
+            ) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the noisy ranges (REP 117: +-inf out of range) and intensities, elementwise."""
+    noisy = distance + np.where(np.isfinite(distance), noise, 0.0)
+    ranges = np.where(noisy > params.range_max, np.inf, noisy)
+    ranges = np.where(noisy < params.range_min, -np.inf, ranges)
+    return ranges, np.where(np.isfinite(ranges), 100.0, 0.0)
+
+
+def _scan(stamp, ranges, intensities, increment, time_increment, range_max,
+          params: LidarParams) -> Scan:
     return Scan(angle_min=params.angle_min, angle_increment=float(increment),
                 time_increment=float(time_increment), scan_time=1.0 / params.rate,
                 range_min=params.range_min, range_max=range_max, ranges=ranges,
