@@ -346,8 +346,9 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
     step = np.where(going, dt, 0.0)
     x_pred, p_pred = predict(x_old, p_old, step, params.accel_psd)
     turning = _nis(x_pred, p_pred, centres, sigmas) > params.maneuver_chi2
-    p_pred = np.where(turning[:, None, None], predict(x_old, p_old, step,
-                                                      params.maneuver_psd)[1], p_pred)
+    if turning.any():           # each row's prediction is its own: only the turning ones
+        p_pred[turning] = predict(x_old[turning], p_old[turning], step[turning],
+                                  params.maneuver_psd)[1]
     jump = np.hypot(*(centres - x_pred[:, :2]).T) / np.where(going, dt, 1.0)
     reused = going & (jump > jump_speed)
     events += [f'track {keys[i]} restarted: implied speed {jump[i]:.1f} m/s > '
@@ -511,24 +512,30 @@ def track_kalman_circles(table: KalmanTable, stamp, centres, params: KalmanTrack
                    - np.repeat(np.cumsum(count) - count, count)]
     # each candidate's position block predicted to its measurement's time: the predict step's
     # position rows, p + v dt and P_pp + dt (P_pv + P_vp) + dt^2 P_vv + q dt^3/3
-    states, covariances = table.states[theirs], table.covariances[theirs]
+    states = table.states[theirs]
     ahead = np.maximum(stamps[mine] - table.stamps[theirs], 0.0)[:, None]
     innovation = centres[mine] - (states[:, :2] + ahead * states[:, 2:])
+    offset = np.hypot(innovation[:, 0], innovation[:, 1])
+    # a pair farther than 2 max_gate is neither gated (max_gate) nor close (below): dropped
+    kept = offset <= 2.0 * params.max_gate
+    if not kept.all():
+        mine, theirs, ahead, innovation, offset = (
+            a[kept] for a in (mine, theirs, ahead, innovation, offset))
+    covariances = table.covariances[theirs]
     ahead = ahead[..., None]
     spread = (covariances[:, :2, :2] + ahead * (covariances[:, :2, 2:] + covariances[:, 2:, :2])
               + ahead ** 2 * covariances[:, 2:, 2:]
               + (params.maneuver_psd * ahead ** 3 / 3.0 + (noise[mine] ** 2)[:, None, None])
               * np.eye(2))
     nis = np.einsum('ki,kij,kj->k', innovation, _inverse2(spread), innovation)
-    near = ((nis <= params.gate_chi2)
-            & (np.hypot(innovation[:, 0], innovation[:, 1]) <= params.max_gate) & valid[mine])
+    near = (nis <= params.gate_chi2) & (offset <= params.max_gate) & valid[mine]
     rows = associate_pairs(mine[near], theirs[near],
                            table.hits[theirs[near]] >= params.confirm_hits, n, split=True,
                            rejoin=nis[near] if rejoin else None)
     # a new track within 2 max_gate of a track's prediction walked when it did (a person
     # turned round out of her gate; person_memory)
     walked = np.full(n, -math.inf)
-    close = np.hypot(innovation[:, 0], innovation[:, 1]) <= 2.0 * params.max_gate
+    close = offset <= 2.0 * params.max_gate
     np.maximum.at(walked, mine[close], table.walked()[theirs[close]])
     best = np.full(n, math.inf)           # a split track goes on in its nearest part
     matched = near & (rows[mine] == theirs)
