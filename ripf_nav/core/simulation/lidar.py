@@ -212,8 +212,14 @@ def _spread(origins: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     return centre, np.sqrt(offset[..., 0] ** 2 + offset[..., 1] ** 2).max(axis=1)
 
 
-def swept_wall_distances(origins: np.ndarray, angles: np.ndarray,
-                         walls: np.ndarray) -> np.ndarray:
+def ray_basis(origins: np.ndarray, angles: np.ndarray) -> Tuple[np.ndarray, ...]:
+    """Return what both swept casts read of the rays: (:func:`_spread`, cos, sin of angles)."""
+    flat = angles.reshape(-1)
+    return _spread(origins) + (np.cos(flat), np.sin(flat))
+
+
+def swept_wall_distances(origins: np.ndarray, angles: np.ndarray, walls: np.ndarray,
+                         basis: Optional[Tuple[np.ndarray, ...]] = None) -> np.ndarray:
     """
     Return :func:`cast_rays`'s wall distances of ``T`` sweeps, each ray against its few walls.
 
@@ -234,6 +240,8 @@ def swept_wall_distances(origins: np.ndarray, angles: np.ndarray,
         ``(T, C)`` ray directions [rad], increasing along each sweep.
     walls
         ``(W, 4)`` segments x1, y1, x2, y2 [m].
+    basis
+        :func:`ray_basis` of the rays, when the caller has it (None: computed here).
 
     Returns
     -------
@@ -246,7 +254,7 @@ def swept_wall_distances(origins: np.ndarray, angles: np.ndarray,
     walls = np.asarray(walls, float).reshape(-1, 4)
     if not len(walls) or not count:
         return best.reshape(trials, count)
-    centre, spread = _spread(origins)
+    centre, spread, cos, sin = ray_basis(origins, angles) if basis is None else basis
     ends = walls.reshape(-1, 2, 2)[None] - centre[:, None, None, :]        # (T, W, 2, 2)
     bearing = np.arctan2(ends[..., 1], ends[..., 0])                      # (T, W, 2)
     width = np.mod(bearing[..., 1] - bearing[..., 0] + math.pi, 2.0 * math.pi) - math.pi
@@ -258,17 +266,17 @@ def swept_wall_distances(origins: np.ndarray, angles: np.ndarray,
     widen = np.arcsin(np.minimum(spread[:, None] / np.maximum(gap, 1e-300), 1.0)) + 1e-9
     ray, wall = _window_pairs(angles, start - widen, np.abs(width) + 2.0 * widen,
                               gap <= spread[:, None] + 1e-6)
-    flat = angles.reshape(-1)
     ex, ey = walls[:, 2] - walls[:, 0], walls[:, 3] - walls[:, 1]
     hits = _segment_hits(origins[..., 0].reshape(-1)[ray], origins[..., 1].reshape(-1)[ray],
-                         np.cos(flat)[ray], np.sin(flat)[ray], walls[wall, 0], walls[wall, 1],
-                         ex[wall], ey[wall])
+                         cos[ray], sin[ray], walls[wall, 0], walls[wall, 1], ex[wall],
+                         ey[wall])
     np.minimum.at(best, ray, hits)
     return best.reshape(trials, count)
 
 
 def swept_disc_distances(origins: np.ndarray, angles: np.ndarray, times: np.ndarray,
-                         discs: SweptDiscs, radii: np.ndarray) -> np.ndarray:
+                         discs: SweptDiscs, radii: np.ndarray,
+                         basis: Optional[Tuple[np.ndarray, ...]] = None) -> np.ndarray:
     """
     Return :func:`cast_rays`'s circle distances of ``T`` sweeps of moving discs, sparingly.
 
@@ -287,6 +295,8 @@ def swept_disc_distances(origins: np.ndarray, angles: np.ndarray, times: np.ndar
         :class:`SweptDiscs` of the ``T`` sweeps, ``N`` discs each.
     radii
         ``(T, N)`` [m].
+    basis
+        :func:`ray_basis` of the rays, when the caller has it (None: computed here).
 
     Returns
     -------
@@ -299,7 +309,7 @@ def swept_disc_distances(origins: np.ndarray, angles: np.ndarray, times: np.ndar
     radii = np.asarray(radii, float).reshape(trials, -1)
     if not radii.size or not count:
         return best.reshape(trials, count)
-    centre, spread = _spread(origins)
+    centre, spread, cos, sin = ray_basis(origins, angles) if basis is None else basis
     offset = discs.start - centre[:, None, :]
     distance = np.hypot(offset[..., 0], offset[..., 1])                    # (T, N)
     motion = radii + discs.reach
@@ -310,10 +320,8 @@ def swept_disc_distances(origins: np.ndarray, angles: np.ndarray, times: np.ndar
                               2.0 * half, clear <= motion + 1e-9)
     trial = ray // count
     where = np.asarray(discs.at(trial, disc, times.reshape(-1)[ray]), float).reshape(-1, 2)
-    flat = angles.reshape(-1)
     hits = _circle_hits(origins[..., 0].reshape(-1)[ray], origins[..., 1].reshape(-1)[ray],
-                        np.cos(flat)[ray], np.sin(flat)[ray], where[:, 0], where[:, 1],
-                        radii[trial, disc])
+                        cos[ray], sin[ray], where[:, 0], where[:, 1], radii[trial, disc])
     np.minimum.at(best, ray, hits)
     return best.reshape(trials, count)
 
@@ -412,8 +420,9 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
     beam = params.angle_min + index * increment[:, None]
     origins = _lidar_positions(axle, params)
     angles = axle[..., 2] + params.scan_offset[2] + beam
+    basis = ray_basis(origins, angles)
     if isinstance(centres, SweptDiscs):
-        circles = swept_disc_distances(origins, angles, times, centres, radii)
+        circles = swept_disc_distances(origins, angles, times, centres, radii, basis)
     else:
         rays, discs = times.size, radii.shape[-1]
         circles = cast_rays(origins.reshape(rays, 2), angles.reshape(rays),
@@ -421,7 +430,7 @@ def simulate_scans(stamp: float, poses: Callable[[np.ndarray], np.ndarray],
                             np.broadcast_to(radii[:, None, :], times.shape + (discs,)
                                             ).reshape(rays, discs),
                             np.zeros((0, 4))).reshape(times.shape)
-    distance = np.minimum(circles, swept_wall_distances(origins, angles, walls))
+    distance = np.minimum(circles, swept_wall_distances(origins, angles, walls, basis))
     if params.model == 'lds-02' or len(set(counts)) > 1:
         return [_readings(stamp, distance[i, :count], inc, step, params, rng)
                 for i, ((count, inc, step), rng) in enumerate(zip(layouts, rngs))]
