@@ -17,7 +17,9 @@ Two runs of the same seeded jittered variations, in this order, in one process t
 
 The loop's trials must equal the batched run's first trials in every field (the batched run is
 the same computation); the script says whether they do.  Printed: wall times, the speed-up,
-cycles run, the row of the batched run, and the machine with its load before and after.
+cycles run, the row of the batched run, and the machine with its load and an empty 10^6 Python
+loop (``python_loop_1e6_ms``, the yardstick the other benchmarks print) before and after: this
+VM's speed swings by a fifth within the hour, so compare runs by it, or interleave them.
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
+from benchmarks.planner_cycle import python_speed_ms
 import numpy as np
-
 from ripf_nav.core.simulation.bench_runs import (BenchSetup, concatenate_runs,
                                                  dynamics_motion_factory, lidar_seed,
                                                  machine_info, RUN_FIELDS, run_world_methods,
@@ -90,6 +92,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     setup = BenchSetup(scenario, (args.method,), (params,), sim, args.trials, args.seed)
     human = sys.stderr if args.json else sys.stdout
     before = machine_info()
+    loop_before = python_speed_ms()
     started = time.perf_counter()
     results, digest = run_world_methods(setup, obstacles='scan', workers=args.workers)
     batched_wall = time.perf_counter() - started
@@ -116,6 +119,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         'loop_trials_equal_batched': equal,
         'row': row, 'machine': before,
         'load_after_1_5_15min': [round(v, 2) for v in os.getloadavg()],
+        'python_loop_1e6_ms': [loop_before, python_speed_ms()],
     }
     per_trial = report['loop_s_per_trial']
     print(f'loop: {args.loop_trials} trials one at a time, {loop_wall:.1f} s '
@@ -124,6 +128,8 @@ def main(argv: Optional[List[str]] = None) -> int:
           f"batched run's: {equal}; cycles run {report['cycles_run']} (mean "
           f"{report['cycles_mean']:.0f}); {row['success']} ok, {row['collision_moving']} "
           f"moving, {row['collision_stationary']} standing, {row['timeout']} timeouts",
+          file=human)
+    print('empty 10^6 loop {} / {} ms before / after'.format(*report['python_loop_1e6_ms']),
           file=human)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
