@@ -57,7 +57,7 @@ from dataclasses import dataclass, field
 import math
 from pathlib import Path
 import struct
-from typing import Any, Dict, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 from mcap.exceptions import McapError
 from ripf_nav.core.params import PlannerParams
@@ -366,8 +366,14 @@ def _parameters(values: Mapping[str, Any], overrides: Mapping[str, Any]) -> Plan
 
 
 def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: str = '',
-           tolerance: float = TOLERANCE, max_mismatches: int = 5) -> ReplayReport:
-    """Replay ``bag`` through :class:`NavigationSession` and compare the commands."""
+           tolerance: float = TOLERANCE, max_mismatches: int = 5,
+           on_session: Optional[Callable[[NavigationSession], None]] = None) -> ReplayReport:
+    """
+    Replay ``bag`` through :class:`NavigationSession` and compare the commands.
+
+    ``on_session`` is called with the session before the first event (a benchmark times its
+    parts: ``benchmarks/filter_in_session.py``).
+    """
     overrides = dict(overrides or {})
     events, recorded = read_events(Path(bag), namespace)
     snapshots = [e for e in events if e[1] == 'parameters']
@@ -376,6 +382,8 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                           'the planner parameters are unknown')
     first = _snapshot_values(snapshots[0][2].data)
     session = NavigationSession(_parameters(first, overrides))
+    if on_session is not None:
+        on_session(session)
     taken = tuple((conversions.time_to_seconds(m.header.stamp), (m.vector.x, m.vector.y,
                                                                  m.vector.z))
                   for _, kind, m in events if kind == 'amcl_taken')

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from bisect import bisect_left, bisect_right
 import math
+from operator import itemgetter
 from typing import List, NamedTuple, Optional, Tuple, Union
 
 from ripf_nav.core.safety.filter_scalar_geometry import (arc_hull as _hull,
@@ -49,6 +50,7 @@ _PAD = 1e-9
 _PI = math.pi
 _sin, _cos, _sqrt, _atan2 = math.sin, math.cos, math.sqrt, math.atan2
 FREE, SLOWED, BRAKING, YIELDING = SAFETY_STATES
+_FIRST = itemgetter(0)
 
 
 def _reach(v, w, x, y, theta, vm, tau, stopping, memo=None):
@@ -239,20 +241,20 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
     scale, believed = params.sigma_scale, params.max_track_speed
     horizon, margin, slowest = params.yield_horizon, params.yield_margin, params.yield_min_speed
     spread = params.yield_min_spread
-    statics, others, lanes = [], [], False
-    for j, r in enumerate(radii):
-        cx, cy = flat[2 * j], flat[2 * j + 1]
-        ux, uy = velocities[2 * j], velocities[2 * j + 1]
-        m = moving[j]
+    statics, others, lanes, extent = [], [], False, -math.inf
+    for cx, cy, ux, uy, r, sigma, m in zip(flat[0::2], flat[1::2], velocities[0::2],
+                                           velocities[1::2], radii, std, moving):
         base = r + robot_radius
-        g0 = scale * std[j]
+        g0 = scale * sigma
+        reach_r = base + g0
         speed = 0.0 if ux == 0.0 and uy == 0.0 else _sqrt(ux * ux + uy * uy)
         if not speed <= believed:
             ux = uy = speed = 0.0
             m = True
         if ux == 0.0 and uy == 0.0 and not m:
-            statics.append((cx, cy, (base + g0) * (1.0 + _PAD),
-                            (cx, cy, 0.0, 0.0, base, g0, False)))
+            statics.append((cx, cy, reach_r * (1.0 + _PAD), (cx, cy, 0.0, 0.0, base, g0, False)))
+            if reach_r > extent:
+                extent = reach_r
             continue
         lane, bounds = None, (0.0, 0.0, 0.0, 0.0)
         if horizon > 0.0 and m and speed > 0.0 and speed >= slowest:
@@ -262,12 +264,11 @@ def _prepare(obstacles: Obstacles, robot_radius: float, params: SafetyFilterPara
             lane = (cx, cy, ux, uy, speed, rho, cx + ux * horizon, cy + uy * horizon, end)
             lanes, bounds = True, (reach, end, reach * reach,
                                    speed * speed * horizon * (1.0 + _PAD) + reach)
-        others.append((cx, cy, ux, uy, (base + g0) * (1.0 + _PAD), speed, m, lane,
+        others.append((cx, cy, ux, uy, reach_r * (1.0 + _PAD), speed, m, lane,
                        (cx, cy, ux, uy, base, g0, m)) + bounds)
-    statics.sort(key=lambda row: row[0])
+    statics.sort(key=_FIRST)
     return _Prepared(True, [row[0] for row in statics], statics,
-                     max((row[3][4] + row[3][5] for row in statics), default=0.0), others,
-                     lanes)
+                     extent if statics else 0.0, others, lanes)
 
 
 class SafetyFilter:
