@@ -419,11 +419,11 @@ class BatchScanSensor:
             np.concatenate([t[1] for t in timing]), centres[fresh],
             (owner * width + cluster)[fresh], radii[fresh], seen_at, self.params,
             trials=(owner[fresh], accepted))
-        measured = iter(measured)
-        keys = []
-        for trial, c, t in zip(accepted, circles, timing):
-            keys += [next(measured) for _ in range(len(t[0]))]
-            keys += self.carried_keys.pop(int(trial), [])[:len(c.radii) - len(t[0])]
+        measured, at, keys = list(measured), 0, []
+        for trial, c, t in zip(accepted.tolist(), circles, timing):
+            keys += measured[at:at + len(t[0])]
+            at += len(t[0])
+            keys += self.carried_keys.pop(trial, [])[:len(c.radii) - len(t[0])]
         kept = np.flatnonzero(~np.isin(self.owner, accepted))
         circle_owner = np.concatenate([self.owner[kept], owner])
         order = np.argsort(circle_owner, kind='stable')
@@ -431,8 +431,9 @@ class BatchScanSensor:
         self.centres = np.concatenate([self.centres[kept], centres])[order]
         self.radii = np.concatenate([self.radii[kept], radii])[order]
         self.cluster = np.concatenate([self.cluster[kept], cluster])[order]
-        every = [self.circle_keys[i] for i in kept] + list(keys)
-        self.circle_keys = [every[i] for i in order]
+        old_keys = self.circle_keys
+        every = [old_keys[i] for i in kept.tolist()] + keys
+        self.circle_keys = [every[i] for i in order.tolist()]
         row = {key: i for i, key in enumerate(self.tracks.keys)}       # -1: the track is gone
         self.track = np.array([row.get(key, -1) for key in self.circle_keys],
                               np.int64).reshape(-1)
