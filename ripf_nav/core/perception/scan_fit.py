@@ -145,11 +145,8 @@ def fit_circles(z, sensor, r, gaps, starts, bounds, inc, params: ScanParams
     # a chain: pieces of equal arc length, each at most 2 max_radius long; the arc runs
     # along each trial's points from its first (a sum per trial)
     arc = np.zeros(m)
-    if len(bounds) == 2:
-        gaps.cumsum(out=arc[1:])
-    else:
-        for low, high in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
-            gaps[low:high - 1].cumsum(out=arc[low + 1:high])
+    for low, high in zip(bounds[:-1].tolist(), bounds[1:].tolist()):
+        gaps[low:high - 1].cumsum(out=arc[low + 1:high])
     arc -= arc[starts][labels]
     length = arc[ends]
     single = np.abs(last_z - first_z) <= 2.0 * params.max_radius

@@ -281,12 +281,12 @@ class BatchScanSensor:
             kalman = isinstance(self.tracks, KalmanTable)
             if kalman:              # as ScanSensor: each circle's time and sigma in the sweep
                 poses = self._poses_at(accepted, np.full((len(accepted), 1), seen_at))[:, 0]
-                bounds = np.cumsum([0] + [len(seen.radii) for seen in circles])
-                times, sigma = sweep_measurements_of_trials(
+                scanned = [len(seen.radii) for seen in circles]   # before any is carried
+                timing = sweep_measurements_of_trials(
                     taken, np.concatenate([seen.centres for seen in circles]),
-                    np.concatenate([seen.radii for seen in circles]), bounds, poses,
-                    self.scan_params.scan_offset, SCAN_KALMAN)
-                timing = [(times[a:b], sigma[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+                    np.concatenate([seen.radii for seen in circles]),
+                    np.cumsum([0] + scanned), poses, self.scan_params.scan_offset,
+                    SCAN_KALMAN) + (scanned,)
             if self.carry:
                 circles = self._carried(accepted, circles, seen_at)
             self.seen_at[accepted] = seen_at
@@ -403,27 +403,28 @@ class BatchScanSensor:
         One :func:`~ripf_nav.core.perception.obstacle_view.track_kalman_clusters` over every
         accepted trial's clusters (each matched with its own trial's tracks only: ``trial``
         of the table), each circle timed as the one-trial sensor times it (a carried circle:
-        ``seen_at``, ``seam_sigma``).
+        ``seen_at``, ``seam_sigma``).  ``timing``: the scanned circles' times and sigmas, in
+        trial order, and how many each trial scanned (its carried circles follow them).
         """
+        times, sigmas, scanned = timing
         owner = np.concatenate([np.full(len(c.radii), t, np.int64)
                                 for t, c in zip(accepted, circles)])
         centres = np.concatenate([c.centres for c in circles]).reshape(-1, 2)
         radii = np.concatenate([c.radii for c in circles])
         cluster = np.concatenate([c.cluster for c in circles]).astype(np.int64)
         # each trial's scanned circles, then those carried (no measurements: next_scan)
-        fresh = np.concatenate([np.arange(len(c.radii)) < len(t[0])
-                                for c, t in zip(circles, timing)]).astype(bool)
+        fresh = np.concatenate([np.arange(len(c.radii)) < count
+                                for c, count in zip(circles, scanned)]).astype(bool)
         width = int(cluster.max(initial=0)) + 1
         self.tracks, measured = track_kalman_clusters(
-            self.tracks, np.concatenate([t[0] for t in timing]),
-            np.concatenate([t[1] for t in timing]), centres[fresh],
+            self.tracks, times, sigmas, centres[fresh],
             (owner * width + cluster)[fresh], radii[fresh], seen_at, self.params,
             trials=(owner[fresh], accepted))
         measured, at, keys = list(measured), 0, []
-        for trial, c, t in zip(accepted.tolist(), circles, timing):
-            keys += measured[at:at + len(t[0])]
-            at += len(t[0])
-            keys += self.carried_keys.pop(trial, [])[:len(c.radii) - len(t[0])]
+        for trial, c, count in zip(accepted.tolist(), circles, scanned):
+            keys += measured[at:at + count]
+            at += count
+            keys += self.carried_keys.pop(trial, [])[:len(c.radii) - count]
         kept = np.flatnonzero(~np.isin(self.owner, accepted))
         circle_owner = np.concatenate([self.owner[kept], owner])
         order = np.argsort(circle_owner, kind='stable')
