@@ -341,8 +341,8 @@ class PlannerNode(Node):
         if reason is not None:
             self.reject(f'obstacles rejected: {reason}')
             return
-        for event in self.session.track_events:
-            self.reject(f'obstacles: {event}', kind='track event')
+        for event in self.session.track_events:      # each track's own: one does not hide another
+            self.reject(f'obstacles: {event}', kind=' '.join(event.split(' ')[:2]))
         now = time.monotonic()
         if len(radii) != count or now - self.obstacles_logged >= OBSTACLES_LOG_PERIOD:
             self.obstacles_logged = now              # 10 Hz moving obstacles: not each list

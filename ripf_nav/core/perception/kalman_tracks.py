@@ -48,8 +48,9 @@ coast; a new track within ``2 max_gate`` of a track's prediction takes the time 
 
 Life cycle.  A track is *confirmed* after ``confirm_hits`` measurements; only a confirmed track
 reports a velocity, and only a believable one (:func:`reported_velocities`), else exactly zero
-(a post).  A tentative track missed once (absent from a list, unmatched in a scan) is deleted;
-a confirmed one coasts and is deleted ``max_coast`` after its last measurement.  ``dt`` is the
+(a post); one above ``max_track_speed``, or a restart, leaves the track walked (a person).
+A tentative track missed once (absent from a list, unmatched in a scan) is deleted; a
+confirmed one coasts and is deleted ``max_coast`` after its last measurement.  ``dt`` is the
 stamp difference to the track's last measurement: ``dt <= 0`` (a repeated or late stamp)
 changes nothing, older than ``max_coast`` (a clock that went back) restarts the track with an
 event.  A centre that is not finite is rejected with an event; the others are used.  The
@@ -115,8 +116,8 @@ class KalmanTrackParams:
     max_coast: float = parameter(1.0, 'A confirmed track not measured for this long is '
                                  'deleted', 's', 1e-3, 3600.0)
     max_track_speed: float = parameter(3.0, 'Named lists: a jump implying more restarts the '
-                                       'track; reported speeds are clipped to it', 'm/s',
-                                       0.01, 1e4)
+                                       'track; a faster velocity is not believed (static, '
+                                       'walked)', 'm/s', 0.01, 1e4)
     seam_sigma: float = parameter(0.15, "Scans: sigma of a circle near the sweep's seam "
                                   '(sweep_measurements)', 'm', 1e-5, 10.0)
     seam_margin: float = parameter(0.3, 'Scans: a circle is near the seam when the seam '
@@ -260,7 +261,7 @@ def reported_velocities(states: np.ndarray, covariances: np.ndarray, confirmed: 
     Return ``(N, 2)`` [m/s]: each confirmed track's believable velocity, else zero.
 
     Believable: ``|v| > still_speed`` and ``v^T P_v^-1 v > fast_chi2``, or ``v^T P_v^-1 v >
-    still_chi2``; speeds above ``max_track_speed`` are clipped to it.
+    still_chi2``, and ``|v| <= max_track_speed`` (faster: not believed, zero; walked, a person).
     """
     velocity = states[:, 2:]
     significance = np.einsum('ni,nij,nj->n', velocity, _inverse2(covariances[:, 2:, 2:]),
@@ -268,9 +269,8 @@ def reported_velocities(states: np.ndarray, covariances: np.ndarray, confirmed: 
     speed = np.hypot(velocity[:, 0], velocity[:, 1])
     report = np.asarray(confirmed, bool) & (
         (speed > params.still_speed) & (significance > params.fast_chi2)
-        | (significance > params.still_chi2))
-    clip = np.minimum(1.0, params.max_track_speed / np.maximum(speed, 1e-300))
-    return np.where(report[:, None], velocity * clip[:, None], 0.0)
+        | (significance > params.still_chi2)) & (speed <= params.max_track_speed)
+    return np.where(report[:, None], velocity, 0.0)
 
 
 def _number(name: str, value) -> float:
@@ -377,7 +377,14 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
     rest = np.flatnonzero(~taken & (~scope | coasting))
     mine = np.flatnonzero(valid)
     trial = np.zeros(len(keys), np.int64) if trial is None else trial
-    walked = np.where(kept, padded(table.walked())[old], -math.inf if walked is None else walked)
+    # too fast to believe, or a reused id: a person standing where measured (an event at first)
+    speed, fast = np.hypot(x_new[:, 2], x_new[:, 3]), params.max_track_speed
+    over = valid & (speed > fast)
+    events += [f'track {keys[i]}: velocity {speed[i]:.1f} m/s > {fast!r} not believed: static, '
+               'its disc grown' for i in np.flatnonzero(over & ~(kept & (np.hypot(
+                   x_old[:, 2], x_old[:, 3]) > fast)))]
+    walked = np.where(over | reused, stamps, np.where(kept, padded(table.walked())[old],
+                                                      -math.inf if walked is None else walked))
     new_table = KalmanTable(
         tuple(keys[i] for i in mine.tolist()) + tuple(table.keys[i] for i in rest.tolist()),
         np.concatenate([x_new[mine], table.states[rest]]).reshape(-1, 4),

@@ -19,10 +19,13 @@ time) and ``a`` the track's *anchor*, its position when it last moved:
 1. ``dt <= 0`` (a repeated or older stamp): nothing changes; older than ``track_timeout``
    (a clock that went back, a restarted simulation) starts the track over.
 2. Implied speed ``max(0, |c - p| - still_distance) / dt`` above ``max_track_speed`` (``p``
-   the previous position): the id was reused elsewhere; the track starts over at zero
-   velocity and an event says so.
+   the previous position): the id was reused elsewhere, or the jump is too fast to believe;
+   the track starts over at zero velocity and walked at this stamp (issue 18's bad input: a
+   person standing where measured, whose disc the safety filter grows for
+   ``person_memory``), and an event says so.
 3. Moved (``|c - a| > still_distance``): the finite difference ``u = (c - a) / T`` over the
-   time ``T`` since the anchor, its speed clipped to ``max_track_speed``, feeds a first-order
+   time ``T`` since the anchor, its speed clipped to ``max_track_speed`` (it exceeds it by
+   at most ``still_distance / dt``: a faster jump restarted the track), feeds a first-order
    filter of time constant ``tau = velocity_filter``::
 
        v <- v_d + (1 - exp(-T / tau)) (u - v_d),      a <- c,
@@ -305,8 +308,9 @@ def update_tracks(table: TrackTable, stamp, keys: Sequence[str], centres: np.nda
     rest = np.flatnonzero(absent & ((n == 0) | (np.abs(now - table.stamps)
                                                 <= params.track_timeout)))
     mine = np.flatnonzero(~repeated)
-    walked = np.where(keep | going, table.walked()[old] if len(table) else -math.inf,
-                      -math.inf)
+    # a reused id (a jump too fast to believe): a person standing where measured, walked now
+    walked = np.where(reused, stamps, np.where(keep | going, table.walked()[old] if len(table)
+                                               else -math.inf, -math.inf))
     new_table = TrackTable(
         tuple(keys[i] for i in mine) + tuple(table.keys[i] for i in rest),
         np.concatenate([positions[mine], table.positions[rest]]).reshape(-1, 2),
