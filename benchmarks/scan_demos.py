@@ -1,9 +1,10 @@
 """
 The loop over DDS with the planner seeing only the LiDAR, run as ``ripf-nav demo`` runs it.
 
-``python -m benchmarks.scan_demos [--scenario S ...] [--seeds K] [--speed X]
+``python -m benchmarks.scan_demos [--scenario S ...] [--seeds K] [--speed X] [--timeout S]
 [--sim-set NAME=VALUE ...] [--out DIR] [--json]`` (default scenarios: ``fixed_local_minima`` and
-``crossing``; issue 18's check: ``--scenario ward --seeds 5``)
+``crossing``; issue 18's check: ``--scenario ward --seeds 5``; ``--timeout`` is the demo's, in
+simulated seconds, its own default when not given: the markers ward demo takes 150 s)
 
 Each scenario runs ``ripf-nav demo --scenario S --obstacles scan --speed X --json``: sim,
 planner (``use_scan``, its ``obstacles`` topic unconnected) and recorder as processes.  A run
@@ -31,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Optional
 
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -84,8 +86,12 @@ def cli() -> str:
 def demo_report(arguments, timeout: float) -> dict:
     """Run ``ripf-nav demo ARGUMENTS --json``; its JSON report, the exit code and the wall time."""
     started = time.perf_counter()
-    result = subprocess.run([cli(), 'demo', *arguments, '--json'], capture_output=True,
-                            text=True, timeout=timeout, env=dict(os.environ))
+    try:
+        result = subprocess.run([cli(), 'demo', *arguments, '--json'], capture_output=True,
+                                text=True, timeout=timeout, env=dict(os.environ))
+    except subprocess.TimeoutExpired as expired:      # a row of its own, the others kept
+        return {'outcome': 'wall timeout', 'stderr': str(expired.stderr or '')[-2000:],
+                'exit_code': None, 'wall_s': time.perf_counter() - started}
     wall = time.perf_counter() - started
     try:
         report = json.loads(result.stdout)
@@ -94,10 +100,18 @@ def demo_report(arguments, timeout: float) -> dict:
     return {**report, 'exit_code': result.returncode, 'wall_s': wall}
 
 
-def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float = 400.0):
-    """Run one scan-only demo; return its JSON report with the wall time and the exit code."""
+def run_demo(scenario: str, out: Path, speed: float, sim_set=(), timeout: float = 400.0,
+             sim_timeout: Optional[float] = None):
+    """
+    Run one scan-only demo; return its JSON report with the wall time and the exit code.
+
+    ``timeout`` bounds the wall time [s]; ``sim_timeout`` is the demo's ``--timeout`` (None:
+    its default).
+    """
     arguments = ['--scenario', scenario, '--obstacles', 'scan', '--out', str(out),
                  '--speed', str(speed)]
+    if sim_timeout is not None:
+        arguments += ['--timeout', str(sim_timeout)]
     for setting in sim_set:
         arguments += ['--sim-set', setting]
     return demo_report(arguments, timeout)
@@ -120,6 +134,7 @@ def main(argv=None) -> int:
     parser.add_argument('--seeds', type=int, default=0,
                         help='run each scenario with sim seeds 0 .. K-1 (0: the default seed)')
     parser.add_argument('--speed', type=float, default=3.0)
+    parser.add_argument('--timeout', type=float, help="the demo's --timeout [simulated s]")
     parser.add_argument('--sim-set', action='append', default=[], metavar='NAME=VALUE')
     parser.add_argument('--out', type=Path)
     parser.add_argument('--json', action='store_true')
@@ -134,7 +149,8 @@ def main(argv=None) -> int:
         for scenario, seed in runs:
             settings = list(args.sim_set) + ([] if seed is None else [f'seed={seed}'])
             name = scenario if seed is None else f'{scenario}_seed{seed}'
-            report = run_demo(scenario, root / name, args.speed, settings)
+            wall = 400.0 if args.timeout is None else 3.0 * args.timeout / args.speed + 120.0
+            report = run_demo(scenario, root / name, args.speed, settings, wall, args.timeout)
             clearance, replayed = None, False
             if report.get('bag'):
                 poses, lists = recorded(report['bag'])
@@ -148,7 +164,7 @@ def main(argv=None) -> int:
                          'sim_min_clearance_m': report.get('min_clearance_m'),
                          'replays': replayed, 'passed': ok})
             sys.stderr.write(f"{name:22s} {report.get('outcome')!s:10s} exit "
-                             f"{report['exit_code']} wall {report['wall_s']:6.1f} s clearance "
+                             f"{report['exit_code']!s} wall {report['wall_s']:6.1f} s clearance "
                              f'{clearance if clearance is None else round(clearance, 3)} m '
                              f'replays {replayed} ' + ('PASS\n' if ok else 'FAIL\n'))
     if args.json:

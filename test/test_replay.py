@@ -621,11 +621,17 @@ def test_the_ward_scan_bag_exercises_the_safety_filter():
     # commands depend on the filter and on who counts as a person (by speed, and by when her
     # track last walked: person_memory)
     bag = REPO / 'bags' / 'ward_scan_ri_apf'
-    for setting in ('safety_filter=false', 'person_min_speed=0.1', 'person_memory=0.0'):
+    for setting, first in (('safety_filter=false', 561), ('person_min_speed=0.1', 561),
+                           ('person_memory=0.0', 2199)):
         result = run_cli('replay', bag, '--check', '--json', '--set', setting)
         assert result.returncode == 1, setting
         report = json.loads(result.stdout)
-        assert report['commands_matched'] < 0.4 * report['commands_recorded'], setting
+        # ~/pose_taken names every pose: each one's command is paired, none taken as lost,
+        # so the changed planner is seen on every recorded input (open loop)
+        assert report['poses_unanswered'] == 0, setting
+        assert report['commands_produced'] == report['commands_recorded'], setting
+        assert report['first_mismatches'][0]['index'] == first, setting
+        assert report['commands_matched'] < report['commands_recorded'], setting
     # the robot turned against the LiDAR's spin: a person in the unswept sector was carried
     carry = run_cli('replay', bag, '--check', '--json', '--set', 'scan_carry_unswept=false')
     assert carry.returncode == 1, carry.stdout[-500:]

@@ -85,3 +85,33 @@ def test_scan_only_planner_crosses_the_room_without_touching_the_walker(tmp_path
     assert replayed.returncode == 0, replayed.stdout[-1500:]
     named = {(c.topic, len(c.offered_qos)) for c in BagReader(report['bag']).connections}
     assert ('/ripf_planner/pose_taken', 1) in named
+
+
+def test_the_ward_deployment_demo_keeps_clear_of_people_and_its_bag_replays(tmp_path):
+    # issue 18, item 6: CI runs one ward demo of benchmarks/scan_demos.py (LiDAR only, the
+    # sim's dynamics model, the filter on); a short one: 15 s simulated among the nurse, the
+    # carer and the visitor. The ward does not succeed under the shipped bound (REPRODUCTION.md),
+    # so what is checked is what passive safety promises: no contact while moving, by the sim's
+    # own check of the true positions and by the bag read with a second library; and the bag
+    # replays bit for bit, the filter's decisions included
+    result = run_cli('demo', '--scenario', 'ward', '--obstacles', 'scan', '--out',
+                     tmp_path / 'demo', '--speed', '3', '--timeout', '15', '--json', timeout=400)
+    report = json.loads(result.stdout)
+    assert report['outcome'] == 'timeout' and result.returncode == 1, result.stderr[-3000:]
+    assert report['collision_moving'] is False and report['min_clearance_m'] > 0.0, report
+    poses, lists = recorded(report['bag'])
+    assert len(poses) > 500 and min_clearance(poses, lists) > 0.0
+    from pathlib import Path
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    states = set()
+    (mcap_file,) = list(Path(report['bag']).glob('*.mcap'))
+    with open(mcap_file, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, _, _, message in reader.iter_decoded_messages(topics=['/diagnostics']):
+            for status in message.status:
+                states |= {v.value for v in status.values if v.key == 'safety'}
+    assert states and states <= {'free', 'slowed', 'braking', 'yielding'}, states
+    replayed = run_cli('replay', report['bag'], '--check', '--json', timeout=300)
+    assert replayed.returncode == 0, replayed.stdout[-1500:]
+    assert json.loads(replayed.stdout)['commands_matched'] > 100

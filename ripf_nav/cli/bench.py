@@ -204,9 +204,10 @@ def command_bench_world(args: argparse.Namespace, setup) -> int:
           f"{'clearance median / p5 [m]':>28}{'time to goal median [s]':>25}", file=out)
     for row in report['results']:
         clearance = (f"{row['min_clearance_median_m']} / {row['min_clearance_p5_m']}")
+        goal = row['time_to_goal_median_s']         # None: no success
         print(f"{row['method']:<12}{row['success']:>8}{row['collision']:>10}"
               f"{row['collision_stationary']:>11}{row['timeout']:>8}{clearance:>28}"
-              f"{str(row['time_to_goal_median_s']):>25}", file=out)
+              f"{'-' if goal is None else goal:>25}", file=out)
     if args.json:
         json.dump(report, sys.stdout, indent=2)
         sys.stdout.write('\n')
@@ -285,7 +286,8 @@ def add_bench_subcommands(subparsers) -> List[argparse.ArgumentParser]:
                        help='add per_trial records (outcome, path length, cycles, final '
                        'position of every map) to each result')
     bench.add_argument('--out', metavar='DIR',
-                       help='also write bench.json, bench.txt and bench.png to DIR')
+                       help='also write bench.json, bench.txt and bench.png to DIR '
+                       '(static maps; a moving scenario: use --json)')
     bench.add_argument('--json', action='store_true', help='print one JSON document')
     bench.set_defaults(handler=command_bench)
 

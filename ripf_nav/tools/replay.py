@@ -21,7 +21,9 @@ saw (its depth-5 queue overflowed under load).  Such a pose would make every lat
 shift by one, so when the command a pose produces does not match the next recorded one, the
 replay takes it as unanswered (the session state is left as it was) and counts it in
 ``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
-A real change of behaviour leaves recorded commands unmatched and fails the check.
+A pose that ``~/pose_taken`` names was taken, so its command is paired whatever it is: with
+``--set`` the replay then shows the changed planner on every recorded input.  A real change of
+behaviour leaves recorded commands unmatched and fails the check.
 
 The recorder logs on ``/clock`` ticks, so an ``obstacles`` list, a scan, an ``amcl_pose`` or
 a goal logged within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other
@@ -144,9 +146,12 @@ def _topic(namespace: str, name: str) -> str:
     return '/' + '/'.join(p for p in (namespace.strip('/'), name) if p)
 
 
-def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple]]:
+def read_events(bag: Path, namespace: str = '', taken: Optional[Dict[str, List[float]]] = None
+                ) -> Tuple[List[tuple], List[tuple]]:
     """
     Return (input events, recorded commands), each ``(log_time_s, kind, value)``, time-ordered.
+
+    ``taken``, when given, gets the sorted stamps ``~/pose_taken`` names per pose input kind.
 
     Poses come converted, ``value = (Pose2D, frame_id)``, or a
     :class:`~ripf_nav.io.messages.ConversionError` the planner node would have raised;
@@ -176,10 +181,11 @@ def read_events(bag: Path, namespace: str = '') -> Tuple[List[tuple], List[tuple
             (commands if kind == 'command' else events).append(entry)
     except (McapError, OSError, SerdeError, struct.error, ValueError) as error:  # BagReadError
         raise ReplayError(f'{bag}: cannot read the bag: {error}') from None
-    return _poses_as_taken(_scans_as_taken(events, complete)), commands
+    return _poses_as_taken(_scans_as_taken(events, complete), taken), commands
 
 
-def _poses_as_taken(events: List[tuple]) -> List[tuple]:
+def _poses_as_taken(events: List[tuple], named: Optional[Dict[str, List[float]]] = None
+                    ) -> List[tuple]:
     """
     Return the events without the pose inputs the planner did not take.
 
@@ -189,9 +195,10 @@ def _poses_as_taken(events: List[tuple]) -> List[tuple]:
     always tell (a burst of poses lost while the robot turned at ``omega_max`` gave commands
     all alike).  Inputs of that kind stamped before the first one named are kept (the recorder
     may have matched ``~/pose_taken`` late); without ``~/pose_taken`` (older bags, or not
-    recorded) every pose stays and the unanswered-pose rule alone decides.
+    recorded) every pose stays and the unanswered-pose rule alone decides.  ``named`` gets the
+    stamps per kind.
     """
-    taken: Dict[str, List[float]] = {}
+    taken: Dict[str, List[float]] = {} if named is None else named
     for _, kind, message in events:
         if kind == 'pose_taken':
             taken.setdefault(message.source, []).append(
@@ -276,6 +283,12 @@ def _matching(stamps: List[float], stamp: float) -> Optional[float]:
     """Return the stamp in sorted ``stamps`` within 1 us of ``stamp`` (a round trip), or None."""
     index = bisect.bisect_left(stamps, stamp - 1e-6)
     return stamps[index] if index < len(stamps) and stamps[index] <= stamp + 1e-6 else None
+
+
+def _named(stamps: Optional[List[float]], value) -> bool:
+    """Return whether ``~/pose_taken`` names this pose input (the planner took it)."""
+    stamp = _stamp(value) if stamps else None
+    return stamp is not None and _matching(stamps, stamp) is not None
 
 
 def _stamp(value) -> Optional[float]:
@@ -375,7 +388,8 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
     parts: ``benchmarks/filter_in_session.py``).
     """
     overrides = dict(overrides or {})
-    events, recorded = read_events(Path(bag), namespace)
+    named: Dict[str, List[float]] = {}
+    events, recorded = read_events(Path(bag), namespace, named)
     snapshots = [e for e in events if e[1] == 'parameters']
     if not snapshots:
         raise ReplayError(f'{bag}: no {_topic(namespace, "ripf_planner/parameters")} snapshot: '
@@ -437,12 +451,16 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
             elif not answers(command):
                 command = _reordered(session, events, position, consumed, before_input,
                                      saved, kind, message, time_s, answers)
-                if command is None:
+                if command is not None:
+                    reordered += 1
+                elif _named(named.get(kind), message):   # taken: a difference, not a loss
+                    session.restore(saved)
+                    command = _drive(session, kind, message, time_s)
+                else:
                     unanswered.append(Mismatch(index, round(time_s, 6), expected[index]
                                                if index < len(expected) else None, first))
                     session.restore(saved)
                     continue
-                reordered += 1
             before_input = None
         elif kind == 'diagnostics':
             status = next((s for s in message.status if s.name == NAVIGATION_STATUS), None)

@@ -428,8 +428,8 @@ def person_statistics(run, dt: float) -> Dict[str, Any]:
     if not seen.size:
         return empty
     total = float(run.cycles.sum()) * dt
-    return {'person_clearance_median_m': round(float(np.median(seen)), 6),
-            'person_clearance_p5_m': round(float(np.percentile(seen, 5)), 6),
+    return {'person_clearance_median_m': round(float(np.median(seen)), 6) + 0.0,   # no -0.0
+            'person_clearance_p5_m': round(float(np.percentile(seen, 5)), 6) + 0.0,
             'discomfort_fraction': (round(float(run.discomfort_time.sum()) / total, 6)
                                     if total > 0.0 else 0.0)}
 
@@ -457,9 +457,9 @@ def world_bench_report(setup: BenchSetup, results: Dict[str, Any], digest: str,
         row['collision_stationary'] = int((collided & run.stationary).sum())
         row['collision_moving'] = int((collided & ~run.stationary).sum())
         clearance = run.min_clearance[np.isfinite(run.min_clearance)]
-        row['min_clearance_median_m'] = (round(float(np.median(clearance)), 6)
+        row['min_clearance_median_m'] = (round(float(np.median(clearance)), 6) + 0.0
                                          if clearance.size else None)
-        row['min_clearance_p5_m'] = (round(float(np.percentile(clearance, 5)), 6)
+        row['min_clearance_p5_m'] = (round(float(np.percentile(clearance, 5)), 6) + 0.0
                                      if clearance.size else None)
         times = run.cycles[run.outcome == SUCCESS] * setup.sim.dt
         row['time_to_goal_median_s'] = round(float(np.median(times)), 6) if times.size else None
