@@ -69,7 +69,7 @@ def test_the_filter_keeps_her_a_person_for_person_memory():
     assert not tracked_obstacles(centres, radii, standing, 0.0, SafetyFilterParams()).moving.any()
 
 
-def test_at_rest_and_inheritance_keep_the_time_a_restart_forgets_it():
+def test_at_rest_and_inheritance_keep_the_time_a_restart_starts_it_again():
     tables = dict(_walk_then_stop())
     table = tables[2.0]
     last = table.walked()[0]
@@ -82,10 +82,12 @@ def test_at_rest_and_inheritance_keep_the_time_a_restart_forgets_it():
                                moving, np.zeros(1, np.int64), np.zeros(1, np.int64), 2.1,
                                SCAN_TRACKS, table.walked()[:1])
     assert fresh.walked()[0] == last
-    # her id reused 5 m away: the track starts over, and so does the memory
+    # her id reused 5 m away: the track starts over, walked now (a jump too fast to believe
+    # is a person standing where measured, issue 18's bad input), not at her old time
     jumped, _, events = update_tracks(table, 2.1, ['p', 'post'],
                                       np.array([[5.5, 0.0], [3.0, 0.0]]), PARAMS)
-    assert events and jumped.walked()[0] == -math.inf
+    assert events and jumped.walked()[0] == 2.1 != last
+    assert jumped.walked()[1] == table.walked()[1]      # the post keeps its own
 
 
 def test_the_nodes_view_keeps_a_marker_person_who_stopped():
