@@ -80,3 +80,20 @@ def test_a_kalman_list_speeding_past_the_bound_is_not_believed_and_logged_once()
     assert max(reported) > 2.5                   # believed below the bound
     assert reported[-1] == 0.0                   # not above it
     assert len(logged) == 1 and logged[0].startswith(f'track {KEY}: velocity 3.')
+
+
+def test_a_scan_track_speeding_past_the_bound_is_logged_once_through_the_session_path():
+    from ripf_nav.core.perception.obstacle_view import empty_scan_tracks, track_kalman_clusters
+    params = PlannerParams()
+    tracks, x, logged, estimates = empty_scan_tracks(params), 0.0, [], []
+    for k in range(60):                 # a cluster at 2 m/s, then +0.1 m/s per 5 Hz scan
+        speed = min(2.0 + 0.1 * max(k - 10, 0), 4.0)
+        x += 0.2 * speed
+        events = []
+        tracks, keys = track_kalman_clusters(
+            tracks, np.array([0.2 * k]), np.array([0.02]), np.array([[x, 0.0]]),
+            np.array([0]), np.array([0.25]), 0.2 * k, params, events=events)
+        logged += [event for event in events if 'not believed' in event]
+        estimates.append(float(np.hypot(*tracks.states[0, 2:])))
+    assert max(estimates) > 3.0                  # the gate let the track follow her
+    assert len(logged) == 1 and logged[0].startswith(f'track {keys[0]}: velocity 3.')

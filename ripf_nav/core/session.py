@@ -54,7 +54,7 @@ copies whole for bag replay; the math they call lives in guard, perception and p
 from __future__ import annotations
 
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams, safety_params, scan_params
@@ -110,7 +110,7 @@ class NavigationSession:
         self.goal: Optional[Tuple[float, float]] = None
         self.centres, self.radii = np.zeros((0, 2)), np.zeros(0)
         self.known = KnownObstacles()             # the same, with tracks and chains
-        self.track_events: Tuple[str, ...] = ()    # of the last obstacles list
+        self.track_events: Tuple[str, ...] = ()    # of the last obstacles list or scan
         self.last_pose: Optional[Pose2D] = None
         self.last_pose_receipt: Optional[float] = None
         self.last_stamp: Optional[float] = None   # the next pose must be later; None: any
@@ -122,7 +122,7 @@ class NavigationSession:
         self.guard_active = False
         self.cycle = FastCycle()   # plan_cycle's results for one robot, cheaper (BENCHMARKS.md)
         self.progress: Optional[Progress] = None   # None: starts at the next pose
-        self.scan_settings = scan_params(params)
+        self.scan_settings, self.safety_settings = scan_params(params), safety_params(params)
         self.pose_times: Tuple[float, ...] = ()    # axle poses by header stamp, for scans
         self.pose_history: Tuple[Tuple[float, float, float], ...] = ()
         self.scan_centres, self.scan_radii = np.zeros((0, 2)), np.zeros(0)
@@ -132,7 +132,6 @@ class NavigationSession:
         self.scan_tracks = empty_scan_tracks(params)
         self.scan_keys: Tuple[str, ...] = ()       # the track of each kept scan circle
         self.scan_rejections: Dict[str, int] = dict.fromkeys(SCAN_REJECTION_KINDS, 0)
-        self.safety_settings = safety_params(params)
         self.passive_filter = SafetyFilter()       # keeps the obstacles prepared (no results)
         self.safety_state, self.safety_limited_v = SAFETY_STATES[0], 0.0   # the last command's
         self.leaving_lane = NOT_LEAVING  # the lane the filter leaves, its bias weight (or none)
@@ -149,8 +148,7 @@ class NavigationSession:
         """Use new parameters from the next cycle on (the planner state restarts)."""
         self.params = params
         self.planner_state = initial_state(params)
-        self.scan_settings = scan_params(params)
-        self.safety_settings = safety_params(params)
+        self.scan_settings, self.safety_settings = scan_params(params), safety_params(params)
 
     def set_obstacles(self, centres: np.ndarray, radii: np.ndarray,
                       keys: Optional[Sequence[str]] = None,
@@ -403,9 +401,11 @@ class NavigationSession:
         timing = (sweep_timing(scan, centres, radii, self.pose_times, self.pose_history,
                                self.scan_settings, seen_at)
                   if params.scan_tracker == 'kalman' else None)
+        events: List[str] = []
         kept, self.scan_tracks, self.scan_keys = next_scan(
             (centres, radii, cluster), seen.unswept, self.scan_circles(now), self.scan_tracks,
-            self.scan_keys, self.scan_seen_at, seen_at, params, timing)
+            self.scan_keys, self.scan_seen_at, seen_at, params, timing, events)
+        self.track_events = tuple(events)
         self.scan_centres, self.scan_radii, self.scan_cluster = kept
         self.scan_stamp, self.scan_seen_at = seen.stamp, seen_at
         return None

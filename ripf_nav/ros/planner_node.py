@@ -361,6 +361,9 @@ class PlannerNode(Node):
         if rejection is not None:
             kind, reason = rejection
             self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')
+            return
+        for event in self.session.track_events:      # the scan tracks', as the lists'
+            self.reject(f'scan: {event}', kind=' '.join(event.split(' ')[:2]))
 
     def update_scan_subscription(self) -> None:
         """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""

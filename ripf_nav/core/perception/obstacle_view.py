@@ -31,7 +31,7 @@ beside the known obstacles' placement.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Sequence, Tuple, Union
+from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from ripf_nav.core.params import PlannerParams
@@ -302,7 +302,8 @@ def scan_view(tracks: ScanTracks, now: float, keys: Optional[Sequence[str]] = No
 
 def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.ndarray,
                           centres: np.ndarray, cluster: np.ndarray, radii: np.ndarray,
-                          seen_at: float, params: PlannerParams, trials=None
+                          seen_at: float, params: PlannerParams, trials=None,
+                          events: Optional[List[str]] = None
                           ) -> Tuple[KalmanTable, Tuple[str, ...]]:
     """
     Track one scan's clusters on the Kalman tracks; return the tracks and each circle's key.
@@ -316,7 +317,7 @@ def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.nda
     velocity, as :func:`track_scan_clusters` says; then walkers are marked at ``seen_at``.
     ``scan_track_inherit`` does not apply: a track coasts through an ambiguous scan instead.
     ``trials``: a batch of trials' clusters, ``(circle_trials (N,), scanned)`` (the batched
-    scan sensor); None: one robot.
+    scan sensor); None: one robot.  ``events``: a list the tracks' events are added to.
     """
     inverse, means, mean_times, worst, groups = cluster_measurements(centres, cluster,
                                                                      times, sigmas)
@@ -325,9 +326,11 @@ def track_kalman_clusters(tracks: KalmanTable, times: np.ndarray, sigmas: np.nda
         group_trials = np.zeros(groups, np.int64)
         group_trials[inverse] = np.asarray(trials[0], np.int64).reshape(-1)
         group_trials = (group_trials, trials[1])
-    tracks, keys, _, _, _ = track_kalman_circles(tracks, mean_times, means, SCAN_KALMAN,
-                                                 sigmas=worst, trials=group_trials,
-                                                 rejoin=params.scan_track_rejoin)
+    tracks, keys, _, _, found = track_kalman_circles(tracks, mean_times, means, SCAN_KALMAN,
+                                                     sigmas=worst, trials=group_trials,
+                                                     rejoin=params.scan_track_rejoin)
+    if events is not None:
+        events.extend(found)
     surface = surface_clusters(centres, radii, inverse, groups, params.scan_surface_length,
                                params.scan_point_length)
     tracks = kalman_at_rest(tracks, [key for key, flat in zip(keys, surface) if flat])
@@ -422,7 +425,8 @@ def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
               unswept: Optional[Tuple[float, float, float, float]],
               previous: Tuple[np.ndarray, np.ndarray, np.ndarray], tracks: ScanTracks,
               keys: Sequence[str], previous_seen_at: float, seen_at: float,
-              params: PlannerParams, timing: Optional[Tuple[np.ndarray, np.ndarray]] = None):
+              params: PlannerParams, timing: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+              events: Optional[List[str]] = None):
     """
     Take one scan's circles: ``(circles, tracks, keys)`` to keep until the next scan.
 
@@ -437,7 +441,7 @@ def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     its own prediction, it would stand beside her next real sighting, two candidates in one
     gate, and both would restart at 0 m/s: pacing, turning in place).  Tracks of the other
     kind (the parameter changed) are dropped.  The node's session and the one-trial scan
-    sensor both take scans through here.
+    sensor both take scans through here; ``events`` (a list) gets the Kalman tracks' events.
     """
     kalman = params.scan_tracker == 'kalman'
     if kalman != isinstance(tracks, KalmanTable):
@@ -459,5 +463,6 @@ def next_scan(circles: Tuple[np.ndarray, np.ndarray, np.ndarray],
     if timing is None:
         timing = (np.full(fresh, seen_at), np.full(fresh, SCAN_KALMAN.measurement_sigma))
     tracks, keys = track_kalman_clusters(tracks, timing[0], timing[1], circles[0][:fresh],
-                                         circles[2][:fresh], circles[1][:fresh], seen_at, params)
+                                         circles[2][:fresh], circles[1][:fresh], seen_at, params,
+                                         events=events)
     return circles, tracks, keys + carried
