@@ -94,9 +94,9 @@ def goal_checks(row: Dict[str, Any], trials: int, reference: Optional[Dict[str, 
     checks = {'no_collision_moving': row['collision_moving'] == 0,
               'success': row['success'] >= SUCCESS_MIN * trials,
               'standing': row['collision_stationary'] <= STANDING_MAX * trials}
-    if reference is not None:
-        ratio = _ratio(row['time_to_goal_median_s'], reference['time_to_goal_median_s'])
-        checks['time_ratio'] = ratio is not None and ratio <= RATIO_MAX
+    if reference is not None:       # unrounded: 1.25004 is above the goal
+        median, base = row['time_to_goal_median_s'], reference['time_to_goal_median_s']
+        checks['time_ratio'] = median is not None and bool(base) and median <= RATIO_MAX * base
     return checks
 
 

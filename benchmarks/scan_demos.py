@@ -28,6 +28,7 @@ import argparse
 import json
 import os
 from pathlib import Path
+import signal
 import subprocess
 import sys
 import tempfile
@@ -86,12 +87,26 @@ def cli() -> str:
 def demo_report(arguments, timeout: float) -> dict:
     """Run ``ripf-nav demo ARGUMENTS --json``; its JSON report, the exit code and the wall time."""
     started = time.perf_counter()
+    # its own process group: on a timeout the demo's nodes stop with it (SIGINT, as Ctrl-C,
+    # then SIGKILL), so the next run does not share the domain with them
+    demo = subprocess.Popen([cli(), 'demo', *arguments, '--json'], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ),
+                            start_new_session=True)
     try:
-        result = subprocess.run([cli(), 'demo', *arguments, '--json'], capture_output=True,
-                                text=True, timeout=timeout, env=dict(os.environ))
-    except subprocess.TimeoutExpired as expired:      # a row of its own, the others kept
-        return {'outcome': 'wall timeout', 'stderr': str(expired.stderr or '')[-2000:],
-                'exit_code': None, 'wall_s': time.perf_counter() - started}
+        stdout, stderr = demo.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:                 # a row of its own, the others kept
+        for sig in (signal.SIGINT, signal.SIGKILL):
+            try:
+                os.killpg(demo.pid, sig)
+                demo.communicate(timeout=15.0)
+                break
+            except ProcessLookupError:
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        return {'outcome': 'wall timeout', 'exit_code': None,
+                'wall_s': time.perf_counter() - started}
+    result = subprocess.CompletedProcess(demo.args, demo.returncode, stdout, stderr)
     wall = time.perf_counter() - started
     try:
         report = json.loads(result.stdout)

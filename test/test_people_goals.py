@@ -23,6 +23,7 @@ def test_each_goal_holds_at_its_threshold_and_fails_just_past_it():
     assert not goal_checks(_row(standing=2), 100)['standing']
     assert not goal_checks(_row(moving=1), 100)['no_collision_moving']
     assert not goal_checks(_row(median=40.01), 100, reference)['time_ratio']
+    assert not goal_checks(_row(median=40.0013), 100, reference)['time_ratio']   # 1.25004
     # no success on either side: no median, the time goal cannot be shown
     assert not goal_checks(_row(0, median=None), 100, reference)['time_ratio']
     assert not goal_checks(_row(), 100, _row(median=None))['time_ratio']

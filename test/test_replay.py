@@ -632,6 +632,9 @@ def test_the_ward_scan_bag_exercises_the_safety_filter():
         assert report['commands_produced'] == report['commands_recorded'], setting
         assert report['first_mismatches'][0]['index'] == first, setting
         assert report['commands_matched'] < report['commands_recorded'], setting
+    # an override that changes nothing replays as recorded (the unanswered-pose rule kept)
+    same = run_cli('replay', bag, '--check', '--json', '--set', 'safety_filter=true')
+    assert same.returncode == 0, same.stdout[-500:]
     # the robot turned against the LiDAR's spin: a person in the unswept sector was carried
     carry = run_cli('replay', bag, '--check', '--json', '--set', 'scan_carry_unswept=false')
     assert carry.returncode == 1, carry.stdout[-500:]

@@ -80,6 +80,10 @@ def test_a_kalman_list_speeding_past_the_bound_is_not_believed_and_logged_once()
     assert max(reported) > 2.5                   # believed below the bound
     assert reported[-1] == 0.0                   # not above it
     assert len(logged) == 1 and logged[0].startswith(f'track {KEY}: velocity 3.')
+    # a late list (an older stamp) changes nothing, not even when she last walked
+    late, _, _, events = update_kalman_tracks(table, 3.0, [KEY], [[x - 1.0, 0.0]], params)
+    assert late.walked().tolist() == table.walked().tolist() == [0.1 * 39] and not events
+    assert np.array_equal(late.states, table.states)
 
 
 def test_a_scan_track_speeding_past_the_bound_is_logged_once_through_the_session_path():

@@ -203,7 +203,8 @@ def command_bench_world(args: argparse.Namespace, setup) -> int:
     print(f"{'method':<12}{'success':>8}{'collision':>10}{'(standing)':>11}{'timeout':>8}"
           f"{'clearance median / p5 [m]':>28}{'time to goal median [s]':>25}", file=out)
     for row in report['results']:
-        clearance = (f"{row['min_clearance_median_m']} / {row['min_clearance_p5_m']}")
+        clearance = ' / '.join('-' if value is None else str(value) for value in (
+            row['min_clearance_median_m'], row['min_clearance_p5_m']))
         goal = row['time_to_goal_median_s']         # None: no success
         print(f"{row['method']:<12}{row['success']:>8}{row['collision']:>10}"
               f"{row['collision_stationary']:>11}{row['timeout']:>8}{clearance:>28}"

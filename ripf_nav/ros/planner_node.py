@@ -78,7 +78,9 @@ REJECTION_LOG_PERIOD = 1.0  #: each kind of rejected input is logged at most thi
 #: [s] an obstacles list of unchanged length is logged at most this often (moving obstacles
 #: arrive at 10 Hz; a static list once, a benchmark's once a second, each logged)
 OBSTACLES_LOG_PERIOD = 0.5
-REJECTION_KINDS_KEPT = 64   #: kinds remembered for that; more start the memory over
+REJECTION_KINDS_KEPT = 64   #: kinds remembered for that; a new one forgets the oldest
+TRACK_EVENTS_LOGGED = 5     #: of one list's or scan's track events, each its own kind; the rest
+#:                            are counted in one line (a list of 100 repeated keys: 6 lines)
 LEVELS = {STALE_POSE: DiagnosticStatus.WARN, GOAL_REJECTED: DiagnosticStatus.WARN,
           STUCK: DiagnosticStatus.WARN, POOR_LOCALIZATION: DiagnosticStatus.WARN,
           INVALID_INPUT: DiagnosticStatus.ERROR}
@@ -341,8 +343,7 @@ class PlannerNode(Node):
         if reason is not None:
             self.reject(f'obstacles rejected: {reason}')
             return
-        for event in self.session.track_events:      # each track's own: one does not hide another
-            self.reject(f'obstacles: {event}', kind=' '.join(event.split(' ')[:2]))
+        self.log_track_events('obstacles')
         now = time.monotonic()
         if len(radii) != count or now - self.obstacles_logged >= OBSTACLES_LOG_PERIOD:
             self.obstacles_logged = now              # 10 Hz moving obstacles: not each list
@@ -362,8 +363,7 @@ class PlannerNode(Node):
             kind, reason = rejection
             self.reject(f'scan rejected: {reason}', kind=f'scan {kind}')
             return
-        for event in self.session.track_events:      # the scan tracks', as the lists'
-            self.reject(f'scan: {event}', kind=' '.join(event.split(' ')[:2]))
+        self.log_track_events('scan')
 
     def update_scan_subscription(self) -> None:
         """Subscribe ``scan`` while ``use_scan`` is true, unsubscribe otherwise."""
@@ -580,10 +580,20 @@ class PlannerNode(Node):
         kind = kind if kind is not None else re.sub(r'[-+]?\d[\d.eE+-]*', '#', text)
         now = time.monotonic()
         if now - self.rejections_logged.get(kind, -math.inf) >= REJECTION_LOG_PERIOD:
+            self.rejections_logged.pop(kind, None)                 # the newest last
             if len(self.rejections_logged) >= REJECTION_KINDS_KEPT:   # e.g. ever-new frame ids
-                self.rejections_logged.clear()
+                del self.rejections_logged[next(iter(self.rejections_logged))]
             self.rejections_logged[kind] = now
             self.get_logger().warning(text)
+
+    def log_track_events(self, source: str) -> None:
+        """Log the tracks' events of the last list or scan, each track's throttled on its own."""
+        events = self.session.track_events
+        for event in events[:TRACK_EVENTS_LOGGED]:    # one track's does not hide another's
+            self.reject(f'{source}: {event}', kind=' '.join(event.split(' ')[:2]))
+        if len(events) > TRACK_EVENTS_LOGGED:
+            self.reject(f'{source}: {len(events) - TRACK_EVENTS_LOGGED} more track events',
+                        kind=f'{source} track events')
 
     def note_state_change(self, now: float) -> None:
         """Log and publish diagnostics when the navigation state changes."""

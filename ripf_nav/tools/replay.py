@@ -21,11 +21,11 @@ saw (its depth-5 queue overflowed under load).  Such a pose would make every lat
 shift by one, so when the command a pose produces does not match the next recorded one, the
 replay takes it as unanswered (the session state is left as it was) and counts it in
 ``poses_unanswered``; ``--check`` allows at most :data:`MAX_UNANSWERED_FRACTION` of the poses.
-With overrides (``--set``, ``--params``) a pose that ``~/pose_taken`` names was taken, so its
-command is paired whatever it is: the replay then shows the changed planner on every recorded
-input (as recorded, the rule stays: a one-off difference where the bag cannot settle the
-arrival order of a pose and a scan counts as unanswered).  A real change of behaviour leaves
-recorded commands unmatched and fails the check.
+With overrides (``--set``, ``--params``) that change a parameter, a pose that ``~/pose_taken``
+names was taken, so its command is paired whatever it is: the replay then shows the changed
+planner on every recorded input (as recorded, the rule stays: a one-off difference where the
+bag cannot settle the arrival order of a pose and a scan counts as unanswered).  A real change
+of behaviour leaves recorded commands unmatched and fails the check.
 
 The recorder logs on ``/clock`` ticks, so an ``obstacles`` list, a scan, an ``amcl_pose`` or
 a goal logged within :data:`REORDER_WINDOW` of a pose may have reached the planner on the other
@@ -398,6 +398,7 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                           'the planner parameters are unknown')
     first = _snapshot_values(snapshots[0][2].data)
     session = NavigationSession(_parameters(first, overrides))
+    changed = session.params != _parameters(first, {})     # what --set / --params really change
     if on_session is not None:
         on_session(session)
     taken = tuple((conversions.time_to_seconds(m.header.stamp), (m.vector.x, m.vector.y,
@@ -455,7 +456,7 @@ def replay(bag: str, overrides: Optional[Mapping[str, Any]] = None, namespace: s
                                      saved, kind, message, time_s, answers)
                 if command is not None:
                     reordered += 1
-                elif overrides and _named(named.get(kind), message):   # a change's effect
+                elif changed and _named(named.get(kind), message):   # a change's effect
                     session.restore(saved)
                     command = _drive(session, kind, message, time_s)
                 else:

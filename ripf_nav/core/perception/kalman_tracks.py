@@ -48,7 +48,7 @@ coast; a new track within ``2 max_gate`` of a track's prediction takes the time 
 
 Life cycle.  A track is *confirmed* after ``confirm_hits`` measurements; only a confirmed track
 reports a velocity, and only a believable one (:func:`reported_velocities`), else exactly zero
-(a post); one above ``max_track_speed``, or a restart, leaves the track walked (a person).
+(a post); one above ``max_track_speed``, or a reused id, leaves the track walked (a person).
 A tentative track missed once (absent from a list, unmatched in a scan) is deleted; a
 confirmed one coasts and is deleted ``max_coast`` after its last measurement.  ``dt`` is the
 stamp difference to the track's last measurement: ``dt <= 0`` (a repeated or late stamp)
@@ -383,8 +383,8 @@ def _advance(table: KalmanTable, keys: Sequence[str], rows: np.ndarray, stamps: 
     events += [f'track {keys[i]}: velocity {speed[i]:.1f} m/s > {fast!r} not believed: static, '
                'its disc grown' for i in np.flatnonzero(over & ~(kept & (np.hypot(
                    x_old[:, 2], x_old[:, 3]) > fast)))]
-    walked = np.where(over | reused, stamps, np.where(kept, padded(table.walked())[old],
-                                                      -math.inf if walked is None else walked))
+    walked = np.where(over & ~hold | reused, stamps, np.where(
+        kept, padded(table.walked())[old], -math.inf if walked is None else walked))
     new_table = KalmanTable(
         tuple(keys[i] for i in mine.tolist()) + tuple(table.keys[i] for i in rest.tolist()),
         np.concatenate([x_new[mine], table.states[rest]]).reshape(-1, 4),
@@ -423,7 +423,7 @@ def update_kalman_tracks(table: KalmanTable, stamp, keys: Sequence[str], centres
         ``(table, velocities, sigmas, events)``: this list's tracks, then the confirmed others
         measured within ``max_coast``; ``(N, 2)`` [m/s] in the order of ``keys``
         (:func:`reported_velocities`); ``(N,)`` [m] (:func:`position_sigma`; 0 if not
-        tracked); a line per restarted track, repeated key or rejected centre.
+        tracked); a line per restarted track, velocity not believed, repeated key or centre.
 
     Raises
     ------
