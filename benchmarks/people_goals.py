@@ -31,6 +31,7 @@ goals are checked too, on the first seed, as the issue asks.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -196,11 +197,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     methods = [m for m in args.methods.split(',') if m]
     try:            # every configuration's parameters, before the first run
         for name in scenarios:
-            for model, _, changes in CONFIGURATIONS.values():
-                for method in methods:
-                    effective_params(load_scenario(name), None, {**overrides, **changes,
-                                                                 'model': model,
-                                                                 'method': method})
+            scenario = load_scenario(name)
+            for (model, _, changes), method in itertools.product(CONFIGURATIONS.values(),
+                                                                 methods):
+                effective_params(scenario, None, {**overrides, **changes, 'model': model,
+                                                  'method': method})
     except ValueError as error:
         parser.error(str(error))
     human = sys.stderr if args.json else sys.stdout

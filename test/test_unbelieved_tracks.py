@@ -22,7 +22,7 @@ KEY = 'people/0'
 
 
 def _session_filter(tracker: str, positions):
-    """Feed a standing robot's session 10 Hz lists of one marker; its last filter call."""
+    """Return a standing robot's session fed 10 Hz lists of one marker, its filter's view."""
     session = NavigationSession(PlannerParams(obstacle_tracker=tracker))
     session.set_goal(5.0, 0.0, 'world', 0.0)
     for k, centre in enumerate(positions):
